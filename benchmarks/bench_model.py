@@ -1,0 +1,89 @@
+"""Benchmark: stiffness and k_lim at 10^6 random (θ, parameter) points, kitune vs sympy/numpy.
+
+Prints the ratio kitune / lambdified numpy (target <= 1.0) and the wall time of
+``kitune model --theta-deg 20,60,100`` over that of ``python -c "import casadi"`` (target <= 3).
+Run: ``python benchmarks/bench_model.py [--n 1000000]``.
+"""
+
+import argparse
+import subprocess
+import sys
+import time
+
+import numpy as np
+import sympy as sp
+
+from symbolic import PARAM_NAMES, build_actuator_model, preset
+
+
+def random_points(n, rng):
+    """Random valid (θ, parameter-row) pairs around the default preset."""
+    base = preset().vector()
+    P = np.tile(base, (n, 1))
+    col = {name: k for k, name in enumerate(PARAM_NAMES)}
+    for name in ("a", "b", "r", "f_max_b", "f_max_t", "inertia", "viscous", "mass", "l_g"):
+        P[:, col[name]] *= rng.uniform(0.7, 1.3, n)
+    P[:, col["l0_b"]] = np.minimum(P[:, col["a"]], P[:, col["a"]] + P[:, col["b"]])
+    P[:, col["l0_t"]] *= rng.uniform(0.6, 1.0, n)
+    theta = rng.uniform(np.deg2rad(10.0), np.deg2rad(120.0), n)
+    return theta, np.ascontiguousarray(P)
+
+
+def sympy_lambdified():
+    """Stiffness and k_lim (no gravity) written from MODEL.md in sympy, lambdified to numpy."""
+    th = sp.Symbol("theta")
+    a, b, r, l0b, fb, eb, l0t, ft, et, inertia, fv = sp.symbols(
+        "a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t inertia viscous")
+    L = sp.sqrt(a**2 + b**2 + 2 * a * b * sp.cos(th))
+    d = a * b * sp.sin(th) / L
+    f = fb * d * (1 - (a + b - L) / (l0b * eb)) + ft * r**2 * th / (l0t * et)
+    g = -ft * r**2 * th / (l0t * et)
+    S = sp.diff(f, th) * g / f - sp.diff(g, th)
+    k_lim = fv * S / (inertia * f)
+    args = [th, a, b, r, l0b, fb, eb, l0t, ft, et, inertia, fv]
+    fn = sp.lambdify(args, [S, k_lim], "numpy", cse=True)
+    index = [PARAM_NAMES.index(str(s)) for s in args[1:]]
+    return lambda theta, P: fn(theta, *(P[:, k] for k in index))
+
+
+def best_of(fn, repeat):
+    times = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        times.append(time.perf_counter() - t0)
+    return min(times), out
+
+
+def wall(cmd, repeat=5):
+    return best_of(lambda: subprocess.run(cmd, check=True, capture_output=True), repeat)[0]
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=10**6)
+    ap.add_argument("--repeat", type=int, default=3)
+    args = ap.parse_args()
+    rng = np.random.default_rng(0)
+    theta, P = random_points(args.n, rng)
+    model = build_actuator_model()
+    lamb = sympy_lambdified()
+
+    t_k, out_k = best_of(lambda: model.evaluate(["stiffness", "k_lim"], theta, P), args.repeat)
+    t_n, out_n = best_of(lambda: lamb(theta, P), args.repeat)
+    err = max(np.max(np.abs(out_k["stiffness"] - out_n[0]) / np.abs(out_n[0])),
+              np.max(np.abs(out_k["k_lim"] - out_n[1]) / np.abs(out_n[1])))
+    print(f"points: {args.n}")
+    print(f"kitune evaluate (stiffness, k_lim): {t_k:.3f} s")
+    print(f"sympy-lambdified numpy (cse=True):  {t_n:.3f} s")
+    print(f"max relative difference: {err:.2e}")
+    print(f"ratio kitune/numpy: {t_k / t_n:.2f}  (target <= 1.0)")
+
+    t_cli = wall([sys.executable, "-m", "reports", "model", "--theta-deg", "20,60,100"])
+    t_ca = wall([sys.executable, "-c", "import casadi"])
+    print(f"kitune model --theta-deg 20,60,100: {t_cli:.3f} s; import casadi: {t_ca:.3f} s")
+    print(f"ratio: {t_cli / t_ca:.2f}  (target <= 3)")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,3 @@
+"""kitune.reports: what people read — tables, figures, PDF reports and the command line."""
+
+__all__ = []

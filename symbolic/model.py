@@ -1,0 +1,318 @@
+"""The actuator model as one frozen CasADi graph, with vectorised numpy evaluation."""
+
+import functools
+import shutil
+import tempfile
+from types import MappingProxyType
+
+import casadi as ca
+import numpy as np
+
+from .closed_loop import characteristic_coefficients, closed_loop_rhs
+from .errors import ModelFrozenError, PhysicalRangeError
+from .geometry import length_ab, moment_arm, shortening
+from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
+    total_inertia
+from .muscle import eps_biceps, eps_triceps
+from .params import PARAM_NAMES, ActuatorParams
+
+__all__ = ["ActuatorModel", "build_actuator_model", "POINT_QUANTITIES", "param_matrix"]
+
+#: Scalar quantities available from ``ActuatorModel.evaluate``, with their units.
+POINT_QUANTITIES = {
+    "length_ab": "m", "shortening": "m", "moment_arm": "m",
+    "eps_biceps": "-", "eps_triceps": "-",
+    "force_biceps": "N", "force_triceps": "N",
+    "f": "N m", "g": "N m", "df": "N m/rad", "dg": "N m/rad",
+    "torque": "N m", "torque_slope": "N m/rad", "stiffness": "N m/rad", "u_eq": "-",
+    "tau_gravity": "N m", "dtau_gravity": "N m/rad", "stiffness_eff": "N m/rad",
+    "u_eq_gravity": "-", "inertia_total": "kg m^2",
+    "a2": "1/s", "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
+    "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
+}
+#: Matrix quantities: name -> shape per point.
+MATRIX_QUANTITIES = {"jacobian": (3, 3), "coeffs": (3, 1)}
+
+_CHUNK = 8192
+_JIT_MIN_POINTS = 100_000
+
+
+@functools.cache
+def _jit_available():
+    return shutil.which("gcc") is not None
+_INPUTS = ("theta", "u", "k_i", "p")
+
+
+def param_matrix(params, n, **columns):
+    """A parameter matrix of ``n`` rows: ``params`` in every row, some columns replaced.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The base parameter set.
+    n : int
+        Number of rows (points).
+    **columns : array_like
+        Per-point values of entries named in ``PARAM_NAMES``, e.g. ``inertia=I_grid``.
+
+    Returns
+    -------
+    P : ndarray, shape (n, len(PARAM_NAMES))
+        C-contiguous, ready for ``ActuatorModel.evaluate``.
+    """
+    P = np.tile(params.vector(), (n, 1))
+    for key, values in columns.items():
+        if key not in PARAM_NAMES:
+            raise KeyError(f"unknown parameter column {key!r}; known: {', '.join(PARAM_NAMES)}")
+        P[:, PARAM_NAMES.index(key)] = values
+    return P
+
+
+class ActuatorModel:
+    """The frozen CasADi graph of the actuator and its Functions.
+
+    Every quantity is an SX expression of the joint angle ``theta`` [rad], the biceps
+    activation ``u`` [-], the integral gain ``k_i`` [1/(rad s)] and the parameter vector
+    ``p`` (ordered as ``PARAM_NAMES``), so one graph serves every parameter set. Build it
+    with ``build_actuator_model()``; it cannot be changed afterwards.
+
+    Attributes
+    ----------
+    symbols : mapping of casadi.SX
+        ``theta``, ``u``, ``k_i``, ``p`` (17×1), ``x`` (state θ, ω, u), ``theta_ref``,
+        ``tau_ext``, and every parameter entry by name.
+    expressions : mapping of casadi.SX
+        Point quantities (``POINT_QUANTITIES``) and ``jacobian``, ``coeffs``, all functions
+        of (theta, u, k_i, p); the Jacobian and coefficients are taken at the equilibrium
+        (θ_d = theta, ω = 0, u = u_eq_gravity).
+    functions : mapping of casadi.Function
+        One Function per quantity with inputs (theta, u, k_i, p), plus ``rhs`` with inputs
+        (x, theta_ref, k_i, p, tau_ext), ``jacobian`` and ``char_poly`` with inputs
+        (theta, k_i, p).
+    """
+
+    __slots__ = ("symbols", "expressions", "functions", "_cache")
+
+    def __init__(self, symbols, expressions, functions):
+        object.__setattr__(self, "symbols", MappingProxyType(dict(symbols)))
+        object.__setattr__(self, "expressions", MappingProxyType(dict(expressions)))
+        object.__setattr__(self, "functions", MappingProxyType(dict(functions)))
+        object.__setattr__(self, "_cache", {})
+
+    def __setattr__(self, name, value):
+        raise ModelFrozenError(f"ActuatorModel is frozen; cannot set {name!r}")
+
+    def function(self, names):
+        """A Function with inputs (theta, u, k_i, p) and the named quantities as outputs.
+
+        Parameters
+        ----------
+        names : sequence of str
+            Keys of ``expressions``.
+
+        Returns
+        -------
+        casadi.Function
+        """
+        names = tuple(names)
+        key = ("fn", names)
+        if key not in self._cache:
+            unknown = [n for n in names if n not in self.expressions]
+            if unknown:
+                raise KeyError(f"unknown quantity {unknown[0]!r}; known: "
+                               f"{', '.join(self.expressions)}")
+            s = self.symbols
+            self._cache[key] = ca.Function(
+                "q_" + "_".join(names), [s[k] for k in _INPUTS],
+                ca.cse([self.expressions[n] for n in names]), list(_INPUTS), list(names))
+        return self._cache[key]
+
+    def _mapped(self, names, size, jit):
+        key = ("map", tuple(names), size, jit)
+        if key not in self._cache:
+            fn = self.function(names)
+            if jit:
+                opts = {"jit": True, "compiler": "shell",
+                        "jit_options": {"flags": ["-O3"], "directory": tempfile.gettempdir() + "/"}}
+                fn = ca.Function(fn.name() + "_jit", [self.symbols[k] for k in _INPUTS],
+                                 ca.cse([self.expressions[n] for n in names]), list(_INPUTS),
+                                 list(names), opts)
+            self._cache[key] = fn.map(size)
+        return self._cache[key]
+
+    def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, jit=None):
+        """Evaluate quantities at many points, numpy in and numpy out.
+
+        Parameters
+        ----------
+        names : str or sequence of str
+            Keys of ``expressions`` (see ``POINT_QUANTITIES``).
+        theta : array_like, shape (n,) or scalar
+            Joint angles [rad].
+        params : ActuatorParams or array_like, shape (n_p,) or (n, n_p)
+            One parameter set for all points, or one row per point (``param_matrix``).
+        u : float or array_like, shape (n,)
+            Biceps activation, for ``torque`` and the muscle forces [-].
+        k_i : float or array_like, shape (n,)
+            Integral gain, for ``a0``, ``jacobian`` and ``coeffs`` [1/(rad s)].
+        jit : bool or None
+            Compile the quantities to C with the system's ``gcc`` first (about 0.2 s, once
+            per process and set of quantities). ``None``: only for ``n >= 100000`` points
+            and when ``gcc`` is on the PATH; the interpreted path gives the same numbers.
+
+        Returns
+        -------
+        dict of ndarray, or ndarray when ``names`` is a str
+            Shape (n,) per scalar quantity, (n, 3, 3) for ``jacobian``, (n, 3, 1) for
+            ``coeffs``.
+
+        Notes
+        -----
+        The mapped Function is fed through CasADi's zero-copy function buffer in chunks of
+        8192 points, so numpy arrays are neither converted to DM nor copied.
+        """
+        if jit is None:
+            jit = _jit_available() and np.size(theta) >= _JIT_MIN_POINTS
+        single = isinstance(names, str)
+        names = (names,) if single else tuple(names)
+        if isinstance(params, ActuatorParams):
+            params = params.vector()
+        P = np.asarray(params, dtype=float)
+        theta, u, k_i = (np.asarray(v, dtype=float) for v in (theta, u, k_i))
+        n = max(theta.size, u.size, k_i.size, P.shape[0] if P.ndim == 2 else 1)
+        cols = [self._column(name, v, n) for name, v in (("theta", theta), ("u", u),
+                                                          ("k_i", k_i))]
+        P = self._param_rows(P, n)
+        shapes = [MATRIX_QUANTITIES.get(name, (1, 1)) for name in names]
+        outs = [np.empty((n, c, r)) for r, c in shapes]
+        self._run(names, cols, P, outs, n, bool(jit))
+        result = {}
+        for name, (r, c), out in zip(names, shapes, outs):
+            result[name] = out.reshape(n) if (r, c) == (1, 1) else out.transpose(0, 2, 1)
+        return result[names[0]] if single else result
+
+    @staticmethod
+    def _column(name, v, n):
+        if v.size == 1:
+            return np.full(n, float(v.reshape(())))
+        if v.ndim != 1 or v.size != n:
+            raise PhysicalRangeError(f"{name} has shape {v.shape}; expected a scalar or ({n},)")
+        return np.ascontiguousarray(v)
+
+    @staticmethod
+    def _param_rows(P, n):
+        width = len(PARAM_NAMES)
+        if P.ndim == 1 and P.size == width:
+            return P
+        if P.ndim == 2 and P.shape == (n, width):
+            return np.ascontiguousarray(P)
+        raise PhysicalRangeError(f"params has shape {P.shape}; expected ({width},) or "
+                                 f"({n}, {width})")
+
+    def _run(self, names, cols, P, outs, n, jit):
+        size = min(_CHUNK, 1 << max(0, (n - 1).bit_length()))
+        fm = self._mapped(names, size, jit)
+        buf, run = fm.buffer()
+        shared = P.ndim == 1
+        if shared:
+            p_block = np.ascontiguousarray(np.tile(P, (size, 1)))
+        for start in range(0, n, size):
+            stop = min(start + size, n)
+            m = stop - start
+            args = [c[start:stop] for c in cols]
+            p_arg = p_block if shared else P[start:stop]
+            res = [o[start:stop] for o in outs]
+            if m < size:  # pad the tail chunk by repeating its last point
+                args = [np.concatenate([a, np.full(size - m, a[-1])]) for a in args]
+                if not shared:
+                    p_arg = np.concatenate([p_arg, np.tile(p_arg[-1], (size - m, 1))])
+                res = [np.empty((size,) + o.shape[1:]) for o in outs]
+            for i, a in enumerate(args + [p_arg]):
+                buf.set_arg(i, memoryview(a))
+            for i, o in enumerate(res):
+                buf.set_res(i, memoryview(o))
+            run()
+            if m < size:
+                for o, r in zip(outs, res):
+                    o[start:stop] = r[:m]
+
+
+def _build():
+    theta = ca.SX.sym("theta")
+    u = ca.SX.sym("u")
+    k_i = ca.SX.sym("k_i")
+    p = ca.SX.sym("p", len(PARAM_NAMES))
+    named = dict(zip(PARAM_NAMES, ca.vertsplit(p)))
+    x = ca.SX.sym("x", 3)
+    theta_ref = ca.SX.sym("theta_ref")
+    tau_ext = ca.SX.sym("tau_ext")
+
+    e = {}
+    e["length_ab"] = length_ab(theta, named["a"], named["b"])
+    e["shortening"] = shortening(theta, named["a"], named["b"])
+    e["moment_arm"] = moment_arm(theta, named["a"], named["b"])
+    e["eps_biceps"] = eps_biceps(e["shortening"], named["l0_b"])
+    e["eps_triceps"] = eps_triceps(theta, named["r"], named["l0_t"], named["eps_max_t"])
+    e["force_biceps"], e["force_triceps"] = muscle_forces(theta, u, named)
+    e["torque"] = joint_torque(theta, u, named)
+    e["torque_slope"] = ca.jacobian(e["torque"], theta)
+    f, g = affine_split(e["torque"], u)
+    e["f"], e["g"] = f, g
+    e["df"] = ca.jacobian(f, theta)
+    e["dg"] = ca.jacobian(g, theta)
+    e["stiffness"] = stiffness(f, e["df"], g, e["dg"])
+    e["u_eq"] = -g / f
+    tau_g = gravity_torque(theta, named)
+    e["tau_gravity"] = tau_g
+    e["dtau_gravity"] = ca.jacobian(tau_g, theta)
+    e["stiffness_eff"] = e["stiffness"] + e["df"] * tau_g / f - e["dtau_gravity"]
+    e["u_eq_gravity"] = -(g + tau_g) / f
+    inertia = total_inertia(named)
+    e["inertia_total"] = inertia
+
+    # Closed loop: f, g, τ_g as functions of the state's angle x[0].
+    on_state = [ca.substitute(v, theta, x[0]) for v in (f, g, tau_g)]
+    rhs = closed_loop_rhs(x, theta_ref, k_i, *on_state, inertia, named["viscous"], tau_ext)
+    x_eq = ca.vertcat(theta, 0, e["u_eq_gravity"])
+    jac = ca.jacobian(rhs, x)
+    jac_eq = ca.densify(ca.substitute(ca.substitute(jac, theta_ref, theta), x, x_eq))
+    a2, a1, a0 = characteristic_coefficients(jac_eq)
+    e["a2"], e["a1"], e["a0"] = a2, a1, a0
+    e["b0"] = ca.jacobian(a0, k_i)            # a0 = k_i·b0: the loop's numerator f/I
+    e["k_lim_gravity"] = a2 * a1 / e["b0"]    # Routh–Hurwitz: a2·a1 > a0
+    e["k_lim"] = ca.substitute(e["k_lim_gravity"], named["gravity"], ca.SX(0))
+    e["jacobian"] = jac_eq
+    e["coeffs"] = ca.vertcat(a2, a1, a0)
+
+    symbols = {"theta": theta, "u": u, "k_i": k_i, "p": p, "x": x, "theta_ref": theta_ref,
+               "tau_ext": tau_ext, **named}
+    point = [theta, u, k_i, p]
+    functions = {name: ca.Function(name, point, [e[name]], list(_INPUTS), [name])
+                 for name in e}
+    functions["rhs"] = ca.Function("rhs", [x, theta_ref, k_i, p, tau_ext], [rhs],
+                                   ["x", "theta_ref", "k_i", "p", "tau_ext"], ["xdot"])
+    functions["jacobian"] = ca.Function("jacobian", [theta, k_i, p], [jac_eq],
+                                        ["theta", "k_i", "p"], ["jac"])
+    functions["char_poly"] = ca.Function("char_poly", [theta, k_i, p], [e["coeffs"]],
+                                         ["theta", "k_i", "p"], ["coeffs"])
+    return ActuatorModel(symbols, e, functions)
+
+
+@functools.cache
+def build_actuator_model():
+    """The process-wide actuator model, built on first use (about 20 ms).
+
+    Returns
+    -------
+    ActuatorModel
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from symbolic import build_actuator_model, preset
+    >>> model = build_actuator_model()
+    >>> k = model.evaluate("k_lim", np.deg2rad([20.0, 90.0]), preset("bonnaud2015-fig6"))
+    >>> k.shape
+    (2,)
+    """
+    return _build()

@@ -1,0 +1,614 @@
+"""Physical parameters as frozen, validated dataclasses; TOML configs, presets and overrides."""
+
+import dataclasses
+import difflib
+import math
+import tomllib
+from dataclasses import InitVar, dataclass, field, fields
+
+import numpy as np
+
+from .errors import ConfigError, PhysicalRangeError, _check_range, _fmt
+
+__all__ = [
+    "Geometry",
+    "Muscle",
+    "Dynamics",
+    "Payload",
+    "TuningDefaults",
+    "Controller",
+    "ActuatorParams",
+    "PARAM_NAMES",
+    "PRESETS",
+    "DEFAULT_PRESET",
+    "preset",
+    "preset_descriptions",
+    "load_config",
+    "resolve_params",
+    "apply_overrides",
+    "params_from_dict",
+    "to_toml",
+]
+
+#: Order of the entries of the numeric parameter vector ``ActuatorParams.vector()``.
+#: ``payload_mass`` is the tip load currently carried [kg] (0 for the nominal link),
+#: ``mount`` is the mounting angle φ [rad].
+PARAM_NAMES = (
+    "a", "b", "r",
+    "l0_b", "f_max_b", "eps_max_b",
+    "l0_t", "f_max_t", "eps_max_t",
+    "inertia", "viscous", "mass", "l_g", "gravity", "mount",
+    "payload_mass", "payload_distance",
+)
+
+
+def _positive(section, name, value, unit):
+    return _check_range(f"{section}.{name}", value, 0.0, None, unit, lo_open=True)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Joint geometry (MODEL.md eq. 1-2).
+
+    Attributes
+    ----------
+    a : float
+        Joint centre E to the biceps origin A on the arm [m].
+    b : float
+        Joint centre E to the biceps insertion B on the forearm [m].
+    r : float
+        Triceps tendon radius at the joint [m].
+    """
+
+    a: float
+    b: float
+    r: float
+    section: InitVar[str] = "geometry"
+
+    def __post_init__(self, section):
+        for name in ("a", "b", "r"):
+            _positive(section, name, getattr(self, name), "m")
+
+
+@dataclass(frozen=True)
+class Muscle:
+    """Static force law of one artificial muscle, F = u F_max (1 - eps/eps_max).
+
+    Attributes
+    ----------
+    l0 : float
+        Initial active length [m].
+    f_max : float
+        Maximum force at zero contraction and full activation [N].
+    eps_max : float
+        Maximum contraction ratio, in (0, 1) [-].
+    """
+
+    l0: float
+    f_max: float
+    eps_max: float
+    section: InitVar[str] = "muscle"
+
+    def __post_init__(self, section):
+        _positive(section, "l0", self.l0, "m")
+        _positive(section, "f_max", self.f_max, "N")
+        _check_range(f"{section}.eps_max", self.eps_max, 0.0, 1.0, "", lo_open=True,
+                     hi_open=True)
+
+
+@dataclass(frozen=True)
+class Dynamics:
+    """Mobile link dynamics and gravity.
+
+    Attributes
+    ----------
+    inertia : float
+        Inertia of the mobile link about the joint [kg m^2].
+    viscous : float
+        Viscous friction coefficient f_v [N m s/rad].
+    mass : float
+        Mass of the mobile link, for gravity [kg].
+    l_g : float
+        Joint to the link's centre of mass [m].
+    gravity : float
+        Gravitational acceleration; 0 turns gravity off [m/s^2].
+    mount_deg : float
+        Mounting angle φ: 0 = the forearm hangs down at θ = 0, 90 = horizontal [deg].
+    """
+
+    inertia: float
+    viscous: float
+    mass: float
+    l_g: float
+    gravity: float = 9.81
+    mount_deg: float = 0.0
+    section: InitVar[str] = "dynamics"
+
+    def __post_init__(self, section):
+        _positive(section, "inertia", self.inertia, "kg m^2")
+        _positive(section, "viscous", self.viscous, "N m s/rad")
+        _check_range(f"{section}.mass", self.mass, 0.0, None, "kg")
+        _check_range(f"{section}.l_g", self.l_g, 0.0, None, "m")
+        _check_range(f"{section}.gravity", self.gravity, 0.0, None, "m/s^2")
+        _check_range(f"{section}.mount_deg", self.mount_deg, -180.0, 180.0, "deg")
+
+
+@dataclass(frozen=True)
+class Payload:
+    """Tip payload range for robustness studies.
+
+    Attributes
+    ----------
+    mass_max : float
+        Largest tip load considered; 0 means no payload study [kg].
+    distance : float
+        Joint to the payload's position on the forearm [m].
+    """
+
+    mass_max: float = 0.0
+    distance: float = 0.5
+    section: InitVar[str] = "payload"
+
+    def __post_init__(self, section):
+        _check_range(f"{section}.mass_max", self.mass_max, 0.0, None, "kg")
+        _positive(section, "distance", self.distance, "m")
+
+
+@dataclass(frozen=True)
+class TuningDefaults:
+    """Default domain and requirements for the integral-gain tuning.
+
+    Attributes
+    ----------
+    theta_min_deg : float
+        Lower end of the joint range to tune for [deg].
+    theta_max_deg : float
+        Upper end of the joint range to tune for [deg].
+    inertia_max : float
+        Largest inertia the loop must tolerate [kg m^2].
+    gain_margin : float
+        Required gain margin, as a ratio (2 = 6 dB) [-].
+    phase_margin_deg : float
+        Required phase margin [deg].
+    damping_min : float
+        Required damping ratio of the least-damped closed-loop pole [-].
+    decay_rate_min : float
+        Required decay rate, -max Re(pole) [1/s].
+    """
+
+    theta_min_deg: float = 20.0
+    theta_max_deg: float = 140.0
+    inertia_max: float = 0.045
+    gain_margin: float = 2.0
+    phase_margin_deg: float = 30.0
+    damping_min: float = 0.0
+    decay_rate_min: float = 0.0
+    section: InitVar[str] = "tuning"
+
+    def __post_init__(self, section):
+        _check_range(f"{section}.theta_min_deg", self.theta_min_deg, 0.0, 180.0, "deg")
+        _check_range(f"{section}.theta_max_deg", self.theta_max_deg, 0.0, 180.0, "deg")
+        if self.theta_max_deg <= self.theta_min_deg:
+            raise PhysicalRangeError(
+                f"{section}.theta_max_deg={_fmt(self.theta_max_deg)} deg must be larger than "
+                f"{section}.theta_min_deg={_fmt(self.theta_min_deg)} deg")
+        _positive(section, "inertia_max", self.inertia_max, "kg m^2")
+        _check_range(f"{section}.gain_margin", self.gain_margin, 1.0, None, "",
+                     hint="a ratio; 2 is 6 dB")
+        _check_range(f"{section}.phase_margin_deg", self.phase_margin_deg, 0.0, 90.0, "deg",
+                     hi_open=True)
+        _check_range(f"{section}.damping_min", self.damping_min, 0.0, 1.0, "", hi_open=True)
+        _check_range(f"{section}.decay_rate_min", self.decay_rate_min, 0.0, None, "1/s")
+
+
+@dataclass(frozen=True)
+class Controller:
+    """Controller hardware data.
+
+    Attributes
+    ----------
+    p_max_bar : float or None
+        Pressure at u = 1, to convert k_I to bar/(rad s); None if unknown [bar].
+    """
+
+    p_max_bar: float | None = None
+    section: InitVar[str] = "controller"
+
+    def __post_init__(self, section):
+        if self.p_max_bar is not None:
+            _positive(section, "p_max_bar", self.p_max_bar, "bar")
+
+
+_SECTIONS = {
+    "geometry": Geometry,
+    "biceps": Muscle,
+    "triceps": Muscle,
+    "dynamics": Dynamics,
+    "payload": Payload,
+    "tuning": TuningDefaults,
+    "controller": Controller,
+}
+_OPTIONAL_SECTIONS = ("payload", "tuning", "controller")
+_TOP_KEYS = ("preset", "name")
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """A complete, validated parameter set of one actuator.
+
+    Attributes
+    ----------
+    geometry : Geometry
+        Joint geometry.
+    biceps : Muscle
+        The flexor, from A on the arm to B on the forearm.
+    triceps : Muscle
+        The extensor, wrapped around the joint at radius r.
+    dynamics : Dynamics
+        Link inertia, friction and gravity.
+    payload : Payload
+        Tip payload range.
+    tuning : TuningDefaults
+        Defaults for the gain tuning.
+    controller : Controller
+        Controller hardware data.
+    name : str
+        Label of the actuator (preset name or config file).
+    """
+
+    geometry: Geometry
+    biceps: Muscle
+    triceps: Muscle
+    dynamics: Dynamics
+    payload: Payload = field(default_factory=Payload)
+    tuning: TuningDefaults = field(default_factory=TuningDefaults)
+    controller: Controller = field(default_factory=Controller)
+    name: str = "custom"
+
+    def __post_init__(self):
+        reach = self.geometry.a + self.geometry.b
+        if self.biceps.l0 > reach:
+            raise PhysicalRangeError(
+                f"biceps.l0={_fmt(self.biceps.l0)} m must not exceed geometry.a + geometry.b = "
+                f"{_fmt(reach)} m (the muscle must fit between A and B at full extension)")
+
+    def vector(self, *, payload_mass=0.0):
+        """The numeric parameter vector, ordered as ``PARAM_NAMES``.
+
+        Parameters
+        ----------
+        payload_mass : float
+            Tip load carried [kg].
+
+        Returns
+        -------
+        p : ndarray, shape (len(PARAM_NAMES),)
+        """
+        g, bi, tr, dy, pl = self.geometry, self.biceps, self.triceps, self.dynamics, self.payload
+        return np.array([
+            g.a, g.b, g.r,
+            bi.l0, bi.f_max, bi.eps_max,
+            tr.l0, tr.f_max, tr.eps_max,
+            dy.inertia, dy.viscous, dy.mass, dy.l_g, dy.gravity, math.radians(dy.mount_deg),
+            payload_mass, pl.distance,
+        ], dtype=float)
+
+    def to_dict(self):
+        """The parameter set as nested plain dicts, in the TOML schema (``name`` included)."""
+        out = {"name": self.name}
+        for section in _SECTIONS:
+            obj = getattr(self, section)
+            out[section] = {f.name: getattr(obj, f.name) for f in fields(obj)
+                            if getattr(obj, f.name) is not None}
+        return out
+
+
+_PAPER = "Bonnaud et al. 2015"
+_MASS_NOTE = "link mass 0.5 kg at l_g 0.25 m assumed (the paper gives none)"
+_PAYLOAD_NOTE = "tip loads to 0.8 kg at 0.474 m (+100 % inertia per 0.2 kg, as in the paper)"
+
+
+def _paper_dict(b):
+    muscle = {"l0": 0.5, "f_max": 1000.0, "eps_max": 0.25}
+    return {
+        "geometry": {"a": 0.5, "b": b, "r": 0.025},
+        "biceps": dict(muscle),
+        "triceps": dict(muscle),
+        "dynamics": {"inertia": 0.045, "viscous": 100.0, "mass": 0.5, "l_g": 0.25,
+                     "gravity": 9.81, "mount_deg": 0.0},
+        "payload": {"mass_max": 0.8, "distance": 0.474},
+        "tuning": {"theta_min_deg": 20.0, "theta_max_deg": 140.0, "inertia_max": 0.045,
+                   "gain_margin": 2.0, "phase_margin_deg": 30.0},
+    }
+
+
+def _rig_dict():
+    d = _paper_dict(0.07)
+    d["triceps"] = {"l0": 0.33, "f_max": 2000.0, "eps_max": 0.25}
+    return d
+
+
+#: Named presets: name -> (one-line description, parameter dict in the TOML schema).
+PRESETS = {
+    "bonnaud2015-fig4": (
+        f"{_PAPER} Fig. 4: identical muscles l0 0.5 m, 1000 N, eps_max 0.25; a 0.5 m, b 0.05 m, "
+        f"r 0.025 m; I 0.045 kg m^2, f_v 100 N m s/rad; {_MASS_NOTE}",
+        _paper_dict(0.05)),
+    "bonnaud2015-fig6": (
+        f"{_PAPER} Fig. 6 (the default): as Fig. 4 but b = 0.14a = 0.07 m; {_MASS_NOTE}; "
+        f"{_PAYLOAD_NOTE}",
+        _paper_dict(0.07)),
+    "bonnaud2015-rig": (
+        f"{_PAPER} test rig: biceps l0 0.50 m 1000 N, two lateral triceps l0 0.33 m taken as one "
+        f"of 2000 N; geometry and dynamics of Fig. 6; {_MASS_NOTE}",
+        _rig_dict()),
+}
+DEFAULT_PRESET = "bonnaud2015-fig6"
+
+
+def preset_descriptions():
+    """List of ``(name, description)`` for every preset."""
+    return [(name, desc) for name, (desc, _) in PRESETS.items()]
+
+
+def _did_you_mean(word, options):
+    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
+    return f"; did you mean '{close[0]}'?" if close else f"; allowed: {', '.join(options)}"
+
+
+def _preset_dict(name):
+    if not isinstance(name, str) or name not in PRESETS:
+        raise ConfigError(f"preset={name!r} is not a known preset{_did_you_mean(str(name), PRESETS)}")
+    desc, data = PRESETS[name]
+    return {k: dict(v) for k, v in data.items()}
+
+
+def preset(name=DEFAULT_PRESET):
+    """The parameter set of a named preset.
+
+    Parameters
+    ----------
+    name : str
+        One of ``PRESETS``.
+
+    Returns
+    -------
+    ActuatorParams
+    """
+    return params_from_dict(_preset_dict(name), name=name)
+
+
+def _merge(base, doc, origin):
+    """Merge a TOML-like document into a base dict of sections, checking names and types."""
+    out = {k: dict(v) for k, v in base.items()}
+    for key, value in doc.items():
+        if key in _TOP_KEYS:
+            continue
+        if key not in _SECTIONS:
+            raise ConfigError(f"{origin}: unknown section [{key}]"
+                              f"{_did_you_mean(key, list(_SECTIONS) + list(_TOP_KEYS))}")
+        if not isinstance(value, dict):
+            raise ConfigError(f"{origin}: '{key}' must be a section [{key}], got {value!r}")
+        allowed = [f.name for f in fields(_SECTIONS[key])]
+        section = out.setdefault(key, {})
+        for sub, v in value.items():
+            if sub not in allowed:
+                raise ConfigError(f"{origin}: unknown key {key}.{sub}{_did_you_mean(sub, allowed)}")
+            section[sub] = _as_number(f"{key}.{sub}", v)
+    return out
+
+
+def _as_number(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{name}={value!r} must be a number, got {type(value).__name__}")
+    return float(value)
+
+
+def params_from_dict(doc, *, name=None, origin="config"):
+    """Build validated parameters from a dict in the TOML schema.
+
+    Parameters
+    ----------
+    doc : dict
+        Sections ``geometry``, ``biceps``, ``triceps``, ``dynamics`` (required unless a
+        ``preset`` key supplies them), ``payload``, ``tuning``, ``controller`` (optional),
+        and optional top-level ``preset`` and ``name``.
+    name : str, optional
+        Label of the actuator; defaults to the document's ``name``, else its preset.
+    origin : str
+        Where the document came from, for messages.
+
+    Returns
+    -------
+    ActuatorParams
+
+    Raises
+    ------
+    ConfigError
+        Unknown sections or keys, wrong types, a missing section or key.
+    PhysicalRangeError
+        A value outside its admissible range.
+    """
+    if not isinstance(doc, dict):
+        raise ConfigError(f"{origin}: expected a table of sections, got {type(doc).__name__}")
+    base = {}
+    if "preset" in doc:
+        base = _preset_dict(doc["preset"])
+    if "name" in doc and not isinstance(doc["name"], str):
+        raise ConfigError(f"{origin}: name={doc['name']!r} must be a string")
+    merged = _merge(base, doc, origin)
+    label = name or doc.get("name") or doc.get("preset") or "custom"
+    parts = {}
+    for section, cls in _SECTIONS.items():
+        values = merged.get(section)
+        if values is None:
+            if section in _OPTIONAL_SECTIONS:
+                parts[section] = cls(section=section)
+                continue
+            raise ConfigError(f"{origin}: section [{section}] is missing (or start from a preset, "
+                              f"e.g. preset = \"{DEFAULT_PRESET}\")")
+        required = [f.name for f in fields(cls) if f.default is dataclasses.MISSING
+                    and f.default_factory is dataclasses.MISSING]
+        missing = [k for k in required if k not in values]
+        if missing:
+            raise ConfigError(f"{origin}: key {section}.{missing[0]} is missing")
+        parts[section] = cls(**values, section=section)
+    return ActuatorParams(**parts, name=label)
+
+
+def load_config(path, overrides=()):
+    """Read a TOML config file, apply ``section.key=value`` overrides and validate.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The TOML file.
+    overrides : sequence of str
+        Overrides such as ``"dynamics.viscous=0.5"``.
+
+    Returns
+    -------
+    ActuatorParams
+
+    Raises
+    ------
+    ConfigError
+        An unreadable or malformed file, unknown keys, wrong types.
+    PhysicalRangeError
+        A value outside its admissible range.
+    """
+    try:
+        with open(path, "rb") as fh:
+            doc = tomllib.load(fh)
+    except OSError as err:
+        raise ConfigError(f"--config {path}: cannot read the file ({err.strerror})") from err
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
+        raise ConfigError(f"--config {path}: not valid TOML ({err})") from err
+    doc = _overridden(doc, overrides)
+    return params_from_dict(doc, name=doc.get("name") or str(path), origin=str(path))
+
+
+def _overridden(doc, overrides):
+    doc = {k: (dict(v) if isinstance(v, dict) else v) for k, v in doc.items()}
+    for item in overrides:
+        key, value = _parse_override(item)
+        if "." in key:
+            section, sub = key.split(".", 1)
+            if section not in _SECTIONS:
+                raise ConfigError(f"--set {item}: unknown section '{section}'"
+                                  f"{_did_you_mean(section, _SECTIONS)}")
+            allowed = [f.name for f in fields(_SECTIONS[section])]
+            if sub not in allowed:
+                raise ConfigError(f"--set {item}: unknown key {section}.{sub}"
+                                  f"{_did_you_mean(sub, allowed)}")
+            target = doc.setdefault(section, {})
+            if not isinstance(target, dict):
+                raise ConfigError(f"--set {item}: '{section}' is not a section")
+            target[sub] = value
+        elif key in _TOP_KEYS:
+            doc[key] = value
+        else:
+            raise ConfigError(f"--set {item}: expected section.key=value"
+                              f"{_did_you_mean(key, list(_TOP_KEYS))}")
+    return doc
+
+
+def _parse_override(item):
+    if "=" not in item:
+        raise ConfigError(f"--set {item!r}: expected section.key=value, "
+                          f"e.g. --set dynamics.viscous=0.5")
+    key, text = (s.strip() for s in item.split("=", 1))
+    if not key or not text:
+        raise ConfigError(f"--set {item!r}: expected section.key=value, "
+                          f"e.g. --set dynamics.viscous=0.5")
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text
+    return key, value
+
+
+def apply_overrides(params, overrides):
+    """A copy of ``params`` with ``section.key=value`` overrides applied and re-validated.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The base parameter set.
+    overrides : sequence of str
+        Overrides such as ``"dynamics.viscous=0.5"``.
+
+    Returns
+    -------
+    ActuatorParams
+    """
+    if not overrides:
+        return params
+    doc = _overridden(params.to_dict(), overrides)
+    return params_from_dict(doc, origin="--set")
+
+
+def resolve_params(preset_name=None, config=None, overrides=()):
+    """Parameters from a preset name or a config file (not both), with overrides.
+
+    Parameters
+    ----------
+    preset_name : str, optional
+        A preset name; the default preset when neither this nor ``config`` is given.
+    config : str or os.PathLike, optional
+        A TOML config file.
+    overrides : sequence of str
+        ``section.key=value`` overrides.
+
+    Returns
+    -------
+    ActuatorParams
+    """
+    if preset_name is not None and config is not None:
+        raise ConfigError("give either --preset or --config, not both "
+                          "(a config may start from a preset with preset = \"...\")")
+    if config is not None:
+        return load_config(config, overrides)
+    name = DEFAULT_PRESET if preset_name is None else preset_name
+    doc = _overridden(_preset_dict(name), overrides)
+    return params_from_dict(doc, name=doc.get("name") or name, origin=f"preset {name}")
+
+
+def _toml_value(v):
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    return repr(float(v))
+
+
+_UNITS = {
+    "a": "m", "b": "m", "r": "m", "l0": "m", "f_max": "N", "eps_max": "-",
+    "inertia": "kg m^2", "viscous": "N m s/rad", "mass": "kg", "l_g": "m", "gravity": "m/s^2",
+    "mount_deg": "deg", "mass_max": "kg", "distance": "m", "theta_min_deg": "deg",
+    "theta_max_deg": "deg", "inertia_max": "kg m^2", "gain_margin": "ratio",
+    "phase_margin_deg": "deg", "damping_min": "-", "decay_rate_min": "1/s", "p_max_bar": "bar",
+}
+
+
+def to_toml(params):
+    """The parameter set as a TOML document that ``load_config`` reads back unchanged.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The parameter set.
+
+    Returns
+    -------
+    str
+    """
+    d = params.to_dict()
+    lines = [f"name = {_toml_value(d.pop('name'))}"]
+    for section, values in d.items():
+        if not values:
+            continue
+        lines += ["", f"[{section}]"]
+        width = max(len(k) for k in values)
+        for key, value in values.items():
+            text = f"{key.ljust(width)} = {_toml_value(value)}"
+            lines.append(f"{text.ljust(36)}  # {_UNITS[key]}")
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,188 @@
+"""Reachable joint range and open-loop equilibria of the static torque (MODEL.md §Static torque)."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .errors import _check_range
+from .model import build_actuator_model
+
+__all__ = ["ReachableRange", "reachable_range", "Equilibria", "open_loop_equilibria",
+           "check_theta"]
+
+
+@dataclass(frozen=True)
+class ReachableRange:
+    """The joint range the muscles can reach.
+
+    Attributes
+    ----------
+    theta_max : float
+        Largest reachable angle [rad]; the range is (0, theta_max].
+    limited_by : str
+        ``"biceps"`` (fully contracted, ε_b = ε_max,b), ``"triceps"`` (fully stretched,
+        ε_t = 0) or ``"geometry"`` (θ = 180°, the links fold onto each other).
+    theta_biceps : float
+        Angle at which the biceps is fully contracted; π if it never is within 180° [rad].
+    theta_triceps : float
+        Angle at which the triceps reaches ε_t = 0 [rad].
+    """
+
+    theta_max: float
+    limited_by: str
+    theta_biceps: float
+    theta_triceps: float
+
+    @property
+    def theta_max_deg(self):
+        """Largest reachable angle [deg]."""
+        return math.degrees(self.theta_max)
+
+
+def reachable_range(params):
+    """Largest θ with ε_b(θ) <= ε_max,b and ε_t(θ) >= 0, and which limit binds.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    ReachableRange
+
+    Notes
+    -----
+    ε_b = ε_max,b means L(θ) = a + b - l0_b ε_max,b, so
+    cos θ_b = ((a + b - l0_b ε_max,b)² - a² - b²) / (2ab); ε_t = 0 at θ_t = ε_max,t l0_t / r.
+
+    Examples
+    --------
+    >>> from symbolic import preset
+    >>> rr = reachable_range(preset("bonnaud2015-fig6"))
+    >>> round(rr.theta_max_deg, 1), rr.limited_by
+    (144.3, 'biceps')
+    """
+    g, bi, tr = params.geometry, params.biceps, params.triceps
+    length = g.a + g.b - bi.l0 * bi.eps_max
+    cos_b = (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b)
+    theta_b = math.acos(cos_b) if cos_b > -1.0 else math.pi
+    theta_t = tr.eps_max * tr.l0 / g.r
+    candidates = [(theta_t, "triceps"), (math.pi, "geometry")]
+    if cos_b > -1.0:
+        candidates.insert(0, (theta_b, "biceps"))
+    theta_max, limited_by = min(candidates, key=lambda c: c[0])
+    return ReachableRange(theta_max, limited_by, theta_b, theta_t)
+
+
+def check_theta(name, theta_deg, params):
+    """Check joint angles [deg] against the reachable range (0, θ_max]; returns them [rad].
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message, e.g. ``"theta_deg"``.
+    theta_deg : float or array_like
+        Joint angles [deg].
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    theta : ndarray
+        The angles [rad].
+    """
+    rr = reachable_range(params)
+    hint = f"{rr.limited_by} limit; at 0 deg f(0) = 0 and nothing is defined"
+    checked = _check_range(name, theta_deg, 0.0, round(rr.theta_max_deg, 9), "deg",
+                           lo_open=True, what="the reachable range", hint=hint)
+    return np.deg2rad(np.atleast_1d(checked))
+
+
+@dataclass(frozen=True)
+class Equilibria:
+    """Open-loop equilibria f(θ)u + g(θ) = 0 of the static torque (no gravity).
+
+    Attributes
+    ----------
+    u : ndarray, shape (n,)
+        Activations [-].
+    theta_eq : ndarray, shape (n,)
+        Equilibrium angles [rad].
+    where : tuple of str
+        ``"interior"`` (a root in (0, θ_max)), ``"full-extension"`` (the torque is negative
+        on the whole range: the joint rests at θ = 0) or ``"range-limit"`` (still positive
+        at θ_max: the joint rests against its limit).
+    """
+
+    u: np.ndarray
+    theta_eq: np.ndarray
+    where: tuple
+
+    @property
+    def theta_eq_deg(self):
+        """Equilibrium angles [deg]."""
+        return np.rad2deg(self.theta_eq)
+
+
+def _bisect(fun, lo, hi, n_iter=60):
+    """Vectorised bisection for roots of ``fun`` with fun(lo) > 0 >= fun(hi)."""
+    lo, hi = lo.copy(), hi.copy()
+    for _ in range(n_iter):
+        mid = 0.5 * (lo + hi)
+        positive = fun(mid) > 0
+        lo = np.where(positive, mid, lo)
+        hi = np.where(positive, hi, mid)
+    return 0.5 * (lo + hi)
+
+
+def open_loop_equilibria(params, u, *, n_grid=512):
+    """Equilibrium angle θ_eq(u) of the static torque for constant activations.
+
+    The torque is sampled on a grid of (0, θ_max] to bracket its first sign change from
+    positive to negative, which is then refined by bisection to machine precision.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+    u : float or array_like
+        Activations, each in [0, 1] [-].
+    n_grid : int
+        Grid points used to bracket the root.
+
+    Returns
+    -------
+    Equilibria
+    """
+    u = np.atleast_1d(_check_range("u", u, 0.0, 1.0, "", what="the activation range"))
+    model = build_actuator_model()
+    theta_max = reachable_range(params).theta_max
+    grid = np.linspace(theta_max / n_grid, theta_max, n_grid)
+    p = params.vector()
+    torque = model.evaluate("torque", np.tile(grid, u.size), p,
+                            u=np.repeat(u, n_grid)).reshape(u.size, n_grid)
+    theta_eq = np.zeros(u.size)
+    where = []
+    lo = np.zeros(u.size)
+    hi = np.zeros(u.size)
+    interior = np.zeros(u.size, dtype=bool)
+    for k in range(u.size):
+        if torque[k, 0] <= 0:
+            where.append("full-extension")
+            continue
+        negative = np.flatnonzero(torque[k] <= 0)
+        if negative.size == 0:
+            where.append("range-limit")
+            theta_eq[k] = theta_max
+            continue
+        j = negative[0]
+        lo[k], hi[k] = grid[j - 1], grid[j]
+        interior[k] = True
+        where.append("interior")
+    if interior.any():
+        uu = u[interior]
+        theta_eq[interior] = _bisect(lambda th: model.evaluate("torque", th, p, u=uu),
+                                     lo[interior], hi[interior])
+    return Equilibria(u, theta_eq, tuple(where))

@@ -1,0 +1,3 @@
+"""kitune.tuning: numbers from the model — python-control analysis, maps, tuning, simulation."""
+
+__all__ = []

@@ -25,7 +25,10 @@ def random_points(n, rng):
         P[:, col[name]] *= rng.uniform(0.7, 1.3, n)
     P[:, col["l0_b"]] = np.minimum(P[:, col["a"]], P[:, col["a"]] + P[:, col["b"]])
     P[:, col["l0_t"]] *= rng.uniform(0.6, 1.0, n)
-    theta = rng.uniform(np.deg2rad(10.0), np.deg2rad(120.0), n)
+    a, b, l0, eps = (P[:, col[k]] for k in ("a", "b", "l0_b", "eps_max_b"))
+    cos_max = ((a + b - l0 * eps) ** 2 - a**2 - b**2) / (2 * a * b)
+    theta_max = np.arccos(np.clip(cos_max, -1.0, 1.0))  # biceps fully contracted
+    theta = rng.uniform(0.05, 0.95, n) * theta_max
     return theta, np.ascontiguousarray(P)
 
 
@@ -69,15 +72,23 @@ def main():
     model = build_actuator_model()
     lamb = sympy_lambdified()
 
+    t0 = time.perf_counter()
+    model.evaluate(["stiffness", "k_lim"], theta, P)
+    t_first = time.perf_counter() - t0
     t_k, out_k = best_of(lambda: model.evaluate(["stiffness", "k_lim"], theta, P), args.repeat)
+    t_i, _ = best_of(lambda: model.evaluate(["stiffness", "k_lim"], theta, P, jit=False),
+                     args.repeat)
     t_n, out_n = best_of(lambda: lamb(theta, P), args.repeat)
     err = max(np.max(np.abs(out_k["stiffness"] - out_n[0]) / np.abs(out_n[0])),
               np.max(np.abs(out_k["k_lim"] - out_n[1]) / np.abs(out_n[1])))
     print(f"points: {args.n}")
-    print(f"kitune evaluate (stiffness, k_lim): {t_k:.3f} s")
+    print(f"kitune evaluate (stiffness, k_lim): {t_k:.3f} s "
+          f"(first call, with the one-off C compilation: {t_first:.3f} s; "
+          f"interpreted, jit=False: {t_i:.3f} s)")
     print(f"sympy-lambdified numpy (cse=True):  {t_n:.3f} s")
     print(f"max relative difference: {err:.2e}")
-    print(f"ratio kitune/numpy: {t_k / t_n:.2f}  (target <= 1.0)")
+    print(f"ratio kitune/numpy: {t_k / t_n:.2f}  (target <= 1.0); first call "
+          f"{t_first / t_n:.2f}, interpreted {t_i / t_n:.2f}")
 
     t_cli = wall([sys.executable, "-m", "reports", "model", "--theta-deg", "20,60,100"])
     t_ca = wall([sys.executable, "-c", "import casadi"])

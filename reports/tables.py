@@ -6,7 +6,19 @@ __all__ = ["format_table", "format_number"]
 
 
 def format_number(value, digits=6):
-    """A number in at most ``digits`` significant digits; integers and strings unchanged."""
+    """A cell's text: numbers in at most ``digits`` significant digits.
+
+    Parameters
+    ----------
+    value : object
+        A number (any unit), str, bool or None.
+    digits : int
+        Significant digits for floats.
+
+    Returns
+    -------
+    str
+    """
     if isinstance(value, str):
         return value
     if isinstance(value, bool):

@@ -36,9 +36,18 @@ def closed_loop_rhs(x, theta_ref, k_i, f, g, tau_g, inertia, viscous, tau_ext=0)
 
 
 def characteristic_coefficients(jac):
-    """Monic characteristic coefficients (a2, a1, a0) of a 3×3 matrix: s³ + a2 s² + a1 s + a0.
+    """Monic characteristic coefficients of a 3×3 matrix: s³ + a2 s² + a1 s + a0.
 
-    a2 = -trace(J), a1 = sum of the principal 2×2 minors, a0 = -det(J).
+    Parameters
+    ----------
+    jac : casadi.SX, shape (3, 3)
+        The closed-loop Jacobian.
+
+    Returns
+    -------
+    a2, a1, a0 : casadi.SX
+        a2 = -trace(J) [1/s], a1 = the sum of the principal 2×2 minors [1/s²],
+        a0 = -det(J) [1/s³].
     """
     a2 = -ca.trace(jac)
     a1 = (jac[0, 0] * jac[1, 1] - jac[0, 1] * jac[1, 0]

@@ -10,7 +10,7 @@ __all__ = ["muscle_forces", "joint_torque", "affine_split", "stiffness", "gravit
 
 
 def muscle_forces(theta, u, p):
-    """Biceps and triceps forces (F_b, F_t) [N] for activation u (biceps u, triceps 1 - u).
+    """Biceps and triceps forces for activation u (biceps u, triceps 1 - u).
 
     Parameters
     ----------
@@ -20,6 +20,11 @@ def muscle_forces(theta, u, p):
         Normalised activation of the biceps [-].
     p : dict of casadi.SX
         Named parameter symbols (see ``symbolic.params.PARAM_NAMES``).
+
+    Returns
+    -------
+    f_b, f_t : casadi.SX
+        Biceps and triceps forces [N].
     """
     eb = eps_biceps(shortening(theta, p["a"], p["b"]), p["l0_b"])
     et = eps_triceps(theta, p["r"], p["l0_t"], p["eps_max_t"])
@@ -29,7 +34,22 @@ def muscle_forces(theta, u, p):
 
 
 def joint_torque(theta, u, p):
-    """Static muscle torque T = d(θ) F_b - r F_t [N m] (no gravity)."""
+    """Static muscle torque T = d(θ) F_b - r F_t (no gravity).
+
+    Parameters
+    ----------
+    theta : casadi.SX
+        Joint angle [rad].
+    u : casadi.SX
+        Normalised activation of the biceps [-].
+    p : dict of casadi.SX
+        Named parameter symbols.
+
+    Returns
+    -------
+    casadi.SX
+        Torque [N m], positive in flexion.
+    """
     f_b, f_t = muscle_forces(theta, u, p)
     return moment_arm(theta, p["a"], p["b"]) * f_b - p["r"] * f_t
 
@@ -55,16 +75,53 @@ def affine_split(torque, u):
 
 
 def stiffness(f, df, g, dg):
-    """Joint stiffness S = f'·g/f - g' at the static equilibrium [N m/rad] (paper eq. 6)."""
+    """Joint stiffness at the static equilibrium, S = f'·g/f - g' (paper eq. 6).
+
+    Parameters
+    ----------
+    f, g : casadi.SX
+        Torque gain and bias [N m].
+    df, dg : casadi.SX
+        Their derivatives with respect to θ, from AD [N m/rad].
+
+    Returns
+    -------
+    casadi.SX
+        S [N m/rad].
+    """
     return df * g / f - dg
 
 
 def total_inertia(p):
-    """Link inertia plus the tip payload's m·l_p² [kg m²]."""
+    """Link inertia plus the tip payload's m·l_p².
+
+    Parameters
+    ----------
+    p : dict of casadi.SX
+        Named parameter symbols.
+
+    Returns
+    -------
+    casadi.SX
+        Inertia about the joint [kg m²].
+    """
     return p["inertia"] + p["payload_mass"] * p["payload_distance"] ** 2
 
 
 def gravity_torque(theta, p):
-    """Gravity torque τ_g = -(M l_G + m l_p) g sin(θ + φ) [N m]."""
+    """Gravity torque τ_g = -(M l_G + m l_p) g sin(θ + φ).
+
+    Parameters
+    ----------
+    theta : casadi.SX
+        Joint angle [rad].
+    p : dict of casadi.SX
+        Named parameter symbols (link mass and l_G, payload, gravity, mount angle φ).
+
+    Returns
+    -------
+    casadi.SX
+        τ_g [N m].
+    """
     moment = p["mass"] * p["l_g"] + p["payload_mass"] * p["payload_distance"]
     return -moment * p["gravity"] * ca.sin(theta + p["mount"])

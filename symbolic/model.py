@@ -53,7 +53,7 @@ def param_matrix(params, n, **columns):
     n : int
         Number of rows (points).
     **columns : array_like
-        Per-point values of entries named in ``PARAM_NAMES``, e.g. ``inertia=I_grid``.
+        Per-point values of entries named in ``PARAM_NAMES``, e.g. ``inertia=I_grid`` [SI].
 
     Returns
     -------
@@ -150,7 +150,8 @@ class ActuatorModel:
         theta : array_like, shape (n,) or scalar
             Joint angles [rad].
         params : ActuatorParams or array_like, shape (n_p,) or (n, n_p)
-            One parameter set for all points, or one row per point (``param_matrix``).
+            One parameter set for all points, or one row per point (``param_matrix``),
+            in the units of ``PARAM_NAMES`` [SI].
         u : float or array_like, shape (n,)
             Biceps activation, for ``torque`` and the muscle forces [-].
         k_i : float or array_like, shape (n,)

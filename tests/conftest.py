@@ -1,0 +1,31 @@
+"""Shared fixtures: the model built once per session, the default parameters, Agg backend."""
+
+import os
+
+os.environ.setdefault("MPLBACKEND", "Agg")
+
+import pytest  # noqa: E402
+from hypothesis import settings  # noqa: E402
+
+from symbolic import build_actuator_model, preset  # noqa: E402
+
+settings.register_profile("kitune", deadline=None, print_blob=True)
+settings.load_profile("kitune")
+
+
+@pytest.fixture(scope="session")
+def model():
+    return build_actuator_model()
+
+
+@pytest.fixture(scope="session")
+def params():
+    return preset("bonnaud2015-fig6")
+
+
+@pytest.fixture(autouse=True)
+def _close_figures():
+    yield
+    import sys
+    if "matplotlib.pyplot" in sys.modules:
+        sys.modules["matplotlib.pyplot"].close("all")

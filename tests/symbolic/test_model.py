@@ -1,0 +1,247 @@
+"""The CasADi model: AD derivatives, Jacobian, cubic, Routh bound, vectorised evaluation."""
+
+import shutil
+
+import numpy as np
+import pytest
+import sympy as sp
+from hypothesis import given, settings
+
+from symbolic import ModelFrozenError, param_matrix, preset
+from symbolic.statics import reachable_range
+from tests.strategies import actuators, angle_grid, operating_points
+
+ANGLES_DEG = [5.0, 30.0, 60.0, 90.0, 110.0, 140.0]
+PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
+
+
+def _sympy_model():
+    """f, g, f', g', S and gravity terms typed from MODEL.md and differentiated by sympy."""
+    th = sp.Symbol("theta")
+    names = "a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t mass l_g gravity mount " \
+            "payload_mass payload_distance"
+    a, b, r, l0b, fb, eb, l0t, ft, et, M, lg, grav, phi, m, lp = sp.symbols(names)
+    L = sp.sqrt(a**2 + b**2 + 2 * a * b * sp.cos(th))
+    d = a * b * sp.sin(th) / L
+    f = fb * d * (1 - (a + b - L) / (l0b * eb)) + ft * r**2 * th / (l0t * et)
+    g = -ft * r**2 * th / (l0t * et)
+    tau = -(M * lg + m * lp) * grav * sp.sin(th + phi)
+    df, dg, dtau = sp.diff(f, th), sp.diff(g, th), sp.diff(tau, th)
+    S = df * g / f - dg
+    S_eff = S + df * tau / f - dtau
+    args = [th] + [sp.Symbol(n) for n in names.split()]
+    fn = sp.lambdify(args, [f, g, df, dg, S, S_eff], "numpy")
+    return fn, names.split()
+
+
+SYMPY_MODEL, SYMPY_ARGS = _sympy_model()
+
+
+def _sympy_values(params, theta):
+    p = dict(zip(("a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t inertia viscous mass "
+                  "l_g gravity mount payload_mass payload_distance").split(), params.vector()))
+    return dict(zip(["f", "g", "df", "dg", "stiffness", "stiffness_eff"],
+                    SYMPY_MODEL(theta, *(p[n] for n in SYMPY_ARGS))))
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_ad_derivatives_match_sympy_on_presets(model, name):
+    params = preset(name)
+    theta = np.array(angle_grid(params, 40))
+    ours = model.evaluate(["f", "g", "df", "dg", "stiffness", "stiffness_eff"], theta, params)
+    ref = _sympy_values(params, theta)
+    for key in ours:
+        # sympy's derivative of the same formulas: agreement to rounding (1e-10 relative)
+        np.testing.assert_allclose(ours[key], ref[key], rtol=1e-10, atol=1e-12, err_msg=key)
+
+
+@settings(max_examples=60)
+@given(operating_points())
+def test_ad_derivatives_match_sympy_random(model, point):
+    params, theta = point
+    ours = model.evaluate(["f", "g", "df", "dg", "stiffness", "stiffness_eff"], theta, params)
+    ref = _sympy_values(params, theta)
+    scale = abs(ref["f"]) + abs(ref["g"]) + abs(ref["df"])
+    for key in ("f", "g", "df", "dg"):
+        assert abs(ours[key][0] - ref[key]) <= 1e-10 * scale, key
+    for key in ("stiffness", "stiffness_eff"):
+        np.testing.assert_allclose(ours[key][0], ref[key], rtol=1e-8,
+                                   atol=1e-10 * (abs(ref["stiffness"]) + scale), err_msg=key)
+
+
+@settings(max_examples=60)
+@given(operating_points())
+def test_ad_derivatives_match_central_differences(model, point):
+    params, theta = point
+    h = 1e-6
+    fg = model.evaluate(["f", "g"], np.array([theta - h, theta + h]), params)
+    ours = model.evaluate(["f", "g", "df", "dg"], theta, params)
+    for key, dkey in (("f", "df"), ("g", "dg")):
+        fd = (fg[key][1] - fg[key][0]) / (2 * h)
+        # truncation ~h², rounding ~1e-16·|f|/h: 1e-7 relative to the function's scale
+        scale = abs(ours["f"][0]) + abs(ours[dkey][0]) + 1e-3
+        assert abs(ours[dkey][0] - fd) <= 1e-7 * scale, dkey
+
+
+@pytest.mark.parametrize("theta_deg", ANGLES_DEG, ids=lambda a: f"theta={a:g}deg")
+def test_jacobian_matches_central_differences(model, params, theta_deg):
+    theta = np.deg2rad(theta_deg)
+    k_i = 7.0
+    p = params.vector()
+    rhs = model.functions["rhs"]
+    u_eq = model.evaluate("u_eq_gravity", theta, params)[0]
+    x0 = np.array([theta, 0.0, u_eq])
+    jac = model.evaluate("jacobian", theta, params, k_i=k_i)[0]
+    h = 5e-7
+    fd = np.empty((3, 3))
+    for j in range(3):
+        dx = np.zeros(3)
+        dx[j] = h
+        plus = rhs(x0 + dx, theta, k_i, p, 0.0).full().ravel()
+        minus = rhs(x0 - dx, theta, k_i, p, 0.0).full().ravel()
+        fd[:, j] = (plus - minus) / (2 * h)
+    np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-6 * np.abs(jac).max())
+
+
+def test_equilibrium_is_a_rest_point(model, params):
+    theta = np.deg2rad(np.array(ANGLES_DEG))
+    u_eq = model.evaluate("u_eq_gravity", theta, params)
+    rhs = model.functions["rhs"]
+    for th, u in zip(theta, u_eq):
+        xdot = rhs([th, 0.0, u], th, 3.0, params.vector(), 0.0).full().ravel()
+        np.testing.assert_allclose(xdot, 0.0, atol=1e-12)
+
+
+@settings(max_examples=60)
+@given(operating_points(), )
+def test_coefficients_are_the_normalised_cubic(model, point):
+    params, theta = point
+    k_i = 5.0
+    v = model.evaluate(["coeffs", "inertia_total", "stiffness_eff", "f"], theta, params, k_i=k_i)
+    inertia = v["inertia_total"][0]
+    expected = np.array([params.dynamics.viscous, v["stiffness_eff"][0], k_i * v["f"][0]]) / inertia
+    np.testing.assert_allclose(v["coeffs"][0, :, 0], expected, rtol=1e-9,
+                               atol=1e-9 * np.abs(expected).max())
+
+
+@settings(max_examples=60)
+@given(operating_points())
+def test_jacobian_eigenvalues_are_the_cubic_roots(model, point):
+    params, theta = point
+    k_i = 3.0
+    v = model.evaluate(["jacobian", "coeffs"], theta, params, k_i=k_i)
+    eig = np.sort_complex(np.linalg.eigvals(v["jacobian"][0]))
+    roots = np.sort_complex(np.roots(np.r_[1.0, v["coeffs"][0, :, 0]]))
+    scale = np.abs(roots).max()
+    np.testing.assert_allclose(eig, roots, atol=1e-7 * scale)
+
+
+@settings(max_examples=100)
+@given(operating_points())
+def test_routh_bound_separates_stable_from_unstable(model, point):
+    params, theta = point
+    k_lim = model.evaluate("k_lim_gravity", theta, params)[0]
+    if k_lim <= 0:  # no positive gain stabilises: every k_I leaves a pole in the right half
+        for k_i in (1e-3, 1.0, 1e3):
+            jac = model.evaluate("jacobian", theta, params, k_i=k_i)[0]
+            assert np.linalg.eigvals(jac).real.max() >= -1e-12
+        return
+    for factor, stable in ((0.99, True), (1.01, False)):
+        jac = model.evaluate("jacobian", theta, params, k_i=factor * k_lim)[0]
+        re_max = np.linalg.eigvals(jac).real.max()
+        assert (re_max < 0) == stable, (factor, re_max)
+
+
+@settings(max_examples=40)
+@given(actuators(gravity=0.0))
+def test_k_lim_without_gravity_matches_formula(model, params):
+    theta = np.array(angle_grid(params, 10))
+    v = model.evaluate(["k_lim", "k_lim_gravity", "stiffness", "f", "inertia_total"], theta, params)
+    formula = params.dynamics.viscous * v["stiffness"] / (v["inertia_total"] * v["f"])
+    np.testing.assert_allclose(v["k_lim"], formula, rtol=1e-9)
+    np.testing.assert_allclose(v["k_lim_gravity"], v["k_lim"], rtol=1e-12)
+
+
+def test_torque_is_affine_in_u(model, params):
+    theta = np.deg2rad(np.linspace(10, 140, 14))
+    v = model.evaluate(["f", "g"], theta, params)
+    for u in (0.0, 0.3, 1.0):
+        torque = model.evaluate("torque", theta, params, u=u)
+        np.testing.assert_allclose(torque, v["f"] * u + v["g"], rtol=1e-12, atol=1e-12)
+
+
+def test_paper_zero_angle(model):
+    for name in PRESETS:
+        v = model.evaluate(["f", "g"], 0.0, preset(name))
+        assert v["f"][0] == 0.0 and v["g"][0] == 0.0
+
+
+def test_paper_fig4_peak_torque(model):
+    params = preset("bonnaud2015-fig4")
+    theta = np.deg2rad(np.linspace(0.0, 180.0, 3601))
+    torque = model.evaluate("torque", theta, params, u=1.0)
+    k = int(np.argmax(torque))
+    assert 30.0 <= torque[k] <= 35.0  # paper Fig. 4: 0-35 N m scale at u = 1
+    assert 60.0 <= np.rad2deg(theta[k]) <= 80.0  # "near 70 deg"
+
+
+def test_gravity_torque_with_mount_and_payload(model, params):
+    # closed form M g l_G sin(θ + φ) with a tip load m at l_p: (M l_G + m l_p) g
+    from dataclasses import replace
+    p = replace(params, dynamics=replace(params.dynamics, mount_deg=90.0))
+    theta = np.deg2rad([30.0, 90.0, 120.0])
+    P = param_matrix(p, 3, payload_mass=0.4)
+    v = model.evaluate(["tau_gravity", "inertia_total"], theta, P)
+    moment = (0.5 * 0.25 + 0.4 * p.payload.distance) * 9.81
+    np.testing.assert_allclose(v["tau_gravity"], -moment * np.cos(theta), atol=1e-12)
+    np.testing.assert_allclose(v["inertia_total"], 0.045 + 0.4 * p.payload.distance**2)
+
+
+@pytest.mark.parametrize("n", [1, 3, 8192, 2 * 8192 + 5])
+def test_vectorised_equals_pointwise_calls(model, n):
+    rng = np.random.default_rng(n)
+    params = preset()
+    theta = rng.uniform(0.1, 2.4, n)
+    P = param_matrix(params, n, inertia=rng.uniform(0.02, 0.2, n), mass=rng.uniform(0, 1, n))
+    got = model.evaluate(["k_lim_gravity", "jacobian"], theta, P, k_i=2.0, jit=False)
+    fk = model.functions["k_lim_gravity"]
+    fj = model.functions["jacobian"]
+    for k in sorted({0, n // 2, n - 1}):
+        assert got["k_lim_gravity"][k] == pytest.approx(float(fk(theta[k], 1.0, 2.0, P[k])),
+                                                        rel=1e-13)
+        np.testing.assert_allclose(got["jacobian"][k], fj(theta[k], 2.0, P[k]).full(),
+                                   rtol=1e-13, atol=1e-13)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="JIT needs gcc on the PATH")
+def test_jit_path_gives_the_interpreted_numbers(model, params):
+    theta = np.linspace(0.1, 2.4, 1000)
+    a = model.evaluate(["stiffness", "k_lim"], theta, params, jit=True)
+    b = model.evaluate(["stiffness", "k_lim"], theta, params, jit=False)
+    for key in a:
+        np.testing.assert_allclose(a[key], b[key], rtol=1e-12)
+
+
+def test_model_is_frozen(model):
+    with pytest.raises(ModelFrozenError):
+        model.functions = {}
+    with pytest.raises(TypeError):
+        model.expressions["f"] = None
+
+
+def test_bad_shapes_are_refused(model, params):
+    with pytest.raises(ValueError, match="params has shape"):
+        model.evaluate("f", [0.1, 0.2], np.ones((2, 4)))
+    with pytest.raises(ValueError, match=r"theta has shape \(2,\); expected a scalar or \(3,\)"):
+        model.evaluate("torque", [0.1, 0.2], params, u=[0.1, 0.2, 0.3])
+
+
+def test_reachable_range_matches_expressions(model):
+    for name in PRESETS:
+        params = preset(name)
+        rr = reachable_range(params)
+        v = model.evaluate(["eps_biceps", "eps_triceps"], rr.theta_max, params)
+        if rr.limited_by == "biceps":
+            assert v["eps_biceps"][0] == pytest.approx(params.biceps.eps_max, rel=1e-12)
+        assert v["eps_biceps"][0] <= params.biceps.eps_max * (1 + 1e-12)
+        assert v["eps_triceps"][0] >= -1e-12

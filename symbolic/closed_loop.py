@@ -1,8 +1,12 @@
 """The joint under single integral action: right-hand side, AD Jacobian, cubic coefficients."""
 
+import math
+
 import casadi as ca
 
-__all__ = ["closed_loop_rhs", "characteristic_coefficients"]
+from .cubic import cubic_roots
+
+__all__ = ["closed_loop_rhs", "characteristic_coefficients", "loop_margins"]
 
 
 def closed_loop_rhs(x, theta_ref, k_i, f, g, tau_g, inertia, viscous, tau_ext=0):
@@ -55,3 +59,67 @@ def characteristic_coefficients(jac):
           + jac[1, 1] * jac[2, 2] - jac[1, 2] * jac[2, 1])
     a0 = -ca.det(jac)
     return a2, a1, a0
+
+
+def loop_margins(a2, a1, b0, k_i):
+    """Closed-form margins and poles of L(s) = k_i b0 / (s (s² + a2 s + a1)).
+
+    Parameters
+    ----------
+    a2, a1 : casadi.SX
+        Monic closed-loop coefficients f_v/I [1/s] and S_eff/I [1/s²].
+    b0 : casadi.SX
+        Loop numerator per unit gain, f/I [N m/(kg m²)].
+    k_i : casadi.SX
+        Integral gain [1/(rad s)].
+
+    Returns
+    -------
+    dict of casadi.SX
+        ``gain_margin`` (ratio; a2·a1/(k_i b0), 0 where no k_i > 0 is stable),
+        ``phase_margin_deg`` (at the gain crossover closest to -180°, as python-control
+        picks it), ``crossover`` [rad/s], ``delay_margin`` (smallest PM_i/ω_i over the
+        crossovers, 0 if the loop is already unstable) [s], ``poles_re``, ``poles_im``
+        (3×1) [1/s], ``damping_min`` [-], ``decay_rate`` (-max Re) [1/s], ``stable``
+        (1 or 0) and ``unstable_for_all`` (1 where k_lim <= 0).
+
+    Notes
+    -----
+    |L(jω)| = 1 is the cubic x³ + (a2² - 2a1) x² + a1² x - (k_i b0)² = 0 in x = ω², which
+    has at least one positive root. The phase there is -90° - atan2(a2 ω, a1 - ω²), so
+    PM = 90° - atan2(a2 ω, a1 - ω²). The phase crosses -180° at ω² = a1 (if a1 > 0), where
+    |L| = k_i b0/(a2 a1).
+    """
+    gain = k_i * b0
+    k_lim = a2 * a1 / b0
+    unstable_all = ca.logic_or(a1 <= 0, b0 <= 0)
+    out = {"unstable_for_all": ca.if_else(unstable_all, 1, 0)}
+    out["gain_margin"] = ca.if_else(unstable_all, 0, k_lim / k_i)
+
+    xs, xs_im = cubic_roots(a2**2 - 2 * a1, a1**2, -gain**2)
+    big = 1e300
+    best_abs, best_pm, best_w, delay = big, big, 0, big
+    for x, x_im in zip(xs, xs_im):
+        valid = ca.logic_and(x > 0, x_im == 0)
+        w = ca.sqrt(ca.fmax(x, 0))
+        pm = 90 - ca.atan2(a2 * w, a1 - x) * 180 / math.pi
+        better = ca.logic_and(valid, ca.fabs(pm) < best_abs)
+        best_abs = ca.if_else(better, ca.fabs(pm), best_abs)
+        best_pm = ca.if_else(better, pm, best_pm)
+        best_w = ca.if_else(better, w, best_w)
+        d_i = ca.if_else(ca.logic_and(valid, w > 0), pm * math.pi / 180 / ca.if_else(w > 0, w, 1),
+                         big)
+        delay = ca.fmin(delay, d_i)
+    out["phase_margin_deg"] = best_pm
+    out["crossover"] = best_w
+    out["delay_margin"] = ca.if_else(best_pm > 0, ca.fmax(delay, 0), 0)
+
+    re, im = cubic_roots(a2, a1, gain)
+    out["poles_re"] = ca.vertcat(*re)
+    out["poles_im"] = ca.vertcat(*im)
+    damping = [-r / ca.fmax(ca.sqrt(r**2 + i**2), 1e-300) for r, i in zip(re, im)]
+    out["damping_min"] = ca.fmin(ca.fmin(damping[0], damping[1]), damping[2])
+    max_re = ca.fmax(ca.fmax(re[0], re[1]), re[2])
+    out["decay_rate"] = -max_re
+    out["stable"] = ca.if_else(max_re < 0, 1, 0)
+    return out

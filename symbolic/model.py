@@ -8,7 +8,7 @@ from types import MappingProxyType
 import casadi as ca
 import numpy as np
 
-from .closed_loop import characteristic_coefficients, closed_loop_rhs
+from .closed_loop import characteristic_coefficients, closed_loop_rhs, loop_margins
 from .errors import ModelFrozenError, PhysicalRangeError
 from .geometry import length_ab, moment_arm, shortening
 from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
@@ -29,9 +29,11 @@ POINT_QUANTITIES = {
     "u_eq_gravity": "-", "inertia_total": "kg m^2",
     "a2": "1/s", "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
+    "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
+    "damping_min": "-", "decay_rate": "1/s", "stable": "-", "unstable_for_all": "-",
 }
 #: Matrix quantities: name -> shape per point.
-MATRIX_QUANTITIES = {"jacobian": (3, 3), "coeffs": (3, 1)}
+MATRIX_QUANTITIES = {"jacobian": (3, 3), "coeffs": (3, 1), "poles_re": (3, 1), "poles_im": (3, 1)}
 
 _CHUNK = 8192
 _JIT_MIN_POINTS = 100_000
@@ -102,45 +104,61 @@ class ActuatorModel:
     def __setattr__(self, name, value):
         raise ModelFrozenError(f"ActuatorModel is frozen; cannot set {name!r}")
 
-    def function(self, names):
-        """A Function with inputs (theta, u, k_i, p) and the named quantities as outputs.
+    def function(self, names, vary=()):
+        """A Function of (theta, u, k_i, p[, v]) with the named quantities as outputs.
 
         Parameters
         ----------
         names : sequence of str
             Keys of ``expressions``.
+        vary : sequence of str
+            Entries of ``PARAM_NAMES`` taken from an extra input ``v`` (len(vary)×1)
+            instead of ``p``.
 
         Returns
         -------
         casadi.Function
         """
-        names = tuple(names)
-        key = ("fn", names)
+        names, vary = tuple(names), tuple(vary)
+        key = ("fn", names, vary)
         if key not in self._cache:
-            unknown = [n for n in names if n not in self.expressions]
-            if unknown:
-                raise KeyError(f"unknown quantity {unknown[0]!r}; known: "
-                               f"{', '.join(self.expressions)}")
-            s = self.symbols
-            self._cache[key] = ca.Function(
-                "q_" + "_".join(names), [s[k] for k in _INPUTS],
-                ca.cse([self.expressions[n] for n in names]), list(_INPUTS), list(names))
+            self._cache[key] = self._make_function(names, vary, {})
         return self._cache[key]
 
-    def _mapped(self, names, size, jit):
-        key = ("map", tuple(names), size, jit)
+    def _make_function(self, names, vary, opts):
+        unknown = [n for n in names if n not in self.expressions]
+        if unknown:
+            raise KeyError(f"unknown quantity {unknown[0]!r}; known: {', '.join(self.expressions)}")
+        bad = [v for v in vary if v not in PARAM_NAMES]
+        if bad:
+            raise KeyError(f"unknown parameter {bad[0]!r}; known: {', '.join(PARAM_NAMES)}")
+        s = self.symbols
+        outputs = [self.expressions[n] for n in names]
+        inputs = [s[k] for k in _INPUTS]
+        labels = list(_INPUTS)
+        if vary:
+            v = ca.SX.sym("v", len(vary))
+            outputs = ca.substitute(outputs, [s[k] for k in vary], ca.vertsplit(v))
+            inputs.append(v)
+            labels.append("v")
+        tag = "_jit" if opts else ""
+        return ca.Function("q_" + "_".join(names) + tag, inputs, ca.cse(outputs), labels,
+                           list(names), opts)
+
+    def _mapped(self, names, vary, shared_p, size, jit):
+        key = ("map", names, vary, shared_p, size, jit)
         if key not in self._cache:
-            fn = self.function(names)
             if jit:
                 opts = {"jit": True, "compiler": "shell",
                         "jit_options": {"flags": ["-O3"], "directory": tempfile.gettempdir() + "/"}}
-                fn = ca.Function(fn.name() + "_jit", [self.symbols[k] for k in _INPUTS],
-                                 ca.cse([self.expressions[n] for n in names]), list(_INPUTS),
-                                 list(names), opts)
-            self._cache[key] = fn.map(size)
+                fn = self._make_function(names, vary, opts)
+            else:
+                fn = self.function(names, vary)
+            reduce_in = [False, False, False, shared_p] + ([False] if vary else [])
+            self._cache[key] = fn.map(size, reduce_in, [False] * len(names), {})
         return self._cache[key]
 
-    def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, jit=None):
+    def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, vary=None, jit=None):
         """Evaluate quantities at many points, numpy in and numpy out.
 
         Parameters
@@ -155,7 +173,11 @@ class ActuatorModel:
         u : float or array_like, shape (n,)
             Biceps activation, for ``torque`` and the muscle forces [-].
         k_i : float or array_like, shape (n,)
-            Integral gain, for ``a0``, ``jacobian`` and ``coeffs`` [1/(rad s)].
+            Integral gain, for ``a0``, ``jacobian``, ``coeffs`` and the margins [1/(rad s)].
+        vary : dict of str to array_like, optional
+            Per-point values of a few entries of ``PARAM_NAMES`` (e.g.
+            ``{"inertia": I_grid}``) on top of a single parameter set: cheaper than a full
+            parameter matrix [SI].
         jit : bool or None
             Compile the quantities to C with the system's ``gcc`` first (about 0.2 s, once
             per process and set of quantities). ``None``: only for ``n >= 100000`` points
@@ -164,29 +186,34 @@ class ActuatorModel:
         Returns
         -------
         dict of ndarray, or ndarray when ``names`` is a str
-            Shape (n,) per scalar quantity, (n, 3, 3) for ``jacobian``, (n, 3, 1) for
-            ``coeffs``.
+            Shape (n,) per scalar quantity, (n, r, c) for the matrix quantities
+            (``jacobian`` (3, 3), ``coeffs``, ``poles_re``, ``poles_im`` (3, 1)).
 
         Notes
         -----
         The mapped Function is fed through CasADi's zero-copy function buffer in chunks of
-        8192 points, so numpy arrays are neither converted to DM nor copied.
+        8192 points, so numpy arrays are neither converted to DM nor copied; a single
+        parameter set is passed once per chunk, not per point.
         """
-        if jit is None:
-            jit = _jit_available() and np.size(theta) >= _JIT_MIN_POINTS
         single = isinstance(names, str)
         names = (names,) if single else tuple(names)
+        vary = dict(vary or {})
         if isinstance(params, ActuatorParams):
             params = params.vector()
         P = np.asarray(params, dtype=float)
-        theta, u, k_i = (np.asarray(v, dtype=float) for v in (theta, u, k_i))
-        n = max(theta.size, u.size, k_i.size, P.shape[0] if P.ndim == 2 else 1)
-        cols = [self._column(name, v, n) for name, v in (("theta", theta), ("u", u),
-                                                          ("k_i", k_i))]
+        arrays = {"theta": theta, "u": u, "k_i": k_i, **vary}
+        arrays = {k: np.asarray(v, dtype=float) for k, v in arrays.items()}
+        n = max([a.size for a in arrays.values()] + [P.shape[0] if P.ndim == 2 else 1])
+        cols = {k: self._column(k, a, n) for k, a in arrays.items()}
         P = self._param_rows(P, n)
+        if jit is None:
+            jit = _jit_available() and n >= _JIT_MIN_POINTS
+        args = [cols["theta"], cols["u"], cols["k_i"], P]
+        if vary:
+            args.append(np.ascontiguousarray(np.stack([cols[k] for k in vary], axis=1)))
         shapes = [MATRIX_QUANTITIES.get(name, (1, 1)) for name in names]
         outs = [np.empty((n, c, r)) for r, c in shapes]
-        self._run(names, cols, P, outs, n, bool(jit))
+        self._run(names, tuple(vary), args, outs, n, bool(jit))
         result = {}
         for name, (r, c), out in zip(names, shapes, outs):
             result[name] = out.reshape(n) if (r, c) == (1, 1) else out.transpose(0, 2, 1)
@@ -204,31 +231,30 @@ class ActuatorModel:
     def _param_rows(P, n):
         width = len(PARAM_NAMES)
         if P.ndim == 1 and P.size == width:
-            return P
+            return np.ascontiguousarray(P)
         if P.ndim == 2 and P.shape == (n, width):
             return np.ascontiguousarray(P)
         raise PhysicalRangeError(f"params has shape {P.shape}; expected ({width},) or "
                                  f"({n}, {width})")
 
-    def _run(self, names, cols, P, outs, n, jit):
+    def _run(self, names, vary, args, outs, n, jit):
         size = min(_CHUNK, 1 << max(0, (n - 1).bit_length()))
-        fm = self._mapped(names, size, jit)
+        shared_p = args[3].ndim == 1
+        fm = self._mapped(names, vary, shared_p, size, jit)
         buf, run = fm.buffer()
-        shared = P.ndim == 1
-        if shared:
-            p_block = np.ascontiguousarray(np.tile(P, (size, 1)))
+        mapped = [i for i in range(len(args)) if not (i == 3 and shared_p)]
+        if shared_p:
+            buf.set_arg(3, memoryview(args[3]))
         for start in range(0, n, size):
             stop = min(start + size, n)
             m = stop - start
-            args = [c[start:stop] for c in cols]
-            p_arg = p_block if shared else P[start:stop]
+            chunk = {i: args[i][start:stop] for i in mapped}
             res = [o[start:stop] for o in outs]
             if m < size:  # pad the tail chunk by repeating its last point
-                args = [np.concatenate([a, np.full(size - m, a[-1])]) for a in args]
-                if not shared:
-                    p_arg = np.concatenate([p_arg, np.tile(p_arg[-1], (size - m, 1))])
+                chunk = {i: np.concatenate([a, np.repeat(a[-1:], size - m, axis=0)])
+                         for i, a in chunk.items()}
                 res = [np.empty((size,) + o.shape[1:]) for o in outs]
-            for i, a in enumerate(args + [p_arg]):
+            for i, a in chunk.items():
                 buf.set_arg(i, memoryview(a))
             for i, o in enumerate(res):
                 buf.set_res(i, memoryview(o))
@@ -284,6 +310,7 @@ def _build():
     e["k_lim"] = ca.substitute(e["k_lim_gravity"], named["gravity"], ca.SX(0))
     e["jacobian"] = jac_eq
     e["coeffs"] = ca.vertcat(a2, a1, a0)
+    e.update(loop_margins(a2, a1, e["b0"], k_i))
 
     symbols = {"theta": theta, "u": u, "k_i": k_i, "p": p, "x": x, "theta_ref": theta_ref,
                "tau_ext": tau_ext, **named}

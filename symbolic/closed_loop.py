@@ -6,7 +6,7 @@ import casadi as ca
 
 from .cubic import cubic_roots
 
-__all__ = ["closed_loop_rhs", "characteristic_coefficients", "loop_margins"]
+__all__ = ["closed_loop_rhs", "characteristic_coefficients", "loop_margins", "largest_gain"]
 
 
 def closed_loop_rhs(x, theta_ref, k_i, f, g, tau_g, inertia, viscous, tau_ext=0):
@@ -123,3 +123,52 @@ def loop_margins(a2, a1, b0, k_i):
     out["decay_rate"] = -max_re
     out["stable"] = ca.if_else(max_re < 0, 1, 0)
     return out
+
+
+def largest_gain(a2, a1, b0, gain_margin, phase_margin_deg):
+    """Largest k_i with gain margin >= G and phase margin >= P, in closed form.
+
+    Parameters
+    ----------
+    a2, a1 : casadi.SX
+        Monic closed-loop coefficients f_v/I [1/s] and S_eff/I [1/s²].
+    b0 : casadi.SX
+        Loop numerator per unit gain, f/I [N m/(kg m²)].
+    gain_margin : casadi.SX
+        Required gain margin G >= 1, a ratio [-].
+    phase_margin_deg : casadi.SX
+        Required phase margin P in [0, 90) [deg].
+
+    Returns
+    -------
+    dict of casadi.SX
+        ``k_max`` [1/(rad s)] (0 where no k_i > 0 is stable), ``k_gain`` = k_lim/G and
+        ``k_phase`` (the phase-margin bound) [1/(rad s)], and ``phase_binds`` (1 where the
+        phase margin is the active requirement).
+
+    Notes
+    -----
+    The phase margin at a crossover ω is 90° - atan2(a2 ω, a1 - ω²), decreasing in ω, so
+    PM = P at ω_P = (-a2 tan P + sqrt(a2² tan² P + 4 a1)) / 2. With h(ω) = |ω (a1 - ω² +
+    j a2 ω)|, the highest crossover stays below ω_P (PM >= P at every crossover) exactly
+    while k_i b0 < min over ω >= ω_P of h(ω): h(ω_P), or the local minimum of h if it
+    lies above ω_P (a lightly damped, resonant joint).
+    """
+    tan_p = ca.tan(phase_margin_deg * math.pi / 180)
+    w_p = (-a2 * tan_p + ca.sqrt(ca.fmax(a2**2 * tan_p**2 + 4 * a1, 0))) / 2
+    x_p = w_p**2
+    B = a2**2 - 2 * a1
+    C = a1**2
+
+    def h(x):
+        return ca.sqrt(ca.fmax(x * (x * (x + B) + C), 0))
+
+    disc = B**2 - 3 * C
+    x_m = (-B + ca.sqrt(ca.fmax(disc, 0))) / 3
+    resonant = ca.logic_and(ca.logic_and(B < 0, disc > 0), x_m > x_p)
+    k_phase = ca.if_else(resonant, ca.fmin(h(x_p), h(x_m)), h(x_p)) / b0
+    unstable_all = ca.logic_or(a1 <= 0, b0 <= 0)
+    k_gain = ca.if_else(unstable_all, 0, a2 * a1 / b0 / gain_margin)
+    k_phase = ca.if_else(unstable_all, 0, k_phase)
+    return {"k_max": ca.fmin(k_gain, k_phase), "k_gain": k_gain, "k_phase": k_phase,
+            "phase_binds": ca.if_else(k_phase < k_gain, 1, 0)}

@@ -8,7 +8,8 @@ from types import MappingProxyType
 import casadi as ca
 import numpy as np
 
-from .closed_loop import characteristic_coefficients, closed_loop_rhs, loop_margins
+from .closed_loop import characteristic_coefficients, closed_loop_rhs, largest_gain, \
+    loop_margins
 from .errors import ModelFrozenError, PhysicalRangeError
 from .geometry import length_ab, moment_arm, shortening
 from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
@@ -31,6 +32,7 @@ POINT_QUANTITIES = {
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
     "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
     "damping_min": "-", "decay_rate": "1/s", "stable": "-", "unstable_for_all": "-",
+    "k_max": "1/(rad s)", "k_gain": "1/(rad s)", "k_phase": "1/(rad s)", "phase_binds": "-",
 }
 #: Matrix quantities: name -> shape per point.
 MATRIX_QUANTITIES = {"jacobian": (3, 3), "coeffs": (3, 1), "poles_re": (3, 1), "poles_im": (3, 1)}
@@ -42,7 +44,7 @@ _JIT_MIN_POINTS = 100_000
 @functools.cache
 def _jit_available():
     return shutil.which("gcc") is not None
-_INPUTS = ("theta", "u", "k_i", "p")
+_INPUTS = ("theta", "u", "k_i", "p", "req")
 
 
 def param_matrix(params, n, **columns):
@@ -74,9 +76,10 @@ class ActuatorModel:
     """The frozen CasADi graph of the actuator and its Functions.
 
     Every quantity is an SX expression of the joint angle ``theta`` [rad], the biceps
-    activation ``u`` [-], the integral gain ``k_i`` [1/(rad s)] and the parameter vector
-    ``p`` (ordered as ``PARAM_NAMES``), so one graph serves every parameter set. Build it
-    with ``build_actuator_model()``; it cannot be changed afterwards.
+    activation ``u`` [-], the integral gain ``k_i`` [1/(rad s)], the parameter vector
+    ``p`` (ordered as ``PARAM_NAMES``) and the requirements ``req`` (gain margin, phase
+    margin in deg), so one graph serves every parameter set. Build it with
+    ``build_actuator_model()``; it cannot be changed afterwards.
 
     Attributes
     ----------
@@ -84,11 +87,11 @@ class ActuatorModel:
         ``theta``, ``u``, ``k_i``, ``p`` (17×1), ``x`` (state θ, ω, u), ``theta_ref``,
         ``tau_ext``, and every parameter entry by name.
     expressions : mapping of casadi.SX
-        Point quantities (``POINT_QUANTITIES``) and ``jacobian``, ``coeffs``, all functions
-        of (theta, u, k_i, p); the Jacobian and coefficients are taken at the equilibrium
+        Point quantities (``POINT_QUANTITIES``) and the matrix quantities, all functions
+        of (theta, u, k_i, p, req); the Jacobian and coefficients are taken at the equilibrium
         (θ_d = theta, ω = 0, u = u_eq_gravity).
     functions : mapping of casadi.Function
-        One Function per quantity with inputs (theta, u, k_i, p), plus ``rhs`` with inputs
+        One Function per quantity with inputs (theta, u, k_i, p, req), plus ``rhs`` with inputs
         (x, theta_ref, k_i, p, tau_ext), ``jacobian`` and ``char_poly`` with inputs
         (theta, k_i, p).
     """
@@ -105,7 +108,7 @@ class ActuatorModel:
         raise ModelFrozenError(f"ActuatorModel is frozen; cannot set {name!r}")
 
     def function(self, names, vary=()):
-        """A Function of (theta, u, k_i, p[, v]) with the named quantities as outputs.
+        """A Function of (theta, u, k_i, p, req[, v]) with the named quantities as outputs.
 
         Parameters
         ----------
@@ -154,11 +157,12 @@ class ActuatorModel:
                 fn = self._make_function(names, vary, opts)
             else:
                 fn = self.function(names, vary)
-            reduce_in = [False, False, False, shared_p] + ([False] if vary else [])
+            reduce_in = [False, False, False, shared_p, True] + ([False] if vary else [])
             self._cache[key] = fn.map(size, reduce_in, [False] * len(names), {})
         return self._cache[key]
 
-    def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, vary=None, jit=None):
+    def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, vary=None,
+                 requirements=(1.0, 0.0), jit=None):
         """Evaluate quantities at many points, numpy in and numpy out.
 
         Parameters
@@ -178,6 +182,9 @@ class ActuatorModel:
             Per-point values of a few entries of ``PARAM_NAMES`` (e.g.
             ``{"inertia": I_grid}``) on top of a single parameter set: cheaper than a full
             parameter matrix [SI].
+        requirements : tuple of float
+            Required gain margin (ratio) [-] and phase margin [deg], for ``k_max``,
+            ``k_gain``, ``k_phase`` and ``phase_binds``.
         jit : bool or None
             Compile the quantities to C with the system's ``gcc`` first (about 0.2 s, once
             per process and set of quantities). ``None``: only for ``n >= 100000`` points
@@ -208,7 +215,8 @@ class ActuatorModel:
         P = self._param_rows(P, n)
         if jit is None:
             jit = _jit_available() and n >= _JIT_MIN_POINTS
-        args = [cols["theta"], cols["u"], cols["k_i"], P]
+        req = np.ascontiguousarray(np.asarray(requirements, dtype=float).reshape(2))
+        args = [cols["theta"], cols["u"], cols["k_i"], P, req]
         if vary:
             args.append(np.ascontiguousarray(np.stack([cols[k] for k in vary], axis=1)))
         shapes = [MATRIX_QUANTITIES.get(name, (1, 1)) for name in names]
@@ -242,9 +250,10 @@ class ActuatorModel:
         shared_p = args[3].ndim == 1
         fm = self._mapped(names, vary, shared_p, size, jit)
         buf, run = fm.buffer()
-        mapped = [i for i in range(len(args)) if not (i == 3 and shared_p)]
-        if shared_p:
-            buf.set_arg(3, memoryview(args[3]))
+        shared = [3, 4] if shared_p else [4]
+        mapped = [i for i in range(len(args)) if i not in shared]
+        for i in shared:
+            buf.set_arg(i, memoryview(args[i]))
         for start in range(0, n, size):
             stop = min(start + size, n)
             m = stop - start
@@ -273,6 +282,7 @@ def _build():
     x = ca.SX.sym("x", 3)
     theta_ref = ca.SX.sym("theta_ref")
     tau_ext = ca.SX.sym("tau_ext")
+    req = ca.SX.sym("req", 2)
 
     e = {}
     e["length_ab"] = length_ab(theta, named["a"], named["b"])
@@ -311,10 +321,11 @@ def _build():
     e["jacobian"] = jac_eq
     e["coeffs"] = ca.vertcat(a2, a1, a0)
     e.update(loop_margins(a2, a1, e["b0"], k_i))
+    e.update(largest_gain(a2, a1, e["b0"], req[0], req[1]))
 
-    symbols = {"theta": theta, "u": u, "k_i": k_i, "p": p, "x": x, "theta_ref": theta_ref,
-               "tau_ext": tau_ext, **named}
-    point = [theta, u, k_i, p]
+    symbols = {"theta": theta, "u": u, "k_i": k_i, "p": p, "req": req, "x": x,
+               "theta_ref": theta_ref, "tau_ext": tau_ext, **named}
+    point = [theta, u, k_i, p, req]
     functions = {name: ca.Function(name, point, [e[name]], list(_INPUTS), [name])
                  for name in e}
     functions["rhs"] = ca.Function("rhs", [x, theta_ref, k_i, p, tau_ext], [rhs],

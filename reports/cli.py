@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import math
 import sys
 
 import numpy as np
@@ -11,6 +12,8 @@ from symbolic.dimensioning import dimension_insertion
 from symbolic.model import POINT_QUANTITIES, build_actuator_model
 from symbolic.statics import check_theta, open_loop_equilibria, reachable_range
 
+from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path, write_figure, \
+    write_json, write_table
 from .tables import format_number, format_table
 
 __all__ = ["main"]
@@ -107,12 +110,235 @@ def _cmd_dimension(args, params):
     return out, text
 
 
+def _k_i(value, option="--k-i"):
+    if value is None or not math.isfinite(value) or value <= 0:
+        raise ConfigError(f"{option}={format_number(value)} 1/(rad s) must be positive "
+                          f"(the integral gain, for the normalised activation u)")
+    return value
+
+
+def _range_deg(name, pair, params):
+    lo, hi = pair
+    if not lo < hi:
+        raise ConfigError(f"{name} {format_number(lo)} {format_number(hi)}: the range is empty "
+                          f"or inverted; give LO < HI in deg")
+    check_theta(name, [lo, hi], params)
+    return lo, hi
+
+
+def _count(name, n, lo=2):
+    if n < lo:
+        raise ConfigError(f"{name}={n} must be at least {lo}")
+    return n
+
+
+def _load(args, params):
+    extra = {}
+    if getattr(args, "inertia", None) is not None:
+        lo = params.dynamics.inertia
+        if not args.inertia >= lo:
+            raise ConfigError(f"--inertia={format_number(args.inertia)} kg m^2 is below the link's "
+                              f"own inertia dynamics.inertia={format_number(lo)} kg m^2 (a load "
+                              f"can only add inertia)")
+        extra["inertia"] = args.inertia
+    if getattr(args, "payload", None) is not None:
+        if not args.payload >= 0:
+            raise ConfigError(f"--payload={format_number(args.payload)} kg must be >= 0")
+        extra["payload_mass"] = args.payload
+    return extra
+
+
+def _out_path(args, allowed):
+    if args.out is None:
+        return None
+    return check_output_path(args.out, allowed)
+
+
+def _cmd_margins(args, params):
+    from tuning.margins import margin_sweep
+    k_i = _k_i(args.k_i)
+    out = _out_path(args, FIGURE_SUFFIXES + DATA_SUFFIXES)
+    theta = check_theta("--theta-deg", args.theta_deg, params)
+    sweep = margin_sweep(build_actuator_model(), params, theta, k_i, method=args.method,
+                         disk=args.disk, **_load(args, params))
+    points = []
+    for j, deg in enumerate(args.theta_deg):
+        point = {"theta_deg": float(deg), "gain_margin": float(sweep.gain_margin[j]),
+                 "phase_margin_deg": float(sweep.phase_margin_deg[j]),
+                 "delay_margin_s": float(sweep.delay_margin[j]),
+                 "crossover_rad_s": float(sweep.crossover[j]),
+                 "poles": [[float(p.real), float(p.imag)] for p in sweep.poles[j]],
+                 "damping_min": float(sweep.damping_min[j]),
+                 "decay_rate": float(sweep.decay_rate[j]), "stable": bool(sweep.stable[j]),
+                 "unstable_for_all": bool(sweep.unstable_for_all[j]),
+                 "k_lim": float(sweep.k_lim[j])}
+        if sweep.disk_margin is not None:
+            point["disk_margin"] = float(sweep.disk_margin[j])
+        points.append(point)
+    if out is not None:
+        _write_margins(out, sweep, points)
+    rows = [[p["theta_deg"], p["gain_margin"], 20 * math.log10(p["gain_margin"])
+             if p["gain_margin"] > 0 else None, p["phase_margin_deg"], p["delay_margin_s"],
+             p["crossover_rad_s"], p["damping_min"], p["decay_rate"],
+             "no k_I > 0" if p["unstable_for_all"] else ("yes" if p["stable"] else "NO")]
+            for p in points]
+    text = (f"{params.name}: loop margins at k_I = {format_number(k_i)} 1/(rad s) "
+            f"({sweep.method})\n"
+            + format_table(["theta [deg]", "GM [-]", "GM [dB]", "PM [deg]", "delay margin [s]",
+                            "crossover [rad/s]", "damping min [-]", "decay [1/s]", "stable"],
+                           rows))
+    if out is not None:
+        text += f"\nwrote {out}"
+    result = {"actuator": params.name, "k_i": k_i, "method": sweep.method, "points": points}
+    if out is not None:
+        result["file"] = str(out)
+    return result, text
+
+
+def _write_margins(out, sweep, points):
+    if out.suffix.lower() in FIGURE_SUFFIXES:
+        from .figures import plot_margin_sweep
+        axes = plot_margin_sweep(sweep)
+        write_figure(axes[0].figure, out)
+    elif out.suffix.lower() == ".json":
+        write_json(out, {"points": points})
+    else:
+        keys = ["theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s",
+                "crossover_rad_s", "damping_min", "decay_rate", "stable", "unstable_for_all"]
+        write_table(out, keys, [[float(p[k]) for k in keys] for p in points])
+
+
+def _cmd_map(args, params):
+    from tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+    from symbolic.statics import reachable_range as _rr
+    model = build_actuator_model()
+    theta_max = _rr(params).theta_max_deg
+    lo, hi = args.theta_range_deg or (min(5.0, theta_max / 2), theta_max)
+    lo, hi = _range_deg("--theta-range-deg", (lo, hi), params)
+    n_theta = _count("--n-theta", args.n_theta)
+    n_y = _count("--n-y", args.n_y)
+    if n_theta * n_y > 10**7:
+        raise ConfigError(f"--n-theta {n_theta} × --n-y {n_y} = {n_theta * n_y:.3g} grid points, "
+                          f"more than the limit of 1e7")
+    out = _out_path(args, FIGURE_SUFFIXES + DATA_SUFFIXES)
+    theta = np.deg2rad(np.linspace(lo, hi, n_theta))
+    tuning = params.tuning
+    gm = tuning.gain_margin if args.gain_margin is None else args.gain_margin
+    pm = tuning.phase_margin_deg if args.phase_margin_deg is None else args.phase_margin_deg
+    if args.kind == "theta-k":
+        mark = None if args.k_i is None else _k_i(args.k_i)
+        if args.k_range is None:
+            k_lim = model.evaluate("k_lim_gravity", theta, params)
+            top = 3 * float(np.max(k_lim)) if np.max(k_lim) > 0 else 1.0
+            k_lo, k_hi = top * 1e-7, top
+        else:
+            k_lo, k_hi = args.k_range
+            if not 0 < k_lo < k_hi:
+                raise ConfigError(f"--k-range {format_number(k_lo)} {format_number(k_hi)}: give "
+                                  f"0 < LO < HI in 1/(rad s)")
+        smap = theta_k_map(model, params, theta, np.geomspace(k_lo, k_hi, n_y), k_mark=mark,
+                           **_load(args, params))
+    elif args.kind == "theta-inertia":
+        i_link = params.dynamics.inertia
+        i_max = args.inertia_max or max(tuning.inertia_max, 5 * i_link)
+        if not i_max > i_link:
+            raise ConfigError(f"--inertia-max={format_number(i_max)} kg m^2 must exceed the link's "
+                              f"own inertia dynamics.inertia={format_number(i_link)} kg m^2")
+        smap = theta_inertia_map(model, params, theta, np.linspace(i_link, i_max, n_y),
+                                 gain_margin=gm, phase_margin_deg=pm)
+    else:
+        m_max = params.payload.mass_max if args.payload_max is None else args.payload_max
+        if not m_max > 0:
+            raise ConfigError(f"payload mass range [0, {format_number(m_max)}] kg is empty: set "
+                              f"--payload-max or payload.mass_max > 0")
+        smap = theta_payload_map(model, params, theta, np.linspace(0.0, m_max, n_y),
+                                 gain_margin=gm, phase_margin_deg=pm)
+    if out is not None:
+        _write_map(out, smap)
+    summary = smap.summary()
+    summary["actuator"] = params.name
+    if out is not None:
+        summary["file"] = str(out)
+    rows = [[k, v["unit"], v["min"], v["max"]] for k, v in
+            list(summary["fields"].items()) + list(summary["lines"].items())]
+    grid = " × ".join(f"{n} {k}" for k, n in summary["grid"].items())
+    text = (f"{params.name}: {smap.kind} map on {grid} points\n"
+            + format_table(["field", "unit", "min", "max"], rows))
+    if out is not None:
+        text += f"\nwrote {out}"
+    return summary, text
+
+
+def _write_map(out, smap):
+    suffix = out.suffix.lower()
+    if suffix in FIGURE_SUFFIXES:
+        from .figures import map_figure
+        write_figure(map_figure(smap), out)
+    elif suffix == ".json":
+        write_json(out, smap.to_dict())
+    else:
+        header, rows = smap.to_rows()
+        units = {smap.x.name: smap.x.unit, smap.y.name: smap.y.unit, **smap.units}
+        write_table(out, [f"{h} [{units[h]}]" for h in header], rows)
+
+
+def _cmd_rootlocus(args, params):
+    from tuning.rlocus import root_locus_sweep
+    k_i = None if args.k_i is None else _k_i(args.k_i)
+    out = _out_path(args, FIGURE_SUFFIXES + DATA_SUFFIXES)
+    theta = check_theta("--theta-deg", args.theta_deg, params)
+    sweep = root_locus_sweep(build_actuator_model(), params, theta, k_i=k_i, **_load(args, params))
+    items = []
+    for j, deg in enumerate(args.theta_deg):
+        item = {"theta_deg": float(deg), "k_lim": float(sweep.k_lim[j]),
+                "k_cross": None if np.isnan(sweep.k_cross[j]) else float(sweep.k_cross[j]),
+                "unstable_for_all": bool(sweep.unstable_for_all[j]),
+                "n_gains": int(sweep.gains.shape[1])}
+        if sweep.marked is not None:
+            item["poles_at_k_i"] = [[float(p.real), float(p.imag)] for p in sweep.marked[j]]
+        items.append(item)
+    if out is not None:
+        _write_rootlocus(out, sweep, items)
+    rows = [[i["theta_deg"], i["k_lim"], i["k_cross"] if i["k_cross"] is not None else "-",
+             "no k_I > 0 is stable" if i["unstable_for_all"] else ""] for i in items]
+    text = (f"{params.name}: root loci in k_I; the loci cross the imaginary axis at k_cross\n"
+            + format_table(["theta [deg]", "k_lim [1/(rad s)]", "k_cross [1/(rad s)]", "note"],
+                           rows, align=[">", ">", ">", "<"]))
+    if out is not None:
+        text += f"\nwrote {out}"
+    result = {"actuator": params.name, "k_i": k_i, "angles": items}
+    if out is not None:
+        result["file"] = str(out)
+    return result, text
+
+
+def _write_rootlocus(out, sweep, items):
+    suffix = out.suffix.lower()
+    if suffix in FIGURE_SUFFIXES:
+        from .figures import plot_root_loci
+        write_figure(plot_root_loci(sweep).figure, out)
+        return
+    n, m, b = sweep.loci.shape
+    rows = np.column_stack([
+        np.repeat(sweep.theta_deg, m * b), np.repeat(sweep.gains.ravel(), b),
+        np.tile(np.arange(b), n * m), sweep.loci.ravel().real, sweep.loci.ravel().imag])
+    if suffix == ".json":
+        write_json(out, {"angles": items, "columns": ["theta_deg", "k_i", "branch", "re", "im"],
+                         "rows": rows.tolist()})
+    else:
+        write_table(out, ["theta_deg [deg]", "k_i [1/(rad s)]", "branch [-]", "re [1/s]",
+                          "im [rad/s]"], rows)
+
+
 _COMMANDS = {
     "presets": (_cmd_presets, "list the named parameter presets"),
     "show": (_cmd_show, "print the resolved parameters as TOML (reads back with --config)"),
     "model": (_cmd_model, "static torque, stiffness and stability bound at given angles"),
     "range": (_cmd_range, "reachable joint range and open-loop equilibria theta_eq(u)"),
     "dimension": (_cmd_dimension, "biceps insertion b/a for a wanted range (paper Fig. 5)"),
+    "margins": (_cmd_margins, "gain, phase and delay margins, poles and damping across angles"),
+    "map": (_cmd_map, "stability map over angle × gain, × inertia or × tip payload"),
+    "rootlocus": (_cmd_rootlocus, "root loci in k_I across angles"),
 }
 
 
@@ -142,7 +368,60 @@ def _build_parser():
                              "(default: the actuator's reachable range)")
             sub.add_argument("--l0a", type=_float_list, metavar="LIST",
                              help="biceps l0/a values [-] (default: the actuator's own)")
+        elif name in ("margins", "rootlocus"):
+            sub.add_argument("--k-i", type=float, required=name == "margins", metavar="K",
+                             help="integral gain [1/(rad s)]" + ("" if name == "margins"
+                                                                 else " to mark on the loci"))
+            sub.add_argument("--theta-deg", type=_float_list,
+                             default=[20, 40, 60, 80, 100, 120, 140], metavar="LIST",
+                             help="joint angles [deg] (default 20,40,...,140)")
+            _load_options(sub)
+            if name == "margins":
+                sub.add_argument("--method", choices=["python-control", "closed-form"],
+                                 default="python-control",
+                                 help="python-control's stability_margins (default) or the "
+                                 "vectorised closed form")
+                sub.add_argument("--disk", action="store_true",
+                                 help="also the disk margin (python-control, slower)")
+            _out_option(sub)
+        elif name == "map":
+            sub.add_argument("--kind", required=True,
+                             choices=["theta-k", "theta-inertia", "theta-payload"])
+            sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
+                             help="joint angles [deg] (default 5 to the reachable limit)")
+            sub.add_argument("--n-theta", type=int, default=121, help="angles (default 121)")
+            sub.add_argument("--n-y", type=int, default=160,
+                             help="points on the second axis (default 160)")
+            sub.add_argument("--k-i", type=float, metavar="K",
+                             help="theta-k: current gain to draw [1/(rad s)]")
+            sub.add_argument("--k-range", type=float, nargs=2, metavar=("LO", "HI"),
+                             help="theta-k: gain range [1/(rad s)] (default 3·max k_lim down "
+                             "seven decades)")
+            sub.add_argument("--inertia-max", type=float, metavar="I",
+                             help="theta-inertia: largest inertia [kg m^2] (default "
+                             "max(tuning.inertia_max, 5 × dynamics.inertia))")
+            sub.add_argument("--payload-max", type=float, metavar="M",
+                             help="theta-payload: largest tip load [kg] (default payload.mass_max)")
+            sub.add_argument("--gain-margin", type=float, metavar="G",
+                             help="required gain margin, ratio (default tuning.gain_margin)")
+            sub.add_argument("--phase-margin-deg", type=float, metavar="P",
+                             help="required phase margin [deg] (default tuning.phase_margin_deg)")
+            _load_options(sub, payload=False)
+            _out_option(sub)
     return parser
+
+
+def _load_options(sub, payload=True):
+    sub.add_argument("--inertia", type=float, metavar="I",
+                     help="link inertia instead of dynamics.inertia [kg m^2]")
+    if payload:
+        sub.add_argument("--payload", type=float, metavar="M",
+                         help="tip payload at payload.distance [kg]")
+
+
+def _out_option(sub):
+    sub.add_argument("--out", metavar="FILE",
+                     help="write a figure (.png .pdf .svg) or the data (.csv .json)")
 
 
 def _version():

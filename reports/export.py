@@ -1,0 +1,123 @@
+"""Writing result files safely: checked up front, written to a temporary file, renamed."""
+
+import json
+import os
+import pathlib
+import tempfile
+
+import numpy as np
+
+from symbolic import ConfigError
+
+__all__ = ["FIGURE_SUFFIXES", "DATA_SUFFIXES", "check_output_path", "write_atomic",
+           "write_figure", "write_table", "write_json"]
+
+FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
+DATA_SUFFIXES = (".csv", ".json")
+
+
+def check_output_path(path, allowed, option="--out"):
+    """Refuse, before any work, an output path that cannot be written.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The requested output file.
+    allowed : sequence of str
+        Allowed suffixes, e.g. ``(".png", ".csv")``.
+    option : str
+        Option name for the message.
+
+    Returns
+    -------
+    pathlib.Path
+    """
+    p = pathlib.Path(path)
+    if p.suffix.lower() not in allowed:
+        raise ConfigError(f"{option} {path}: unknown file type {p.suffix or '(none)'!r}; "
+                          f"use one of {', '.join(allowed)}")
+    if p.is_dir():
+        raise ConfigError(f"{option} {path}: is a directory")
+    parent = p.parent if str(p.parent) else pathlib.Path(".")
+    if not parent.is_dir():
+        raise ConfigError(f"{option} {path}: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(f"{option} {path}: folder {parent} is not writable")
+    if p.exists() and not os.access(p, os.W_OK):
+        raise ConfigError(f"{option} {path}: file exists and is not writable")
+    return p
+
+
+def write_atomic(path, write):
+    """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it into place.
+
+    A failure leaves an existing ``path`` untouched and no temporary file behind.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination.
+    write : callable
+        Writes the content to the path it is given.
+    """
+    path = pathlib.Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix,
+                               dir=path.parent if str(path.parent) else ".")
+    os.close(fd)
+    try:
+        write(tmp)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def write_figure(fig, path):
+    """Save a matplotlib figure atomically (format from the suffix, no creation date).
+
+    Parameters
+    ----------
+    fig : matplotlib.figure.Figure
+        The figure.
+    path : str or os.PathLike
+        Destination (.png, .pdf or .svg).
+    """
+    fmt = pathlib.Path(path).suffix.lower().lstrip(".")
+    meta = {"png": {"Software": None}, "pdf": {"CreationDate": None},
+            "svg": {"Date": None}}[fmt]
+    write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=150, metadata=meta))
+
+
+def write_table(path, header, rows):
+    """Write rows as CSV with a header line, atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination.
+    header : sequence of str
+        Column names (with units).
+    rows : ndarray, shape (n, len(header))
+        Values.
+    """
+    rows = np.asarray(rows, dtype=float)
+    write_atomic(path, lambda tmp: np.savetxt(tmp, rows, delimiter=",", header=",".join(header),
+                                              comments="", fmt="%.10g"))
+
+
+def write_json(path, obj):
+    """Write an object as JSON (no NaN), atomically.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        Destination.
+    obj : object
+        JSON-serialisable data.
+    """
+    def write(tmp):
+        with open(tmp, "w", encoding="utf-8") as fh:
+            json.dump(obj, fh, indent=1, allow_nan=False)
+            fh.write("\n")
+    write_atomic(path, write)

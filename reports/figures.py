@@ -1,0 +1,247 @@
+"""Figures drawn from tuning results: maps, root loci and margin sweeps (matplotlib)."""
+
+import numpy as np
+
+__all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
+           "map_figure", "new_figure", "A4_WIDTH_IN"]
+
+A4_WIDTH_IN = 7.5  # printable width of an A4 page with margins [in]
+
+
+def new_figure(height_in=4.2, ncols=1, nrows=1, **kwargs):
+    """A figure sized for an A4 page, with its axes.
+
+    Parameters
+    ----------
+    height_in : float
+        Height [in].
+    ncols, nrows : int
+        Subplot grid.
+    **kwargs
+        Passed to ``matplotlib.pyplot.subplots``.
+
+    Returns
+    -------
+    fig, axes
+    """
+    import matplotlib.pyplot as plt
+    return plt.subplots(nrows, ncols, figsize=(A4_WIDTH_IN, height_in), layout="constrained",
+                        **kwargs)
+
+
+def _axes(ax):
+    if ax is None:
+        _, ax = new_figure()
+    return ax
+
+
+def plot_theta_k_map(smap, *, ax=None):
+    """θ × k_I map: stable region shaded, k_lim boundary, PM and damping contours, k_I line.
+
+    Parameters
+    ----------
+    smap : StabilityMap
+        A ``theta-k`` map.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    ax = _axes(ax)
+    th, k = smap.x.values, smap.y.values
+    T, K = np.meshgrid(th, k, indexing="ij")
+    stable = smap.fields["stable"]
+    ax.contourf(T, K, stable, levels=[0.5, 1.5], colors=["#cfe8cf"])
+    ax.contourf(T, K, stable, levels=[-0.5, 0.5], colors=["#f4d0d0"])
+    pm = np.where(stable > 0.5, smap.fields["phase_margin_deg"], np.nan)
+    cs = ax.contour(T, K, pm, levels=[5, 15, 30, 45, 60], colors="#1f4e9c", linewidths=0.9)
+    ax.clabel(cs, fmt=lambda v: f"PM {v:g}°", fontsize=7)
+    zeta = np.where(stable > 0.5, smap.fields["damping_min"], np.nan)
+    cz = ax.contour(T, K, zeta, levels=[0.05, 0.2, 0.5], colors="#8a4f00", linewidths=0.9,
+                    linestyles="dashed")
+    ax.clabel(cz, fmt=lambda v: f"ζ {v:g}", fontsize=7)
+    ax.plot(th, smap.lines["k_lim_gravity"], color="k", lw=1.6, label="k_lim (Routh bound)")
+    if smap.settings.get("gravity", 0) > 0:
+        ax.plot(th, smap.lines["k_lim"], color="k", lw=1.0, ls=":", label="k_lim without gravity")
+    k_i = smap.settings.get("k_i")
+    if k_i:
+        ax.axhline(k_i, color="#c00000", lw=1.4, label=f"k_I = {k_i:.4g}")
+    if smap.y.log:
+        ax.set_yscale("log")
+    ax.set_ylim(k.min(), k.max())
+    ax.set_xlabel(smap.x.label)
+    ax.set_ylabel(smap.y.label)
+    ax.set_title("Stability over joint angle and gain (green: stable, red: unstable)",
+                 fontsize=10)
+    ax.legend(loc="lower right", fontsize=8)
+    return ax
+
+
+def plot_gain_map(smap, field="k_max", *, ax=None):
+    """θ × inertia (or payload) map of a gain field, on a log colour scale.
+
+    Parameters
+    ----------
+    smap : StabilityMap
+        A ``theta-inertia`` or ``theta-payload`` map.
+    field : str
+        ``"k_max"``, ``"k_lim_gravity"``, ``"k_lim"`` or ``"k_max_no_gravity"``.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    from matplotlib.colors import LogNorm
+    ax = _axes(ax)
+    th, y = smap.x.values, smap.y.values
+    T, Y = np.meshgrid(th, y, indexing="ij")
+    values = np.asarray(smap.fields[field], dtype=float)
+    unstable = smap.fields["unstable_for_all"] > 0.5
+    shown = np.where(unstable | (values <= 0), np.nan, values)
+    finite = shown[np.isfinite(shown)]
+    if finite.size:
+        norm = LogNorm(vmin=finite.min(), vmax=finite.max())
+        mesh = ax.pcolormesh(T, Y, shown, norm=norm, cmap="viridis", shading="auto")
+        cb = ax.figure.colorbar(mesh, ax=ax)
+        cb.set_label(f"{_FIELD_LABELS[field]} [1/(rad s)]")
+        levels = np.geomspace(finite.min(), finite.max(), 6)[1:-1]
+        cs = ax.contour(T, Y, shown, levels=levels, colors="w", linewidths=0.7)
+        ax.clabel(cs, fmt=lambda v: f"{v:.3g}", fontsize=7)
+    if unstable.any():
+        ax.contourf(T, Y, unstable.astype(float), levels=[0.5, 1.5], colors=["#d62728"],
+                    alpha=0.6)
+    ax.set_xlabel(smap.x.label)
+    ax.set_ylabel(smap.y.label)
+    if smap.y.log:
+        ax.set_yscale("log")
+    title = _FIELD_LABELS[field]
+    if field.startswith("k_max"):
+        title += (f" (GM ≥ {smap.settings['gain_margin']:g}, "
+                  f"PM ≥ {smap.settings['phase_margin_deg']:g}°)")
+    ax.set_title(title, fontsize=10)
+    return ax
+
+
+_FIELD_LABELS = {
+    "k_max": "largest k_I meeting the requirements",
+    "k_max_no_gravity": "largest k_I meeting the requirements, no gravity",
+    "k_lim_gravity": "Routh bound k_lim",
+    "k_lim": "Routh bound k_lim without gravity",
+}
+
+
+def map_figure(smap):
+    """The standard figure of a map: one panel for θ × k_I, two for inertia or payload maps.
+
+    Parameters
+    ----------
+    smap : StabilityMap
+        Any map.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    if smap.kind == "theta-k":
+        fig, ax = new_figure(4.6)
+        plot_theta_k_map(smap, ax=ax)
+        return fig
+    fig, axes = new_figure(6.4, nrows=2, sharex=True)
+    plot_gain_map(smap, "k_lim_gravity", ax=axes[0])
+    plot_gain_map(smap, "k_max", ax=axes[1])
+    axes[0].set_xlabel("")
+    return fig
+
+
+def plot_root_loci(sweep, *, ax=None):
+    """Root loci across θ, coloured by angle, with the poles at k_I marked.
+
+    The view is centred on the slow pole pair; the fast real pole (near -f_v/I) lies far
+    to the left and is left out of the frame when it would flatten the picture.
+
+    Parameters
+    ----------
+    sweep : RootLocusSweep
+        From ``tuning.rlocus.root_locus_sweep``.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    import matplotlib as mpl
+    ax = _axes(ax)
+    deg = sweep.theta_deg
+    norm = mpl.colors.Normalize(vmin=deg.min(), vmax=deg.max() if deg.max() > deg.min()
+                                else deg.min() + 1)
+    cmap = mpl.colormaps["plasma"]
+    order = np.argsort(np.abs(sweep.loci), axis=2)
+    slow = np.take_along_axis(sweep.loci, order[:, :, :2], axis=2)
+    for j in range(deg.size):
+        color = cmap(norm(deg[j]))
+        for b in range(3):
+            ax.plot(sweep.loci[j, :, b].real, sweep.loci[j, :, b].imag, color=color, lw=1.0)
+        if sweep.marked is not None:
+            ax.plot(sweep.marked[j].real, sweep.marked[j].imag, "o", ms=4, mfc="none",
+                    color=color)
+    re, im = slow.real, slow.imag
+    span_re = max(np.abs(re).max(), 1e-9)
+    span_im = max(np.abs(im).max(), 1e-9)
+    ax.set_xlim(-1.1 * span_re, 0.4 * span_re)
+    ax.set_ylim(-1.1 * span_im, 1.1 * span_im)
+    ax.axvline(0, color="0.3", lw=0.8)
+    ax.axhline(0, color="0.8", lw=0.6)
+    sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+    cb = ax.figure.colorbar(sm, ax=ax)
+    cb.set_label("joint angle θ_d [deg]")
+    ax.set_xlabel("Re(s) [1/s]")
+    ax.set_ylabel("Im(s) [rad/s]")
+    title = "Root loci in k_I from 0 to 3·k_lim"
+    if sweep.k_i is not None:
+        title += f"; circles: poles at k_I = {sweep.k_i:.4g}"
+    ax.set_title(title, fontsize=10)
+    return ax
+
+
+def plot_margin_sweep(sweep, *, axes=None):
+    """Gain margin [dB], phase margin [deg] and delay margin [s] across θ.
+
+    Parameters
+    ----------
+    sweep : MarginSweep
+        From ``tuning.margins.margin_sweep``.
+    axes : sequence of 3 matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    if axes is None:
+        _, axes = new_figure(6.0, nrows=3, sharex=True)
+    deg = sweep.theta_deg
+    bad = sweep.unstable_for_all | ~sweep.stable
+    with np.errstate(divide="ignore"):
+        gm_db = 20 * np.log10(np.where(sweep.gain_margin > 0, sweep.gain_margin, np.nan))
+    series = [(gm_db, "gain margin [dB]", 0.0), (sweep.phase_margin_deg, "phase margin [deg]", 0.0),
+              (sweep.delay_margin, "delay margin [s]", None)]
+    for ax, (y, label, ref) in zip(axes, series):
+        ax.plot(deg, y, color="#1f4e9c", lw=1.4)
+        if ref is not None:
+            ax.axhline(ref, color="0.4", lw=0.8)
+        if bad.any():
+            ax.plot(deg[bad], np.where(np.isfinite(y[bad]), y[bad], 0.0), "x", color="#c00000",
+                    ms=4, label="unstable")
+            ax.legend(fontsize=8)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    axes[-1].set_xlabel("joint angle θ_d [deg]")
+    k = np.unique(sweep.k_i)
+    axes[0].set_title(f"Loop margins across the joint range at k_I = "
+                      f"{', '.join(f'{v:.4g}' for v in k[:3])} 1/(rad s)", fontsize=10)
+    return list(axes)

@@ -1,0 +1,257 @@
+"""Stability margins of the integral loop across joint angle: closed form and python-control."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from symbolic import PhysicalRangeError
+from symbolic.errors import _check_range, _fmt
+
+__all__ = ["OperatingLoop", "operating_loop", "MarginSweep", "margin_sweep", "point_columns"]
+
+_MARGIN_FIELDS = ("gain_margin", "phase_margin_deg", "crossover", "delay_margin",
+                  "damping_min", "decay_rate")
+MAX_POINTS = 10**7
+
+
+def point_columns(params, n, *, inertia=None, payload_mass=None):
+    """Per-point parameter columns for ``ActuatorModel.evaluate(..., vary=...)``.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+    n : int
+        Number of points.
+    inertia : float or array_like, optional
+        Link inertia, replacing ``dynamics.inertia``; not below it [kg m^2].
+    payload_mass : float or array_like, optional
+        Tip payload carried at ``payload.distance`` [kg].
+
+    Returns
+    -------
+    dict of ndarray
+    """
+    vary = {}
+    if inertia is not None:
+        inertia = np.broadcast_to(np.asarray(inertia, dtype=float), (n,))
+        lo = params.dynamics.inertia
+        bad = ~np.isfinite(inertia) | (inertia < lo * (1 - 1e-12))
+        if bad.any():
+            v = inertia[np.flatnonzero(bad)[0]]
+            raise PhysicalRangeError(
+                f"inertia={_fmt(v)} kg m^2 is below the link's own inertia "
+                f"dynamics.inertia={_fmt(lo)} kg m^2 (a load can only add inertia)")
+        vary["inertia"] = np.ascontiguousarray(inertia)
+    if payload_mass is not None:
+        payload_mass = _check_range("payload_mass", payload_mass, 0.0, None, "kg")
+        vary["payload_mass"] = np.ascontiguousarray(
+            np.broadcast_to(np.asarray(payload_mass, dtype=float), (n,)))
+    return vary
+
+
+@dataclass(frozen=True)
+class OperatingLoop:
+    """The integral loop linearised at one operating point, as python-control objects.
+
+    Attributes
+    ----------
+    theta : float
+        Reference angle θ_d [rad].
+    k_i : float
+        Integral gain [1/(rad s)].
+    a2, a1, a0 : float
+        Monic closed-loop coefficients from the AD Jacobian [1/s, 1/s², 1/s³].
+    b0 : float
+        Loop numerator per unit gain f/I [N m/(kg m²)].
+    loop : control.TransferFunction
+        L(s) = k_i b0 / (s (s² + a2 s + a1)).
+    closed_loop : control.TransferFunction
+        L / (1 + L).
+    """
+
+    theta: float
+    k_i: float
+    a2: float
+    a1: float
+    a0: float
+    b0: float
+    loop: object
+    closed_loop: object
+
+
+def operating_loop(model, params, theta, k_i, *, inertia=None, payload_mass=None):
+    """Loop and closed loop at one angle, from the cubic's AD coefficients.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    theta : float
+        Reference angle [rad].
+    k_i : float
+        Integral gain [1/(rad s)].
+    inertia : float, optional
+        Link inertia instead of ``dynamics.inertia`` [kg m^2].
+    payload_mass : float, optional
+        Tip payload [kg].
+
+    Returns
+    -------
+    OperatingLoop
+    """
+    from . import _lti
+    vary = point_columns(params, 1, inertia=inertia, payload_mass=payload_mass)
+    v = model.evaluate(["coeffs", "b0"], theta, params, k_i=k_i, vary=vary)
+    a2, a1, a0 = (float(c) for c in v["coeffs"][0, :, 0])
+    b0 = float(v["b0"][0])
+    loop = _lti.loop_from_coefficients(a2, a1, b0, k_i)
+    return OperatingLoop(float(theta), float(k_i), a2, a1, a0, b0, loop, _lti.closed_loop(loop))
+
+
+@dataclass(frozen=True)
+class MarginSweep:
+    """Loop stability margins across joint angle, one entry per operating point.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n,)
+        Reference angle [rad].
+    k_i : ndarray, shape (n,)
+        Integral gain used [1/(rad s)].
+    inertia : ndarray, shape (n,)
+        Total inertia about the joint, payload included [kg m^2].
+    payload_mass : ndarray, shape (n,)
+        Tip payload [kg].
+    gain_margin : ndarray, shape (n,)
+        Gain margin as a ratio, k_lim/k_i; 0 where no k_i > 0 is stable [-].
+    phase_margin_deg : ndarray, shape (n,)
+        Phase margin [deg].
+    crossover : ndarray, shape (n,)
+        Gain-crossover frequency [rad/s].
+    delay_margin : ndarray, shape (n,)
+        Largest extra loop delay that keeps the loop stable; 0 if already unstable [s].
+    poles : ndarray, complex, shape (n, 3)
+        Closed-loop poles [1/s].
+    damping_min : ndarray, shape (n,)
+        Damping ratio of the least-damped pole [-].
+    decay_rate : ndarray, shape (n,)
+        -max Re(pole) [1/s].
+    stable : ndarray of bool, shape (n,)
+    unstable_for_all : ndarray of bool, shape (n,)
+        True where f <= 0 or S_eff <= 0: no k_i > 0 stabilises.
+    k_lim : ndarray, shape (n,)
+        Routh bound with gravity as configured [1/(rad s)].
+    method : str
+        ``"closed-form"`` or ``"python-control"``.
+    disk_margin : ndarray or None, shape (n,)
+        Symmetric disk margin (python-control path with ``disk=True``) [-].
+    """
+
+    theta: np.ndarray
+    k_i: np.ndarray
+    inertia: np.ndarray
+    payload_mass: np.ndarray
+    gain_margin: np.ndarray
+    phase_margin_deg: np.ndarray
+    crossover: np.ndarray
+    delay_margin: np.ndarray
+    poles: np.ndarray
+    damping_min: np.ndarray
+    decay_rate: np.ndarray
+    stable: np.ndarray
+    unstable_for_all: np.ndarray
+    k_lim: np.ndarray
+    method: str
+    disk_margin: np.ndarray | None = None
+
+    @property
+    def theta_deg(self):
+        """Reference angle [deg]."""
+        return np.rad2deg(self.theta)
+
+
+def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
+                 method="closed-form", disk=False, omega=None):
+    """Margins, poles, damping and decay of the integral loop at many operating points.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator (gravity, mount angle and payload distance as configured).
+    theta : array_like, shape (n,)
+        Reference angles, inside the reachable range [rad].
+    k_i : float or array_like, shape (n,)
+        Integral gain, > 0 [1/(rad s)].
+    inertia : float or array_like, optional
+        Link inertia instead of ``dynamics.inertia`` [kg m^2].
+    payload_mass : float or array_like, optional
+        Tip payload (adds inertia and gravity) [kg].
+    method : {"closed-form", "python-control"}
+        Closed-form CasADi expressions (vectorised), or python-control's
+        ``stability_margins`` and ``poles`` point by point (the reference).
+    disk : bool
+        Also compute python-control's disk margin (python-control method only; ~50 ms
+        a point).
+    omega : ndarray, optional
+        Frequency grid for the disk margin [rad/s]; default 2000 points over 1e-3..1e4.
+
+    Returns
+    -------
+    MarginSweep
+    """
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    n = theta.size
+    if n > MAX_POINTS:
+        raise PhysicalRangeError(f"{n} operating points exceed the limit of {MAX_POINTS:.0e}")
+    k_i = np.broadcast_to(_check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True),
+                          (n,)).astype(float)
+    if method not in ("closed-form", "python-control"):
+        raise PhysicalRangeError(f"method={method!r} is not one of 'closed-form', "
+                                 f"'python-control'")
+    vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)
+    names = ("inertia_total", "k_lim_gravity", "unstable_for_all") + _MARGIN_FIELDS + (
+        "poles_re", "poles_im", "stable")
+    if method == "python-control":
+        names = ("inertia_total", "k_lim_gravity", "unstable_for_all", "coeffs", "b0")
+    v = model.evaluate(names, theta, params, k_i=k_i, vary=vary)
+    payload = vary.get("payload_mass", np.zeros(n))
+    unstable_all = v["unstable_for_all"] > 0.5
+    common = dict(theta=theta, k_i=k_i, inertia=v["inertia_total"], payload_mass=payload,
+                  unstable_for_all=unstable_all, k_lim=v["k_lim_gravity"], method=method)
+    if method == "closed-form":
+        poles = v["poles_re"][:, :, 0] + 1j * v["poles_im"][:, :, 0]
+        return MarginSweep(**common, **{k: v[k] for k in _MARGIN_FIELDS}, poles=poles,
+                           stable=v["stable"] > 0.5)
+    return _python_control_sweep(common, v, disk, omega)
+
+
+def _python_control_sweep(common, v, disk, omega):
+    from . import _lti
+    n = common["theta"].size
+    out = {k: np.empty(n) for k in _MARGIN_FIELDS}
+    poles = np.empty((n, 3), dtype=complex)
+    dm = np.empty(n) if disk else None
+    omega = np.logspace(-3, 4, 2000) if omega is None else np.asarray(omega, dtype=float)
+    for j in range(n):
+        a2, a1, _ = v["coeffs"][j, :, 0]
+        loop = _lti.loop_from_coefficients(a2, a1, v["b0"][j], common["k_i"][j])
+        gm, pm, _wpc, wgc = _lti.loop_margins(loop)
+        p = _lti.closed_loop_poles(loop)
+        poles[j] = p
+        if common["unstable_for_all"][j]:
+            gm = 0.0
+        out["gain_margin"][j] = gm
+        out["phase_margin_deg"][j] = pm
+        out["crossover"][j] = wgc
+        out["delay_margin"][j] = np.deg2rad(pm) / wgc if pm > 0 and wgc > 0 else 0.0
+        out["damping_min"][j] = np.min(-p.real / np.maximum(np.abs(p), 1e-300))
+        out["decay_rate"][j] = -p.real.max()
+        if disk:
+            dm[j] = _lti.disk_margin(loop, omega)[0]
+    stable = out["decay_rate"] > 0
+    return MarginSweep(**common, **out, poles=poles, stable=stable, disk_margin=dm)

@@ -1,0 +1,121 @@
+"""Root loci of the integral loop in k_I, across joint angle (python-control)."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .margins import point_columns
+
+__all__ = ["RootLocusSweep", "root_locus_sweep"]
+
+
+@dataclass(frozen=True)
+class RootLocusSweep:
+    """Closed-loop poles as k_I grows from 0, one locus family per angle.
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n,)
+        Reference angles [rad].
+    gains : ndarray, shape (n, m)
+        Gains along each locus, from 0 to about 3 k_lim, dense near k_lim [1/(rad s)].
+    loci : ndarray, complex, shape (n, m, 3)
+        Closed-loop poles at each gain [1/s].
+    k_lim : ndarray, shape (n,)
+        Routh bound (gravity as configured) [1/(rad s)].
+    k_cross : ndarray, shape (n,)
+        Gain where the locus crosses the imaginary axis, read off the loci by linear
+        interpolation; nan where it never does [1/(rad s)].
+    unstable_for_all : ndarray of bool, shape (n,)
+        True where no k_I > 0 stabilises (f <= 0 or S_eff <= 0).
+    k_i : float or None
+        The gain to mark on the loci [1/(rad s)].
+    marked : ndarray, complex, shape (n, 3) or None
+        Poles at ``k_i`` [1/s].
+    """
+
+    theta: np.ndarray
+    gains: np.ndarray
+    loci: np.ndarray
+    k_lim: np.ndarray
+    k_cross: np.ndarray
+    unstable_for_all: np.ndarray
+    k_i: float | None = None
+    marked: np.ndarray | None = None
+
+    @property
+    def theta_deg(self):
+        """Reference angles [deg]."""
+        return np.rad2deg(self.theta)
+
+
+def _gains(scale, n_gains):
+    coarse = np.linspace(0.0, 3.0 * scale, n_gains)
+    fine = scale * (1.0 + np.linspace(-0.03, 0.03, 61))
+    return np.unique(np.concatenate([coarse, fine]))
+
+
+def _crossing(gains, loci):
+    re = loci.real.max(axis=1)
+    idx = np.flatnonzero((re[:-1] < 0) & (re[1:] >= 0))
+    if idx.size == 0:
+        return np.nan
+    j = idx[0]
+    return gains[j] + (gains[j + 1] - gains[j]) * (-re[j]) / (re[j + 1] - re[j])
+
+
+def root_locus_sweep(model, params, theta, *, k_i=None, n_gains=240, inertia=None,
+                     payload_mass=None):
+    """python-control root loci in k_I at each angle.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    theta : array_like, shape (n,)
+        Reference angles [rad].
+    k_i : float, optional
+        Gain to mark [1/(rad s)].
+    n_gains : int
+        Evenly spaced gains from 0 to 3 k_lim, to which 61 gains within ±3 % of k_lim are
+        added.
+    inertia : float, optional
+        Link inertia instead of ``dynamics.inertia`` [kg m^2].
+    payload_mass : float, optional
+        Tip payload [kg].
+
+    Returns
+    -------
+    RootLocusSweep
+    """
+    from . import _lti
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    n = theta.size
+    vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)
+    v = model.evaluate(["coeffs", "b0", "k_lim_gravity", "unstable_for_all"], theta, params,
+                       vary=vary)
+    unstable = v["unstable_for_all"] > 0.5
+    k_lim = v["k_lim_gravity"]
+    positive = k_lim[~unstable]
+    fallback = k_i if k_i is not None else (positive.max() if positive.size else 1.0)
+    gain_rows, loci_rows, k_cross, marked = [], [], np.full(n, np.nan), []
+    for j in range(n):
+        a2, a1, _ = v["coeffs"][j, :, 0]
+        unit = _lti.loop_from_coefficients(a2, a1, v["b0"][j], 1.0)
+        gains = _gains(k_lim[j] if not unstable[j] else fallback, n_gains)
+        loci = _lti.root_locus_loci(unit, gains)
+        gain_rows.append(gains)
+        loci_rows.append(loci)
+        if not unstable[j]:
+            k_cross[j] = _crossing(gains, loci)
+        if k_i is not None:
+            marked.append(_lti.closed_loop_poles(
+                _lti.loop_from_coefficients(a2, a1, v["b0"][j], k_i)))
+    width = max(len(g) for g in gain_rows)
+    gains = np.array([np.pad(g, (0, width - len(g)), mode="edge") for g in gain_rows])
+    loci = np.array([np.pad(lc, ((0, width - len(lc)), (0, 0)), mode="edge") for lc in loci_rows])
+    return RootLocusSweep(theta, gains, loci, k_lim, k_cross, unstable,
+                          None if k_i is None else float(k_i),
+                          np.array(marked) if k_i is not None else None)

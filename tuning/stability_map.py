@@ -1,0 +1,287 @@
+"""Stability maps over joint angle × gain, × inertia or × tip payload, as data objects."""
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from symbolic import PhysicalRangeError
+from symbolic.errors import _check_range
+
+from .margins import MAX_POINTS, point_columns
+
+__all__ = ["MapAxis", "StabilityMap", "theta_k_map", "theta_inertia_map", "theta_payload_map",
+           "MAP_KINDS"]
+
+MAP_KINDS = ("theta-k", "theta-inertia", "theta-payload")
+
+
+@dataclass(frozen=True)
+class MapAxis:
+    """One axis of a map.
+
+    Attributes
+    ----------
+    name : str
+        Column name, e.g. ``"theta_deg"``.
+    values : ndarray, shape (n,)
+        Grid values, in ``unit``.
+    unit : str
+        Unit of the values.
+    label : str
+        Axis label for figures.
+    log : bool
+        Whether the grid is logarithmic.
+    """
+
+    name: str
+    values: np.ndarray
+    unit: str
+    label: str
+    log: bool = False
+
+
+@dataclass(frozen=True)
+class StabilityMap:
+    """Fields on a θ × y grid.
+
+    Attributes
+    ----------
+    kind : str
+        One of ``MAP_KINDS``.
+    x : MapAxis
+        Joint angle axis (degrees).
+    y : MapAxis
+        Gain, inertia or payload axis.
+    fields : dict of str to ndarray, shape (n_x, n_y)
+        Values at every grid point.
+    units : dict of str to str
+        Unit of each field and line.
+    lines : dict of str to ndarray, shape (n_x,)
+        Curves over θ drawn on the map (k_lim with and without gravity).
+    settings : dict
+        Inputs that produced the map (gain, requirements, gravity, preset name).
+    """
+
+    kind: str
+    x: MapAxis
+    y: MapAxis
+    fields: dict
+    units: dict
+    lines: dict = field(default_factory=dict)
+    settings: dict = field(default_factory=dict)
+
+    @property
+    def shape(self):
+        """Grid shape (n_x, n_y)."""
+        return (self.x.values.size, self.y.values.size)
+
+    def to_rows(self):
+        """Long format: one dict per grid point with both axis values and every field.
+
+        Returns
+        -------
+        header : list of str
+        rows : ndarray, shape (n_x * n_y, 2 + n_fields)
+        """
+        X, Y = np.meshgrid(self.x.values, self.y.values, indexing="ij")
+        header = [f"{self.x.name}", f"{self.y.name}"] + list(self.fields)
+        cols = [X.ravel(), Y.ravel()] + [np.asarray(f, dtype=float).ravel()
+                                         for f in self.fields.values()]
+        return header, np.column_stack(cols)
+
+    def summary(self):
+        """Grid sizes and the range of every field and line, for ``--json`` output."""
+        def span(a):
+            a = np.asarray(a, dtype=float)
+            return {"min": float(np.min(a)), "max": float(np.max(a))}
+        return {
+            "kind": self.kind,
+            "grid": {self.x.name: int(self.x.values.size), self.y.name: int(self.y.values.size)},
+            "axes": {a.name: {**span(a.values), "unit": a.unit, "log": a.log}
+                     for a in (self.x, self.y)},
+            "fields": {k: {**span(v), "unit": self.units[k]} for k, v in self.fields.items()},
+            "lines": {k: {**span(v), "unit": self.units[k]} for k, v in self.lines.items()},
+            "settings": self.settings,
+        }
+
+    def to_dict(self):
+        """Everything, as plain lists (the JSON export)."""
+        return {
+            "kind": self.kind,
+            "axes": {a.name: {"values": a.values.tolist(), "unit": a.unit, "log": a.log}
+                     for a in (self.x, self.y)},
+            "fields": {k: {"values": np.asarray(v, dtype=float).tolist(), "unit": self.units[k]}
+                       for k, v in self.fields.items()},
+            "lines": {k: {"values": np.asarray(v).tolist(), "unit": self.units[k]}
+                      for k, v in self.lines.items()},
+            "settings": self.settings,
+        }
+
+
+def _grid(theta, y):
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    y = np.atleast_1d(np.asarray(y, dtype=float))
+    if theta.size * y.size > MAX_POINTS:
+        raise PhysicalRangeError(f"a {theta.size} × {y.size} grid has {theta.size * y.size:.3g} "
+                                 f"points, more than the limit of {MAX_POINTS:.0e}")
+    T, Y = np.meshgrid(theta, y, indexing="ij")
+    return theta, y, T.ravel(), Y.ravel()
+
+
+def _theta_axis(theta):
+    return MapAxis("theta_deg", np.rad2deg(theta), "deg", "joint angle θ_d [deg]")
+
+
+def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k_mark=None):
+    """Stability, margins, damping and decay over θ × k_I.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    theta : array_like, shape (n_x,)
+        Reference angles [rad].
+    k_i : array_like, shape (n_y,)
+        Gains, > 0 (a log grid reads best) [1/(rad s)].
+    inertia : float, optional
+        Link inertia instead of ``dynamics.inertia`` [kg m^2].
+    payload_mass : float, optional
+        Tip payload [kg].
+    k_mark : float, optional
+        The current gain, stored for figures [1/(rad s)].
+
+    Returns
+    -------
+    StabilityMap
+        Fields ``stable`` (1/0), ``gain_margin``, ``phase_margin_deg``, ``damping_min``,
+        ``decay_rate``; lines ``k_lim_gravity`` (as configured) and ``k_lim`` (no gravity).
+    """
+    _check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
+    theta, k_i, T, K = _grid(theta, k_i)
+    vary = point_columns(params, T.size, inertia=inertia, payload_mass=payload_mass)
+    names = ["stable", "gain_margin", "phase_margin_deg", "damping_min", "decay_rate"]
+    v = model.evaluate(names, T, params, k_i=K, vary=vary)
+    shape = (theta.size, k_i.size)
+    fields = {k: v[k].reshape(shape) for k in names}
+    lv = point_columns(params, theta.size, inertia=inertia, payload_mass=payload_mass)
+    lines = model.evaluate(["k_lim_gravity", "k_lim"], theta, params, vary=lv)
+    units = {"stable": "-", "gain_margin": "-", "phase_margin_deg": "deg", "damping_min": "-",
+             "decay_rate": "1/s", "k_lim_gravity": "1/(rad s)", "k_lim": "1/(rad s)"}
+    settings = {"actuator": params.name, "gravity": params.dynamics.gravity,
+                "inertia": params.dynamics.inertia if inertia is None else float(inertia),
+                "payload_mass": 0.0 if payload_mass is None else float(payload_mass),
+                "k_i": None if k_mark is None else float(k_mark)}
+    y = MapAxis("k_i", k_i, "1/(rad s)", "integral gain k_I [1/(rad s)]",
+                log=_is_log(k_i))
+    return StabilityMap("theta-k", _theta_axis(theta), y, fields, units, lines, settings)
+
+
+def _is_log(values):
+    return values.size > 2 and values.min() > 0 and math.isclose(
+        values[1] / values[0], values[-1] / values[-2], rel_tol=1e-6)
+
+
+def _gain_fields(model, params, T, vary, requirements, shape):
+    names = ["k_lim_gravity", "k_lim", "k_max", "phase_binds", "unstable_for_all"]
+    v = model.evaluate(names, T, params, vary=vary, requirements=requirements)
+    flat = {"gravity": 0.0, **vary}
+    v0 = model.evaluate(["k_max"], T, params, vary=flat, requirements=requirements)
+    return {
+        "k_lim_gravity": v["k_lim_gravity"].reshape(shape),
+        "k_lim": v["k_lim"].reshape(shape),
+        "k_max": v["k_max"].reshape(shape),
+        "k_max_no_gravity": v0["k_max"].reshape(shape),
+        "phase_binds": v["phase_binds"].reshape(shape),
+        "unstable_for_all": v["unstable_for_all"].reshape(shape),
+    }
+
+
+_GAIN_UNITS = {"k_lim_gravity": "1/(rad s)", "k_lim": "1/(rad s)", "k_max": "1/(rad s)",
+               "k_max_no_gravity": "1/(rad s)", "phase_binds": "-", "unstable_for_all": "-",
+               "k_max_over_theta": "1/(rad s)"}
+
+
+def _requirements(gain_margin, phase_margin_deg):
+    _check_range("gain_margin", gain_margin, 1.0, None, "", hint="a ratio; 2 is 6 dB")
+    _check_range("phase_margin_deg", phase_margin_deg, 0.0, 90.0, "deg", hi_open=True)
+    return float(gain_margin), float(phase_margin_deg)
+
+
+def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_margin_deg=30.0):
+    """k_lim and the largest k_I meeting the margin requirements over θ × inertia.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator; gravity at its nominal link mass.
+    theta : array_like, shape (n_x,)
+        Reference angles [rad].
+    inertia : array_like, shape (n_y,)
+        Inertias, from the link's own upwards [kg m^2].
+    gain_margin : float
+        Required gain margin, a ratio >= 1 [-].
+    phase_margin_deg : float
+        Required phase margin [deg].
+
+    Returns
+    -------
+    StabilityMap
+        Fields ``k_lim_gravity``, ``k_lim`` (no gravity), ``k_max`` (with gravity),
+        ``k_max_no_gravity``, ``phase_binds``, ``unstable_for_all``; line
+        ``k_max_over_theta``: the largest gain safe at every inertia, per angle.
+    """
+    req = _requirements(gain_margin, phase_margin_deg)
+    theta, inertia, T, Y = _grid(theta, inertia)
+    vary = point_columns(params, T.size, inertia=Y)
+    fields = _gain_fields(model, params, T, vary, req, (theta.size, inertia.size))
+    y = MapAxis("inertia", inertia, "kg m^2", "inertia I [kg m²]", log=_is_log(inertia))
+    settings = {"actuator": params.name, "gravity": params.dynamics.gravity,
+                "gain_margin": req[0], "phase_margin_deg": req[1]}
+    lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}
+    return StabilityMap("theta-inertia", _theta_axis(theta), y, fields, _GAIN_UNITS, lines,
+                        settings)
+
+
+def theta_payload_map(model, params, theta, payload_mass, *, gain_margin=2.0,
+                      phase_margin_deg=30.0):
+    """k_lim and the largest k_I meeting the requirements over θ × tip payload.
+
+    The payload sits at ``payload.distance``: it adds m l_p² to the inertia and m l_p to
+    the gravity moment.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    theta : array_like, shape (n_x,)
+        Reference angles [rad].
+    payload_mass : array_like, shape (n_y,)
+        Tip loads, >= 0 [kg].
+    gain_margin : float
+        Required gain margin, a ratio >= 1 [-].
+    phase_margin_deg : float
+        Required phase margin [deg].
+
+    Returns
+    -------
+    StabilityMap
+        As ``theta_inertia_map``, with the payload on the second axis.
+    """
+    req = _requirements(gain_margin, phase_margin_deg)
+    theta, payload_mass, T, Y = _grid(theta, payload_mass)
+    vary = point_columns(params, T.size, payload_mass=Y)
+    fields = _gain_fields(model, params, T, vary, req, (theta.size, payload_mass.size))
+    y = MapAxis("payload_mass", payload_mass, "kg", "tip payload m [kg]")
+    settings = {"actuator": params.name, "gravity": params.dynamics.gravity,
+                "payload_distance": params.payload.distance, "gain_margin": req[0],
+                "phase_margin_deg": req[1]}
+    lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}
+    return StabilityMap("theta-payload", _theta_axis(theta), y, fields, _GAIN_UNITS, lines,
+                        settings)

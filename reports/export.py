@@ -41,8 +41,13 @@ def check_output_path(path, allowed, option="--out"):
     parent = p.parent if str(p.parent) else pathlib.Path(".")
     if not parent.is_dir():
         raise ConfigError(f"{option} {path}: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(f"{option} {path}: folder {parent} is not writable")
+    try:  # the only reliable test: create (and remove) a file there
+        fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", dir=parent)
+        os.close(fd)
+        os.unlink(probe)
+    except OSError as err:
+        raise ConfigError(f"{option} {path}: folder {parent} is not writable "
+                          f"({err.strerror})") from None
     if p.exists() and not os.access(p, os.W_OK):
         raise ConfigError(f"{option} {path}: file exists and is not writable")
     return p

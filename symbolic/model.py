@@ -125,10 +125,10 @@ class ActuatorModel:
         names, vary = tuple(names), tuple(vary)
         key = ("fn", names, vary)
         if key not in self._cache:
-            self._cache[key] = self._make_function(names, vary, {})
+            self._cache[key] = self._make_function(names, vary)
         return self._cache[key]
 
-    def _make_function(self, names, vary, opts):
+    def _make_function(self, names, vary):
         unknown = [n for n in names if n not in self.expressions]
         if unknown:
             raise KeyError(f"unknown quantity {unknown[0]!r}; known: {', '.join(self.expressions)}")
@@ -144,21 +144,21 @@ class ActuatorModel:
             outputs = ca.substitute(outputs, [s[k] for k in vary], ca.vertsplit(v))
             inputs.append(v)
             labels.append("v")
-        tag = "_jit" if opts else ""
-        return ca.Function("q_" + "_".join(names) + tag, inputs, ca.cse(outputs), labels,
-                           list(names), opts)
+        return ca.Function("q_" + "_".join(names), inputs, ca.cse(outputs), labels, list(names))
 
     def _mapped(self, names, vary, shared_p, size, jit):
         key = ("map", names, vary, shared_p, size, jit)
         if key not in self._cache:
-            if jit:
+            reduce_in = [False, False, False, shared_p, True] + ([False] if vary else [])
+            fm = self.function(names, vary).map(size, reduce_in, [False] * len(names), {})
+            if jit:  # compile the whole mapped loop to C, not only the point function
+                ins = [ca.MX.sym(fm.name_in(i), fm.sparsity_in(i)) for i in range(fm.n_in())]
+                outs = fm(*ins)
+                outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
                 opts = {"jit": True, "compiler": "shell",
                         "jit_options": {"flags": ["-O3"], "directory": tempfile.gettempdir() + "/"}}
-                fn = self._make_function(names, vary, opts)
-            else:
-                fn = self.function(names, vary)
-            reduce_in = [False, False, False, shared_p, True] + ([False] if vary else [])
-            self._cache[key] = fn.map(size, reduce_in, [False] * len(names), {})
+                fm = ca.Function(fm.name() + "_jit", ins, outs, fm.name_in(), fm.name_out(), opts)
+            self._cache[key] = fm
         return self._cache[key]
 
     def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, vary=None,

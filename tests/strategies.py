@@ -40,4 +40,23 @@ def angle_grid(params, n=25):
     return [theta_max * (0.02 + 0.96 * k / (n - 1)) for k in range(n)]
 
 
-__all__ = ["actuators", "operating_points", "angle_grid"]
+__all__ = ["actuators", "operating_points", "angle_grid", "random_actuators"]
+
+
+def random_actuators(rng, n):
+    """n valid actuators drawn with numpy over the same ranges as ``actuators``."""
+    out = []
+    for _ in range(n):
+        a = rng.uniform(0.2, 0.8)
+        b = a * rng.uniform(0.05, 0.4)
+        biceps = Muscle(l0=(a + b) * rng.uniform(0.5, 1.0), f_max=rng.uniform(200, 3000),
+                        eps_max=rng.uniform(0.15, 0.35))
+        triceps = Muscle(l0=rng.uniform(0.2, 0.8), f_max=rng.uniform(200, 3000),
+                         eps_max=rng.uniform(0.15, 0.35))
+        dynamics = Dynamics(inertia=10 ** rng.uniform(-2, 0), viscous=10 ** rng.uniform(-1, 2.3),
+                            mass=rng.uniform(0, 2), l_g=rng.uniform(0.05, 0.4),
+                            gravity=float(rng.choice([0.0, 9.81])),
+                            mount_deg=rng.uniform(-90, 90))
+        out.append(ActuatorParams(Geometry(a=a, b=b, r=rng.uniform(0.01, 0.05)), biceps, triceps,
+                                  dynamics, Payload(mass_max=1.0, distance=rng.uniform(0.1, 0.6))))
+    return out

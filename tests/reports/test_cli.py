@@ -4,6 +4,7 @@ import json
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from reports.cli import main
@@ -132,3 +133,106 @@ def test_help_exits_0(capsys):
     for cmd in ("presets", "show", "model", "range", "dimension"):
         assert main([cmd, "--help"]) == 0
         assert "--preset" in capsys.readouterr().out
+
+
+def test_margins_json_matches_python_control(capsys):
+    code, out, _ = run(capsys, "margins", "--k-i", "2", "--theta-deg", "30,90", "--json")
+    data = json.loads(out)
+    assert code == 0 and data["method"] == "python-control"
+    p = data["points"][0]
+    assert p["gain_margin"] == pytest.approx(p["k_lim"] / 2, rel=1e-9)
+    assert p["delay_margin_s"] == pytest.approx(
+        np.deg2rad(p["phase_margin_deg"]) / p["crossover_rad_s"], rel=1e-12)
+    poles = [complex(*z) for z in p["poles"]]
+    assert len(poles) == 3 and all(z.real < 0 for z in poles) and p["stable"]
+    assert p["decay_rate"] == pytest.approx(-max(z.real for z in poles), rel=1e-12)
+
+
+@pytest.mark.parametrize("suffix", [".png", ".pdf", ".svg", ".csv", ".json"])
+def test_map_writes_every_format(capsys, tmp_path, suffix):
+    path = tmp_path / f"m{suffix}"
+    code, out, err = run(capsys, "map", "--kind", "theta-inertia", "--n-theta", "12", "--n-y", "6",
+                         "--out", str(path), "--json")
+    assert code == 0, err
+    summary = json.loads(out)
+    assert summary["file"] == str(path) and summary["grid"] == {"theta_deg": 12, "inertia": 6}
+    assert path.stat().st_size > 200
+    if suffix == ".csv":
+        lines = path.read_text().splitlines()
+        assert lines[0].startswith("theta_deg [deg],inertia [kg m^2],k_lim_gravity [1/(rad s)]")
+        assert len(lines) == 1 + 12 * 6
+    if suffix == ".json":
+        data = json.loads(path.read_text())
+        assert len(data["fields"]["k_max"]["values"]) == 12
+
+
+def test_map_kinds_and_rootlocus(capsys, tmp_path):
+    for kind in ("theta-k", "theta-payload"):
+        code, out, err = run(capsys, "map", "--kind", kind, "--n-theta", "8", "--n-y", "5", "--json")
+        assert code == 0, err
+        assert json.loads(out)["kind"] == kind
+    code, out, err = run(capsys, "rootlocus", "--theta-deg", "40,120", "--k-i", "3", "--json",
+                         "--out", str(tmp_path / "rl.csv"))
+    items = json.loads(out)["angles"]
+    assert code == 0 and all(i["k_cross"] == pytest.approx(i["k_lim"], rel=0.01) for i in items)
+    assert (tmp_path / "rl.csv").stat().st_size > 1000
+
+
+BAD_ANALYSIS = [
+    pytest.param(["margins", "--k-i", "0"], r"--k-i=0 1/\(rad s\) must be positive", id="k-zero"),
+    pytest.param(["margins", "--k-i", "-1"], r"must be positive", id="k-negative"),
+    pytest.param(["margins", "--k-i", "1", "--theta-deg", "150"], r"reachable range", id="theta"),
+    pytest.param(["margins", "--k-i", "1", "--inertia", "0.01"], r"--inertia=0\.01 kg m\^2 is below",
+                 id="inertia"),
+    pytest.param(["map", "--kind", "theta-q"], r"invalid choice: 'theta-q'", id="kind"),
+    pytest.param(["map", "--kind", "theta-k", "--theta-range-deg", "90", "30"],
+                 r"empty or inverted", id="inverted"),
+    pytest.param(["map", "--kind", "theta-k", "--theta-range-deg", "30", "30"],
+                 r"empty or inverted", id="empty"),
+    pytest.param(["map", "--kind", "theta-k", "--theta-range-deg", "30", "170"],
+                 r"reachable range", id="outside"),
+    pytest.param(["map", "--kind", "theta-k", "--n-theta", "5000", "--n-y", "5000"],
+                 r"more than the limit of 1e7", id="too-large"),
+    pytest.param(["map", "--kind", "theta-inertia", "--inertia-max", "0.02"],
+                 r"must exceed the link's own inertia", id="inertia-max"),
+    pytest.param(["rootlocus", "--k-i", "nan"], r"must be positive", id="k-nan"),
+]
+
+
+@pytest.mark.parametrize("argv, match", BAD_ANALYSIS)
+def test_bad_analysis_input(capsys, tmp_path, argv, match):
+    import re
+    out_file = tmp_path / "never.png"
+    code, out, err = run(capsys, *argv, "--out", str(out_file))
+    assert code == 2 and out == "" and re.search(match, err), err
+    assert not out_file.exists() and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("target, match", [
+    ("missing-dir/m.png", r"does not exist"), ("m.txt", r"unknown file type '\.txt'"),
+])
+def test_bad_output_path(capsys, tmp_path, target, match):
+    import re
+    code, out, err = run(capsys, "map", "--kind", "theta-k", "--out", str(tmp_path / target))
+    assert code == 2 and out == "" and re.search(match, err)
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("target", ["/proc/kitune-map.png", "/sys/kitune-map.png"])
+def test_unwritable_folder(capsys, target):
+    code, out, err = run(capsys, "map", "--kind", "theta-k", "--out", target)
+    assert code == 2 and out == "" and "is not writable" in err, err
+
+
+def test_existing_output_survives_a_failure(capsys, tmp_path, monkeypatch):
+    from reports import figures
+    path = tmp_path / "map.png"
+    path.write_bytes(b"precious")
+
+    def broken(*a, **k):
+        raise RuntimeError("drawing failed")
+    monkeypatch.setattr(figures, "map_figure", broken)
+    code, out, err = run(capsys, "map", "--kind", "theta-k", "--n-theta", "5", "--n-y", "5",
+                         "--out", str(path))
+    assert code == 1 and "internal error" in err
+    assert path.read_bytes() == b"precious" and [p.name for p in tmp_path.iterdir()] == ["map.png"]

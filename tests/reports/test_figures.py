@@ -1,0 +1,77 @@
+"""Figures: structure (axes, labels with units, lines) and files for every preset and format."""
+
+import numpy as np
+import pytest
+
+from reports.export import write_figure
+from reports.figures import map_figure, plot_margin_sweep, plot_root_loci, plot_theta_k_map
+from symbolic import preset
+from tuning.margins import margin_sweep
+from tuning.rlocus import root_locus_sweep
+from tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+
+PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
+
+
+def _figures(model, params):
+    theta = np.deg2rad(np.linspace(10, 140, 14))
+    kmap = theta_k_map(model, params, theta, np.geomspace(1e-3, 1e4, 30), k_mark=1.0)
+    imap = theta_inertia_map(model, params, theta, np.linspace(0.045, 0.2, 8))
+    pmap = theta_payload_map(model, params, theta, np.linspace(0, 0.8, 8))
+    loci = root_locus_sweep(model, params, np.deg2rad([20.0, 80.0, 140.0]), k_i=1.0, n_gains=60)
+    sweep = margin_sweep(model, params, theta, 1.0)
+    return {
+        "theta-k": map_figure(kmap),
+        "theta-inertia": map_figure(imap),
+        "theta-payload": map_figure(pmap),
+        "rootlocus": plot_root_loci(loci).figure,
+        "margins": plot_margin_sweep(sweep)[0].figure,
+    }
+
+
+@pytest.mark.parametrize("name", PRESETS)
+def test_every_figure_writes_png_pdf_svg(model, tmp_path, name):
+    for label, fig in _figures(model, preset(name)).items():
+        for suffix in (".png", ".pdf", ".svg"):
+            path = tmp_path / f"{label}{suffix}"
+            write_figure(fig, path)
+            assert path.stat().st_size > 1000, path
+
+
+def test_theta_k_map_structure(model, params):
+    theta = np.deg2rad(np.linspace(10, 140, 14))
+    smap = theta_k_map(model, params, theta, np.geomspace(1e-3, 1e4, 30), k_mark=2.0)
+    ax = plot_theta_k_map(smap)
+    assert "[deg]" in ax.get_xlabel() and "[1/(rad s)]" in ax.get_ylabel()
+    assert ax.get_yscale() == "log"
+    labels = [line.get_label() for line in ax.get_lines()]
+    assert "k_lim (Routh bound)" in labels and "k_I = 2" in labels
+    assert "k_lim without gravity" in labels
+
+
+def test_gain_map_has_two_panels_with_colour_bars(model, params):
+    smap = theta_inertia_map(model, params, np.deg2rad(np.linspace(20, 140, 9)),
+                             np.linspace(0.045, 0.2, 5))
+    fig = map_figure(smap)
+    panels = [ax for ax in fig.axes if ax.get_ylabel().startswith("inertia")]
+    bars = [ax for ax in fig.axes if "[1/(rad s)]" in ax.get_ylabel()]
+    assert len(panels) == 2 and len(bars) == 2
+    assert "[kg m²]" in panels[0].get_ylabel()
+
+
+def test_root_loci_one_line_per_branch_and_angle(model, params):
+    sweep = root_locus_sweep(model, params, np.deg2rad([20.0, 80.0]), k_i=1.0, n_gains=40)
+    ax = plot_root_loci(sweep)
+    # 3 branches per angle, plus one marker line per angle, plus the two axis lines
+    assert len(ax.get_lines()) == 2 * 3 + 2 + 2
+    assert "[1/s]" in ax.get_xlabel() and "[rad/s]" in ax.get_ylabel()
+    assert len(ax.figure.axes) == 2  # the plot and its θ colour bar
+
+
+def test_margin_sweep_three_panels(model, params):
+    sweep = margin_sweep(model, params, np.deg2rad(np.linspace(20, 140, 13)), 1.0)
+    axes = plot_margin_sweep(sweep)
+    assert [a.get_ylabel() for a in axes] == ["gain margin [dB]", "phase margin [deg]",
+                                             "delay margin [s]"]
+    gm_line = axes[0].get_lines()[0].get_ydata()
+    np.testing.assert_allclose(gm_line, 20 * np.log10(sweep.gain_margin))

@@ -6,7 +6,7 @@ import casadi as ca
 
 from .cubic import cubic_roots
 
-__all__ = ["closed_loop_rhs", "characteristic_coefficients", "loop_margins", "largest_gain"]
+__all__ = ["closed_loop_rhs", "characteristic_coefficients", "loop_margins", "gain_bounds"]
 
 
 def closed_loop_rhs(x, theta_ref, k_i, f, g, tau_g, inertia, viscous, tau_ext=0):
@@ -125,8 +125,8 @@ def loop_margins(a2, a1, b0, k_i):
     return out
 
 
-def largest_gain(a2, a1, b0, gain_margin, phase_margin_deg):
-    """Largest k_i with gain margin >= G and phase margin >= P, in closed form.
+def gain_bounds(a2, a1, b0, gain_margin, phase_margin_deg, damping_min, decay_rate_min):
+    """The interval of k_i meeting margin, damping and decay requirements, in closed form.
 
     Parameters
     ----------
@@ -138,22 +138,43 @@ def largest_gain(a2, a1, b0, gain_margin, phase_margin_deg):
         Required gain margin G >= 1, a ratio [-].
     phase_margin_deg : casadi.SX
         Required phase margin P in [0, 90) [deg].
+    damping_min : casadi.SX
+        Required damping ratio ζ of every closed-loop pole, in [0, 1) [-].
+    decay_rate_min : casadi.SX
+        Required decay rate α: every pole has Re <= -α [1/s].
 
     Returns
     -------
     dict of casadi.SX
-        ``k_max`` [1/(rad s)] (0 where no k_i > 0 is stable), ``k_gain`` = k_lim/G and
-        ``k_phase`` (the phase-margin bound) [1/(rad s)], and ``phase_binds`` (1 where the
-        phase margin is the active requirement).
+        ``k_gain`` = k_lim/G, ``k_phase``, ``k_damping``, ``k_decay_hi`` (upper bounds),
+        ``k_damping_lo``, ``k_decay_lo`` (lower bounds) [1/(rad s)]; ``k_max`` = the smallest
+        upper bound (0 where no k_i > 0 is stable) and ``k_min`` the largest lower bound
+        [1/(rad s)]; ``damping_possible`` and ``decay_possible`` (1 where some k_i meets that
+        requirement at all), ``phase_binds`` (1 where the phase bound is the smallest upper
+        bound), ``binding`` (which upper bound: 0 gain, 1 phase, 2 damping, 3 decay) and
+        ``lower_binding`` (2 damping, 3 decay, -1 none).
 
     Notes
     -----
-    The phase margin at a crossover ω is 90° - atan2(a2 ω, a1 - ω²), decreasing in ω, so
-    PM = P at ω_P = (-a2 tan P + sqrt(a2² tan² P + 4 a1)) / 2. With h(ω) = |ω (a1 - ω² +
-    j a2 ω)|, the highest crossover stays below ω_P (PM >= P at every crossover) exactly
-    while k_i b0 < min over ω >= ω_P of h(ω): h(ω_P), or the local minimum of h if it
-    lies above ω_P (a lightly damped, resonant joint).
+    *Phase.* PM at a crossover ω is 90° - atan2(a2 ω, a1 - ω²), decreasing in ω, so PM = P
+    at ω_P = (-a2 tan P + sqrt(a2² tan² P + 4 a1)) / 2. With h(ω) = |ω (a1 - ω² + j a2 ω)|
+    the highest crossover stays below ω_P exactly while k_i b0 < min over ω >= ω_P of
+    h(ω): h(ω_P), or h's local minimum if it lies above ω_P (a resonant joint).
+
+    *Damping.* A pole s = ω e^{jφ}, cos φ = -ζ, solves the cubic when
+    (4ζ² - 1) ω² - 2ζ a2 ω + a1 = 0 and k_i b0 = ω (ω² (4ζ³ - 3ζ) + a2 ω (1 - 2ζ²) + a1 ζ).
+    These (at most two) gains cut (0, k_lim) into segments on which the least damping is
+    either above or below ζ throughout; a midpoint test of each segment gives the first
+    admissible run. A lightly damped joint (a2² < 4ζ² a1) is outside the cone for small
+    gains, so damping can set a lower bound too.
+
+    *Decay.* Re(s) <= -α for all poles iff the cubic in z = s + α is Hurwitz:
+    a2 - 3α > 0, 3α² - 2 a2 α + a1 > 0 and k_lo < k_i < k_hi with
+    k_lo b0 = α (α² - a2 α + a1), k_hi b0 = (a2 - 3α)(3α² - 2 a2 α + a1) + k_lo b0.
     """
+    unstable_all = ca.logic_or(a1 <= 0, b0 <= 0)
+    k_lim = a2 * a1 / b0
+    # phase margin
     tan_p = ca.tan(phase_margin_deg * math.pi / 180)
     w_p = (-a2 * tan_p + ca.sqrt(ca.fmax(a2**2 * tan_p**2 + 4 * a1, 0))) / 2
     x_p = w_p**2
@@ -167,8 +188,51 @@ def largest_gain(a2, a1, b0, gain_margin, phase_margin_deg):
     x_m = (-B + ca.sqrt(ca.fmax(disc, 0))) / 3
     resonant = ca.logic_and(ca.logic_and(B < 0, disc > 0), x_m > x_p)
     k_phase = ca.if_else(resonant, ca.fmin(h(x_p), h(x_m)), h(x_p)) / b0
-    unstable_all = ca.logic_or(a1 <= 0, b0 <= 0)
-    k_gain = ca.if_else(unstable_all, 0, a2 * a1 / b0 / gain_margin)
-    k_phase = ca.if_else(unstable_all, 0, k_phase)
-    return {"k_max": ca.fmin(k_gain, k_phase), "k_gain": k_gain, "k_phase": k_phase,
-            "phase_binds": ca.if_else(k_phase < k_gain, 1, 0)}
+    # damping: gains where a pole sits on the ray of damping ζ, then the first admissible
+    # run of the segments they cut (0, k_lim) into
+    z = damping_min
+    quad = 4 * z**2 - 1
+    has_root = z**2 * a2**2 - quad * a1 >= 0
+    root = ca.sqrt(ca.fmax(z**2 * a2**2 - quad * a1, 0))
+    cuts = []
+    for w in ((z * a2 + root), (z * a2 - root)):
+        w = ca.if_else(ca.fabs(quad) > 1e-12, w / ca.if_else(ca.fabs(quad) > 1e-12, quad, 1),
+                       a1 / (2 * z * a2 + 1e-300))
+        k_w = w * (w**2 * (4 * z**3 - 3 * z) + a2 * w * (1 - 2 * z**2) + a1 * z) / b0
+        ok = ca.logic_and(ca.logic_and(has_root, w > 0), ca.logic_and(k_w > 0, k_w < k_lim))
+        cuts.append(ca.if_else(ok, k_w, k_lim))
+    c1, c2 = ca.fmin(cuts[0], cuts[1]), ca.fmax(cuts[0], cuts[1])
+    edges = [ca.SX(0), c1, c2, k_lim]
+    admissible = []
+    for lo, hi in zip(edges[:-1], edges[1:]):
+        mid = (lo + hi) / 2
+        re, im = cubic_roots(a2, a1, mid * b0)
+        zeta = [-r / ca.fmax(ca.sqrt(r**2 + i**2), 1e-300) for r, i in zip(re, im)]
+        zmin = ca.fmin(ca.fmin(zeta[0], zeta[1]), zeta[2])
+        admissible.append(ca.logic_and(hi > lo, zmin >= z))
+    a0_, a1_, a2_ = admissible
+    k_damp_lo = ca.if_else(a0_, 0, ca.if_else(a1_, c1, c2))
+    k_damp_hi = ca.if_else(a0_, ca.if_else(a1_, ca.if_else(a2_, k_lim, c2), c1),
+                           ca.if_else(a1_, ca.if_else(a2_, k_lim, c2), k_lim))
+    damp_possible = ca.logic_or(ca.logic_or(a0_, a1_), a2_)
+    # decay
+    al = decay_rate_min
+    c2 = a2 - 3 * al
+    c1 = 3 * al**2 - 2 * a2 * al + a1
+    k_lo = al * (al**2 - a2 * al + a1) / b0
+    k_hi = (c2 * c1) / b0 + k_lo
+    decay_possible = ca.logic_and(ca.logic_and(c2 > 0, c1 > 0), k_hi > ca.fmax(k_lo, 0))
+    uppers = [a2 * a1 / b0 / gain_margin, k_phase, k_damp_hi, k_hi]
+    uppers = [ca.if_else(unstable_all, 0, v) for v in uppers]
+    k_max = ca.fmin(ca.fmin(uppers[0], uppers[1]), ca.fmin(uppers[2], uppers[3]))
+    binding = ca.if_else(uppers[0] <= k_max, 0, ca.if_else(
+        uppers[1] <= k_max, 1, ca.if_else(uppers[2] <= k_max, 2, 3)))
+    k_min = ca.fmax(ca.fmax(k_lo, 0), k_damp_lo)
+    lower_binding = ca.if_else(k_damp_lo >= ca.fmax(k_lo, 0), 2, 3)
+    return {"k_gain": uppers[0], "k_phase": uppers[1], "k_damping": uppers[2],
+            "k_damping_lo": k_damp_lo, "k_decay_hi": uppers[3], "k_decay_lo": k_lo,
+            "k_max": k_max, "k_min": k_min,
+            "damping_possible": ca.if_else(damp_possible, 1, 0),
+            "decay_possible": ca.if_else(decay_possible, 1, 0),
+            "phase_binds": ca.if_else(binding == 1, 1, 0), "binding": binding,
+            "lower_binding": ca.if_else(k_min > 0, lower_binding, -1)}

@@ -8,7 +8,7 @@ from types import MappingProxyType
 import casadi as ca
 import numpy as np
 
-from .closed_loop import characteristic_coefficients, closed_loop_rhs, largest_gain, \
+from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_bounds, \
     loop_margins
 from .errors import ModelFrozenError, PhysicalRangeError
 from .geometry import length_ab, moment_arm, shortening
@@ -32,7 +32,10 @@ POINT_QUANTITIES = {
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
     "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
     "damping_min": "-", "decay_rate": "1/s", "stable": "-", "unstable_for_all": "-",
-    "k_max": "1/(rad s)", "k_gain": "1/(rad s)", "k_phase": "1/(rad s)", "phase_binds": "-",
+    "k_max": "1/(rad s)", "k_min": "1/(rad s)", "k_gain": "1/(rad s)", "k_phase": "1/(rad s)",
+    "k_damping": "1/(rad s)", "k_damping_lo": "1/(rad s)", "k_decay_hi": "1/(rad s)",
+    "k_decay_lo": "1/(rad s)", "damping_possible": "-", "decay_possible": "-",
+    "phase_binds": "-", "binding": "-", "lower_binding": "-",
 }
 #: Matrix quantities: name -> shape per point.
 MATRIX_QUANTITIES = {"jacobian": (3, 3), "coeffs": (3, 1), "poles_re": (3, 1), "poles_im": (3, 1)}
@@ -78,7 +81,7 @@ class ActuatorModel:
     Every quantity is an SX expression of the joint angle ``theta`` [rad], the biceps
     activation ``u`` [-], the integral gain ``k_i`` [1/(rad s)], the parameter vector
     ``p`` (ordered as ``PARAM_NAMES``) and the requirements ``req`` (gain margin, phase
-    margin in deg), so one graph serves every parameter set. Build it with
+    margin in deg, damping ratio, decay rate), so one graph serves every parameter set. Build it with
     ``build_actuator_model()``; it cannot be changed afterwards.
 
     Attributes
@@ -162,7 +165,7 @@ class ActuatorModel:
         return self._cache[key]
 
     def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, vary=None,
-                 requirements=(1.0, 0.0), jit=None):
+                 requirements=(1.0, 0.0, 0.0, 0.0), jit=None):
         """Evaluate quantities at many points, numpy in and numpy out.
 
         Parameters
@@ -183,8 +186,9 @@ class ActuatorModel:
             ``{"inertia": I_grid}``) on top of a single parameter set: cheaper than a full
             parameter matrix [SI].
         requirements : tuple of float
-            Required gain margin (ratio) [-] and phase margin [deg], for ``k_max``,
-            ``k_gain``, ``k_phase`` and ``phase_binds``.
+            Required gain margin (ratio) [-], phase margin [deg], damping ratio [-] and
+            decay rate [1/s], for the gain bounds (``k_max``, ``k_min``, ``k_gain``, ...);
+            the defaults (1, 0, 0, 0) ask for stability only.
         jit : bool or None
             Compile the quantities to C with the system's ``gcc`` first (about 0.2 s, once
             per process and set of quantities). ``None``: only for ``n >= 100000`` points
@@ -215,7 +219,7 @@ class ActuatorModel:
         P = self._param_rows(P, n)
         if jit is None:
             jit = _jit_available() and n >= _JIT_MIN_POINTS
-        req = np.ascontiguousarray(np.asarray(requirements, dtype=float).reshape(2))
+        req = np.ascontiguousarray(np.asarray(requirements, dtype=float).reshape(4))
         args = [cols["theta"], cols["u"], cols["k_i"], P, req]
         if vary:
             args.append(np.ascontiguousarray(np.stack([cols[k] for k in vary], axis=1)))
@@ -282,7 +286,7 @@ def _build():
     x = ca.SX.sym("x", 3)
     theta_ref = ca.SX.sym("theta_ref")
     tau_ext = ca.SX.sym("tau_ext")
-    req = ca.SX.sym("req", 2)
+    req = ca.SX.sym("req", 4)
 
     e = {}
     e["length_ab"] = length_ab(theta, named["a"], named["b"])
@@ -321,7 +325,7 @@ def _build():
     e["jacobian"] = jac_eq
     e["coeffs"] = ca.vertcat(a2, a1, a0)
     e.update(loop_margins(a2, a1, e["b0"], k_i))
-    e.update(largest_gain(a2, a1, e["b0"], req[0], req[1]))
+    e.update(gain_bounds(a2, a1, e["b0"], *ca.vertsplit(req)))
 
     symbols = {"theta": theta, "u": u, "k_i": k_i, "p": p, "req": req, "x": x,
                "theta_ref": theta_ref, "tau_ext": tau_ext, **named}

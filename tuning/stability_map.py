@@ -207,7 +207,7 @@ _GAIN_UNITS = {"k_lim_gravity": "1/(rad s)", "k_lim": "1/(rad s)", "k_max": "1/(
 def _requirements(gain_margin, phase_margin_deg):
     _check_range("gain_margin", gain_margin, 1.0, None, "", hint="a ratio; 2 is 6 dB")
     _check_range("phase_margin_deg", phase_margin_deg, 0.0, 90.0, "deg", hi_open=True)
-    return float(gain_margin), float(phase_margin_deg)
+    return float(gain_margin), float(phase_margin_deg), 0.0, 0.0
 
 
 def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_margin_deg=30.0):

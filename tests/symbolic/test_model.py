@@ -207,7 +207,7 @@ def test_vectorised_equals_pointwise_calls(model, n):
     fk = model.functions["k_lim_gravity"]
     fj = model.functions["jacobian"]
     for k in sorted({0, n // 2, n - 1}):
-        assert got["k_lim_gravity"][k] == pytest.approx(float(fk(theta[k], 1.0, 2.0, P[k], [1.0, 0.0])),
+        assert got["k_lim_gravity"][k] == pytest.approx(float(fk(theta[k], 1.0, 2.0, P[k], [1.0, 0.0, 0.0, 0.0])),
                                                         rel=1e-13)
         np.testing.assert_allclose(got["jacobian"][k], fj(theta[k], 2.0, P[k]).full(),
                                    rtol=1e-13, atol=1e-13)

@@ -330,6 +330,82 @@ def _write_rootlocus(out, sweep, items):
                           "im [rad/s]"], rows)
 
 
+def _cmd_tune(args, params):
+    from tuning.optimise import choose_integral_gain, tuning_domain
+    from tuning.settings import Requirements
+    t = params.tuning
+    req = Requirements(
+        gain_margin=t.gain_margin if args.gain_margin is None else args.gain_margin,
+        phase_margin_deg=t.phase_margin_deg if args.phase_margin_deg is None
+        else args.phase_margin_deg,
+        damping_min=t.damping_min if args.damping_min is None else args.damping_min,
+        decay_rate_min=t.decay_rate_min if args.decay_rate_min is None else args.decay_rate_min)
+    domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
+                           inertia_max=args.inertia_max, payload_max=args.payload_max)
+    res = choose_integral_gain(build_actuator_model(), params, domain, req,
+                               objective=args.objective)
+    out = tune_summary(res, params)
+    return out, _tune_text(out, params)
+
+
+def tune_summary(res, params):
+    """The JSON object of ``kitune tune`` for a TuningResult."""
+    out = {"actuator": params.name, "k_i": res.k_i, "objective": res.objective,
+           "requirements": res.requirements.as_dict(), "domain": res.domain.as_dict(),
+           "k_range": list(res.k_range), "worst_theta_deg": res.worst_theta_deg,
+           "worst_inertia": res.worst_inertia}
+    if res.domain.kind == "payload":
+        out["worst_payload"] = res.worst_y
+    out.update(binding=res.binding, margins_at_worst=res.margins_at_worst,
+               verified=res.verified, settling_time_s_worst=res.settling_time_s_worst,
+               converged=res.converged, message=res.message,
+               search_time_s=res.search_time_s, n_evaluations=res.n_evaluations)
+    if params.controller.p_max_bar is not None:
+        out["k_i_bar"] = res.k_i * params.controller.p_max_bar
+    return out
+
+
+def _tune_text(out, params):
+    lines = [f"k_I = {out['k_i']:.6g} 1/(rad s)"
+             + (f" = {out['k_i_bar']:.6g} bar/(rad s)" if "k_i_bar" in out else "")
+             + f"   ({out['objective']}, {params.name})"]
+    req = out["requirements"]
+    dom = out["domain"]
+    load = (f"I in [{dom['inertia_min']:.4g}, {dom['inertia_max']:.4g}] kg m^2"
+            if dom["kind"] == "inertia" else
+            f"tip payload in [0, {dom['payload_max']:.4g}] kg")
+    lines.append(f"safe for theta in [{dom['theta_min_deg']:.4g}, {dom['theta_max_deg']:.4g}] deg "
+                 f"and {load}; requirements GM >= {req['gain_margin']:g} "
+                 f"({req['gain_margin_db']:.3g} dB), PM >= {req['phase_margin_deg']:g} deg, "
+                 f"damping >= {req['damping_min']:g}, decay >= {req['decay_rate_min']:g} 1/s")
+    lines.append(f"admissible gains everywhere: [{out['k_range'][0]:.4g}, "
+                 f"{out['k_range'][1]:.4g}] 1/(rad s); binding: {out['binding']}")
+    m = {k: v + 0.0 for k, v in out["margins_at_worst"].items()}  # no "-0"
+    worst = [["worst case", "theta", f"{out['worst_theta_deg']:.4g}", "deg"],
+             ["", "inertia (total)", f"{out['worst_inertia']:.4g}", "kg m^2"]]
+    if "worst_payload" in out:
+        worst.append(["", "payload", f"{out['worst_payload']:.4g}", "kg"])
+    worst += [["margins there", "gain margin", f"{m['gain_margin']:.4g}", "-"],
+              ["", "phase margin", f"{m['phase_margin_deg']:.4g}", "deg"],
+              ["", "delay margin", f"{m['delay_margin_s']:.4g}", "s"],
+              ["", "least damping", f"{m['damping_min']:.4g}", "-"],
+              ["", "decay rate", f"{m['decay_rate']:.4g}", "1/s"],
+              ["", "settling time 4/decay", f"{out['settling_time_s_worst']:.4g}", "s"]]
+    v = out["verified"]
+    if v is not None:
+        worst += [[f"verified ({v['grid_points']} points)", "min gain margin",
+                   f"{v['min_gain_margin']:.4g}", "-"],
+                  ["python-control", "min phase margin", f"{v['min_phase_margin_deg']:.4g}", "deg"],
+                  ["", "min damping", f"{v['min_damping']:.4g}", "-"],
+                  ["", "min decay rate", f"{v['min_decay_rate']:.4g}", "1/s"],
+                  ["", "all requirements met", "yes" if v["all_met"] else "NO", ""]]
+    lines.append(format_table(["", "quantity", "value", "unit"], worst,
+                              align=["<", "<", ">", "<"]))
+    if not out["converged"]:
+        lines.append("note: a local refinement did not converge; the grid value was kept")
+    return "\n".join(lines)
+
+
 _COMMANDS = {
     "presets": (_cmd_presets, "list the named parameter presets"),
     "show": (_cmd_show, "print the resolved parameters as TOML (reads back with --config)"),
@@ -339,6 +415,7 @@ _COMMANDS = {
     "margins": (_cmd_margins, "gain, phase and delay margins, poles and damping across angles"),
     "map": (_cmd_map, "stability map over angle × gain, × inertia or × tip payload"),
     "rootlocus": (_cmd_rootlocus, "root loci in k_I across angles"),
+    "tune": (_cmd_tune, "the k_I safe over the joint range and load range, with margins"),
 }
 
 
@@ -408,6 +485,24 @@ def _build_parser():
                              help="required phase margin [deg] (default tuning.phase_margin_deg)")
             _load_options(sub, payload=False)
             _out_option(sub)
+        elif name == "tune":
+            sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
+                             help="joint range [deg] (default tuning.theta_min_deg, "
+                             "tuning.theta_max_deg)")
+            sub.add_argument("--inertia-max", type=float, metavar="I",
+                             help="largest inertia [kg m^2] (default tuning.inertia_max)")
+            sub.add_argument("--payload-max", type=float, metavar="M",
+                             help="tune over tip payloads 0..M kg at payload.distance instead")
+            sub.add_argument("--gain-margin", type=float, metavar="G",
+                             help="required gain margin, ratio (default tuning.gain_margin)")
+            sub.add_argument("--phase-margin-deg", type=float, metavar="P",
+                             help="required phase margin [deg] (default tuning.phase_margin_deg)")
+            sub.add_argument("--damping-min", type=float, metavar="Z",
+                             help="required damping ratio [-] (default tuning.damping_min)")
+            sub.add_argument("--decay-rate-min", type=float, metavar="A",
+                             help="required decay rate [1/s] (default tuning.decay_rate_min)")
+            sub.add_argument("--objective", choices=["max-gain", "max-decay"], default="max-gain",
+                             help="largest safe gain (default) or fastest worst-case decay")
     return parser
 
 

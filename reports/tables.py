@@ -30,7 +30,7 @@ def format_number(value, digits=6):
     if math.isinf(value):
         return "inf" if value > 0 else "-inf"
     if value == 0:
-        return "0"
+        return "0"  # also -0.0
     return f"{value:.{digits}g}"
 
 

@@ -1,14 +1,14 @@
 """kitune.symbolic: the actuator model as CasADi expressions, and its parameters."""
 
-from .errors import ActuatorError, ConfigError, ConvergenceWarning, ModelFrozenError, \
-    PhysicalRangeError
+from .errors import ActuatorError, ConfigError, ConvergenceWarning, InfeasibleError, \
+    ModelFrozenError, PhysicalRangeError
 from .model import POINT_QUANTITIES, ActuatorModel, build_actuator_model, param_matrix
 from .params import DEFAULT_PRESET, PARAM_NAMES, PRESETS, ActuatorParams, Controller, \
     Dynamics, Geometry, Muscle, Payload, TuningDefaults, apply_overrides, load_config, \
     params_from_dict, preset, preset_descriptions, resolve_params, to_toml
 
 __all__ = [
-    "ActuatorError", "ConfigError", "ConvergenceWarning", "ModelFrozenError",
+    "ActuatorError", "ConfigError", "ConvergenceWarning", "InfeasibleError", "ModelFrozenError",
     "PhysicalRangeError", "POINT_QUANTITIES", "ActuatorModel", "build_actuator_model",
     "param_matrix", "DEFAULT_PRESET", "PARAM_NAMES", "PRESETS", "ActuatorParams", "Controller",
     "Dynamics", "Geometry", "Muscle", "Payload", "TuningDefaults", "apply_overrides",

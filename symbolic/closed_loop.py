@@ -101,7 +101,7 @@ def loop_margins(a2, a1, b0, k_i):
     best_abs, best_pm, best_w, delay = big, big, 0, big
     for x, x_im in zip(xs, xs_im):
         valid = ca.logic_and(x > 0, x_im == 0)
-        w = ca.sqrt(ca.fmax(x, 0))
+        w = ca.sqrt(ca.fmax(x, 1e-300))
         pm = 90 - ca.atan2(a2 * w, a1 - x) * 180 / math.pi
         better = ca.logic_and(valid, ca.fabs(pm) < best_abs)
         best_abs = ca.if_else(better, ca.fabs(pm), best_abs)
@@ -117,7 +117,7 @@ def loop_margins(a2, a1, b0, k_i):
     re, im = cubic_roots(a2, a1, gain)
     out["poles_re"] = ca.vertcat(*re)
     out["poles_im"] = ca.vertcat(*im)
-    damping = [-r / ca.fmax(ca.sqrt(r**2 + i**2), 1e-300) for r, i in zip(re, im)]
+    damping = [-r / ca.sqrt(ca.fmax(r**2 + i**2, 1e-300)) for r, i in zip(re, im)]
     out["damping_min"] = ca.fmin(ca.fmin(damping[0], damping[1]), damping[2])
     max_re = ca.fmax(ca.fmax(re[0], re[1]), re[2])
     out["decay_rate"] = -max_re
@@ -176,16 +176,16 @@ def gain_bounds(a2, a1, b0, gain_margin, phase_margin_deg, damping_min, decay_ra
     k_lim = a2 * a1 / b0
     # phase margin
     tan_p = ca.tan(phase_margin_deg * math.pi / 180)
-    w_p = (-a2 * tan_p + ca.sqrt(ca.fmax(a2**2 * tan_p**2 + 4 * a1, 0))) / 2
+    w_p = (-a2 * tan_p + ca.sqrt(ca.fmax(a2**2 * tan_p**2 + 4 * a1, 1e-300))) / 2
     x_p = w_p**2
     B = a2**2 - 2 * a1
     C = a1**2
 
     def h(x):
-        return ca.sqrt(ca.fmax(x * (x * (x + B) + C), 0))
+        return ca.sqrt(ca.fmax(x * (x * (x + B) + C), 1e-300))
 
     disc = B**2 - 3 * C
-    x_m = (-B + ca.sqrt(ca.fmax(disc, 0))) / 3
+    x_m = (-B + ca.sqrt(ca.fmax(disc, 1e-300))) / 3
     resonant = ca.logic_and(ca.logic_and(B < 0, disc > 0), x_m > x_p)
     k_phase = ca.if_else(resonant, ca.fmin(h(x_p), h(x_m)), h(x_p)) / b0
     # damping: gains where a pole sits on the ray of damping ζ, then the first admissible
@@ -193,7 +193,7 @@ def gain_bounds(a2, a1, b0, gain_margin, phase_margin_deg, damping_min, decay_ra
     z = damping_min
     quad = 4 * z**2 - 1
     has_root = z**2 * a2**2 - quad * a1 >= 0
-    root = ca.sqrt(ca.fmax(z**2 * a2**2 - quad * a1, 0))
+    root = ca.sqrt(ca.fmax(z**2 * a2**2 - quad * a1, 1e-300))
     cuts = []
     for w in ((z * a2 + root), (z * a2 - root)):
         w = ca.if_else(ca.fabs(quad) > 1e-12, w / ca.if_else(ca.fabs(quad) > 1e-12, quad, 1),
@@ -207,7 +207,7 @@ def gain_bounds(a2, a1, b0, gain_margin, phase_margin_deg, damping_min, decay_ra
     for lo, hi in zip(edges[:-1], edges[1:]):
         mid = (lo + hi) / 2
         re, im = cubic_roots(a2, a1, mid * b0)
-        zeta = [-r / ca.fmax(ca.sqrt(r**2 + i**2), 1e-300) for r, i in zip(re, im)]
+        zeta = [-r / ca.sqrt(ca.fmax(r**2 + i**2, 1e-300)) for r, i in zip(re, im)]
         zmin = ca.fmin(ca.fmin(zeta[0], zeta[1]), zeta[2])
         admissible.append(ca.logic_and(hi > lo, zmin >= z))
     a0_, a1_, a2_ = admissible

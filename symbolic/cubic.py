@@ -7,6 +7,14 @@ import casadi as ca
 __all__ = ["cubic_roots"]
 
 
+_TINY = 1e-300
+
+
+def _sqrt0(x):
+    """sqrt(max(x, 0)) whose derivative stays finite (0) where x <= 0."""
+    return ca.sqrt(ca.fmax(x, _TINY))
+
+
 def _value(x, b, c, d):
     return ((x + b) * x + c) * x + d
 
@@ -30,15 +38,15 @@ def _largest_real_root(b, c, d):
     q = 2 * b**3 / 27 - b * c / 3 + d
     disc = (q / 2) ** 2 + (p / 3) ** 3
     # one real root: stable Cardano form u - p/(3u)
-    sq = ca.sqrt(ca.fmax(disc, 0))
+    sq = _sqrt0(disc)
     big = -q / 2 - ca.if_else(q >= 0, 1, -1) * sq
-    u = ca.sign(big) * ca.fabs(big) ** (1.0 / 3.0)
+    u = ca.sign(big) * ca.fmax(ca.fabs(big), _TINY) ** (1.0 / 3.0)
     nz = ca.fabs(u) > 0
     single = ca.if_else(nz, u - p / (3 * ca.if_else(nz, u, 1)), 0) - b / 3
     # three real roots: trigonometric form
-    m = 2 * ca.sqrt(ca.fmax(-p / 3, 0))
+    m = 2 * _sqrt0(-p / 3)
     safe_p = ca.if_else(p < 0, p, -1)
-    arg = ca.fmin(ca.fmax(3 * q / (2 * safe_p) * ca.sqrt(-3 / safe_p), -1), 1)
+    arg = ca.fmin(ca.fmax(3 * q / (2 * safe_p) * ca.sqrt(-3 / safe_p), -1 + 1e-16), 1 - 1e-16)
     phi = ca.acos(arg) / 3
     best = None
     for k in range(3):
@@ -78,7 +86,7 @@ def cubic_roots(b, c, d):
     s = ca.if_else(use_sum, s_sum, s_vieta)
     disc = s**2 - 4 * t
     real_pair = disc >= 0
-    root = ca.sqrt(ca.fabs(disc))
+    root = _sqrt0(ca.fabs(disc))
     qq = -(s + ca.if_else(s >= 0, 1, -1) * root) / 2
     qnz = ca.fabs(qq) > 0
     x1 = qq

@@ -10,6 +10,7 @@ __all__ = [
     "ConfigError",
     "ModelFrozenError",
     "ConvergenceWarning",
+    "InfeasibleError",
 ]
 
 
@@ -103,3 +104,7 @@ def _check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_op
             msg += f" ({hint})"
         raise PhysicalRangeError(msg)
     return float(arr) if arr.ndim == 0 else arr
+
+
+class InfeasibleError(ActuatorError, ValueError):
+    """No integral gain meets the requirements over the domain; the message says where and why."""

@@ -305,7 +305,8 @@ class ActuatorParams:
 
 _PAPER = "Bonnaud et al. 2015"
 _MASS_NOTE = "link mass 0.5 kg at l_g 0.25 m assumed (the paper gives none)"
-_PAYLOAD_NOTE = "tip loads to 0.8 kg at 0.474 m (+100 % inertia per 0.2 kg, as in the paper)"
+_PAYLOAD_NOTE = ("tip loads to 0.8 kg at 0.474 m (+100 % inertia per 0.2 kg, as in the paper); "
+                 "tuned for inertias up to 0.225 kg m^2 (+400 %)")
 
 
 def _paper_dict(b):
@@ -317,7 +318,7 @@ def _paper_dict(b):
         "dynamics": {"inertia": 0.045, "viscous": 100.0, "mass": 0.5, "l_g": 0.25,
                      "gravity": 9.81, "mount_deg": 0.0},
         "payload": {"mass_max": 0.8, "distance": 0.474},
-        "tuning": {"theta_min_deg": 20.0, "theta_max_deg": 140.0, "inertia_max": 0.045,
+        "tuning": {"theta_min_deg": 20.0, "theta_max_deg": 140.0, "inertia_max": 0.225,
                    "gain_margin": 2.0, "phase_margin_deg": 30.0},
     }
 

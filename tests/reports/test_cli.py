@@ -236,3 +236,47 @@ def test_existing_output_survives_a_failure(capsys, tmp_path, monkeypatch):
                          "--out", str(path))
     assert code == 1 and "internal error" in err
     assert path.read_bytes() == b"precious" and [p.name for p in tmp_path.iterdir()] == ["map.png"]
+
+
+def test_tune_json_contract(capsys):
+    code, out, err = run(capsys, "tune", "--json", "--set", "controller.p_max_bar=4")
+    assert code == 0, err
+    data = json.loads(out)
+    for key in ("k_i", "objective", "requirements", "domain", "worst_theta_deg", "worst_inertia",
+                "binding", "margins_at_worst", "verified", "settling_time_s_worst", "k_i_bar"):
+        assert key in data, key
+    assert set(data["margins_at_worst"]) == {"gain_margin", "phase_margin_deg", "delay_margin_s",
+                                             "damping_min", "decay_rate"}
+    assert {"grid_points", "min_gain_margin", "min_phase_margin_deg", "min_damping",
+            "min_decay_rate", "all_met"} <= set(data["verified"])
+    assert data["k_i_bar"] == pytest.approx(4 * data["k_i"])
+    assert data["verified"]["all_met"] and data["binding"] == "phase_margin"
+
+
+def test_tune_payload_reports_worst_payload(capsys):
+    code, out, err = run(capsys, "tune", "--json", "--payload-max", "0.4", "--theta-range-deg",
+                         "30", "120")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["domain"]["kind"] == "payload" and 0 <= data["worst_payload"] <= 0.4
+
+
+def test_tune_human_output_starts_with_the_gain(capsys):
+    code, out, _ = run(capsys, "tune")
+    assert code == 0 and out.startswith("k_I = ") and "all requirements met" in out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--theta-range-deg", "120", "30"], r"empty or inverted"),
+    (["--theta-range-deg", "30", "170"], r"reachable range"),
+    (["--inertia-max", "0.01"], r"below the link's own inertia"),
+    (["--gain-margin", "-1"], r"gain_margin=-1 is outside"),
+    (["--phase-margin-deg", "95"], r"phase_margin_deg=95 deg is outside"),
+    (["--objective", "quick"], r"invalid choice: 'quick'"),
+    (["--set", "dynamics.mount_deg=90", "--set", "dynamics.mass=3"],
+     r"no k_I > 0 is stable at theta = 20\.0 deg.*can be tuned"),
+])
+def test_tune_bad_input(capsys, argv, match):
+    import re
+    code, out, err = run(capsys, "tune", *argv)
+    assert code == 2 and out == "" and re.search(match, err), err

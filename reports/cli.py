@@ -406,6 +406,96 @@ def _tune_text(out, params):
     return "\n".join(lines)
 
 
+def _cmd_simulate(args, params):
+    from tuning.simulate import SimulationSettings, run_scenario
+    out = _out_path(args, FIGURE_SUFFIXES + DATA_SUFFIXES)
+    model = build_actuator_model()
+    notes = []
+    if args.k_i is None:
+        from tuning.optimise import choose_integral_gain, tuning_domain
+        res = choose_integral_gain(model, params, tuning_domain(params), _default_requirements(
+            params), verify=False)
+        k_i = res.k_i
+        notes.append(f"k_I = {k_i:.6g} 1/(rad s) from kitune tune (max-gain, defaults of "
+                     f"[tuning]); give --k-i to choose another")
+    else:
+        k_i = _k_i(args.k_i)
+    settings = SimulationSettings(saturation=not args.no_saturation,
+                                  antiwindup=not args.no_antiwindup,
+                                  dry_friction=args.dry_friction, sample_time=args.sample_time)
+    kwargs = dict(theta0_deg=args.theta0_deg, period=args.period, hold_duration=args.hold_duration,
+                  hold_start=args.hold_start, duration=args.duration,
+                  output_rate=args.output_rate, settings=settings)
+    if args.target_deg is not None:
+        kwargs["target_deg" if args.scenario == "step" else "payload_target_deg"] = args.target_deg
+    if args.payloads is not None:
+        kwargs["payloads"] = args.payloads
+    if args.low_deg is not None or args.high_deg is not None:
+        lo = 40.0 if args.low_deg is None else args.low_deg
+        hi = 80.0 if args.high_deg is None else args.high_deg
+        if not lo < hi:
+            raise ConfigError(f"--low-deg {format_number(lo)} must be below --high-deg "
+                              f"{format_number(hi)}")
+        kwargs["sines_deg"] = ((lo, hi),)
+    if args.duration is not None and not args.duration > 0:
+        raise ConfigError(f"--duration={format_number(args.duration)} s must be positive")
+    result = run_scenario(model, params, args.scenario, k_i, **kwargs)
+    notes += result.notes
+    notes.append("saturation " + ("on" if settings.saturation else "off") + ", anti-windup "
+                 + ("on" if settings.antiwindup and settings.saturation else "off")
+                 + f", dry friction {settings.dry_friction:g} N m, controller "
+                 + (f"sampled every {settings.sample_time:g} s" if settings.sample_time > 0
+                    else "continuous"))
+    if out is not None:
+        _write_simulation(out, result)
+    runs = [{"label": r.label, "t": r.t.tolist(), "theta_deg": r.theta_deg.tolist(),
+             "theta_ref_deg": r.theta_ref_deg.tolist(), "u": r.u.tolist(), "metrics": r.metrics,
+             "theta0_deg": math.degrees(r.theta0), "payload_mass": r.payload_mass}
+            for r in result.runs]
+    obj = {"actuator": params.name, "scenario": result.scenario, "k_i": k_i, "notes": notes,
+           "runs": runs}
+    if out is not None:
+        obj["file"] = str(out)
+    keys = sorted({k for r in result.runs for k in r.metrics})
+    rows = [[r.label] + [r.metrics.get(k) for k in keys] for r in result.runs]
+    text = (f"{params.name}: {result.scenario} at k_I = {k_i:.6g} 1/(rad s)\n"
+            + format_table(["run"] + [_metric_header(k) for k in keys], rows,
+                           align=["<"] + [">"] * len(keys))
+            + "".join(f"\nnote: {n}" for n in notes)
+            + (f"\nwrote {out}" if out is not None else ""))
+    return obj, text
+
+
+def _metric_header(key):
+    for suffix, unit in (("_deg_s", "deg s"), ("_deg", "deg"), ("_pct", "%"), ("_s", "s")):
+        if key.endswith(suffix):
+            return f"{key[:-len(suffix)]} [{unit}]"
+    return key
+
+
+def _default_requirements(params):
+    from tuning.settings import Requirements
+    t = params.tuning
+    return Requirements(t.gain_margin, t.phase_margin_deg, t.damping_min, t.decay_rate_min)
+
+
+def _write_simulation(out, result):
+    suffix = out.suffix.lower()
+    if suffix in FIGURE_SUFFIXES:
+        from .figures import plot_simulation
+        write_figure(plot_simulation(result)[0].figure, out)
+        return
+    if suffix == ".json":
+        write_json(out, {"scenario": result.scenario, "k_i": result.k_i, "runs": [
+            {"label": r.label, "t": r.t.tolist(), "theta_deg": r.theta_deg.tolist(),
+             "theta_ref_deg": r.theta_ref_deg.tolist(), "u": r.u.tolist(), "metrics": r.metrics}
+            for r in result.runs]})
+        return
+    rows = np.vstack([np.column_stack([np.full(r.t.size, j), r.t, r.theta_deg, r.theta_ref_deg,
+                                       r.u]) for j, r in enumerate(result.runs)])
+    write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]", "u [-]"], rows)
+
+
 _COMMANDS = {
     "presets": (_cmd_presets, "list the named parameter presets"),
     "show": (_cmd_show, "print the resolved parameters as TOML (reads back with --config)"),
@@ -416,6 +506,7 @@ _COMMANDS = {
     "map": (_cmd_map, "stability map over angle × gain, × inertia or × tip payload"),
     "rootlocus": (_cmd_rootlocus, "root loci in k_I across angles"),
     "tune": (_cmd_tune, "the k_I safe over the joint range and load range, with margins"),
+    "simulate": (_cmd_simulate, "nonlinear closed-loop runs of the paper's experiments"),
 }
 
 
@@ -503,6 +594,36 @@ def _build_parser():
                              help="required decay rate [1/s] (default tuning.decay_rate_min)")
             sub.add_argument("--objective", choices=["max-gain", "max-decay"], default="max-gain",
                              help="largest safe gain (default) or fastest worst-case decay")
+        elif name == "simulate":
+            sub.add_argument("--k-i", type=float, metavar="K",
+                             help="integral gain [1/(rad s)] (default: what kitune tune gives)")
+            sub.add_argument("--scenario", choices=["step", "steps", "payload", "sine", "hold"],
+                             default="step")
+            sub.add_argument("--target-deg", type=float,
+                             help="step target [deg] (default 60; payload: 90)")
+            sub.add_argument("--theta0-deg", type=float,
+                             help="initial angle at rest [deg] (default 5, or the sine's low end)")
+            sub.add_argument("--duration", type=float,
+                             help="run length [s] (default ten time constants, or 3 periods)")
+            sub.add_argument("--output-rate", type=float,
+                             help="output samples per second [Hz] (default min(1000, 20000/duration))")
+            sub.add_argument("--sample-time", type=float, default=0.0,
+                             help="sampled controller period with zero-order hold [s] (0: continuous)")
+            sub.add_argument("--dry-friction", type=float, default=0.0,
+                             help="Coulomb friction torque [N m]")
+            sub.add_argument("--no-saturation", action="store_true", help="do not clamp u to [0, 1]")
+            sub.add_argument("--no-antiwindup", action="store_true",
+                             help="keep integrating while u is saturated")
+            sub.add_argument("--low-deg", type=float, help="sine low end [deg] (default 40)")
+            sub.add_argument("--high-deg", type=float, help="sine high end [deg] (default 80)")
+            sub.add_argument("--period", type=float, default=5.0, help="sine period [s] (default 5)")
+            sub.add_argument("--payloads", type=_float_list, metavar="LIST",
+                             help="payload scenario tip loads [kg] (default 0,0.2,0.4,0.6,0.8)")
+            sub.add_argument("--hold-start", type=float,
+                             help="hold: start of the manual stop [s] (default one period)")
+            sub.add_argument("--hold-duration", type=float, default=2.0,
+                             help="hold: length of the manual stop [s] (default 2)")
+            _out_option(sub)
     return parser
 
 

@@ -3,7 +3,7 @@
 import numpy as np
 
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
-           "map_figure", "new_figure", "A4_WIDTH_IN"]
+           "plot_simulation", "map_figure", "new_figure", "A4_WIDTH_IN"]
 
 A4_WIDTH_IN = 7.5  # printable width of an A4 page with margins [in]
 
@@ -244,4 +244,44 @@ def plot_margin_sweep(sweep, *, axes=None):
     k = np.unique(sweep.k_i)
     axes[0].set_title(f"Loop margins across the joint range at k_I = "
                       f"{', '.join(f'{v:.4g}' for v in k[:3])} 1/(rad s)", fontsize=10)
+    return list(axes)
+
+
+def plot_simulation(result, *, axes=None):
+    """Angle and reference on top, activation u below; one colour per run, legend.
+
+    Parameters
+    ----------
+    result : ScenarioResult
+        From ``tuning.simulate.run_scenario``.
+    axes : sequence of 2 matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    if axes is None:
+        _, axes = new_figure(5.2, nrows=2, sharex=True, height_ratios=[2, 1])
+    top, bottom = axes
+    t_max = max(r.t[-1] for r in result.runs)
+    scale, unit = (60.0, "min") if t_max > 600 else (1.0, "s")
+    for j, run in enumerate(result.runs):
+        color = f"C{j % 10}"
+        t = run.t / scale
+        top.plot(t, run.theta_deg, color=color, lw=1.3, label=run.label)
+        top.plot(t, run.theta_ref_deg, color=color, lw=0.9, ls="--")
+        bottom.plot(t, run.u, color=color, lw=1.1)
+        if run.hold is not None:
+            for ax in axes:
+                ax.axvspan(run.hold[0] / scale, (run.hold[0] + run.hold[1]) / scale,
+                           color="0.85", zorder=0)
+    top.set_ylabel("joint angle θ [deg]")
+    top.legend(fontsize=8, loc="best", ncol=2)
+    top.set_title(f"{result.scenario}: k_I = {result.k_i:.4g} 1/(rad s); dashed: reference",
+                  fontsize=10)
+    bottom.set_ylabel("activation u [-]")
+    bottom.set_xlabel(f"time [{unit}]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
     return list(axes)

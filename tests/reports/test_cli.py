@@ -280,3 +280,41 @@ def test_tune_bad_input(capsys, argv, match):
     import re
     code, out, err = run(capsys, "tune", *argv)
     assert code == 2 and out == "" and re.search(match, err), err
+
+
+def test_simulate_json_contract_and_default_gain(capsys):
+    code, out, err = run(capsys, "simulate", "--json", "--duration", "5", "--output-rate", "10")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["scenario"] == "step" and any("from kitune tune" in n for n in data["notes"])
+    code2, out2, _ = run(capsys, "tune", "--json")
+    assert data["k_i"] == pytest.approx(json.loads(out2)["k_i"], rel=1e-12)
+    r = data["runs"][0]
+    assert set(r) >= {"label", "t", "theta_deg", "theta_ref_deg", "u", "metrics"}
+    assert len(r["t"]) == 51 and r["theta_deg"][0] == pytest.approx(5.0)
+
+
+@pytest.mark.parametrize("suffix", [".png", ".csv", ".json"])
+def test_simulate_writes_files(capsys, tmp_path, suffix):
+    path = tmp_path / f"s{suffix}"
+    code, out, err = run(capsys, "simulate", "--scenario", "steps", "--k-i", "0.3", "--set",
+                         "dynamics.viscous=0.5", "--duration", "4", "--output-rate", "50",
+                         "--out", str(path))
+    assert code == 0, err
+    assert path.stat().st_size > 500 and "overshoot [%]" in out
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--k-i", "0"], r"--k-i=0 1/\(rad s\) must be positive"),
+    (["--k-i", "1", "--duration", "-1"], r"--duration=-1 s must be positive"),
+    (["--k-i", "1", "--target-deg", "170"], r"target_deg=170 deg is outside the reachable range"),
+    (["--k-i", "1", "--duration", "100000", "--output-rate", "1000"], r"more than the limit"),
+    (["--k-i", "1", "--duration", "1", "--sample-time", "2"], r"longer than the run"),
+    (["--k-i", "1", "--scenario", "sine", "--low-deg", "80", "--high-deg", "40"], r"below"),
+])
+def test_simulate_bad_input(capsys, tmp_path, argv, match):
+    import re
+    path = tmp_path / "never.png"
+    code, out, err = run(capsys, "simulate", *argv, "--out", str(path))
+    assert code == 2 and out == "" and re.search(match, err), err
+    assert not path.exists()

@@ -75,3 +75,15 @@ def test_margin_sweep_three_panels(model, params):
                                              "delay margin [s]"]
     gm_line = axes[0].get_lines()[0].get_ydata()
     np.testing.assert_allclose(gm_line, 20 * np.log10(sweep.gain_margin))
+
+
+def test_simulation_figure(model):
+    from reports.figures import plot_simulation
+    from symbolic import apply_overrides
+    from tuning.simulate import run_scenario
+    params = apply_overrides(preset(), ["dynamics.viscous=0.5"])
+    res = run_scenario(model, params, "hold", 0.5, duration=15, output_rate=50)
+    top, bottom = plot_simulation(res)
+    assert top.get_ylabel() == "joint angle θ [deg]" and bottom.get_ylabel() == "activation u [-]"
+    assert len(top.get_lines()) == 2 and len(bottom.get_lines()) == 1  # angle + reference; u
+    assert bottom.get_xlabel() == "time [s]" and top.get_legend() is not None

@@ -1,0 +1,183 @@
+"""Nonlinear simulation: against scipy's solve_ivp, the linear poles, and the rig's limits."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from symbolic import PhysicalRangeError, apply_overrides, preset
+from tuning.simulate import Reference, SimulationSettings, run_scenario, simulate_closed_loop
+
+LIGHT = ["dynamics.viscous=0.5"]  # a lightly damped joint: seconds, not minutes
+NO_LIMITS = SimulationSettings(saturation=False, antiwindup=False)
+
+
+def _reference_rhs(params, k_i, target, payload=0.0):
+    """MODEL.md's closed loop typed again in numpy: an independent route."""
+    g_, bi, tr, dy, pl = (params.geometry, params.biceps, params.triceps, params.dynamics,
+                          params.payload)
+    inertia = dy.inertia + payload * pl.distance**2
+    moment = (dy.mass * dy.l_g + payload * pl.distance) * dy.gravity
+    mount = math.radians(dy.mount_deg)
+
+    def rhs(t, x):
+        th, om, u = x
+        L = math.sqrt(g_.a**2 + g_.b**2 + 2 * g_.a * g_.b * math.cos(th))
+        d = g_.a * g_.b * math.sin(th) / L
+        fb = u * bi.f_max * (1 - (g_.a + g_.b - L) / (bi.l0 * bi.eps_max))
+        ft = (1 - u) * tr.f_max * (g_.r * th / (tr.l0 * tr.eps_max))
+        torque = d * fb - g_.r * ft - moment * math.sin(th + mount)
+        return [om, (torque - dy.viscous * om) / inertia, k_i * (target - th)]
+    return rhs
+
+
+@pytest.mark.parametrize("gravity", [0.0, 9.81])
+def test_trajectory_matches_solve_ivp(model, gravity):
+    params = apply_overrides(preset(), LIGHT + [f"dynamics.gravity={gravity}"])
+    k_i, target, th0 = 0.3, math.radians(70), math.radians(30)
+    run = simulate_closed_loop(model, params, k_i, Reference("step", target=target), duration=5,
+                               output_rate=200, theta0=th0, settings=NO_LIMITS)
+    sol = solve_ivp(_reference_rhs(params, k_i, target), (0, 5), [th0, 0.0, run.u[0]],
+                    method="LSODA", t_eval=run.t, rtol=1e-11, atol=1e-13)
+    assert np.max(np.abs(run.theta - sol.y[0])) < 1e-6
+
+
+def test_initial_state_is_at_rest_on_the_equilibrium(model):
+    params = preset()
+    th0 = math.radians(5)
+    run = simulate_closed_loop(model, params, 1e-3, Reference("step", target=th0), duration=5,
+                               theta0=th0)
+    u_eq = model.evaluate("u_eq_gravity", th0, params)[0]
+    assert run.u[0] == pytest.approx(u_eq, rel=1e-12)
+    np.testing.assert_allclose(run.theta, th0, atol=1e-9)  # nothing moves
+
+
+def test_below_k_lim_settles_on_target(model):
+    params = apply_overrides(preset(), LIGHT)
+    target = math.radians(80)
+    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    run = simulate_closed_loop(model, params, 0.3 * k_lim, Reference("step", target=target),
+                               duration=30, output_rate=100, theta0=math.radians(60))
+    assert abs(run.theta[-1] - target) < 1e-3
+
+
+def test_above_k_lim_oscillation_grows(model):
+    params = apply_overrides(preset(), LIGHT)
+    target = math.radians(80)
+    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    # the linear growth rate is about 0.9 1/s: over 4 s a 0.05 deg step stays small
+    run = simulate_closed_loop(model, params, 1.3 * k_lim, Reference("step", target=target),
+                               duration=4, output_rate=200, theta0=target - math.radians(0.05),
+                               settings=NO_LIMITS)
+    err = np.abs(run.theta - target)
+    n = err.size
+    assert err[3 * n // 4:].max() > 3 * err[n // 4:n // 2].max()
+
+
+def test_small_step_matches_the_linear_poles(model):
+    params = apply_overrides(preset(), LIGHT)
+    target = math.radians(80)
+    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    k_i = 0.5 * k_lim
+    poles = model.evaluate(["poles_re", "poles_im"], target, params, k_i=k_i)
+    re, im = poles["poles_re"][0, :, 0], poles["poles_im"][0, :, 0]
+    j = int(np.argmax(np.abs(im)))
+    sigma, omega = -re[j], abs(im[j])
+    run = simulate_closed_loop(model, params, k_i, Reference("step", target=target), duration=40,
+                               output_rate=500, theta0=target - math.radians(2),
+                               settings=NO_LIMITS)
+    e = run.theta - target
+    peaks = [i for i in range(1, e.size - 1) if abs(e[i]) >= abs(e[i - 1])
+             and abs(e[i]) >= abs(e[i + 1]) and run.t[i] > 2.0 and abs(e[i]) > 1e-9]
+    t_pk = run.t[peaks]
+    # successive |e| extrema are half a period apart
+    omega_sim = math.pi / np.mean(np.diff(t_pk[:8]))
+    decay_sim = -np.polyfit(t_pk[:8], np.log(np.abs(e[peaks][:8])), 1)[0]
+    assert omega_sim == pytest.approx(omega, rel=0.05)
+    assert decay_sim == pytest.approx(sigma, rel=0.05)
+
+
+def test_saturation_keeps_u_in_range(model):
+    params = apply_overrides(preset(), LIGHT)
+    res = run_scenario(model, params, "hold", 0.5, hold_duration=6.0)
+    for run in res.runs:
+        assert run.u.min() >= 0.0 and run.u.max() <= 1.0
+    assert max(run.u.max() for run in res.runs) == 1.0  # it did saturate
+
+
+def test_antiwindup_reduces_the_overshoot_after_a_hold(model):
+    params = apply_overrides(preset(), LIGHT)
+    kw = dict(hold_duration=6.0)
+    with_aw = run_scenario(model, params, "hold", 0.5, **kw).runs[0]
+    without = run_scenario(model, params, "hold", 0.5, settings=SimulationSettings(
+        antiwindup=False), **kw).runs[0]
+    assert (with_aw.metrics["max_error_after_release_deg"]
+            < without.metrics["max_error_after_release_deg"])
+
+
+def test_dry_friction_leaves_a_bounded_steady_error(model):
+    params = apply_overrides(preset(), LIGHT)
+    target = math.radians(60)
+    f_c = 0.5
+    run = simulate_closed_loop(model, params, 0.2, Reference("step", target=target), duration=60,
+                               output_rate=50, theta0=math.radians(30),
+                               settings=SimulationSettings(dry_friction=f_c))
+    s_eff = model.evaluate("stiffness_eff", target, params)[0]
+    err = np.abs(run.theta - target)
+    assert 1e-4 < err[-1] <= f_c / s_eff  # a steady error, within F_c / S
+    assert err[-1] <= err[-len(err) // 4] + 1e-9  # the integral keeps it from drifting away
+
+
+def test_sampled_controller_converges_to_continuous(model):
+    params = apply_overrides(preset(), LIGHT)
+    ref = Reference("step", target=math.radians(70))
+    kw = dict(duration=5, output_rate=100, theta0=math.radians(30))
+    cont = simulate_closed_loop(model, params, 0.3, ref, **kw)
+    errs = []
+    for ts in (1e-2, 1e-3):
+        samp = simulate_closed_loop(model, params, 0.3, ref,
+                                    settings=SimulationSettings(sample_time=ts), **kw)
+        errs.append(np.max(np.abs(samp.theta - cont.theta)))
+    assert errs[1] < errs[0] / 5 and errs[1] < 5e-3
+
+
+@pytest.mark.parametrize("scenario, n_runs", [("step", 1), ("steps", 5), ("payload", 5),
+                                              ("sine", 2), ("hold", 1)])
+@pytest.mark.parametrize("name", ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"])
+def test_every_scenario_runs_on_every_preset(model, scenario, n_runs, name):
+    res = run_scenario(model, preset(name), scenario, 3e-4, duration=20, output_rate=20)
+    assert len(res.runs) == n_runs and res.notes
+    assert all(np.all(np.isfinite(r.theta)) for r in res.runs)
+
+
+def test_step_metrics_on_a_known_response(model):
+    params = apply_overrides(preset(), LIGHT)
+    run = simulate_closed_loop(model, params, 0.2, Reference("step", target=math.radians(90)),
+                               duration=20, output_rate=1000, theta0=math.radians(60))
+    frac = (run.theta - run.theta0) / (math.radians(90) - run.theta0)
+    m = run.metrics
+    assert m["overshoot_pct"] == pytest.approx(max(0.0, (frac.max() - 1) * 100))
+    i10 = np.argmax(frac >= 0.1)
+    i90 = np.argmax(frac >= 0.9)
+    assert m["rise_time_s"] == pytest.approx(run.t[i90] - run.t[i10], abs=2e-3)
+    after = run.t >= m["settling_time_s"]
+    assert np.all(np.abs(frac[after] - 1) <= 0.02)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    (dict(k_i=0.0), r"k_i=0 1/\(rad s\) must be positive"),
+    (dict(duration=0.0), r"duration=0 s must be positive"),
+    (dict(target=math.radians(170)), r"target_deg=170 deg is outside the reachable range"),
+    (dict(duration=2e4, output_rate=1000.0), r"more than the limit of 1e\+07"),
+    (dict(sample_time=5.0, duration=1.0), r"sample_time=5 s is longer than the run"),
+])
+def test_bad_input(model, params, kwargs, match):
+    k_i = kwargs.pop("k_i", 1e-3)
+    target = kwargs.pop("target", math.radians(60))
+    ts = kwargs.pop("sample_time", 0.0)
+    kw = dict(duration=1.0, output_rate=100.0, theta0=math.radians(5),
+              settings=SimulationSettings(sample_time=ts))
+    kw.update(kwargs)
+    with pytest.raises(PhysicalRangeError, match=match):
+        simulate_closed_loop(model, params, k_i, Reference("step", target=target), **kw)

@@ -1,0 +1,610 @@
+"""Nonlinear closed-loop simulation of the joint under integral action (CasADi cvodes)."""
+
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from symbolic import PARAM_NAMES, PhysicalRangeError
+from symbolic.errors import _check_range, _fmt
+from symbolic.statics import check_theta
+
+__all__ = ["SimulationSettings", "Reference", "SimulationRun", "simulate_closed_loop",
+           "step_metrics", "tracking_metrics", "MAX_SAMPLES", "SCENARIOS", "ScenarioResult",
+           "run_scenario", "default_duration"]
+
+SCENARIOS = ("step", "steps", "payload", "sine", "hold")
+
+MAX_SAMPLES = 10**7
+_N_P = len(PARAM_NAMES)
+# simulation parameter vector: p, then these
+_SIM = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "friction", "friction_speed",
+        "saturation", "antiwindup", "hold")
+
+
+@dataclass(frozen=True)
+class SimulationSettings:
+    """What the simulated rig has, and the integrator tolerances.
+
+    Attributes
+    ----------
+    saturation : bool
+        Clamp the activation u to [0, 1] (the pressure limits).
+    antiwindup : bool
+        Stop integrating while u is saturated and the error pushes further.
+    dry_friction : float
+        Coulomb friction torque, smoothed as F_c tanh(ω/ω_s) [N m].
+    friction_speed : float
+        ω_s of the smooth sign [rad/s].
+    sample_time : float
+        Controller period with zero-order hold; 0 for a continuous controller [s].
+    rtol, atol : float
+        cvodes relative and absolute tolerances [-].
+    """
+
+    saturation: bool = True
+    antiwindup: bool = True
+    dry_friction: float = 0.0
+    friction_speed: float = 1e-3
+    sample_time: float = 0.0
+    rtol: float = 1e-9
+    atol: float = 1e-11
+
+    def __post_init__(self):
+        _check_range("dry_friction", self.dry_friction, 0.0, None, "N m")
+        _check_range("friction_speed", self.friction_speed, 0.0, None, "rad/s", lo_open=True)
+        _check_range("sample_time", self.sample_time, 0.0, None, "s")
+        _check_range("rtol", self.rtol, 0.0, 1e-2, "", lo_open=True)
+        _check_range("atol", self.atol, 0.0, 1e-2, "", lo_open=True)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The reference angle θ_ref(t).
+
+    Attributes
+    ----------
+    kind : str
+        ``"step"`` (constant ``target`` from t = 0) or ``"sine"`` (from ``low`` at t = 0
+        up to ``high`` and back, period ``period``).
+    target : float
+        Step target [rad].
+    low, high : float
+        Sine extremes [rad].
+    period : float
+        Sine period [s].
+    """
+
+    kind: str
+    target: float = 0.0
+    low: float = 0.0
+    high: float = 0.0
+    period: float = 1.0
+
+    def values(self, t):
+        """θ_ref at times ``t`` [s] -> [rad]."""
+        t = np.asarray(t, dtype=float)
+        if self.kind == "step":
+            return np.full(t.shape, self.target)
+        mid, amp = (self.high + self.low) / 2, (self.high - self.low) / 2
+        return mid - amp * np.cos(2 * np.pi * t / self.period)
+
+    def vector(self):
+        """(kind flag, a, b, period) for the simulation parameters."""
+        if self.kind == "step":
+            return [0.0, self.target, self.target, 1.0]
+        return [1.0, self.low, self.high, self.period]
+
+
+@dataclass(frozen=True)
+class SimulationRun:
+    """One simulated run.
+
+    Attributes
+    ----------
+    label : str
+        What distinguishes the run (target, payload, ...).
+    t : ndarray, shape (n,)
+        Output times [s].
+    theta, theta_ref, omega, u : ndarray, shape (n,)
+        Angle [rad], reference [rad], angular velocity [rad/s], applied activation [-].
+    metrics : dict
+        Step or tracking metrics (units in the keys).
+    k_i : float
+        Integral gain [1/(rad s)].
+    theta0 : float
+        Initial angle (at rest, u = u_eq) [rad].
+    payload_mass : float
+        Tip payload [kg].
+    reference : Reference
+        The reference.
+    settings : SimulationSettings
+        What the rig had.
+    hold : tuple or None
+        (start, duration) of the manual stop [s].
+    """
+
+    label: str
+    t: np.ndarray
+    theta: np.ndarray
+    theta_ref: np.ndarray
+    omega: np.ndarray
+    u: np.ndarray
+    metrics: dict
+    k_i: float
+    theta0: float
+    payload_mass: float
+    reference: Reference
+    settings: SimulationSettings
+    hold: tuple | None = None
+    extra: dict = field(default_factory=dict)
+
+    @property
+    def theta_deg(self):
+        """Angle [deg]."""
+        return np.rad2deg(self.theta)
+
+    @property
+    def theta_ref_deg(self):
+        """Reference [deg]."""
+        return np.rad2deg(self.theta_ref)
+
+
+def _dynamics(model):
+    """(x, t, P) -> (xdot, u, windup flag) from the model's own expressions."""
+    key = "_sim_dynamics"
+    cache = model._cache
+    if key in cache:
+        return cache[key]
+    s = model.symbols
+    x = ca.SX.sym("x", 3)
+    t = ca.SX.sym("t")
+    P = ca.SX.sym("P", _N_P + len(_SIM))
+    q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
+    theta, omega, z = ca.vertsplit(x)
+    pieces = [model.expressions[n] for n in ("f", "g", "tau_gravity", "inertia_total")]
+    f, g, tau_g, inertia = ca.substitute(pieces, [s["theta"], s["p"]], [theta, P[:_N_P]])
+    viscous = P[PARAM_NAMES.index("viscous")]
+    mid, amp = (q["ref_a"] + q["ref_b"]) / 2, (q["ref_b"] - q["ref_a"]) / 2
+    ref = ca.if_else(q["ref_kind"] > 0.5, mid - amp * ca.cos(2 * math.pi * t / q["ref_period"]),
+                     q["ref_a"])
+    sat = q["saturation"] > 0.5
+    u = ca.if_else(sat, ca.fmin(ca.fmax(z, 0), 1), z)
+    err = ref - theta
+    pushing = ca.logic_or(ca.logic_and(z >= 1, err > 0), ca.logic_and(z <= 0, err < 0))
+    windup = ca.logic_and(ca.logic_and(sat, q["antiwindup"] > 0.5), pushing)
+    friction = -q["friction"] * ca.tanh(omega / q["friction_speed"])
+    accel = (f * u + g - viscous * omega + tau_g + friction) / inertia
+    held = q["hold"] > 0.5
+    xdot = ca.vertcat(ca.if_else(held, 0, omega), ca.if_else(held, 0, accel),
+                      ca.if_else(windup, 0, q["k_i"] * err))
+    out = (x, t, P, xdot, u, ref, windup, err)
+    cache[key] = out
+    return out
+
+
+def _outputs_fn(model):
+    key = "_sim_outputs"
+    if key not in model._cache:
+        x, t, P, _, u, ref, _, _ = _dynamics(model)
+        model._cache[key] = ca.Function("sim_out", [x, t, P], [u, ref])
+    return model._cache[key]
+
+
+def _integrate(model, x0, grid, P, settings):
+    x, t, Ps, xdot, *_ = _dynamics(model)
+    opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
+    F = ca.integrator("sim", "cvodes", {"x": x, "t": t, "p": Ps, "ode": xdot}, float(grid[0]),
+                      [float(v) for v in grid[1:]], opts)
+    X = F(x0=x0, p=P)["xf"].full()
+    return np.column_stack([np.asarray(x0, dtype=float), X])
+
+
+def _step_function(model, n_sub):
+    """One controller period with zero-order hold: RK4 on the plant, then the integrator."""
+    key = ("_sim_step", n_sub)
+    if key in model._cache:
+        return model._cache[key]
+    x, t, P, xdot, u, ref, windup, err = _dynamics(model)
+    ts = ca.SX.sym("ts")
+    q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
+    plant = ca.Function("plant", [x, t, P], [ca.vertcat(xdot[0], xdot[1], 0)])
+    h = ts / n_sub
+    xk = x
+    for j in range(n_sub):
+        tj = t + j * h
+        k1 = plant(xk, tj, P)
+        k2 = plant(xk + h / 2 * k1, tj + h / 2, P)
+        k3 = plant(xk + h / 2 * k2, tj + h / 2, P)
+        k4 = plant(xk + h * k3, tj + h, P)
+        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    z_next = x[2] + ca.if_else(windup, 0, ts * q["k_i"] * err)  # error sampled at t_k
+    nxt = ca.vertcat(xk[0], xk[1], z_next)
+    fn = ca.Function("ctrl_step", [x, t, ts, P], [nxt])
+    model._cache[key] = fn
+    return fn
+
+
+def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate=1000.0,
+                         theta0, payload_mass=0.0, hold=None, settings=SimulationSettings(),
+                         label=""):
+    """Simulate I θ̈ = f u + g - f_v ω + τ_g + τ_friction, u̇ = k_i (θ_ref - θ).
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model (its f, g, τ_g and inertia expressions are reused).
+    params : ActuatorParams
+        The actuator.
+    k_i : float
+        Integral gain, > 0 [1/(rad s)].
+    reference : Reference
+        θ_ref(t), inside the reachable range.
+    duration : float
+        Run length [s].
+    output_rate : float
+        Output samples per second [Hz].
+    theta0 : float
+        Initial angle, at rest with u(0) = u_eq(θ0) [rad].
+    payload_mass : float
+        Tip payload [kg].
+    hold : tuple of float, optional
+        (start, duration): the link is held still in that window and then released [s].
+    settings : SimulationSettings
+        Saturation, anti-windup, friction, sampling, tolerances.
+    label : str
+        Name of the run.
+
+    Returns
+    -------
+    SimulationRun
+    """
+    k_i = _check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
+    duration = _check_range("duration", duration, 0.0, None, "s", lo_open=True)
+    output_rate = _check_range("output_rate", output_rate, 0.0, None, "Hz", lo_open=True)
+    n_out = int(math.floor(duration * output_rate + 1e-9)) + 1
+    if n_out > MAX_SAMPLES:
+        raise PhysicalRangeError(f"duration {_fmt(duration)} s at {_fmt(output_rate)} Hz gives "
+                                 f"{n_out:.3g} output samples, more than the limit of "
+                                 f"{MAX_SAMPLES:.0e}; lower --output-rate")
+    if settings.sample_time > duration:
+        raise PhysicalRangeError(f"sample_time={_fmt(settings.sample_time)} s is longer than the "
+                                 f"run (duration={_fmt(duration)} s)")
+    for name, value in (("theta0", theta0),) + (
+            (("target", reference.target),) if reference.kind == "step" else
+            (("low", reference.low), ("high", reference.high))):
+        check_theta(f"{name}_deg", math.degrees(value), params)
+    payload_mass = _check_range("payload_mass", payload_mass, 0.0, None, "kg")
+    vary = {"payload_mass": payload_mass}
+    u0 = float(model.evaluate("u_eq_gravity", theta0, params, vary=vary)[0])
+    if settings.saturation and not 0.0 <= u0 <= 1.0:
+        raise PhysicalRangeError(f"theta0_deg={_fmt(math.degrees(theta0))} deg cannot be held "
+                                 f"at rest: it needs u = {_fmt(u0)}, outside [0, 1]")
+    p = params.vector(payload_mass=payload_mass)
+    flags = [k_i, *reference.vector(), settings.dry_friction, settings.friction_speed,
+             float(settings.saturation), float(settings.antiwindup)]
+    t_out = np.arange(n_out) / output_rate
+    x0 = np.array([theta0, 0.0, u0])
+    segments = _segments(duration, hold)
+    if settings.sample_time > 0:
+        X, t_sim = _sampled(model, x0, p, flags, segments, settings, duration)
+        X = np.vstack([np.interp(t_out, t_sim, X[0]), np.interp(t_out, t_sim, X[1]),
+                       X[2][np.clip(np.searchsorted(t_sim, t_out, side="right") - 1, 0,
+                                    t_sim.size - 1)]])
+    else:
+        X = _continuous(model, x0, p, flags, segments, t_out, settings)
+    out = _outputs_fn(model)
+    P_all = np.r_[p, flags, 0.0]
+    u, ref = (np.asarray(v).ravel() for v in out.map(t_out.size)(X, t_out[None, :], P_all))
+    run = SimulationRun(label, t_out, X[0], ref, X[1], u, {}, k_i, theta0, payload_mass,
+                        reference, settings, hold)
+    metrics = (step_metrics(run) if reference.kind == "step" else tracking_metrics(run))
+    theta_max = _theta_max(params)
+    outside = np.flatnonzero((X[0] < 0) | (X[0] > theta_max + 1e-9))
+    metrics["left_range_at_s"] = None if outside.size == 0 else float(t_out[outside[0]])
+    object.__setattr__(run, "metrics", metrics)
+    return run
+
+
+def _theta_max(params):
+    from symbolic.statics import reachable_range
+    return reachable_range(params).theta_max
+
+
+def _segments(duration, hold):
+    """[(t0, t1, held)] covering [0, duration]."""
+    if hold is None:
+        return [(0.0, duration, False)]
+    start, length = hold
+    start = _check_range("hold_start", start, 0.0, duration, "s", lo_open=True, hi_open=True)
+    length = _check_range("hold_duration", length, 0.0, None, "s", lo_open=True)
+    end = min(start + length, duration)
+    segs = [(0.0, start, False), (start, end, True)]
+    if end < duration:
+        segs.append((end, duration, False))
+    return segs
+
+
+def _continuous(model, x0, p, flags, segments, t_out, settings):
+    X = np.empty((3, t_out.size))
+    x = x0.copy()
+    for t0, t1, held in segments:
+        last = t1 >= segments[-1][1]
+        inside = (t_out >= t0) & ((t_out <= t1) if last else (t_out < t1))
+        grid = np.unique(np.r_[t0, t_out[inside], t1])
+        if held:
+            x[1] = 0.0  # the hand stops the link
+        Xs = _integrate(model, x, grid, np.r_[p, flags, float(held)], settings)
+        idx = np.searchsorted(grid, t_out[inside])
+        X[:, inside] = Xs[:, idx]
+        x = Xs[:, -1].copy()
+    return X
+
+
+def _sampled(model, x0, p, flags, segments, settings, duration):
+    ts = settings.sample_time
+    n = int(math.floor(duration / ts + 1e-9))
+    t_k = np.arange(n) * ts
+    held = np.zeros(n)
+    for t0, t1, h in segments:
+        if h:
+            held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
+    a2 = p[PARAM_NAMES.index("viscous")] / p[PARAM_NAMES.index("inertia")]
+    n_sub = max(1, int(math.ceil(ts * a2 / 0.5)))
+    step = _step_function(model, n_sub)
+    P = np.tile(np.r_[p, flags, 0.0], (n, 1)).T
+    P[-1] = held
+    hold_starts = np.flatnonzero(np.diff(np.r_[0.0, held]) > 0)
+    X = np.empty((3, n + 1))
+    X[:, 0] = x0
+    acc = step.mapaccum(n) if hold_starts.size == 0 else None
+    if acc is not None:
+        X[:, 1:] = acc(x0, t_k[None, :], ts, P).full()
+    else:  # zero the velocity where the hand takes the link: run piecewise
+        bounds = np.r_[0, hold_starts, n]
+        x = x0.copy()
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if b <= a:
+                continue
+            if held[a]:
+                x[1] = 0.0
+            Xs = step.mapaccum(b - a)(x, t_k[None, a:b], ts, P[:, a:b]).full()
+            X[:, a + 1:b + 1] = Xs
+            x = Xs[:, -1].copy()
+    return X, np.r_[t_k, n * ts]
+
+
+def step_metrics(run):
+    """Rise time (10-90 %), 2 % settling time, overshoot, steady-state error and IAE.
+
+    Parameters
+    ----------
+    run : SimulationRun
+        A step run.
+
+    Returns
+    -------
+    dict
+        rise_time_s, settling_time_s (None if not settled), overshoot_pct,
+        steady_state_error_deg (mean over the last 5 %), iae_deg_s.
+    """
+    t, th, ref = run.t, run.theta, run.theta_ref
+    target, start = ref[-1], run.theta0
+    span = target - start
+    err_deg = np.rad2deg(ref - th)
+    iae = float(np.trapezoid(np.abs(err_deg), t))
+    tail = max(1, t.size // 20)
+    out = {"steady_state_error_deg": float(np.mean(err_deg[-tail:])), "iae_deg_s": iae}
+    if abs(span) < 1e-12:
+        return {**out, "rise_time_s": None, "settling_time_s": None, "overshoot_pct": 0.0}
+    frac = (th - start) / span
+    t10 = _first_crossing(t, frac, 0.1)
+    t90 = _first_crossing(t, frac, 0.9)
+    out["rise_time_s"] = None if t10 is None or t90 is None else float(t90 - t10)
+    out["overshoot_pct"] = float(max(0.0, (frac.max() - 1.0) * 100))
+    outside = np.flatnonzero(np.abs(frac - 1.0) > 0.02)
+    if outside.size == 0:
+        out["settling_time_s"] = 0.0
+    elif outside[-1] == t.size - 1:
+        out["settling_time_s"] = None
+    else:
+        out["settling_time_s"] = float(t[outside[-1] + 1])
+    return out
+
+
+def _first_crossing(t, y, level):
+    idx = np.flatnonzero(y >= level)
+    if idx.size == 0:
+        return None
+    j = idx[0]
+    if j == 0:
+        return float(t[0])
+    return float(t[j - 1] + (t[j] - t[j - 1]) * (level - y[j - 1]) / (y[j] - y[j - 1]))
+
+
+def tracking_metrics(run):
+    """Max and RMS tracking error after the first period, IAE, and the return after a hold.
+
+    Parameters
+    ----------
+    run : SimulationRun
+        A sine run.
+
+    Returns
+    -------
+    dict
+        max_error_deg, rms_error_deg (t >= one period), iae_deg_s and, for a hold run,
+        return_time_s: from the release until |error| < 2 deg again after its largest
+        excursion (None if never).
+    """
+    t = run.t
+    err = np.rad2deg(run.theta_ref - run.theta)
+    steady = t >= min(run.reference.period, t[-1] / 2)
+    out = {"max_error_deg": float(np.max(np.abs(err[steady]))),
+           "rms_error_deg": float(np.sqrt(np.mean(err[steady] ** 2))),
+           "iae_deg_s": float(np.trapezoid(np.abs(err), t))}
+    if run.hold is not None:
+        release = run.hold[0] + run.hold[1]
+        post = np.flatnonzero(t >= release)
+        if post.size:
+            peak = post[np.argmax(np.abs(err[post]))]
+            back = np.flatnonzero((t > t[peak]) & (np.abs(err) < 2.0))
+            out["return_time_s"] = None if back.size == 0 else float(t[back[0]] - release)
+        else:
+            out["return_time_s"] = None
+        out["max_error_after_release_deg"] = float(np.max(np.abs(err[t >= release]))) \
+            if np.any(t >= release) else 0.0
+    return out
+
+
+@dataclass(frozen=True)
+class ScenarioResult:
+    """The runs of one scenario.
+
+    Attributes
+    ----------
+    scenario : str
+        One of ``SCENARIOS``.
+    k_i : float
+        Integral gain [1/(rad s)].
+    runs : list of SimulationRun
+        One per target, payload or sine.
+    notes : list of str
+        What was assumed (initial state, duration chosen, runs that left the range).
+    """
+
+    scenario: str
+    k_i: float
+    runs: list
+    notes: list
+
+
+def default_duration(model, params, k_i, theta_ref, payload_mass=0.0):
+    """Ten linear time constants at the reference, clipped to [5, 3600] s.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    k_i : float
+        Integral gain [1/(rad s)].
+    theta_ref : float
+        Reference angle [rad].
+    payload_mass : float
+        Tip payload [kg].
+
+    Returns
+    -------
+    float
+        Duration [s].
+    """
+    decay = model.evaluate("decay_rate", theta_ref, params, k_i=k_i,
+                           vary={"payload_mass": payload_mass})[0]
+    if not decay > 0:
+        return 10.0
+    return float(min(3600.0, max(5.0, 10.0 / decay)))
+
+
+def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60.0,
+                 targets_deg=(20.0, 40.0, 60.0, 80.0, 100.0), payloads=(0.0, 0.2, 0.4, 0.6, 0.8),
+                 payload_target_deg=90.0, sines_deg=((40.0, 80.0), (20.0, 100.0)), period=5.0,
+                 hold_start=None, hold_duration=2.0, duration=None, output_rate=None,
+                 settings=SimulationSettings()):
+    """Replay one of the paper's experiments on the model.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    scenario : str
+        ``step``, ``steps``, ``payload``, ``sine`` or ``hold``.
+    k_i : float
+        Integral gain [1/(rad s)].
+    theta0_deg : float, optional
+        Initial angle, at rest [deg]; default 5 for steps, the sine's low end for tracking.
+    target_deg : float
+        ``step`` target [deg].
+    targets_deg : sequence of float
+        ``steps`` targets [deg].
+    payloads : sequence of float
+        ``payload`` tip loads [kg].
+    payload_target_deg : float
+        ``payload`` step target [deg].
+    sines_deg : sequence of (float, float)
+        ``sine`` (low, high) pairs [deg]; ``hold`` uses the first.
+    period : float
+        Sine period [s].
+    hold_start : float, optional
+        Start of the manual stop; default one period, the sine's lowest point [s].
+    hold_duration : float
+        Length of the manual stop [s].
+    duration : float, optional
+        Run length; default ten linear time constants (steps) or three periods [s].
+    output_rate : float, optional
+        Output samples per second; default min(1000, 20000/duration) [Hz].
+    settings : SimulationSettings
+        Saturation, anti-windup, friction, sampling.
+
+    Returns
+    -------
+    ScenarioResult
+    """
+    if scenario not in SCENARIOS:
+        raise PhysicalRangeError(f"scenario={scenario!r} is not one of {', '.join(SCENARIOS)}")
+    _check_range("period", period, 0.0, None, "s", lo_open=True)
+    notes = []
+    plans = []  # (label, reference, theta0, payload, hold)
+    rad = math.radians
+    if scenario in ("step", "steps", "payload"):
+        th0 = rad(5.0 if theta0_deg is None else theta0_deg)
+        if scenario == "step":
+            plans = [(f"step to {target_deg:g} deg", Reference("step", target=rad(target_deg)),
+                      th0, 0.0, None)]
+        elif scenario == "steps":
+            plans = [(f"step to {v:g} deg", Reference("step", target=rad(v)), th0, 0.0, None)
+                     for v in targets_deg]
+        else:
+            plans = [(f"payload {m:g} kg", Reference("step", target=rad(payload_target_deg)),
+                      th0, float(m), None) for m in payloads]
+        notes.append(f"each run starts at rest at theta0 = {math.degrees(th0):g} deg with "
+                     f"u(0) = u_eq(theta0)")
+    else:
+        pairs = sines_deg if scenario == "sine" else sines_deg[:1]
+        for lo, hi in pairs:
+            th0 = rad(lo if theta0_deg is None else theta0_deg)
+            hold = None
+            if scenario == "hold":
+                hold = (period if hold_start is None else hold_start, hold_duration)
+            label = f"sine {lo:g}-{hi:g} deg" + (" with hold" if hold else "")
+            plans.append((label, Reference("sine", low=rad(lo), high=rad(hi), period=period),
+                          th0, 0.0, hold))
+        notes.append("each run starts at rest on the reference's low end, u(0) = u_eq")
+        if scenario == "hold":
+            h = plans[0][4]
+            notes.append(f"the link is held still from t = {h[0]:g} s for {h[1]:g} s, "
+                         f"then released")
+    runs = []
+    if duration is None:  # one duration for all runs, the longest any of them needs
+        dur = max(default_duration(model, params, k_i, ref.target, mass) if ref.kind == "step"
+                  else 3 * period for _, ref, _, mass, _ in plans)
+    else:
+        dur = duration
+    rate = min(1000.0, 20000.0 / dur) if output_rate is None else output_rate
+    for label, ref, th0, mass, hold in plans:
+        runs.append(simulate_closed_loop(model, params, k_i, ref, duration=dur, output_rate=rate,
+                                         theta0=th0, payload_mass=mass, hold=hold,
+                                         settings=settings, label=label))
+    if duration is None and runs:
+        notes.append(f"duration {runs[0].t[-1]:.4g} s"
+                     + (" (ten linear time constants at the target, within 5..3600 s)"
+                        if scenario in ("step", "steps", "payload") else " (three periods)"))
+    for run in runs:
+        if run.metrics.get("left_range_at_s") is not None:
+            notes.append(f"{run.label}: the angle left the reachable range at t = "
+                         f"{run.metrics['left_range_at_s']:.3g} s; the model is not valid beyond")
+    return ScenarioResult(scenario, float(k_i), runs, notes)

@@ -83,7 +83,18 @@ class Reference:
     period: float = 1.0
 
     def values(self, t):
-        """θ_ref at times ``t`` [s] -> [rad]."""
+        """θ_ref at some times.
+
+        Parameters
+        ----------
+        t : array_like
+            Times [s].
+
+        Returns
+        -------
+        ndarray
+            θ_ref(t) [rad].
+        """
         t = np.asarray(t, dtype=float)
         if self.kind == "step":
             return np.full(t.shape, self.target)

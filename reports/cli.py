@@ -96,8 +96,11 @@ def _cmd_range(args, params):
 
 def _cmd_dimension(args, params):
     eps_max = params.biceps.eps_max if args.eps_max is None else args.eps_max
-    theta_max_deg = (reachable_range(params).theta_max_deg if args.theta_max_deg is None
-                     else args.theta_max_deg)
+    rr = reachable_range(params)
+    if args.theta_max_deg is not None:
+        theta_max_deg = args.theta_max_deg
+    else:  # the actuator's own range if the biceps sets it, else the paper's 145 deg
+        theta_max_deg = rr.theta_max_deg if rr.limited_by == "biceps" else 145.0
     l0a = [params.biceps.l0 / params.geometry.a] if args.l0a is None else args.l0a
     dim = dimension_insertion(l0a, eps_max, theta_max_deg)
     rows = [{"l0a": float(a), "ba": float(b), "theta_ext_deg": float(t), "tmax_norm": float(m)}
@@ -496,6 +499,30 @@ def _write_simulation(out, result):
     write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]", "u [-]"], rows)
 
 
+def _cmd_report(args, params):
+    import time
+
+    from tuning.optimise import tuning_domain
+
+    from .pdf import build_report, write_report
+    out = check_output_path(args.output, (".pdf",), option="-o")
+    tuning_domain(params)  # refuse a bad [tuning] section before any work
+    start = time.perf_counter()
+
+    def progress(text):
+        if not args.quiet:
+            sys.stderr.write(f"[{time.perf_counter() - start:5.1f} s] {text}\n")
+    version = _version()
+    pages, summary = build_report(params, version=version, simulate=not args.no_simulation,
+                                  progress=progress)
+    progress(f"writing {len(pages)} pages")
+    write_report(out, pages, title=f"kitune report: {params.name}",
+                 subject="Static model, stability, robust integral gain and simulated responses "
+                 "of an antagonistic artificial-muscle joint", version=version)
+    obj = {"file": str(out), "pages": len(pages), "actuator": params.name, **summary}
+    return obj, str(out)
+
+
 _COMMANDS = {
     "presets": (_cmd_presets, "list the named parameter presets"),
     "show": (_cmd_show, "print the resolved parameters as TOML (reads back with --config)"),
@@ -507,6 +534,7 @@ _COMMANDS = {
     "rootlocus": (_cmd_rootlocus, "root loci in k_I across angles"),
     "tune": (_cmd_tune, "the k_I safe over the joint range and load range, with margins"),
     "simulate": (_cmd_simulate, "nonlinear closed-loop runs of the paper's experiments"),
+    "report": (_cmd_report, "one PDF from the geometry to the tuned, simulated loop"),
 }
 
 
@@ -624,6 +652,12 @@ def _build_parser():
             sub.add_argument("--hold-duration", type=float, default=2.0,
                              help="hold: length of the manual stop [s] (default 2)")
             _out_option(sub)
+        elif name == "report":
+            sub.add_argument("-o", "--output", default="report.pdf", metavar="FILE.pdf",
+                             help="where to write the PDF (default report.pdf)")
+            sub.add_argument("--no-simulation", action="store_true",
+                             help="leave out the simulated responses")
+            sub.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return parser
 
 

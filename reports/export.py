@@ -71,6 +71,12 @@ def write_atomic(path, write):
     os.close(fd)
     try:
         write(tmp)
+        if path.exists():  # keep the mode of the file it replaces
+            os.chmod(tmp, path.stat().st_mode & 0o7777)
+        else:  # mkstemp makes 0600; give the usual umask-based mode
+            umask = os.umask(0)
+            os.umask(umask)
+            os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
     except BaseException:
         if os.path.exists(tmp):

@@ -3,7 +3,8 @@
 import numpy as np
 
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
-           "plot_simulation", "map_figure", "new_figure", "A4_WIDTH_IN"]
+           "plot_simulation", "plot_torque_family", "plot_dimensioning", "plot_stiffness_sweep",
+           "map_figure", "new_figure", "A4_WIDTH_IN"]
 
 A4_WIDTH_IN = 7.5  # printable width of an A4 page with margins [in]
 
@@ -53,8 +54,8 @@ def plot_theta_k_map(smap, *, ax=None):
     th, k = smap.x.values, smap.y.values
     T, K = np.meshgrid(th, k, indexing="ij")
     stable = smap.fields["stable"]
-    ax.contourf(T, K, stable, levels=[0.5, 1.5], colors=["#cfe8cf"])
-    ax.contourf(T, K, stable, levels=[-0.5, 0.5], colors=["#f4d0d0"])
+    ax.contourf(T, K, stable, levels=[0.5, 1.5], colors=["#cfe8cf"], antialiased=False)
+    ax.contourf(T, K, stable, levels=[-0.5, 0.5], colors=["#f4d0d0"], antialiased=False)
     pm = np.where(stable > 0.5, smap.fields["phase_margin_deg"], np.nan)
     cs = ax.contour(T, K, pm, levels=[5, 15, 30, 45, 60], colors="#1f4e9c", linewidths=0.9)
     ax.clabel(cs, fmt=lambda v: f"PM {v:g}°", fontsize=7)
@@ -105,7 +106,8 @@ def plot_gain_map(smap, field="k_max", *, ax=None):
     finite = shown[np.isfinite(shown)]
     if finite.size:
         norm = LogNorm(vmin=finite.min(), vmax=finite.max())
-        mesh = ax.pcolormesh(T, Y, shown, norm=norm, cmap="viridis", shading="auto")
+        mesh = ax.pcolormesh(T, Y, shown, norm=norm, cmap="viridis", shading="auto",
+                             rasterized=True)
         cb = ax.figure.colorbar(mesh, ax=ax)
         cb.set_label(f"{_FIELD_LABELS[field]} [1/(rad s)]")
         levels = np.geomspace(finite.min(), finite.max(), 6)[1:-1]
@@ -282,6 +284,115 @@ def plot_simulation(result, *, axes=None):
                   fontsize=10)
     bottom.set_ylabel("activation u [-]")
     bottom.set_xlabel(f"time [{unit}]")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return list(axes)
+
+
+def plot_torque_family(family, *, ax=None):
+    """Static torque T(θ, u) for several activations, equilibria marked (paper Fig. 4).
+
+    Parameters
+    ----------
+    family : TorqueFamily
+        From ``symbolic.statics.torque_family``.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    ax = _axes(ax)
+    deg = np.rad2deg(family.theta)
+    for j, u in enumerate(family.u):
+        ax.plot(deg, family.torque[j], color=f"C{j}", lw=1.4, label=f"u = {u:g}")
+        th_eq = family.equilibria.theta_eq_deg[j]
+        if family.equilibria.where[j] != "full-extension":
+            ax.plot(th_eq, 0.0, "o", color=f"C{j}", ms=5)
+    ax.axhline(0, color="0.4", lw=0.8)
+    ax.set_xlabel("joint angle θ [deg]")
+    ax.set_ylabel("muscle torque T [N m]")
+    ax.set_title("Static torque for constant activations; dots: open-loop equilibria",
+                 fontsize=10)
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def plot_dimensioning(chart, *, actual=None, axes=None):
+    """b/a, T_max/(a F_max) and θ_ext versus l0/a (paper Fig. 5), the actual design marked.
+
+    Parameters
+    ----------
+    chart : Dimensioning
+        From ``symbolic.dimensioning.dimensioning_chart``.
+    actual : tuple of float, optional
+        (l0/a, b/a) of the actual geometry [-].
+    axes : sequence of 3 matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    if axes is None:
+        _, axes = new_figure(6.0, nrows=3, sharex=True)
+    series = [(chart.ba, "insertion b/a [-]"), (chart.tmax_norm, "T_max / (a F_max) [-]"),
+              (chart.theta_ext_deg, "θ_ext [deg]")]
+    for ax, (y, label) in zip(axes, series):
+        ax.plot(chart.l0a, y, color="#1f4e9c", lw=1.4)
+        ax.set_ylabel(label)
+        ax.grid(alpha=0.3)
+    if actual is not None:
+        axes[0].plot(*actual, "*", color="#c00000", ms=11, label="this actuator")
+        axes[0].legend(fontsize=8)
+    axes[-1].set_xlabel("biceps length l0 / a [-]")
+    axes[0].set_title(f"Dimensioning for θ_max = {np.rad2deg(chart.theta_max):.4g}° with "
+                      f"ε_max = {chart.eps_max:g}", fontsize=10)
+    return list(axes)
+
+
+def _positive(values):
+    """Values with the non-positive ones hidden (nan), for a log axis."""
+    return np.where(values > 0, values, np.nan)
+
+
+def plot_stiffness_sweep(sweep, *, k_i=None, axes=None):
+    """Stiffness and the Routh bound k_lim across θ, with and without gravity (paper Fig. 6).
+
+    Parameters
+    ----------
+    sweep : StiffnessSweep
+        From ``symbolic.statics.stiffness_sweep``.
+    k_i : float, optional
+        The safe gain, drawn as a line [1/(rad s)].
+    axes : sequence of 2 matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    if axes is None:
+        _, axes = new_figure(5.5, nrows=2, sharex=True)
+    deg = np.rad2deg(sweep.theta)
+    top, bottom = axes
+    top.plot(deg, sweep.stiffness, color="#1f4e9c", lw=1.4, label="S, no gravity")
+    top.plot(deg, sweep.stiffness_eff, color="#8a4f00", lw=1.4, ls="--",
+             label=f"S_eff, gravity {sweep.gravity:g} m/s²")
+    top.axhline(0, color="0.4", lw=0.8)
+    top.set_ylabel("stiffness [N m/rad]")
+    top.legend(fontsize=8)
+    bottom.plot(deg, _positive(sweep.k_lim), color="#1f4e9c", lw=1.4, label="k_lim, no gravity")
+    bottom.plot(deg, _positive(sweep.k_lim_gravity), color="#8a4f00", lw=1.4, ls="--",
+                label="k_lim with gravity")
+    if k_i is not None:
+        bottom.axhline(k_i, color="#c00000", lw=1.4, label=f"safe k_I = {k_i:.3g}")
+    bottom.set_yscale("log")
+    bottom.set_ylabel("k_lim [1/(rad s)]")
+    bottom.set_xlabel("joint angle θ_d [deg]")
+    bottom.legend(fontsize=8)
     for ax in axes:
         ax.grid(alpha=0.3)
     return list(axes)

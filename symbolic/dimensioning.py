@@ -10,7 +10,7 @@ from .model import build_actuator_model, param_matrix
 from .params import ActuatorParams, Dynamics, Geometry, Muscle
 from .statics import _bisect
 
-__all__ = ["Dimensioning", "dimension_insertion"]
+__all__ = ["Dimensioning", "dimension_insertion", "dimensioning_chart"]
 
 
 @dataclass(frozen=True)
@@ -121,3 +121,33 @@ def dimension_insertion(l0a, eps_max=0.25, theta_max_deg=145.0, *, n_grid=400):
                         grid[j - 1], grid[j])
     tmax = model.evaluate("torque", theta_ext, P)
     return Dimensioning(l0a, eps_max, theta_max, ba, theta_ext, tmax)
+
+
+def dimensioning_chart(eps_max=0.25, theta_max_deg=145.0, l0a=None):
+    """``dimension_insertion`` over the feasible part of an l0/a grid (the paper's Fig. 5).
+
+    Parameters
+    ----------
+    eps_max : float
+        Maximum contraction ratio [-].
+    theta_max_deg : float
+        Wanted joint range [deg].
+    l0a : array_like, optional
+        Candidate l0/a values [-]; default 0.2 to 1.6 in steps of 0.01. Values that cannot
+        reach θ_max or whose muscle would not fit are left out.
+
+    Returns
+    -------
+    Dimensioning
+    """
+    grid = np.arange(0.2, 1.6001, 0.01) if l0a is None else np.asarray(l0a, dtype=float)
+    lam = grid * eps_max
+    den = 1.0 - math.cos(math.radians(theta_max_deg)) - lam
+    ok = den > 0
+    ba = np.where(ok, lam * (1 - lam / 2) / np.where(ok, den, 1), np.inf)
+    ok &= grid <= 1.0 + ba
+    if not ok.any():
+        raise PhysicalRangeError(f"no l0/a in [{_fmt(grid.min())}, {_fmt(grid.max())}] reaches "
+                                 f"theta_max_deg={_fmt(theta_max_deg)} deg with "
+                                 f"eps_max={_fmt(eps_max)}")
+    return dimension_insertion(grid[ok], eps_max, theta_max_deg)

@@ -9,7 +9,7 @@ from .errors import _check_range
 from .model import build_actuator_model
 
 __all__ = ["ReachableRange", "reachable_range", "Equilibria", "open_loop_equilibria",
-           "check_theta"]
+           "check_theta", "TorqueFamily", "torque_family", "StiffnessSweep", "stiffness_sweep"]
 
 
 @dataclass(frozen=True)
@@ -186,3 +186,94 @@ def open_loop_equilibria(params, u, *, n_grid=512):
         theta_eq[interior] = _bisect(lambda th: model.evaluate("torque", th, p, u=uu),
                                      lo[interior], hi[interior])
     return Equilibria(u, theta_eq, tuple(where))
+
+
+@dataclass(frozen=True)
+class TorqueFamily:
+    """Static torque curves T(θ, u) for several activations (the paper's Fig. 4).
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n,)
+        Joint angles over the reachable range [rad].
+    u : ndarray, shape (m,)
+        Activations [-].
+    torque : ndarray, shape (m, n)
+        Muscle torque, no gravity [N m].
+    equilibria : Equilibria
+        Where each curve crosses zero.
+    """
+
+    theta: np.ndarray
+    u: np.ndarray
+    torque: np.ndarray
+    equilibria: Equilibria
+
+
+def torque_family(params, u=(1.0, 0.8, 0.6, 0.4, 0.2), *, n=361):
+    """Torque curves over the reachable range and their open-loop equilibria.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+    u : sequence of float
+        Activations, each in [0, 1] [-].
+    n : int
+        Angles per curve.
+
+    Returns
+    -------
+    TorqueFamily
+    """
+    u = np.atleast_1d(np.asarray(u, dtype=float))
+    theta = np.linspace(0.0, reachable_range(params).theta_max, n)
+    model = build_actuator_model()
+    torque = model.evaluate("torque", np.tile(theta, u.size), params,
+                            u=np.repeat(u, n)).reshape(u.size, n)
+    return TorqueFamily(theta, u, torque, open_loop_equilibria(params, u))
+
+
+@dataclass(frozen=True)
+class StiffnessSweep:
+    """Stiffness and the Routh bound across θ, with and without gravity (the paper's Fig. 6).
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n,)
+        Joint angles [rad].
+    stiffness, stiffness_eff : ndarray, shape (n,)
+        S without gravity and S_eff with it [N m/rad].
+    k_lim, k_lim_gravity : ndarray, shape (n,)
+        f_v S/(I f) and f_v S_eff/(I f) [1/(rad s)].
+    gravity : float
+        The gravity used for the "with" curves [m/s^2].
+    """
+
+    theta: np.ndarray
+    stiffness: np.ndarray
+    stiffness_eff: np.ndarray
+    k_lim: np.ndarray
+    k_lim_gravity: np.ndarray
+    gravity: float
+
+
+def stiffness_sweep(params, theta):
+    """S, S_eff, k_lim and k_lim with gravity at the given angles.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+    theta : array_like, shape (n,)
+        Joint angles, inside (0, θ_max] [rad].
+
+    Returns
+    -------
+    StiffnessSweep
+    """
+    theta = np.asarray(theta, dtype=float)
+    v = build_actuator_model().evaluate(["stiffness", "stiffness_eff", "k_lim", "k_lim_gravity"],
+                                        theta, params)
+    return StiffnessSweep(theta, v["stiffness"], v["stiffness_eff"], v["k_lim"],
+                          v["k_lim_gravity"], params.dynamics.gravity)

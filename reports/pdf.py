@@ -43,8 +43,8 @@ class ReportPage:
 
 
 def _page(title, caption, nrows=1, height=0.62, **grid):
-    import matplotlib.pyplot as plt
-    fig = plt.figure(figsize=A4_IN)
+    from matplotlib.figure import Figure  # not pyplot: no global registry of open figures
+    fig = Figure(figsize=A4_IN)
     fig.text(0.08, 0.955, title, fontsize=14, weight="bold", va="top")
     gs = fig.add_gridspec(nrows, 1, left=0.12, right=0.86, top=0.91, bottom=0.91 - height,
                           hspace=grid.pop("hspace", 0.3), **grid)
@@ -241,13 +241,13 @@ def _targets(params):
 
 
 def _title_page(params, version, rr, req, domain, tuned, infeasible):
-    import matplotlib.pyplot as plt
-    fig = plt.figure(figsize=A4_IN)
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=A4_IN)
     fig.text(0.08, 0.955, f"kitune report: {params.name}", fontsize=17, weight="bold", va="top")
     fig.text(0.08, 0.925, f"kitune {version} · {_report_date().isoformat()} · single integral "
              "action on an antagonistic artificial-muscle joint (Bonnaud et al. 2015 model)",
              fontsize=9, va="top")
-    lines = ["Results", ""]
+    lines = ["Summary of results", ""]
     lines.append(f"Reachable range: 0 to {rr.theta_max_deg:.1f} deg, limited by the "
                  f"{rr.limited_by}.")
     lo, hi = math.degrees(domain.theta_lo), math.degrees(domain.theta_hi)

@@ -1,0 +1,109 @@
+"""The PDF report, read back: pages, sections, the tuned gain, reproducibility, safety."""
+
+import json
+import os
+
+import pytest
+from pypdf import PdfReader
+
+from reports.cli import main
+from reports.pdf import SECTIONS
+
+
+def _text(path):
+    reader = PdfReader(str(path))
+    return reader, [page.extract_text() for page in reader.pages]
+
+
+@pytest.fixture(scope="module")
+def default_report(tmp_path_factory):
+    path = tmp_path_factory.mktemp("report") / "report.pdf"
+    assert main(["report", "-o", str(path), "--quiet"]) == 0
+    return path
+
+
+def test_default_report_pages_and_sections(default_report):
+    reader, pages = _text(default_report)
+    assert len(pages) == len(SECTIONS)  # the default preset has a payload range: every page
+    for title, text in zip(SECTIONS, pages):
+        assert title in text.replace("\n", " ")
+    for k, text in enumerate(pages, 1):
+        assert f"page {k} of {len(pages)}" in text
+    meta = reader.metadata
+    assert meta.title == "kitune report: bonnaud2015-fig6"
+    assert meta.subject and meta.creator.startswith("kitune")
+
+
+def test_report_gain_equals_tune(default_report, capsys):
+    _, pages = _text(default_report)
+    assert main(["tune", "--json"]) == 0
+    k_i = json.loads(capsys.readouterr().out)["k_i"]
+    assert f"k_I = {k_i:.4g} 1/(rad s)" in pages[0].replace("\n", " ")
+
+
+@pytest.mark.parametrize("argv", [
+    ["--preset", "bonnaud2015-fig4", "--no-simulation"],
+    ["--preset", "bonnaud2015-rig", "--no-simulation"],
+])
+def test_report_for_other_presets(tmp_path, argv):
+    path = tmp_path / "r.pdf"
+    assert main(["report", "-o", str(path), "--quiet", *argv]) == 0
+    _, pages = _text(path)
+    assert len(pages) >= 9 and "Simulated" not in " ".join(pages)
+
+
+def test_report_mounted_at_90_deg_with_payload(tmp_path):
+    cfg = tmp_path / "m90.toml"
+    cfg.write_text('preset = "bonnaud2015-fig6"\n[dynamics]\nmount_deg = 90.0\n'
+                   '[payload]\nmass_max = 0.4\ndistance = 0.474\n')
+    path = tmp_path / "r.pdf"
+    assert main(["report", "--config", str(cfg), "-o", str(path), "--quiet"]) == 0
+    _, pages = _text(path)
+    summary = pages[0].replace("\n", " ")
+    # gravity beats the muscles at 20 deg: the report says so instead of giving a gain
+    assert "No k_I meets these requirements" in summary and "can be tuned" in summary
+    assert "Stability map: angle and tip payload" in " ".join(pages)
+
+
+def test_source_date_epoch_makes_identical_files(tmp_path, monkeypatch):
+    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
+    a, b = tmp_path / "a.pdf", tmp_path / "b.pdf"
+    assert main(["report", "-o", str(a), "--quiet"]) == 0
+    assert main(["report", "-o", str(b), "--quiet"]) == 0
+    assert a.read_bytes() == b.read_bytes()
+    assert "2023-11-14" in _text(a)[1][0]  # the date printed comes from the epoch too
+
+
+def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys):
+    from reports import figures
+    path = tmp_path / "report.pdf"
+    path.write_bytes(b"%PDF-1.4 an older report")
+    monkeypatch.chdir(tmp_path)
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("injected drawing failure")
+    monkeypatch.setattr(figures, "plot_root_loci", broken)
+    assert main(["report", "--quiet", "--no-simulation"]) == 1
+    assert "injected drawing failure" in capsys.readouterr().err
+    assert path.read_bytes() == b"%PDF-1.4 an older report"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["report.pdf"]
+
+
+@pytest.mark.parametrize("extra, match", [
+    (["--set", "geometry.b=-0.07"], "geometry.b=-0.07 m must be positive"),
+    (["--set", "dynamics.visc=1"], "did you mean 'viscous'"),
+])
+def test_bad_config_writes_nothing(tmp_path, monkeypatch, capsys, extra, match):
+    monkeypatch.chdir(tmp_path)
+    assert main(["report", "--quiet", *extra]) == 2
+    captured = capsys.readouterr()
+    assert match in captured.err and captured.out == ""
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_progress_lines_go_to_stderr(tmp_path, capsys):
+    path = tmp_path / "r.pdf"
+    assert main(["report", "-o", str(path), "--no-simulation"]) == 0
+    out, err = capsys.readouterr()
+    assert out.strip() == str(path) and "tuning the integral gain" in err
+    assert os.path.getsize(path) > 10000

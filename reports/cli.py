@@ -230,10 +230,19 @@ def _cmd_map(args, params):
     pm = tuning.phase_margin_deg if args.phase_margin_deg is None else args.phase_margin_deg
     if args.kind == "theta-k":
         mark = None if args.k_i is None else _k_i(args.k_i)
+        if mark is None:  # draw the gain kitune tune gives, when there is one
+            from tuning.optimise import choose_integral_gain, tuning_domain
+            try:
+                mark = choose_integral_gain(model, params, tuning_domain(params),
+                                            _default_requirements(params), verify=False).k_i
+            except ActuatorError:
+                mark = None
         if args.k_range is None:
             k_lim = model.evaluate("k_lim_gravity", theta, params)
             top = 3 * float(np.max(k_lim)) if np.max(k_lim) > 0 else 1.0
             k_lo, k_hi = top * 1e-7, top
+            if mark is not None:  # keep the gain's line in view
+                k_lo = min(k_lo, mark / 10)
         else:
             k_lo, k_hi = args.k_range
             if not 0 < k_lo < k_hi:
@@ -589,7 +598,8 @@ def _build_parser():
             sub.add_argument("--n-y", type=int, default=160,
                              help="points on the second axis (default 160)")
             sub.add_argument("--k-i", type=float, metavar="K",
-                             help="theta-k: current gain to draw [1/(rad s)]")
+                             help="theta-k: gain to draw [1/(rad s)] (default: what kitune "
+                             "tune gives)")
             sub.add_argument("--k-range", type=float, nargs=2, metavar=("LO", "HI"),
                              help="theta-k: gain range [1/(rad s)] (default 3·max k_lim down "
                              "seven decades)")

@@ -608,10 +608,7 @@ def _build_parser():
                              "max(tuning.inertia_max, 5 × dynamics.inertia))")
             sub.add_argument("--payload-max", type=float, metavar="M",
                              help="theta-payload: largest tip load [kg] (default payload.mass_max)")
-            sub.add_argument("--gain-margin", type=float, metavar="G",
-                             help="required gain margin, ratio (default tuning.gain_margin)")
-            sub.add_argument("--phase-margin-deg", type=float, metavar="P",
-                             help="required phase margin [deg] (default tuning.phase_margin_deg)")
+            _requirement_options(sub, extended=False)
             _load_options(sub, payload=False)
             _out_option(sub)
         elif name == "tune":
@@ -622,14 +619,7 @@ def _build_parser():
                              help="largest inertia [kg m^2] (default tuning.inertia_max)")
             sub.add_argument("--payload-max", type=float, metavar="M",
                              help="tune over tip payloads 0..M kg at payload.distance instead")
-            sub.add_argument("--gain-margin", type=float, metavar="G",
-                             help="required gain margin, ratio (default tuning.gain_margin)")
-            sub.add_argument("--phase-margin-deg", type=float, metavar="P",
-                             help="required phase margin [deg] (default tuning.phase_margin_deg)")
-            sub.add_argument("--damping-min", type=float, metavar="Z",
-                             help="required damping ratio [-] (default tuning.damping_min)")
-            sub.add_argument("--decay-rate-min", type=float, metavar="A",
-                             help="required decay rate [1/s] (default tuning.decay_rate_min)")
+            _requirement_options(sub, extended=True)
             sub.add_argument("--objective", choices=["max-gain", "max-decay"], default="max-gain",
                              help="largest safe gain (default) or fastest worst-case decay")
         elif name == "simulate":
@@ -669,6 +659,17 @@ def _build_parser():
                              help="leave out the simulated responses")
             sub.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
     return parser
+
+
+def _requirement_options(sub, extended):
+    options = [("--gain-margin", "G", "gain margin, ratio", "gain_margin"),
+               ("--phase-margin-deg", "P", "phase margin [deg]", "phase_margin_deg")]
+    if extended:
+        options += [("--damping-min", "Z", "damping ratio [-]", "damping_min"),
+                    ("--decay-rate-min", "A", "decay rate [1/s]", "decay_rate_min")]
+    for flag, metavar, what, key in options:
+        sub.add_argument(flag, type=float, metavar=metavar,
+                         help=f"required {what} (default tuning.{key})")
 
 
 def _load_options(sub, payload=True):

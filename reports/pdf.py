@@ -104,7 +104,10 @@ def build_report(params, *, version, simulate=True, progress=None):
     k_i = tuned.k_i if tuned is not None else None
     summary = {"k_i": k_i, "infeasible": infeasible, "theta_max_deg": rr.theta_max_deg,
                "limited_by": rr.limited_by}
-    pages = [_title_page(params, version, rr, req, domain, tuned, infeasible)]
+    routh = None
+    if tuned is not None:  # what the Routh bound alone would allow, for the summary's comparison
+        routh = choose_integral_gain(model, params, domain, Requirements(1.0, 0.0), verify=False)
+    pages = [_title_page(params, version, rr, req, domain, tuned, infeasible, routh)]
 
     say("static model, dimensioning and stiffness")
     fam = torque_family(params)
@@ -240,7 +243,7 @@ def _targets(params):
     return tuple(v for v in (20.0, 40.0, 60.0, 80.0, 100.0) if v < limit)
 
 
-def _title_page(params, version, rr, req, domain, tuned, infeasible):
+def _title_page(params, version, rr, req, domain, tuned, infeasible, routh):
     from matplotlib.figure import Figure
     fig = Figure(figsize=A4_IN)
     fig.text(0.08, 0.955, f"kitune report: {params.name}", fontsize=17, weight="bold", va="top")
@@ -276,8 +279,16 @@ def _title_page(params, version, rr, req, domain, tuned, infeasible):
                      f"min damping {v['min_damping']:.3g}, min decay rate "
                      f"{v['min_decay_rate']:.3g} 1/s; all requirements met: "
                      f"{'yes' if v['all_met'] else 'NO'}.")
+        slowest = 4.0 / v["min_decay_rate"] if v["min_decay_rate"] > 0 else math.inf
         lines.append(f"Predicted settling time at the worst case (4 / decay rate): "
-                     f"{tuned.settling_time_s_worst:.4g} s.")
+                     f"{tuned.settling_time_s_worst:.4g} s; at the slowest verified point of the "
+                     f"domain: {slowest:.4g} s.")
+        lines.append("")
+        lines.append(f"Reading: the Routh bound alone would allow k_I up to {routh.k_i:.4g} "
+                     f"1/(rad s) (at {routh.worst_theta_deg:.0f} deg), but there the slow pole "
+                     f"pair sits on the imaginary axis and just below it is almost undamped. "
+                     f"The requirements lower the gain by a factor of "
+                     f"{routh.k_i / tuned.k_i:.3g}; the binding one is {tuned.binding}.")
     text = "\n".join(textwrap.fill(line, 92) if line else "" for line in lines)
     fig.text(0.08, 0.89, text, fontsize=9.5, va="top", family="serif", linespacing=1.4)
     fig.text(0.08, 0.55, "Parameters (SI units; reads back with kitune --config)", fontsize=11,

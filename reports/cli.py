@@ -213,9 +213,8 @@ def _write_margins(out, sweep, points):
 
 def _cmd_map(args, params):
     from tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
-    from symbolic.statics import reachable_range as _rr
     model = build_actuator_model()
-    theta_max = _rr(params).theta_max_deg
+    theta_max = reachable_range(params).theta_max_deg
     lo, hi = args.theta_range_deg or (min(5.0, theta_max / 2), theta_max)
     lo, hi = _range_deg("--theta-range-deg", (lo, hi), params)
     n_theta = _count("--n-theta", args.n_theta)

@@ -300,7 +300,6 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
     search_time = time.perf_counter() - t0
 
     at = prob.evaluate(["inertia_total"], worst_theta, worst_y)["inertia_total"][0]
-    vary = {domain.vary_name: worst_y} if domain.kind == "payload" else {"inertia": worst_y}
     sweep = margin_sweep(model, params, [worst_theta], k_i,
                          **({"payload_mass": worst_y} if domain.kind == "payload"
                             else {"inertia": worst_y}))
@@ -309,7 +308,6 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
                "delay_margin_s": float(sweep.delay_margin[0]),
                "damping_min": float(sweep.damping_min[0]),
                "decay_rate": float(sweep.decay_rate[0])}
-    del vary
     verified = verify_gain(model, params, domain, requirements, k_i,
                            n_theta=settings.verify_theta, n_y=settings.verify_y,
                            extra=[(worst_theta, worst_y)]) if verify else None

@@ -8,7 +8,7 @@ import numpy as np
 
 from symbolic import PARAM_NAMES, PhysicalRangeError
 from symbolic.errors import _check_range, _fmt
-from symbolic.statics import check_theta
+from symbolic.statics import check_theta, reachable_range
 
 __all__ = ["SimulationSettings", "Reference", "SimulationRun", "simulate_closed_loop",
            "step_metrics", "tracking_metrics", "MAX_SAMPLES", "SCENARIOS", "ScenarioResult",
@@ -311,16 +311,11 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     run = SimulationRun(label, t_out, X[0], ref, X[1], u, {}, k_i, theta0, payload_mass,
                         reference, settings, hold)
     metrics = (step_metrics(run) if reference.kind == "step" else tracking_metrics(run))
-    theta_max = _theta_max(params)
+    theta_max = reachable_range(params).theta_max
     outside = np.flatnonzero((X[0] < 0) | (X[0] > theta_max + 1e-9))
     metrics["left_range_at_s"] = None if outside.size == 0 else float(t_out[outside[0]])
     object.__setattr__(run, "metrics", metrics)
     return run
-
-
-def _theta_max(params):
-    from symbolic.statics import reachable_range
-    return reachable_range(params).theta_max
 
 
 def _segments(duration, hold):

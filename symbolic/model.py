@@ -110,6 +110,24 @@ class ActuatorModel:
     def __setattr__(self, name, value):
         raise ModelFrozenError(f"ActuatorModel is frozen; cannot set {name!r}")
 
+    def memo(self, key, build):
+        """A derived object (Function, integrator pieces) built once per model and key.
+
+        Parameters
+        ----------
+        key : hashable
+            Identifies the object.
+        build : callable
+            Makes it on first use.
+
+        Returns
+        -------
+        object
+        """
+        if key not in self._cache:
+            self._cache[key] = build()
+        return self._cache[key]
+
     def function(self, names, vary=()):
         """A Function of (theta, u, k_i, p, req[, v]) with the named quantities as outputs.
 

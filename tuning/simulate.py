@@ -164,10 +164,10 @@ class SimulationRun:
 
 def _dynamics(model):
     """(x, t, P) -> (xdot, u, windup flag) from the model's own expressions."""
-    key = "_sim_dynamics"
-    cache = model._cache
-    if key in cache:
-        return cache[key]
+    return model.memo("sim_dynamics", lambda: _build_dynamics(model))
+
+
+def _build_dynamics(model):
     s = model.symbols
     x = ca.SX.sym("x", 3)
     t = ca.SX.sym("t")
@@ -190,17 +190,14 @@ def _dynamics(model):
     held = q["hold"] > 0.5
     xdot = ca.vertcat(ca.if_else(held, 0, omega), ca.if_else(held, 0, accel),
                       ca.if_else(windup, 0, q["k_i"] * err))
-    out = (x, t, P, xdot, u, ref, windup, err)
-    cache[key] = out
-    return out
+    return x, t, P, xdot, u, ref, windup, err
 
 
 def _outputs_fn(model):
-    key = "_sim_outputs"
-    if key not in model._cache:
+    def build():
         x, t, P, _, u, ref, _, _ = _dynamics(model)
-        model._cache[key] = ca.Function("sim_out", [x, t, P], [u, ref])
-    return model._cache[key]
+        return ca.Function("sim_out", [x, t, P], [u, ref])
+    return model.memo("sim_outputs", build)
 
 
 def _integrate(model, x0, grid, P, settings):
@@ -214,9 +211,10 @@ def _integrate(model, x0, grid, P, settings):
 
 def _step_function(model, n_sub):
     """One controller period with zero-order hold: RK4 on the plant, then the integrator."""
-    key = ("_sim_step", n_sub)
-    if key in model._cache:
-        return model._cache[key]
+    return model.memo(("sim_step", n_sub), lambda: _build_step(model, n_sub))
+
+
+def _build_step(model, n_sub):
     x, t, P, xdot, u, ref, windup, err = _dynamics(model)
     ts = ca.SX.sym("ts")
     q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
@@ -231,10 +229,7 @@ def _step_function(model, n_sub):
         k4 = plant(xk + h * k3, tj + h, P)
         xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
     z_next = x[2] + ca.if_else(windup, 0, ts * q["k_i"] * err)  # error sampled at t_k
-    nxt = ca.vertcat(xk[0], xk[1], z_next)
-    fn = ca.Function("ctrl_step", [x, t, ts, P], [nxt])
-    model._cache[key] = fn
-    return fn
+    return ca.Function("ctrl_step", [x, t, ts, P], [ca.vertcat(xk[0], xk[1], z_next)])
 
 
 def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate=1000.0,

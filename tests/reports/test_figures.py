@@ -20,7 +20,14 @@ def _figures(model, params):
     pmap = theta_payload_map(model, params, theta, np.linspace(0, 0.8, 8))
     loci = root_locus_sweep(model, params, np.deg2rad([20.0, 80.0, 140.0]), k_i=1.0, n_gains=60)
     sweep = margin_sweep(model, params, theta, 1.0)
+    from reports.figures import plot_dimensioning, plot_stiffness_sweep, plot_torque_family
+    from symbolic.dimensioning import dimensioning_chart
+    from symbolic.statics import stiffness_sweep, torque_family
     return {
+        "torque": plot_torque_family(torque_family(params, n=61)).figure,
+        "dimensioning": plot_dimensioning(dimensioning_chart(0.25, 140.0), actual=(1.0, 0.14))[0]
+        .figure,
+        "stiffness": plot_stiffness_sweep(stiffness_sweep(params, theta), k_i=1.0)[0].figure,
         "theta-k": map_figure(kmap),
         "theta-inertia": map_figure(imap),
         "theta-payload": map_figure(pmap),
@@ -87,3 +94,20 @@ def test_simulation_figure(model):
     assert top.get_ylabel() == "joint angle θ [deg]" and bottom.get_ylabel() == "activation u [-]"
     assert len(top.get_lines()) == 2 and len(bottom.get_lines()) == 1  # angle + reference; u
     assert bottom.get_xlabel() == "time [s]" and top.get_legend() is not None
+
+
+def test_static_figures_structure(model, params):
+    from reports.figures import plot_dimensioning, plot_stiffness_sweep, plot_torque_family
+    from symbolic.dimensioning import dimensioning_chart
+    from symbolic.statics import stiffness_sweep, torque_family
+    fam = torque_family(params, (1.0, 0.5), n=41)
+    ax = plot_torque_family(fam)
+    assert ax.get_ylabel() == "muscle torque T [N m]"
+    assert len(ax.get_lines()) == 2 * 2 + 1  # curve and equilibrium dot per u, zero line
+    axes = plot_dimensioning(dimensioning_chart(0.25, 145.0), actual=(1.0, 0.14))
+    assert [a.get_ylabel() for a in axes] == ["insertion b/a [-]", "T_max / (a F_max) [-]",
+                                             "θ_ext [deg]"]
+    top, bottom = plot_stiffness_sweep(stiffness_sweep(params, np.deg2rad([20.0, 80.0, 140.0])),
+                                       k_i=2.0)
+    assert bottom.get_yscale() == "log" and "safe k_I = 2" in [
+        line.get_label() for line in bottom.get_lines()]

@@ -17,6 +17,7 @@ __all__ = ["SimulationSettings", "Reference", "SimulationRun", "simulate_closed_
 SCENARIOS = ("step", "steps", "payload", "sine", "hold")
 
 MAX_SAMPLES = 10**7
+_ACC_CHUNK = 4096
 _N_P = len(PARAM_NAMES)
 # simulation parameter vector: p, then these
 _SIM = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "friction", "friction_speed",
@@ -354,25 +355,23 @@ def _sampled(model, x0, p, flags, segments, settings, duration):
     a2 = p[PARAM_NAMES.index("viscous")] / p[PARAM_NAMES.index("inertia")]
     n_sub = max(1, int(math.ceil(ts * a2 / 0.5)))
     step = _step_function(model, n_sub)
-    P = np.tile(np.r_[p, flags, 0.0], (n, 1)).T
-    P[-1] = held
-    hold_starts = np.flatnonzero(np.diff(np.r_[0.0, held]) > 0)
+    # constant-flag pieces, so the parameters go in as one column (CasADi repeats it)
+    bounds = np.r_[0, np.flatnonzero(np.diff(held)) + 1, n]
     X = np.empty((3, n + 1))
     X[:, 0] = x0
-    acc = step.mapaccum(n) if hold_starts.size == 0 else None
-    if acc is not None:
-        X[:, 1:] = acc(x0, t_k[None, :], ts, P).full()
-    else:  # zero the velocity where the hand takes the link: run piecewise
-        bounds = np.r_[0, hold_starts, n]
-        x = x0.copy()
-        for a, b in zip(bounds[:-1], bounds[1:]):
-            if b <= a:
-                continue
-            if held[a]:
-                x[1] = 0.0
-            Xs = step.mapaccum(b - a)(x, t_k[None, a:b], ts, P[:, a:b]).full()
-            X[:, a + 1:b + 1] = Xs
-            x = Xs[:, -1].copy()
+    x = x0.copy()
+    for a, b in zip(bounds[:-1], bounds[1:]):
+        if held[a]:
+            x[1] = 0.0  # the hand stops the link
+        P = np.r_[p, flags, held[a]]
+        for c in range(a, b, _ACC_CHUNK):  # fixed-size chunks: a long mapaccum is slow to build
+            m = int(min(_ACC_CHUNK, b - c))
+            size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
+            acc = model.memo(("sim_acc", n_sub, size), lambda: step.mapaccum(size))
+            times = c * ts + np.arange(size)[None, :] * ts  # steps past b are computed, unused
+            Xs = acc(x, times, ts, P).full()
+            X[:, c + 1:c + m + 1] = Xs[:, :m]
+            x = Xs[:, m - 1].copy()
     return X, np.r_[t_k, n * ts]
 
 

@@ -1,0 +1,23 @@
+"""The README's Python example runs as written (the README stays true)."""
+
+import pathlib
+import re
+
+ROOT = pathlib.Path(__file__).resolve().parents[1]
+
+
+def test_readme_python_example_runs():
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    namespace = {}
+    exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102 - our own README
+    assert namespace["res"].verified["all_met"]
+    assert namespace["out"]["k_lim"].min() > 0
+
+
+def test_readme_commands_exist():
+    from reports.cli import _COMMANDS
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    for name in _COMMANDS:
+        assert f"`kitune {name}" in text, name

@@ -7,7 +7,8 @@ import sys
 
 import numpy as np
 
-from symbolic import ActuatorError, ConfigError, preset_descriptions, resolve_params, to_toml
+from symbolic import ActuatorError, ConfigError, InfeasibleError, preset_descriptions, \
+    resolve_params, to_toml
 from symbolic.dimensioning import dimension_insertion
 from symbolic.model import POINT_QUANTITIES, build_actuator_model
 from symbolic.statics import check_theta, open_loop_equilibria, reachable_range
@@ -424,8 +425,12 @@ def _cmd_simulate(args, params):
     notes = []
     if args.k_i is None:
         from tuning.optimise import choose_integral_gain, tuning_domain
-        res = choose_integral_gain(model, params, tuning_domain(params), _default_requirements(
-            params), verify=False)
+        try:
+            res = choose_integral_gain(model, params, tuning_domain(params),
+                                       _default_requirements(params), verify=False)
+        except InfeasibleError as err:
+            raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
+                                  f"give --k-i to simulate anyway") from err
         k_i = res.k_i
         notes.append(f"k_I = {k_i:.6g} 1/(rad s) from kitune tune (max-gain, defaults of "
                      f"[tuning]); give --k-i to choose another")

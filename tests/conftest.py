@@ -10,7 +10,10 @@ from hypothesis import settings  # noqa: E402
 from symbolic import build_actuator_model, preset  # noqa: E402
 
 settings.register_profile("kitune", deadline=None, print_blob=True)
-settings.load_profile("kitune")
+# CI replays the same examples every run (a failure there is then reproducible); local runs
+# keep exploring new ones
+settings.register_profile("ci", deadline=None, print_blob=True, derandomize=True)
+settings.load_profile("ci" if os.environ.get("CI") else "kitune")
 
 
 @pytest.fixture(scope="session")

@@ -47,6 +47,8 @@ _JIT_MIN_POINTS = 100_000
 @functools.cache
 def _jit_available():
     return shutil.which("gcc") is not None
+
+
 _INPUTS = ("theta", "u", "k_i", "p", "req")
 
 
@@ -81,8 +83,8 @@ class ActuatorModel:
     Every quantity is an SX expression of the joint angle ``theta`` [rad], the biceps
     activation ``u`` [-], the integral gain ``k_i`` [1/(rad s)], the parameter vector
     ``p`` (ordered as ``PARAM_NAMES``) and the requirements ``req`` (gain margin, phase
-    margin in deg, damping ratio, decay rate), so one graph serves every parameter set. Build it with
-    ``build_actuator_model()``; it cannot be changed afterwards.
+    margin in deg, damping ratio, decay rate), so one graph serves every parameter set.
+    Build it with ``build_actuator_model()``; it cannot be changed afterwards.
 
     Attributes
     ----------

@@ -358,7 +358,6 @@ def _max_decay(prob, T, Y, shape, k_lo, k_hi, settings):
 
 def _check_feasible(prob, g, T, Y):
     """Raise InfeasibleError, with the place, reason and a tunable sub-range, if needed."""
-    d = prob.domain
     u = g["u_eq_gravity"]
     bad_u = (u > 1) | (u < 0)
     if bad_u.any():

@@ -46,7 +46,8 @@ class Requirements:
 
     def as_dict(self):
         """Plain dict with units in the keys."""
-        return {"gain_margin": self.gain_margin, "gain_margin_db": 20 * math.log10(self.gain_margin),
+        return {"gain_margin": self.gain_margin,
+                "gain_margin_db": 20 * math.log10(self.gain_margin),
                 "phase_margin_deg": self.phase_margin_deg, "damping_min": self.damping_min,
                 "decay_rate_min": self.decay_rate_min}
 

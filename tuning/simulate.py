@@ -367,7 +367,7 @@ def _sampled(model, x0, p, flags, segments, settings, duration):
         for c in range(a, b, _ACC_CHUNK):  # fixed-size chunks: a long mapaccum is slow to build
             m = int(min(_ACC_CHUNK, b - c))
             size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
-            acc = model.memo(("sim_acc", n_sub, size), lambda: step.mapaccum(size))
+            acc = model.memo(("sim_acc", n_sub, size), lambda n=size: step.mapaccum(n))
             times = c * ts + np.arange(size)[None, :] * ts  # steps past b are computed, unused
             Xs = acc(x, times, ts, P).full()
             X[:, c + 1:c + m + 1] = Xs[:, :m]

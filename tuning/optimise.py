@@ -255,7 +255,7 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
     th, y, T, Y = prob.grid(settings.n_theta, settings.n_y)
     shape = (th.size, y.size)
     g = prob.evaluate(_GRID_NAMES, T, Y)
-    _check_feasible(prob, g, T, Y)
+    _check_feasible(prob, g, T, Y, shape)
 
     converged = True
     uppers = {}
@@ -356,7 +356,7 @@ def _max_decay(prob, T, Y, shape, k_lo, k_hi, settings):
     return k_i, wt, wy, ok
 
 
-def _check_feasible(prob, g, T, Y):
+def _check_feasible(prob, g, T, Y, shape):
     """Raise InfeasibleError, with the place, reason and a tunable sub-range, if needed."""
     u = g["u_eq_gravity"]
     bad_u = (u > 1) | (u < 0)
@@ -365,14 +365,14 @@ def _check_feasible(prob, g, T, Y):
         side = ("> 1: the biceps at full activation cannot hold the load there" if u[i] > 1
                 else "< 0: the triceps alone cannot hold the link there")
         raise InfeasibleError(f"the joint cannot be held at {_where(prob, T[i], Y[i])}: it "
-                              f"needs u = {u[i]:.3g} {side}{_tunable(prob, T, Y, ~bad_u)}")
+                              f"needs u = {u[i]:.3g} {side}{_tunable(T, Y, ~bad_u, shape, prob)}")
     bad = g["unstable_for_all"] > 0.5
     if bad.any():
         i = int(np.argmin(g["stiffness_eff"]))
         raise InfeasibleError(
             f"no k_I > 0 is stable at {_where(prob, T[i], Y[i])}: gravity exceeds the muscles' "
             f"stiffness (S_eff = {g['stiffness_eff'][i]:.3g} N m/rad)"
-            f"{_tunable(prob, T, Y, ~bad)}")
+            f"{_tunable(T, Y, ~bad, shape, prob)}")
     for flag, what in (("damping_possible", f"damping >= {prob.req.damping_min:g}"),
                        ("decay_possible", f"decay rate >= {prob.req.decay_rate_min:g} 1/s")):
         bad = g[flag] < 0.5
@@ -381,14 +381,14 @@ def _check_feasible(prob, g, T, Y):
             best = _best_reachable(prob, T[i], Y[i], flag)
             raise InfeasibleError(f"no k_I gives {what} at {_where(prob, T[i], Y[i])} (the best "
                                   f"any gain reaches there is {best:.3g})"
-                                  f"{_tunable(prob, T, Y, ~bad)}")
+                                  f"{_tunable(T, Y, ~bad, shape, prob)}")
     bad = g["k_min"] >= g["k_max"]
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise InfeasibleError(
             f"at {_where(prob, T[i], Y[i])} the requirements leave no gain: they need "
             f"{g['k_min'][i]:.4g} <= k_I <= {g['k_max'][i]:.4g} 1/(rad s)"
-            f"{_tunable(prob, T, Y, ~bad)}")
+            f"{_tunable(T, Y, ~bad, shape, prob)}")
 
 
 def _best_reachable(prob, theta, y, flag):
@@ -398,11 +398,11 @@ def _best_reachable(prob, theta, y, flag):
     return float(prob.evaluate([name], np.full(ks.size, theta), y, k_i=ks)[name].max())
 
 
-def _tunable(prob, T, Y, good):
+def _tunable(T, Y, good, shape, prob):
     """'; the range θ >= X can be tuned' style hint from a grid mask of good points."""
-    th = np.unique(T)
-    ys = np.unique(Y)
-    ok = good.reshape(th.size, ys.size)
+    th = T.reshape(shape)[:, 0]
+    ys = Y.reshape(shape)[0]
+    ok = good.reshape(shape)
     rows = ok.all(axis=1)
     hints = []
     if rows.any():

@@ -18,8 +18,8 @@ import control as ct
 import numpy as np
 import sympy as sp
 
-from symbolic import PARAM_NAMES, build_actuator_model, preset
-from tuning.margins import margin_sweep
+from kitune.symbolic import PARAM_NAMES, build_actuator_model, preset
+from kitune.tuning.margins import margin_sweep
 
 
 def best_of(fn, repeat):
@@ -97,7 +97,7 @@ def main():
 
     # 3. the command end to end
     angles = ",".join(f"{v:.3f}" for v in np.linspace(20, 140, 200))
-    cmd = [sys.executable, "-m", "reports", "margins", "--k-i", "1", "--theta-deg", angles,
+    cmd = [sys.executable, "-m", "kitune", "margins", "--k-i", "1", "--theta-deg", angles,
            "--json"]
     t_cmd, _ = best_of(lambda: subprocess.run(cmd, check=True, capture_output=True), 3)
     t_imp, _ = best_of(lambda: subprocess.run([sys.executable, "-c", "import control"],

@@ -13,7 +13,7 @@ import time
 import numpy as np
 import sympy as sp
 
-from symbolic import PARAM_NAMES, build_actuator_model, preset
+from kitune.symbolic import PARAM_NAMES, build_actuator_model, preset
 
 
 def random_points(n, rng):
@@ -90,7 +90,7 @@ def main():
     print(f"ratio kitune/numpy: {t_k / t_n:.2f}  (target <= 1.0); first call "
           f"{t_first / t_n:.2f}, interpreted {t_i / t_n:.2f}")
 
-    t_cli = wall([sys.executable, "-m", "reports", "model", "--theta-deg", "20,60,100"])
+    t_cli = wall([sys.executable, "-m", "kitune", "model", "--theta-deg", "20,60,100"])
     t_ca = wall([sys.executable, "-c", "import casadi"])
     print(f"kitune model --theta-deg 20,60,100: {t_cli:.3f} s; import casadi: {t_ca:.3f} s")
     print(f"ratio: {t_cli / t_ca:.2f}  (target <= 3)")

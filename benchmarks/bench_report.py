@@ -15,7 +15,7 @@ def main():
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "report.pdf"
         t0 = time.perf_counter()
-        res = subprocess.run([sys.executable, "-m", "reports", "report", "-o", str(out)],
+        res = subprocess.run([sys.executable, "-m", "kitune", "report", "-o", str(out)],
                              capture_output=True, text=True, check=True)
         t_report = time.perf_counter() - t0
     t0 = time.perf_counter()

@@ -11,8 +11,8 @@ import time
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from symbolic import apply_overrides, build_actuator_model, preset
-from tuning.simulate import Reference, SimulationSettings, simulate_closed_loop
+from kitune.symbolic import apply_overrides, build_actuator_model, preset
+from kitune.tuning.simulate import Reference, SimulationSettings, simulate_closed_loop
 
 
 def main():

@@ -12,9 +12,9 @@ import time
 import control as ct
 import numpy as np
 
-from symbolic import build_actuator_model, preset
-from tuning.optimise import choose_integral_gain, tuning_domain
-from tuning.settings import Requirements
+from kitune.symbolic import build_actuator_model, preset
+from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+from kitune.tuning.settings import Requirements
 
 
 def brute_force(model, params, domain, G, P, n_theta, n_y):

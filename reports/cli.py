@@ -7,11 +7,11 @@ import sys
 
 import numpy as np
 
-from symbolic import ActuatorError, ConfigError, InfeasibleError, preset_descriptions, \
+from ..symbolic import ActuatorError, ConfigError, InfeasibleError, preset_descriptions, \
     resolve_params, to_toml
-from symbolic.dimensioning import dimension_insertion
-from symbolic.model import POINT_QUANTITIES, build_actuator_model
-from symbolic.statics import check_theta, open_loop_equilibria, reachable_range
+from ..symbolic.dimensioning import dimension_insertion
+from ..symbolic.model import POINT_QUANTITIES, build_actuator_model
+from ..symbolic.statics import check_theta, open_loop_equilibria, reachable_range
 
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path, write_figure, \
     write_json, write_table
@@ -159,7 +159,7 @@ def _out_path(args, allowed):
 
 
 def _cmd_margins(args, params):
-    from tuning.margins import margin_sweep
+    from ..tuning.margins import margin_sweep
     k_i = _k_i(args.k_i)
     out = _out_path(args, FIGURE_SUFFIXES + DATA_SUFFIXES)
     theta = check_theta("--theta-deg", args.theta_deg, params)
@@ -213,7 +213,7 @@ def _write_margins(out, sweep, points):
 
 
 def _cmd_map(args, params):
-    from tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+    from ..tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
     model = build_actuator_model()
     theta_max = reachable_range(params).theta_max_deg
     lo, hi = args.theta_range_deg or (min(5.0, theta_max / 2), theta_max)
@@ -231,7 +231,7 @@ def _cmd_map(args, params):
     if args.kind == "theta-k":
         mark = None if args.k_i is None else _k_i(args.k_i)
         if mark is None:  # draw the gain kitune tune gives, when there is one
-            from tuning.optimise import choose_integral_gain, tuning_domain
+            from ..tuning.optimise import choose_integral_gain, tuning_domain
             try:
                 mark = choose_integral_gain(model, params, tuning_domain(params),
                                             _default_requirements(params), verify=False).k_i
@@ -295,7 +295,7 @@ def _write_map(out, smap):
 
 
 def _cmd_rootlocus(args, params):
-    from tuning.rlocus import root_locus_sweep
+    from ..tuning.rlocus import root_locus_sweep
     k_i = None if args.k_i is None else _k_i(args.k_i)
     out = _out_path(args, FIGURE_SUFFIXES + DATA_SUFFIXES)
     theta = check_theta("--theta-deg", args.theta_deg, params)
@@ -343,8 +343,8 @@ def _write_rootlocus(out, sweep, items):
 
 
 def _cmd_tune(args, params):
-    from tuning.optimise import choose_integral_gain, tuning_domain
-    from tuning.settings import Requirements
+    from ..tuning.optimise import choose_integral_gain, tuning_domain
+    from ..tuning.settings import Requirements
     t = params.tuning
     req = Requirements(
         gain_margin=t.gain_margin if args.gain_margin is None else args.gain_margin,
@@ -419,12 +419,12 @@ def _tune_text(out, params):
 
 
 def _cmd_simulate(args, params):
-    from tuning.simulate import SimulationSettings, run_scenario
+    from ..tuning.simulate import SimulationSettings, run_scenario
     out = _out_path(args, FIGURE_SUFFIXES + DATA_SUFFIXES)
     model = build_actuator_model()
     notes = []
     if args.k_i is None:
-        from tuning.optimise import choose_integral_gain, tuning_domain
+        from ..tuning.optimise import choose_integral_gain, tuning_domain
         try:
             res = choose_integral_gain(model, params, tuning_domain(params),
                                        _default_requirements(params), verify=False)
@@ -490,7 +490,7 @@ def _metric_header(key):
 
 
 def _default_requirements(params):
-    from tuning.settings import Requirements
+    from ..tuning.settings import Requirements
     t = params.tuning
     return Requirements(t.gain_margin, t.phase_margin_deg, t.damping_min, t.decay_rate_min)
 
@@ -515,7 +515,7 @@ def _write_simulation(out, result):
 def _cmd_report(args, params):
     import time
 
-    from tuning.optimise import tuning_domain
+    from ..tuning.optimise import tuning_domain
 
     from .pdf import build_report, write_report
     out = check_output_path(args.output, (".pdf",), option="-o")

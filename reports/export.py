@@ -7,7 +7,7 @@ import tempfile
 
 import numpy as np
 
-from symbolic import ConfigError
+from ..symbolic import ConfigError
 
 __all__ = ["FIGURE_SUFFIXES", "DATA_SUFFIXES", "check_output_path", "write_atomic",
            "write_figure", "write_table", "write_json"]

@@ -8,9 +8,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from symbolic import InfeasibleError, build_actuator_model, to_toml
-from symbolic.dimensioning import dimensioning_chart
-from symbolic.statics import reachable_range, stiffness_sweep, torque_family
+from ..symbolic import InfeasibleError, build_actuator_model, to_toml
+from ..symbolic.dimensioning import dimensioning_chart
+from ..symbolic.statics import reachable_range, stiffness_sweep, torque_family
 
 from .export import write_atomic
 
@@ -80,12 +80,12 @@ def build_report(params, *, version, simulate=True, progress=None):
     summary : dict
         The numbers on the title page (``k_i`` is None if no gain meets the requirements).
     """
-    from tuning.margins import margin_sweep
-    from tuning.optimise import choose_integral_gain, tuning_domain
-    from tuning.rlocus import root_locus_sweep
-    from tuning.settings import Requirements
-    from tuning.simulate import run_scenario
-    from tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+    from ..tuning.margins import margin_sweep
+    from ..tuning.optimise import choose_integral_gain, tuning_domain
+    from ..tuning.rlocus import root_locus_sweep
+    from ..tuning.settings import Requirements
+    from ..tuning.simulate import run_scenario
+    from ..tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
 
     from . import figures as F
 

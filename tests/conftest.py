@@ -7,7 +7,7 @@ os.environ.setdefault("MPLBACKEND", "Agg")
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402
 
-from symbolic import build_actuator_model, preset  # noqa: E402
+from kitune.symbolic import build_actuator_model, preset  # noqa: E402
 
 settings.register_profile("kitune", deadline=None, print_blob=True)
 # CI replays the same examples every run (a failure there is then reproducible); local runs

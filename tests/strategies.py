@@ -3,8 +3,8 @@
 
 from hypothesis import strategies as st
 
-from symbolic import ActuatorParams, Dynamics, Geometry, Muscle, Payload
-from symbolic.statics import reachable_range
+from kitune.symbolic import ActuatorParams, Dynamics, Geometry, Muscle, Payload
+from kitune.symbolic.statics import reachable_range
 
 
 @st.composite

@@ -10,8 +10,8 @@ import pytest
 from numpydoc.docscrape import FunctionDoc
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-MODULES = sorted(
-    ".".join(path.relative_to(ROOT).with_suffix("").parts)
+MODULES = ["kitune"] + sorted(
+    ".".join(("kitune",) + path.relative_to(ROOT).with_suffix("").parts).removesuffix(".__init__")
     for package in ("symbolic", "tuning", "reports")
     for path in (ROOT / package).rglob("*.py")
     if path.name != "__main__.py"

@@ -17,7 +17,7 @@ def test_readme_python_example_runs():
 
 
 def test_readme_commands_exist():
-    from reports.cli import _COMMANDS
+    from kitune.reports.cli import _COMMANDS
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     for name in _COMMANDS:
         assert f"`kitune {name}" in text, name

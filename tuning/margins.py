@@ -4,8 +4,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from symbolic import PhysicalRangeError
-from symbolic.errors import _check_range, _fmt
+from ..symbolic import PhysicalRangeError
+from ..symbolic.errors import _check_range, _fmt
 
 __all__ = ["OperatingLoop", "operating_loop", "MarginSweep", "margin_sweep", "point_columns"]
 

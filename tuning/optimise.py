@@ -8,9 +8,9 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from symbolic import PARAM_NAMES, InfeasibleError, PhysicalRangeError
-from symbolic.errors import _fmt
-from symbolic.statics import check_theta
+from ..symbolic import PARAM_NAMES, InfeasibleError, PhysicalRangeError
+from ..symbolic.errors import _fmt
+from ..symbolic.statics import check_theta
 
 from .margins import margin_sweep
 from .settings import OBJECTIVES, OptimiserSettings, Requirements, TuningDomain

@@ -3,8 +3,8 @@
 import math
 from dataclasses import dataclass
 
-from symbolic import PhysicalRangeError
-from symbolic.errors import _check_range, _fmt
+from ..symbolic import PhysicalRangeError
+from ..symbolic.errors import _check_range, _fmt
 
 __all__ = ["Requirements", "TuningDomain", "OptimiserSettings", "OBJECTIVES"]
 

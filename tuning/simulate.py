@@ -6,9 +6,9 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from symbolic import PARAM_NAMES, PhysicalRangeError
-from symbolic.errors import _check_range, _fmt
-from symbolic.statics import check_theta, reachable_range
+from ..symbolic import PARAM_NAMES, PhysicalRangeError
+from ..symbolic.errors import _check_range, _fmt
+from ..symbolic.statics import check_theta, reachable_range
 
 __all__ = ["SimulationSettings", "Reference", "SimulationRun", "simulate_closed_loop",
            "step_metrics", "tracking_metrics", "MAX_SAMPLES", "SCENARIOS", "ScenarioResult",

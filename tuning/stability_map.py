@@ -5,8 +5,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from symbolic import PhysicalRangeError
-from symbolic.errors import _check_range
+from ..symbolic import PhysicalRangeError
+from ..symbolic.errors import _check_range
 
 from .margins import MAX_POINTS, point_columns
 

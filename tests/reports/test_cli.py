@@ -7,8 +7,8 @@ import sys
 import numpy as np
 import pytest
 
-from reports.cli import main
-from symbolic import load_config, preset
+from kitune.reports.cli import main
+from kitune.symbolic import load_config, preset
 
 
 def run(capsys, *argv):
@@ -38,7 +38,7 @@ def test_model_values_match_the_api(capsys, model):
     import numpy as np
     code, out, _ = run(capsys, "model", "--theta-deg", "45", "--json", "--set", "dynamics.viscous=2")
     p = preset()
-    from symbolic import apply_overrides
+    from kitune.symbolic import apply_overrides
     p = apply_overrides(p, ["dynamics.viscous=2"])
     expected = model.evaluate("k_lim_gravity", np.deg2rad(45.0), p)[0]
     assert json.loads(out)["points"][0]["k_lim_gravity"] == pytest.approx(expected, rel=1e-14)
@@ -116,7 +116,7 @@ def test_bad_config_file_exits_2(capsys, tmp_path):
 
 def test_console_script_entry_and_model_import_weight():
     # `kitune model` must not import python-control or matplotlib
-    code = ("import sys; from reports.cli import main; rc = main(['model', '--theta-deg', '20']);"
+    code = ("import sys; from kitune.reports.cli import main; rc = main(['model', '--theta-deg', '20']);"
             "heavy = [m for m in ('control', 'matplotlib', 'scipy') if m in sys.modules];"
             "print(rc, heavy, file=sys.stderr)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -124,7 +124,7 @@ def test_console_script_entry_and_model_import_weight():
 
 
 def test_module_entry_point_runs():
-    res = subprocess.run([sys.executable, "-m", "reports", "range", "--json"], capture_output=True,
+    res = subprocess.run([sys.executable, "-m", "kitune", "range", "--json"], capture_output=True,
                          text=True)
     assert res.returncode == 0 and json.loads(res.stdout)["limited_by"] == "biceps"
 
@@ -225,7 +225,7 @@ def test_unwritable_folder(capsys, target):
 
 
 def test_existing_output_survives_a_failure(capsys, tmp_path, monkeypatch):
-    from reports import figures
+    from kitune.reports import figures
     path = tmp_path / "map.png"
     path.write_bytes(b"precious")
 

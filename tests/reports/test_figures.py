@@ -3,12 +3,12 @@
 import numpy as np
 import pytest
 
-from reports.export import write_figure
-from reports.figures import map_figure, plot_margin_sweep, plot_root_loci, plot_theta_k_map
-from symbolic import preset
-from tuning.margins import margin_sweep
-from tuning.rlocus import root_locus_sweep
-from tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+from kitune.reports.export import write_figure
+from kitune.reports.figures import map_figure, plot_margin_sweep, plot_root_loci, plot_theta_k_map
+from kitune.symbolic import preset
+from kitune.tuning.margins import margin_sweep
+from kitune.tuning.rlocus import root_locus_sweep
+from kitune.tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
 
 PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
 
@@ -20,9 +20,9 @@ def _figures(model, params):
     pmap = theta_payload_map(model, params, theta, np.linspace(0, 0.8, 8))
     loci = root_locus_sweep(model, params, np.deg2rad([20.0, 80.0, 140.0]), k_i=1.0, n_gains=60)
     sweep = margin_sweep(model, params, theta, 1.0)
-    from reports.figures import plot_dimensioning, plot_stiffness_sweep, plot_torque_family
-    from symbolic.dimensioning import dimensioning_chart
-    from symbolic.statics import stiffness_sweep, torque_family
+    from kitune.reports.figures import plot_dimensioning, plot_stiffness_sweep, plot_torque_family
+    from kitune.symbolic.dimensioning import dimensioning_chart
+    from kitune.symbolic.statics import stiffness_sweep, torque_family
     return {
         "torque": plot_torque_family(torque_family(params, n=61)).figure,
         "dimensioning": plot_dimensioning(dimensioning_chart(0.25, 140.0), actual=(1.0, 0.14))[0]
@@ -85,9 +85,9 @@ def test_margin_sweep_three_panels(model, params):
 
 
 def test_simulation_figure(model):
-    from reports.figures import plot_simulation
-    from symbolic import apply_overrides
-    from tuning.simulate import run_scenario
+    from kitune.reports.figures import plot_simulation
+    from kitune.symbolic import apply_overrides
+    from kitune.tuning.simulate import run_scenario
     params = apply_overrides(preset(), ["dynamics.viscous=0.5"])
     res = run_scenario(model, params, "hold", 0.5, duration=15, output_rate=50)
     top, bottom = plot_simulation(res)
@@ -97,9 +97,9 @@ def test_simulation_figure(model):
 
 
 def test_static_figures_structure(model, params):
-    from reports.figures import plot_dimensioning, plot_stiffness_sweep, plot_torque_family
-    from symbolic.dimensioning import dimensioning_chart
-    from symbolic.statics import stiffness_sweep, torque_family
+    from kitune.reports.figures import plot_dimensioning, plot_stiffness_sweep, plot_torque_family
+    from kitune.symbolic.dimensioning import dimensioning_chart
+    from kitune.symbolic.statics import stiffness_sweep, torque_family
     fam = torque_family(params, (1.0, 0.5), n=41)
     ax = plot_torque_family(fam)
     assert ax.get_ylabel() == "muscle torque T [N m]"

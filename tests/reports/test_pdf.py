@@ -6,8 +6,8 @@ import os
 import pytest
 from pypdf import PdfReader
 
-from reports.cli import main
-from reports.pdf import SECTIONS
+from kitune.reports.cli import main
+from kitune.reports.pdf import SECTIONS
 
 
 def _text(path):
@@ -75,7 +75,7 @@ def test_source_date_epoch_makes_identical_files(tmp_path, monkeypatch):
 
 
 def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys):
-    from reports import figures
+    from kitune.reports import figures
     path = tmp_path / "report.pdf"
     path.write_bytes(b"%PDF-1.4 an older report")
     monkeypatch.chdir(tmp_path)

@@ -4,7 +4,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from symbolic.cubic import cubic_roots
+from kitune.symbolic.cubic import cubic_roots
 
 _b, _c, _d = ca.SX.sym("b"), ca.SX.sym("c"), ca.SX.sym("d")
 _re, _im = cubic_roots(_b, _c, _d)

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize_scalar
 
-from symbolic import PhysicalRangeError
-from symbolic.dimensioning import dimension_insertion
+from kitune.symbolic import PhysicalRangeError
+from kitune.symbolic.dimensioning import dimension_insertion
 
 
 def test_paper_ratio_at_l0a_one():

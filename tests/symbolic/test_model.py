@@ -7,8 +7,8 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings
 
-from symbolic import ModelFrozenError, param_matrix, preset
-from symbolic.statics import reachable_range
+from kitune.symbolic import ModelFrozenError, param_matrix, preset
+from kitune.symbolic.statics import reachable_range
 from tests.strategies import actuators, angle_grid, operating_points
 
 ANGLES_DEG = [5.0, 30.0, 60.0, 90.0, 110.0, 140.0]

@@ -8,10 +8,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from symbolic import (PRESETS, ActuatorError, ConfigError, Dynamics, Geometry, Muscle,
+from kitune.symbolic import (PRESETS, ActuatorError, ConfigError, Dynamics, Geometry, Muscle,
                       PhysicalRangeError, apply_overrides, load_config, params_from_dict, preset,
                       resolve_params, to_toml)
-from symbolic.params import PARAM_NAMES
+from kitune.symbolic.params import PARAM_NAMES
 
 
 def test_presets_exist_and_state_their_assumptions():

@@ -7,8 +7,8 @@ import pytest
 from hypothesis import given, settings
 from scipy.optimize import brentq
 
-from symbolic import PhysicalRangeError, preset
-from symbolic.statics import check_theta, open_loop_equilibria, reachable_range
+from kitune.symbolic import PhysicalRangeError, preset
+from kitune.symbolic.statics import check_theta, open_loop_equilibria, reachable_range
 from tests.strategies import actuators
 
 
@@ -25,7 +25,7 @@ def test_fig4_biceps_never_fully_contracts():
 
 
 def test_triceps_limit():
-    from symbolic import apply_overrides
+    from kitune.symbolic import apply_overrides
     p = apply_overrides(preset(), ["triceps.l0=0.2", "geometry.r=0.05"])
     rr = reachable_range(p)
     assert rr.limited_by == "triceps"

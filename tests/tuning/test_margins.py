@@ -6,10 +6,10 @@ import control as ct
 import numpy as np
 import pytest
 
-from symbolic import PhysicalRangeError, apply_overrides, preset
-from symbolic.statics import reachable_range
+from kitune.symbolic import PhysicalRangeError, apply_overrides, preset
+from kitune.symbolic.statics import reachable_range
 from tests.strategies import angle_grid, random_actuators
-from tuning.margins import margin_sweep, operating_loop
+from kitune.tuning.margins import margin_sweep, operating_loop
 
 PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
 
@@ -72,7 +72,7 @@ def test_hand_solved_third_order_loop(model):
     # the closed form only sees (a2, a1, b0) = (fv/I, S/I, f/I)
     import casadi as ca
 
-    from symbolic.closed_loop import loop_margins
+    from kitune.symbolic.closed_loop import loop_margins
     a2, a1, b0 = ca.SX.sym("a2"), ca.SX.sym("a1"), ca.SX.sym("b0")
     k = ca.SX.sym("k")
     out = loop_margins(a2, a1, b0, k)

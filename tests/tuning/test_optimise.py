@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from symbolic import InfeasibleError, PhysicalRangeError, apply_overrides, preset
+from kitune.symbolic import InfeasibleError, PhysicalRangeError, apply_overrides, preset
 from tests.strategies import actuators
-from tuning.margins import margin_sweep
-from tuning.optimise import choose_integral_gain, tuning_domain
-from tuning.settings import OptimiserSettings, Requirements
+from kitune.tuning.margins import margin_sweep
+from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+from kitune.tuning.settings import OptimiserSettings, Requirements
 
 FAST = OptimiserSettings(verify_theta=21, verify_y=5)
 
@@ -176,7 +176,7 @@ def test_random_actuators_verify_or_explain_truthfully(model, params):
     req = Requirements(2.0, 20.0, 0.05)
     try:
         domain = tuning_domain(params, theta_range_deg=(15.0, 0.9 * math.degrees(
-            __import__("symbolic.statics", fromlist=["x"]).reachable_range(params).theta_max)),
+            __import__("kitune.symbolic.statics", fromlist=["x"]).reachable_range(params).theta_max)),
             payload_max=params.payload.mass_max)
     except PhysicalRangeError:
         return

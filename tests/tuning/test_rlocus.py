@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from symbolic import apply_overrides, preset
+from kitune.symbolic import apply_overrides, preset
 from tests.strategies import angle_grid
-from tuning.rlocus import root_locus_sweep
+from kitune.tuning.rlocus import root_locus_sweep
 
 
 @pytest.mark.parametrize("name", ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"])

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from symbolic import PhysicalRangeError, apply_overrides, preset
-from tuning.simulate import Reference, SimulationSettings, run_scenario, simulate_closed_loop
+from kitune.symbolic import PhysicalRangeError, apply_overrides, preset
+from kitune.tuning.simulate import Reference, SimulationSettings, run_scenario, simulate_closed_loop
 
 LIGHT = ["dynamics.viscous=0.5"]  # a lightly damped joint: seconds, not minutes
 NO_LIMITS = SimulationSettings(saturation=False, antiwindup=False)

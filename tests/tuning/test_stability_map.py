@@ -4,8 +4,8 @@ import control as ct
 import numpy as np
 import pytest
 
-from symbolic import PhysicalRangeError, apply_overrides, preset
-from tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+from kitune.symbolic import PhysicalRangeError, apply_overrides, preset
+from kitune.tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
 
 
 def test_theta_k_boundary_is_k_lim(model, params):

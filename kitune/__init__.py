@@ -25,7 +25,8 @@ if not (_HERE / "symbolic").is_dir() and (_HERE.parent / "symbolic" / "__init__.
 
 from .symbolic import (DEFAULT_PRESET, PRESETS, ActuatorError, ActuatorParams,  # noqa: E402
                        ConfigError, ConvergenceWarning, InfeasibleError, ModelFrozenError,
-                       PhysicalRangeError, apply_overrides, build_actuator_model, load_config,
+                       OptionError, PhysicalRangeError, UnknownQuantityError, apply_overrides,
+                       build_actuator_model, jsonable, load_config,
                        preset, resolve_params, to_toml)
 
 try:
@@ -45,11 +46,13 @@ _LAZY = {
     "theta_payload_map": "tuning.stability_map",
     "simulate_closed_loop": "tuning.simulate", "run_scenario": "tuning.simulate",
     "SimulationSettings": "tuning.simulate", "Reference": "tuning.simulate",
+    "Study": "tuning.study", "compute_study": "tuning.study",
 }
 
 __all__ = [
     "__version__", "DEFAULT_PRESET", "PRESETS", "ActuatorError", "ActuatorParams", "ConfigError",
-    "ConvergenceWarning", "InfeasibleError", "ModelFrozenError", "PhysicalRangeError",
+    "ConvergenceWarning", "InfeasibleError", "ModelFrozenError", "OptionError",
+    "PhysicalRangeError", "UnknownQuantityError", "jsonable",
     "apply_overrides", "build_actuator_model", "load_config", "preset", "resolve_params",
     "to_toml", *_LAZY,
 ]

@@ -53,7 +53,7 @@ def plot_theta_k_map(smap, *, ax=None):
     ax = _axes(ax)
     th, k = smap.x.values, smap.y.values
     T, K = np.meshgrid(th, k, indexing="ij")
-    stable = smap.fields["stable"]
+    stable = np.asarray(smap.fields["stable"], dtype=float)
     ax.contourf(T, K, stable, levels=[0.5, 1.5], colors=["#cfe8cf"], antialiased=False)
     ax.contourf(T, K, stable, levels=[-0.5, 0.5], colors=["#f4d0d0"], antialiased=False)
     pm = np.where(stable > 0.5, smap.fields["phase_margin_deg"], np.nan)
@@ -101,7 +101,7 @@ def plot_gain_map(smap, field="k_max", *, ax=None):
     th, y = smap.x.values, smap.y.values
     T, Y = np.meshgrid(th, y, indexing="ij")
     values = np.asarray(smap.fields[field], dtype=float)
-    unstable = smap.fields["unstable_for_all"] > 0.5
+    unstable = np.asarray(smap.fields["unstable_for_all"], dtype=bool)
     shown = np.where(unstable | (values <= 0), np.nan, values)
     finite = shown[np.isfinite(shown)]
     if finite.size:

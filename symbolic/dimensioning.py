@@ -5,16 +5,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .errors import PhysicalRangeError, _check_range, _fmt
+from .errors import PhysicalRangeError, check_range, format_value
 from .model import build_actuator_model, param_matrix
 from .params import ActuatorParams, Dynamics, Geometry, Muscle
-from .statics import _bisect
+from .results import Result
+from .statics import bisect_roots
 
 __all__ = ["Dimensioning", "dimension_insertion", "dimensioning_chart"]
 
 
 @dataclass(frozen=True)
-class Dimensioning:
+class Dimensioning(Result):
     """Insertion ratio and peak torque for muscles of given relative length.
 
     Attributes
@@ -44,6 +45,20 @@ class Dimensioning:
     def theta_ext_deg(self):
         """Angle of the largest torque [deg]."""
         return np.rad2deg(self.theta_ext)
+
+    def to_dict(self):
+        """The inputs and one ``{"l0a", "ba", "theta_ext_deg", "tmax_norm"}`` per length.
+
+        Returns
+        -------
+        dict
+        """
+        rows = [{"l0a": float(a), "ba": float(b), "theta_ext_deg": float(t),
+                 "tmax_norm": float(m)}
+                for a, b, t, m in zip(self.l0a, self.ba, self.theta_ext_deg, self.tmax_norm)]
+        return {"eps_max": self.eps_max, "theta_max_deg": math.degrees(self.theta_max),
+                "rows": rows, "units": {"l0a": "-", "ba": "-", "theta_ext_deg": "deg",
+                                        "tmax_norm": "-", "theta_max_deg": "deg"}}
 
 
 def _normalised(ba, l0a, eps_max):
@@ -89,24 +104,24 @@ def dimension_insertion(l0a, eps_max=0.25, theta_max_deg=145.0, *, n_grid=400):
     >>> round(float(rows.ba[0]), 3)
     0.139
     """
-    l0a = np.atleast_1d(_check_range("l0a", l0a, 0.0, None, "", lo_open=True))
-    eps_max = _check_range("eps_max", eps_max, 0.0, 1.0, "", lo_open=True, hi_open=True)
-    theta_max_deg = _check_range("theta_max_deg", theta_max_deg, 0.0, 180.0, "deg",
+    l0a = np.atleast_1d(check_range("l0a", l0a, 0.0, None, "", lo_open=True))
+    eps_max = check_range("eps_max", eps_max, 0.0, 1.0, "", lo_open=True, hi_open=True)
+    theta_max_deg = check_range("theta_max_deg", theta_max_deg, 0.0, 180.0, "deg",
                                  lo_open=True, hi_open=True)
     theta_max = math.radians(theta_max_deg)
     lam = l0a * eps_max
     den = 1.0 - math.cos(theta_max) - lam
     for k in np.flatnonzero(den <= 0):
         raise PhysicalRangeError(
-            f"l0a={_fmt(l0a[k])} with eps_max={_fmt(eps_max)} cannot reach "
-            f"theta_max_deg={_fmt(theta_max_deg)} deg: 1 - cos(theta_max) = "
-            f"{_fmt(1 - math.cos(theta_max))} must exceed (l0/a)·eps_max = {_fmt(lam[k])}; "
+            f"l0a={format_value(l0a[k])} with eps_max={format_value(eps_max)} cannot reach "
+            f"theta_max_deg={format_value(theta_max_deg)} deg: 1 - cos(theta_max) = "
+            f"{format_value(1 - math.cos(theta_max))} must exceed (l0/a)·eps_max = {format_value(lam[k])}; "
             f"use a shorter muscle or a larger theta_max_deg")
     ba = lam * (1.0 - lam / 2.0) / den
     for k in np.flatnonzero(l0a > 1.0 + ba):
         raise PhysicalRangeError(
-            f"l0a={_fmt(l0a[k])} exceeds 1 + b/a = {_fmt(1 + ba[k])} for eps_max={_fmt(eps_max)}, "
-            f"theta_max_deg={_fmt(theta_max_deg)} deg: the biceps would not fit between A and B "
+            f"l0a={format_value(l0a[k])} exceeds 1 + b/a = {format_value(1 + ba[k])} for eps_max={format_value(eps_max)}, "
+            f"theta_max_deg={format_value(theta_max_deg)} deg: the biceps would not fit between A and B "
             f"at full extension")
     model = build_actuator_model()
     base = _normalised(float(ba[0]), float(l0a[0]), eps_max)
@@ -117,7 +132,7 @@ def dimension_insertion(l0a, eps_max=0.25, theta_max_deg=145.0, *, n_grid=400):
     slope = model.evaluate("torque_slope", np.tile(grid, n), Pg).reshape(n, n_grid)
     # the slope is positive at 0 and falls through zero once before θ_max
     j = np.maximum(np.argmax(slope <= 0, axis=1), 1)
-    theta_ext = _bisect(lambda th: model.evaluate("torque_slope", th, P),
+    theta_ext = bisect_roots(lambda th: model.evaluate("torque_slope", th, P),
                         grid[j - 1], grid[j])
     tmax = model.evaluate("torque", theta_ext, P)
     return Dimensioning(l0a, eps_max, theta_max, ba, theta_ext, tmax)
@@ -147,7 +162,7 @@ def dimensioning_chart(eps_max=0.25, theta_max_deg=145.0, l0a=None):
     ba = np.where(ok, lam * (1 - lam / 2) / np.where(ok, den, 1), np.inf)
     ok &= grid <= 1.0 + ba
     if not ok.any():
-        raise PhysicalRangeError(f"no l0/a in [{_fmt(grid.min())}, {_fmt(grid.max())}] reaches "
-                                 f"theta_max_deg={_fmt(theta_max_deg)} deg with "
-                                 f"eps_max={_fmt(eps_max)}")
+        raise PhysicalRangeError(f"no l0/a in [{format_value(grid.min())}, {format_value(grid.max())}] reaches "
+                                 f"theta_max_deg={format_value(theta_max_deg)} deg with "
+                                 f"eps_max={format_value(eps_max)}")
     return dimension_insertion(grid[ok], eps_max, theta_max_deg)

@@ -1,5 +1,6 @@
-"""Errors and warnings raised by kitune, and the one range-checking helper."""
+"""Errors and warnings raised by kitune, and the checks whose messages they carry."""
 
+import difflib
 import math
 
 import numpy as np
@@ -11,6 +12,14 @@ __all__ = [
     "ModelFrozenError",
     "ConvergenceWarning",
     "InfeasibleError",
+    "OptionError",
+    "UnknownQuantityError",
+    "check_range",
+    "check_interval",
+    "check_choice",
+    "check_count",
+    "did_you_mean",
+    "format_value",
 ]
 
 
@@ -34,8 +43,29 @@ class ConvergenceWarning(UserWarning):
     """An iterative step stopped early or fell back to another method."""
 
 
-def _fmt(value):
-    """Format a number for a message: short, but never hiding the offending digits."""
+class OptionError(ActuatorError, ValueError):
+    """An option is not one of its allowed choices, or not of the allowed form."""
+
+
+class UnknownQuantityError(ActuatorError, KeyError):
+    """A quantity or parameter name that the model does not know; the message lists the known."""
+
+    def __str__(self):  # KeyError would print the message quoted
+        return str(self.args[0]) if self.args else ""
+
+
+def format_value(value):
+    """A number for a message: short, but never hiding the offending digits.
+
+    Parameters
+    ----------
+    value : object
+        A number (any unit) or anything printable.
+
+    Returns
+    -------
+    str
+    """
     if isinstance(value, (float, np.floating)) and math.isfinite(value):
         return f"{float(value):.6g}"
     return str(value)
@@ -44,12 +74,117 @@ def _fmt(value):
 def _interval(lo, hi, lo_open, hi_open):
     left = "(" if lo_open else "["
     right = ")" if hi_open else "]"
-    lo_txt = "-inf" if lo is None else _fmt(lo)
-    hi_txt = "inf" if hi is None else _fmt(hi)
+    lo_txt = "-inf" if lo is None else format_value(lo)
+    hi_txt = "inf" if hi is None else format_value(hi)
     return f"{left}{lo_txt}, {hi_txt}{right}"
 
 
-def _check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_open=False,
+def did_you_mean(word, options):
+    """'; did you mean 'x'?' for the closest of ``options``, else the list of them.
+
+    Parameters
+    ----------
+    word : str
+        What the user wrote.
+    options : iterable of str
+        The allowed words.
+
+    Returns
+    -------
+    str
+    """
+    options = list(options)
+    close = difflib.get_close_matches(str(word), options, n=1, cutoff=0.5)
+    return f"; did you mean '{close[0]}'?" if close else f"; allowed: {', '.join(options)}"
+
+
+def check_choice(name, value, choices):
+    """Check that ``value`` is one of ``choices``.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name as the caller spelled it.
+    value : object
+        The value given.
+    choices : sequence of str
+        The allowed values.
+
+    Returns
+    -------
+    object
+        ``value``.
+
+    Raises
+    ------
+    OptionError
+        Naming the value and the closest choice.
+    """
+    if value not in choices:
+        raise OptionError(f"{name}={value!r} is not one of {', '.join(map(repr, choices))}"
+                          f"{did_you_mean(value, choices) if isinstance(value, str) else ''}")
+    return value
+
+
+def check_count(name, value, lo=1, hi=None):
+    """Check a whole number of points, steps or starts.
+
+    Parameters
+    ----------
+    name : str
+        The argument's name as the caller spelled it.
+    value : int
+        The count.
+    lo, hi : int or None
+        Smallest and largest allowed count; ``None``: no upper limit.
+
+    Returns
+    -------
+    int
+
+    Raises
+    ------
+    OptionError
+        Not a whole number, or outside ``lo .. hi``.
+    """
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
+        raise OptionError(f"{name}={value!r} must be a whole number")
+    if value < lo or (hi is not None and value > hi):
+        limit = f"at least {lo}" if hi is None else f"between {lo} and {hi:.3g}"
+        raise OptionError(f"{name}={value} must be {limit}")
+    return int(value)
+
+
+def check_interval(name, lo, hi, unit=""):
+    """Check that ``lo < hi``, both finite.
+
+    Parameters
+    ----------
+    name : str
+        The interval's name as the caller spelled it, e.g. ``"--theta-range-deg"``.
+    lo, hi : float
+        Its ends [unit].
+    unit : str
+        Unit shown in the message.
+
+    Returns
+    -------
+    lo, hi : float
+
+    Raises
+    ------
+    PhysicalRangeError
+        An empty, inverted or infinite interval.
+    """
+    lo, hi = float(lo), float(hi)
+    if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+        unit_txt = f" {unit}" if unit else ""
+        raise PhysicalRangeError(f"{name} [{format_value(lo)}, {format_value(hi)}]{unit_txt} is "
+                                 f"empty or inverted (or not finite); give LO < HI")
+    return lo, hi
+
+
+def check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_open=False,
                  what="the admissible range", hint=""):
     """Check that every element of ``value`` is finite and inside ``lo .. hi``.
 
@@ -93,12 +228,12 @@ def _check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_op
         label = name if arr.size == 1 else f"{name}[{k}]"
         unit_txt = f" {unit}" if unit else ""
         if not math.isfinite(v):
-            msg = f"{label}={_fmt(v)} is not a finite number; it must lie in " \
+            msg = f"{label}={format_value(v)} is not a finite number; it must lie in " \
                   f"{_interval(lo, hi, lo_open, hi_open)}{unit_txt}"
         elif lo == 0 and lo_open and hi is None:
-            msg = f"{label}={_fmt(v)}{unit_txt} must be positive"
+            msg = f"{label}={format_value(v)}{unit_txt} must be positive"
         else:
-            msg = f"{label}={_fmt(v)}{unit_txt} is outside {what} " \
+            msg = f"{label}={format_value(v)}{unit_txt} is outside {what} " \
                   f"{_interval(lo, hi, lo_open, hi_open)}{unit_txt}"
         if hint:
             msg += f" ({hint})"

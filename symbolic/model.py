@@ -10,14 +10,15 @@ import numpy as np
 
 from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_bounds, \
     loop_margins
-from .errors import ModelFrozenError, PhysicalRangeError
+from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError
 from .geometry import length_ab, moment_arm, shortening
 from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
     total_inertia
 from .muscle import eps_biceps, eps_triceps
 from .params import PARAM_NAMES, ActuatorParams
 
-__all__ = ["ActuatorModel", "build_actuator_model", "POINT_QUANTITIES", "param_matrix"]
+__all__ = ["ActuatorModel", "build_actuator_model", "POINT_QUANTITIES", "MATRIX_QUANTITIES",
+           "FLAG_QUANTITIES", "CODED_QUANTITIES", "MAX_POINTS", "check_points", "param_matrix"]
 
 #: Scalar quantities available from ``ActuatorModel.evaluate``, with their units.
 POINT_QUANTITIES = {
@@ -39,6 +40,16 @@ POINT_QUANTITIES = {
 }
 #: Matrix quantities: name -> shape per point.
 MATRIX_QUANTITIES = {"jacobian": (3, 3), "coeffs": (3, 1), "poles_re": (3, 1), "poles_im": (3, 1)}
+#: Yes/no quantities: ``evaluate`` returns them as bool arrays.
+FLAG_QUANTITIES = ("stable", "unstable_for_all", "damping_possible", "decay_possible",
+                   "phase_binds")
+#: Quantities that name a requirement: the graph's code -> the name ``evaluate`` returns.
+CODED_QUANTITIES = {
+    "binding": {0: "gain_margin", 1: "phase_margin", 2: "damping", 3: "decay_rate"},
+    "lower_binding": {2: "damping", 3: "decay_rate", -1: "none"},
+}
+#: Most operating points one call evaluates (about 1 GB of results).
+MAX_POINTS = 10**7
 
 _CHUNK = 8192
 _JIT_MIN_POINTS = 100_000
@@ -50,6 +61,27 @@ def _jit_available():
 
 
 _INPUTS = ("theta", "u", "k_i", "p", "req")
+
+
+def check_points(n, what="operating points"):
+    """Refuse more than ``MAX_POINTS`` points in one evaluation.
+
+    Parameters
+    ----------
+    n : int
+        Number of points.
+    what : str
+        What is counted, for the message (e.g. ``"--n-theta × --n-y grid points"``).
+
+    Returns
+    -------
+    int
+    """
+    if n > MAX_POINTS:
+        limit = f"{MAX_POINTS:.0e}".replace("e+0", "e")
+        raise PhysicalRangeError(f"{what}: {n:.3g} points, more than the limit of {limit} "
+                                 f"per evaluation")
+    return int(n)
 
 
 def param_matrix(params, n, **columns):
@@ -72,7 +104,8 @@ def param_matrix(params, n, **columns):
     P = np.tile(params.vector(), (n, 1))
     for key, values in columns.items():
         if key not in PARAM_NAMES:
-            raise KeyError(f"unknown parameter column {key!r}; known: {', '.join(PARAM_NAMES)}")
+            raise UnknownQuantityError(f"unknown parameter column {key!r}; known: "
+                                       f"{', '.join(PARAM_NAMES)}")
         P[:, PARAM_NAMES.index(key)] = values
     return P
 
@@ -154,10 +187,12 @@ class ActuatorModel:
     def _make_function(self, names, vary):
         unknown = [n for n in names if n not in self.expressions]
         if unknown:
-            raise KeyError(f"unknown quantity {unknown[0]!r}; known: {', '.join(self.expressions)}")
+            raise UnknownQuantityError(f"unknown quantity {unknown[0]!r}; known: "
+                                       f"{', '.join(self.expressions)}")
         bad = [v for v in vary if v not in PARAM_NAMES]
         if bad:
-            raise KeyError(f"unknown parameter {bad[0]!r}; known: {', '.join(PARAM_NAMES)}")
+            raise UnknownQuantityError(f"unknown parameter {bad[0]!r}; known: "
+                                       f"{', '.join(PARAM_NAMES)}")
         s = self.symbols
         outputs = [self.expressions[n] for n in names]
         inputs = [s[k] for k in _INPUTS]
@@ -218,7 +253,13 @@ class ActuatorModel:
         -------
         dict of ndarray, or ndarray when ``names`` is a str
             Shape (n,) per scalar quantity, (n, r, c) for the matrix quantities
-            (``jacobian`` (3, 3), ``coeffs``, ``poles_re``, ``poles_im`` (3, 1)).
+            (``jacobian`` (3, 3), ``coeffs``, ``poles_re``, ``poles_im`` (3, 1)); bool for
+            ``FLAG_QUANTITIES``, str (a requirement's name) for ``CODED_QUANTITIES``.
+
+        Raises
+        ------
+        UnknownQuantityError
+            A name that is neither a quantity nor (in ``vary``) a parameter.
 
         Notes
         -----
@@ -234,7 +275,8 @@ class ActuatorModel:
         P = np.asarray(params, dtype=float)
         arrays = {"theta": theta, "u": u, "k_i": k_i, **vary}
         arrays = {k: np.asarray(v, dtype=float) for k, v in arrays.items()}
-        n = max([a.size for a in arrays.values()] + [P.shape[0] if P.ndim == 2 else 1])
+        n = check_points(max([a.size for a in arrays.values()]
+                             + [P.shape[0] if P.ndim == 2 else 1]))
         cols = {k: self._column(k, a, n) for k, a in arrays.items()}
         P = self._param_rows(P, n)
         if jit is None:
@@ -248,7 +290,8 @@ class ActuatorModel:
         self._run(names, tuple(vary), args, outs, n, bool(jit))
         result = {}
         for name, (r, c), out in zip(names, shapes, outs):
-            result[name] = out.reshape(n) if (r, c) == (1, 1) else out.transpose(0, 2, 1)
+            result[name] = _typed(name, out.reshape(n) if (r, c) == (1, 1)
+                                  else out.transpose(0, 2, 1))
         return result[names[0]] if single else result
 
     @staticmethod
@@ -295,6 +338,19 @@ class ActuatorModel:
             if m < size:
                 for o, r in zip(outs, res):
                     o[start:stop] = r[:m]
+
+
+def _typed(name, values):
+    """Flags as bool, requirement codes as their names, everything else as floats."""
+    if name in FLAG_QUANTITIES:
+        return values > 0.5
+    if name in CODED_QUANTITIES:
+        codes = CODED_QUANTITIES[name]
+        out = np.empty(values.shape, dtype=object)
+        for code, label in codes.items():
+            out[values == code] = label
+        return out.astype(str)
+    return values
 
 
 def _build():
@@ -372,7 +428,7 @@ def build_actuator_model():
     Examples
     --------
     >>> import numpy as np
-    >>> from symbolic import build_actuator_model, preset
+    >>> from kitune.symbolic import build_actuator_model, preset
     >>> model = build_actuator_model()
     >>> k = model.evaluate("k_lim", np.deg2rad([20.0, 90.0]), preset("bonnaud2015-fig6"))
     >>> k.shape

@@ -1,14 +1,14 @@
 """Physical parameters as frozen, validated dataclasses; TOML configs, presets and overrides."""
 
 import dataclasses
-import difflib
+import hashlib
 import math
 import tomllib
 from dataclasses import InitVar, dataclass, field, fields
 
 import numpy as np
 
-from .errors import ConfigError, PhysicalRangeError, _check_range, _fmt
+from .errors import ConfigError, PhysicalRangeError, check_range, did_you_mean, format_value
 
 __all__ = [
     "Geometry",
@@ -28,6 +28,7 @@ __all__ = [
     "apply_overrides",
     "params_from_dict",
     "to_toml",
+    "check_requirements",
 ]
 
 #: Order of the entries of the numeric parameter vector ``ActuatorParams.vector()``.
@@ -43,7 +44,7 @@ PARAM_NAMES = (
 
 
 def _positive(section, name, value, unit):
-    return _check_range(f"{section}.{name}", value, 0.0, None, unit, lo_open=True)
+    return check_range(f"{section}.{name}", value, 0.0, None, unit, lo_open=True)
 
 
 @dataclass(frozen=True)
@@ -92,7 +93,7 @@ class Muscle:
     def __post_init__(self, section):
         _positive(section, "l0", self.l0, "m")
         _positive(section, "f_max", self.f_max, "N")
-        _check_range(f"{section}.eps_max", self.eps_max, 0.0, 1.0, "", lo_open=True,
+        check_range(f"{section}.eps_max", self.eps_max, 0.0, 1.0, "", lo_open=True,
                      hi_open=True)
 
 
@@ -127,10 +128,10 @@ class Dynamics:
     def __post_init__(self, section):
         _positive(section, "inertia", self.inertia, "kg m^2")
         _positive(section, "viscous", self.viscous, "N m s/rad")
-        _check_range(f"{section}.mass", self.mass, 0.0, None, "kg")
-        _check_range(f"{section}.l_g", self.l_g, 0.0, None, "m")
-        _check_range(f"{section}.gravity", self.gravity, 0.0, None, "m/s^2")
-        _check_range(f"{section}.mount_deg", self.mount_deg, -180.0, 180.0, "deg")
+        check_range(f"{section}.mass", self.mass, 0.0, None, "kg")
+        check_range(f"{section}.l_g", self.l_g, 0.0, None, "m")
+        check_range(f"{section}.gravity", self.gravity, 0.0, None, "m/s^2")
+        check_range(f"{section}.mount_deg", self.mount_deg, -180.0, 180.0, "deg")
 
 
 @dataclass(frozen=True)
@@ -150,8 +151,38 @@ class Payload:
     section: InitVar[str] = "payload"
 
     def __post_init__(self, section):
-        _check_range(f"{section}.mass_max", self.mass_max, 0.0, None, "kg")
+        check_range(f"{section}.mass_max", self.mass_max, 0.0, None, "kg")
         _positive(section, "distance", self.distance, "m")
+
+
+def check_requirements(gain_margin, phase_margin_deg, damping_min, decay_rate_min, *,
+                       prefix=""):
+    """The one check of the loop requirements, for ``[tuning]`` and ``Requirements`` alike.
+
+    Parameters
+    ----------
+    gain_margin : float
+        Gain margin, a ratio >= 1 (2 is 6 dB) [-].
+    phase_margin_deg : float
+        Phase margin, in [0, 90) [deg].
+    damping_min : float
+        Damping ratio of the least-damped pole, in [0, 1) [-].
+    decay_rate_min : float
+        Decay rate -max Re(pole), >= 0 [1/s].
+    prefix : str
+        Prepended to the names in messages, e.g. ``"tuning."``.
+
+    Raises
+    ------
+    PhysicalRangeError
+        Naming the first value out of range.
+    """
+    check_range(f"{prefix}gain_margin", gain_margin, 1.0, None, "",
+                hint="a ratio: 1 is the stability limit, 2 is 6 dB")
+    check_range(f"{prefix}phase_margin_deg", phase_margin_deg, 0.0, 90.0, "deg", hi_open=True,
+                hint="this loop's phase margin is always below 90 deg")
+    check_range(f"{prefix}damping_min", damping_min, 0.0, 1.0, "", hi_open=True)
+    check_range(f"{prefix}decay_rate_min", decay_rate_min, 0.0, None, "1/s")
 
 
 @dataclass(frozen=True)
@@ -186,19 +217,15 @@ class TuningDefaults:
     section: InitVar[str] = "tuning"
 
     def __post_init__(self, section):
-        _check_range(f"{section}.theta_min_deg", self.theta_min_deg, 0.0, 180.0, "deg")
-        _check_range(f"{section}.theta_max_deg", self.theta_max_deg, 0.0, 180.0, "deg")
+        check_range(f"{section}.theta_min_deg", self.theta_min_deg, 0.0, 180.0, "deg")
+        check_range(f"{section}.theta_max_deg", self.theta_max_deg, 0.0, 180.0, "deg")
         if self.theta_max_deg <= self.theta_min_deg:
             raise PhysicalRangeError(
-                f"{section}.theta_max_deg={_fmt(self.theta_max_deg)} deg must be larger than "
-                f"{section}.theta_min_deg={_fmt(self.theta_min_deg)} deg")
+                f"{section}.theta_max_deg={format_value(self.theta_max_deg)} deg must be larger than "
+                f"{section}.theta_min_deg={format_value(self.theta_min_deg)} deg")
         _positive(section, "inertia_max", self.inertia_max, "kg m^2")
-        _check_range(f"{section}.gain_margin", self.gain_margin, 1.0, None, "",
-                     hint="a ratio; 2 is 6 dB")
-        _check_range(f"{section}.phase_margin_deg", self.phase_margin_deg, 0.0, 90.0, "deg",
-                     hi_open=True)
-        _check_range(f"{section}.damping_min", self.damping_min, 0.0, 1.0, "", hi_open=True)
-        _check_range(f"{section}.decay_rate_min", self.decay_rate_min, 0.0, None, "1/s")
+        check_requirements(self.gain_margin, self.phase_margin_deg, self.damping_min,
+                           self.decay_rate_min, prefix=f"{section}.")
 
 
 @dataclass(frozen=True)
@@ -269,8 +296,38 @@ class ActuatorParams:
         reach = self.geometry.a + self.geometry.b
         if self.biceps.l0 > reach:
             raise PhysicalRangeError(
-                f"biceps.l0={_fmt(self.biceps.l0)} m must not exceed geometry.a + geometry.b = "
-                f"{_fmt(reach)} m (the muscle must fit between A and B at full extension)")
+                f"biceps.l0={format_value(self.biceps.l0)} m must not exceed geometry.a + geometry.b = "
+                f"{format_value(reach)} m (the muscle must fit between A and B at full extension)")
+
+    def check_inertia(self, value, name="inertia"):
+        """Check inertias against the link's own: a load can only add inertia.
+
+        Parameters
+        ----------
+        value : float or array_like
+            Inertias about the joint [kg m^2].
+        name : str
+            The argument's name as the caller spelled it, e.g. ``"--inertia-max"``.
+
+        Returns
+        -------
+        float or ndarray
+            ``value`` as floats.
+
+        Raises
+        ------
+        PhysicalRangeError
+            A value below ``dynamics.inertia`` or not finite.
+        """
+        values = check_range(name, value, 0.0, None, "kg m^2", lo_open=True)
+        lo = self.dynamics.inertia
+        below = np.atleast_1d(values) < lo * (1 - 1e-12)
+        if below.any():
+            v = np.atleast_1d(values)[np.flatnonzero(below)[0]]
+            raise PhysicalRangeError(
+                f"{name}={format_value(float(v))} kg m^2 is below the link's own inertia "
+                f"dynamics.inertia={format_value(lo)} kg m^2 (a load can only add inertia)")
+        return values
 
     def vector(self, *, payload_mass=0.0):
         """The numeric parameter vector, ordered as ``PARAM_NAMES``.
@@ -292,6 +349,22 @@ class ActuatorParams:
             dy.inertia, dy.viscous, dy.mass, dy.l_g, dy.gravity, math.radians(dy.mount_deg),
             payload_mass, pl.distance,
         ], dtype=float)
+
+    @property
+    def digest(self):
+        """Twelve hex digits of SHA-256 over the parameters (the name left out): same digits,
+        same actuator."""
+        doc = {k: v for k, v in self.to_dict().items() if k != "name"}
+        return hashlib.sha256(repr(sorted(doc.items())).encode()).hexdigest()[:12]
+
+    def identity(self):
+        """``{"name", "digest"}``: what a saved result names its actuator by.
+
+        Returns
+        -------
+        dict
+        """
+        return {"name": self.name, "digest": self.digest}
 
     def to_dict(self):
         """The parameter set as nested plain dicts, in the TOML schema (``name`` included)."""
@@ -352,16 +425,10 @@ def preset_descriptions():
     return [(name, desc) for name, (desc, _) in PRESETS.items()]
 
 
-def _did_you_mean(word, options):
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.5)
-    return f"; did you mean '{close[0]}'?" if close else f"; allowed: {', '.join(options)}"
-
-
 def _preset_dict(name):
     if not isinstance(name, str) or name not in PRESETS:
-        raise ConfigError(f"preset={name!r} is not a known preset{_did_you_mean(str(name), PRESETS)}")
-    desc, data = PRESETS[name]
-    return {k: dict(v) for k, v in data.items()}
+        raise ConfigError(f"preset={name!r} is not a known preset{did_you_mean(name, PRESETS)}")
+    return {k: dict(v) for k, v in PRESETS[name][1].items()}
 
 
 def preset(name=DEFAULT_PRESET):
@@ -387,14 +454,14 @@ def _merge(base, doc, origin):
             continue
         if key not in _SECTIONS:
             raise ConfigError(f"{origin}: unknown section [{key}]"
-                              f"{_did_you_mean(key, list(_SECTIONS) + list(_TOP_KEYS))}")
+                              f"{did_you_mean(key, list(_SECTIONS) + list(_TOP_KEYS))}")
         if not isinstance(value, dict):
             raise ConfigError(f"{origin}: '{key}' must be a section [{key}], got {value!r}")
         allowed = [f.name for f in fields(_SECTIONS[key])]
         section = out.setdefault(key, {})
         for sub, v in value.items():
             if sub not in allowed:
-                raise ConfigError(f"{origin}: unknown key {key}.{sub}{_did_you_mean(sub, allowed)}")
+                raise ConfigError(f"{origin}: unknown key {key}.{sub}{did_you_mean(sub, allowed)}")
             section[sub] = _as_number(f"{key}.{sub}", v)
     return out
 
@@ -497,11 +564,11 @@ def _overridden(doc, overrides):
             section, sub = key.split(".", 1)
             if section not in _SECTIONS:
                 raise ConfigError(f"--set {item}: unknown section '{section}'"
-                                  f"{_did_you_mean(section, _SECTIONS)}")
+                                  f"{did_you_mean(section, _SECTIONS)}")
             allowed = [f.name for f in fields(_SECTIONS[section])]
             if sub not in allowed:
                 raise ConfigError(f"--set {item}: unknown key {section}.{sub}"
-                                  f"{_did_you_mean(sub, allowed)}")
+                                  f"{did_you_mean(sub, allowed)}")
             target = doc.setdefault(section, {})
             if not isinstance(target, dict):
                 raise ConfigError(f"--set {item}: '{section}' is not a section")
@@ -510,7 +577,7 @@ def _overridden(doc, overrides):
             doc[key] = value
         else:
             raise ConfigError(f"--set {item}: expected section.key=value"
-                              f"{_did_you_mean(key, list(_TOP_KEYS))}")
+                              f"{did_you_mean(key, list(_TOP_KEYS))}")
     return doc
 
 

@@ -1,19 +1,21 @@
 """Reachable joint range and open-loop equilibria of the static torque (MODEL.md §Static torque)."""
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import _check_range
-from .model import build_actuator_model
+from .errors import check_interval, check_range
+from .model import POINT_QUANTITIES, build_actuator_model
+from .results import Result, jsonable
 
-__all__ = ["ReachableRange", "reachable_range", "Equilibria", "open_loop_equilibria",
-           "check_theta", "TorqueFamily", "torque_family", "StiffnessSweep", "stiffness_sweep"]
+__all__ = ["bisect_roots", "ReachableRange", "reachable_range", "Equilibria", "open_loop_equilibria",
+           "check_theta", "check_theta_range", "TorqueFamily", "torque_family", "StiffnessSweep",
+           "stiffness_sweep", "PointValues", "point_values"]
 
 
 @dataclass(frozen=True)
-class ReachableRange:
+class ReachableRange(Result):
     """The joint range the muscles can reach.
 
     Attributes
@@ -33,11 +35,24 @@ class ReachableRange:
     limited_by: str
     theta_biceps: float
     theta_triceps: float
+    actuator: dict = field(default_factory=dict)
 
     @property
     def theta_max_deg(self):
         """Largest reachable angle [deg]."""
         return math.degrees(self.theta_max)
+
+    def to_dict(self):
+        """Range in degrees, the binding limit and the actuator.
+
+        Returns
+        -------
+        dict
+        """
+        return {"actuator": self.actuator, "theta_max_deg": self.theta_max_deg,
+                "limited_by": self.limited_by,
+                "theta_biceps_deg": math.degrees(self.theta_biceps),
+                "theta_triceps_deg": math.degrees(self.theta_triceps)}
 
 
 def reachable_range(params):
@@ -59,7 +74,7 @@ def reachable_range(params):
 
     Examples
     --------
-    >>> from symbolic import preset
+    >>> from kitune.symbolic import preset
     >>> rr = reachable_range(preset("bonnaud2015-fig6"))
     >>> round(rr.theta_max_deg, 1), rr.limited_by
     (144.3, 'biceps')
@@ -73,7 +88,7 @@ def reachable_range(params):
     if cos_b > -1.0:
         candidates.insert(0, (theta_b, "biceps"))
     theta_max, limited_by = min(candidates, key=lambda c: c[0])
-    return ReachableRange(theta_max, limited_by, theta_b, theta_t)
+    return ReachableRange(theta_max, limited_by, theta_b, theta_t, params.identity())
 
 
 def check_theta(name, theta_deg, params):
@@ -95,13 +110,35 @@ def check_theta(name, theta_deg, params):
     """
     rr = reachable_range(params)
     hint = f"{rr.limited_by} limit; at 0 deg f(0) = 0 and nothing is defined"
-    checked = _check_range(name, theta_deg, 0.0, round(rr.theta_max_deg, 9), "deg",
+    checked = check_range(name, theta_deg, 0.0, round(rr.theta_max_deg, 9), "deg",
                            lo_open=True, what="the reachable range", hint=hint)
     return np.deg2rad(np.atleast_1d(checked))
 
 
+def check_theta_range(name, lo_deg, hi_deg, params):
+    """Check a joint range [deg]: LO < HI, both inside the reachable range; returns it [rad].
+
+    Parameters
+    ----------
+    name : str
+        Argument name for the message, e.g. ``"--theta-range-deg"``.
+    lo_deg, hi_deg : float
+        The range's ends [deg].
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    lo, hi : float
+        The ends [rad].
+    """
+    lo_deg, hi_deg = check_interval(name, lo_deg, hi_deg, "deg")
+    lo, hi = check_theta(name, [lo_deg, hi_deg], params)
+    return float(lo), float(hi)
+
+
 @dataclass(frozen=True)
-class Equilibria:
+class Equilibria(Result):
     """Open-loop equilibria f(θ)u + g(θ) = 0 of the static torque (no gravity).
 
     Attributes
@@ -125,9 +162,34 @@ class Equilibria:
         """Equilibrium angles [deg]."""
         return np.rad2deg(self.theta_eq)
 
+    def to_dict(self):
+        """One ``{"u", "theta_eq_deg", "where"}`` per activation.
 
-def _bisect(fun, lo, hi, n_iter=60):
-    """Vectorised bisection for roots of ``fun`` with fun(lo) > 0 >= fun(hi)."""
+        Returns
+        -------
+        dict
+        """
+        return {"equilibria": [{"u": float(u), "theta_eq_deg": float(t), "where": w}
+                               for u, t, w in zip(self.u, self.theta_eq_deg, self.where)]}
+
+
+def bisect_roots(fun, lo, hi, n_iter=60):
+    """Vectorised bisection for roots of ``fun`` with fun(lo) > 0 >= fun(hi).
+
+    Parameters
+    ----------
+    fun : callable
+        Maps an array of points to an array of values.
+    lo, hi : ndarray
+        Brackets, one per root [the unit of the points].
+    n_iter : int
+        Halvings of each bracket.
+
+    Returns
+    -------
+    ndarray
+        The roots.
+    """
     lo, hi = lo.copy(), hi.copy()
     for _ in range(n_iter):
         mid = 0.5 * (lo + hi)
@@ -156,7 +218,7 @@ def open_loop_equilibria(params, u, *, n_grid=512):
     -------
     Equilibria
     """
-    u = np.atleast_1d(_check_range("u", u, 0.0, 1.0, "", what="the activation range"))
+    u = np.atleast_1d(check_range("u", u, 0.0, 1.0, "", what="the activation range"))
     model = build_actuator_model()
     theta_max = reachable_range(params).theta_max
     grid = np.linspace(theta_max / n_grid, theta_max, n_grid)
@@ -183,13 +245,13 @@ def open_loop_equilibria(params, u, *, n_grid=512):
         where.append("interior")
     if interior.any():
         uu = u[interior]
-        theta_eq[interior] = _bisect(lambda th: model.evaluate("torque", th, p, u=uu),
+        theta_eq[interior] = bisect_roots(lambda th: model.evaluate("torque", th, p, u=uu),
                                      lo[interior], hi[interior])
     return Equilibria(u, theta_eq, tuple(where))
 
 
 @dataclass(frozen=True)
-class TorqueFamily:
+class TorqueFamily(Result):
     """Static torque curves T(θ, u) for several activations (the paper's Fig. 4).
 
     Attributes
@@ -208,6 +270,8 @@ class TorqueFamily:
     u: np.ndarray
     torque: np.ndarray
     equilibria: Equilibria
+
+    UNITS = {"theta": "rad", "u": "-", "torque": "N m"}
 
 
 def torque_family(params, u=(1.0, 0.8, 0.6, 0.4, 0.2), *, n=361):
@@ -235,7 +299,7 @@ def torque_family(params, u=(1.0, 0.8, 0.6, 0.4, 0.2), *, n=361):
 
 
 @dataclass(frozen=True)
-class StiffnessSweep:
+class StiffnessSweep(Result):
     """Stiffness and the Routh bound across θ, with and without gravity (the paper's Fig. 6).
 
     Attributes
@@ -257,6 +321,9 @@ class StiffnessSweep:
     k_lim_gravity: np.ndarray
     gravity: float
 
+    UNITS = {"theta": "rad", "stiffness": "N m/rad", "stiffness_eff": "N m/rad",
+             "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)", "gravity": "m/s^2"}
+
 
 def stiffness_sweep(params, theta):
     """S, S_eff, k_lim and k_lim with gravity at the given angles.
@@ -277,3 +344,67 @@ def stiffness_sweep(params, theta):
                                         theta, params)
     return StiffnessSweep(theta, v["stiffness"], v["stiffness_eff"], v["k_lim"],
                           v["k_lim_gravity"], params.dynamics.gravity)
+
+
+@dataclass(frozen=True)
+class PointValues(Result):
+    """Model quantities at a few joint angles (what ``kitune model`` prints).
+
+    Attributes
+    ----------
+    theta : ndarray, shape (n,)
+        Joint angles [rad].
+    u : float
+        Activation for the torque and the muscle forces [-].
+    values : dict of str to ndarray, shape (n,)
+        Each quantity at each angle, in the unit of ``POINT_QUANTITIES``.
+    actuator : dict
+        ``ActuatorParams.identity()``.
+    """
+
+    theta: np.ndarray
+    u: float
+    values: dict
+    actuator: dict = field(default_factory=dict)
+
+    def to_dict(self):
+        """One ``{"theta_deg", quantity...}`` per angle, with the units.
+
+        Returns
+        -------
+        dict
+        """
+        points = [{"theta_deg": float(deg), **{k: jsonable(v[j]) for k, v in self.values.items()}}
+                  for j, deg in enumerate(np.round(np.rad2deg(self.theta), 10))]
+        return {"actuator": self.actuator, "u": self.u, "points": points,
+                "units": {"theta_deg": "deg", **{k: POINT_QUANTITIES[k] for k in self.values}}}
+
+
+#: What ``point_values`` gives by default (``kitune model``).
+MODEL_TABLE = ("length_ab", "shortening", "moment_arm", "eps_biceps", "eps_triceps",
+               "force_biceps", "force_triceps", "f", "g", "df", "dg", "torque", "stiffness",
+               "u_eq", "u_eq_gravity", "tau_gravity", "stiffness_eff", "k_lim", "k_lim_gravity")
+
+
+def point_values(params, theta, *, u=1.0, names=MODEL_TABLE):
+    """Model quantities at some angles, for one activation.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+    theta : array_like, shape (n,)
+        Joint angles, inside the reachable range [rad].
+    u : float
+        Biceps activation in [0, 1], for the torque and the muscle forces [-].
+    names : sequence of str
+        Keys of ``POINT_QUANTITIES``.
+
+    Returns
+    -------
+    PointValues
+    """
+    u = check_range("u", u, 0.0, 1.0, "", what="the activation range")
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    values = build_actuator_model().evaluate(tuple(names), theta, params, u=u)
+    return PointValues(theta, u, values, params.identity())

@@ -12,12 +12,12 @@ def test_readme_python_example_runs():
     assert blocks
     namespace = {}
     exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102 - our own README
-    assert namespace["res"].verified["all_met"]
+    assert namespace["res"].verified.all_met
     assert namespace["out"]["k_lim"].min() > 0
 
 
 def test_readme_commands_exist():
-    from kitune.reports.cli import _COMMANDS
+    from kitune.reports.cli import COMMAND_NAMES
     text = (ROOT / "README.md").read_text(encoding="utf-8")
-    for name in _COMMANDS:
+    for name in COMMAND_NAMES:
         assert f"`kitune {name}" in text, name

@@ -1,17 +1,20 @@
 """Stability margins of the integral loop across joint angle: closed form and python-control."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic import PhysicalRangeError
-from ..symbolic.errors import _check_range, _fmt
+from ..symbolic.errors import check_choice, check_range
+from ..symbolic.model import check_points
+from ..symbolic.results import Result, jsonable
 
-__all__ = ["OperatingLoop", "operating_loop", "MarginSweep", "margin_sweep", "point_columns"]
+__all__ = ["OperatingLoop", "operating_loop", "MarginSweep", "margin_sweep", "point_columns",
+           "METHODS"]
 
+#: How ``margin_sweep`` computes: vectorised closed form, or python-control point by point.
+METHODS = ("python-control", "closed-form")
 _MARGIN_FIELDS = ("gain_margin", "phase_margin_deg", "crossover", "delay_margin",
                   "damping_min", "decay_rate")
-MAX_POINTS = 10**7
 
 
 def point_columns(params, n, *, inertia=None, payload_mass=None):
@@ -34,17 +37,10 @@ def point_columns(params, n, *, inertia=None, payload_mass=None):
     """
     vary = {}
     if inertia is not None:
-        inertia = np.broadcast_to(np.asarray(inertia, dtype=float), (n,))
-        lo = params.dynamics.inertia
-        bad = ~np.isfinite(inertia) | (inertia < lo * (1 - 1e-12))
-        if bad.any():
-            v = inertia[np.flatnonzero(bad)[0]]
-            raise PhysicalRangeError(
-                f"inertia={_fmt(v)} kg m^2 is below the link's own inertia "
-                f"dynamics.inertia={_fmt(lo)} kg m^2 (a load can only add inertia)")
-        vary["inertia"] = np.ascontiguousarray(inertia)
+        inertia = params.check_inertia(inertia)
+        vary["inertia"] = np.ascontiguousarray(np.broadcast_to(inertia, (n,)), dtype=float)
     if payload_mass is not None:
-        payload_mass = _check_range("payload_mass", payload_mass, 0.0, None, "kg")
+        payload_mass = check_range("payload_mass", payload_mass, 0.0, None, "kg")
         vary["payload_mass"] = np.ascontiguousarray(
             np.broadcast_to(np.asarray(payload_mass, dtype=float), (n,)))
     return vary
@@ -112,7 +108,7 @@ def operating_loop(model, params, theta, k_i, *, inertia=None, payload_mass=None
 
 
 @dataclass(frozen=True)
-class MarginSweep:
+class MarginSweep(Result):
     """Loop stability margins across joint angle, one entry per operating point.
 
     Attributes
@@ -148,6 +144,8 @@ class MarginSweep:
         ``"closed-form"`` or ``"python-control"``.
     disk_margin : ndarray or None, shape (n,)
         Symmetric disk margin (python-control path with ``disk=True``) [-].
+    actuator : dict
+        ``ActuatorParams.identity()`` of the actuator analysed.
     """
 
     theta: np.ndarray
@@ -166,11 +164,52 @@ class MarginSweep:
     k_lim: np.ndarray
     method: str
     disk_margin: np.ndarray | None = None
+    actuator: dict = field(default_factory=dict)
+
+    UNITS = {"theta_deg": "deg", "k_i": "1/(rad s)", "inertia": "kg m^2", "payload_mass": "kg",
+             "gain_margin": "-", "phase_margin_deg": "deg", "delay_margin_s": "s",
+             "crossover_rad_s": "rad/s", "poles": "1/s, [re, im]", "damping_min": "-",
+             "decay_rate": "1/s", "k_lim": "1/(rad s)", "disk_margin": "-"}
 
     @property
     def theta_deg(self):
         """Reference angle [deg]."""
         return np.rad2deg(self.theta)
+
+    def rows(self):
+        """One dict per operating point, in the units of ``UNITS`` (numbers, not JSON-ready).
+
+        Returns
+        -------
+        list of dict
+        """
+        out = []
+        for j, deg in enumerate(np.round(self.theta_deg, 10)):  # the degrees typed
+            row = {"theta_deg": float(deg), "k_i": float(self.k_i[j]),
+                   "inertia": float(self.inertia[j]), "payload_mass": float(self.payload_mass[j]),
+                   "gain_margin": float(self.gain_margin[j]),
+                   "phase_margin_deg": float(self.phase_margin_deg[j]),
+                   "delay_margin_s": float(self.delay_margin[j]),
+                   "crossover_rad_s": float(self.crossover[j]),
+                   "poles": self.poles[j], "damping_min": float(self.damping_min[j]),
+                   "decay_rate": float(self.decay_rate[j]), "stable": bool(self.stable[j]),
+                   "unstable_for_all": bool(self.unstable_for_all[j]),
+                   "k_lim": float(self.k_lim[j])}
+            if self.disk_margin is not None:
+                row["disk_margin"] = float(self.disk_margin[j])
+            out.append(row)
+        return out
+
+    def to_dict(self):
+        """The actuator, gain and method, and one entry per operating point.
+
+        Returns
+        -------
+        dict
+        """
+        k = np.unique(self.k_i)
+        return {"actuator": self.actuator, "k_i": float(k[0]) if k.size == 1 else k.tolist(),
+                "method": self.method, "points": jsonable(self.rows()), "units": self.UNITS}
 
 
 def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
@@ -205,14 +244,10 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
     MarginSweep
     """
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
-    n = theta.size
-    if n > MAX_POINTS:
-        raise PhysicalRangeError(f"{n} operating points exceed the limit of {MAX_POINTS:.0e}")
-    k_i = np.broadcast_to(_check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True),
+    n = check_points(theta.size)
+    k_i = np.broadcast_to(check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True),
                           (n,)).astype(float)
-    if method not in ("closed-form", "python-control"):
-        raise PhysicalRangeError(f"method={method!r} is not one of 'closed-form', "
-                                 f"'python-control'")
+    check_choice("method", method, METHODS)
     vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)
     names = ("inertia_total", "k_lim_gravity", "unstable_for_all") + _MARGIN_FIELDS + (
         "poles_re", "poles_im", "stable")
@@ -220,13 +255,13 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
         names = ("inertia_total", "k_lim_gravity", "unstable_for_all", "coeffs", "b0")
     v = model.evaluate(names, theta, params, k_i=k_i, vary=vary)
     payload = vary.get("payload_mass", np.zeros(n))
-    unstable_all = v["unstable_for_all"] > 0.5
     common = dict(theta=theta, k_i=k_i, inertia=v["inertia_total"], payload_mass=payload,
-                  unstable_for_all=unstable_all, k_lim=v["k_lim_gravity"], method=method)
+                  unstable_for_all=v["unstable_for_all"], k_lim=v["k_lim_gravity"],
+                  method=method, actuator=params.identity())
     if method == "closed-form":
         poles = v["poles_re"][:, :, 0] + 1j * v["poles_im"][:, :, 0]
         return MarginSweep(**common, **{k: v[k] for k in _MARGIN_FIELDS}, poles=poles,
-                           stable=v["stable"] > 0.5)
+                           stable=v["stable"])
     return _python_control_sweep(common, v, disk, omega)
 
 

@@ -3,19 +3,24 @@
 import functools
 import math
 import time
-from dataclasses import dataclass
+import warnings
+from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.ndimage import minimum_filter
+from scipy.optimize import minimize_scalar
 
-from ..symbolic import PARAM_NAMES, InfeasibleError, PhysicalRangeError
-from ..symbolic.errors import _fmt
-from ..symbolic.statics import check_theta
+from ..symbolic import PARAM_NAMES, ConvergenceWarning, InfeasibleError
+from ..symbolic.errors import check_choice, check_range
+from ..symbolic.results import Result, jsonable
+from ..symbolic.statics import check_theta_range
 
 from .margins import margin_sweep
 from .settings import OBJECTIVES, OptimiserSettings, Requirements, TuningDomain
 
-__all__ = ["TuningResult", "choose_integral_gain", "tuning_domain", "verify_gain"]
+__all__ = ["PointMargins", "Verification", "TuningResult", "choose_integral_gain",
+           "tuning_domain", "verify_gain"]
 
 _UPPER = {"k_gain": "gain_margin", "k_phase": "phase_margin", "k_damping": "damping",
           "k_decay_hi": "decay_rate"}
@@ -26,7 +31,79 @@ _GRID_NAMES = tuple(_UPPER) + tuple(_LOWER) + (
 
 
 @dataclass(frozen=True)
-class TuningResult:
+class PointMargins(Result):
+    """Margins, damping and decay of the loop at one operating point.
+
+    Attributes
+    ----------
+    gain_margin : float
+        Gain margin, a ratio [-].
+    phase_margin_deg : float
+        Phase margin [deg].
+    delay_margin_s : float
+        Extra loop delay tolerated [s].
+    damping_min : float
+        Damping ratio of the least-damped pole [-].
+    decay_rate : float
+        -max Re(pole) [1/s].
+    """
+
+    gain_margin: float
+    phase_margin_deg: float
+    delay_margin_s: float
+    damping_min: float
+    decay_rate: float
+
+    UNITS = {"gain_margin": "-", "phase_margin_deg": "deg", "delay_margin_s": "s",
+             "damping_min": "-", "decay_rate": "1/s"}
+
+    @property
+    def settling_time_s(self):
+        """4 / decay rate, the 2 % settling time of the slowest pole; inf if not decaying [s]."""
+        return 4.0 / self.decay_rate if self.decay_rate > 0 else math.inf
+
+
+@dataclass(frozen=True)
+class Verification(Result):
+    """A gain re-checked with python-control margins and AD-Jacobian poles on a grid.
+
+    Attributes
+    ----------
+    grid_points : int
+        Points checked.
+    min_gain_margin : float
+        Smallest gain margin there [-].
+    min_phase_margin_deg : float
+        Smallest phase margin [deg].
+    min_damping : float
+        Smallest damping ratio [-].
+    min_decay_rate : float
+        Smallest decay rate [1/s].
+    all_met : bool
+        Whether every requirement holds at every point.
+    at_worst : Verification or None
+        The same at the reported worst point alone.
+    """
+
+    grid_points: int
+    min_gain_margin: float
+    min_phase_margin_deg: float
+    min_damping: float
+    min_decay_rate: float
+    all_met: bool
+    at_worst: "Verification | None" = None
+
+    UNITS = {"min_gain_margin": "-", "min_phase_margin_deg": "deg", "min_damping": "-",
+             "min_decay_rate": "1/s"}
+
+    @property
+    def slowest_settling_time_s(self):
+        """4 / the smallest decay rate: the slowest settling anywhere on the grid [s]."""
+        return 4.0 / self.min_decay_rate if self.min_decay_rate > 0 else math.inf
+
+
+@dataclass(frozen=True)
+class TuningResult(Result):
     """The chosen gain, where it is tightest, and its independent verification.
 
     Attributes
@@ -50,13 +127,10 @@ class TuningResult:
     binding : str
         The active requirement (``gain_margin``, ``phase_margin``, ``damping``,
         ``decay_rate``), or ``"none"`` when max-decay stops inside the admissible range.
-    margins_at_worst : dict
-        gain_margin, phase_margin_deg, delay_margin_s, damping_min, decay_rate there.
-    verified : dict or None
-        python-control on an independent grid: grid_points, min_gain_margin,
-        min_phase_margin_deg, min_damping, min_decay_rate, all_met; and at_worst.
-    settling_time_s_worst : float
-        4 / decay rate at the worst point [s].
+    margins_at_worst : PointMargins
+        The loop at the worst point.
+    verified : Verification or None
+        python-control on an independent grid, and at the worst point.
     converged : bool
         Whether every local refinement converged (else the grid value was kept).
     message : str
@@ -65,6 +139,10 @@ class TuningResult:
         Point evaluations of the CasADi model during the search.
     search_time_s : float
         Wall time of the search, verification excluded [s].
+    actuator : dict
+        ``ActuatorParams.identity()`` of the actuator tuned.
+    k_i_bar : float or None
+        The gain in bar/(rad s) where a pressure scale is known [bar/(rad s)].
     """
 
     k_i: float
@@ -76,18 +154,46 @@ class TuningResult:
     worst_y: float
     worst_inertia: float
     binding: str
-    margins_at_worst: dict
-    verified: dict | None
-    settling_time_s_worst: float
+    margins_at_worst: PointMargins
+    verified: Verification | None
     converged: bool
     message: str
     n_evaluations: int
     search_time_s: float
+    actuator: dict = field(default_factory=dict)
+    k_i_bar: float | None = None
 
     @property
     def worst_theta_deg(self):
         """Angle where the gain is tightest [deg]."""
         return math.degrees(self.worst_theta)
+
+    @property
+    def settling_time_s_worst(self):
+        """4 / decay rate at the worst point [s]."""
+        return self.margins_at_worst.settling_time_s
+
+    def to_dict(self):
+        """What ``kitune tune --json`` prints: the gain, where and why, and its verification.
+
+        Returns
+        -------
+        dict
+        """
+        out = {"actuator": self.actuator, "k_i": self.k_i, "k_i_unit": "1/(rad s)",
+               "objective": self.objective, "requirements": self.requirements.to_dict(),
+               "domain": self.domain.to_dict(), "k_range": list(self.k_range),
+               "worst_theta_deg": self.worst_theta_deg, "worst_inertia": self.worst_inertia}
+        if self.domain.kind == "payload":
+            out["worst_payload"] = self.worst_y
+        out.update(binding=self.binding, margins_at_worst=self.margins_at_worst.to_dict(),
+                   verified=None if self.verified is None else self.verified.to_dict(),
+                   settling_time_s_worst=self.settling_time_s_worst, converged=self.converged,
+                   message=self.message, search_time_s=self.search_time_s,
+                   n_evaluations=self.n_evaluations)
+        if self.k_i_bar is not None:
+            out["k_i_bar"] = self.k_i_bar
+        return jsonable(out)
 
 
 def tuning_domain(params, *, theta_range_deg=None, inertia_max=None, payload_max=None):
@@ -108,22 +214,20 @@ def tuning_domain(params, *, theta_range_deg=None, inertia_max=None, payload_max
     -------
     TuningDomain
     """
-    lo, hi = theta_range_deg or (params.tuning.theta_min_deg, params.tuning.theta_max_deg)
-    if not lo < hi:
-        raise PhysicalRangeError(f"theta range [{_fmt(lo)}, {_fmt(hi)}] deg is empty or "
-                                 f"inverted; give lo < hi")
-    th = check_theta("theta range", [lo, hi], params)
+    if theta_range_deg is None:
+        name, (lo, hi) = "tuning.theta_min_deg/theta_max_deg", (params.tuning.theta_min_deg,
+                                                                params.tuning.theta_max_deg)
+    else:
+        name, (lo, hi) = "theta range", theta_range_deg
+    th_lo, th_hi = check_theta_range(name, lo, hi, params)
     if payload_max is not None:
-        if not (math.isfinite(payload_max) and payload_max >= 0):
-            raise PhysicalRangeError(f"payload_max={_fmt(payload_max)} kg must be >= 0")
-        return TuningDomain(th[0], th[1], "payload", 0.0, float(payload_max))
-    i_link = params.dynamics.inertia
-    i_max = params.tuning.inertia_max if inertia_max is None else inertia_max
-    if not (math.isfinite(i_max) and i_max >= i_link):
-        raise PhysicalRangeError(
-            f"inertia_max={_fmt(i_max)} kg m^2 is below the link's own inertia "
-            f"dynamics.inertia={_fmt(i_link)} kg m^2; the range starts at the link")
-    return TuningDomain(th[0], th[1], "inertia", i_link, float(i_max))
+        payload_max = check_range("payload_max", payload_max, 0.0, None, "kg")
+        return TuningDomain(th_lo, th_hi, "payload", 0.0, payload_max)
+    if inertia_max is None:
+        i_max = params.check_inertia(params.tuning.inertia_max, "tuning.inertia_max")
+    else:
+        i_max = params.check_inertia(inertia_max, "inertia_max")
+    return TuningDomain(th_lo, th_hi, "inertia", params.dynamics.inertia, i_max)
 
 
 class _Problem:
@@ -148,6 +252,11 @@ class _Problem:
                                    requirements=self.req.vector())
 
 
+#: IPOPT statuses that mean the bound is found: solved, or no step can improve it further.
+_CONVERGED = ("Solve_Succeeded", "Solved_To_Acceptable_Level",
+              "Search_Direction_Becomes_Too_Small")
+
+
 @functools.cache
 def _solver(model, name, vary_name, sign, tol):
     """IPOPT minimising sign·log(q) (or sign·q for signed quantities) over the unit box."""
@@ -170,12 +279,7 @@ def _solver(model, name, vary_name, sign, tol):
 def _local_minima(values, shape, count):
     """Indices of the ``count`` lowest grid local minima (8-neighbourhood, edges included)."""
     v = values.reshape(shape)
-    padded = np.pad(v, 1, mode="constant", constant_values=np.inf)
-    is_min = np.ones(shape, dtype=bool)
-    for di in (-1, 0, 1):
-        for dj in (-1, 0, 1):
-            if di or dj:
-                is_min &= v <= padded[1 + di:1 + di + shape[0], 1 + dj:1 + dj + shape[1]]
+    is_min = v <= minimum_filter(v, size=3, mode="constant", cval=np.inf)
     idx = np.flatnonzero(is_min.ravel())
     return idx[np.argsort(values[idx])][:count]
 
@@ -193,7 +297,7 @@ def _refine(prob, name, sign, starts, tol, k_i=1.0):
     for th0, y0 in starts:
         z0 = [(th0 - d.theta_lo) / span_t, (y0 - d.y_lo) / span_y if span_y > 0 else 0.0]
         res = solver(x0=z0, p=pv, lbx=[0, 0], ubx=[1, 1 if span_y > 0 else 0])
-        ok = solver.stats()["success"]
+        ok = solver.stats()["return_status"] in _CONVERGED
         ok_all &= ok
         prob.n_evaluations += solver.stats().get("iter_count", 0) + 1
         z = np.clip(res["x"].full().ravel(), 0.0, 1.0)
@@ -203,7 +307,40 @@ def _refine(prob, name, sign, starts, tol, k_i=1.0):
             val = prob.evaluate(name, th, y, k_i=k_i)[0]
             if best is None or sign * val < sign * best[0]:
                 best = (val, th, y)
+    if not ok_all:
+        warnings.warn(f"IPOPT did not converge refining {name} from every start "
+                      f"({solver.stats()['return_status']}); the best point found, or the grid "
+                      f"value, is kept", ConvergenceWarning, stacklevel=3)
     return best[0], best[1], best[2], ok_all
+
+
+def _upper_bound(prob, g, T, Y, shape, settings):
+    """The smallest upper bound over the domain: (name, value, theta, y, converged)."""
+    uppers, converged = {}, True
+    overall = g["k_max"].min()
+    for name in _UPPER:
+        if g[name].min() > 1.5 * overall:
+            continue  # far from binding anywhere on the grid
+        starts = [(T[i], Y[i]) for i in _local_minima(g[name], shape, settings.n_starts)]
+        val, wt, wy, ok = _refine(prob, name, +1, starts, settings.ipopt_tol)
+        uppers[name] = (val, wt, wy)
+        converged &= ok
+    name = min(uppers, key=lambda k: uppers[k][0])
+    return (name, *uppers[name], converged)
+
+
+def _lower_bound(prob, g, T, Y, shape, settings):
+    """The largest lower bound: (value, (name, theta, y) or None, converged)."""
+    k_lo, info, converged = 0.0, None, True
+    for name in _LOWER:
+        if g[name].max() <= 0:
+            continue
+        starts = [(T[i], Y[i]) for i in _local_minima(-g[name], shape, settings.n_starts)]
+        val, wt, wy, ok = _refine(prob, name, -1, starts, settings.ipopt_tol)
+        converged &= ok
+        if val > k_lo:
+            k_lo, info = val, (name, wt, wy)
+    return k_lo, info, converged
 
 
 def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
@@ -237,54 +374,37 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
         No gain meets the requirements everywhere; the message names the place, the reason
         and what would work.
 
+    Warns
+    -----
+    ConvergenceWarning
+        When a local refinement does not converge (the result says ``converged=False``).
+
     Notes
     -----
     At each point the admissible gains form an interval [k_min, k_max] in closed form
-    (``symbolic.closed_loop.gain_bounds``). Each bound is searched on a coarse grid, then
-    minimised (upper bounds) or maximised (lower bounds) over the domain by IPOPT on the
+    (``kitune.symbolic.closed_loop.gain_bounds``). Each bound is searched on a coarse grid,
+    then minimised (upper bounds) or maximised (lower bounds) over the domain by IPOPT on the
     CasADi expressions with exact derivatives, started from the best grid minima, so the
     worst case is found to solver tolerance. max-gain takes the smallest upper bound;
-    max-decay maximises the worst-case decay rate over the admissible interval by a golden
-    section in log k (the worst case of unimodal functions is unimodal).
+    max-decay maximises the worst-case decay rate over the admissible interval with a bounded
+    scalar search in log k (the worst case of unimodal functions is unimodal).
     """
-    if objective not in OBJECTIVES:
-        raise PhysicalRangeError(f"objective={objective!r} is not one of "
-                                 f"{', '.join(OBJECTIVES)}")
+    check_choice("objective", objective, OBJECTIVES)
     t0 = time.perf_counter()
     prob = _Problem(model, params, domain, requirements)
     th, y, T, Y = prob.grid(settings.n_theta, settings.n_y)
     shape = (th.size, y.size)
     g = prob.evaluate(_GRID_NAMES, T, Y)
     _check_feasible(prob, g, T, Y, shape)
-
-    converged = True
-    uppers = {}
-    overall = g["k_max"].min()
-    for name in _UPPER:
-        if g[name].min() > 1.5 * overall:
-            continue  # far from binding anywhere on the grid
-        starts = [(T[i], Y[i]) for i in _local_minima(g[name], shape, settings.n_starts)]
-        val, wt, wy, ok = _refine(prob, name, +1, starts, settings.ipopt_tol)
-        uppers[name] = (val, wt, wy)
-        converged &= ok
-    up_name = min(uppers, key=lambda k: uppers[k][0])
-    k_hi, hi_theta, hi_y = uppers[up_name]
-    k_lo, lo_info = 0.0, None
-    for name in _LOWER:
-        if g[name].max() <= 0:
-            continue
-        starts = [(T[i], Y[i]) for i in _local_minima(-g[name], shape, settings.n_starts)]
-        val, wt, wy, ok = _refine(prob, name, -1, starts, settings.ipopt_tol)
-        converged &= ok
-        if val > k_lo:
-            k_lo, lo_info = val, (name, wt, wy)
+    up_name, k_hi, hi_theta, hi_y, converged = _upper_bound(prob, g, T, Y, shape, settings)
+    k_lo, lo_info, ok = _lower_bound(prob, g, T, Y, shape, settings)
+    converged &= ok
     if k_lo >= k_hi:
         name, wt, wy = lo_info
         raise InfeasibleError(
             f"the requirements conflict: {_LOWER[name]} needs k_I >= {k_lo:.4g} 1/(rad s) at "
             f"{_where(prob, wt, wy)}, but {_UPPER[up_name]} needs k_I <= {k_hi:.4g} at "
             f"{_where(prob, hi_theta, hi_y)}; relax one of them or narrow the domain")
-
     if objective == "max-gain":
         k_i, worst_theta, worst_y, binding = k_hi, hi_theta, hi_y, _UPPER[up_name]
         message = (f"largest admissible gain; {_UPPER[up_name]} binds at "
@@ -298,27 +418,28 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
         message = (f"gain maximising the worst-case decay rate, reached at "
                    f"{_where(prob, worst_theta, worst_y)}")
     search_time = time.perf_counter() - t0
-
-    at = prob.evaluate(["inertia_total"], worst_theta, worst_y)["inertia_total"][0]
-    sweep = margin_sweep(model, params, [worst_theta], k_i,
-                         **({"payload_mass": worst_y} if domain.kind == "payload"
-                            else {"inertia": worst_y}))
-    margins = {"gain_margin": float(sweep.gain_margin[0]),
-               "phase_margin_deg": float(sweep.phase_margin_deg[0]),
-               "delay_margin_s": float(sweep.delay_margin[0]),
-               "damping_min": float(sweep.damping_min[0]),
-               "decay_rate": float(sweep.decay_rate[0])}
     verified = verify_gain(model, params, domain, requirements, k_i,
                            n_theta=settings.verify_theta, n_y=settings.verify_y,
                            extra=[(worst_theta, worst_y)]) if verify else None
-    decay = margins["decay_rate"]
+    p_max = params.controller.p_max_bar
     return TuningResult(
         k_i=float(k_i), objective=objective, requirements=requirements, domain=domain,
         k_range=(float(k_lo), float(k_hi)), worst_theta=float(worst_theta),
-        worst_y=float(worst_y), worst_inertia=float(at), binding=binding,
-        margins_at_worst=margins, verified=verified,
-        settling_time_s_worst=4.0 / decay if decay > 0 else math.inf, converged=converged,
-        message=message, n_evaluations=prob.n_evaluations, search_time_s=search_time)
+        worst_y=float(worst_y), worst_inertia=float(prob.evaluate(
+            ["inertia_total"], worst_theta, worst_y)["inertia_total"][0]),
+        binding=binding, margins_at_worst=_margins_at(prob, worst_theta, worst_y, k_i),
+        verified=verified, converged=converged, message=message,
+        n_evaluations=prob.n_evaluations, search_time_s=search_time,
+        actuator=params.identity(), k_i_bar=None if p_max is None else float(k_i) * p_max)
+
+
+def _margins_at(prob, theta, y, k_i):
+    d = prob.domain
+    sweep = margin_sweep(prob.model, prob.params, [theta], k_i,
+                         **({"payload_mass": y} if d.kind == "payload" else {"inertia": y}))
+    return PointMargins(float(sweep.gain_margin[0]), float(sweep.phase_margin_deg[0]),
+                        float(sweep.delay_margin[0]), float(sweep.damping_min[0]),
+                        float(sweep.decay_rate[0]))
 
 
 def _where(prob, theta, y):
@@ -328,32 +449,22 @@ def _where(prob, theta, y):
 
 
 def _max_decay(prob, T, Y, shape, k_lo, k_hi, settings):
-    """Golden section in log k of the worst-case (grid) decay, then a refined worst point."""
+    """Bounded scalar search in log k of the worst-case (grid) decay, then a refined worst
+    point."""
     lo = math.log(max(k_lo, k_hi * 1e-9))
     hi = math.log(k_hi)
 
     def worst(logk):
         return prob.evaluate(["decay_rate"], T, Y, k_i=math.exp(logk))["decay_rate"].min()
-    ratio = (math.sqrt(5) - 1) / 2
-    a, b = lo, hi
-    c, d = b - ratio * (b - a), a + ratio * (b - a)
-    fc, fd = worst(c), worst(d)
-    for _ in range(settings.golden_iterations):
-        if fc >= fd:
-            b, d, fd = d, c, fc
-            c = b - ratio * (b - a)
-            fc = worst(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + ratio * (b - a)
-            fd = worst(d)
+    res = minimize_scalar(lambda x: -worst(x), bounds=(lo, hi), method="bounded",
+                          options={"xatol": settings.log_gain_tol})
     ends = [k for k in (k_lo, k_hi) if k > 0]
-    candidates = [min(max(math.exp(x), k_lo), k_hi) for x in (a, b)] + ends
+    candidates = [min(max(math.exp(res.x), k_lo), k_hi)] + ends
     _, k_i = max((worst(math.log(k)), k) for k in candidates)
     decay = prob.evaluate(["decay_rate"], T, Y, k_i=k_i)["decay_rate"]
     starts = [(T[i], Y[i]) for i in _local_minima(decay, shape, settings.n_starts)]
     _, wt, wy, ok = _refine(prob, "decay_rate", +1, starts, settings.ipopt_tol, k_i=k_i)
-    return k_i, wt, wy, ok
+    return k_i, wt, wy, ok and bool(res.success)
 
 
 def _check_feasible(prob, g, T, Y, shape):
@@ -366,7 +477,7 @@ def _check_feasible(prob, g, T, Y, shape):
                 else "< 0: the triceps alone cannot hold the link there")
         raise InfeasibleError(f"the joint cannot be held at {_where(prob, T[i], Y[i])}: it "
                               f"needs u = {u[i]:.3g} {side}{_tunable(T, Y, ~bad_u, shape, prob)}")
-    bad = g["unstable_for_all"] > 0.5
+    bad = g["unstable_for_all"]
     if bad.any():
         i = int(np.argmin(g["stiffness_eff"]))
         raise InfeasibleError(
@@ -375,7 +486,7 @@ def _check_feasible(prob, g, T, Y, shape):
             f"{_tunable(T, Y, ~bad, shape, prob)}")
     for flag, what in (("damping_possible", f"damping >= {prob.req.damping_min:g}"),
                        ("decay_possible", f"decay rate >= {prob.req.decay_rate_min:g} 1/s")):
-        bad = g[flag] < 0.5
+        bad = ~g[flag]
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             best = _best_reachable(prob, T[i], Y[i], flag)
@@ -448,9 +559,8 @@ def verify_gain(model, params, domain, requirements, k_i, *, n_theta=71, n_y=31,
 
     Returns
     -------
-    dict
-        grid_points, min_gain_margin, min_phase_margin_deg, min_damping, min_decay_rate,
-        all_met, and at_worst (the same for the first extra point).
+    Verification
+        Over the grid, with ``at_worst`` for the first extra point.
     """
     prob = _Problem(model, params, domain, requirements)
     _, _, T, Y = prob.grid(n_theta, n_y)
@@ -466,19 +576,12 @@ def verify_gain(model, params, domain, requirements, k_i, *, n_theta=71, n_y=31,
     decay = -eig.real.max(axis=1)
     r = requirements
 
-    def summary(sl):
-        out = {"min_gain_margin": float(pc.gain_margin[sl].min()),
-               "min_phase_margin_deg": float(pc.phase_margin_deg[sl].min()),
-               "min_damping": float(damping[sl].min()),
-               "min_decay_rate": float(decay[sl].min())}
-        out["all_met"] = bool(
-            out["min_gain_margin"] >= r.gain_margin * (1 - 1e-6)
-            and out["min_phase_margin_deg"] >= r.phase_margin_deg - 1e-4
-            and out["min_damping"] >= r.damping_min - 1e-6
-            and out["min_decay_rate"] >= r.decay_rate_min * (1 - 1e-6)
-            and out["min_decay_rate"] > 0)
-        return out
-    result = {"grid_points": int(n_grid), **summary(slice(0, n_grid))}
-    if extra:
-        result["at_worst"] = summary(slice(n_grid, n_grid + 1))
-    return result
+    def summary(sl, at_worst=None):
+        gm, pm = float(pc.gain_margin[sl].min()), float(pc.phase_margin_deg[sl].min())
+        zeta, alpha = float(damping[sl].min()), float(decay[sl].min())
+        met = (gm >= r.gain_margin * (1 - 1e-6) and pm >= r.phase_margin_deg - 1e-4
+               and zeta >= r.damping_min - 1e-6 and alpha >= r.decay_rate_min * (1 - 1e-6)
+               and alpha > 0)
+        return Verification(sl.stop - sl.start, gm, pm, zeta, alpha, bool(met), at_worst)
+    worst = summary(slice(n_grid, n_grid + 1)) if extra else None
+    return summary(slice(0, n_grid), worst)

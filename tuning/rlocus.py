@@ -1,8 +1,10 @@
 """Root loci of the integral loop in k_I, across joint angle (python-control)."""
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
+
+from ..symbolic.results import Result, jsonable
 
 from .margins import point_columns
 
@@ -10,7 +12,7 @@ __all__ = ["RootLocusSweep", "root_locus_sweep"]
 
 
 @dataclass(frozen=True)
-class RootLocusSweep:
+class RootLocusSweep(Result):
     """Closed-loop poles as k_I grows from 0, one locus family per angle.
 
     Attributes
@@ -32,6 +34,8 @@ class RootLocusSweep:
         The gain to mark on the loci [1/(rad s)].
     marked : ndarray, complex, shape (n, 3) or None
         Poles at ``k_i`` [1/s].
+    actuator : dict
+        ``ActuatorParams.identity()`` of the actuator analysed.
     """
 
     theta: np.ndarray
@@ -42,11 +46,65 @@ class RootLocusSweep:
     unstable_for_all: np.ndarray
     k_i: float | None = None
     marked: np.ndarray | None = None
+    actuator: dict = field(default_factory=dict)
+
+    UNITS = {"theta_deg": "deg", "k_lim": "1/(rad s)", "k_cross": "1/(rad s)",
+             "poles_at_k_i": "1/s, [re, im]", "k_i": "1/(rad s)", "re": "1/s", "im": "rad/s"}
 
     @property
     def theta_deg(self):
         """Reference angles [deg]."""
         return np.rad2deg(self.theta)
+
+    def angles(self):
+        """One summary dict per angle: k_lim, the crossing, the poles at ``k_i``.
+
+        Returns
+        -------
+        list of dict
+        """
+        items = []
+        for j, deg in enumerate(np.round(self.theta_deg, 10)):  # the degrees typed
+            item = {"theta_deg": float(deg), "k_lim": float(self.k_lim[j]),
+                    "k_cross": None if np.isnan(self.k_cross[j]) else float(self.k_cross[j]),
+                    "unstable_for_all": bool(self.unstable_for_all[j]),
+                    "n_gains": int(self.gains.shape[1])}
+            if self.marked is not None:
+                item["poles_at_k_i"] = jsonable(self.marked[j])
+            items.append(item)
+        return items
+
+    def locus_rows(self):
+        """Long format of every locus: columns theta_deg, k_i, branch, re, im.
+
+        Returns
+        -------
+        ndarray, shape (n * m * 3, 5)
+        """
+        n, m, b = self.loci.shape
+        return np.column_stack([
+            np.repeat(self.theta_deg, m * b), np.repeat(self.gains.ravel(), b),
+            np.tile(np.arange(b), n * m), self.loci.ravel().real, self.loci.ravel().imag])
+
+    def to_dict(self, *, loci=False):
+        """The actuator, the marked gain and the per-angle summary; the loci themselves with
+        ``loci=True`` (the ``--out .json`` file).
+
+        Parameters
+        ----------
+        loci : bool
+            Include every locus point as rows of (theta_deg, k_i, branch, re, im).
+
+        Returns
+        -------
+        dict
+        """
+        out = {"actuator": self.actuator, "k_i": self.k_i, "angles": jsonable(self.angles()),
+               "units": self.UNITS}
+        if loci:
+            out["columns"] = ["theta_deg", "k_i", "branch", "re", "im"]
+            out["rows"] = jsonable(self.locus_rows())
+        return out
 
 
 def _gains(scale, n_gains):
@@ -96,7 +154,7 @@ def root_locus_sweep(model, params, theta, *, k_i=None, n_gains=240, inertia=Non
     vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)
     v = model.evaluate(["coeffs", "b0", "k_lim_gravity", "unstable_for_all"], theta, params,
                        vary=vary)
-    unstable = v["unstable_for_all"] > 0.5
+    unstable = v["unstable_for_all"]
     k_lim = v["k_lim_gravity"]
     positive = k_lim[~unstable]
     fallback = k_i if k_i is not None else (positive.max() if positive.size else 1.0)
@@ -118,4 +176,4 @@ def root_locus_sweep(model, params, theta, *, k_i=None, n_gains=240, inertia=Non
     loci = np.array([np.pad(lc, ((0, width - len(lc)), (0, 0)), mode="edge") for lc in loci_rows])
     return RootLocusSweep(theta, gains, loci, k_lim, k_cross, unstable,
                           None if k_i is None else float(k_i),
-                          np.array(marked) if k_i is not None else None)
+                          np.array(marked) if k_i is not None else None, params.identity())

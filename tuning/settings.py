@@ -3,12 +3,15 @@
 import math
 from dataclasses import dataclass
 
-from ..symbolic import PhysicalRangeError
-from ..symbolic.errors import _check_range, _fmt
+from ..symbolic.errors import check_choice, check_count, check_interval, check_range
+from ..symbolic.params import check_requirements
 
-__all__ = ["Requirements", "TuningDomain", "OptimiserSettings", "OBJECTIVES"]
+__all__ = ["Requirements", "TuningDomain", "OptimiserSettings", "OBJECTIVES", "DOMAIN_KINDS"]
 
+#: What ``choose_integral_gain`` optimises.
 OBJECTIVES = ("max-gain", "max-decay")
+#: The second axis of a tuning domain.
+DOMAIN_KINDS = ("inertia", "payload")
 
 
 @dataclass(frozen=True)
@@ -33,18 +36,40 @@ class Requirements:
     decay_rate_min: float = 0.0
 
     def __post_init__(self):
-        _check_range("gain_margin", self.gain_margin, 1.0, None, "",
-                     hint="a ratio: 1 is the stability limit, 2 is 6 dB")
-        _check_range("phase_margin_deg", self.phase_margin_deg, 0.0, 90.0, "deg",
-                     hi_open=True, hint="this loop's phase margin is always below 90 deg")
-        _check_range("damping_min", self.damping_min, 0.0, 1.0, "", hi_open=True)
-        _check_range("decay_rate_min", self.decay_rate_min, 0.0, None, "1/s")
+        check_requirements(*self.vector())
+
+    @classmethod
+    def from_params(cls, params, *, gain_margin=None, phase_margin_deg=None, damping_min=None,
+                    decay_rate_min=None):
+        """The requirements of ``params.tuning``, each replaced where an argument is given.
+
+        Parameters
+        ----------
+        params : ActuatorParams
+            The actuator, whose ``[tuning]`` section gives the defaults.
+        gain_margin : float, optional
+            Gain margin, a ratio [-].
+        phase_margin_deg : float, optional
+            Phase margin [deg].
+        damping_min : float, optional
+            Damping ratio [-].
+        decay_rate_min : float, optional
+            Decay rate [1/s].
+
+        Returns
+        -------
+        Requirements
+        """
+        given = {"gain_margin": gain_margin, "phase_margin_deg": phase_margin_deg,
+                 "damping_min": damping_min, "decay_rate_min": decay_rate_min}
+        t = params.tuning
+        return cls(**{k: getattr(t, k) if v is None else v for k, v in given.items()})
 
     def vector(self):
         """(G, P, ζ, α) as the model's ``requirements`` input."""
         return (self.gain_margin, self.phase_margin_deg, self.damping_min, self.decay_rate_min)
 
-    def as_dict(self):
+    def to_dict(self):
         """Plain dict with units in the keys."""
         return {"gain_margin": self.gain_margin,
                 "gain_margin_db": 20 * math.log10(self.gain_margin),
@@ -74,22 +99,19 @@ class TuningDomain:
     y_hi: float
 
     def __post_init__(self):
-        if self.kind not in ("inertia", "payload"):
-            raise PhysicalRangeError(f"domain kind={self.kind!r} must be 'inertia' or 'payload'")
-        if not self.theta_lo < self.theta_hi:
-            raise PhysicalRangeError(
-                f"theta range [{_fmt(math.degrees(self.theta_lo))}, "
-                f"{_fmt(math.degrees(self.theta_hi))}] deg is empty or inverted")
-        if not self.y_lo <= self.y_hi:
-            raise PhysicalRangeError(f"{self.kind} range [{_fmt(self.y_lo)}, {_fmt(self.y_hi)}] "
-                                     f"is inverted")
+        check_choice("kind", self.kind, DOMAIN_KINDS)
+        check_interval("theta range", math.degrees(self.theta_lo), math.degrees(self.theta_hi),
+                       "deg")
+        if self.y_hi != self.y_lo:  # a single inertia or payload is a valid domain
+            check_interval(f"{self.kind} range", self.y_lo, self.y_hi,
+                           "kg m^2" if self.kind == "inertia" else "kg")
 
     @property
     def vary_name(self):
         """The parameter entry the second axis replaces."""
         return "inertia" if self.kind == "inertia" else "payload_mass"
 
-    def as_dict(self):
+    def to_dict(self):
         """Plain dict with units in the keys."""
         out = {"theta_min_deg": math.degrees(self.theta_lo),
                "theta_max_deg": math.degrees(self.theta_hi), "kind": self.kind}
@@ -114,8 +136,8 @@ class OptimiserSettings:
         Independent python-control verification grid (>= 2000 points by default).
     ipopt_tol : float
         IPOPT convergence tolerance [-].
-    golden_iterations : int
-        Golden-section steps of the max-decay outer search.
+    log_gain_tol : float
+        Tolerance in log k of the max-decay outer search [-].
     """
 
     n_theta: int = 41
@@ -124,11 +146,10 @@ class OptimiserSettings:
     verify_theta: int = 71
     verify_y: int = 31
     ipopt_tol: float = 1e-12
-    golden_iterations: int = 60
+    log_gain_tol: float = 1e-9
 
     def __post_init__(self):
-        for name in ("n_theta", "n_y", "n_starts", "verify_theta", "verify_y",
-                     "golden_iterations"):
-            if getattr(self, name) < 1:
-                raise PhysicalRangeError(f"{name}={getattr(self, name)} must be at least 1")
-        _check_range("ipopt_tol", self.ipopt_tol, 0.0, 1e-3, "", lo_open=True)
+        for name in ("n_theta", "n_y", "n_starts", "verify_theta", "verify_y"):
+            check_count(name, getattr(self, name))
+        check_range("ipopt_tol", self.ipopt_tol, 0.0, 1e-3, "", lo_open=True)
+        check_range("log_gain_tol", self.log_gain_tol, 0.0, 1.0, "", lo_open=True)

@@ -1,18 +1,20 @@
 """Nonlinear closed-loop simulation of the joint under integral action (CasADi cvodes)."""
 
+import dataclasses
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
 from ..symbolic import PARAM_NAMES, PhysicalRangeError
-from ..symbolic.errors import _check_range, _fmt
+from ..symbolic.errors import check_choice, check_interval, check_range, format_value
+from ..symbolic.results import Result, jsonable
 from ..symbolic.statics import check_theta, reachable_range
 
-__all__ = ["SimulationSettings", "Reference", "SimulationRun", "simulate_closed_loop",
-           "step_metrics", "tracking_metrics", "MAX_SAMPLES", "SCENARIOS", "ScenarioResult",
-           "run_scenario", "default_duration"]
+__all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
+           "SimulationRun", "simulate_closed_loop", "step_metrics", "tracking_metrics",
+           "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration"]
 
 SCENARIOS = ("step", "steps", "payload", "sine", "hold")
 
@@ -25,7 +27,7 @@ _SIM = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "friction", "friction
 
 
 @dataclass(frozen=True)
-class SimulationSettings:
+class SimulationSettings(Result):
     """What the simulated rig has, and the integrator tolerances.
 
     Attributes
@@ -53,15 +55,15 @@ class SimulationSettings:
     atol: float = 1e-11
 
     def __post_init__(self):
-        _check_range("dry_friction", self.dry_friction, 0.0, None, "N m")
-        _check_range("friction_speed", self.friction_speed, 0.0, None, "rad/s", lo_open=True)
-        _check_range("sample_time", self.sample_time, 0.0, None, "s")
-        _check_range("rtol", self.rtol, 0.0, 1e-2, "", lo_open=True)
-        _check_range("atol", self.atol, 0.0, 1e-2, "", lo_open=True)
+        check_range("dry_friction", self.dry_friction, 0.0, None, "N m")
+        check_range("friction_speed", self.friction_speed, 0.0, None, "rad/s", lo_open=True)
+        check_range("sample_time", self.sample_time, 0.0, None, "s")
+        check_range("rtol", self.rtol, 0.0, 1e-2, "", lo_open=True)
+        check_range("atol", self.atol, 0.0, 1e-2, "", lo_open=True)
 
 
 @dataclass(frozen=True)
-class Reference:
+class Reference(Result):
     """The reference angle θ_ref(t).
 
     Attributes
@@ -102,6 +104,18 @@ class Reference:
         mid, amp = (self.high + self.low) / 2, (self.high - self.low) / 2
         return mid - amp * np.cos(2 * np.pi * t / self.period)
 
+    def to_dict(self):
+        """Kind and angles in degrees.
+
+        Returns
+        -------
+        dict
+        """
+        if self.kind == "step":
+            return {"kind": "step", "target_deg": math.degrees(self.target)}
+        return {"kind": "sine", "low_deg": math.degrees(self.low),
+                "high_deg": math.degrees(self.high), "period_s": self.period}
+
     def vector(self):
         """(kind flag, a, b, period) for the simulation parameters."""
         if self.kind == "step":
@@ -110,7 +124,61 @@ class Reference:
 
 
 @dataclass(frozen=True)
-class SimulationRun:
+class StepMetrics(Result):
+    """How a step response went.
+
+    Attributes
+    ----------
+    rise_time_s : float or None
+        10-90 % rise time; None if 90 % is never reached [s].
+    settling_time_s : float or None
+        2 % settling time; None if not settled by the end [s].
+    overshoot_pct : float
+        Largest excursion beyond the target, in % of the step [%].
+    steady_state_error_deg : float
+        Mean error over the last 5 % of the run [deg].
+    iae_deg_s : float
+        Integral of the absolute error [deg s].
+    left_range_at_s : float or None
+        When the angle first left the reachable range; None if never [s].
+    """
+
+    rise_time_s: float | None
+    settling_time_s: float | None
+    overshoot_pct: float
+    steady_state_error_deg: float
+    iae_deg_s: float
+    left_range_at_s: float | None = None
+
+
+@dataclass(frozen=True)
+class TrackingMetrics(Result):
+    """How a tracking run went.
+
+    Attributes
+    ----------
+    max_error_deg, rms_error_deg : float
+        Largest and RMS error after the first period [deg].
+    iae_deg_s : float
+        Integral of the absolute error [deg s].
+    return_time_s : float or None
+        Hold runs: from the release until |error| < 2 deg again; None if never [s].
+    max_error_after_release_deg : float or None
+        Hold runs: the largest error after the release [deg].
+    left_range_at_s : float or None
+        When the angle first left the reachable range; None if never [s].
+    """
+
+    max_error_deg: float
+    rms_error_deg: float
+    iae_deg_s: float
+    return_time_s: float | None = None
+    max_error_after_release_deg: float | None = None
+    left_range_at_s: float | None = None
+
+
+@dataclass(frozen=True)
+class SimulationRun(Result):
     """One simulated run.
 
     Attributes
@@ -121,8 +189,8 @@ class SimulationRun:
         Output times [s].
     theta, theta_ref, omega, u : ndarray, shape (n,)
         Angle [rad], reference [rad], angular velocity [rad/s], applied activation [-].
-    metrics : dict
-        Step or tracking metrics (units in the keys).
+    metrics : StepMetrics or TrackingMetrics or None
+        How the run went (None only while it is being built).
     k_i : float
         Integral gain [1/(rad s)].
     theta0 : float
@@ -135,6 +203,8 @@ class SimulationRun:
         What the rig had.
     hold : tuple or None
         (start, duration) of the manual stop [s].
+    actuator : dict
+        ``ActuatorParams.identity()`` of the actuator simulated.
     """
 
     label: str
@@ -143,14 +213,14 @@ class SimulationRun:
     theta_ref: np.ndarray
     omega: np.ndarray
     u: np.ndarray
-    metrics: dict
+    metrics: StepMetrics | TrackingMetrics | None
     k_i: float
     theta0: float
     payload_mass: float
     reference: Reference
     settings: SimulationSettings
     hold: tuple | None = None
-    extra: dict = field(default_factory=dict)
+    actuator: dict = dataclasses.field(default_factory=dict)
 
     @property
     def theta_deg(self):
@@ -161,6 +231,26 @@ class SimulationRun:
     def theta_ref_deg(self):
         """Reference [deg]."""
         return np.rad2deg(self.theta_ref)
+
+    def to_dict(self, *, series=True):
+        """The run's inputs, metrics and (with ``series``) time series, in degrees.
+
+        Parameters
+        ----------
+        series : bool
+            Include t, theta_deg, theta_ref_deg and u.
+
+        Returns
+        -------
+        dict
+        """
+        out = {"label": self.label, "k_i": self.k_i, "theta0_deg": math.degrees(self.theta0),
+               "payload_mass": self.payload_mass, "reference": self.reference.to_dict(),
+               "hold": self.hold, "metrics": self.metrics.to_dict()}
+        if series:
+            out.update(t=self.t, theta_deg=self.theta_deg, theta_ref_deg=self.theta_ref_deg,
+                       u=self.u)
+        return jsonable(out)
 
 
 def _dynamics(model):
@@ -219,18 +309,12 @@ def _build_step(model, n_sub):
     x, t, P, xdot, u, ref, windup, err = _dynamics(model)
     ts = ca.SX.sym("ts")
     q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
-    plant = ca.Function("plant", [x, t, P], [ca.vertcat(xdot[0], xdot[1], 0)])
-    h = ts / n_sub
-    xk = x
-    for j in range(n_sub):
-        tj = t + j * h
-        k1 = plant(xk, tj, P)
-        k2 = plant(xk + h / 2 * k1, tj + h / 2, P)
-        k3 = plant(xk + h / 2 * k2, tj + h / 2, P)
-        k4 = plant(xk + h * k3, tj + h, P)
-        xk = xk + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+    # the plant alone (u is held: its derivative is 0), RK4 in n_sub substeps of the period
+    plant = ca.Function("plant", [x, P], [ca.vertcat(xdot[0], xdot[1], 0)])
+    rk = ca.simpleRK(plant, n_sub, 4).expand()
+    x_next = rk(x0=x, p=P, h=ts)["xf"]
     z_next = x[2] + ca.if_else(windup, 0, ts * q["k_i"] * err)  # error sampled at t_k
-    return ca.Function("ctrl_step", [x, t, ts, P], [ca.vertcat(xk[0], xk[1], z_next)])
+    return ca.Function("ctrl_step", [x, t, ts, P], [ca.vertcat(x_next[0], x_next[1], z_next)])
 
 
 def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate=1000.0,
@@ -267,31 +351,12 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     -------
     SimulationRun
     """
-    k_i = _check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
-    duration = _check_range("duration", duration, 0.0, None, "s", lo_open=True)
-    output_rate = _check_range("output_rate", output_rate, 0.0, None, "Hz", lo_open=True)
-    n_out = int(math.floor(duration * output_rate + 1e-9)) + 1
-    if n_out > MAX_SAMPLES:
-        raise PhysicalRangeError(f"duration {_fmt(duration)} s at {_fmt(output_rate)} Hz gives "
-                                 f"{n_out:.3g} output samples, more than the limit of "
-                                 f"{MAX_SAMPLES:.0e}; lower --output-rate")
-    if settings.sample_time > duration:
-        raise PhysicalRangeError(f"sample_time={_fmt(settings.sample_time)} s is longer than the "
-                                 f"run (duration={_fmt(duration)} s)")
-    for name, value in (("theta0", theta0),) + (
-            (("target", reference.target),) if reference.kind == "step" else
-            (("low", reference.low), ("high", reference.high))):
-        check_theta(f"{name}_deg", math.degrees(value), params)
-    payload_mass = _check_range("payload_mass", payload_mass, 0.0, None, "kg")
-    vary = {"payload_mass": payload_mass}
-    u0 = float(model.evaluate("u_eq_gravity", theta0, params, vary=vary)[0])
-    if settings.saturation and not 0.0 <= u0 <= 1.0:
-        raise PhysicalRangeError(f"theta0_deg={_fmt(math.degrees(theta0))} deg cannot be held "
-                                 f"at rest: it needs u = {_fmt(u0)}, outside [0, 1]")
+    k_i, duration, output_rate, payload_mass, u0 = _check_run(
+        model, params, k_i, reference, duration, output_rate, theta0, payload_mass, settings)
     p = params.vector(payload_mass=payload_mass)
     flags = [k_i, *reference.vector(), settings.dry_friction, settings.friction_speed,
              float(settings.saturation), float(settings.antiwindup)]
-    t_out = np.arange(n_out) / output_rate
+    t_out = np.arange(int(math.floor(duration * output_rate + 1e-9)) + 1) / output_rate
     x0 = np.array([theta0, 0.0, u0])
     segments = _segments(duration, hold)
     if settings.sample_time > 0:
@@ -304,14 +369,41 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     out = _outputs_fn(model)
     P_all = np.r_[p, flags, 0.0]
     u, ref = (np.asarray(v).ravel() for v in out.map(t_out.size)(X, t_out[None, :], P_all))
-    run = SimulationRun(label, t_out, X[0], ref, X[1], u, {}, k_i, theta0, payload_mass,
-                        reference, settings, hold)
+    run = SimulationRun(label, t_out, X[0], ref, X[1], u, None, k_i, theta0, payload_mass,
+                        reference, settings, hold, params.identity())
     metrics = (step_metrics(run) if reference.kind == "step" else tracking_metrics(run))
     theta_max = reachable_range(params).theta_max
     outside = np.flatnonzero((X[0] < 0) | (X[0] > theta_max + 1e-9))
-    metrics["left_range_at_s"] = None if outside.size == 0 else float(t_out[outside[0]])
-    object.__setattr__(run, "metrics", metrics)
-    return run
+    left = None if outside.size == 0 else float(t_out[outside[0]])
+    return dataclasses.replace(run, metrics=dataclasses.replace(metrics, left_range_at_s=left))
+
+
+def _check_run(model, params, k_i, reference, duration, output_rate, theta0, payload_mass,
+               settings):
+    """The run's inputs checked; returns k_i, duration, output_rate, payload_mass and u(0)."""
+    k_i = check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
+    duration = check_range("duration", duration, 0.0, None, "s", lo_open=True)
+    output_rate = check_range("output_rate", output_rate, 0.0, None, "Hz", lo_open=True)
+    n_out = int(math.floor(duration * output_rate + 1e-9)) + 1
+    if n_out > MAX_SAMPLES:
+        raise PhysicalRangeError(f"duration {format_value(duration)} s at "
+                                 f"{format_value(output_rate)} Hz gives {n_out:.3g} output "
+                                 f"samples, more than the limit of {MAX_SAMPLES:.0e}; lower "
+                                 f"--output-rate")
+    if settings.sample_time > duration:
+        raise PhysicalRangeError(f"sample_time={format_value(settings.sample_time)} s is longer "
+                                 f"than the run (duration={format_value(duration)} s)")
+    for name, value in (("theta0", theta0),) + (
+            (("target", reference.target),) if reference.kind == "step" else
+            (("low", reference.low), ("high", reference.high))):
+        check_theta(f"{name}_deg", math.degrees(value), params)
+    payload_mass = check_range("payload_mass", payload_mass, 0.0, None, "kg")
+    u0 = float(model.evaluate("u_eq_gravity", theta0, params,
+                              vary={"payload_mass": payload_mass})[0])
+    if settings.saturation and not 0.0 <= u0 <= 1.0:
+        raise PhysicalRangeError(f"theta0_deg={format_value(math.degrees(theta0))} deg cannot be "
+                                 f"held at rest: it needs u = {format_value(u0)}, outside [0, 1]")
+    return k_i, duration, output_rate, payload_mass, u0
 
 
 def _segments(duration, hold):
@@ -319,8 +411,8 @@ def _segments(duration, hold):
     if hold is None:
         return [(0.0, duration, False)]
     start, length = hold
-    start = _check_range("hold_start", start, 0.0, duration, "s", lo_open=True, hi_open=True)
-    length = _check_range("hold_duration", length, 0.0, None, "s", lo_open=True)
+    start = check_range("hold_start", start, 0.0, duration, "s", lo_open=True, hi_open=True)
+    length = check_range("hold_duration", length, 0.0, None, "s", lo_open=True)
     end = min(start + length, duration)
     segs = [(0.0, start, False), (start, end, True)]
     if end < duration:
@@ -385,9 +477,7 @@ def step_metrics(run):
 
     Returns
     -------
-    dict
-        rise_time_s, settling_time_s (None if not settled), overshoot_pct,
-        steady_state_error_deg (mean over the last 5 %), iae_deg_s.
+    StepMetrics
     """
     t, th, ref = run.t, run.theta, run.theta_ref
     target, start = ref[-1], run.theta0
@@ -395,22 +485,21 @@ def step_metrics(run):
     err_deg = np.rad2deg(ref - th)
     iae = float(np.trapezoid(np.abs(err_deg), t))
     tail = max(1, t.size // 20)
-    out = {"steady_state_error_deg": float(np.mean(err_deg[-tail:])), "iae_deg_s": iae}
+    sse = float(np.mean(err_deg[-tail:]))
     if abs(span) < 1e-12:
-        return {**out, "rise_time_s": None, "settling_time_s": None, "overshoot_pct": 0.0}
+        return StepMetrics(None, None, 0.0, sse, iae)
     frac = (th - start) / span
     t10 = _first_crossing(t, frac, 0.1)
     t90 = _first_crossing(t, frac, 0.9)
-    out["rise_time_s"] = None if t10 is None or t90 is None else float(t90 - t10)
-    out["overshoot_pct"] = float(max(0.0, (frac.max() - 1.0) * 100))
     outside = np.flatnonzero(np.abs(frac - 1.0) > 0.02)
     if outside.size == 0:
-        out["settling_time_s"] = 0.0
+        settling = 0.0
     elif outside[-1] == t.size - 1:
-        out["settling_time_s"] = None
+        settling = None
     else:
-        out["settling_time_s"] = float(t[outside[-1] + 1])
-    return out
+        settling = float(t[outside[-1] + 1])
+    return StepMetrics(None if t10 is None or t90 is None else float(t90 - t10), settling,
+                       float(max(0.0, (frac.max() - 1.0) * 100)), sse, iae)
 
 
 def _first_crossing(t, y, level):
@@ -433,33 +522,31 @@ def tracking_metrics(run):
 
     Returns
     -------
-    dict
-        max_error_deg, rms_error_deg (t >= one period), iae_deg_s and, for a hold run,
-        return_time_s: from the release until |error| < 2 deg again after its largest
-        excursion (None if never).
+    TrackingMetrics
+        Errors after the first period; for a hold run, the return time from the release
+        until |error| < 2 deg again after its largest excursion.
     """
     t = run.t
     err = np.rad2deg(run.theta_ref - run.theta)
     steady = t >= min(run.reference.period, t[-1] / 2)
-    out = {"max_error_deg": float(np.max(np.abs(err[steady]))),
-           "rms_error_deg": float(np.sqrt(np.mean(err[steady] ** 2))),
-           "iae_deg_s": float(np.trapezoid(np.abs(err), t))}
-    if run.hold is not None:
-        release = run.hold[0] + run.hold[1]
-        post = np.flatnonzero(t >= release)
-        if post.size:
-            peak = post[np.argmax(np.abs(err[post]))]
-            back = np.flatnonzero((t > t[peak]) & (np.abs(err) < 2.0))
-            out["return_time_s"] = None if back.size == 0 else float(t[back[0]] - release)
-        else:
-            out["return_time_s"] = None
-        out["max_error_after_release_deg"] = float(np.max(np.abs(err[t >= release]))) \
-            if np.any(t >= release) else 0.0
-    return out
+    out = TrackingMetrics(float(np.max(np.abs(err[steady]))),
+                          float(np.sqrt(np.mean(err[steady] ** 2))),
+                          float(np.trapezoid(np.abs(err), t)))
+    if run.hold is None:
+        return out
+    release = run.hold[0] + run.hold[1]
+    post = np.flatnonzero(t >= release)
+    back_time = None
+    if post.size:
+        peak = post[np.argmax(np.abs(err[post]))]
+        back = np.flatnonzero((t > t[peak]) & (np.abs(err) < 2.0))
+        back_time = None if back.size == 0 else float(t[back[0]] - release)
+    after = float(np.max(np.abs(err[post]))) if post.size else 0.0
+    return dataclasses.replace(out, return_time_s=back_time, max_error_after_release_deg=after)
 
 
 @dataclass(frozen=True)
-class ScenarioResult:
+class ScenarioResult(Result):
     """The runs of one scenario.
 
     Attributes
@@ -472,12 +559,34 @@ class ScenarioResult:
         One per target, payload or sine.
     notes : list of str
         What was assumed (initial state, duration chosen, runs that left the range).
+    actuator : dict
+        ``ActuatorParams.identity()`` of the actuator simulated.
     """
 
     scenario: str
     k_i: float
     runs: list
     notes: list
+    actuator: dict = dataclasses.field(default_factory=dict)
+
+    def to_dict(self, *, series=True):
+        """The scenario, gain, notes and every run (with or without its time series).
+
+        Parameters
+        ----------
+        series : bool
+            Include each run's time series.
+
+        Returns
+        -------
+        dict
+        """
+        return {"actuator": self.actuator, "scenario": self.scenario, "k_i": self.k_i,
+                "settings": self.runs[0].settings.to_dict() if self.runs else None,
+                "notes": list(self.notes),
+                "runs": [r.to_dict(series=series) for r in self.runs],
+                "units": {"t": "s", "theta_deg": "deg", "theta_ref_deg": "deg", "u": "-",
+                          "k_i": "1/(rad s)", "payload_mass": "kg"}}
 
 
 def default_duration(model, params, k_i, theta_ref, payload_mass=0.0):
@@ -554,57 +663,67 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60
     -------
     ScenarioResult
     """
-    if scenario not in SCENARIOS:
-        raise PhysicalRangeError(f"scenario={scenario!r} is not one of {', '.join(SCENARIOS)}")
-    _check_range("period", period, 0.0, None, "s", lo_open=True)
-    notes = []
-    plans = []  # (label, reference, theta0, payload, hold)
-    rad = math.radians
+    check_choice("scenario", scenario, SCENARIOS)
+    check_range("period", period, 0.0, None, "s", lo_open=True)
+    for lo, hi in sines_deg:
+        check_interval("sine (low, high)", lo, hi, "deg")
     if scenario in ("step", "steps", "payload"):
-        th0 = rad(5.0 if theta0_deg is None else theta0_deg)
-        if scenario == "step":
-            plans = [(f"step to {target_deg:g} deg", Reference("step", target=rad(target_deg)),
-                      th0, 0.0, None)]
-        elif scenario == "steps":
-            plans = [(f"step to {v:g} deg", Reference("step", target=rad(v)), th0, 0.0, None)
-                     for v in targets_deg]
-        else:
-            plans = [(f"payload {m:g} kg", Reference("step", target=rad(payload_target_deg)),
-                      th0, float(m), None) for m in payloads]
-        notes.append(f"each run starts at rest at theta0 = {math.degrees(th0):g} deg with "
-                     f"u(0) = u_eq(theta0)")
+        plans, notes = _step_plans(scenario, theta0_deg, target_deg, targets_deg, payloads,
+                                   payload_target_deg)
     else:
-        pairs = sines_deg if scenario == "sine" else sines_deg[:1]
-        for lo, hi in pairs:
-            th0 = rad(lo if theta0_deg is None else theta0_deg)
-            hold = None
-            if scenario == "hold":
-                hold = (period if hold_start is None else hold_start, hold_duration)
-            label = f"sine {lo:g}-{hi:g} deg" + (" with hold" if hold else "")
-            plans.append((label, Reference("sine", low=rad(lo), high=rad(hi), period=period),
-                          th0, 0.0, hold))
-        notes.append("each run starts at rest on the reference's low end, u(0) = u_eq")
-        if scenario == "hold":
-            h = plans[0][4]
-            notes.append(f"the link is held still from t = {h[0]:g} s for {h[1]:g} s, "
-                         f"then released")
-    runs = []
+        plans, notes = _sine_plans(scenario, theta0_deg, sines_deg, period, hold_start,
+                                   hold_duration)
     if duration is None:  # one duration for all runs, the longest any of them needs
         dur = max(default_duration(model, params, k_i, ref.target, mass) if ref.kind == "step"
                   else 3 * period for _, ref, _, mass, _ in plans)
     else:
         dur = duration
     rate = min(1000.0, 20000.0 / dur) if output_rate is None else output_rate
-    for label, ref, th0, mass, hold in plans:
-        runs.append(simulate_closed_loop(model, params, k_i, ref, duration=dur, output_rate=rate,
-                                         theta0=th0, payload_mass=mass, hold=hold,
-                                         settings=settings, label=label))
+    runs = [simulate_closed_loop(model, params, k_i, ref, duration=dur, output_rate=rate,
+                                 theta0=th0, payload_mass=mass, hold=hold, settings=settings,
+                                 label=label)
+            for label, ref, th0, mass, hold in plans]
     if duration is None and runs:
         notes.append(f"duration {runs[0].t[-1]:.4g} s"
                      + (" (ten linear time constants at the target, within 5..3600 s)"
                         if scenario in ("step", "steps", "payload") else " (three periods)"))
     for run in runs:
-        if run.metrics.get("left_range_at_s") is not None:
+        if run.metrics.left_range_at_s is not None:
             notes.append(f"{run.label}: the angle left the reachable range at t = "
-                         f"{run.metrics['left_range_at_s']:.3g} s; the model is not valid beyond")
-    return ScenarioResult(scenario, float(k_i), runs, notes)
+                         f"{run.metrics.left_range_at_s:.3g} s; the model is not valid beyond")
+    return ScenarioResult(scenario, float(k_i), runs, notes, params.identity())
+
+
+def _step_plans(scenario, theta0_deg, target_deg, targets_deg, payloads, payload_target_deg):
+    """[(label, reference, theta0, payload, hold)] and notes of a step scenario."""
+    rad = math.radians
+    th0 = rad(5.0 if theta0_deg is None else theta0_deg)
+    if scenario == "step":
+        plans = [(f"step to {target_deg:g} deg", Reference("step", target=rad(target_deg)),
+                  th0, 0.0, None)]
+    elif scenario == "steps":
+        plans = [(f"step to {v:g} deg", Reference("step", target=rad(v)), th0, 0.0, None)
+                 for v in targets_deg]
+    else:
+        plans = [(f"payload {m:g} kg", Reference("step", target=rad(payload_target_deg)),
+                  th0, float(m), None) for m in payloads]
+    return plans, [f"each run starts at rest at theta0 = {math.degrees(th0):g} deg with "
+                   f"u(0) = u_eq(theta0)"]
+
+
+def _sine_plans(scenario, theta0_deg, sines_deg, period, hold_start, hold_duration):
+    """[(label, reference, theta0, payload, hold)] and notes of a tracking scenario."""
+    rad = math.radians
+    plans = []
+    for lo, hi in (sines_deg if scenario == "sine" else sines_deg[:1]):
+        hold = None
+        if scenario == "hold":
+            hold = (period if hold_start is None else hold_start, hold_duration)
+        label = f"sine {lo:g}-{hi:g} deg" + (" with hold" if hold else "")
+        plans.append((label, Reference("sine", low=rad(lo), high=rad(hi), period=period),
+                      rad(lo if theta0_deg is None else theta0_deg), 0.0, hold))
+    notes = ["each run starts at rest on the reference's low end, u(0) = u_eq"]
+    if scenario == "hold":
+        h = plans[0][4]
+        notes.append(f"the link is held still from t = {h[0]:g} s for {h[1]:g} s, then released")
+    return plans, notes

@@ -5,10 +5,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic import PhysicalRangeError
-from ..symbolic.errors import _check_range
+from ..symbolic.errors import check_range
+from ..symbolic.model import check_points
+from ..symbolic.params import check_requirements
+from ..symbolic.results import Result, jsonable
 
-from .margins import MAX_POINTS, point_columns
+from .margins import point_columns
 
 __all__ = ["MapAxis", "StabilityMap", "theta_k_map", "theta_inertia_map", "theta_payload_map",
            "MAP_KINDS"]
@@ -42,7 +44,7 @@ class MapAxis:
 
 
 @dataclass(frozen=True)
-class StabilityMap:
+class StabilityMap(Result):
     """Fields on a θ × y grid.
 
     Attributes
@@ -94,7 +96,7 @@ class StabilityMap:
         """Grid sizes and the range of every field and line, for ``--json`` output."""
         def span(a):
             a = np.asarray(a, dtype=float)
-            return {"min": float(np.min(a)), "max": float(np.max(a))}
+            return {"min": jsonable(float(np.min(a))), "max": jsonable(float(np.max(a)))}
         return {
             "kind": self.kind,
             "grid": {self.x.name: int(self.x.values.size), self.y.name: int(self.y.values.size)},
@@ -102,7 +104,7 @@ class StabilityMap:
                      for a in (self.x, self.y)},
             "fields": {k: {**span(v), "unit": self.units[k]} for k, v in self.fields.items()},
             "lines": {k: {**span(v), "unit": self.units[k]} for k, v in self.lines.items()},
-            "settings": self.settings,
+            "settings": jsonable(self.settings),
         }
 
     def to_dict(self):
@@ -111,20 +113,18 @@ class StabilityMap:
             "kind": self.kind,
             "axes": {a.name: {"values": a.values.tolist(), "unit": a.unit, "log": a.log}
                      for a in (self.x, self.y)},
-            "fields": {k: {"values": np.asarray(v, dtype=float).tolist(), "unit": self.units[k]}
+            "fields": {k: {"values": jsonable(np.asarray(v, dtype=float)), "unit": self.units[k]}
                        for k, v in self.fields.items()},
-            "lines": {k: {"values": np.asarray(v).tolist(), "unit": self.units[k]}
+            "lines": {k: {"values": jsonable(np.asarray(v, dtype=float)), "unit": self.units[k]}
                       for k, v in self.lines.items()},
-            "settings": self.settings,
+            "settings": jsonable(self.settings),
         }
 
 
 def _grid(theta, y):
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     y = np.atleast_1d(np.asarray(y, dtype=float))
-    if theta.size * y.size > MAX_POINTS:
-        raise PhysicalRangeError(f"a {theta.size} × {y.size} grid has {theta.size * y.size:.3g} "
-                                 f"points, more than the limit of {MAX_POINTS:.0e}")
+    check_points(theta.size * y.size, f"a {theta.size} × {y.size} grid")
     T, Y = np.meshgrid(theta, y, indexing="ij")
     return theta, y, T.ravel(), Y.ravel()
 
@@ -159,7 +159,7 @@ def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k
         Fields ``stable`` (1/0), ``gain_margin``, ``phase_margin_deg``, ``damping_min``,
         ``decay_rate``; lines ``k_lim_gravity`` (as configured) and ``k_lim`` (no gravity).
     """
-    _check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
+    check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
     theta, k_i, T, K = _grid(theta, k_i)
     vary = point_columns(params, T.size, inertia=inertia, payload_mass=payload_mass)
     names = ["stable", "gain_margin", "phase_margin_deg", "damping_min", "decay_rate"]
@@ -170,7 +170,7 @@ def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k
     lines = model.evaluate(["k_lim_gravity", "k_lim"], theta, params, vary=lv)
     units = {"stable": "-", "gain_margin": "-", "phase_margin_deg": "deg", "damping_min": "-",
              "decay_rate": "1/s", "k_lim_gravity": "1/(rad s)", "k_lim": "1/(rad s)"}
-    settings = {"actuator": params.name, "gravity": params.dynamics.gravity,
+    settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "inertia": params.dynamics.inertia if inertia is None else float(inertia),
                 "payload_mass": 0.0 if payload_mass is None else float(payload_mass),
                 "k_i": None if k_mark is None else float(k_mark)}
@@ -205,8 +205,7 @@ _GAIN_UNITS = {"k_lim_gravity": "1/(rad s)", "k_lim": "1/(rad s)", "k_max": "1/(
 
 
 def _requirements(gain_margin, phase_margin_deg):
-    _check_range("gain_margin", gain_margin, 1.0, None, "", hint="a ratio; 2 is 6 dB")
-    _check_range("phase_margin_deg", phase_margin_deg, 0.0, 90.0, "deg", hi_open=True)
+    check_requirements(gain_margin, phase_margin_deg, 0.0, 0.0)
     return float(gain_margin), float(phase_margin_deg), 0.0, 0.0
 
 
@@ -240,7 +239,7 @@ def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_m
     vary = point_columns(params, T.size, inertia=Y)
     fields = _gain_fields(model, params, T, vary, req, (theta.size, inertia.size))
     y = MapAxis("inertia", inertia, "kg m^2", "inertia I [kg m²]", log=_is_log(inertia))
-    settings = {"actuator": params.name, "gravity": params.dynamics.gravity,
+    settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "gain_margin": req[0], "phase_margin_deg": req[1]}
     lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}
     return StabilityMap("theta-inertia", _theta_axis(theta), y, fields, _GAIN_UNITS, lines,
@@ -279,7 +278,7 @@ def theta_payload_map(model, params, theta, payload_mass, *, gain_margin=2.0,
     vary = point_columns(params, T.size, payload_mass=Y)
     fields = _gain_fields(model, params, T, vary, req, (theta.size, payload_mass.size))
     y = MapAxis("payload_mass", payload_mass, "kg", "tip payload m [kg]")
-    settings = {"actuator": params.name, "gravity": params.dynamics.gravity,
+    settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "payload_distance": params.payload.distance, "gain_margin": req[0],
                 "phase_margin_deg": req[1]}
     lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}

@@ -88,7 +88,7 @@ BAD = [
                  r"--theta-deg=150 deg is outside the reachable range \(0, 144\.341\] deg",
                  id="theta-outside"),
     pytest.param(["model", "--theta-deg", "20,,x"], r"not a comma-separated list", id="bad-list"),
-    pytest.param(["model", "--u", "2"], r"--u=2 is outside the activation range", id="bad-u"),
+    pytest.param(["model", "--u", "2"], r"u=2 is outside the activation range", id="bad-u"),
     pytest.param(["range", "--u", "0.5,1.5"], r"u\[1\]=1\.5 is outside", id="range-u"),
     pytest.param(["dimension", "--l0a", "1.5"], r"l0a=1\.5 exceeds 1 \+ b/a", id="dimension"),
     pytest.param(["model", "--config", "/nonexistent/x.toml"], r"cannot read the file",
@@ -182,7 +182,7 @@ BAD_ANALYSIS = [
     pytest.param(["margins", "--k-i", "0"], r"--k-i=0 1/\(rad s\) must be positive", id="k-zero"),
     pytest.param(["margins", "--k-i", "-1"], r"must be positive", id="k-negative"),
     pytest.param(["margins", "--k-i", "1", "--theta-deg", "150"], r"reachable range", id="theta"),
-    pytest.param(["margins", "--k-i", "1", "--inertia", "0.01"], r"--inertia=0\.01 kg m\^2 is below",
+    pytest.param(["margins", "--k-i", "1", "--inertia", "0.01"], r"inertia=0\.01 kg m\^2 is below",
                  id="inertia"),
     pytest.param(["map", "--kind", "theta-q"], r"invalid choice: 'theta-q'", id="kind"),
     pytest.param(["map", "--kind", "theta-k", "--theta-range-deg", "90", "30"],
@@ -194,7 +194,7 @@ BAD_ANALYSIS = [
     pytest.param(["map", "--kind", "theta-k", "--n-theta", "5000", "--n-y", "5000"],
                  r"more than the limit of 1e7", id="too-large"),
     pytest.param(["map", "--kind", "theta-inertia", "--inertia-max", "0.02"],
-                 r"must exceed the link's own inertia", id="inertia-max"),
+                 r"below the link's own inertia", id="inertia-max"),
     pytest.param(["rootlocus", "--k-i", "nan"], r"must be positive", id="k-nan"),
 ]
 
@@ -246,7 +246,7 @@ def test_tune_json_contract(capsys):
                 "binding", "margins_at_worst", "verified", "settling_time_s_worst", "k_i_bar"):
         assert key in data, key
     assert set(data["margins_at_worst"]) == {"gain_margin", "phase_margin_deg", "delay_margin_s",
-                                             "damping_min", "decay_rate"}
+                                             "damping_min", "decay_rate", "units"}
     assert {"grid_points", "min_gain_margin", "min_phase_margin_deg", "min_damping",
             "min_decay_rate", "all_met"} <= set(data["verified"])
     assert data["k_i_bar"] == pytest.approx(4 * data["k_i"])

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 
-from kitune.symbolic import InfeasibleError, PhysicalRangeError, apply_overrides, preset
+from kitune.symbolic import InfeasibleError, OptionError, PhysicalRangeError, apply_overrides, \
+    preset
 from tests.strategies import actuators
 from kitune.tuning.margins import margin_sweep
 from kitune.tuning.optimise import choose_integral_gain, tuning_domain
@@ -96,9 +97,9 @@ def test_verification_is_dense_and_met(model, params):
     domain = tuning_domain(params)
     res = choose_integral_gain(model, params, domain, Requirements(2.0, 30.0))
     v = res.verified
-    assert v["grid_points"] >= 2000 and v["all_met"] and v["at_worst"]["all_met"]
-    assert v["min_phase_margin_deg"] == pytest.approx(30.0, abs=1e-6)  # tight somewhere
-    assert res.settling_time_s_worst == pytest.approx(4 / res.margins_at_worst["decay_rate"])
+    assert v.grid_points >= 2000 and v.all_met and v.at_worst.all_met
+    assert v.min_phase_margin_deg == pytest.approx(30.0, abs=1e-6)  # tight somewhere
+    assert res.settling_time_s_worst == pytest.approx(4 / res.margins_at_worst.decay_rate)
 
 
 def _k(model, params, **kw):
@@ -136,7 +137,7 @@ def test_max_decay_beats_max_gain_on_worst_decay(model, overrides):
     def worst(k):
         return margin_sweep(model, params, T.ravel(), k, inertia=Y.ravel()).decay_rate.min()
     assert worst(decay.k_i) >= worst(gain.k_i) * (1 - 1e-6)
-    assert decay.verified["all_met"]
+    assert decay.verified.all_met
     assert decay.k_range[0] <= decay.k_i <= decay.k_range[1]
 
 
@@ -187,7 +188,7 @@ def test_random_actuators_verify_or_explain_truthfully(model, params):
         assert points, str(err)
         assert _no_gain_works_at(model, params, domain, req, points), str(err)
         return
-    assert res.verified["all_met"], res
+    assert res.verified.all_met, res
 
 
 def test_infeasible_gravity_message(model):
@@ -201,7 +202,7 @@ def test_infeasible_gravity_message(model):
     (dict(theta_range_deg=(100, 20)), r"empty or inverted"),
     (dict(theta_range_deg=(20, 170)), r"outside the reachable range"),
     (dict(inertia_max=0.01), r"below the link's own inertia"),
-    (dict(payload_max=-1.0), r"payload_max=-1 kg must be >= 0"),
+    (dict(payload_max=-1.0), r"payload_max=-1 kg is outside"),
 ])
 def test_bad_domains(params, kwargs, match):
     with pytest.raises(PhysicalRangeError, match=match):
@@ -220,5 +221,5 @@ def test_bad_requirements(kwargs, match):
 
 
 def test_unknown_objective(model, params):
-    with pytest.raises(PhysicalRangeError, match=r"objective='fast' is not one of"):
+    with pytest.raises(OptionError, match=r"objective='fast' is not one of"):
         choose_integral_gain(model, params, tuning_domain(params), objective="fast")

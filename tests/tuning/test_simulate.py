@@ -112,8 +112,8 @@ def test_antiwindup_reduces_the_overshoot_after_a_hold(model):
     with_aw = run_scenario(model, params, "hold", 0.5, **kw).runs[0]
     without = run_scenario(model, params, "hold", 0.5, settings=SimulationSettings(
         antiwindup=False), **kw).runs[0]
-    assert (with_aw.metrics["max_error_after_release_deg"]
-            < without.metrics["max_error_after_release_deg"])
+    assert (with_aw.metrics.max_error_after_release_deg
+            < without.metrics.max_error_after_release_deg)
 
 
 def test_dry_friction_leaves_a_bounded_steady_error(model):
@@ -157,11 +157,11 @@ def test_step_metrics_on_a_known_response(model):
                                duration=20, output_rate=1000, theta0=math.radians(60))
     frac = (run.theta - run.theta0) / (math.radians(90) - run.theta0)
     m = run.metrics
-    assert m["overshoot_pct"] == pytest.approx(max(0.0, (frac.max() - 1) * 100))
+    assert m.overshoot_pct == pytest.approx(max(0.0, (frac.max() - 1) * 100))
     i10 = np.argmax(frac >= 0.1)
     i90 = np.argmax(frac >= 0.9)
-    assert m["rise_time_s"] == pytest.approx(run.t[i90] - run.t[i10], abs=2e-3)
-    after = run.t >= m["settling_time_s"]
+    assert m.rise_time_s == pytest.approx(run.t[i90] - run.t[i10], abs=2e-3)
+    after = run.t >= m.settling_time_s
     assert np.all(np.abs(frac[after] - 1) <= 0.02)
 
 

@@ -78,5 +78,5 @@ def test_long_format_rows(model, params):
 
 
 def test_grid_limit(model, params):
-    with pytest.raises(PhysicalRangeError, match=r"more than the limit of 1e\+07"):
+    with pytest.raises(PhysicalRangeError, match=r"more than the limit of 1e7"):
         theta_k_map(model, params, np.linspace(0.1, 2, 4000), np.geomspace(1, 10, 4000))

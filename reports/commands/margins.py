@@ -1,0 +1,88 @@
+"""``kitune margins``: gain, phase and delay margins, poles and damping across angles."""
+
+import math
+
+from ...symbolic.model import build_actuator_model
+from ...symbolic.statics import check_theta
+from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
+from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
+from ..tables import format_number, format_table
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+NAME = "margins"
+HELP = "gain, phase and delay margins, poles and damping across angles"
+_CSV = ("theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s", "crossover_rad_s",
+        "damping_min", "decay_rate", "stable", "unstable_for_all")
+
+
+def add_arguments(sub):
+    """``--k-i``, ``--theta-deg``, the load, ``--method``, ``--disk`` and ``--out``.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    from ...tuning.margins import METHODS
+    sub.add_argument("--k-i", type=float, required=True, metavar="K",
+                     help="integral gain [1/(rad s)]")
+    sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
+                     metavar="LIST", help="joint angles [deg] (default 20,40,...,140)")
+    add_load(sub)
+    sub.add_argument("--method", choices=METHODS, default=METHODS[0],
+                     help="python-control's stability_margins (default) or the vectorised "
+                     "closed form")
+    sub.add_argument("--disk", action="store_true",
+                     help="also the disk margin (python-control, slower)")
+    add_out(sub)
+
+
+def run(args, params):
+    """The margin sweep at the given angles, printed, and written to ``--out``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    data : dict
+    text : str
+    """
+    from ...tuning.margins import margin_sweep
+    k_i = check_k_i(args.k_i)
+    out = out_path(args)
+    theta = check_theta("--theta-deg", args.theta_deg, params)
+    sweep = margin_sweep(build_actuator_model(), params, theta, k_i, method=args.method,
+                         disk=args.disk, **load_columns(args))
+    data = sweep.to_dict()
+    if out is not None:
+        _write(out, sweep, data)
+        data["file"] = str(out)
+    rows = [[p["theta_deg"], p["gain_margin"], 20 * math.log10(p["gain_margin"])
+             if p["gain_margin"] > 0 else None, p["phase_margin_deg"], p["delay_margin_s"],
+             p["crossover_rad_s"], p["damping_min"], p["decay_rate"],
+             "no k_I > 0" if p["unstable_for_all"] else ("yes" if p["stable"] else "NO")]
+            for p in sweep.rows()]
+    text = (f"{params.name}: loop margins at k_I = {format_number(k_i)} 1/(rad s) "
+            f"({sweep.method})\n"
+            + format_table(["theta [deg]", "GM [-]", "GM [dB]", "PM [deg]", "delay margin [s]",
+                            "crossover [rad/s]", "damping min [-]", "decay [1/s]", "stable"],
+                           rows))
+    if out is not None:
+        text += f"\nwrote {out}"
+    return data, text
+
+
+def _write(out, sweep, data):
+    if out.suffix.lower() in FIGURE_SUFFIXES:
+        from ..figures import plot_margin_sweep
+        write_figure(plot_margin_sweep(sweep)[0].figure, out)
+    elif out.suffix.lower() == ".json":
+        write_json(out, data)
+    else:
+        write_table(out, list(_CSV), [[float(p[k]) for k in _CSV] for p in sweep.rows()])

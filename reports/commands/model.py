@@ -1,0 +1,52 @@
+"""``kitune model``: torque, stiffness and the Routh bound at given angles."""
+
+from ...symbolic.model import POINT_QUANTITIES
+from ...symbolic.statics import check_theta, point_values
+from ..options import float_list
+from ..tables import format_number, format_table
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+NAME = "model"
+HELP = "static torque, stiffness and stability bound at given angles"
+
+
+def add_arguments(sub):
+    """``--theta-deg LIST`` and ``--u``.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
+                     metavar="LIST", help="joint angles [deg], comma-separated "
+                     "(default 20,40,...,140)")
+    sub.add_argument("--u", type=float, default=1.0,
+                     help="biceps activation for torque and forces [-] (default 1)")
+
+
+def run(args, params):
+    """Every quantity of ``MODEL_TABLE`` at each angle.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    data : dict
+    text : str
+    """
+    values = point_values(params, check_theta("--theta-deg", args.theta_deg, params), u=args.u)
+    data = values.to_dict()
+    headers = ["quantity", "unit"] + [f"{format_number(p['theta_deg'])} deg"
+                                      for p in data["points"]]
+    rows = [[key, POINT_QUANTITIES[key]] + [p[key] for p in data["points"]]
+            for key in values.values]
+    text = (f"{params.name}: model at u = {format_number(values.u)} (torque and muscle forces); "
+            f"k_lim without gravity, k_lim_gravity with it\n" + format_table(headers, rows))
+    return data, text

@@ -1,0 +1,63 @@
+"""``kitune report``: one PDF from the geometry to the tuned, simulated loop."""
+
+import sys
+import time
+
+from ...symbolic.model import build_actuator_model
+from ..export import check_output_path
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+NAME = "report"
+HELP = "one PDF from the geometry to the tuned, simulated loop"
+
+
+def add_arguments(sub):
+    """``-o FILE.pdf``, ``--no-simulation`` and ``--quiet``.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    sub.add_argument("-o", "--output", default="report.pdf", metavar="FILE.pdf",
+                     help="where to write the PDF (default report.pdf)")
+    sub.add_argument("--no-simulation", action="store_true",
+                     help="leave out the simulated responses")
+    sub.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+
+
+def run(args, params):
+    """Compute the study, draw its pages, write the PDF; the study's summary as data.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    data : dict
+    text : str
+    """
+    from ...tuning.optimise import tuning_domain
+    from ...tuning.study import compute_study
+    from ..cli import version
+    from ..pdf import build_report, write_report
+    out = check_output_path(args.output, (".pdf",), option="-o")
+    tuning_domain(params)  # refuse a bad [tuning] section before any work
+    start = time.perf_counter()
+
+    def progress(text):
+        if not args.quiet:
+            sys.stderr.write(f"[{time.perf_counter() - start:5.1f} s] {text}\n")
+    study = compute_study(build_actuator_model(), params, simulate=not args.no_simulation,
+                          progress=progress)
+    pages = build_report(study, version=version(), progress=progress)
+    progress(f"writing {len(pages)} pages")
+    write_report(out, pages, title=f"kitune report: {params.name}",
+                 subject="Static model, stability, robust integral gain and simulated responses "
+                 "of an antagonistic artificial-muscle joint", version=version())
+    return {"file": str(out), "pages": len(pages), **study.to_dict()}, str(out)

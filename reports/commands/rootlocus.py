@@ -1,0 +1,75 @@
+"""``kitune rootlocus``: root loci in k_I across angles, and where they cross the axis."""
+
+from ...symbolic.model import build_actuator_model
+from ...symbolic.statics import check_theta
+from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
+from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
+from ..tables import format_table
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+NAME = "rootlocus"
+HELP = "root loci in k_I across angles"
+
+
+def add_arguments(sub):
+    """``--k-i`` (to mark), ``--theta-deg``, the load and ``--out``.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    sub.add_argument("--k-i", type=float, metavar="K",
+                     help="integral gain [1/(rad s)] to mark on the loci")
+    sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
+                     metavar="LIST", help="joint angles [deg] (default 20,40,...,140)")
+    add_load(sub)
+    add_out(sub)
+
+
+def run(args, params):
+    """The loci at each angle, their axis crossing, and the file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    data : dict
+    text : str
+    """
+    from ...tuning.rlocus import root_locus_sweep
+    k_i = None if args.k_i is None else check_k_i(args.k_i)
+    out = out_path(args)
+    theta = check_theta("--theta-deg", args.theta_deg, params)
+    sweep = root_locus_sweep(build_actuator_model(), params, theta, k_i=k_i,
+                             **load_columns(args))
+    data = sweep.to_dict()
+    if out is not None:
+        _write(out, sweep)
+        data["file"] = str(out)
+    rows = [[i["theta_deg"], i["k_lim"], i["k_cross"] if i["k_cross"] is not None else "-",
+             "no k_I > 0 is stable" if i["unstable_for_all"] else ""] for i in data["angles"]]
+    text = (f"{params.name}: root loci in k_I; the loci cross the imaginary axis at k_cross\n"
+            + format_table(["theta [deg]", "k_lim [1/(rad s)]", "k_cross [1/(rad s)]", "note"],
+                           rows, align=[">", ">", ">", "<"]))
+    if out is not None:
+        text += f"\nwrote {out}"
+    return data, text
+
+
+def _write(out, sweep):
+    suffix = out.suffix.lower()
+    if suffix in FIGURE_SUFFIXES:
+        from ..figures import plot_root_loci
+        write_figure(plot_root_loci(sweep).figure, out)
+    elif suffix == ".json":
+        write_json(out, sweep.to_dict(loci=True))
+    else:
+        write_table(out, ["theta_deg [deg]", "k_i [1/(rad s)]", "branch [-]", "re [1/s]",
+                          "im [rad/s]"], sweep.locus_rows())

@@ -1,0 +1,157 @@
+"""``kitune simulate``: nonlinear closed-loop runs of the paper's experiments."""
+
+import numpy as np
+
+from ...symbolic import InfeasibleError, OptionError
+from ...symbolic.errors import format_value
+from ...symbolic.model import build_actuator_model
+from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
+from ..options import add_out, check_k_i, float_list, out_path
+from ..tables import format_table
+
+__all__ = ["NAME", "HELP", "add_arguments", "run"]
+
+NAME = "simulate"
+HELP = "nonlinear closed-loop runs of the paper's experiments"
+
+
+def add_arguments(sub):
+    """The gain, the scenario and its settings, and ``--out``.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    from ...tuning.simulate import SCENARIOS
+    sub.add_argument("--k-i", type=float, metavar="K",
+                     help="integral gain [1/(rad s)] (default: what kitune tune gives)")
+    sub.add_argument("--scenario", choices=SCENARIOS, default="step")
+    sub.add_argument("--target-deg", type=float, help="step target [deg] (default 60; payload: 90)")
+    sub.add_argument("--theta0-deg", type=float,
+                     help="initial angle at rest [deg] (default 5, or the sine's low end)")
+    sub.add_argument("--duration", type=float,
+                     help="run length [s] (default ten time constants, or 3 periods)")
+    sub.add_argument("--output-rate", type=float,
+                     help="output samples per second [Hz] (default min(1000, 20000/duration))")
+    sub.add_argument("--sample-time", type=float, default=0.0,
+                     help="sampled controller period with zero-order hold [s] (0: continuous)")
+    sub.add_argument("--dry-friction", type=float, default=0.0,
+                     help="Coulomb friction torque [N m]")
+    sub.add_argument("--no-saturation", action="store_true", help="do not clamp u to [0, 1]")
+    sub.add_argument("--no-antiwindup", action="store_true",
+                     help="keep integrating while u is saturated")
+    sub.add_argument("--low-deg", type=float, help="sine low end [deg] (default 40)")
+    sub.add_argument("--high-deg", type=float, help="sine high end [deg] (default 80)")
+    sub.add_argument("--period", type=float, default=5.0, help="sine period [s] (default 5)")
+    sub.add_argument("--payloads", type=float_list, metavar="LIST",
+                     help="payload scenario tip loads [kg] (default 0,0.2,0.4,0.6,0.8)")
+    sub.add_argument("--hold-start", type=float,
+                     help="hold: start of the manual stop [s] (default one period)")
+    sub.add_argument("--hold-duration", type=float, default=2.0,
+                     help="hold: length of the manual stop [s] (default 2)")
+    add_out(sub)
+
+
+def run(args, params):
+    """The scenario's runs, their metrics, and the file.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    data : dict
+    text : str
+    """
+    from ...tuning.simulate import SimulationSettings, run_scenario
+    out = out_path(args)
+    model = build_actuator_model()
+    k_i, notes = _gain(args, model, params)
+    settings = SimulationSettings(saturation=not args.no_saturation,
+                                  antiwindup=not args.no_antiwindup,
+                                  dry_friction=args.dry_friction, sample_time=args.sample_time)
+    result = run_scenario(model, params, args.scenario, k_i, settings=settings,
+                          **_scenario_options(args))
+    notes += result.notes
+    notes.append("saturation " + ("on" if settings.saturation else "off") + ", anti-windup "
+                 + ("on" if settings.antiwindup and settings.saturation else "off")
+                 + f", dry friction {settings.dry_friction:g} N m, controller "
+                 + (f"sampled every {settings.sample_time:g} s" if settings.sample_time > 0
+                    else "continuous"))
+    if out is not None:
+        _write(out, result)
+    data = {**result.to_dict(), "notes": notes}
+    if out is not None:
+        data["file"] = str(out)
+    metrics = [r.metrics.to_dict() for r in result.runs]
+    keys = [k for k in metrics[0] if any(m[k] is not None for m in metrics)]
+    rows = [[r.label] + [m[k] for k in keys] for r, m in zip(result.runs, metrics)]
+    text = (f"{params.name}: {result.scenario} at k_I = {k_i:.6g} 1/(rad s)\n"
+            + format_table(["run"] + [_metric_header(k) for k in keys], rows,
+                           align=["<"] + [">"] * len(keys))
+            + "".join(f"\nnote: {n}" for n in notes)
+            + (f"\nwrote {out}" if out is not None else ""))
+    return data, text
+
+
+def _gain(args, model, params):
+    """``--k-i``, or the gain kitune tune gives, with a note saying so."""
+    if args.k_i is not None:
+        return check_k_i(args.k_i), []
+    from ...tuning.optimise import choose_integral_gain, tuning_domain
+    from ...tuning.settings import Requirements
+    try:
+        res = choose_integral_gain(model, params, tuning_domain(params),
+                                   Requirements.from_params(params), verify=False)
+    except InfeasibleError as err:
+        raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
+                              f"give --k-i to simulate anyway") from err
+    return res.k_i, [f"k_I = {res.k_i:.6g} 1/(rad s) from kitune tune (max-gain, defaults of "
+                     f"[tuning]); give --k-i to choose another"]
+
+
+def _scenario_options(args):
+    kwargs = dict(theta0_deg=args.theta0_deg, period=args.period,
+                  hold_duration=args.hold_duration, hold_start=args.hold_start,
+                  duration=args.duration, output_rate=args.output_rate)
+    if args.target_deg is not None:
+        kwargs["target_deg" if args.scenario == "step" else "payload_target_deg"] = args.target_deg
+    if args.payloads is not None:
+        kwargs["payloads"] = args.payloads
+    if args.low_deg is not None or args.high_deg is not None:
+        lo = 40.0 if args.low_deg is None else args.low_deg
+        hi = 80.0 if args.high_deg is None else args.high_deg
+        if not lo < hi:
+            raise OptionError(f"--low-deg {format_value(lo)} must be below --high-deg "
+                              f"{format_value(hi)}")
+        kwargs["sines_deg"] = ((lo, hi),)
+    if args.duration is not None and not args.duration > 0:
+        raise OptionError(f"--duration={format_value(args.duration)} s must be positive")
+    return kwargs
+
+
+def _metric_header(key):
+    for suffix, unit in (("_deg_s", "deg s"), ("_deg", "deg"), ("_pct", "%"), ("_s", "s")):
+        if key.endswith(suffix):
+            return f"{key[:-len(suffix)]} [{unit}]"
+    return key
+
+
+def _write(out, result):
+    suffix = out.suffix.lower()
+    if suffix in FIGURE_SUFFIXES:
+        from ..figures import plot_simulation
+        write_figure(plot_simulation(result)[0].figure, out)
+    elif suffix == ".json":
+        write_json(out, result.to_dict())
+    else:
+        rows = np.vstack([np.column_stack([np.full(r.t.size, j), r.t, r.theta_deg,
+                                           r.theta_ref_deg, r.u])
+                          for j, r in enumerate(result.runs)])
+        write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]", "u [-]"],
+                    rows)

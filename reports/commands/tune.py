@@ -1,0 +1,107 @@
+"""``kitune tune``: the k_I safe over the joint range and the load range, with margins."""
+
+from ...symbolic.model import build_actuator_model
+from ..options import add_requirements, requirements_from
+from ..tables import format_table
+
+__all__ = ["NAME", "HELP", "add_arguments", "run", "tune_text"]
+
+NAME = "tune"
+HELP = "the k_I safe over the joint range and load range, with margins"
+
+
+def add_arguments(sub):
+    """The domain, the requirements and ``--objective``.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    from ...tuning.settings import OBJECTIVES
+    sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
+                     help="joint range [deg] (default tuning.theta_min_deg, "
+                     "tuning.theta_max_deg)")
+    sub.add_argument("--inertia-max", type=float, metavar="I",
+                     help="largest inertia [kg m^2] (default tuning.inertia_max)")
+    sub.add_argument("--payload-max", type=float, metavar="M",
+                     help="tune over tip payloads 0..M kg at payload.distance instead")
+    add_requirements(sub, extended=True)
+    sub.add_argument("--objective", choices=OBJECTIVES, default=OBJECTIVES[0],
+                     help="largest safe gain (default) or fastest worst-case decay")
+
+
+def run(args, params):
+    """The tuned gain, where it binds, and its verification.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    data : dict
+    text : str
+    """
+    from ...tuning.optimise import choose_integral_gain, tuning_domain
+    domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
+                           inertia_max=args.inertia_max, payload_max=args.payload_max)
+    res = choose_integral_gain(build_actuator_model(), params, domain,
+                               requirements_from(args, params), objective=args.objective)
+    return res.to_dict(), tune_text(res, params.name)
+
+
+def tune_text(res, name):
+    """The human-readable form of a TuningResult.
+
+    Parameters
+    ----------
+    res : TuningResult
+        The result.
+    name : str
+        The actuator's name.
+
+    Returns
+    -------
+    str
+    """
+    lines = [f"k_I = {res.k_i:.6g} 1/(rad s)"
+             + (f" = {res.k_i_bar:.6g} bar/(rad s)" if res.k_i_bar is not None else "")
+             + f"   ({res.objective}, {name})"]
+    req, dom = res.requirements, res.domain
+    load = (f"I in [{dom.y_lo:.4g}, {dom.y_hi:.4g}] kg m^2" if dom.kind == "inertia" else
+            f"tip payload in [0, {dom.y_hi:.4g}] kg")
+    d = dom.to_dict()
+    lines.append(f"safe for theta in [{d['theta_min_deg']:.4g}, {d['theta_max_deg']:.4g}] deg "
+                 f"and {load}; requirements GM >= {req.gain_margin:g} "
+                 f"({req.to_dict()['gain_margin_db']:.3g} dB), PM >= {req.phase_margin_deg:g} "
+                 f"deg, damping >= {req.damping_min:g}, decay >= {req.decay_rate_min:g} 1/s")
+    lines.append(f"admissible gains everywhere: [{res.k_range[0]:.4g}, {res.k_range[1]:.4g}] "
+                 f"1/(rad s); binding: {res.binding}")
+    m = res.margins_at_worst
+    rows = [["worst case", "theta", f"{res.worst_theta_deg:.4g}", "deg"],
+            ["", "inertia (total)", f"{res.worst_inertia:.4g}", "kg m^2"]]
+    if dom.kind == "payload":
+        rows.append(["", "payload", f"{res.worst_y:.4g}", "kg"])
+    rows += [["margins there", "gain margin", f"{m.gain_margin + 0.0:.4g}", "-"],
+             ["", "phase margin", f"{m.phase_margin_deg + 0.0:.4g}", "deg"],
+             ["", "delay margin", f"{m.delay_margin_s + 0.0:.4g}", "s"],
+             ["", "least damping", f"{m.damping_min + 0.0:.4g}", "-"],
+             ["", "decay rate", f"{m.decay_rate + 0.0:.4g}", "1/s"],
+             ["", "settling time 4/decay", f"{m.settling_time_s:.4g}", "s"]]
+    v = res.verified
+    if v is not None:
+        rows += [[f"verified ({v.grid_points} points)", "min gain margin",
+                  f"{v.min_gain_margin:.4g}", "-"],
+                 ["python-control", "min phase margin", f"{v.min_phase_margin_deg:.4g}", "deg"],
+                 ["", "min damping", f"{v.min_damping:.4g}", "-"],
+                 ["", "min decay rate", f"{v.min_decay_rate:.4g}", "1/s"],
+                 ["", "all requirements met", "yes" if v.all_met else "NO", ""]]
+    lines.append(format_table(["", "quantity", "value", "unit"], rows,
+                              align=["<", "<", ">", "<"]))
+    if not res.converged:
+        lines.append("note: a local refinement did not converge; the grid value was kept")
+    return "\n".join(lines)

@@ -1,0 +1,171 @@
+"""Command-line options that several commands share, and their checks."""
+
+import argparse
+import math
+
+from ..symbolic import OptionError
+from ..symbolic.errors import format_value
+
+from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
+
+__all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "check_k_i",
+           "load_columns", "out_path", "requirements_from"]
+
+
+def float_list(text):
+    """``"20,60,100"`` -> [20.0, 60.0, 100.0], for ``type=`` of an option.
+
+    Parameters
+    ----------
+    text : str
+        Comma-separated numbers [the option's unit].
+
+    Returns
+    -------
+    list of float
+    """
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not a comma-separated list of numbers, e.g. 20,60,100") from None
+
+
+def add_common(sub):
+    """``--preset``, ``--config``, ``--set`` and ``--json``, on every command.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    sub.add_argument("--preset", metavar="NAME",
+                     help="start from a named preset (default bonnaud2015-fig6; see 'kitune "
+                     "presets')")
+    sub.add_argument("--config", metavar="FILE", help="TOML parameter file (see 'kitune show')")
+    sub.add_argument("--set", dest="overrides", action="append", default=[],
+                     metavar="SECTION.KEY=VALUE",
+                     help="override one parameter, e.g. --set dynamics.viscous=0.5 (repeatable)")
+    sub.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+
+
+_REQUIREMENTS = [("--gain-margin", "G", "gain margin, ratio", "gain_margin"),
+                 ("--phase-margin-deg", "P", "phase margin [deg]", "phase_margin_deg"),
+                 ("--damping-min", "Z", "damping ratio [-]", "damping_min"),
+                 ("--decay-rate-min", "A", "decay rate [1/s]", "decay_rate_min")]
+
+
+def add_requirements(sub, extended):
+    """``--gain-margin`` and ``--phase-margin-deg``; with ``extended`` also damping and decay.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    extended : bool
+        Add ``--damping-min`` and ``--decay-rate-min``.
+    """
+    for flag, metavar, what, key in _REQUIREMENTS[:4 if extended else 2]:
+        sub.add_argument(flag, type=float, metavar=metavar,
+                         help=f"required {what} (default tuning.{key})")
+
+
+def requirements_from(args, params):
+    """The ``Requirements`` of ``params.tuning`` with the options given replaced.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options (those of ``add_requirements``, where present).
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    Requirements
+    """
+    from ..tuning.settings import Requirements
+    return Requirements.from_params(params, **{key: getattr(args, key, None)
+                                               for *_, key in _REQUIREMENTS})
+
+
+def add_load(sub, payload=True):
+    """``--inertia`` (and ``--payload``): one load for the whole command.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    payload : bool
+        Add ``--payload`` too.
+    """
+    sub.add_argument("--inertia", type=float, metavar="I",
+                     help="link inertia instead of dynamics.inertia [kg m^2]")
+    if payload:
+        sub.add_argument("--payload", type=float, metavar="M",
+                         help="tip payload at payload.distance [kg]")
+
+
+def load_columns(args):
+    """``inertia=`` and ``payload_mass=`` keywords from ``--inertia`` and ``--payload``.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+
+    Returns
+    -------
+    dict
+    """
+    return {"inertia": getattr(args, "inertia", None),
+            "payload_mass": getattr(args, "payload", None)}
+
+
+def add_out(sub):
+    """``--out FILE``: a figure or the data, by suffix.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    sub.add_argument("--out", metavar="FILE",
+                     help="write a figure (.png .pdf .svg) or the data (.csv .json)")
+
+
+def out_path(args):
+    """The checked ``--out`` path, or None when not given.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+
+    Returns
+    -------
+    pathlib.Path or None
+    """
+    if args.out is None:
+        return None
+    return check_output_path(args.out, FIGURE_SUFFIXES + DATA_SUFFIXES)
+
+
+def check_k_i(value, option="--k-i"):
+    """A gain from the command line: finite and positive.
+
+    Parameters
+    ----------
+    value : float
+        The gain [1/(rad s)].
+    option : str
+        The option's name, for the message.
+
+    Returns
+    -------
+    float
+    """
+    if value is None or not math.isfinite(value) or value <= 0:
+        raise OptionError(f"{option}={format_value(value)} 1/(rad s) must be positive "
+                          f"(the integral gain, for the normalised activation u)")
+    return value

@@ -1,0 +1,218 @@
+"""One study of an actuator: everything the report shows, computed once, before any drawing."""
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..symbolic import ActuatorError, InfeasibleError
+from ..symbolic.dimensioning import dimensioning_chart
+from ..symbolic.results import Result
+from ..symbolic.statics import reachable_range, stiffness_sweep, torque_family
+
+from .margins import margin_sweep
+from .optimise import choose_integral_gain, tuning_domain
+from .rlocus import root_locus_sweep
+from .settings import Requirements
+from .simulate import run_scenario
+from .stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+
+__all__ = ["Skipped", "Study", "compute_study"]
+
+
+@dataclass(frozen=True)
+class Skipped(Result):
+    """A part of a study that could not be computed, and why.
+
+    Attributes
+    ----------
+    reason : str
+        The error message, or why the part does not apply.
+    """
+
+    reason: str
+
+
+@dataclass(frozen=True)
+class Study(Result):
+    """The static model, stability, tuned gain and simulations of one actuator.
+
+    Each part is a result object, or ``Skipped`` with the reason it could not be computed.
+
+    Attributes
+    ----------
+    params : ActuatorParams
+        The actuator.
+    requirements : Requirements
+        What the gain must meet.
+    domain : TuningDomain
+        Where it must meet it.
+    reach : ReachableRange
+        The reachable range.
+    tuned : TuningResult or Skipped
+        The safe gain, verified.
+    routh : TuningResult or Skipped
+        The largest gain the Routh bound alone allows, for comparison.
+    torque : TorqueFamily
+        The paper's Fig. 4.
+    chart_deg : float
+        The range the dimensioning chart is drawn for [deg].
+    dimensioning : Dimensioning
+        The paper's Fig. 5.
+    stiffness : StiffnessSweep
+        The paper's Fig. 6.
+    theta_k, theta_inertia, theta_payload : StabilityMap or Skipped
+        The stability maps.
+    loci : RootLocusSweep
+        Root loci across the tuned range.
+    margins : MarginSweep or Skipped
+        Margins at the safe gain and the largest inertia.
+    steps, payloads, hold : ScenarioResult or Skipped
+        The paper's experiments, simulated at the safe gain.
+    """
+
+    params: object
+    requirements: Requirements
+    domain: object
+    reach: object
+    tuned: object
+    routh: object
+    torque: object
+    chart_deg: float
+    dimensioning: object
+    stiffness: object
+    theta_k: object
+    theta_inertia: object
+    theta_payload: object
+    loci: object
+    margins: object
+    steps: object
+    payloads: object
+    hold: object
+
+    @property
+    def k_i(self):
+        """The safe gain, or None when there is none [1/(rad s)]."""
+        return None if isinstance(self.tuned, Skipped) else self.tuned.k_i
+
+    def to_dict(self):
+        """The summary a report prints: actuator, range, gain, verification, what was skipped.
+
+        Returns
+        -------
+        dict
+        """
+        tuned = self.tuned
+        out = {"actuator": self.params.identity(), "k_i": self.k_i,
+               "infeasible": tuned.reason if isinstance(tuned, Skipped) else None,
+               "theta_max_deg": self.reach.theta_max_deg, "limited_by": self.reach.limited_by,
+               "requirements": self.requirements.to_dict(), "domain": self.domain.to_dict()}
+        if not isinstance(tuned, Skipped):
+            out["tuning"] = tuned.to_dict()
+        out["skipped"] = {name: part.reason for name, part in self._parts().items()
+                          if isinstance(part, Skipped)}
+        return out
+
+    def _parts(self):
+        return {name: getattr(self, name) for name in (
+            "tuned", "routh", "theta_k", "theta_inertia", "theta_payload", "margins", "steps",
+            "payloads", "hold")}
+
+
+def _attempt(say, what, compute):
+    """``compute()``, or ``Skipped`` with the reason when the inputs do not allow it."""
+    try:
+        return compute()
+    except ActuatorError as err:
+        say(f"{what}: not computed ({err})")
+        return Skipped(str(err))
+
+
+def compute_study(model, params, *, requirements=None, simulate=True, progress=None):
+    """Compute everything a report on ``params`` shows.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    requirements : Requirements, optional
+        Default: those of ``params.tuning``.
+    simulate : bool
+        Simulate the paper's experiments at the safe gain.
+    progress : callable, optional
+        Called with a short text before each step that may take a while, and for each part
+        that could not be computed.
+
+    Returns
+    -------
+    Study
+    """
+    say = progress or (lambda text: None)
+    req = Requirements.from_params(params) if requirements is None else requirements
+    domain = tuning_domain(params)
+    rr = reachable_range(params)
+    say("tuning the integral gain and verifying it with python-control")
+    tuned = _attempt(say, "tuning", lambda: choose_integral_gain(model, params, domain, req))
+    k_i = None if isinstance(tuned, Skipped) else tuned.k_i
+    routh = Skipped("no safe gain to compare with") if k_i is None else _attempt(
+        say, "Routh-only gain", lambda: choose_integral_gain(
+            model, params, domain, Requirements(1.0, 0.0), verify=False))
+    say("static model, dimensioning and stiffness")
+    chart_deg = rr.theta_max_deg if rr.limited_by == "biceps" else 145.0
+    sweep = stiffness_sweep(params, np.deg2rad(np.linspace(
+        max(1.0, 0.01 * rr.theta_max_deg), rr.theta_max_deg, 300)))
+    say("stability maps")
+    maps = _maps(say, model, params, rr, req, sweep, k_i)
+    say("root loci and margins")
+    loci = root_locus_sweep(model, params, np.deg2rad(np.linspace(
+        max(params.tuning.theta_min_deg, 1.0),
+        min(params.tuning.theta_max_deg, rr.theta_max_deg), 7)), k_i=k_i)
+    margins = Skipped("no safe gain") if k_i is None else margin_sweep(
+        model, params, np.linspace(domain.theta_lo, domain.theta_hi, 121), k_i,
+        inertia=domain.y_hi)
+    sims = _simulations(say, model, params, rr, k_i, simulate)
+    return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
+                 dimensioning_chart(params.biceps.eps_max, chart_deg), sweep, *maps, loci,
+                 margins, *sims)
+
+
+def _maps(say, model, params, rr, req, sweep, k_i):
+    th = np.deg2rad(np.linspace(min(5.0, rr.theta_max_deg / 2), rr.theta_max_deg, 121))
+    k_top = float(np.nanmax(np.where(sweep.k_lim_gravity > 0, sweep.k_lim_gravity, np.nan)))
+    k_bottom = k_top * 3e-7 if k_i is None else min(k_top * 3e-7, k_i / 10)
+    kmap = _attempt(say, "theta-k map", lambda: theta_k_map(
+        model, params, th, np.geomspace(k_bottom, 3 * k_top, 160), k_mark=k_i))
+    i_link = params.dynamics.inertia
+    i_max = max(params.tuning.inertia_max, 1.0001 * i_link)
+    imap = _attempt(say, "theta-inertia map", lambda: theta_inertia_map(
+        model, params, th, np.linspace(i_link, i_max, 80), gain_margin=req.gain_margin,
+        phase_margin_deg=req.phase_margin_deg))
+    if params.payload.mass_max > 0:
+        pmap = _attempt(say, "theta-payload map", lambda: theta_payload_map(
+            model, params, th, np.linspace(0, params.payload.mass_max, 60),
+            gain_margin=req.gain_margin, phase_margin_deg=req.phase_margin_deg))
+    else:
+        pmap = Skipped("payload.mass_max is 0: no payload study")
+    return kmap, imap, pmap
+
+
+def _simulations(say, model, params, rr, k_i, simulate):
+    if not simulate:
+        return (Skipped("left out (--no-simulation)"),) * 3
+    if k_i is None:
+        return (Skipped("no safe gain to simulate"),) * 3
+    say("simulating the paper's experiments")
+    targets = tuple(v for v in (20.0, 40.0, 60.0, 80.0, 100.0) if v < rr.theta_max_deg)
+    steps = _attempt(say, "simulated steps", lambda: run_scenario(
+        model, params, "steps", k_i, targets_deg=targets))
+    if params.payload.mass_max > 0:
+        target = min(90.0, 0.9 * rr.theta_max_deg)
+        payloads = _attempt(say, "simulated payloads", lambda: run_scenario(
+            model, params, "payload", k_i, payloads=np.linspace(0, params.payload.mass_max, 5),
+            payload_target_deg=target))
+    else:
+        payloads = Skipped("payload.mass_max is 0: no payload runs")
+    hold = _attempt(say, "simulated tracking", lambda: run_scenario(model, params, "hold", k_i))
+    return steps, payloads, hold
+

@@ -32,7 +32,7 @@ def best_of(fn, repeat):
 
 
 def lambdified_k_lim_gravity():
-    """k_lim with gravity, f_v S_eff / (I f), from MODEL.md in sympy, lambdified to numpy."""
+    """k_lim with gravity, f_v S_eff / (I f), from docs/model.md in sympy, lambdified to numpy."""
     th = sp.Symbol("theta")
     names = ("a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t inertia viscous mass l_g "
              "gravity mount").split()

@@ -33,7 +33,7 @@ def random_points(n, rng):
 
 
 def sympy_lambdified():
-    """Stiffness and k_lim (no gravity) written from MODEL.md in sympy, lambdified to numpy."""
+    """Stiffness and k_lim (no gravity) written from docs/model.md in sympy, lambdified to numpy."""
     th = sp.Symbol("theta")
     a, b, r, l0b, fb, eb, l0t, ft, et, inertia, fv = sp.symbols(
         "a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t inertia viscous")

@@ -7,7 +7,7 @@ import tempfile
 
 import numpy as np
 
-from ..symbolic import ConfigError
+from ..symbolic import OptionError
 
 __all__ = ["FIGURE_SUFFIXES", "DATA_SUFFIXES", "check_output_path", "write_atomic",
            "write_figure", "write_table", "write_json"]
@@ -34,22 +34,22 @@ def check_output_path(path, allowed, option="--out"):
     """
     p = pathlib.Path(path)
     if p.suffix.lower() not in allowed:
-        raise ConfigError(f"{option} {path}: unknown file type {p.suffix or '(none)'!r}; "
+        raise OptionError(f"{option} {path}: unknown file type {p.suffix or '(none)'!r}; "
                           f"use one of {', '.join(allowed)}")
     if p.is_dir():
-        raise ConfigError(f"{option} {path}: is a directory")
+        raise OptionError(f"{option} {path}: is a directory")
     parent = p.parent if str(p.parent) else pathlib.Path(".")
     if not parent.is_dir():
-        raise ConfigError(f"{option} {path}: folder {parent} does not exist")
+        raise OptionError(f"{option} {path}: folder {parent} does not exist")
     try:  # the only reliable test: create (and remove) a file there
         fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", dir=parent)
         os.close(fd)
         os.unlink(probe)
     except OSError as err:
-        raise ConfigError(f"{option} {path}: folder {parent} is not writable "
+        raise OptionError(f"{option} {path}: folder {parent} is not writable "
                           f"({err.strerror})") from None
     if p.exists() and not os.access(p, os.W_OK):
-        raise ConfigError(f"{option} {path}: file exists and is not writable")
+        raise OptionError(f"{option} {path}: file exists and is not writable")
     return p
 
 

@@ -174,7 +174,27 @@ def gain_bounds(a2, a1, b0, gain_margin, phase_margin_deg, damping_min, decay_ra
     """
     unstable_all = ca.logic_or(a1 <= 0, b0 <= 0)
     k_lim = a2 * a1 / b0
-    # phase margin
+    k_phase = _phase_bound(a2, a1, b0, phase_margin_deg)
+    k_damp_lo, k_damp_hi, damp_possible = _damping_bounds(a2, a1, b0, k_lim, damping_min)
+    k_lo, k_hi, decay_possible = _decay_bounds(a2, a1, b0, decay_rate_min)
+    uppers = [a2 * a1 / b0 / gain_margin, k_phase, k_damp_hi, k_hi]
+    uppers = [ca.if_else(unstable_all, 0, v) for v in uppers]
+    k_max = ca.fmin(ca.fmin(uppers[0], uppers[1]), ca.fmin(uppers[2], uppers[3]))
+    binding = ca.if_else(uppers[0] <= k_max, 0, ca.if_else(
+        uppers[1] <= k_max, 1, ca.if_else(uppers[2] <= k_max, 2, 3)))
+    k_min = ca.fmax(ca.fmax(k_lo, 0), k_damp_lo)
+    lower_binding = ca.if_else(k_damp_lo >= ca.fmax(k_lo, 0), 2, 3)
+    return {"k_gain": uppers[0], "k_phase": uppers[1], "k_damping": uppers[2],
+            "k_damping_lo": k_damp_lo, "k_decay_hi": uppers[3], "k_decay_lo": k_lo,
+            "k_max": k_max, "k_min": k_min,
+            "damping_possible": ca.if_else(damp_possible, 1, 0),
+            "decay_possible": ca.if_else(decay_possible, 1, 0),
+            "phase_binds": ca.if_else(binding == 1, 1, 0), "binding": binding,
+            "lower_binding": ca.if_else(k_min > 0, lower_binding, -1)}
+
+
+def _phase_bound(a2, a1, b0, phase_margin_deg):
+    """Largest k_i with PM >= P (the Notes of ``gain_bounds``)."""
     tan_p = ca.tan(phase_margin_deg * math.pi / 180)
     w_p = (-a2 * tan_p + ca.sqrt(ca.fmax(a2**2 * tan_p**2 + 4 * a1, 1e-300))) / 2
     x_p = w_p**2
@@ -187,10 +207,13 @@ def gain_bounds(a2, a1, b0, gain_margin, phase_margin_deg, damping_min, decay_ra
     disc = B**2 - 3 * C
     x_m = (-B + ca.sqrt(ca.fmax(disc, 1e-300))) / 3
     resonant = ca.logic_and(ca.logic_and(B < 0, disc > 0), x_m > x_p)
-    k_phase = ca.if_else(resonant, ca.fmin(h(x_p), h(x_m)), h(x_p)) / b0
-    # damping: gains where a pole sits on the ray of damping ζ, then the first admissible
-    # run of the segments they cut (0, k_lim) into
-    z = damping_min
+    return ca.if_else(resonant, ca.fmin(h(x_p), h(x_m)), h(x_p)) / b0
+
+
+def _damping_bounds(a2, a1, b0, k_lim, z):
+    """(lowest, highest, possible) k_i with every pole's damping >= z: the gains where a pole
+    sits on the ray of damping z cut (0, k_lim) into segments, and the first admissible run of
+    them is taken."""
     quad = 4 * z**2 - 1
     has_root = z**2 * a2**2 - quad * a1 >= 0
     root = ca.sqrt(ca.fmax(z**2 * a2**2 - quad * a1, 1e-300))
@@ -210,29 +233,17 @@ def gain_bounds(a2, a1, b0, gain_margin, phase_margin_deg, damping_min, decay_ra
         zeta = [-r / ca.sqrt(ca.fmax(r**2 + i**2, 1e-300)) for r, i in zip(re, im)]
         zmin = ca.fmin(ca.fmin(zeta[0], zeta[1]), zeta[2])
         admissible.append(ca.logic_and(hi > lo, zmin >= z))
-    a0_, a1_, a2_ = admissible
-    k_damp_lo = ca.if_else(a0_, 0, ca.if_else(a1_, c1, c2))
-    k_damp_hi = ca.if_else(a0_, ca.if_else(a1_, ca.if_else(a2_, k_lim, c2), c1),
-                           ca.if_else(a1_, ca.if_else(a2_, k_lim, c2), k_lim))
-    damp_possible = ca.logic_or(ca.logic_or(a0_, a1_), a2_)
-    # decay
-    al = decay_rate_min
+    s0, s1, s2 = admissible
+    k_lo = ca.if_else(s0, 0, ca.if_else(s1, c1, c2))
+    k_hi = ca.if_else(s0, ca.if_else(s1, ca.if_else(s2, k_lim, c2), c1),
+                      ca.if_else(s1, ca.if_else(s2, k_lim, c2), k_lim))
+    return k_lo, k_hi, ca.logic_or(ca.logic_or(s0, s1), s2)
+
+
+def _decay_bounds(a2, a1, b0, al):
+    """(lowest, highest, possible) k_i with every pole's real part <= -al (shifted Routh)."""
     c2 = a2 - 3 * al
     c1 = 3 * al**2 - 2 * a2 * al + a1
     k_lo = al * (al**2 - a2 * al + a1) / b0
     k_hi = (c2 * c1) / b0 + k_lo
-    decay_possible = ca.logic_and(ca.logic_and(c2 > 0, c1 > 0), k_hi > ca.fmax(k_lo, 0))
-    uppers = [a2 * a1 / b0 / gain_margin, k_phase, k_damp_hi, k_hi]
-    uppers = [ca.if_else(unstable_all, 0, v) for v in uppers]
-    k_max = ca.fmin(ca.fmin(uppers[0], uppers[1]), ca.fmin(uppers[2], uppers[3]))
-    binding = ca.if_else(uppers[0] <= k_max, 0, ca.if_else(
-        uppers[1] <= k_max, 1, ca.if_else(uppers[2] <= k_max, 2, 3)))
-    k_min = ca.fmax(ca.fmax(k_lo, 0), k_damp_lo)
-    lower_binding = ca.if_else(k_damp_lo >= ca.fmax(k_lo, 0), 2, 3)
-    return {"k_gain": uppers[0], "k_phase": uppers[1], "k_damping": uppers[2],
-            "k_damping_lo": k_damp_lo, "k_decay_hi": uppers[3], "k_decay_lo": k_lo,
-            "k_max": k_max, "k_min": k_min,
-            "damping_possible": ca.if_else(damp_possible, 1, 0),
-            "decay_possible": ca.if_else(decay_possible, 1, 0),
-            "phase_binds": ca.if_else(binding == 1, 1, 0), "binding": binding,
-            "lower_binding": ca.if_else(k_min > 0, lower_binding, -1)}
+    return k_lo, k_hi, ca.logic_and(ca.logic_and(c2 > 0, c1 > 0), k_hi > ca.fmax(k_lo, 0))

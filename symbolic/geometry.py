@@ -1,4 +1,4 @@
-"""Biceps geometry of the elbow-like joint (MODEL.md eq. 1-2), as CasADi expressions."""
+"""Biceps geometry of the elbow-like joint (docs/model.md, paper eq. 1-2), as CasADi expressions."""
 
 import casadi as ca
 

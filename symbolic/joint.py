@@ -1,4 +1,4 @@
-"""Static joint torque, its affine split f·u + g, stiffness and gravity (MODEL.md eq. 5-6)."""
+"""Static joint torque, its affine split f·u + g, stiffness and gravity (docs/model.md, paper eq. 5-6)."""
 
 import casadi as ca
 

@@ -353,17 +353,8 @@ def _typed(name, values):
     return values
 
 
-def _build():
-    theta = ca.SX.sym("theta")
-    u = ca.SX.sym("u")
-    k_i = ca.SX.sym("k_i")
-    p = ca.SX.sym("p", len(PARAM_NAMES))
-    named = dict(zip(PARAM_NAMES, ca.vertsplit(p)))
-    x = ca.SX.sym("x", 3)
-    theta_ref = ca.SX.sym("theta_ref")
-    tau_ext = ca.SX.sym("tau_ext")
-    req = ca.SX.sym("req", 4)
-
+def _static_expressions(theta, u, named):
+    """Geometry, muscles, torque, its affine split, stiffness and gravity, by name."""
     e = {}
     e["length_ab"] = length_ab(theta, named["a"], named["b"])
     e["shortening"] = shortening(theta, named["a"], named["b"])
@@ -384,8 +375,23 @@ def _build():
     e["dtau_gravity"] = ca.jacobian(tau_g, theta)
     e["stiffness_eff"] = e["stiffness"] + e["df"] * tau_g / f - e["dtau_gravity"]
     e["u_eq_gravity"] = -(g + tau_g) / f
-    inertia = total_inertia(named)
-    e["inertia_total"] = inertia
+    e["inertia_total"] = total_inertia(named)
+    return e
+
+
+def _build():
+    theta = ca.SX.sym("theta")
+    u = ca.SX.sym("u")
+    k_i = ca.SX.sym("k_i")
+    p = ca.SX.sym("p", len(PARAM_NAMES))
+    named = dict(zip(PARAM_NAMES, ca.vertsplit(p)))
+    x = ca.SX.sym("x", 3)
+    theta_ref = ca.SX.sym("theta_ref")
+    tau_ext = ca.SX.sym("tau_ext")
+    req = ca.SX.sym("req", 4)
+
+    e = _static_expressions(theta, u, named)
+    f, g, tau_g, inertia = e["f"], e["g"], e["tau_gravity"], e["inertia_total"]
 
     # Closed loop: f, g, τ_g as functions of the state's angle x[0].
     on_state = [ca.substitute(v, theta, x[0]) for v in (f, g, tau_g)]

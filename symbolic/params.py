@@ -49,7 +49,7 @@ def _positive(section, name, value, unit):
 
 @dataclass(frozen=True)
 class Geometry:
-    """Joint geometry (MODEL.md eq. 1-2).
+    """Joint geometry (docs/model.md, paper eq. 1-2).
 
     Attributes
     ----------

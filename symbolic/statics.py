@@ -1,4 +1,4 @@
-"""Reachable joint range and open-loop equilibria of the static torque (MODEL.md §Static torque)."""
+"""Reachable joint range and open-loop equilibria of the static torque (docs/model.md)."""
 
 import math
 from dataclasses import dataclass, field

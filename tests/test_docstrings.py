@@ -65,3 +65,43 @@ def test_parameters_documented_with_units(module_name):
                     " ".join(entry.desc)):
                 problems.append(f"{name}: float parameter {key!r} states no unit [..]")
     assert not problems, "\n".join(problems)
+
+
+@pytest.mark.parametrize("module_name", MODULES)
+def test_docstring_examples_run(module_name):
+    """The Examples sections run as written (what ``--doctest-modules`` would do, but on the
+    installed ``kitune.*`` modules rather than a second copy imported from the folders)."""
+    import doctest
+    module = importlib.import_module(module_name)
+    finder = doctest.DocTestFinder(exclude_empty=True)
+    runner = doctest.DocTestRunner(optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE)
+    tests = [t for t in finder.find(module, module_name) if t.examples]
+    for test in tests:
+        runner.run(test)
+    assert runner.failures == 0, f"{runner.failures} docstring example(s) failed in {module_name}"
+
+
+def _result_classes():
+    import dataclasses
+
+    from kitune.symbolic.results import Result
+    for name in MODULES:
+        module = importlib.import_module(name)
+        for attr in getattr(module, "__all__", []):
+            obj = getattr(module, attr)
+            if (inspect.isclass(obj) and dataclasses.is_dataclass(obj)
+                    and obj.__module__ == module.__name__):
+                yield obj, issubclass(obj, Result)
+
+
+def test_every_result_dataclass_serialises_itself():
+    """Every public dataclass of the package is a Result (has to_dict), except parameter
+    sections, which serialise through ActuatorParams.to_dict and TOML, and the report's pages,
+    which hold a drawing."""
+    from kitune.reports.pdf import ReportPage
+    from kitune.symbolic import params
+    sections = {getattr(params, n) for n in ("Geometry", "Muscle", "Dynamics", "Payload",
+                                             "TuningDefaults", "Controller", "ActuatorParams")}
+    sections.add(ReportPage)
+    missing = [cls.__qualname__ for cls, ok in _result_classes() if not ok and cls not in sections]
+    assert not missing, missing

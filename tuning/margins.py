@@ -47,7 +47,7 @@ def point_columns(params, n, *, inertia=None, payload_mass=None):
 
 
 @dataclass(frozen=True)
-class OperatingLoop:
+class OperatingLoop(Result):
     """The integral loop linearised at one operating point, as python-control objects.
 
     Attributes
@@ -74,6 +74,17 @@ class OperatingLoop:
     b0: float
     loop: object
     closed_loop: object
+
+    def to_dict(self):
+        """The operating point and the loop as numbers: L(s) = num/den in descending powers.
+
+        Returns
+        -------
+        dict
+        """
+        return jsonable({"theta_deg": float(np.rad2deg(self.theta)), "k_i": self.k_i,
+                         "a2": self.a2, "a1": self.a1, "a0": self.a0, "b0": self.b0,
+                         "num": [self.k_i * self.b0], "den": [1.0, self.a2, self.a1, 0.0]})
 
 
 def operating_loop(model, params, theta, k_i, *, inertia=None, payload_mass=None):

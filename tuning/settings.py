@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 from ..symbolic.errors import check_choice, check_count, check_interval, check_range
 from ..symbolic.params import check_requirements
+from ..symbolic.results import Result
 
 __all__ = ["Requirements", "TuningDomain", "OptimiserSettings", "OBJECTIVES", "DOMAIN_KINDS"]
 
@@ -15,7 +16,7 @@ DOMAIN_KINDS = ("inertia", "payload")
 
 
 @dataclass(frozen=True)
-class Requirements:
+class Requirements(Result):
     """What the loop must satisfy at every point of the domain.
 
     Attributes
@@ -78,7 +79,7 @@ class Requirements:
 
 
 @dataclass(frozen=True)
-class TuningDomain:
+class TuningDomain(Result):
     """Operating points the gain must be safe for: θ range × inertia or tip-payload range.
 
     Attributes
@@ -123,7 +124,7 @@ class TuningDomain:
 
 
 @dataclass(frozen=True)
-class OptimiserSettings:
+class OptimiserSettings(Result):
     """Resolution and tolerances of ``choose_integral_gain``.
 
     Attributes

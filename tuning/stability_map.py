@@ -19,7 +19,7 @@ MAP_KINDS = ("theta-k", "theta-inertia", "theta-payload")
 
 
 @dataclass(frozen=True)
-class MapAxis:
+class MapAxis(Result):
     """One axis of a map.
 
     Attributes
@@ -92,31 +92,32 @@ class StabilityMap(Result):
                                          for f in self.fields.values()]
         return header, np.column_stack(cols)
 
-    def summary(self):
-        """Grid sizes and the range of every field and line, for ``--json`` output."""
-        def span(a):
+    def to_dict(self, *, values=True):
+        """The map as plain data: axes, fields and lines with their units and the settings
+        that produced it (actuator, gain, requirements).
+
+        Parameters
+        ----------
+        values : bool
+            Every grid value (the ``--out .json`` file); False: the grid sizes and each
+            field's range only (``kitune map --json``).
+
+        Returns
+        -------
+        dict
+        """
+        def data(a):
             a = np.asarray(a, dtype=float)
+            if values:
+                return {"values": jsonable(a)}
             return {"min": jsonable(float(np.min(a))), "max": jsonable(float(np.max(a)))}
         return {
             "kind": self.kind,
             "grid": {self.x.name: int(self.x.values.size), self.y.name: int(self.y.values.size)},
-            "axes": {a.name: {**span(a.values), "unit": a.unit, "log": a.log}
+            "axes": {a.name: {**data(a.values), "unit": a.unit, "log": a.log}
                      for a in (self.x, self.y)},
-            "fields": {k: {**span(v), "unit": self.units[k]} for k, v in self.fields.items()},
-            "lines": {k: {**span(v), "unit": self.units[k]} for k, v in self.lines.items()},
-            "settings": jsonable(self.settings),
-        }
-
-    def to_dict(self):
-        """Everything, as plain lists (the JSON export)."""
-        return {
-            "kind": self.kind,
-            "axes": {a.name: {"values": a.values.tolist(), "unit": a.unit, "log": a.log}
-                     for a in (self.x, self.y)},
-            "fields": {k: {"values": jsonable(np.asarray(v, dtype=float)), "unit": self.units[k]}
-                       for k, v in self.fields.items()},
-            "lines": {k: {"values": jsonable(np.asarray(v, dtype=float)), "unit": self.units[k]}
-                      for k, v in self.lines.items()},
+            "fields": {k: {**data(v), "unit": self.units[k]} for k, v in self.fields.items()},
+            "lines": {k: {**data(v), "unit": self.units[k]} for k, v in self.lines.items()},
             "settings": jsonable(self.settings),
         }
 

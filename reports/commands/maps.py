@@ -74,7 +74,7 @@ def run(args, params):
             "theta-payload": _theta_payload}[args.kind](args, params, theta, n_y)
     if out is not None:
         _write(out, smap)
-    summary = smap.summary()
+    summary = smap.to_dict(values=False)
     if out is not None:
         summary["file"] = str(out)
     rows = [[k, v["unit"], v["min"], v["max"]] for k, v in

@@ -195,6 +195,9 @@ BAD_ANALYSIS = [
                  r"more than the limit of 1e7", id="too-large"),
     pytest.param(["map", "--kind", "theta-inertia", "--inertia-max", "0.02"],
                  r"below the link's own inertia", id="inertia-max"),
+    # an explicit 0 is a value, not "use the default" (it once was silently replaced)
+    pytest.param(["map", "--kind", "theta-inertia", "--inertia-max", "0"],
+                 r"--inertia-max=0 kg m\^2 must be positive", id="inertia-max-zero"),
     pytest.param(["rootlocus", "--k-i", "nan"], r"must be positive", id="k-nan"),
 ]
 
@@ -270,6 +273,7 @@ def test_tune_human_output_starts_with_the_gain(capsys):
     (["--theta-range-deg", "120", "30"], r"empty or inverted"),
     (["--theta-range-deg", "30", "170"], r"reachable range"),
     (["--inertia-max", "0.01"], r"below the link's own inertia"),
+    (["--inertia-max", "0"], r"inertia_max=0 kg m\^2 must be positive"),
     (["--gain-margin", "-1"], r"gain_margin=-1 is outside"),
     (["--phase-margin-deg", "95"], r"phase_margin_deg=95 deg is outside"),
     (["--objective", "quick"], r"invalid choice: 'quick'"),
@@ -318,3 +322,27 @@ def test_simulate_bad_input(capsys, tmp_path, argv, match):
     code, out, err = run(capsys, "simulate", *argv, "--out", str(path))
     assert code == 2 and out == "" and re.search(match, err), err
     assert not path.exists()
+
+
+@pytest.mark.parametrize("argv, producer", [
+    (["model", "--theta-deg", "30,90"], "point_values"),
+    (["range"], "reachable_range"),
+    (["margins", "--k-i", "1e-3", "--theta-deg", "30,90"], "margin_sweep"),
+    (["rootlocus", "--theta-deg", "30", "--k-i", "1"], "root_locus_sweep"),
+    (["simulate", "--k-i", "1e-3", "--duration", "2", "--output-rate", "10"], "run_scenario"),
+])
+def test_json_names_its_actuator_and_inputs(capsys, argv, producer):
+    """The JSON of a command comes from its result's to_dict: it names the actuator (name and
+    parameter digest) and the units, whatever the command."""
+    code, out, err = run(capsys, *argv, "--json", "--set", "dynamics.viscous=50")
+    assert code == 0, err
+    data = json.loads(out)
+    params = load_config_like("dynamics.viscous=50")
+    assert data["actuator"] == {"name": "bonnaud2015-fig6", "digest": params.digest}, producer
+    assert data["actuator"]["digest"] != preset().digest  # the override changes the digest
+    assert "units" in data or "units" in data.get("points", [{}])[0] or producer == "reachable_range"
+
+
+def load_config_like(override):
+    from kitune.symbolic import apply_overrides
+    return apply_overrides(preset(), [override])

@@ -1,5 +1,7 @@
 """The PDF report, read back: pages, sections, the tuned gain, reproducibility, safety."""
 
+import contextlib
+import io
 import json
 import os
 
@@ -16,10 +18,24 @@ def _text(path):
 
 
 @pytest.fixture(scope="module")
-def default_report(tmp_path_factory):
-    path = tmp_path_factory.mktemp("report") / "report.pdf"
-    assert main(["report", "-o", str(path), "--quiet"]) == 0
-    return path
+def epoch_reports(tmp_path_factory):
+    """The default report built twice with SOURCE_DATE_EPOCH set: (a, b, stdout, stderr of a).
+
+    Every test of the default report reads these two builds, so the suite builds it twice."""
+    folder = tmp_path_factory.mktemp("report")
+    a, b = folder / "a.pdf", folder / "b.pdf"
+    out, err = io.StringIO(), io.StringIO()
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("SOURCE_DATE_EPOCH", "1700000000")
+        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+            assert main(["report", "-o", str(a)]) == 0  # with its progress lines
+        assert main(["report", "-o", str(b), "--quiet"]) == 0
+    return a, b, out.getvalue(), err.getvalue()
+
+
+@pytest.fixture(scope="module")
+def default_report(epoch_reports):
+    return epoch_reports[0]
 
 
 def test_default_report_pages_and_sections(default_report):
@@ -65,11 +81,8 @@ def test_report_mounted_at_90_deg_with_payload(tmp_path):
     assert "Stability map: angle and tip payload" in " ".join(pages)
 
 
-def test_source_date_epoch_makes_identical_files(tmp_path, monkeypatch):
-    monkeypatch.setenv("SOURCE_DATE_EPOCH", "1700000000")
-    a, b = tmp_path / "a.pdf", tmp_path / "b.pdf"
-    assert main(["report", "-o", str(a), "--quiet"]) == 0
-    assert main(["report", "-o", str(b), "--quiet"]) == 0
+def test_source_date_epoch_makes_identical_files(epoch_reports):
+    a, b, _, _ = epoch_reports
     assert a.read_bytes() == b.read_bytes()
     assert "2023-11-14" in _text(a)[1][0]  # the date printed comes from the epoch too
 
@@ -101,9 +114,8 @@ def test_bad_config_writes_nothing(tmp_path, monkeypatch, capsys, extra, match):
     assert list(tmp_path.iterdir()) == []
 
 
-def test_progress_lines_go_to_stderr(tmp_path, capsys):
-    path = tmp_path / "r.pdf"
-    assert main(["report", "-o", str(path), "--no-simulation"]) == 0
-    out, err = capsys.readouterr()
+def test_progress_lines_go_to_stderr(epoch_reports):
+    path, _, out, err = epoch_reports
     assert out.strip() == str(path) and "tuning the integral gain" in err
+    assert "simulating the paper's experiments" in err and "writing 12 pages" in err
     assert os.path.getsize(path) > 10000

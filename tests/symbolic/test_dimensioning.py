@@ -12,7 +12,7 @@ from kitune.symbolic.dimensioning import dimension_insertion
 
 def test_paper_ratio_at_l0a_one():
     rows = dimension_insertion([1.0], 0.25, 145.0)
-    assert rows.ba[0] == pytest.approx(0.14, abs=0.005)  # MODEL.md: b/a ≈ 0.14
+    assert rows.ba[0] == pytest.approx(0.14, abs=0.005)  # docs/model.md: b/a ≈ 0.14
 
 
 @pytest.mark.parametrize("l0a", [0.4, 0.7, 1.0])
@@ -31,7 +31,7 @@ def test_peak_torque_matches_scipy(l0a):
     rows = dimension_insertion([l0a], eps, 145.0)
     ba = rows.ba[0]
 
-    def minus_torque(t):  # MODEL.md's T_max/(a F_max) expression
+    def minus_torque(t):  # docs/model.md's T_max/(a F_max) expression
         L = math.sqrt(1 + ba**2 + 2 * ba * math.cos(t))
         return -(ba * math.sin(t) / L) * (1 - (1 + ba - L) / (l0a * eps))
     ref = minimize_scalar(minus_torque, bounds=(0, theta_max), method="bounded",

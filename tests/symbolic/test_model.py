@@ -16,7 +16,7 @@ PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
 
 
 def _sympy_model():
-    """f, g, f', g', S and gravity terms typed from MODEL.md and differentiated by sympy."""
+    """f, g, f', g', S and gravity terms typed from docs/model.md and differentiated by sympy."""
     th = sp.Symbol("theta")
     names = "a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t mass l_g gravity mount " \
             "payload_mass payload_distance"

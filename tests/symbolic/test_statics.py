@@ -15,7 +15,7 @@ from tests.strategies import actuators
 def test_fig6_range_is_144_deg_limited_by_biceps():
     rr = reachable_range(preset("bonnaud2015-fig6"))
     assert rr.limited_by == "biceps"
-    assert rr.theta_max_deg == pytest.approx(144.3, abs=0.05)  # MODEL.md: ≈ 144°
+    assert rr.theta_max_deg == pytest.approx(144.3, abs=0.05)  # docs/model.md: ≈ 144°
 
 
 def test_fig4_biceps_never_fully_contracts():
@@ -33,7 +33,7 @@ def test_triceps_limit():
 
 
 def _torque(params):
-    """Static torque at u from MODEL.md, in plain math (an independent route)."""
+    """Static torque at u from docs/model.md, in plain math (an independent route)."""
     g, bi, tr = params.geometry, params.biceps, params.triceps
 
     def torque(theta, u):

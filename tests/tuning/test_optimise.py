@@ -6,14 +6,15 @@ import re
 import control as ct
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, assume, given, settings
 
 from kitune.symbolic import InfeasibleError, OptionError, PhysicalRangeError, apply_overrides, \
     preset
-from tests.strategies import actuators
+from kitune.symbolic.statics import reachable_range
 from kitune.tuning.margins import margin_sweep
 from kitune.tuning.optimise import choose_integral_gain, tuning_domain
 from kitune.tuning.settings import OptimiserSettings, Requirements
+from tests.strategies import actuators
 
 FAST = OptimiserSettings(verify_theta=21, verify_y=5)
 
@@ -48,15 +49,18 @@ def test_paper_reading_g1_is_min_k_lim(model, params):
 
 
 def _pc_k_max(a2, a1, b0, G, P):
-    """Largest k with python-control GM >= G and PM >= P, by bisection (independent route)."""
+    """Largest k with python-control GM >= G and PM >= P, by bisection in log k from
+    (1e-8 k_lim, k_lim) to a relative 1e-8 (independent route)."""
     def ok(k):
         gm, pm, *_ = ct.stability_margins(ct.tf([k * b0], [1, a2, a1, 0]))
         return gm >= G and pm >= P
-    lo, hi = 0.0, a2 * a1 / b0
-    for _ in range(40):
+    k_lim = a2 * a1 / b0
+    lo, hi = math.log(1e-8 * k_lim), math.log(k_lim)
+    assert ok(math.exp(lo))
+    while hi - lo > 1e-8:
         mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(mid) else (lo, mid)
-    return lo
+        lo, hi = (mid, hi) if ok(math.exp(mid)) else (lo, mid)
+    return math.exp(lo)
 
 
 @pytest.mark.parametrize("overrides", [[], ["dynamics.viscous=0.5"]], ids=["paper", "light"])
@@ -175,12 +179,10 @@ def _meets(v, k, req):
 @given(actuators())
 def test_random_actuators_verify_or_explain_truthfully(model, params):
     req = Requirements(2.0, 20.0, 0.05)
-    try:
-        domain = tuning_domain(params, theta_range_deg=(15.0, 0.9 * math.degrees(
-            __import__("kitune.symbolic.statics", fromlist=["x"]).reachable_range(params).theta_max)),
-            payload_max=params.payload.mass_max)
-    except PhysicalRangeError:
-        return
+    theta_hi = 0.9 * reachable_range(params).theta_max_deg
+    assume(theta_hi > 15.0)  # a range to tune over; hypothesis draws another actuator otherwise
+    domain = tuning_domain(params, theta_range_deg=(15.0, theta_hi),
+                           payload_max=params.payload.mass_max)
     try:
         res = choose_integral_gain(model, params, domain, req, settings=FAST)
     except InfeasibleError as err:

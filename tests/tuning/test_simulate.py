@@ -14,7 +14,7 @@ NO_LIMITS = SimulationSettings(saturation=False, antiwindup=False)
 
 
 def _reference_rhs(params, k_i, target, payload=0.0):
-    """MODEL.md's closed loop typed again in numpy: an independent route."""
+    """docs/model.md's closed loop typed again in numpy: an independent route."""
     g_, bi, tr, dy, pl = (params.geometry, params.biceps, params.triceps, params.dynamics,
                           params.payload)
     inertia = dy.inertia + payload * pl.distance**2

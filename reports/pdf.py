@@ -259,7 +259,10 @@ def _summary_lines(study):
                  f"There: GM {m.gain_margin:.4g}, PM {m.phase_margin_deg:.3g} deg, "
                  f"delay margin {m.delay_margin_s:.3g} s, damping {m.damping_min:.3g}, "
                  f"decay rate {m.decay_rate:.3g} 1/s.")
-    lines.append(f"Verified with python-control on {v.grid_points} points: min GM "
+    lines.append(f"Verified on {v.grid_points} points of the domain (closed-form margins, "
+                 f"poles from the AD Jacobian), {v.python_control_points} of them, the tightest, "
+                 f"also with python-control (largest differences: GM {v.max_gain_margin_difference:.1g} "
+                 f"relative, PM {v.max_phase_margin_difference_deg:.1g} deg): min GM "
                  f"{v.min_gain_margin:.4g}, min PM {v.min_phase_margin_deg:.4g} deg, "
                  f"min damping {v.min_damping:.3g}, min decay rate "
                  f"{v.min_decay_rate:.3g} 1/s; all requirements met: "

@@ -242,8 +242,9 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
     payload_mass : float or array_like, optional
         Tip payload (adds inertia and gravity) [kg].
     method : {"closed-form", "python-control"}
-        Closed-form CasADi expressions (vectorised), or python-control's
-        ``stability_margins`` and ``poles`` point by point (the reference).
+        Closed-form CasADi expressions (vectorised, poles from the in-graph cubic solver), or
+        python-control's ``stability_margins`` point by point with the poles as eigenvalues
+        of the cubic's companion matrix (the reference).
     disk : bool
         Also compute python-control's disk margin (python-control method only; ~50 ms
         a point).
@@ -276,19 +277,28 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
     return _python_control_sweep(common, v, disk, omega)
 
 
+def _companion_poles(coeffs, k_i, b0):
+    """Roots of s³ + a2 s² + a1 s + k_i b0 at every point: eigenvalues of the companion
+    matrices, vectorised, no transfer function built."""
+    n = coeffs.shape[0]
+    C = np.zeros((n, 3, 3))
+    C[:, 0, :] = -np.column_stack([coeffs[:, 0], coeffs[:, 1], k_i * b0])
+    C[:, 1, 0] = C[:, 2, 1] = 1.0
+    return np.linalg.eigvals(C).astype(complex)
+
+
 def _python_control_sweep(common, v, disk, omega):
     from . import _lti
     n = common["theta"].size
     out = {k: np.empty(n) for k in _MARGIN_FIELDS}
-    poles = np.empty((n, 3), dtype=complex)
+    poles = _companion_poles(v["coeffs"][:, :, 0], common["k_i"], v["b0"])
     dm = np.empty(n) if disk else None
     omega = np.logspace(-3, 4, 2000) if omega is None else np.asarray(omega, dtype=float)
     for j in range(n):
         a2, a1, _ = v["coeffs"][j, :, 0]
         loop = _lti.loop_from_coefficients(a2, a1, v["b0"][j], common["k_i"][j])
         gm, pm, _wpc, wgc = _lti.loop_margins(loop)
-        p = _lti.closed_loop_poles(loop)
-        poles[j] = p
+        p = poles[j]
         if common["unstable_for_all"][j]:
             gm = 0.0
         out["gain_margin"][j] = gm

@@ -65,36 +65,48 @@ class PointMargins(Result):
 
 @dataclass(frozen=True)
 class Verification(Result):
-    """A gain re-checked with python-control margins and AD-Jacobian poles on a grid.
+    """A gain re-checked on a dense grid of the domain, and cross-checked with python-control.
 
     Attributes
     ----------
     grid_points : int
-        Points checked.
+        Points of the dense grid (closed-form margins, AD-Jacobian poles).
+    python_control_points : int
+        Points where python-control's ``stability_margins`` was run as well: the corners, the
+        reported worst point and the dense grid's worst points for every requirement.
     min_gain_margin : float
-        Smallest gain margin there [-].
+        Smallest gain margin, over both [-].
     min_phase_margin_deg : float
-        Smallest phase margin [deg].
+        Smallest phase margin, over both [deg].
     min_damping : float
         Smallest damping ratio [-].
     min_decay_rate : float
         Smallest decay rate [1/s].
     all_met : bool
         Whether every requirement holds at every point.
+    max_gain_margin_difference : float
+        Largest relative difference between the closed-form and python-control gain
+        margins at the cross-check points [-].
+    max_phase_margin_difference_deg : float
+        Largest difference between the two phase margins there [deg].
     at_worst : Verification or None
         The same at the reported worst point alone.
     """
 
     grid_points: int
+    python_control_points: int
     min_gain_margin: float
     min_phase_margin_deg: float
     min_damping: float
     min_decay_rate: float
     all_met: bool
+    max_gain_margin_difference: float = 0.0
+    max_phase_margin_difference_deg: float = 0.0
     at_worst: "Verification | None" = None
 
     UNITS = {"min_gain_margin": "-", "min_phase_margin_deg": "deg", "min_damping": "-",
-             "min_decay_rate": "1/s"}
+             "min_decay_rate": "1/s", "max_gain_margin_difference": "-",
+             "max_phase_margin_difference_deg": "deg"}
 
     @property
     def slowest_settling_time_s(self):
@@ -419,7 +431,8 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
                    f"{_where(prob, worst_theta, worst_y)}")
     search_time = time.perf_counter() - t0
     verified = verify_gain(model, params, domain, requirements, k_i,
-                           n_theta=settings.verify_theta, n_y=settings.verify_y,
+                           n_points=settings.verify_points,
+                           n_python_control=settings.cross_check_points,
                            extra=[(worst_theta, worst_y)]) if verify else None
     p_max = params.controller.p_max_bar
     return TuningResult(
@@ -537,8 +550,10 @@ def _tunable(T, Y, good, shape, prob):
     return ("; " + "; ".join(hints)) if hints else ""
 
 
-def verify_gain(model, params, domain, requirements, k_i, *, n_theta=71, n_y=31, extra=()):
-    """Re-check a gain with python-control margins on a dense grid of the domain.
+def verify_gain(model, params, domain, requirements, k_i, *, n_points=10_000,
+                n_python_control=200, extra=()):
+    """Re-check a gain on a dense grid of the domain, and with python-control where it is
+    tightest.
 
     Parameters
     ----------
@@ -552,8 +567,12 @@ def verify_gain(model, params, domain, requirements, k_i, *, n_theta=71, n_y=31,
         What to check.
     k_i : float
         The gain [1/(rad s)].
-    n_theta, n_y : int
-        Grid size (python-control is called once per point).
+    n_points : int
+        At least this many grid points for the closed-form margins and the AD-Jacobian poles
+        (all of them on the angle axis when the domain has one inertia or payload).
+    n_python_control : int
+        Points also checked with python-control's ``stability_margins``: the corners, the
+        extra points, and the grid's lowest points of every margin.
     extra : sequence of (theta, y)
         More points to check, e.g. the reported worst case ([rad], [kg m^2] or [kg]).
 
@@ -563,25 +582,58 @@ def verify_gain(model, params, domain, requirements, k_i, *, n_theta=71, n_y=31,
         Over the grid, with ``at_worst`` for the first extra point.
     """
     prob = _Problem(model, params, domain, requirements)
+    if domain.y_hi > domain.y_lo:
+        n_y = max(2, int(math.ceil(math.sqrt(n_points / 4))))
+        n_theta = int(math.ceil(n_points / n_y))
+    else:
+        n_theta, n_y = n_points, 1
     _, _, T, Y = prob.grid(n_theta, n_y)
     T = np.r_[T, [p[0] for p in extra]]
     Y = np.r_[Y, [p[1] for p in extra]]
-    kw = {"payload_mass": Y} if domain.kind == "payload" else {"inertia": Y}
-    pc = margin_sweep(model, params, T, k_i, method="python-control", **kw)
     n_grid = T.size - len(extra)
+    vary = {domain.vary_name: Y}
+    cf = model.evaluate(["gain_margin", "phase_margin_deg", "jacobian"], T, params, k_i=k_i,
+                        vary=vary)
     # poles from the AD Jacobian's eigenvalues, independent of the closed-form roots
-    jac = model.evaluate("jacobian", T, params, k_i=k_i, vary={domain.vary_name: Y})
-    eig = np.linalg.eigvals(jac)
+    eig = np.linalg.eigvals(cf["jacobian"])
     damping = np.min(-eig.real / np.abs(eig), axis=1)
     decay = -eig.real.max(axis=1)
+    pick = _cross_check_points(cf, damping, decay, n_grid, (n_theta, n_y), n_python_control)
+    kw = {"payload_mass": Y[pick]} if domain.kind == "payload" else {"inertia": Y[pick]}
+    pc = margin_sweep(model, params, T[pick], k_i, method="python-control", **kw)
+    gm, pm = cf["gain_margin"].copy(), cf["phase_margin_deg"].copy()
+    gm_diff = np.abs(pc.gain_margin - gm[pick]) / np.maximum(np.abs(pc.gain_margin), 1e-300)
+    pm_diff = np.abs(pc.phase_margin_deg - pm[pick])
+    gm[pick] = np.minimum(gm[pick], pc.gain_margin)
+    pm[pick] = np.minimum(pm[pick], pc.phase_margin_deg)
     r = requirements
 
     def summary(sl, at_worst=None):
-        gm, pm = float(pc.gain_margin[sl].min()), float(pc.phase_margin_deg[sl].min())
+        inside = (pick >= sl.start) & (pick < sl.stop)
+        g_min, p_min = float(gm[sl].min()), float(pm[sl].min())
         zeta, alpha = float(damping[sl].min()), float(decay[sl].min())
-        met = (gm >= r.gain_margin * (1 - 1e-6) and pm >= r.phase_margin_deg - 1e-4
+        met = (g_min >= r.gain_margin * (1 - 1e-6) and p_min >= r.phase_margin_deg - 1e-4
                and zeta >= r.damping_min - 1e-6 and alpha >= r.decay_rate_min * (1 - 1e-6)
                and alpha > 0)
-        return Verification(sl.stop - sl.start, gm, pm, zeta, alpha, bool(met), at_worst)
+        return Verification(sl.stop - sl.start, int(inside.sum()), g_min, p_min, zeta, alpha,
+                            bool(met), float(np.max(gm_diff[inside], initial=0.0)),
+                            float(np.max(pm_diff[inside], initial=0.0)), at_worst)
     worst = summary(slice(n_grid, n_grid + 1)) if extra else None
     return summary(slice(0, n_grid), worst)
+
+
+def _cross_check_points(cf, damping, decay, n_grid, shape, count):
+    """Indices for python-control: the extra points, then ``count`` grid points (all of them if
+    the grid is smaller): its corners, the lowest points of each margin, evenly spread ones."""
+    n_theta, n_y = shape
+    count = min(count, n_grid)
+    grid = dict.fromkeys([0, n_y - 1, (n_theta - 1) * n_y, n_theta * n_y - 1])
+    per = max(1, count // 8)
+    for values in (cf["gain_margin"], cf["phase_margin_deg"], damping, decay):
+        for i in np.argsort(values[:n_grid], kind="stable")[:per]:
+            grid.setdefault(int(i))
+    for i in np.linspace(0, n_grid - 1, 2 * count).astype(int):
+        if len(grid) >= count:
+            break
+        grid.setdefault(int(i))
+    return np.array(list(grid)[:count] + list(range(n_grid, cf["gain_margin"].size)), dtype=int)

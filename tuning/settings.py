@@ -133,8 +133,11 @@ class OptimiserSettings(Result):
         Coarse search grid (angles × second axis).
     n_starts : int
         Local refinements started from the best grid minima of each bound.
-    verify_theta, verify_y : int
-        Independent python-control verification grid (>= 2000 points by default).
+    verify_points : int
+        Dense verification grid: closed-form margins and AD-Jacobian poles (>= 10^4 points).
+    cross_check_points : int
+        Of those, the points python-control's ``stability_margins`` re-checks (the corners
+        and the tightest points of every requirement among them).
     ipopt_tol : float
         IPOPT convergence tolerance [-].
     log_gain_tol : float
@@ -144,13 +147,13 @@ class OptimiserSettings(Result):
     n_theta: int = 41
     n_y: int = 9
     n_starts: int = 3
-    verify_theta: int = 71
-    verify_y: int = 31
+    verify_points: int = 10_000
+    cross_check_points: int = 200
     ipopt_tol: float = 1e-12
     log_gain_tol: float = 1e-9
 
     def __post_init__(self):
-        for name in ("n_theta", "n_y", "n_starts", "verify_theta", "verify_y"):
+        for name in ("n_theta", "n_y", "n_starts", "verify_points", "cross_check_points"):
             check_count(name, getattr(self, name))
         check_range("ipopt_tol", self.ipopt_tol, 0.0, 1e-3, "", lo_open=True)
         check_range("log_gain_tol", self.log_gain_tol, 0.0, 1.0, "", lo_open=True)

@@ -94,12 +94,17 @@ def tune_text(res, name):
              ["", "settling time 4/decay", f"{m.settling_time_s:.4g}", "s"]]
     v = res.verified
     if v is not None:
-        rows += [[f"verified ({v.grid_points} points)", "min gain margin",
+        rows += [[f"verified ({v.grid_points} points,", "min gain margin",
                   f"{v.min_gain_margin:.4g}", "-"],
-                 ["python-control", "min phase margin", f"{v.min_phase_margin_deg:.4g}", "deg"],
+                 [f"{v.python_control_points} with python-control)", "min phase margin",
+                  f"{v.min_phase_margin_deg:.4g}", "deg"],
                  ["", "min damping", f"{v.min_damping:.4g}", "-"],
                  ["", "min decay rate", f"{v.min_decay_rate:.4g}", "1/s"],
-                 ["", "all requirements met", "yes" if v.all_met else "NO", ""]]
+                 ["", "all requirements met", "yes" if v.all_met else "NO", ""],
+                 ["closed form vs", "largest GM difference",
+                  f"{v.max_gain_margin_difference:.2g}", "relative"],
+                 ["python-control", "largest PM difference",
+                  f"{v.max_phase_margin_difference_deg:.2g}", "deg"]]
     lines.append(format_table(["", "quantity", "value", "unit"], rows,
                               align=["<", "<", ">", "<"]))
     if not res.converged:

@@ -16,7 +16,7 @@ from kitune.tuning.optimise import choose_integral_gain, tuning_domain
 from kitune.tuning.settings import OptimiserSettings, Requirements
 from tests.strategies import actuators
 
-FAST = OptimiserSettings(verify_theta=21, verify_y=5)
+FAST = OptimiserSettings(verify_points=1000, cross_check_points=50)
 
 
 def _dense_k_lim(model, params, domain, n=400):
@@ -101,7 +101,9 @@ def test_verification_is_dense_and_met(model, params):
     domain = tuning_domain(params)
     res = choose_integral_gain(model, params, domain, Requirements(2.0, 30.0))
     v = res.verified
-    assert v.grid_points >= 2000 and v.all_met and v.at_worst.all_met
+    assert v.grid_points >= 10_000 and v.python_control_points >= 200
+    assert v.all_met and v.at_worst.all_met
+    assert v.max_gain_margin_difference < 1e-9 and v.max_phase_margin_difference_deg < 1e-6
     assert v.min_phase_margin_deg == pytest.approx(30.0, abs=1e-6)  # tight somewhere
     assert res.settling_time_s_worst == pytest.approx(4 / res.margins_at_worst.decay_rate)
 
@@ -225,3 +227,13 @@ def test_bad_requirements(kwargs, match):
 def test_unknown_objective(model, params):
     with pytest.raises(OptionError, match=r"objective='fast' is not one of"):
         choose_integral_gain(model, params, tuning_domain(params), objective="fast")
+
+
+def test_verification_of_a_one_inertia_domain_is_as_dense(model, params):
+    """A fixed inertia makes a 1-D domain: the grid puts all its points on the angle axis."""
+    domain = tuning_domain(params, inertia_max=params.dynamics.inertia)
+    res = choose_integral_gain(model, params, domain, Requirements(2.0, 30.0))
+    v = res.verified
+    assert v.grid_points >= 10_000 and v.python_control_points >= 200 and v.all_met
+    # the python-control margins of the tightest points agree with the closed form
+    assert v.max_phase_margin_difference_deg < 1e-6 and v.max_gain_margin_difference < 1e-9

@@ -1,7 +1,12 @@
-"""The ``kitune`` commands, one module each: ``NAME``, ``HELP``, ``add_arguments``, ``run``.
+"""The ``kitune`` commands, one module each, declaring its options beside its handler.
 
-``run(args, params)`` returns ``(data, text)``: the JSON object (from the result's
-``to_dict()``) and the human-readable text, both made from the same result object.
+Each module has ``NAME`` and ``HELP`` (the command and its one-line help) and two functions:
+
+- ``add_arguments(sub)`` adds the command's own options to its ``argparse`` parser (the
+  dispatcher adds ``--preset``, ``--config``, ``--set`` and ``--json`` to every command);
+- ``run(args, params)`` takes the parsed options and the resolved ``ActuatorParams`` and
+  returns ``(data, text)``: the JSON object, from the result's ``to_dict()``, and the
+  human-readable text, both made from the same result object.
 """
 
 from . import dimension, margins, maps, model, presets, reachable, report, rootlocus, \

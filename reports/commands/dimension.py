@@ -5,20 +5,14 @@ from ...symbolic.statics import reachable_range
 from ..options import float_list
 from ..tables import format_number, format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "dimension"
 HELP = "biceps insertion b/a for a wanted range (paper Fig. 5)"
 
 
 def add_arguments(sub):
-    """``--eps-max``, ``--theta-max-deg`` and ``--l0a LIST``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """``--eps-max``, ``--theta-max-deg`` and ``--l0a LIST``."""
     sub.add_argument("--eps-max", type=float, help="maximum contraction ratio [-] "
                      "(default: the biceps' eps_max)")
     sub.add_argument("--theta-max-deg", type=float, help="wanted joint range [deg] "
@@ -28,20 +22,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """b/a, θ_ext and the peak torque for each l0/a.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """b/a, θ_ext and the peak torque for each l0/a."""
     eps_max = params.biceps.eps_max if args.eps_max is None else args.eps_max
     rr = reachable_range(params)
     if args.theta_max_deg is not None:

@@ -11,20 +11,14 @@ from ..options import add_load, add_out, add_requirements, check_k_i, load_colum
     requirements_from
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "map"
 HELP = "stability map over angle × gain, × inertia or × tip payload"
 
 
 def add_arguments(sub):
-    """``--kind``, the grid, the gain or load range, requirements, load and ``--out``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """``--kind``, the grid, the gain or load range, requirements, load and ``--out``."""
     from ...tuning.stability_map import MAP_KINDS
     sub.add_argument("--kind", required=True, choices=MAP_KINDS)
     sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
@@ -48,20 +42,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """The map, its summary, and the file.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """The map, its summary, and the file."""
     theta_max = reachable_range(params).theta_max_deg
     lo, hi = args.theta_range_deg or (min(5.0, theta_max / 2), theta_max)
     check_theta_range("--theta-range-deg", lo, hi, params)

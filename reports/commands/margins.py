@@ -8,7 +8,7 @@ from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
 from ..tables import format_number, format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "margins"
 HELP = "gain, phase and delay margins, poles and damping across angles"
@@ -17,13 +17,7 @@ _CSV = ("theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s", "cross
 
 
 def add_arguments(sub):
-    """``--k-i``, ``--theta-deg``, the load, ``--method``, ``--disk`` and ``--out``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """``--k-i``, ``--theta-deg``, the load, ``--method``, ``--disk`` and ``--out``."""
     from ...tuning.margins import METHODS
     sub.add_argument("--k-i", type=float, required=True, metavar="K",
                      help="integral gain [1/(rad s)]")
@@ -39,20 +33,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """The margin sweep at the given angles, printed, and written to ``--out``.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """The margin sweep at the given angles, printed, and written to ``--out``."""
     from ...tuning.margins import margin_sweep
     k_i = check_k_i(args.k_i)
     out = out_path(args)

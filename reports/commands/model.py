@@ -5,20 +5,14 @@ from ...symbolic.statics import check_theta, point_values
 from ..options import float_list
 from ..tables import format_number, format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "model"
 HELP = "static torque, stiffness and stability bound at given angles"
 
 
 def add_arguments(sub):
-    """``--theta-deg LIST`` and ``--u``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """``--theta-deg LIST`` and ``--u``."""
     sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
                      metavar="LIST", help="joint angles [deg], comma-separated "
                      "(default 20,40,...,140)")
@@ -27,20 +21,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """Every quantity of ``MODEL_TABLE`` at each angle.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """Every quantity of ``MODEL_TABLE`` at each angle."""
     values = point_values(params, check_theta("--theta-deg", args.theta_deg, params), u=args.u)
     data = values.to_dict()
     headers = ["quantity", "unit"] + [f"{format_number(p['theta_deg'])} deg"

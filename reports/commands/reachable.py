@@ -4,39 +4,20 @@ from ...symbolic.statics import open_loop_equilibria, reachable_range
 from ..options import float_list
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "range"
 HELP = "reachable joint range and open-loop equilibria theta_eq(u)"
 
 
 def add_arguments(sub):
-    """``--u LIST``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """``--u LIST``."""
     sub.add_argument("--u", type=float_list, default=[0.2, 0.4, 0.6, 0.8, 1.0], metavar="LIST",
                      help="activations [-] for the equilibria (default 0.2,0.4,0.6,0.8,1)")
 
 
 def run(args, params):
-    """The range and the equilibria of the static torque (no gravity).
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """The range and the equilibria of the static torque (no gravity)."""
     rr = reachable_range(params)
     data = {**rr.to_dict(), **open_loop_equilibria(params, args.u).to_dict()}
     text = (f"{params.name}: reachable range (0, {rr.theta_max_deg:.4g}] deg, limited by the "

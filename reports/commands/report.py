@@ -6,20 +6,14 @@ import time
 from ...symbolic.model import build_actuator_model
 from ..export import check_output_path
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "report"
 HELP = "one PDF from the geometry to the tuned, simulated loop"
 
 
 def add_arguments(sub):
-    """``-o FILE.pdf``, ``--no-simulation`` and ``--quiet``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """``-o FILE.pdf``, ``--no-simulation`` and ``--quiet``."""
     sub.add_argument("-o", "--output", default="report.pdf", metavar="FILE.pdf",
                      help="where to write the PDF (default report.pdf)")
     sub.add_argument("--no-simulation", action="store_true",
@@ -28,20 +22,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """Compute the study, draw its pages, write the PDF; the study's summary as data.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """Compute the study, draw its pages, write the PDF; the study's summary as data."""
     from ...tuning.optimise import tuning_domain
     from ...tuning.study import compute_study
     from ..cli import version

@@ -6,20 +6,14 @@ from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "rootlocus"
 HELP = "root loci in k_I across angles"
 
 
 def add_arguments(sub):
-    """``--k-i`` (to mark), ``--theta-deg``, the load and ``--out``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """``--k-i`` (to mark), ``--theta-deg``, the load and ``--out``."""
     sub.add_argument("--k-i", type=float, metavar="K",
                      help="integral gain [1/(rad s)] to mark on the loci")
     sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
@@ -29,20 +23,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """The loci at each angle, their axis crossing, and the file.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """The loci at each angle, their axis crossing, and the file."""
     from ...tuning.rlocus import root_locus_sweep
     k_i = None if args.k_i is None else check_k_i(args.k_i)
     out = out_path(args)

@@ -9,20 +9,14 @@ from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_out, check_k_i, float_list, out_path
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run"]
+__all__ = ["NAME", "HELP"]
 
 NAME = "simulate"
 HELP = "nonlinear closed-loop runs of the paper's experiments"
 
 
 def add_arguments(sub):
-    """The gain, the scenario and its settings, and ``--out``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """The gain, the scenario and its settings, and ``--out``."""
     from ...tuning.simulate import SCENARIOS
     sub.add_argument("--k-i", type=float, metavar="K",
                      help="integral gain [1/(rad s)] (default: what kitune tune gives)")
@@ -54,20 +48,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """The scenario's runs, their metrics, and the file.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """The scenario's runs, their metrics, and the file."""
     from ...tuning.simulate import SimulationSettings, run_scenario
     out = out_path(args)
     model = build_actuator_model()

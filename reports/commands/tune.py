@@ -4,20 +4,14 @@ from ...symbolic.model import build_actuator_model
 from ..options import add_requirements, requirements_from
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "add_arguments", "run", "tune_text"]
+__all__ = ["NAME", "HELP", "tune_text"]
 
 NAME = "tune"
 HELP = "the k_I safe over the joint range and load range, with margins"
 
 
 def add_arguments(sub):
-    """The domain, the requirements and ``--objective``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
+    """The domain, the requirements and ``--objective``."""
     from ...tuning.settings import OBJECTIVES
     sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
                      help="joint range [deg] (default tuning.theta_min_deg, "
@@ -32,20 +26,7 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """The tuned gain, where it binds, and its verification.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options.
-    params : ActuatorParams
-        The actuator.
-
-    Returns
-    -------
-    data : dict
-    text : str
-    """
+    """The tuned gain, where it binds, and its verification."""
     from ...tuning.optimise import choose_integral_gain, tuning_domain
     domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
                            inertia_max=args.inertia_max, payload_max=args.payload_max)

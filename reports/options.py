@@ -1,10 +1,9 @@
 """Command-line options that several commands share, and their checks."""
 
 import argparse
-import math
 
 from ..symbolic import OptionError
-from ..symbolic.errors import format_value
+from ..symbolic.params import check_parameter
 
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 
@@ -165,7 +164,6 @@ def check_k_i(value, option="--k-i"):
     -------
     float
     """
-    if value is None or not math.isfinite(value) or value <= 0:
-        raise OptionError(f"{option}={format_value(value)} 1/(rad s) must be positive "
-                          f"(the integral gain, for the normalised activation u)")
-    return value
+    if value is None:
+        raise OptionError(f"{option} is required: the integral gain [1/(rad s)]")
+    return check_parameter(option, value, "k_i")

@@ -29,6 +29,8 @@ __all__ = [
     "params_from_dict",
     "to_toml",
     "check_requirements",
+    "check_parameter",
+    "LIMITS",
 ]
 
 #: Order of the entries of the numeric parameter vector ``ActuatorParams.vector()``.
@@ -43,8 +45,40 @@ PARAM_NAMES = (
 )
 
 
-def _positive(section, name, value, unit):
-    return check_range(f"{section}.{name}", value, 0.0, None, unit, lo_open=True)
+#: The range kitune accepts for each parameter: key -> (low, high, unit, low end open).
+#: Wide enough for any joint of this kind, narrow enough that no number in the model
+#: overflows or underflows double precision.
+LIMITS = {
+    "a": (0.0, 10.0, "m", True), "b": (0.0, 10.0, "m", True), "r": (0.0, 1.0, "m", True),
+    "l0": (0.0, 10.0, "m", True), "f_max": (0.0, 1e6, "N", True),
+    "inertia": (1e-6, 1e4, "kg m^2", False), "viscous": (1e-6, 1e6, "N m s/rad", False),
+    "mass": (0.0, 1e3, "kg", False), "l_g": (0.0, 10.0, "m", False),
+    "gravity": (0.0, 100.0, "m/s^2", False), "mount_deg": (-180.0, 180.0, "deg", False),
+    "mass_max": (0.0, 1e3, "kg", False), "distance": (0.0, 10.0, "m", True),
+    "inertia_max": (1e-6, 1e4, "kg m^2", False), "p_max_bar": (0.0, 1e3, "bar", True),
+    "k_i": (0.0, 1e12, "1/(rad s)", True),
+}
+
+
+def check_parameter(name, value, key=None):
+    """Check a value against its entry of ``LIMITS``.
+
+    Parameters
+    ----------
+    name : str
+        The name in messages, e.g. ``"geometry.a"`` or ``"--k-i"``.
+    value : float or array_like
+        The value [the unit of ``LIMITS[key]``].
+    key : str, optional
+        The entry of ``LIMITS``; default the part of ``name`` after the last dot.
+
+    Returns
+    -------
+    float or ndarray
+    """
+    lo, hi, unit, lo_open = LIMITS[key or name.rsplit(".", 1)[-1]]
+    return check_range(name, value, lo, hi, unit, lo_open=lo_open,
+                       what="the range kitune accepts")
 
 
 @dataclass(frozen=True)
@@ -68,7 +102,7 @@ class Geometry:
 
     def __post_init__(self, section):
         for name in ("a", "b", "r"):
-            _positive(section, name, getattr(self, name), "m")
+            check_parameter(f"{section}.{name}", getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -91,8 +125,8 @@ class Muscle:
     section: InitVar[str] = "muscle"
 
     def __post_init__(self, section):
-        _positive(section, "l0", self.l0, "m")
-        _positive(section, "f_max", self.f_max, "N")
+        check_parameter(f"{section}.l0", self.l0)
+        check_parameter(f"{section}.f_max", self.f_max)
         check_range(f"{section}.eps_max", self.eps_max, 0.0, 1.0, "", lo_open=True,
                      hi_open=True)
 
@@ -126,12 +160,10 @@ class Dynamics:
     section: InitVar[str] = "dynamics"
 
     def __post_init__(self, section):
-        _positive(section, "inertia", self.inertia, "kg m^2")
-        _positive(section, "viscous", self.viscous, "N m s/rad")
-        check_range(f"{section}.mass", self.mass, 0.0, None, "kg")
-        check_range(f"{section}.l_g", self.l_g, 0.0, None, "m")
-        check_range(f"{section}.gravity", self.gravity, 0.0, None, "m/s^2")
-        check_range(f"{section}.mount_deg", self.mount_deg, -180.0, 180.0, "deg")
+        check_parameter(f"{section}.inertia", self.inertia)
+        check_parameter(f"{section}.viscous", self.viscous)
+        for name in ("mass", "l_g", "gravity", "mount_deg"):
+            check_parameter(f"{section}.{name}", getattr(self, name))
 
 
 @dataclass(frozen=True)
@@ -151,8 +183,8 @@ class Payload:
     section: InitVar[str] = "payload"
 
     def __post_init__(self, section):
-        check_range(f"{section}.mass_max", self.mass_max, 0.0, None, "kg")
-        _positive(section, "distance", self.distance, "m")
+        check_parameter(f"{section}.mass_max", self.mass_max)
+        check_parameter(f"{section}.distance", self.distance)
 
 
 def check_requirements(gain_margin, phase_margin_deg, damping_min, decay_rate_min, *,
@@ -223,7 +255,7 @@ class TuningDefaults:
             raise PhysicalRangeError(
                 f"{section}.theta_max_deg={format_value(self.theta_max_deg)} deg must be larger than "
                 f"{section}.theta_min_deg={format_value(self.theta_min_deg)} deg")
-        _positive(section, "inertia_max", self.inertia_max, "kg m^2")
+        check_parameter(f"{section}.inertia_max", self.inertia_max)
         check_requirements(self.gain_margin, self.phase_margin_deg, self.damping_min,
                            self.decay_rate_min, prefix=f"{section}.")
 
@@ -243,7 +275,7 @@ class Controller:
 
     def __post_init__(self, section):
         if self.p_max_bar is not None:
-            _positive(section, "p_max_bar", self.p_max_bar, "bar")
+            check_parameter(f"{section}.p_max_bar", self.p_max_bar)
 
 
 _SECTIONS = {

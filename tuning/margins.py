@@ -6,6 +6,7 @@ import numpy as np
 
 from ..symbolic.errors import check_choice, check_range
 from ..symbolic.model import check_points
+from ..symbolic.params import check_parameter
 from ..symbolic.results import Result, jsonable
 
 __all__ = ["OperatingLoop", "operating_loop", "MarginSweep", "margin_sweep", "point_columns",
@@ -257,7 +258,7 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
     """
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     n = check_points(theta.size)
-    k_i = np.broadcast_to(check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True),
+    k_i = np.broadcast_to(check_parameter("k_i", k_i),
                           (n,)).astype(float)
     check_choice("method", method, METHODS)
     vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)

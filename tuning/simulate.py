@@ -9,6 +9,7 @@ import numpy as np
 
 from ..symbolic import PARAM_NAMES, PhysicalRangeError
 from ..symbolic.errors import check_choice, check_interval, check_range, format_value
+from ..symbolic.params import check_parameter
 from ..symbolic.results import Result, jsonable
 from ..symbolic.statics import check_theta, reachable_range
 
@@ -381,7 +382,7 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
 def _check_run(model, params, k_i, reference, duration, output_rate, theta0, payload_mass,
                settings):
     """The run's inputs checked; returns k_i, duration, output_rate, payload_mass and u(0)."""
-    k_i = check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
+    k_i = check_parameter("k_i", k_i)
     duration = check_range("duration", duration, 0.0, None, "s", lo_open=True)
     output_rate = check_range("output_rate", output_rate, 0.0, None, "Hz", lo_open=True)
     n_out = int(math.floor(duration * output_rate + 1e-9)) + 1

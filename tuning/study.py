@@ -168,7 +168,7 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     loci = root_locus_sweep(model, params, np.deg2rad(np.linspace(
         max(params.tuning.theta_min_deg, 1.0),
         min(params.tuning.theta_max_deg, rr.theta_max_deg), 7)), k_i=k_i)
-    margins = Skipped("no safe gain") if k_i is None else margin_sweep(
+    margins = Skipped("no k_I meets the requirements (see the summary page)") if k_i is None else margin_sweep(
         model, params, np.linspace(domain.theta_lo, domain.theta_hi, 121), k_i,
         inertia=domain.y_hi)
     sims = _simulations(say, model, params, rr, k_i, simulate)
@@ -201,7 +201,7 @@ def _simulations(say, model, params, rr, k_i, simulate):
     if not simulate:
         return (Skipped("left out (--no-simulation)"),) * 3
     if k_i is None:
-        return (Skipped("no safe gain to simulate"),) * 3
+        return (Skipped("no k_I meets the requirements (see the summary page)"),) * 3
     say("simulating the paper's experiments")
     targets = tuple(v for v in (20.0, 40.0, 60.0, 80.0, 100.0) if v < rr.theta_max_deg)
     steps = _attempt(say, "simulated steps", lambda: run_scenario(

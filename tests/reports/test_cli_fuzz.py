@@ -1,0 +1,61 @@
+"""Every command, driven with random valid and invalid parameter sets, exits 0 or 2 with at
+most one short message, and never with an internal error or a leaked warning."""
+
+import contextlib
+import io
+
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from kitune.reports.cli import main
+from kitune.symbolic.params import LIMITS
+from tests.strategies import actuators
+
+COMMANDS = [
+    ["presets"], ["show"], ["model"], ["range"], ["dimension"],
+    ["margins", "--k-i", "1e-3", "--method", "closed-form"], ["margins", "--k-i", "0.5"],
+    ["map", "--kind", "theta-k", "--n-theta", "6", "--n-y", "5"],
+    ["map", "--kind", "theta-inertia", "--n-theta", "6", "--n-y", "5"],
+    ["rootlocus"], ["tune"],
+    ["simulate", "--k-i", "1e-3", "--duration", "2", "--output-rate", "20"],
+]
+_KEYS = {"geometry": ("a", "b", "r"), "biceps": ("l0", "f_max", "eps_max"),
+         "triceps": ("l0", "f_max", "eps_max"),
+         "dynamics": ("inertia", "viscous", "mass", "l_g", "gravity", "mount_deg"),
+         "payload": ("mass_max", "distance"), "tuning": ("theta_min_deg", "theta_max_deg",
+                                                         "inertia_max", "gain_margin")}
+
+
+def _overrides_of(params):
+    d = params.to_dict()
+    return [f"{section}.{key}={d[section][key]!r}" for section, keys in _KEYS.items()
+            for key in keys if section != "tuning"]
+
+
+@st.composite
+def _bad_override(draw):
+    section = draw(st.sampled_from(sorted(_KEYS)))
+    key = draw(st.sampled_from(_KEYS[section]))
+    lo, hi = LIMITS.get(key, (0.0, 1.0, "", False))[:2]
+    value = draw(st.sampled_from([-1.0, 0.0, 1e-300, 1e300, float("inf"), lo, hi, hi * 10,
+                                  lo / 10 if lo else -1e-9]))
+    return f"{section}.{key}={value!r}".replace("inf", "inf")
+
+
+@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(COMMANDS), actuators(), st.lists(_bad_override(), max_size=2))
+def test_every_command_exits_0_or_2_with_one_message(command, params, bad):
+    argv = list(command)
+    for item in _overrides_of(params) + bad:
+        argv += ["--set", item]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    from hypothesis import event
+    event(f"{command[0]} exit {code}")
+    message = err.getvalue()
+    assert code in (0, 2), (argv, message)
+    assert "Traceback" not in message and "internal error" not in message, message
+    if code == 2:
+        assert message.strip() and len(message.strip().splitlines()) <= 2, message
+        assert out.getvalue() == ""

@@ -106,7 +106,7 @@ def _sections(study):
             (SECTIONS[7], study.loci, _loci_page),
             (SECTIONS[8], study.margins, lambda part: _margins_page(study, part)),
             (SECTIONS[9], study.steps, lambda part: _simulation_page(SECTIONS[9], part, (
-                "Nonlinear step responses from rest at 5° to the paper's targets, with u "
+                "Nonlinear step responses from rest to the paper's targets, with u "
                 "clamped to [0, 1] and anti-windup, at the safe k_I (dashed: reference)."))),
             (SECTIONS[10], study.payloads, lambda part: _simulation_page(SECTIONS[10], part, (
                 f"Steps with tip loads of 0 to {study.params.payload.mass_max:g} kg at the "
@@ -169,7 +169,7 @@ def _theta_k_page(kmap):
 
 def _inertia_caption(study):
     req, i_link = study.requirements, study.params.dynamics.inertia
-    i_max = max(study.params.tuning.inertia_max, 1.0001 * i_link)
+    i_max = study.theta_inertia.y.values[-1]
     return (f"Top: k_lim over angle and inertia, from the link's own {i_link:g} kg m² to "
             f"{i_max:g} kg m². Bottom: the largest k_I meeting GM ≥ {req.gain_margin:g} and "
             f"PM ≥ {req.phase_margin_deg:g}° at each point; the safe gain is the smallest value "
@@ -247,6 +247,7 @@ def _summary_lines(study):
                  f"margin >= {req.gain_margin:g} ({20 * math.log10(req.gain_margin):.1f} dB), "
                  f"phase margin >= {req.phase_margin_deg:g} deg, damping >= {req.damping_min:g}, "
                  f"decay rate >= {req.decay_rate_min:g} 1/s.")
+    lines += [f"Note: {n}." for n in domain.notes]
     if isinstance(tuned, Skipped):
         return lines + [f"No k_I meets these requirements: {tuned.reason}."]
     m, v = tuned.margins_at_worst, tuned.verified

@@ -230,8 +230,10 @@ def check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_ope
         if not math.isfinite(v):
             msg = f"{label}={format_value(v)} is not a finite number; it must lie in " \
                   f"{_interval(lo, hi, lo_open, hi_open)}{unit_txt}"
-        elif lo == 0 and lo_open and hi is None:
+        elif lo == 0 and lo_open and v <= 0:
             msg = f"{label}={format_value(v)}{unit_txt} must be positive"
+            if hi is not None:
+                msg += f" ({what} is {_interval(lo, hi, lo_open, hi_open)}{unit_txt})"
         else:
             msg = f"{label}={format_value(v)}{unit_txt} is outside {what} " \
                   f"{_interval(lo, hi, lo_open, hi_open)}{unit_txt}"

@@ -31,6 +31,7 @@ __all__ = [
     "check_requirements",
     "check_parameter",
     "LIMITS",
+    "INERTIA_FACTOR",
 ]
 
 #: Order of the entries of the numeric parameter vector ``ActuatorParams.vector()``.
@@ -44,6 +45,10 @@ PARAM_NAMES = (
     "payload_mass", "payload_distance",
 )
 
+
+#: Without ``tuning.inertia_max``, the loop is tuned for inertias up to this multiple of the
+#: link's own (5: the paper's +400 % load experiment).
+INERTIA_FACTOR = 5.0
 
 #: The range kitune accepts for each parameter: key -> (low, high, unit, low end open).
 #: Wide enough for any joint of this kind, narrow enough that no number in the model
@@ -227,8 +232,9 @@ class TuningDefaults:
         Lower end of the joint range to tune for [deg].
     theta_max_deg : float
         Upper end of the joint range to tune for [deg].
-    inertia_max : float
-        Largest inertia the loop must tolerate [kg m^2].
+    inertia_max : float or None
+        Largest inertia the loop must tolerate; None: ``INERTIA_FACTOR`` × the link's own
+        inertia [kg m^2].
     gain_margin : float
         Required gain margin, as a ratio (2 = 6 dB) [-].
     phase_margin_deg : float
@@ -241,7 +247,7 @@ class TuningDefaults:
 
     theta_min_deg: float = 20.0
     theta_max_deg: float = 140.0
-    inertia_max: float = 0.045
+    inertia_max: float | None = None
     gain_margin: float = 2.0
     phase_margin_deg: float = 30.0
     damping_min: float = 0.0
@@ -255,7 +261,8 @@ class TuningDefaults:
             raise PhysicalRangeError(
                 f"{section}.theta_max_deg={format_value(self.theta_max_deg)} deg must be larger than "
                 f"{section}.theta_min_deg={format_value(self.theta_min_deg)} deg")
-        check_parameter(f"{section}.inertia_max", self.inertia_max)
+        if self.inertia_max is not None:
+            check_parameter(f"{section}.inertia_max", self.inertia_max)
         check_requirements(self.gain_margin, self.phase_margin_deg, self.damping_min,
                            self.decay_rate_min, prefix=f"{section}.")
 
@@ -313,6 +320,10 @@ class ActuatorParams:
         Controller hardware data.
     name : str
         Label of the actuator (preset name or config file).
+    explicit : frozenset of str
+        The ``section.key`` names the user wrote (in a config or with ``--set``), as opposed
+        to those that came from a preset or a default: a command may adapt a default that
+        does not fit the actuator, never a value the user wrote.
     """
 
     geometry: Geometry
@@ -323,6 +334,7 @@ class ActuatorParams:
     tuning: TuningDefaults = field(default_factory=TuningDefaults)
     controller: Controller = field(default_factory=Controller)
     name: str = "custom"
+    explicit: frozenset = field(default=frozenset(), compare=False, repr=False)
 
     def __post_init__(self):
         reach = self.geometry.a + self.geometry.b
@@ -360,6 +372,33 @@ class ActuatorParams:
                 f"{name}={format_value(float(v))} kg m^2 is below the link's own inertia "
                 f"dynamics.inertia={format_value(lo)} kg m^2 (a load can only add inertia)")
         return values
+
+    def inertia_max(self):
+        """The largest inertia to tune for, and a note when it is not ``tuning.inertia_max``.
+
+        Without ``tuning.inertia_max``, or when a preset's value no longer fits because the
+        link's own inertia was raised above it, ``INERTIA_FACTOR`` × ``dynamics.inertia``;
+        a value the user wrote is returned as it is (and checked where it is used).
+
+        Returns
+        -------
+        inertia_max : float
+            [kg m^2].
+        note : str or None
+            What was used instead, and why.
+        """
+        link, given = self.dynamics.inertia, self.tuning.inertia_max
+        default = INERTIA_FACTOR * link
+        if given is None:
+            return default, (f"tuning.inertia_max is not set: tuning for inertias up to "
+                             f"{INERTIA_FACTOR:g} × dynamics.inertia = {format_value(default)} "
+                             f"kg m^2")
+        if given < link and "tuning.inertia_max" not in self.explicit:
+            return default, (f"tuning.inertia_max={format_value(given)} kg m^2 (from the "
+                             f"preset) is below dynamics.inertia={format_value(link)} kg m^2: "
+                             f"using {INERTIA_FACTOR:g} × dynamics.inertia = "
+                             f"{format_value(default)} kg m^2")
+        return given, None
 
     def vector(self, *, payload_mass=0.0):
         """The numeric parameter vector, ordered as ``PARAM_NAMES``.
@@ -475,7 +514,7 @@ def preset(name=DEFAULT_PRESET):
     -------
     ActuatorParams
     """
-    return params_from_dict(_preset_dict(name), name=name)
+    return params_from_dict(_preset_dict(name), name=name, explicit=())
 
 
 def _merge(base, doc, origin):
@@ -504,7 +543,7 @@ def _as_number(name, value):
     return float(value)
 
 
-def params_from_dict(doc, *, name=None, origin="config"):
+def params_from_dict(doc, *, name=None, origin="config", explicit=None):
     """Build validated parameters from a dict in the TOML schema.
 
     Parameters
@@ -517,6 +556,9 @@ def params_from_dict(doc, *, name=None, origin="config"):
         Label of the actuator; defaults to the document's ``name``, else its preset.
     origin : str
         Where the document came from, for messages.
+    explicit : iterable of str, optional
+        The ``section.key`` names the user wrote; default: every key of ``doc``'s sections
+        (those a ``preset`` base supplies are not).
 
     Returns
     -------
@@ -553,7 +595,10 @@ def params_from_dict(doc, *, name=None, origin="config"):
         if missing:
             raise ConfigError(f"{origin}: key {section}.{missing[0]} is missing")
         parts[section] = cls(**values, section=section)
-    return ActuatorParams(**parts, name=label)
+    if explicit is None:
+        explicit = {f"{sec}.{key}" for sec, values in doc.items() if isinstance(values, dict)
+                    for key in values}
+    return ActuatorParams(**parts, name=label, explicit=frozenset(explicit))
 
 
 def load_config(path, overrides=()):
@@ -579,7 +624,8 @@ def load_config(path, overrides=()):
     """
     try:
         with open(path, "rb") as fh:
-            doc = tomllib.load(fh)
+            raw = fh.read()
+        doc = tomllib.loads(raw.decode("utf-8").removeprefix("\ufeff"))  # a BOM is no TOML
     except OSError as err:
         raise ConfigError(f"--config {path}: cannot read the file ({err.strerror})") from err
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
@@ -588,10 +634,17 @@ def load_config(path, overrides=()):
     return params_from_dict(doc, name=doc.get("name") or str(path), origin=str(path))
 
 
+def _override_items(overrides):
+    """``section.key=value`` strings, or a mapping of ``section.key`` to Python values, as
+    (text, key, value) triples."""
+    if isinstance(overrides, dict):
+        return [(f"{k}={v!r}", str(k), v) for k, v in overrides.items()]
+    return [(item, *_parse_override(item)) for item in overrides]
+
+
 def _overridden(doc, overrides):
     doc = {k: (dict(v) if isinstance(v, dict) else v) for k, v in doc.items()}
-    for item in overrides:
-        key, value = _parse_override(item)
+    for item, key, value in _override_items(overrides):
         if "." in key:
             section, sub = key.split(".", 1)
             if section not in _SECTIONS:
@@ -605,6 +658,9 @@ def _overridden(doc, overrides):
             if not isinstance(target, dict):
                 raise ConfigError(f"--set {item}: '{section}' is not a section")
             target[sub] = value
+        elif key == "preset":
+            raise ConfigError(f"--set {item}: the preset is chosen with --preset NAME, or with "
+                              f"preset = \"NAME\" at the top of a config, not with --set")
         elif key in _TOP_KEYS:
             doc[key] = value
         else:
@@ -635,17 +691,28 @@ def apply_overrides(params, overrides):
     ----------
     params : ActuatorParams
         The base parameter set.
-    overrides : sequence of str
-        Overrides such as ``"dynamics.viscous=0.5"``.
+    overrides : sequence of str, or mapping of str to object
+        ``["dynamics.viscous=0.5"]``, or ``{"dynamics.viscous": 0.5}`` with Python values.
 
     Returns
     -------
     ActuatorParams
+
+    Examples
+    --------
+    >>> light = apply_overrides(preset(), {"dynamics.viscous": 0.5})
+    >>> light.dynamics.viscous, "dynamics.viscous" in light.explicit
+    (0.5, True)
     """
     if not overrides:
         return params
     doc = _overridden(params.to_dict(), overrides)
-    return params_from_dict(doc, origin="--set")
+    return params_from_dict(doc, origin="--set",
+                            explicit=params.explicit | _override_keys(overrides))
+
+
+def _override_keys(overrides):
+    return {key for _, key, _ in _override_items(overrides) if "." in key}
 
 
 def resolve_params(preset_name=None, config=None, overrides=()):
@@ -671,7 +738,8 @@ def resolve_params(preset_name=None, config=None, overrides=()):
         return load_config(config, overrides)
     name = DEFAULT_PRESET if preset_name is None else preset_name
     doc = _overridden(_preset_dict(name), overrides)
-    return params_from_dict(doc, name=doc.get("name") or name, origin=f"preset {name}")
+    return params_from_dict(doc, name=doc.get("name") or name, origin=f"preset {name}",
+                            explicit=_override_keys(overrides))
 
 
 def _toml_value(v):

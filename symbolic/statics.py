@@ -5,11 +5,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import check_interval, check_range
+from .errors import PhysicalRangeError, check_interval, check_range, format_value
 from .model import POINT_QUANTITIES, build_actuator_model
 from .results import Result, jsonable
 
-__all__ = ["bisect_roots", "ReachableRange", "reachable_range", "Equilibria", "open_loop_equilibria",
+__all__ = ["bisect_roots", "ReachableRange", "reachable_range", "TunableRange",
+           "tunable_range", "default_angles", "Equilibria", "open_loop_equilibria",
            "check_theta", "check_theta_range", "TorqueFamily", "torque_family", "StiffnessSweep",
            "stiffness_sweep", "PointValues", "point_values"]
 
@@ -135,6 +136,155 @@ def check_theta_range(name, lo_deg, hi_deg, params):
     lo_deg, hi_deg = check_interval(name, lo_deg, hi_deg, "deg")
     lo, hi = check_theta(name, [lo_deg, hi_deg], params)
     return float(lo), float(hi)
+
+
+@dataclass(frozen=True)
+class TunableRange(Result):
+    """The angles where the joint can be held at rest and some k_I > 0 stabilises it.
+
+    Attributes
+    ----------
+    theta_lo, theta_hi : float
+        The largest such interval of the reachable range, to 1e-6 rad [rad].
+    below, above : str
+        What fails just outside it: ``"cannot be held"`` (u_eq outside [0, 1]), ``"no gain
+        is stable"`` (f <= 0 or S_eff <= 0: gravity beats the muscles' stiffness), or
+        ``"reachable limit"``.
+    payload_mass : float
+        The tip payload it holds for [kg].
+    """
+
+    theta_lo: float
+    theta_hi: float
+    below: str
+    above: str
+    payload_mass: float = 0.0
+
+    @property
+    def theta_lo_deg(self):
+        """Lower end [deg]."""
+        return math.degrees(self.theta_lo)
+
+    @property
+    def theta_hi_deg(self):
+        """Upper end [deg]."""
+        return math.degrees(self.theta_hi)
+
+    def to_dict(self):
+        """The range in degrees, and what limits it.
+
+        Returns
+        -------
+        dict
+        """
+        return {"theta_lo_deg": self.theta_lo_deg, "theta_hi_deg": self.theta_hi_deg,
+                "below": self.below, "above": self.above, "payload_mass": self.payload_mass}
+
+
+def _tunable(model, params, theta, payload_mass):
+    """(ok, reason) at each angle: held with u_eq in [0, 1] and some k_I > 0 stable."""
+    v = model.evaluate(["u_eq_gravity", "unstable_for_all"], theta, params,
+                       vary={"payload_mass": np.full(np.size(theta), payload_mass)})
+    held = (v["u_eq_gravity"] >= 0) & (v["u_eq_gravity"] <= 1)
+    ok = held & ~v["unstable_for_all"]
+    reason = np.where(~held, "cannot be held", "no gain is stable")
+    return ok, reason
+
+
+def tunable_range(params, *, payload_mass=0.0, n_grid=2000):
+    """The largest interval of the reachable range where a gain can be tuned at all.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+    payload_mass : float
+        Tip payload at ``payload.distance`` [kg].
+    n_grid : int
+        Angles sampled before the ends are refined by bisection.
+
+    Returns
+    -------
+    TunableRange
+
+    Raises
+    ------
+    PhysicalRangeError
+        When no angle of the reachable range can be held and stabilised.
+
+    Examples
+    --------
+    >>> from kitune.symbolic import preset
+    >>> tr = tunable_range(preset("bonnaud2015-fig6"))
+    >>> round(tr.theta_lo_deg, 1), round(tr.theta_hi_deg, 1), tr.below
+    (0.0, 142.0, 'no gain is stable')
+    """
+    model = build_actuator_model()
+    theta_max = reachable_range(params).theta_max
+    grid = np.linspace(theta_max / n_grid, theta_max, n_grid)
+    ok, reason = _tunable(model, params, grid, payload_mass)
+    if not ok.any():
+        raise PhysicalRangeError(
+            f"no angle of the reachable range (0, {format_value(math.degrees(theta_max))}] deg "
+            f"can be held and stabilised with payload {format_value(payload_mass)} kg: "
+            f"{reason[np.argmin(np.abs(grid - theta_max / 2))]} there")
+    runs = np.flatnonzero(np.diff(np.r_[0, ok.astype(int), 0]))
+    starts, stops = runs[::2], runs[1::2]
+    k = int(np.argmax(stops - starts))
+    i, j = int(starts[k]), int(stops[k]) - 1
+
+    def edge(inside, outside):
+        a, b = np.array([inside]), np.array([outside])
+        for _ in range(40):
+            mid = 0.5 * (a + b)
+            good = _tunable(model, params, mid, payload_mass)[0]
+            a, b = np.where(good, mid, a), np.where(good, b, mid)
+        return float(a[0])
+    lo = edge(grid[i], grid[i - 1] if i > 0 else 0.0)
+    hi = grid[j] if j == n_grid - 1 else edge(grid[j], grid[j + 1])
+    below = reason[i - 1] if i > 0 else "no gain is stable"
+    above = "reachable limit" if j == n_grid - 1 else str(reason[j + 1])
+    return TunableRange(lo, float(hi), str(below), above, float(payload_mass))
+
+
+def default_angles(params, *, tunable=False, payload_mass=0.0):
+    """The angles a command shows when none are given [deg].
+
+    The multiples of 20 deg inside the reachable range (``tunable``: inside the range where a
+    gain can be tuned at all, ``tunable_range``), so the paper's 20, 40, ..., 140 for its
+    presets; five evenly spaced angles (to 0.1 deg) where fewer than three multiples fit.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+    tunable : bool
+        Keep to the tunable range.
+    payload_mass : float
+        Tip payload, for the tunable range [kg].
+
+    Returns
+    -------
+    list of float
+        Angles [deg].
+
+    Examples
+    --------
+    >>> from kitune.symbolic import preset
+    >>> default_angles(preset("bonnaud2015-fig6"))
+    [20.0, 40.0, 60.0, 80.0, 100.0, 120.0, 140.0]
+    """
+    if tunable:
+        tr = tunable_range(params, payload_mass=payload_mass)
+        lo, hi = tr.theta_lo_deg, tr.theta_hi_deg
+    else:
+        lo, hi = 0.0, reachable_range(params).theta_max_deg
+    angles = [float(v) for v in range(20, 180, 20) if lo <= v <= hi]
+    if len(angles) >= 3:
+        return angles
+    lo = max(lo, hi / 100)
+    return [float(v) for v in np.round(np.linspace(math.ceil(lo * 10) / 10,
+                                                   math.floor(hi * 10) / 10, 5), 1)]
 
 
 @dataclass(frozen=True)

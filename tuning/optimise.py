@@ -12,9 +12,10 @@ from scipy.ndimage import minimum_filter
 from scipy.optimize import minimize_scalar
 
 from ..symbolic import PARAM_NAMES, ConvergenceWarning, InfeasibleError
-from ..symbolic.errors import check_choice, check_range
+from ..symbolic import OptionError
+from ..symbolic.errors import check_choice, check_range, format_value
 from ..symbolic.results import Result, jsonable
-from ..symbolic.statics import check_theta_range
+from ..symbolic.statics import check_theta, check_theta_range, tunable_range
 
 from .margins import margin_sweep
 from .settings import OBJECTIVES, OptimiserSettings, Requirements, TuningDomain
@@ -211,6 +212,10 @@ class TuningResult(Result):
 def tuning_domain(params, *, theta_range_deg=None, inertia_max=None, payload_max=None):
     """The domain from the arguments, else from the ``[tuning]`` defaults, checked.
 
+    A default the user did not write (a preset's 20-140 deg on an actuator that reaches 120
+    deg, a preset's inertia_max below a heavier link) is fitted to the actuator, and the
+    domain's ``notes`` say what was used instead; a value the user wrote is used as written.
+
     Parameters
     ----------
     params : ActuatorParams
@@ -226,20 +231,49 @@ def tuning_domain(params, *, theta_range_deg=None, inertia_max=None, payload_max
     -------
     TuningDomain
     """
+    if inertia_max is not None and payload_max is not None:
+        raise OptionError("give inertia_max (--inertia-max) or payload_max (--payload-max), not "
+                          "both: a payload adds its own inertia m l_p^2 and gravity torque")
+    notes = []
     if theta_range_deg is None:
-        name, (lo, hi) = "tuning.theta_min_deg/theta_max_deg", (params.tuning.theta_min_deg,
-                                                                params.tuning.theta_max_deg)
+        th_lo, th_hi = _default_theta_range(params, payload_max or 0.0, notes)
     else:
-        name, (lo, hi) = "theta range", theta_range_deg
-    th_lo, th_hi = check_theta_range(name, lo, hi, params)
+        th_lo, th_hi = check_theta_range("theta range", *theta_range_deg, params)
     if payload_max is not None:
         payload_max = check_range("payload_max", payload_max, 0.0, None, "kg")
-        return TuningDomain(th_lo, th_hi, "payload", 0.0, payload_max)
+        return TuningDomain(th_lo, th_hi, "payload", 0.0, payload_max, tuple(notes))
     if inertia_max is None:
-        i_max = params.check_inertia(params.tuning.inertia_max, "tuning.inertia_max")
+        i_max, note = params.inertia_max()
+        i_max = params.check_inertia(i_max, "tuning.inertia_max")
+        notes += [note] if note else []
     else:
         i_max = params.check_inertia(inertia_max, "inertia_max")
-    return TuningDomain(th_lo, th_hi, "inertia", params.dynamics.inertia, i_max)
+    return TuningDomain(th_lo, th_hi, "inertia", params.dynamics.inertia, i_max, tuple(notes))
+
+
+def _default_theta_range(params, payload_mass, notes):
+    """``[tuning]``'s range [rad], the ends the user did not write fitted to where the
+    actuator can be tuned (to 0.1 deg), with a note for each end moved."""
+    t = params.tuning
+    ranges = [tunable_range(params)]
+    if payload_mass > 0:
+        ranges.append(tunable_range(params, payload_mass=payload_mass))
+    fit_lo = math.ceil(max(r.theta_lo_deg for r in ranges) * 10) / 10
+    fit_hi = math.floor(min(r.theta_hi_deg for r in ranges) * 10) / 10
+    ends = {}
+    for key, value, fitted, why in (
+            ("theta_min_deg", t.theta_min_deg, max(t.theta_min_deg, fit_lo), ranges[0].below),
+            ("theta_max_deg", t.theta_max_deg, min(t.theta_max_deg, fit_hi), ranges[0].above)):
+        ends[key] = value
+        if fitted != value and f"tuning.{key}" not in params.explicit:
+            ends[key] = fitted
+            notes.append(f"tuning.{key}={format_value(value)} deg (from the preset) is outside "
+                         f"the angles where this actuator can be tuned ({why} beyond "
+                         f"{format_value(fitted)} deg): using {format_value(fitted)} deg")
+    for key in ends:
+        check_theta(f"tuning.{key}", ends[key], params)
+    return check_theta_range("tuning.theta_min_deg .. tuning.theta_max_deg",
+                             ends["theta_min_deg"], ends["theta_max_deg"], params)
 
 
 class _Problem:

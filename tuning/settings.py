@@ -91,6 +91,8 @@ class TuningDomain(Result):
         (tip load at payload.distance: inertia and gravity both grow).
     y_lo, y_hi : float
         Range of the inertia [kg m^2] or of the payload [kg].
+    notes : tuple of str
+        Defaults that were fitted to the actuator, and what was used instead.
     """
 
     theta_lo: float
@@ -98,6 +100,7 @@ class TuningDomain(Result):
     kind: str
     y_lo: float
     y_hi: float
+    notes: tuple = ()
 
     def __post_init__(self):
         check_choice("kind", self.kind, DOMAIN_KINDS)
@@ -120,6 +123,7 @@ class TuningDomain(Result):
             out.update(inertia_min=self.y_lo, inertia_max=self.y_hi)
         else:
             out.update(payload_min=self.y_lo, payload_max=self.y_hi)
+        out["notes"] = list(self.notes)
         return out
 
 

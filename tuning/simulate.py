@@ -11,11 +11,13 @@ from ..symbolic import PARAM_NAMES, PhysicalRangeError
 from ..symbolic.errors import check_choice, check_interval, check_range, format_value
 from ..symbolic.params import check_parameter
 from ..symbolic.results import Result, jsonable
-from ..symbolic.statics import check_theta, reachable_range
+from ..symbolic.statics import check_theta, reachable_range, tunable_range
 
 __all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
            "SimulationRun", "simulate_closed_loop", "step_metrics", "tracking_metrics",
-           "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration"]
+           "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration",
+           "default_start", "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG",
+           "PAPER_SINES_DEG"]
 
 SCENARIOS = ("step", "steps", "payload", "sine", "hold")
 
@@ -618,12 +620,23 @@ def default_duration(model, params, k_i, theta_ref, payload_mass=0.0):
     return float(min(3600.0, max(5.0, 10.0 / decay)))
 
 
+#: The paper's experiments: step targets, tip loads and their target, sine ranges [deg, kg].
+PAPER_TARGETS_DEG = (20.0, 40.0, 60.0, 80.0, 100.0)
+PAPER_PAYLOADS = (0.0, 0.2, 0.4, 0.6, 0.8)
+PAPER_PAYLOAD_TARGET_DEG = 90.0
+PAPER_SINES_DEG = ((40.0, 80.0), (20.0, 100.0))
+
+
 def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60.0,
-                 targets_deg=(20.0, 40.0, 60.0, 80.0, 100.0), payloads=(0.0, 0.2, 0.4, 0.6, 0.8),
-                 payload_target_deg=90.0, sines_deg=((40.0, 80.0), (20.0, 100.0)), period=5.0,
-                 hold_start=None, hold_duration=2.0, duration=None, output_rate=None,
-                 settings=SimulationSettings()):
+                 targets_deg=None, payloads=PAPER_PAYLOADS, payload_target_deg=None,
+                 sines_deg=None, period=5.0, hold_start=None, hold_duration=2.0, duration=None,
+                 output_rate=None, settings=SimulationSettings()):
     """Replay one of the paper's experiments on the model.
+
+    What is not given is the paper's, fitted to the actuator: step targets and sine ranges
+    outside the angles where this actuator can be tuned are left out (or moved inside), and
+    the runs start at rest where the joint can be held and the loop is stable at ``k_i``; the
+    result's notes say what was changed.
 
     Parameters
     ----------
@@ -636,17 +649,20 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60
     k_i : float
         Integral gain [1/(rad s)].
     theta0_deg : float, optional
-        Initial angle, at rest [deg]; default 5 for steps, the sine's low end for tracking.
+        Initial angle, at rest [deg]; default: steps start at 5 deg or, where the joint
+        cannot be held there or is unstable at ``k_i``, the lowest angle above where it can;
+        tracking starts at the sine's low end.
     target_deg : float
         ``step`` target [deg].
-    targets_deg : sequence of float
-        ``steps`` targets [deg].
+    targets_deg : sequence of float, optional
+        ``steps`` targets; default the paper's 20 .. 100 deg inside the tunable range [deg].
     payloads : sequence of float
         ``payload`` tip loads [kg].
-    payload_target_deg : float
-        ``payload`` step target [deg].
-    sines_deg : sequence of (float, float)
-        ``sine`` (low, high) pairs [deg]; ``hold`` uses the first.
+    payload_target_deg : float, optional
+        ``payload`` step target; default 90 deg, or the tunable range's top [deg].
+    sines_deg : sequence of (float, float), optional
+        ``sine`` (low, high) pairs; ``hold`` uses the first; default the paper's 40-80 and
+        20-100 deg inside the tunable range [deg].
     period : float
         Sine period [s].
     hold_start : float, optional
@@ -666,14 +682,13 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60
     """
     check_choice("scenario", scenario, SCENARIOS)
     check_range("period", period, 0.0, None, "s", lo_open=True)
-    for lo, hi in sines_deg:
-        check_interval("sine (low, high)", lo, hi, "deg")
+    notes = []
     if scenario in ("step", "steps", "payload"):
-        plans, notes = _step_plans(scenario, theta0_deg, target_deg, targets_deg, payloads,
-                                   payload_target_deg)
+        plans = _step_plans(model, params, scenario, k_i, theta0_deg, target_deg, targets_deg,
+                            payloads, payload_target_deg, notes)
     else:
-        plans, notes = _sine_plans(scenario, theta0_deg, sines_deg, period, hold_start,
-                                   hold_duration)
+        plans = _sine_plans(params, scenario, theta0_deg, sines_deg, period, hold_start,
+                            hold_duration, notes)
     if duration is None:  # one duration for all runs, the longest any of them needs
         dur = max(default_duration(model, params, k_i, ref.target, mass) if ref.kind == "step"
                   else 3 * period for _, ref, _, mass, _ in plans)
@@ -695,26 +710,106 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60
     return ScenarioResult(scenario, float(k_i), runs, notes, params.identity())
 
 
-def _step_plans(scenario, theta0_deg, target_deg, targets_deg, payloads, payload_target_deg):
-    """[(label, reference, theta0, payload, hold)] and notes of a step scenario."""
+def _fitted_targets(params, targets, notes):
+    """The paper's targets inside the tunable range; a note for those left out."""
+    tr = tunable_range(params)
+    kept = [v for v in targets if tr.theta_lo_deg <= v <= tr.theta_hi_deg]
+    if len(kept) < len(targets):
+        left = ", ".join(f"{v:g}" for v in targets if v not in kept)
+        notes.append(f"the paper's targets {left} deg lie outside the angles where this "
+                     f"actuator can be tuned ({tr.theta_lo_deg:.1f} to {tr.theta_hi_deg:.1f} "
+                     f"deg) and are left out")
+    if not kept:
+        raise PhysicalRangeError(f"none of the paper's step targets lies where this actuator "
+                                 f"can be tuned ({tr.theta_lo_deg:.1f} to "
+                                 f"{tr.theta_hi_deg:.1f} deg); give --target-deg")
+    return kept
+
+
+def default_start(model, params, k_i, *, payloads=(0.0,)):
+    """The lowest angle from 5 deg up (in 0.5 deg steps) where the joint can be held at rest
+    (u_eq in [0, 1]) and the loop is stable at ``k_i`` (k_i < k_lim) for every payload [rad].
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    k_i : float
+        Integral gain [1/(rad s)].
+    payloads : sequence of float
+        Tip payloads the start must suit [kg].
+
+    Returns
+    -------
+    float
+        The start angle [rad].
+    """
+    grid = np.deg2rad(np.arange(5.0, reachable_range(params).theta_max_deg, 0.5))
+    ok = np.ones(grid.size, dtype=bool)
+    for mass in payloads:
+        v = model.evaluate(["u_eq_gravity", "k_lim_gravity"], grid, params,
+                           vary={"payload_mass": np.full(grid.size, float(mass))})
+        ok &= (v["u_eq_gravity"] >= 0) & (v["u_eq_gravity"] <= 1) & (v["k_lim_gravity"] > k_i)
+    if not ok.any():
+        raise PhysicalRangeError(f"no angle from 5 deg up can be held at rest with the loop "
+                                 f"stable at k_i={format_value(k_i)} 1/(rad s); give "
+                                 f"--theta0-deg")
+    return float(grid[np.argmax(ok)])
+
+
+def _step_plans(model, params, scenario, k_i, theta0_deg, target_deg, targets_deg, payloads,
+                payload_target_deg, notes):
+    """[(label, reference, theta0, payload, hold)] of a step scenario."""
     rad = math.radians
-    th0 = rad(5.0 if theta0_deg is None else theta0_deg)
+    masses = [float(m) for m in payloads] if scenario == "payload" else [0.0]
+    if theta0_deg is None:
+        th0 = default_start(model, params, k_i, payloads=masses)
+        why = "" if math.isclose(th0, rad(5.0)) else (
+            " (the lowest angle from 5 deg where the joint can be held and the loop is stable "
+            "at this k_I)")
+    else:
+        th0, why = rad(theta0_deg), ""
     if scenario == "step":
         plans = [(f"step to {target_deg:g} deg", Reference("step", target=rad(target_deg)),
                   th0, 0.0, None)]
     elif scenario == "steps":
+        if targets_deg is None:
+            targets_deg = _fitted_targets(params, PAPER_TARGETS_DEG, notes)
         plans = [(f"step to {v:g} deg", Reference("step", target=rad(v)), th0, 0.0, None)
                  for v in targets_deg]
     else:
+        if payload_target_deg is None:
+            top = tunable_range(params, payload_mass=max(masses)).theta_hi_deg
+            payload_target_deg = min(PAPER_PAYLOAD_TARGET_DEG, math.floor(0.9 * top))
+            if payload_target_deg != PAPER_PAYLOAD_TARGET_DEG:
+                notes.append(f"the paper's 90 deg target lies beyond where this actuator can "
+                             f"be tuned with {max(masses):g} kg: stepping to "
+                             f"{payload_target_deg:g} deg")
         plans = [(f"payload {m:g} kg", Reference("step", target=rad(payload_target_deg)),
-                  th0, float(m), None) for m in payloads]
-    return plans, [f"each run starts at rest at theta0 = {math.degrees(th0):g} deg with "
-                   f"u(0) = u_eq(theta0)"]
+                  th0, m, None) for m in masses]
+    notes.insert(0, f"each run starts at rest at theta0 = {math.degrees(th0):g} deg{why} with "
+                    f"u(0) = u_eq(theta0)")
+    return plans
 
 
-def _sine_plans(scenario, theta0_deg, sines_deg, period, hold_start, hold_duration):
-    """[(label, reference, theta0, payload, hold)] and notes of a tracking scenario."""
+def _sine_plans(params, scenario, theta0_deg, sines_deg, period, hold_start, hold_duration,
+                notes):
+    """[(label, reference, theta0, payload, hold)] of a tracking scenario."""
     rad = math.radians
+    if sines_deg is None:
+        tr = tunable_range(params)
+        sines_deg = [(lo, hi) for lo, hi in PAPER_SINES_DEG
+                     if tr.theta_lo_deg <= lo and hi <= tr.theta_hi_deg]
+        if not sines_deg:
+            span = tr.theta_hi_deg - tr.theta_lo_deg
+            sines_deg = [(round(tr.theta_lo_deg + 0.25 * span, 1),
+                          round(tr.theta_lo_deg + 0.75 * span, 1))]
+            notes.append(f"the paper's sines lie outside the angles where this actuator can be "
+                         f"tuned: tracking {sines_deg[0][0]:g}-{sines_deg[0][1]:g} deg instead")
+    for lo, hi in sines_deg:
+        check_interval("sine (low, high)", lo, hi, "deg")
     plans = []
     for lo, hi in (sines_deg if scenario == "sine" else sines_deg[:1]):
         hold = None
@@ -723,8 +818,8 @@ def _sine_plans(scenario, theta0_deg, sines_deg, period, hold_start, hold_durati
         label = f"sine {lo:g}-{hi:g} deg" + (" with hold" if hold else "")
         plans.append((label, Reference("sine", low=rad(lo), high=rad(hi), period=period),
                       rad(lo if theta0_deg is None else theta0_deg), 0.0, hold))
-    notes = ["each run starts at rest on the reference's low end, u(0) = u_eq"]
+    notes.insert(0, "each run starts at rest on the reference's low end, u(0) = u_eq")
     if scenario == "hold":
         h = plans[0][4]
         notes.append(f"the link is held still from t = {h[0]:g} s for {h[1]:g} s, then released")
-    return plans, notes
+    return plans

@@ -184,7 +184,7 @@ def _maps(say, model, params, rr, req, sweep, k_i):
     kmap = _attempt(say, "theta-k map", lambda: theta_k_map(
         model, params, th, np.geomspace(k_bottom, 3 * k_top, 160), k_mark=k_i))
     i_link = params.dynamics.inertia
-    i_max = max(params.tuning.inertia_max, 1.0001 * i_link)
+    i_max = max(params.inertia_max()[0], 1.0001 * i_link)
     imap = _attempt(say, "theta-inertia map", lambda: theta_inertia_map(
         model, params, th, np.linspace(i_link, i_max, 80), gain_margin=req.gain_margin,
         phase_margin_deg=req.phase_margin_deg))
@@ -203,14 +203,10 @@ def _simulations(say, model, params, rr, k_i, simulate):
     if k_i is None:
         return (Skipped("no k_I meets the requirements (see the summary page)"),) * 3
     say("simulating the paper's experiments")
-    targets = tuple(v for v in (20.0, 40.0, 60.0, 80.0, 100.0) if v < rr.theta_max_deg)
-    steps = _attempt(say, "simulated steps", lambda: run_scenario(
-        model, params, "steps", k_i, targets_deg=targets))
+    steps = _attempt(say, "simulated steps", lambda: run_scenario(model, params, "steps", k_i))
     if params.payload.mass_max > 0:
-        target = min(90.0, 0.9 * rr.theta_max_deg)
         payloads = _attempt(say, "simulated payloads", lambda: run_scenario(
-            model, params, "payload", k_i, payloads=np.linspace(0, params.payload.mass_max, 5),
-            payload_target_deg=target))
+            model, params, "payload", k_i, payloads=np.linspace(0, params.payload.mass_max, 5)))
     else:
         payloads = Skipped("payload.mass_max is 0: no payload runs")
     hold = _attempt(say, "simulated tracking", lambda: run_scenario(model, params, "hold", k_i))

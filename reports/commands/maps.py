@@ -33,7 +33,7 @@ def add_arguments(sub):
                      "decades)")
     sub.add_argument("--inertia-max", type=float, metavar="I",
                      help="theta-inertia: largest inertia [kg m^2] (default "
-                     "max(tuning.inertia_max, 5 × dynamics.inertia))")
+                     "tuning.inertia_max, or 5 × dynamics.inertia)")
     sub.add_argument("--payload-max", type=float, metavar="M",
                      help="theta-payload: largest tip load [kg] (default payload.mass_max)")
     add_requirements(sub, extended=False)
@@ -102,7 +102,7 @@ def _theta_inertia(args, params, theta, n_y):
     from ...tuning.stability_map import theta_inertia_map
     i_link = params.dynamics.inertia
     if args.inertia_max is None:
-        i_max = max(params.tuning.inertia_max, 5 * i_link)
+        i_max = params.inertia_max()[0]
     else:
         i_max = params.check_inertia(args.inertia_max, "--inertia-max")
         if not i_max > i_link:

@@ -3,7 +3,7 @@
 import math
 
 from ...symbolic.model import build_actuator_model
-from ...symbolic.statics import check_theta
+from ...symbolic.statics import check_theta, default_angles
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
 from ..tables import format_number, format_table
@@ -21,8 +21,9 @@ def add_arguments(sub):
     from ...tuning.margins import METHODS
     sub.add_argument("--k-i", type=float, required=True, metavar="K",
                      help="integral gain [1/(rad s)]")
-    sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
-                     metavar="LIST", help="joint angles [deg] (default 20,40,...,140)")
+    sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
+                     help="joint angles [deg] (default: the multiples of 20 inside the range "
+                     "where a gain can be tuned)")
     add_load(sub)
     sub.add_argument("--method", choices=METHODS, default=METHODS[0],
                      help="python-control's stability_margins (default) or the vectorised "
@@ -37,7 +38,10 @@ def run(args, params):
     from ...tuning.margins import margin_sweep
     k_i = check_k_i(args.k_i)
     out = out_path(args)
-    theta = check_theta("--theta-deg", args.theta_deg, params)
+    angles = args.theta_deg
+    if angles is None:
+        angles = default_angles(params, tunable=True, payload_mass=args.payload or 0.0)
+    theta = check_theta("--theta-deg", angles, params)
     sweep = margin_sweep(build_actuator_model(), params, theta, k_i, method=args.method,
                          disk=args.disk, **load_columns(args))
     data = sweep.to_dict()

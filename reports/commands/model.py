@@ -1,7 +1,8 @@
 """``kitune model``: torque, stiffness and the Routh bound at given angles."""
 
 from ...symbolic.model import POINT_QUANTITIES
-from ...symbolic.statics import check_theta, point_values
+from ...symbolic.errors import check_range
+from ...symbolic.statics import check_theta, default_angles, point_values
 from ..options import float_list
 from ..tables import format_number, format_table
 
@@ -13,16 +14,18 @@ HELP = "static torque, stiffness and stability bound at given angles"
 
 def add_arguments(sub):
     """``--theta-deg LIST`` and ``--u``."""
-    sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
-                     metavar="LIST", help="joint angles [deg], comma-separated "
-                     "(default 20,40,...,140)")
+    sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
+                     help="joint angles [deg], comma-separated (default: the multiples of 20 "
+                     "inside the reachable range)")
     sub.add_argument("--u", type=float, default=1.0,
                      help="biceps activation for torque and forces [-] (default 1)")
 
 
 def run(args, params):
     """Every quantity of ``MODEL_TABLE`` at each angle."""
-    values = point_values(params, check_theta("--theta-deg", args.theta_deg, params), u=args.u)
+    check_range("--u", args.u, 0.0, 1.0, "", what="the activation range")
+    angles = default_angles(params) if args.theta_deg is None else args.theta_deg
+    values = point_values(params, check_theta("--theta-deg", angles, params), u=args.u)
     data = values.to_dict()
     headers = ["quantity", "unit"] + [f"{format_number(p['theta_deg'])} deg"
                                       for p in data["points"]]

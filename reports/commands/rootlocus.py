@@ -1,7 +1,7 @@
 """``kitune rootlocus``: root loci in k_I across angles, and where they cross the axis."""
 
 from ...symbolic.model import build_actuator_model
-from ...symbolic.statics import check_theta
+from ...symbolic.statics import check_theta, default_angles
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
 from ..tables import format_table
@@ -16,8 +16,9 @@ def add_arguments(sub):
     """``--k-i`` (to mark), ``--theta-deg``, the load and ``--out``."""
     sub.add_argument("--k-i", type=float, metavar="K",
                      help="integral gain [1/(rad s)] to mark on the loci")
-    sub.add_argument("--theta-deg", type=float_list, default=[20, 40, 60, 80, 100, 120, 140],
-                     metavar="LIST", help="joint angles [deg] (default 20,40,...,140)")
+    sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
+                     help="joint angles [deg] (default: the multiples of 20 inside the range "
+                     "where a gain can be tuned)")
     add_load(sub)
     add_out(sub)
 
@@ -27,7 +28,10 @@ def run(args, params):
     from ...tuning.rlocus import root_locus_sweep
     k_i = None if args.k_i is None else check_k_i(args.k_i)
     out = out_path(args)
-    theta = check_theta("--theta-deg", args.theta_deg, params)
+    angles = args.theta_deg
+    if angles is None:
+        angles = default_angles(params, tunable=True, payload_mass=args.payload or 0.0)
+    theta = check_theta("--theta-deg", angles, params)
     sweep = root_locus_sweep(build_actuator_model(), params, theta, k_i=k_i,
                              **load_columns(args))
     data = sweep.to_dict()

@@ -21,7 +21,9 @@ def add_arguments(sub):
     sub.add_argument("--k-i", type=float, metavar="K",
                      help="integral gain [1/(rad s)] (default: what kitune tune gives)")
     sub.add_argument("--scenario", choices=SCENARIOS, default="step")
-    sub.add_argument("--target-deg", type=float, help="step target [deg] (default 60; payload: 90)")
+    sub.add_argument("--target-deg", type=float_list, metavar="LIST",
+                     help="step target [deg] (step: one, default 60; steps: a list, default the "
+                     "paper's 20,...,100 inside the tunable range; payload: one, default 90)")
     sub.add_argument("--theta0-deg", type=float,
                      help="initial angle at rest [deg] (default 5, or the sine's low end)")
     sub.add_argument("--duration", type=float,
@@ -101,7 +103,7 @@ def _scenario_options(args):
                   hold_duration=args.hold_duration, hold_start=args.hold_start,
                   duration=args.duration, output_rate=args.output_rate)
     if args.target_deg is not None:
-        kwargs["target_deg" if args.scenario == "step" else "payload_target_deg"] = args.target_deg
+        kwargs.update(_targets(args.scenario, args.target_deg))
     if args.payloads is not None:
         kwargs["payloads"] = args.payloads
     if args.low_deg is not None or args.high_deg is not None:
@@ -114,6 +116,19 @@ def _scenario_options(args):
     if args.duration is not None and not args.duration > 0:
         raise OptionError(f"--duration={format_value(args.duration)} s must be positive")
     return kwargs
+
+
+def _targets(scenario, targets):
+    """``--target-deg`` as the keyword its scenario takes."""
+    if scenario == "steps":
+        return {"targets_deg": targets}
+    if scenario in ("sine", "hold"):
+        raise OptionError(f"--target-deg is for the step scenarios; --scenario {scenario} "
+                          f"tracks a sine: give --low-deg and --high-deg")
+    if len(targets) != 1:
+        raise OptionError(f"--target-deg takes one angle for --scenario {scenario}, got "
+                          f"{len(targets)}; --scenario steps takes a list")
+    return {"target_deg" if scenario == "step" else "payload_target_deg": targets[0]}
 
 
 def _metric_header(key):

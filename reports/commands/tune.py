@@ -90,4 +90,5 @@ def tune_text(res, name):
                               align=["<", "<", ">", "<"]))
     if not res.converged:
         lines.append("note: a local refinement did not converge; the grid value was kept")
+    lines += [f"note: {n}" for n in res.domain.notes]
     return "\n".join(lines)

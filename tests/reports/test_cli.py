@@ -198,7 +198,7 @@ BAD_ANALYSIS = [
     # an explicit 0 is a value, not "use the default" (it once was silently replaced)
     pytest.param(["map", "--kind", "theta-inertia", "--inertia-max", "0"],
                  r"--inertia-max=0 kg m\^2 must be positive", id="inertia-max-zero"),
-    pytest.param(["rootlocus", "--k-i", "nan"], r"must be positive", id="k-nan"),
+    pytest.param(["rootlocus", "--k-i", "nan"], r"--k-i=nan is not a finite number", id="k-nan"),
 ]
 
 
@@ -277,8 +277,8 @@ def test_tune_human_output_starts_with_the_gain(capsys):
     (["--gain-margin", "-1"], r"gain_margin=-1 is outside"),
     (["--phase-margin-deg", "95"], r"phase_margin_deg=95 deg is outside"),
     (["--objective", "quick"], r"invalid choice: 'quick'"),
-    (["--set", "dynamics.mount_deg=90", "--set", "dynamics.mass=3"],
-     r"no k_I > 0 is stable at theta = 20\.0 deg.*can be tuned"),
+    (["--set", "dynamics.mount_deg=90", "--set", "dynamics.mass=3", "--theta-range-deg", "20",
+      "140"], r"no k_I > 0 is stable at theta = 20\.0 deg.*can be tuned"),
 ])
 def test_tune_bad_input(capsys, argv, match):
     import re

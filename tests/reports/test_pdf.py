@@ -76,8 +76,10 @@ def test_report_mounted_at_90_deg_with_payload(tmp_path):
     assert main(["report", "--config", str(cfg), "-o", str(path), "--quiet"]) == 0
     _, pages = _text(path)
     summary = pages[0].replace("\n", " ")
-    # gravity beats the muscles at 20 deg: the report says so instead of giving a gain
-    assert "No k_I meets these requirements" in summary and "can be tuned" in summary
+    # gravity beats the muscles below 74 deg: the preset's range is fitted, and the summary
+    # says so, rather than failing on a 20 deg the user never wrote
+    assert "tuning.theta_min_deg=20 deg (from the preset)" in summary
+    assert "Safe integral gain" in summary
     assert "Stability map: angle and tip payload" in " ".join(pages)
 
 

@@ -82,6 +82,6 @@ def test_u_outside_range_is_refused():
 
 @pytest.mark.parametrize("theta_deg", [0.0, -5.0, 150.0, math.nan])
 def test_angles_outside_the_range_are_refused(theta_deg):
-    with pytest.raises(PhysicalRangeError, match=r"theta_deg=.* (reachable range \(0, 144\.341\] deg|"
-                                                 r"not a finite)"):
+    with pytest.raises(PhysicalRangeError, match=r"theta_deg=.* (reachable range (is )?\(0, "
+                                                 r"144\.341\] deg|not a finite)"):
         check_theta("theta_deg", theta_deg, preset())

@@ -10,7 +10,7 @@ from hypothesis import HealthCheck, assume, given, settings
 
 from kitune.symbolic import InfeasibleError, OptionError, PhysicalRangeError, apply_overrides, \
     preset
-from kitune.symbolic.statics import reachable_range
+from kitune.symbolic.statics import reachable_range, tunable_range
 from kitune.tuning.margins import margin_sweep
 from kitune.tuning.optimise import choose_integral_gain, tuning_domain
 from kitune.tuning.settings import OptimiserSettings, Requirements
@@ -199,7 +199,26 @@ def test_infeasible_gravity_message(model):
     params = apply_overrides(preset(), ["dynamics.mount_deg=90", "dynamics.mass=3"])
     with pytest.raises(InfeasibleError, match=r"no k_I > 0 is stable at theta = 20\.0 deg.*"
                                               r"S_eff = -[\d.]+ N m/rad.*theta >= [\d.]+ deg can"):
-        choose_integral_gain(model, params, tuning_domain(params), verify=False)
+        choose_integral_gain(model, params, tuning_domain(params, theta_range_deg=(20, 140)),
+                             verify=False)
+
+
+def test_default_range_is_fitted_to_the_actuator_with_a_note(model):
+    """The preset's 20-140 deg where gravity beats the muscles below 74 deg: the default
+    range (which the user never wrote) starts where a gain can be tuned, and says so."""
+    params = apply_overrides(preset(), ["dynamics.mount_deg=90", "dynamics.mass=3"])
+    domain = tuning_domain(params)
+    lo = tunable_range(params).theta_lo_deg
+    assert math.degrees(domain.theta_lo) == pytest.approx(math.ceil(lo * 10) / 10)
+    assert math.degrees(domain.theta_hi) == pytest.approx(140.0)
+    assert any("tuning.theta_min_deg=20 deg (from the preset)" in n for n in domain.notes)
+    res = choose_integral_gain(model, params, domain, verify=False)
+    assert res.k_i > 0
+    # a value the user wrote is kept as written, and then explained if it cannot be tuned
+    written = apply_overrides(params, ["tuning.theta_min_deg=20"])
+    assert math.degrees(tuning_domain(written).theta_lo) == pytest.approx(20.0)
+    with pytest.raises(InfeasibleError, match=r"no k_I > 0 is stable at theta = 20\.0 deg"):
+        choose_integral_gain(model, written, tuning_domain(written), verify=False)
 
 
 @pytest.mark.parametrize("kwargs, match", [

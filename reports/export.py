@@ -100,7 +100,7 @@ def write_figure(fig, path):
     write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=150, metadata=meta))
 
 
-def write_table(path, header, rows):
+def write_table(path, header, rows, *, meta=None):
     """Write rows as CSV with a header line, atomically.
 
     Parameters
@@ -111,9 +111,15 @@ def write_table(path, header, rows):
         Column names (with units).
     rows : ndarray, shape (n, len(header))
         Values.
+    meta : dict, optional
+        What produced the table (command, actuator and its digest, gain, method), written
+        first as ``# key: value`` comment lines, so that a saved file can be traced back.
     """
     rows = np.asarray(rows, dtype=float)
-    write_atomic(path, lambda tmp: np.savetxt(tmp, rows, delimiter=",", header=",".join(header),
+    lines = [f"# {k}: {json.dumps(v) if not isinstance(v, str) else v}"
+             for k, v in (meta or {}).items()]
+    text = "\n".join(lines + [",".join(header)])
+    write_atomic(path, lambda tmp: np.savetxt(tmp, rows, delimiter=",", header=text,
                                               comments="", fmt="%.10g"))
 
 

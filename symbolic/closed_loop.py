@@ -76,7 +76,8 @@ def loop_margins(a2, a1, b0, k_i):
     Returns
     -------
     dict of casadi.SX
-        ``gain_margin`` (ratio; a2·a1/(k_i b0), 0 where no k_i > 0 is stable),
+        ``gain_margin`` (ratio; a2·a1/(k_i b0), inf where no k_i > 0 is stable: there the
+        phase never crosses -180°, as python-control reports it),
         ``phase_margin_deg`` (at the gain crossover closest to -180°, as python-control
         picks it), ``crossover`` [rad/s], ``delay_margin`` (smallest PM_i/ω_i over the
         crossovers, 0 if the loop is already unstable) [s], ``poles_re``, ``poles_im``
@@ -94,7 +95,8 @@ def loop_margins(a2, a1, b0, k_i):
     k_lim = a2 * a1 / b0
     unstable_all = ca.logic_or(a1 <= 0, b0 <= 0)
     out = {"unstable_for_all": ca.if_else(unstable_all, 1, 0)}
-    out["gain_margin"] = ca.if_else(unstable_all, 0, k_lim / k_i)
+    # no phase crossover where no k_i > 0 is stable: python-control's convention, GM = inf
+    out["gain_margin"] = ca.if_else(unstable_all, ca.inf, k_lim / k_i)
 
     xs, xs_im = cubic_roots(a2**2 - 2 * a1, a1**2, -gain**2)
     big = 1e300

@@ -185,7 +185,7 @@ def check_interval(name, lo, hi, unit=""):
 
 
 def check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_open=False,
-                 what="the admissible range", hint=""):
+                 what="the admissible range", hint="", positive=False):
     """Check that every element of ``value`` is finite and inside ``lo .. hi``.
 
     Parameters
@@ -204,6 +204,9 @@ def check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_ope
         Name of the interval in the message.
     hint : str
         Sentence appended to the message.
+    positive : bool
+        Say "must be positive" for a value <= 0 (the range's low end is a small positive
+        floor rather than a meaningful limit).
 
     Returns
     -------
@@ -230,7 +233,7 @@ def check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_ope
         if not math.isfinite(v):
             msg = f"{label}={format_value(v)} is not a finite number; it must lie in " \
                   f"{_interval(lo, hi, lo_open, hi_open)}{unit_txt}"
-        elif lo == 0 and lo_open and v <= 0:
+        elif v <= 0 and (positive or (lo == 0 and lo_open)):
             msg = f"{label}={format_value(v)}{unit_txt} must be positive"
             if hi is not None:
                 msg += f" ({what} is {_interval(lo, hi, lo_open, hi_open)}{unit_txt})"

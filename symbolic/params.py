@@ -61,7 +61,7 @@ LIMITS = {
     "gravity": (0.0, 100.0, "m/s^2", False), "mount_deg": (-180.0, 180.0, "deg", False),
     "mass_max": (0.0, 1e3, "kg", False), "distance": (0.0, 10.0, "m", True),
     "inertia_max": (1e-6, 1e4, "kg m^2", False), "p_max_bar": (0.0, 1e3, "bar", True),
-    "k_i": (0.0, 1e12, "1/(rad s)", True),
+    "k_i": (1e-12, 1e12, "1/(rad s)", False),
 }
 
 
@@ -83,7 +83,7 @@ def check_parameter(name, value, key=None):
     """
     lo, hi, unit, lo_open = LIMITS[key or name.rsplit(".", 1)[-1]]
     return check_range(name, value, lo, hi, unit, lo_open=lo_open,
-                       what="the range kitune accepts")
+                       what="the range kitune accepts", positive=0 < lo <= 1e-6)
 
 
 @dataclass(frozen=True)

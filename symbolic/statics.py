@@ -111,7 +111,7 @@ def check_theta(name, theta_deg, params):
     """
     rr = reachable_range(params)
     hint = f"{rr.limited_by} limit; at 0 deg f(0) = 0 and nothing is defined"
-    checked = check_range(name, theta_deg, 0.0, round(rr.theta_max_deg, 9), "deg",
+    checked = check_range(name, theta_deg, 0.0, rr.theta_max_deg + 1e-9, "deg",
                            lo_open=True, what="the reachable range", hint=hint)
     return np.deg2rad(np.atleast_1d(checked))
 

@@ -4,6 +4,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..symbolic import OptionError
 from ..symbolic.errors import check_choice, check_range
 from ..symbolic.model import check_points
 from ..symbolic.params import check_parameter
@@ -134,7 +135,8 @@ class MarginSweep(Result):
     payload_mass : ndarray, shape (n,)
         Tip payload [kg].
     gain_margin : ndarray, shape (n,)
-        Gain margin as a ratio, k_lim/k_i; 0 where no k_i > 0 is stable [-].
+        Gain margin as a ratio, k_lim/k_i; inf where the phase never crosses -180° (there
+        no k_i > 0 is stable: see ``unstable_for_all``) [-].
     phase_margin_deg : ndarray, shape (n,)
         Phase margin [deg].
     crossover : ndarray, shape (n,)
@@ -220,8 +222,17 @@ class MarginSweep(Result):
         dict
         """
         k = np.unique(self.k_i)
+        notes = []
+        if np.isinf(self.gain_margin).any():
+            notes.append("gain_margin is null where it is infinite: the loop's phase never "
+                         "crosses -180 deg there (python-control's convention); no k_I > 0 is "
+                         "stable at those angles")
+        if (~self.stable & ~self.unstable_for_all).any():
+            notes.append("the loop is unstable where stable is false: its gain margin is below "
+                         "1 and its phase margin negative")
         return {"actuator": self.actuator, "k_i": float(k[0]) if k.size == 1 else k.tolist(),
-                "method": self.method, "points": jsonable(self.rows()), "units": self.UNITS}
+                "method": self.method, "points": jsonable(self.rows()), "units": self.UNITS,
+                "notes": notes}
 
 
 def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
@@ -261,6 +272,10 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
     k_i = np.broadcast_to(check_parameter("k_i", k_i),
                           (n,)).astype(float)
     check_choice("method", method, METHODS)
+    if disk and method == "closed-form":
+        raise OptionError("the disk margin is computed by python-control only: use "
+                          "method='python-control' (--method python-control) with disk=True "
+                          "(--disk)")
     vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)
     names = ("inertia_total", "k_lim_gravity", "unstable_for_all") + _MARGIN_FIELDS + (
         "poles_re", "poles_im", "stable")
@@ -300,8 +315,6 @@ def _python_control_sweep(common, v, disk, omega):
         loop = _lti.loop_from_coefficients(a2, a1, v["b0"][j], common["k_i"][j])
         gm, pm, _wpc, wgc = _lti.loop_margins(loop)
         p = poles[j]
-        if common["unstable_for_all"][j]:
-            gm = 0.0
         out["gain_margin"][j] = gm
         out["phase_margin_deg"][j] = pm
         out["crossover"][j] = wgc

@@ -636,7 +636,9 @@ def verify_gain(model, params, domain, requirements, k_i, *, n_points=10_000,
     kw = {"payload_mass": Y[pick]} if domain.kind == "payload" else {"inertia": Y[pick]}
     pc = margin_sweep(model, params, T[pick], k_i, method="python-control", **kw)
     gm, pm = cf["gain_margin"].copy(), cf["phase_margin_deg"].copy()
-    gm_diff = np.abs(pc.gain_margin - gm[pick]) / np.maximum(np.abs(pc.gain_margin), 1e-300)
+    both_inf = np.isinf(pc.gain_margin) & np.isinf(gm[pick])
+    gm_diff = np.where(both_inf, 0.0, np.abs(np.where(both_inf, 0.0, pc.gain_margin - gm[pick]))
+                       / np.maximum(np.abs(np.where(both_inf, 1.0, pc.gain_margin)), 1e-300))
     pm_diff = np.abs(pc.phase_margin_deg - pm[pick])
     gm[pick] = np.minimum(gm[pick], pc.gain_margin)
     pm[pick] = np.minimum(pm[pick], pc.phase_margin_deg)

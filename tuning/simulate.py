@@ -627,7 +627,7 @@ PAPER_PAYLOAD_TARGET_DEG = 90.0
 PAPER_SINES_DEG = ((40.0, 80.0), (20.0, 100.0))
 
 
-def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60.0,
+def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=None,
                  targets_deg=None, payloads=PAPER_PAYLOADS, payload_target_deg=None,
                  sines_deg=None, period=5.0, hold_start=None, hold_duration=2.0, duration=None,
                  output_rate=None, settings=SimulationSettings()):
@@ -652,8 +652,8 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=60
         Initial angle, at rest [deg]; default: steps start at 5 deg or, where the joint
         cannot be held there or is unstable at ``k_i``, the lowest angle above where it can;
         tracking starts at the sine's low end.
-    target_deg : float
-        ``step`` target [deg].
+    target_deg : float, optional
+        ``step`` target; default 60 deg, or the middle of the tunable range [deg].
     targets_deg : sequence of float, optional
         ``steps`` targets; default the paper's 20 .. 100 deg inside the tunable range [deg].
     payloads : sequence of float
@@ -726,6 +726,18 @@ def _fitted_targets(params, targets, notes):
     return kept
 
 
+def _fitted_target(params, notes):
+    """60 deg, or the middle of the tunable range when 60 deg lies outside it."""
+    tr = tunable_range(params)
+    if tr.theta_lo_deg <= 60.0 <= tr.theta_hi_deg:
+        return 60.0
+    target = round((tr.theta_lo_deg + tr.theta_hi_deg) / 2, 1)
+    notes.append(f"60 deg lies outside the angles where this actuator can be tuned "
+                 f"({tr.theta_lo_deg:.1f} to {tr.theta_hi_deg:.1f} deg): stepping to "
+                 f"{target:g} deg, the middle")
+    return target
+
+
 def default_start(model, params, k_i, *, payloads=(0.0,)):
     """The lowest angle from 5 deg up (in 0.5 deg steps) where the joint can be held at rest
     (u_eq in [0, 1]) and the loop is stable at ``k_i`` (k_i < k_lim) for every payload [rad].
@@ -772,6 +784,8 @@ def _step_plans(model, params, scenario, k_i, theta0_deg, target_deg, targets_de
     else:
         th0, why = rad(theta0_deg), ""
     if scenario == "step":
+        if target_deg is None:
+            target_deg = _fitted_target(params, notes)
         plans = [(f"step to {target_deg:g} deg", Reference("step", target=rad(target_deg)),
                   th0, 0.0, None)]
     elif scenario == "steps":

@@ -137,4 +137,9 @@ def _write(out, smap):
     else:
         header, rows = smap.to_rows()
         units = {smap.x.name: smap.x.unit, smap.y.name: smap.y.unit, **smap.units}
-        write_table(out, [f"{h} [{units[h]}]" for h in header], rows)
+        s = smap.settings
+        write_table(out, [f"{h} [{units[h]}]" for h in header], rows,
+                    meta={"kitune": f"map --kind {smap.kind}", "actuator": s["actuator"]["name"],
+                          "digest": s["actuator"]["digest"],
+                          **{k: v for k, v in s.items() if k != "actuator"},
+                          "method": "closed-form"})

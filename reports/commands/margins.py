@@ -48,16 +48,19 @@ def run(args, params):
     if out is not None:
         _write(out, sweep, data)
         data["file"] = str(out)
-    rows = [[p["theta_deg"], p["gain_margin"], 20 * math.log10(p["gain_margin"])
-             if p["gain_margin"] > 0 else None, p["phase_margin_deg"], p["delay_margin_s"],
-             p["crossover_rad_s"], p["damping_min"], p["decay_rate"],
-             "no k_I > 0" if p["unstable_for_all"] else ("yes" if p["stable"] else "NO")]
+    rows = [[p["theta_deg"], p["gain_margin"], 20 * math.log10(p["gain_margin"]),
+             p["phase_margin_deg"], p["delay_margin_s"], p["crossover_rad_s"], p["damping_min"],
+             p["decay_rate"],
+             "no k_I > 0" if p["unstable_for_all"] else ("yes" if p["stable"] else "unstable")]
+            + ([p["disk_margin"]] if sweep.disk_margin is not None else [])
             for p in sweep.rows()]
     text = (f"{params.name}: loop margins at k_I = {format_number(k_i)} 1/(rad s) "
             f"({sweep.method})\n"
             + format_table(["theta [deg]", "GM [-]", "GM [dB]", "PM [deg]", "delay margin [s]",
-                            "crossover [rad/s]", "damping min [-]", "decay [1/s]", "stable"],
-                           rows))
+                            "crossover [rad/s]", "damping min [-]", "decay [1/s]", "stable"]
+                           + (["disk margin [-]"] if sweep.disk_margin is not None else []),
+                           rows)
+            + "".join(f"\nnote: {n}" for n in data["notes"]))
     if out is not None:
         text += f"\nwrote {out}"
     return data, text
@@ -70,4 +73,10 @@ def _write(out, sweep, data):
     elif out.suffix.lower() == ".json":
         write_json(out, data)
     else:
-        write_table(out, list(_CSV), [[float(p[k]) for k in _CSV] for p in sweep.rows()])
+        keys = _CSV + (("disk_margin",) if sweep.disk_margin is not None else ())
+        units = {**sweep.UNITS, "stable": "-", "unstable_for_all": "-"}
+        write_table(out, [f"{k} [{units[k]}]" for k in keys],
+                    [[float(p[k]) for k in keys] for p in sweep.rows()],
+                    meta={"kitune": "margins", "actuator": data["actuator"]["name"],
+                          "digest": data["actuator"]["digest"], "k_i [1/(rad s)]": data["k_i"],
+                          "method": data["method"]})

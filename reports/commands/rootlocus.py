@@ -57,4 +57,7 @@ def _write(out, sweep):
         write_json(out, sweep.to_dict(loci=True))
     else:
         write_table(out, ["theta_deg [deg]", "k_i [1/(rad s)]", "branch [-]", "re [1/s]",
-                          "im [rad/s]"], sweep.locus_rows())
+                          "im [rad/s]"], sweep.locus_rows(),
+                    meta={"kitune": "rootlocus", "actuator": sweep.actuator["name"],
+                          "digest": sweep.actuator["digest"],
+                          "k_i marked [1/(rad s)]": sweep.k_i, "method": "python-control"})

@@ -150,4 +150,9 @@ def _write(out, result):
                                            r.theta_ref_deg, r.u])
                           for j, r in enumerate(result.runs)])
         write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]", "u [-]"],
-                    rows)
+                    rows, meta={"kitune": f"simulate --scenario {result.scenario}",
+                                "actuator": result.actuator["name"],
+                                "digest": result.actuator["digest"],
+                                "k_i [1/(rad s)]": result.k_i, "method": "cvodes" if
+                                result.runs[0].settings.sample_time == 0 else "sampled, RK4",
+                                "runs": [r.label for r in result.runs]})

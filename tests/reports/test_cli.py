@@ -159,11 +159,19 @@ def test_map_writes_every_format(capsys, tmp_path, suffix):
     assert path.stat().st_size > 200
     if suffix == ".csv":
         lines = path.read_text().splitlines()
-        assert lines[0].startswith("theta_deg [deg],inertia [kg m^2],k_lim_gravity [1/(rad s)]")
-        assert len(lines) == 1 + 12 * 6
+        meta = [line for line in lines if line.startswith("# ")]
+        table = lines[len(meta):]
+        # the file says what made it: command, actuator, digest, requirements, method
+        assert "# kitune: map --kind theta-inertia" in meta
+        assert "# actuator: bonnaud2015-fig6" in meta and "# method: closed-form" in meta
+        assert any(line.startswith("# digest: ") for line in meta)
+        assert table[0].startswith("theta_deg [deg],inertia [kg m^2],k_lim_gravity [1/(rad s)]")
+        assert len(table) == 1 + 12 * 6
+        np.loadtxt(path, delimiter=",", comments="#", skiprows=len(meta) + 1)
     if suffix == ".json":
         data = json.loads(path.read_text())
         assert len(data["fields"]["k_max"]["values"]) == 12
+        assert data["settings"]["actuator"]["name"] == "bonnaud2015-fig6"
 
 
 def test_map_kinds_and_rootlocus(capsys, tmp_path):

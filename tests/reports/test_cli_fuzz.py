@@ -2,6 +2,7 @@
 most one short message, and never with an internal error or a leaked warning."""
 
 import contextlib
+import os
 import io
 
 from hypothesis import HealthCheck, given, settings
@@ -42,7 +43,7 @@ def _bad_override(draw):
     return f"{section}.{key}={value!r}".replace("inf", "inf")
 
 
-@settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 60)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(COMMANDS), actuators(), st.lists(_bad_override(), max_size=2))
 def test_every_command_exits_0_or_2_with_one_message(command, params, bad):
     argv = list(command)
@@ -59,3 +60,28 @@ def test_every_command_exits_0_or_2_with_one_message(command, params, bad):
     if code == 2:
         assert message.strip() and len(message.strip().splitlines()) <= 2, message
         assert out.getvalue() == ""
+
+
+DEFAULT_COMMANDS = [["model"], ["range"], ["dimension"], ["margins", "--k-i", "1e-3"],
+                    ["rootlocus"], ["map", "--kind", "theta-k", "--n-theta", "6", "--n-y", "5"],
+                    ["map", "--kind", "theta-inertia", "--n-theta", "6", "--n-y", "5"], ["tune"],
+                    ["simulate", "--duration", "2", "--output-rate", "20"],
+                    ["simulate", "--scenario", "sine", "--duration", "2", "--output-rate", "20"]]
+# what a command may say instead of an answer, on an actuator where no gain can be tuned
+_NO_GAIN = ("no k_I", "cannot be held", "can be held and stabilised", "the requirements",
+            "no angle", "kitune tune finds no gain")
+
+
+@settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 40)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(DEFAULT_COMMANDS), actuators())
+def test_every_command_runs_with_its_defaults_on_random_actuators(command, params):
+    """Random valid actuators (reach below 140 deg, mounts up to 90 deg): every command's
+    defaults fit the actuator; only where no gain exists may it refuse, and then it says so."""
+    argv = list(command)
+    for item in _overrides_of(params):
+        argv += ["--set", item]
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main(argv)
+    message = err.getvalue()
+    assert code == 0 or (code == 2 and any(s in message for s in _NO_GAIN)), (argv, message)

@@ -101,7 +101,9 @@ def test_unstable_for_every_gain_is_flagged(model):
         for k_i in (1e-4, 1.0, 1e3):
             s = margin_sweep(model, params, theta, k_i, method=method)
             assert s.unstable_for_all.all() and not s.stable.any()
-            assert np.all(s.gain_margin == 0) and np.all(s.delay_margin == 0)
+            # the phase never crosses -180 deg there: both paths say GM = inf, as
+            # python-control does, and the loop is unstable
+            assert np.all(np.isinf(s.gain_margin)) and np.all(s.delay_margin == 0)
             assert np.all(np.isfinite(s.phase_margin_deg)) and np.all(s.decay_rate < 0)
 
 

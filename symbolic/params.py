@@ -438,12 +438,15 @@ class ActuatorParams:
         return {"name": self.name, "digest": self.digest}
 
     def to_dict(self):
-        """The parameter set as nested plain dicts, in the TOML schema (``name`` included)."""
+        """The parameter set as nested plain dicts, in the TOML schema (``name`` included);
+        unset values and empty sections are left out, as ``to_toml`` leaves them out."""
         out = {"name": self.name}
         for section in _SECTIONS:
             obj = getattr(self, section)
-            out[section] = {f.name: getattr(obj, f.name) for f in fields(obj)
-                            if getattr(obj, f.name) is not None}
+            values = {f.name: getattr(obj, f.name) for f in fields(obj)
+                      if getattr(obj, f.name) is not None}
+            if values:
+                out[section] = values
         return out
 
 

@@ -301,11 +301,14 @@ class Equilibria(Result):
         ``"interior"`` (a root in (0, θ_max)), ``"full-extension"`` (the torque is negative
         on the whole range: the joint rests at θ = 0) or ``"range-limit"`` (still positive
         at θ_max: the joint rests against its limit).
+    gravity : bool
+        Whether the gravity torque is included.
     """
 
     u: np.ndarray
     theta_eq: np.ndarray
     where: tuple
+    gravity: bool = False
 
     @property
     def theta_eq_deg(self):
@@ -319,8 +322,9 @@ class Equilibria(Result):
         -------
         dict
         """
-        return {"equilibria": [{"u": float(u), "theta_eq_deg": float(t), "where": w}
-                               for u, t, w in zip(self.u, self.theta_eq_deg, self.where)]}
+        key = "equilibria_gravity" if self.gravity else "equilibria"
+        return {key: [{"u": float(u), "theta_eq_deg": float(t), "where": w}
+                      for u, t, w in zip(self.u, self.theta_eq_deg, self.where)]}
 
 
 def bisect_roots(fun, lo, hi, n_iter=60):
@@ -349,11 +353,12 @@ def bisect_roots(fun, lo, hi, n_iter=60):
     return 0.5 * (lo + hi)
 
 
-def open_loop_equilibria(params, u, *, n_grid=512):
+def open_loop_equilibria(params, u, *, n_grid=512, gravity=False):
     """Equilibrium angle θ_eq(u) of the static torque for constant activations.
 
     The torque is sampled on a grid of (0, θ_max] to bracket its first sign change from
-    positive to negative, which is then refined by bisection to machine precision.
+    positive to negative (a stable rest), which is then refined by bisection to machine
+    precision.
 
     Parameters
     ----------
@@ -363,6 +368,8 @@ def open_loop_equilibria(params, u, *, n_grid=512):
         Activations, each in [0, 1] [-].
     n_grid : int
         Grid points used to bracket the root.
+    gravity : bool
+        Include the gravity torque τ_g (the paper's Fig. 4 leaves it out).
 
     Returns
     -------
@@ -373,31 +380,31 @@ def open_loop_equilibria(params, u, *, n_grid=512):
     theta_max = reachable_range(params).theta_max
     grid = np.linspace(theta_max / n_grid, theta_max, n_grid)
     p = params.vector()
-    torque = model.evaluate("torque", np.tile(grid, u.size), p,
-                            u=np.repeat(u, n_grid)).reshape(u.size, n_grid)
+
+    def net(theta, act):
+        v = model.evaluate(["torque", "tau_gravity"], theta, p, u=act)
+        return v["torque"] + v["tau_gravity"] if gravity else v["torque"]
+    torque = net(np.tile(grid, u.size), np.repeat(u, n_grid)).reshape(u.size, n_grid)
     theta_eq = np.zeros(u.size)
     where = []
     lo = np.zeros(u.size)
     hi = np.zeros(u.size)
     interior = np.zeros(u.size, dtype=bool)
     for k in range(u.size):
-        if torque[k, 0] <= 0:
-            where.append("full-extension")
+        pos = torque[k] > 0
+        down = np.flatnonzero(pos[:-1] & ~pos[1:])  # the first stable crossing, + to -
+        if down.size == 0:
+            where.append("range-limit" if pos[-1] else "full-extension")
+            theta_eq[k] = theta_max if pos[-1] else 0.0
             continue
-        negative = np.flatnonzero(torque[k] <= 0)
-        if negative.size == 0:
-            where.append("range-limit")
-            theta_eq[k] = theta_max
-            continue
-        j = negative[0]
+        j = down[0] + 1
         lo[k], hi[k] = grid[j - 1], grid[j]
         interior[k] = True
         where.append("interior")
     if interior.any():
         uu = u[interior]
-        theta_eq[interior] = bisect_roots(lambda th: model.evaluate("torque", th, p, u=uu),
-                                     lo[interior], hi[interior])
-    return Equilibria(u, theta_eq, tuple(where))
+        theta_eq[interior] = bisect_roots(lambda th: net(th, uu), lo[interior], hi[interior])
+    return Equilibria(u, theta_eq, tuple(where), gravity)
 
 
 @dataclass(frozen=True)

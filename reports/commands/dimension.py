@@ -16,7 +16,8 @@ def add_arguments(sub):
     sub.add_argument("--eps-max", type=float, help="maximum contraction ratio [-] "
                      "(default: the biceps' eps_max)")
     sub.add_argument("--theta-max-deg", type=float, help="wanted joint range [deg] "
-                     "(default: the actuator's reachable range)")
+                     "(default: the actuator's reachable range, or the paper's 145 where the "
+                     "links fold first)")
     sub.add_argument("--l0a", type=float_list, metavar="LIST",
                      help="biceps l0/a values [-] (default: the actuator's own)")
 
@@ -24,15 +25,18 @@ def add_arguments(sub):
 def run(args, params):
     """b/a, θ_ext and the peak torque for each l0/a."""
     eps_max = params.biceps.eps_max if args.eps_max is None else args.eps_max
-    rr = reachable_range(params)
-    if args.theta_max_deg is not None:
-        theta_max_deg = args.theta_max_deg
-    else:  # the actuator's own range if the biceps sets it, else the paper's 145 deg
-        theta_max_deg = rr.theta_max_deg if rr.limited_by == "biceps" else 145.0
+    theta_max_deg, note = args.theta_max_deg, ""
+    if theta_max_deg is None:  # the actuator's own reach, unless the links fold first
+        rr = reachable_range(params)
+        theta_max_deg = rr.theta_max_deg
+        if rr.limited_by == "geometry":
+            theta_max_deg = 145.0
+            note = (f"\nnote: this actuator reaches 180 deg (its biceps never fully contracts "
+                    f"before the links fold): using the paper's 145 deg")
     l0a = [params.biceps.l0 / params.geometry.a] if args.l0a is None else args.l0a
     data = dimension_insertion(l0a, eps_max, theta_max_deg).to_dict()
     text = (f"insertion b/a for theta_max = {format_number(theta_max_deg)} deg with the biceps "
             f"fully contracted (eps_max = {format_number(eps_max)})\n"
             + format_table(["l0/a [-]", "b/a [-]", "theta_ext [deg]", "T_max/(a F_max) [-]"],
-                           [list(r.values()) for r in data["rows"]]))
+                           [list(r.values()) for r in data["rows"]]) + note)
     return data, text

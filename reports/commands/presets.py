@@ -1,7 +1,9 @@
 """``kitune presets``: the named parameter presets and what each assumes."""
 
+import shutil
+import textwrap
+
 from ...symbolic import preset_descriptions
-from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
 
@@ -14,7 +16,11 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """The presets as ``{"presets": [{"name", "description"}]}`` and a table."""
+    """The presets as ``{"presets": [{"name", "description"}]}``; as text, each description
+    wrapped to the terminal's width beside its name."""
     items = [{"name": n, "description": d} for n, d in preset_descriptions()]
-    text = format_table(["preset", "description"], [[i["name"], i["description"]] for i in items])
+    indent = max(len(i["name"]) for i in items) + 2
+    width = max(60, shutil.get_terminal_size().columns - 1)
+    text = "\n\n".join(textwrap.fill(i["description"], width, initial_indent=i["name"].ljust(indent),
+                                     subsequent_indent=" " * indent) for i in items)
     return {"presets": items}, text

@@ -19,9 +19,13 @@ def add_arguments(sub):
 def run(args, params):
     """The range and the equilibria of the static torque (no gravity)."""
     rr = reachable_range(params)
-    data = {**rr.to_dict(), **open_loop_equilibria(params, args.u).to_dict()}
+    data = {**rr.to_dict(), **open_loop_equilibria(params, args.u).to_dict(),
+            **open_loop_equilibria(params, args.u, gravity=True).to_dict()}
+    rows = [[a["u"], a["theta_eq_deg"], a["where"], b["theta_eq_deg"], b["where"]]
+            for a, b in zip(data["equilibria"], data["equilibria_gravity"])]
     text = (f"{params.name}: reachable range (0, {rr.theta_max_deg:.4g}] deg, limited by the "
-            f"{rr.limited_by}\nopen-loop equilibria of the static torque (no gravity):\n"
-            + format_table(["u [-]", "theta_eq [deg]", "where"],
-                           [[i["u"], i["theta_eq_deg"], i["where"]] for i in data["equilibria"]]))
+            f"{rr.limited_by}\nopen-loop equilibria of the static torque, without gravity (the "
+            f"paper's Fig. 4) and with it (mount {params.dynamics.mount_deg:g} deg):\n"
+            + format_table(["u [-]", "theta_eq [deg]", "where", "with gravity [deg]", "where"],
+                           rows))
     return data, text

@@ -201,7 +201,10 @@ class TuningResult(Result):
             out["worst_payload"] = self.worst_y
         out.update(binding=self.binding, margins_at_worst=self.margins_at_worst.to_dict(),
                    verified=None if self.verified is None else self.verified.to_dict(),
-                   settling_time_s_worst=self.settling_time_s_worst, converged=self.converged,
+                   settling_time_s_worst=self.settling_time_s_worst,
+                   settling_time_s_slowest=(None if self.verified is None else
+                                            self.verified.slowest_settling_time_s),
+                   converged=self.converged,
                    message=self.message, search_time_s=self.search_time_s,
                    n_evaluations=self.n_evaluations)
         if self.k_i_bar is not None:
@@ -458,11 +461,15 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
     else:
         k_i, worst_theta, worst_y, ok = _max_decay(prob, T, Y, shape, k_lo, k_hi, settings)
         converged &= ok
-        at_edge = math.isclose(k_i, k_hi, rel_tol=1e-6)
-        binding = _UPPER[up_name] if at_edge else ("none" if k_i > k_lo * (1 + 1e-6)
-                                                   else _LOWER[lo_info[0]])
-        message = (f"gain maximising the worst-case decay rate, reached at "
-                   f"{_where(prob, worst_theta, worst_y)}")
+        if math.isclose(k_i, k_hi, rel_tol=1e-6):  # the decay peaks beyond the upper bound
+            binding, worst_theta, worst_y = _UPPER[up_name], hi_theta, hi_y
+        elif lo_info is not None and k_i <= k_lo * (1 + 1e-6):
+            binding, worst_theta, worst_y = _LOWER[lo_info[0]], lo_info[1], lo_info[2]
+        else:  # inside the admissible range: no requirement binds, the slowest point does
+            binding = "none"
+        message = (f"gain maximising the worst-case decay rate; "
+                   + (f"{binding} binds at " if binding != "none" else "slowest decay at ")
+                   + _where(prob, worst_theta, worst_y))
     search_time = time.perf_counter() - t0
     verified = verify_gain(model, params, domain, requirements, k_i,
                            n_points=settings.verify_points,
@@ -514,39 +521,56 @@ def _max_decay(prob, T, Y, shape, k_lo, k_hi, settings):
     return k_i, wt, wy, ok and bool(res.success)
 
 
+#: What each feasibility check needs of the model, and when a point passes it.
+_CONDITIONS = {
+    "held": (("u_eq_gravity",), lambda v: (v["u_eq_gravity"] >= 0) & (v["u_eq_gravity"] <= 1)),
+    "stable": (("unstable_for_all",), lambda v: ~v["unstable_for_all"]),
+    "damping": (("damping_possible",), lambda v: v["damping_possible"]),
+    "decay": (("decay_possible",), lambda v: v["decay_possible"]),
+    "interval": (("k_min", "k_max"), lambda v: v["k_min"] < v["k_max"]),
+}
+
+
+def _passes(prob, condition, theta, y):
+    names, test = _CONDITIONS[condition]
+    return test(prob.evaluate(names, theta, y))
+
+
 def _check_feasible(prob, g, T, Y, shape):
     """Raise InfeasibleError, with the place, reason and a tunable sub-range, if needed."""
     u = g["u_eq_gravity"]
-    bad_u = (u > 1) | (u < 0)
-    if bad_u.any():
+    bad = ~_CONDITIONS["held"][1](g)
+    if bad.any():
         i = int(np.argmax(np.abs(u - 0.5)))
         side = ("> 1: the biceps at full activation cannot hold the load there" if u[i] > 1
                 else "< 0: the triceps alone cannot hold the link there")
         raise InfeasibleError(f"the joint cannot be held at {_where(prob, T[i], Y[i])}: it "
-                              f"needs u = {u[i]:.3g} {side}{_tunable(T, Y, ~bad_u, shape, prob)}")
+                              f"needs u = {u[i]:.3g} {side}"
+                              f"{_tunable(prob, 'held', T, Y, ~bad, shape)}")
     bad = g["unstable_for_all"]
     if bad.any():
         i = int(np.argmin(g["stiffness_eff"]))
         raise InfeasibleError(
             f"no k_I > 0 is stable at {_where(prob, T[i], Y[i])}: gravity exceeds the muscles' "
             f"stiffness (S_eff = {g['stiffness_eff'][i]:.3g} N m/rad)"
-            f"{_tunable(T, Y, ~bad, shape, prob)}")
-    for flag, what in (("damping_possible", f"damping >= {prob.req.damping_min:g}"),
-                       ("decay_possible", f"decay rate >= {prob.req.decay_rate_min:g} 1/s")):
+            f"{_tunable(prob, 'stable', T, Y, ~bad, shape)}")
+    for condition, flag, what in (
+            ("damping", "damping_possible", f"damping >= {prob.req.damping_min:g}"),
+            ("decay", "decay_possible", f"decay rate >= {prob.req.decay_rate_min:g} 1/s")):
         bad = ~g[flag]
         if bad.any():
             i = int(np.flatnonzero(bad)[0])
             best = _best_reachable(prob, T[i], Y[i], flag)
             raise InfeasibleError(f"no k_I gives {what} at {_where(prob, T[i], Y[i])} (the best "
                                   f"any gain reaches there is {best:.3g})"
-                                  f"{_tunable(T, Y, ~bad, shape, prob)}")
+                                  f"{_tunable(prob, condition, T, Y, ~bad, shape)}")
     bad = g["k_min"] >= g["k_max"]
     if bad.any():
         i = int(np.flatnonzero(bad)[0])
         raise InfeasibleError(
             f"at {_where(prob, T[i], Y[i])} the requirements leave no gain: they need "
             f"{g['k_min'][i]:.4g} <= k_I <= {g['k_max'][i]:.4g} 1/(rad s)"
-            f"{_tunable(T, Y, ~bad, shape, prob)}")
+            f"{_tunable(prob, 'interval', T, Y, ~bad, shape)}")
 
 
 def _best_reachable(prob, theta, y, flag):
@@ -556,31 +580,51 @@ def _best_reachable(prob, theta, y, flag):
     return float(prob.evaluate([name], np.full(ks.size, theta), y, k_i=ks)[name].max())
 
 
-def _tunable(T, Y, good, shape, prob):
-    """'; the range θ >= X can be tuned' style hint from a grid mask of good points."""
+def _bisect_edge(passes, good, bad, steps=40):
+    """The edge between a passing and a failing value of one scalar, by bisection."""
+    for _ in range(steps):
+        mid = 0.5 * (good + bad)
+        good, bad = (mid, bad) if passes(mid) else (good, mid)
+    return good
+
+
+def _tunable(prob, condition, T, Y, good, shape):
+    """'; the range θ >= X can be tuned' style hints, X the condition's true edge (bisection
+    on the closed form, to well under 0.1 deg and 1 % of a payload), from the grid mask."""
     th = T.reshape(shape)[:, 0]
     ys = Y.reshape(shape)[0]
     ok = good.reshape(shape)
     rows = ok.all(axis=1)
+
+    def all_y(theta):
+        return bool(_passes(prob, condition, np.full(ys.size, theta), ys).all())
     hints = []
-    if rows.any():
-        if rows[-1]:
-            j = th.size - 1
-            while j > 0 and rows[j - 1]:
-                j -= 1
-            if j > 0:
-                hints.append(f"the range theta >= {math.degrees(th[j]):.1f} deg can be tuned")
-        if rows[0] and not rows.all():
-            j = 0
-            while j < th.size - 1 and rows[j + 1]:
-                j += 1
-            hints.append(f"the range theta <= {math.degrees(th[j]):.1f} deg can be tuned")
+    if rows.any() and rows[-1]:
+        j = th.size - 1
+        while j > 0 and rows[j - 1]:
+            j -= 1
+        if j > 0:
+            edge = _bisect_edge(all_y, th[j], th[j - 1])
+            hints.append(f"the range theta >= {math.ceil(math.degrees(edge) * 10) / 10:.1f} deg "
+                         f"can be tuned")
+    if rows.any() and rows[0] and not rows.all():
+        j = 0
+        while j < th.size - 1 and rows[j + 1]:
+            j += 1
+        edge = _bisect_edge(all_y, th[j], th[j + 1])
+        hints.append(f"the range theta <= {math.floor(math.degrees(edge) * 10) / 10:.1f} deg "
+                     f"can be tuned")
     cols = ok.all(axis=0)
     if prob.domain.kind == "payload" and cols[0] and not cols.all():
         j = 0
         while j < ys.size - 1 and cols[j + 1]:
             j += 1
-        hints.append(f"payloads up to {ys[j]:.3g} kg can be tuned over the whole range")
+        fine = np.linspace(prob.domain.theta_lo, prob.domain.theta_hi, 401)
+
+        def all_theta(mass):
+            return bool(_passes(prob, condition, fine, np.full(fine.size, mass)).all())
+        edge = _bisect_edge(all_theta, ys[j], ys[j + 1])
+        hints.append(f"payloads up to {edge:.3g} kg can be tuned over the whole range")
     return ("; " + "; ".join(hints)) if hints else ""
 
 

@@ -63,7 +63,8 @@ def tune_text(res, name):
     lines.append(f"admissible gains everywhere: [{res.k_range[0]:.4g}, {res.k_range[1]:.4g}] "
                  f"1/(rad s); binding: {res.binding}")
     m = res.margins_at_worst
-    rows = [["worst case", "theta", f"{res.worst_theta_deg:.4g}", "deg"],
+    where = "worst case" if res.binding != "none" else "slowest decay"
+    rows = [[where, "theta", f"{res.worst_theta_deg:.4g}", "deg"],
             ["", "inertia (total)", f"{res.worst_inertia:.4g}", "kg m^2"]]
     if dom.kind == "payload":
         rows.append(["", "payload", f"{res.worst_y:.4g}", "kg"])
@@ -72,7 +73,7 @@ def tune_text(res, name):
              ["", "delay margin", f"{m.delay_margin_s + 0.0:.4g}", "s"],
              ["", "least damping", f"{m.damping_min + 0.0:.4g}", "-"],
              ["", "decay rate", f"{m.decay_rate + 0.0:.4g}", "1/s"],
-             ["", "settling time 4/decay", f"{m.settling_time_s:.4g}", "s"]]
+             ["", "settling time there", f"{m.settling_time_s:.4g}", "s (4/decay)"]]
     v = res.verified
     if v is not None:
         rows += [[f"verified ({v.grid_points} points,", "min gain margin",
@@ -81,6 +82,8 @@ def tune_text(res, name):
                   f"{v.min_phase_margin_deg:.4g}", "deg"],
                  ["", "min damping", f"{v.min_damping:.4g}", "-"],
                  ["", "min decay rate", f"{v.min_decay_rate:.4g}", "1/s"],
+                 ["", "settling time, slowest point", f"{v.slowest_settling_time_s:.4g}",
+                  "s (4/decay)"],
                  ["", "all requirements met", "yes" if v.all_met else "NO", ""],
                  ["closed form vs", "largest GM difference",
                   f"{v.max_gain_margin_difference:.2g}", "relative"],

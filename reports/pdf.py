@@ -213,7 +213,7 @@ def _margins_page(study, sweep):
 def _simulation_page(title, result, caption):
     from . import figures as F
     fig, gs = _page(title, caption + " " + " ".join(n[0].upper() + n[1:] + "."
-                                                    for n in result.notes[:3]),
+                                                    for n in result.notes[:3] + result.warnings),
                     nrows=2, height_ratios=[2, 1])
     F.plot_simulation(result, axes=[fig.add_subplot(gs[0]), fig.add_subplot(gs[1])])
     return fig

@@ -22,6 +22,8 @@ __all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
 SCENARIOS = ("step", "steps", "payload", "sine", "hold")
 
 MAX_SAMPLES = 10**7
+_DENSE_POINTS = 20001   # the grid the step metrics are read off, whatever the output rate
+_REFINE_POINTS = 201    # points between two of its points where a crossing is located
 _ACC_CHUNK = 4096
 _N_P = len(PARAM_NAMES)
 # simulation parameter vector: p, then these
@@ -208,6 +210,8 @@ class SimulationRun(Result):
         (start, duration) of the manual stop [s].
     actuator : dict
         ``ActuatorParams.identity()`` of the actuator simulated.
+    warnings : tuple of str
+        What makes the metrics untrustworthy (an unstable loop, a run that left the range).
     """
 
     label: str
@@ -224,6 +228,7 @@ class SimulationRun(Result):
     settings: SimulationSettings
     hold: tuple | None = None
     actuator: dict = dataclasses.field(default_factory=dict)
+    warnings: tuple = ()
 
     @property
     def theta_deg(self):
@@ -249,7 +254,8 @@ class SimulationRun(Result):
         """
         out = {"label": self.label, "k_i": self.k_i, "theta0_deg": math.degrees(self.theta0),
                "payload_mass": self.payload_mass, "reference": self.reference.to_dict(),
-               "hold": self.hold, "metrics": self.metrics.to_dict()}
+               "hold": self.hold, "metrics": self.metrics.to_dict(),
+               "warnings": list(self.warnings)}
         if series:
             out.update(t=self.t, theta_deg=self.theta_deg, theta_ref_deg=self.theta_ref_deg,
                        u=self.u)
@@ -360,25 +366,58 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     flags = [k_i, *reference.vector(), settings.dry_friction, settings.friction_speed,
              float(settings.saturation), float(settings.antiwindup)]
     t_out = np.arange(int(math.floor(duration * output_rate + 1e-9)) + 1) / output_rate
+    # the metrics are read off a dense grid and refined between its points, whatever the
+    # output rate; the output times are a subset of it
+    t_all = np.union1d(t_out, np.linspace(0.0, duration, _DENSE_POINTS))
     x0 = np.array([theta0, 0.0, u0])
     segments = _segments(duration, hold)
     if settings.sample_time > 0:
-        X, t_sim = _sampled(model, x0, p, flags, segments, settings, duration)
-        X = np.vstack([np.interp(t_out, t_sim, X[0]), np.interp(t_out, t_sim, X[1]),
-                       X[2][np.clip(np.searchsorted(t_sim, t_out, side="right") - 1, 0,
-                                    t_sim.size - 1)]])
+        plant = _SampledPlant(model, x0, p, flags, segments, settings, duration)
+        X_all = plant.states(t_all)
+        refine = plant.refine
     else:
-        X = _continuous(model, x0, p, flags, segments, t_out, settings)
+        X_all = _continuous(model, x0, p, flags, segments, t_all, settings)
+
+        def refine(t_a, t_b, x_a):
+            grid = np.linspace(t_a, t_b, _REFINE_POINTS)
+            return grid, _integrate(model, x_a, grid, np.r_[p, flags, 0.0], settings)[0]
+    X = X_all[:, np.searchsorted(t_all, t_out)]
     out = _outputs_fn(model)
     P_all = np.r_[p, flags, 0.0]
     u, ref = (np.asarray(v).ravel() for v in out.map(t_out.size)(X, t_out[None, :], P_all))
     run = SimulationRun(label, t_out, X[0], ref, X[1], u, None, k_i, theta0, payload_mass,
                         reference, settings, hold, params.identity())
-    metrics = (step_metrics(run) if reference.kind == "step" else tracking_metrics(run))
     theta_max = reachable_range(params).theta_max
-    outside = np.flatnonzero((X[0] < 0) | (X[0] > theta_max + 1e-9))
-    left = None if outside.size == 0 else float(t_out[outside[0]])
-    return dataclasses.replace(run, metrics=dataclasses.replace(metrics, left_range_at_s=left))
+    outside = np.flatnonzero((X_all[0] < 0) | (X_all[0] > theta_max + 1e-9))
+    left = None if outside.size == 0 else float(t_all[outside[0]])
+    if reference.kind == "step":
+        metrics = step_metrics(run, dense=(t_all, X_all, refine))
+    else:
+        metrics = tracking_metrics(run)
+    metrics = dataclasses.replace(metrics, left_range_at_s=left)
+    return dataclasses.replace(run, metrics=metrics, warnings=_warnings(
+        model, params, run, metrics, payload_mass))
+
+
+def _warnings(model, params, run, metrics, payload_mass):
+    """What makes a run's metrics untrustworthy: a loop unstable at the target, a run that
+    left the model's range, a run much longer than the loop's slowest time constant."""
+    out = []
+    target = run.reference.target if run.reference.kind == "step" else run.reference.high
+    v = model.evaluate(["k_lim_gravity", "decay_rate"], target, params, k_i=run.k_i,
+                       vary={"payload_mass": payload_mass})
+    k_lim, decay = float(v["k_lim_gravity"][0]), float(v["decay_rate"][0])
+    if not run.k_i < k_lim:
+        out.append(f"k_I = {run.k_i:.4g} 1/(rad s) is above the Routh bound k_lim = "
+                   f"{k_lim:.4g} at {math.degrees(target):g} deg: the loop is unstable there, "
+                   f"and the metrics describe a diverging run")
+    if metrics.left_range_at_s is not None:
+        out.append(f"the angle left the reachable range at t = {metrics.left_range_at_s:.3g} s: "
+                   f"the model is not valid beyond, nor the metrics after it")
+    if decay > 0 and run.t[-1] > 100 / decay:
+        out.append(f"the run ({run.t[-1]:.4g} s) is over 100 times the slowest linear time "
+                   f"constant ({1 / decay:.3g} s) at the target")
+    return tuple(out)
 
 
 def _check_run(model, params, k_i, reference, duration, output_rate, theta0, payload_mass,
@@ -439,80 +478,149 @@ def _continuous(model, x0, p, flags, segments, t_out, settings):
     return X
 
 
-def _sampled(model, x0, p, flags, segments, settings, duration):
-    ts = settings.sample_time
-    n = int(math.floor(duration / ts + 1e-9))
-    t_k = np.arange(n) * ts
-    held = np.zeros(n)
-    for t0, t1, h in segments:
-        if h:
-            held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
-    a2 = p[PARAM_NAMES.index("viscous")] / p[PARAM_NAMES.index("inertia")]
-    n_sub = max(1, int(math.ceil(ts * a2 / 0.5)))
-    step = _step_function(model, n_sub)
-    # constant-flag pieces, so the parameters go in as one column (CasADi repeats it)
-    bounds = np.r_[0, np.flatnonzero(np.diff(held)) + 1, n]
-    X = np.empty((3, n + 1))
-    X[:, 0] = x0
-    x = x0.copy()
-    for a, b in zip(bounds[:-1], bounds[1:]):
-        if held[a]:
-            x[1] = 0.0  # the hand stops the link
-        P = np.r_[p, flags, held[a]]
-        for c in range(a, b, _ACC_CHUNK):  # fixed-size chunks: a long mapaccum is slow to build
-            m = int(min(_ACC_CHUNK, b - c))
-            size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
-            acc = model.memo(("sim_acc", n_sub, size), lambda n=size: step.mapaccum(n))
-            times = c * ts + np.arange(size)[None, :] * ts  # steps past b are computed, unused
-            Xs = acc(x, times, ts, P).full()
-            X[:, c + 1:c + m + 1] = Xs[:, :m]
-            x = Xs[:, m - 1].copy()
-    return X, np.r_[t_k, n * ts]
+class _SampledPlant:
+    """The loop with the controller sampled every T_s: the states at the sampling instants,
+    and the plant's true motion under the held input at any time between them."""
+
+    def __init__(self, model, x0, p, flags, segments, settings, duration):
+        ts = settings.sample_time
+        n = int(math.floor(duration / ts + 1e-9))
+        self.ts, self.n = ts, n
+        t_k = np.arange(n + 1) * ts
+        self.held = np.zeros(n + 1)
+        for t0, t1, h in segments:
+            if h:
+                self.held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
+        # RK4 substeps short against the plant's fastest rate (damping f_v/I plus the natural
+        # frequency sqrt(S_eff/I) at the start): h·rate <= 0.2 keeps it to ~1e-5 rad
+        a2, a1 = (float(c) for c in model.evaluate("coeffs", x0[0], p)[0, :2, 0])
+        rate = a2 + math.sqrt(max(a1, 0.0))
+        self.n_sub = max(1, int(math.ceil(ts * rate / 0.2)))
+        self.model, self.p, self.flags = model, p, flags
+        self.X = self._samples(x0)
+
+    def _samples(self, x0):
+        model, ts, n, held = self.model, self.ts, self.n, self.held
+        step = _step_function(model, self.n_sub)
+        # constant-flag pieces, so the parameters go in as one column (CasADi repeats it)
+        bounds = np.r_[0, np.flatnonzero(np.diff(held[:n])) + 1, n]
+        X = np.empty((3, n + 1))
+        X[:, 0] = x0
+        x = x0.copy()
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if held[a]:
+                x[1] = 0.0  # the hand stops the link
+            P = np.r_[self.p, self.flags, held[a]]
+            for c in range(a, b, _ACC_CHUNK):  # fixed-size chunks: a long mapaccum is slow
+                m = int(min(_ACC_CHUNK, b - c))
+                size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
+                acc = model.memo(("sim_acc", self.n_sub, size), lambda n=size: step.mapaccum(n))
+                times = c * ts + np.arange(size)[None, :] * ts  # steps past b: unused
+                Xs = acc(x, times, ts, P).full()
+                X[:, c + 1:c + m + 1] = Xs[:, :m]
+                x = Xs[:, m - 1].copy()
+        return X
+
+    def sample_index(self, t):
+        """The controller sample held at each time: the last instant k T_s <= t."""
+        return np.clip(np.floor(np.asarray(t) / self.ts * (1 + 1e-12) + 1e-9).astype(int), 0,
+                       self.n)
+
+    def states(self, t):
+        """(θ, ω, u) at times t: the plant integrated from its last sample under the held u."""
+        t = np.asarray(t, dtype=float)
+        k = self.sample_index(t)
+        X = self.X[:, k].copy()
+        h = t - k * self.ts
+        moving = (h > 0) & (self.held[k] < 0.5)
+        if moving.any():
+            fn = self.model.memo(("sim_partial", self.n_sub), lambda: _partial_function(
+                self.model, self.n_sub))
+            m = int(moving.sum())
+            P = np.r_[self.p, self.flags, 0.0]
+            X[:2, moving] = fn.map(m)(X[:, moving], h[moving][None, :], P).full()[:2]
+        return X
+
+    def refine(self, t_a, t_b, x_a):
+        """θ on a fine grid of [t_a, t_b] (``x_a`` is not needed: the samples are kept)."""
+        grid = np.linspace(t_a, t_b, _REFINE_POINTS)
+        return grid, self.states(grid)[0]
 
 
-def step_metrics(run):
+def _partial_function(model, n_sub):
+    """The plant over a part h of a period under the held u: (x, h, P) -> x."""
+    x, t, P, xdot, *_ = _dynamics(model)
+    h = ca.SX.sym("h")
+    plant = ca.Function("plant", [x, P], [ca.vertcat(xdot[0], xdot[1], 0)])
+    rk = ca.simpleRK(plant, n_sub, 4).expand()
+    return ca.Function("partial_step", [x, h, P], [rk(x0=x, p=P, h=h)["xf"]])
+
+
+def step_metrics(run, *, dense=None):
     """Rise time (10-90 %), 2 % settling time, overshoot, steady-state error and IAE.
 
     Parameters
     ----------
     run : SimulationRun
         A step run.
+    dense : tuple, optional
+        ``(t, X, refine)``: a dense grid of times [s], the states there, and
+        ``refine(t_a, t_b, x_a) -> (t, theta)``, the angle on a fine grid between two of its
+        points. The crossings, the peak and the last exit from the 2 % band are located on
+        it; without it they are read off the run's output grid.
 
     Returns
     -------
     StepMetrics
     """
-    t, th, ref = run.t, run.theta, run.theta_ref
-    target, start = ref[-1], run.theta0
+    t, th = (run.t, run.theta) if dense is None else (dense[0], dense[1][0])
+    target, start = run.theta_ref[-1], run.theta0
     span = target - start
-    err_deg = np.rad2deg(ref - th)
+    err_deg = np.rad2deg(target - th)
     iae = float(np.trapezoid(np.abs(err_deg), t))
-    tail = max(1, t.size // 20)
-    sse = float(np.mean(err_deg[-tail:]))
+    tail = t >= t[-1] * 0.95
+    sse = float(np.mean(err_deg[tail]))
     if abs(span) < 1e-12:
         return StepMetrics(None, None, 0.0, sse, iae)
     frac = (th - start) / span
-    t10 = _first_crossing(t, frac, 0.1)
-    t90 = _first_crossing(t, frac, 0.9)
+
+    def fine(j):  # the run between grid points j and j + 1, finer
+        if dense is None:
+            return t[j:j + 2], frac[j:j + 2]
+        tt, theta = dense[2](t[j], t[j + 1], dense[1][:, j])
+        return tt, (theta - start) / span
+    t10, t90 = _first_crossing(t, frac, 0.1, fine), _first_crossing(t, frac, 0.9, fine)
+    j = int(np.argmax(frac))
+    peak = max(float(fine(i)[1].max()) for i in range(max(j - 1, 0), min(j + 1, t.size - 1)))
     outside = np.flatnonzero(np.abs(frac - 1.0) > 0.02)
     if outside.size == 0:
         settling = 0.0
     elif outside[-1] == t.size - 1:
         settling = None
     else:
-        settling = float(t[outside[-1] + 1])
+        tt, ff = fine(int(outside[-1]))
+        last = np.flatnonzero(np.abs(ff - 1.0) > 0.02)[-1]
+        settling = float(tt[last] + (tt[last + 1] - tt[last]) * _fraction(
+            abs(ff[last] - 1.0) - 0.02, abs(ff[last + 1] - 1.0) - 0.02))
     return StepMetrics(None if t10 is None or t90 is None else float(t90 - t10), settling,
-                       float(max(0.0, (frac.max() - 1.0) * 100)), sse, iae)
+                       float(max(0.0, (peak - 1.0) * 100)), sse, iae)
 
 
-def _first_crossing(t, y, level):
+def _fraction(a, b):
+    """Where a linear function through a (at 0) and b (at 1) crosses zero."""
+    return a / (a - b) if a != b else 0.0
+
+
+def _first_crossing(t, y, level, fine):
     idx = np.flatnonzero(y >= level)
     if idx.size == 0:
         return None
     j = idx[0]
     if j == 0:
         return float(t[0])
-    return float(t[j - 1] + (t[j] - t[j - 1]) * (level - y[j - 1]) / (y[j] - y[j - 1]))
+    tt, yy = fine(j - 1)
+    k = max(int(np.argmax(yy >= level)), 1)
+    return float(tt[k - 1] + (tt[k] - tt[k - 1]) * _fraction(yy[k - 1] - level, yy[k] - level))
 
 
 def tracking_metrics(run):
@@ -572,6 +680,11 @@ class ScenarioResult(Result):
     notes: list
     actuator: dict = dataclasses.field(default_factory=dict)
 
+    @property
+    def warnings(self):
+        """Every run's warnings, each with the run's label."""
+        return [f"{run.label}: {w}" for run in self.runs for w in run.warnings]
+
     def to_dict(self, *, series=True):
         """The scenario, gain, notes and every run (with or without its time series).
 
@@ -586,7 +699,7 @@ class ScenarioResult(Result):
         """
         return {"actuator": self.actuator, "scenario": self.scenario, "k_i": self.k_i,
                 "settings": self.runs[0].settings.to_dict() if self.runs else None,
-                "notes": list(self.notes),
+                "notes": list(self.notes), "warnings": self.warnings,
                 "runs": [r.to_dict(series=series) for r in self.runs],
                 "units": {"t": "s", "theta_deg": "deg", "theta_ref_deg": "deg", "u": "-",
                           "k_i": "1/(rad s)", "payload_mass": "kg"}}
@@ -703,10 +816,6 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
         notes.append(f"duration {runs[0].t[-1]:.4g} s"
                      + (" (ten linear time constants at the target, within 5..3600 s)"
                         if scenario in ("step", "steps", "payload") else " (three periods)"))
-    for run in runs:
-        if run.metrics.left_range_at_s is not None:
-            notes.append(f"{run.label}: the angle left the reachable range at t = "
-                         f"{run.metrics.left_range_at_s:.3g} s; the model is not valid beyond")
     return ScenarioResult(scenario, float(k_i), runs, notes, params.identity())
 
 

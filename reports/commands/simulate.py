@@ -77,6 +77,7 @@ def run(args, params):
     text = (f"{params.name}: {result.scenario} at k_I = {k_i:.6g} 1/(rad s)\n"
             + format_table(["run"] + [_metric_header(k) for k in keys], rows,
                            align=["<"] + [">"] * len(keys))
+            + "".join(f"\nwarning: {w}" for w in result.warnings)
             + "".join(f"\nnote: {n}" for n in notes)
             + (f"\nwrote {out}" if out is not None else ""))
     return data, text

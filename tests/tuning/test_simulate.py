@@ -181,3 +181,59 @@ def test_bad_input(model, params, kwargs, match):
     kw.update(kwargs)
     with pytest.raises(PhysicalRangeError, match=match):
         simulate_closed_loop(model, params, k_i, Reference("step", target=target), **kw)
+
+
+def test_sampled_output_is_the_plant_under_the_held_input(model):
+    """With a slow controller (T_s = 0.2 s), the output between samples is the plant's own
+    motion under the held u: solve_ivp on the retyped plant, interval by interval, with u
+    frozen at the value the run reports, gives the same angles."""
+    params = apply_overrides(preset(), LIGHT)
+    ts, rate = 0.2, 100.0
+    run = simulate_closed_loop(model, params, 0.3, Reference("step", target=math.radians(70)),
+                               duration=4, output_rate=rate, theta0=math.radians(40),
+                               settings=SimulationSettings(sample_time=ts, saturation=False,
+                                                           antiwindup=False))
+    k = np.floor(np.arange(run.t.size) / (rate * ts) + 1e-9).astype(int)  # exact sample index
+    # the u reported at each output time is the sample held then, never the next one
+    for j in range(k.max() + 1):
+        assert np.all(run.u[k == j] == run.u[k == j][0])
+    rhs = _reference_rhs(params, 0.0, 0.0)
+    x = [run.theta[0], 0.0]
+    worst = 0.0
+    for j in range(k.max() + 1):
+        inside = np.flatnonzero(k == j)
+        t0 = min(j * ts, run.t[inside[0]])  # j T_s and j/rate may differ in the last bit
+        u = run.u[inside[0]]
+        sol = solve_ivp(lambda t, y: rhs(t, [y[0], y[1], u])[:2], (t0, t0 + ts), x,
+                        t_eval=run.t[inside], rtol=1e-11, atol=1e-13, method="LSODA")
+        worst = max(worst, float(np.max(np.abs(sol.y[0] - run.theta[inside]))))
+        x = solve_ivp(lambda t, y: rhs(t, [y[0], y[1], u])[:2], (t0, t0 + ts), x, rtol=1e-11,
+                      atol=1e-13, method="LSODA").y[:, -1]
+    assert worst < 1e-4  # RK4 substeps in kitune, LSODA here: 1.2 deg off once
+
+
+@pytest.mark.parametrize("sample_time", [0.0, 0.05], ids=["continuous", "sampled"])
+def test_metrics_do_not_depend_on_the_output_rate(model, sample_time):
+    params = apply_overrides(preset(), LIGHT)
+    runs = [simulate_closed_loop(model, params, 0.2, Reference("step", target=math.radians(90)),
+                                 duration=20, output_rate=rate, theta0=math.radians(60),
+                                 settings=SimulationSettings(sample_time=sample_time))
+            for rate in (1000.0, 1.0)]
+    fine, coarse = (r.metrics for r in runs)
+    for key in ("rise_time_s", "settling_time_s"):
+        assert getattr(coarse, key) == pytest.approx(getattr(fine, key), rel=1e-2), key
+    assert coarse.overshoot_pct == pytest.approx(fine.overshoot_pct, rel=1e-2, abs=1e-3)
+    assert runs[1].t.size == 21 and runs[0].t.size == 20001
+
+
+def test_a_gain_above_k_lim_is_flagged(model):
+    params = preset()
+    target = math.radians(60)
+    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    run = simulate_closed_loop(model, params, 1.5 * k_lim, Reference("step", target=target),
+                               duration=5, theta0=math.radians(30))
+    assert any("above the Routh bound" in w for w in run.warnings)
+    assert "above the Routh bound" in " ".join(run.to_dict(series=False)["warnings"])
+    ok = simulate_closed_loop(model, params, 0.5 * k_lim, Reference("step", target=target),
+                              duration=5, theta0=math.radians(30))
+    assert ok.warnings == ()

@@ -7,7 +7,7 @@ import tempfile
 
 import numpy as np
 
-from ..symbolic import OptionError
+from ..symbolic import OptionError, OutputError
 
 __all__ = ["FIGURE_SUFFIXES", "DATA_SUFFIXES", "check_output_path", "write_atomic",
            "write_figure", "write_table", "write_json"]
@@ -56,7 +56,8 @@ def check_output_path(path, allowed, option="--out"):
 def write_atomic(path, write):
     """Call ``write(tmp_path)`` on a temporary file beside ``path``, then rename it into place.
 
-    A failure leaves an existing ``path`` untouched and no temporary file behind.
+    A failure leaves an existing ``path`` untouched and no temporary file behind; a failure
+    of the file system (a full disk) becomes an ``OutputError`` that names the file.
 
     Parameters
     ----------
@@ -66,8 +67,11 @@ def write_atomic(path, write):
         Writes the content to the path it is given.
     """
     path = pathlib.Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix,
-                               dir=path.parent if str(path.parent) else ".")
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=path.suffix,
+                                   dir=path.parent if str(path.parent) else ".")
+    except OSError as err:
+        raise OutputError(f"cannot write {path}: {err.strerror}") from err
     os.close(fd)
     try:
         write(tmp)
@@ -78,10 +82,19 @@ def write_atomic(path, write):
             os.umask(umask)
             os.chmod(tmp, 0o666 & ~umask)
         os.replace(tmp, path)
+    except OSError as err:
+        _discard(tmp)
+        raise OutputError(f"cannot write {path}: {err.strerror or err}; "
+                          f"{'the existing file is unchanged' if path.exists() else 'nothing written'}"
+                          ) from err
     except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+        _discard(tmp)
         raise
+
+
+def _discard(tmp):
+    if os.path.exists(tmp):
+        os.unlink(tmp)
 
 
 def write_figure(fig, path):

@@ -8,7 +8,7 @@ from ..symbolic.params import check_parameter
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 
 __all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "check_k_i",
-           "load_columns", "out_path", "requirements_from"]
+           "load_columns", "out_path", "requirements_from", "refuse_unused"]
 
 
 def float_list(text):
@@ -148,6 +148,27 @@ def out_path(args):
     if args.out is None:
         return None
     return check_output_path(args.out, FIGURE_SUFFIXES + DATA_SUFFIXES)
+
+
+def refuse_unused(args, used_by, choice, option):
+    """Refuse options that the chosen variant of a command would silently ignore.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    used_by : dict of str to tuple of str
+        Option (as typed) -> the values of ``choice`` that use it.
+    choice : str
+        The variant chosen, e.g. the map's kind.
+    option : str
+        The option that chooses it, e.g. ``"--kind"``, for the message.
+    """
+    for flag, users in used_by.items():
+        given = getattr(args, flag.lstrip("-").replace("-", "_"))
+        if given is not None and given is not False and choice not in users:
+            raise OptionError(f"{flag} is not used by {option} {choice} (only by "
+                              f"{', '.join(f'{option} {u}' for u in users)}); leave it out")
 
 
 def check_k_i(value, option="--k-i"):

@@ -1,7 +1,7 @@
 """kitune.symbolic: the actuator model as CasADi expressions, and its parameters."""
 
 from .errors import ActuatorError, ConfigError, ConvergenceWarning, InfeasibleError, \
-    ModelFrozenError, OptionError, PhysicalRangeError, UnknownQuantityError
+    ModelFrozenError, OptionError, OutputError, PhysicalRangeError, UnknownQuantityError
 from .model import MAX_POINTS, POINT_QUANTITIES, ActuatorModel, build_actuator_model, \
     param_matrix
 from .params import DEFAULT_PRESET, PARAM_NAMES, PRESETS, ActuatorParams, Controller, \
@@ -11,7 +11,7 @@ from .results import Result, jsonable
 
 __all__ = [
     "ActuatorError", "ConfigError", "ConvergenceWarning", "InfeasibleError", "ModelFrozenError",
-    "OptionError", "PhysicalRangeError", "UnknownQuantityError", "MAX_POINTS",
+    "OptionError", "OutputError", "PhysicalRangeError", "UnknownQuantityError", "MAX_POINTS",
     "POINT_QUANTITIES", "ActuatorModel", "build_actuator_model", "param_matrix",
     "DEFAULT_PRESET", "PARAM_NAMES", "PRESETS", "ActuatorParams", "Controller", "Dynamics",
     "Geometry", "Muscle", "Payload", "TuningDefaults", "apply_overrides", "load_config",

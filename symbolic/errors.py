@@ -13,6 +13,7 @@ __all__ = [
     "ConvergenceWarning",
     "InfeasibleError",
     "OptionError",
+    "OutputError",
     "UnknownQuantityError",
     "check_range",
     "check_interval",
@@ -45,6 +46,10 @@ class ConvergenceWarning(UserWarning):
 
 class OptionError(ActuatorError, ValueError):
     """An option is not one of its allowed choices, or not of the allowed form."""
+
+
+class OutputError(ActuatorError, OSError):
+    """A result file cannot be written (a full disk, a folder that went away)."""
 
 
 class UnknownQuantityError(ActuatorError, KeyError):

@@ -8,7 +8,7 @@ from ...symbolic.model import build_actuator_model, check_points
 from ...symbolic.statics import check_theta_range, reachable_range
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_load, add_out, add_requirements, check_k_i, load_columns, out_path, \
-    requirements_from
+    refuse_unused, requirements_from
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -43,6 +43,12 @@ def add_arguments(sub):
 
 def run(args, params):
     """The map, its summary, and the file."""
+    refuse_unused(args, {"--k-i": ("theta-k",), "--k-range": ("theta-k",),
+                         "--inertia": ("theta-k",), "--inertia-max": ("theta-inertia",),
+                         "--payload-max": ("theta-payload",),
+                         "--gain-margin": ("theta-inertia", "theta-payload"),
+                         "--phase-margin-deg": ("theta-inertia", "theta-payload")},
+                  args.kind, "--kind")
     theta_max = reachable_range(params).theta_max_deg
     lo, hi = args.theta_range_deg or (min(5.0, theta_max / 2), theta_max)
     check_theta_range("--theta-range-deg", lo, hi, params)

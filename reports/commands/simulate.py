@@ -6,7 +6,7 @@ from ...symbolic import InfeasibleError, OptionError
 from ...symbolic.errors import format_value
 from ...symbolic.model import build_actuator_model
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_out, check_k_i, float_list, out_path
+from ..options import add_out, check_k_i, float_list, out_path, refuse_unused
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -39,12 +39,12 @@ def add_arguments(sub):
                      help="keep integrating while u is saturated")
     sub.add_argument("--low-deg", type=float, help="sine low end [deg] (default 40)")
     sub.add_argument("--high-deg", type=float, help="sine high end [deg] (default 80)")
-    sub.add_argument("--period", type=float, default=5.0, help="sine period [s] (default 5)")
+    sub.add_argument("--period", type=float, help="sine period [s] (default 5)")
     sub.add_argument("--payloads", type=float_list, metavar="LIST",
                      help="payload scenario tip loads [kg] (default 0,0.2,0.4,0.6,0.8)")
     sub.add_argument("--hold-start", type=float,
                      help="hold: start of the manual stop [s] (default one period)")
-    sub.add_argument("--hold-duration", type=float, default=2.0,
+    sub.add_argument("--hold-duration", type=float,
                      help="hold: length of the manual stop [s] (default 2)")
     add_out(sub)
 
@@ -52,6 +52,11 @@ def add_arguments(sub):
 def run(args, params):
     """The scenario's runs, their metrics, and the file."""
     from ...tuning.simulate import SimulationSettings, run_scenario
+    tracking = ("sine", "hold")
+    refuse_unused(args, {"--low-deg": tracking, "--high-deg": tracking, "--period": tracking,
+                         "--payloads": ("payload",), "--hold-start": ("hold",),
+                         "--hold-duration": ("hold",)},
+                  args.scenario, "--scenario")
     out = out_path(args)
     model = build_actuator_model()
     k_i, notes = _gain(args, model, params)
@@ -100,9 +105,10 @@ def _gain(args, model, params):
 
 
 def _scenario_options(args):
-    kwargs = dict(theta0_deg=args.theta0_deg, period=args.period,
-                  hold_duration=args.hold_duration, hold_start=args.hold_start,
-                  duration=args.duration, output_rate=args.output_rate)
+    kwargs = dict(theta0_deg=args.theta0_deg, period=5.0 if args.period is None else args.period,
+                  hold_duration=2.0 if args.hold_duration is None else args.hold_duration,
+                  hold_start=args.hold_start, duration=args.duration,
+                  output_rate=args.output_rate)
     if args.target_deg is not None:
         kwargs.update(_targets(args.scenario, args.target_deg))
     if args.payloads is not None:

@@ -1,6 +1,7 @@
 """The command line: output contract, JSON, bad input (exit 2, one message, nothing on stdout)."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -354,3 +355,24 @@ def test_json_names_its_actuator_and_inputs(capsys, argv, producer):
 def load_config_like(override):
     from kitune.symbolic import apply_overrides
     return apply_overrides(preset(), [override])
+
+
+@pytest.mark.parametrize("argv", [["margins", "--k-i", "1e-3", "--theta-deg", "30", "--out"],
+                                  ["report", "--no-simulation", "--quiet", "-o"]])
+def test_a_full_disk_is_a_clear_message_and_touches_nothing(capsys, tmp_path, monkeypatch, argv):
+    """ENOSPC while writing: exit 2 naming the file, the old file unchanged, no temporary."""
+    import errno
+
+    from kitune.reports import export
+    target = tmp_path / ("m.csv" if argv[0] == "margins" else "r.pdf")
+    target.write_bytes(b"an older result")
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(export.os, "replace", full)
+    code, out, err = run(capsys, *argv, str(target))
+    assert code == 2 and out == ""
+    assert f"cannot write {target}: No space left on device" in err
+    assert "existing file is unchanged" in err and len(err.strip().splitlines()) == 1
+    assert target.read_bytes() == b"an older result"
+    assert sorted(p.name for p in tmp_path.iterdir()) == [target.name]

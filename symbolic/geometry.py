@@ -1,8 +1,10 @@
 """Biceps geometry of the elbow-like joint (docs/model.md, paper eq. 1-2), as CasADi expressions."""
 
+import math
+
 import casadi as ca
 
-__all__ = ["length_ab", "shortening", "moment_arm"]
+__all__ = ["reach_limits", "length_ab", "shortening", "moment_arm"]
 
 
 def length_ab(theta, a, b):
@@ -57,3 +59,27 @@ def moment_arm(theta, a, b):
         d(θ) [m].
     """
     return a * b * ca.sin(theta) / length_ab(theta, a, b)
+
+
+def reach_limits(params):
+    """Where each muscle stops the joint, in closed form (plain floats, not CasADi).
+
+    ε_b = ε_max,b means L(θ) = a + b - l0_b ε_max,b, so
+    cos θ_b = ((a + b - l0_b ε_max,b)² - a² - b²) / (2ab); ε_t = 0 at θ_t = ε_max,t l0_t / r.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    theta_biceps : float
+        Angle of the biceps' full contraction; π if it is never reached [rad].
+    theta_triceps : float
+        Angle where the triceps is fully stretched [rad].
+    """
+    g, bi, tr = params.geometry, params.biceps, params.triceps
+    length = g.a + g.b - bi.l0 * bi.eps_max
+    cos_b = (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b)
+    return (math.acos(cos_b) if cos_b > -1.0 else math.pi), tr.eps_max * tr.l0 / g.r

@@ -1,6 +1,7 @@
 """The actuator model as one frozen CasADi graph, with vectorised numpy evaluation."""
 
 import functools
+import math
 import shutil
 import tempfile
 from types import MappingProxyType
@@ -10,12 +11,12 @@ import numpy as np
 
 from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_bounds, \
     loop_margins
-from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError
-from .geometry import length_ab, moment_arm, shortening
+from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError, check_range
+from .geometry import length_ab, moment_arm, reach_limits, shortening
 from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
     total_inertia
 from .muscle import eps_biceps, eps_triceps
-from .params import PARAM_NAMES, ActuatorParams
+from .params import PARAM_NAMES, TOML_PARAMS, ActuatorParams
 
 __all__ = ["ActuatorModel", "build_actuator_model", "POINT_QUANTITIES", "MATRIX_QUANTITIES",
            "FLAG_QUANTITIES", "CODED_QUANTITIES", "MAX_POINTS", "check_points", "param_matrix"]
@@ -220,7 +221,7 @@ class ActuatorModel:
         return self._cache[key]
 
     def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, vary=None,
-                 requirements=(1.0, 0.0, 0.0, 0.0), jit=None):
+                 requirements=(1.0, 0.0, 0.0, 0.0), jit=None, check=True):
         """Evaluate quantities at many points, numpy in and numpy out.
 
         Parameters
@@ -237,9 +238,10 @@ class ActuatorModel:
         k_i : float or array_like, shape (n,)
             Integral gain, for ``a0``, ``jacobian``, ``coeffs`` and the margins [1/(rad s)].
         vary : dict of str to array_like, optional
-            Per-point values of a few entries of ``PARAM_NAMES`` (e.g.
-            ``{"inertia": I_grid}``) on top of a single parameter set: cheaper than a full
-            parameter matrix [SI].
+            Per-point values of a few parameters on top of a single parameter set, cheaper
+            than a full parameter matrix: entries of ``PARAM_NAMES`` in SI units
+            (``{"inertia": I_grid}``), or the TOML names in their units
+            (``{"biceps.l0": l0_grid, "dynamics.mount_deg": phi_deg}``) [SI or TOML units].
         requirements : tuple of float
             Required gain margin (ratio) [-], phase margin [deg], damping ratio [-] and
             decay rate [1/s], for the gain bounds (``k_max``, ``k_min``, ``k_gain``, ...);
@@ -248,18 +250,26 @@ class ActuatorModel:
             Compile the quantities to C with the system's ``gcc`` first (about 0.2 s, once
             per process and set of quantities). ``None``: only for ``n >= 100000`` points
             and when ``gcc`` is on the PATH; the interpreted path gives the same numbers.
+        check : bool
+            Check the inputs first: finite angles inside the reachable range [0, θ_max]
+            (when ``params`` is an ``ActuatorParams`` and ``vary`` leaves the geometry
+            alone), u in [0, 1], finite gains >= 0. ``False`` skips it, for speed.
 
         Returns
         -------
         dict of ndarray, or ndarray when ``names`` is a str
             Shape (n,) per scalar quantity, (n, r, c) for the matrix quantities
             (``jacobian`` (3, 3), ``coeffs``, ``poles_re``, ``poles_im`` (3, 1)); bool for
-            ``FLAG_QUANTITIES``, str (a requirement's name) for ``CODED_QUANTITIES``.
+            ``FLAG_QUANTITIES``, str (a requirement's name) for ``CODED_QUANTITIES``. When
+            ``theta`` and every other per-point input are scalars, the leading axis is
+            dropped: a float per scalar quantity, (r, c) per matrix.
 
         Raises
         ------
         UnknownQuantityError
             A name that is neither a quantity nor (in ``vary``) a parameter.
+        PhysicalRangeError
+            With ``check``: an angle, activation or gain out of its range.
 
         Notes
         -----
@@ -269,12 +279,15 @@ class ActuatorModel:
         """
         single = isinstance(names, str)
         names = (names,) if single else tuple(names)
-        vary = dict(vary or {})
+        vary = _vary_columns(vary or {})
+        if check:
+            _check_inputs(theta, u, k_i, params, vary)
         if isinstance(params, ActuatorParams):
             params = params.vector()
         P = np.asarray(params, dtype=float)
         arrays = {"theta": theta, "u": u, "k_i": k_i, **vary}
         arrays = {k: np.asarray(v, dtype=float) for k, v in arrays.items()}
+        scalar = all(a.ndim == 0 for a in arrays.values()) and P.ndim == 1
         n = check_points(max([a.size for a in arrays.values()]
                              + [P.shape[0] if P.ndim == 2 else 1]))
         cols = {k: self._column(k, a, n) for k, a in arrays.items()}
@@ -290,8 +303,8 @@ class ActuatorModel:
         self._run(names, tuple(vary), args, outs, n, bool(jit))
         result = {}
         for name, (r, c), out in zip(names, shapes, outs):
-            result[name] = _typed(name, out.reshape(n) if (r, c) == (1, 1)
-                                  else out.transpose(0, 2, 1))
+            value = _typed(name, out.reshape(n) if (r, c) == (1, 1) else out.transpose(0, 2, 1))
+            result[name] = value[0] if scalar else value
         return result[names[0]] if single else result
 
     @staticmethod
@@ -338,6 +351,41 @@ class ActuatorModel:
             if m < size:
                 for o, r in zip(outs, res):
                     o[start:stop] = r[:m]
+
+
+#: The geometry and muscle entries that set the reachable range.
+_REACH = ("a", "b", "l0_b", "eps_max_b", "r", "l0_t", "eps_max_t")
+
+
+def _vary_columns(vary):
+    """``vary`` with TOML names (``"biceps.l0"``, ``"dynamics.mount_deg"`` in degrees) turned
+    into entries of ``PARAM_NAMES`` in SI units."""
+    out = {}
+    for key, values in vary.items():
+        if key in PARAM_NAMES:
+            out[key] = values
+        elif key in TOML_PARAMS:
+            name, scale = TOML_PARAMS[key]
+            out[name] = np.asarray(values, dtype=float) * scale
+        else:
+            raise UnknownQuantityError(
+                f"unknown parameter {key!r} in vary; known: {', '.join(PARAM_NAMES)}, or the "
+                f"TOML names {', '.join(TOML_PARAMS)}")
+    return out
+
+
+def _check_inputs(theta, u, k_i, params, vary):
+    hi = None
+    if isinstance(params, ActuatorParams) and not set(vary) & set(_REACH):
+        hi = _reach(params) * (1 + 1e-12) + 1e-12
+    check_range("theta", theta, 0.0, hi, "rad", what="the reachable range")
+    check_range("u", u, 0.0, 1.0, "", what="the activation range")
+    check_range("k_i", k_i, 0.0, None, "1/(rad s)")
+
+
+def _reach(params):
+    """θ_max, as ``statics.reachable_range`` gives it [rad]."""
+    return min(*reach_limits(params), math.pi)
 
 
 def _typed(name, values):

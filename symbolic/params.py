@@ -32,6 +32,7 @@ __all__ = [
     "check_parameter",
     "LIMITS",
     "INERTIA_FACTOR",
+    "TOML_PARAMS",
 ]
 
 #: Order of the entries of the numeric parameter vector ``ActuatorParams.vector()``.
@@ -45,6 +46,19 @@ PARAM_NAMES = (
     "payload_mass", "payload_distance",
 )
 
+
+#: The TOML names of the entries of ``PARAM_NAMES``: ``section.key`` -> (entry, factor from
+#: the TOML unit to SI): what ``ActuatorModel.evaluate(vary=...)`` also accepts.
+TOML_PARAMS = {
+    "geometry.a": ("a", 1.0), "geometry.b": ("b", 1.0), "geometry.r": ("r", 1.0),
+    "biceps.l0": ("l0_b", 1.0), "biceps.f_max": ("f_max_b", 1.0),
+    "biceps.eps_max": ("eps_max_b", 1.0), "triceps.l0": ("l0_t", 1.0),
+    "triceps.f_max": ("f_max_t", 1.0), "triceps.eps_max": ("eps_max_t", 1.0),
+    "dynamics.inertia": ("inertia", 1.0), "dynamics.viscous": ("viscous", 1.0),
+    "dynamics.mass": ("mass", 1.0), "dynamics.l_g": ("l_g", 1.0),
+    "dynamics.gravity": ("gravity", 1.0), "dynamics.mount_deg": ("mount", math.pi / 180),
+    "payload.distance": ("payload_distance", 1.0),
+}
 
 #: Without ``tuning.inertia_max``, the loop is tuned for inertias up to this multiple of the
 #: link's own (5: the paper's +400 % load experiment).

@@ -6,6 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .errors import PhysicalRangeError, check_interval, check_range, format_value
+from .geometry import reach_limits
 from .model import POINT_QUANTITIES, build_actuator_model
 from .results import Result, jsonable
 
@@ -70,8 +71,7 @@ def reachable_range(params):
 
     Notes
     -----
-    ε_b = ε_max,b means L(θ) = a + b - l0_b ε_max,b, so
-    cos θ_b = ((a + b - l0_b ε_max,b)² - a² - b²) / (2ab); ε_t = 0 at θ_t = ε_max,t l0_t / r.
+    The two muscles' limits come from ``geometry.reach_limits``.
 
     Examples
     --------
@@ -80,13 +80,9 @@ def reachable_range(params):
     >>> round(rr.theta_max_deg, 1), rr.limited_by
     (144.3, 'biceps')
     """
-    g, bi, tr = params.geometry, params.biceps, params.triceps
-    length = g.a + g.b - bi.l0 * bi.eps_max
-    cos_b = (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b)
-    theta_b = math.acos(cos_b) if cos_b > -1.0 else math.pi
-    theta_t = tr.eps_max * tr.l0 / g.r
+    theta_b, theta_t = reach_limits(params)
     candidates = [(theta_t, "triceps"), (math.pi, "geometry")]
-    if cos_b > -1.0:
+    if theta_b < math.pi:
         candidates.insert(0, (theta_b, "biceps"))
     theta_max, limited_by = min(candidates, key=lambda c: c[0])
     return ReachableRange(theta_max, limited_by, theta_b, theta_t, params.identity())

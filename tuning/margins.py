@@ -113,7 +113,7 @@ def operating_loop(model, params, theta, k_i, *, inertia=None, payload_mass=None
     """
     from . import _lti
     vary = point_columns(params, 1, inertia=inertia, payload_mass=payload_mass)
-    v = model.evaluate(["coeffs", "b0"], theta, params, k_i=k_i, vary=vary)
+    v = model.evaluate(["coeffs", "b0"], np.atleast_1d(theta), params, k_i=k_i, vary=vary)
     a2, a1, a0 = (float(c) for c in v["coeffs"][0, :, 0])
     b0 = float(v["b0"][0])
     loop = _lti.loop_from_coefficients(a2, a1, b0, k_i)

@@ -406,7 +406,7 @@ def _warnings(model, params, run, metrics, payload_mass):
     target = run.reference.target if run.reference.kind == "step" else run.reference.high
     v = model.evaluate(["k_lim_gravity", "decay_rate"], target, params, k_i=run.k_i,
                        vary={"payload_mass": payload_mass})
-    k_lim, decay = float(v["k_lim_gravity"][0]), float(v["decay_rate"][0])
+    k_lim, decay = float(v["k_lim_gravity"]), float(v["decay_rate"])
     if not run.k_i < k_lim:
         out.append(f"k_I = {run.k_i:.4g} 1/(rad s) is above the Routh bound k_lim = "
                    f"{k_lim:.4g} at {math.degrees(target):g} deg: the loop is unstable there, "
@@ -441,7 +441,7 @@ def _check_run(model, params, k_i, reference, duration, output_rate, theta0, pay
         check_theta(f"{name}_deg", math.degrees(value), params)
     payload_mass = check_range("payload_mass", payload_mass, 0.0, None, "kg")
     u0 = float(model.evaluate("u_eq_gravity", theta0, params,
-                              vary={"payload_mass": payload_mass})[0])
+                              vary={"payload_mass": payload_mass}))
     if settings.saturation and not 0.0 <= u0 <= 1.0:
         raise PhysicalRangeError(f"theta0_deg={format_value(math.degrees(theta0))} deg cannot be "
                                  f"held at rest: it needs u = {format_value(u0)}, outside [0, 1]")
@@ -493,7 +493,7 @@ class _SampledPlant:
                 self.held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
         # RK4 substeps short against the plant's fastest rate (damping f_v/I plus the natural
         # frequency sqrt(S_eff/I) at the start): h·rate <= 0.2 keeps it to ~1e-5 rad
-        a2, a1 = (float(c) for c in model.evaluate("coeffs", x0[0], p)[0, :2, 0])
+        a2, a1 = (float(c) for c in model.evaluate("coeffs", x0[0], p, check=False)[:2, 0])
         rate = a2 + math.sqrt(max(a1, 0.0))
         self.n_sub = max(1, int(math.ceil(ts * rate / 0.2)))
         self.model, self.p, self.flags = model, p, flags
@@ -727,7 +727,7 @@ def default_duration(model, params, k_i, theta_ref, payload_mass=0.0):
         Duration [s].
     """
     decay = model.evaluate("decay_rate", theta_ref, params, k_i=k_i,
-                           vary={"payload_mass": payload_mass})[0]
+                           vary={"payload_mass": payload_mass})
     if not decay > 0:
         return 10.0
     return float(min(3600.0, max(5.0, 10.0 / decay)))
@@ -802,6 +802,11 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
     else:
         plans = _sine_plans(params, scenario, theta0_deg, sines_deg, period, hold_start,
                             hold_duration, notes)
+    for _, ref, th0, _, _ in plans:  # before anything is evaluated there
+        ends = ((("target", ref.target),) if ref.kind == "step" else
+                (("low", ref.low), ("high", ref.high)))
+        for name, value in (("theta0", th0),) + ends:
+            check_theta(f"{name}_deg", math.degrees(value), params)
     if duration is None:  # one duration for all runs, the longest any of them needs
         dur = max(default_duration(model, params, k_i, ref.target, mass) if ref.kind == "step"
                   else 3 * period for _, ref, _, mass, _ in plans)

@@ -41,7 +41,7 @@ def test_model_values_match_the_api(capsys, model):
     p = preset()
     from kitune.symbolic import apply_overrides
     p = apply_overrides(p, ["dynamics.viscous=2"])
-    expected = model.evaluate("k_lim_gravity", np.deg2rad(45.0), p)[0]
+    expected = model.evaluate("k_lim_gravity", np.deg2rad(45.0), p)
     assert json.loads(out)["points"][0]["k_lim_gravity"] == pytest.approx(expected, rel=1e-14)
 
 

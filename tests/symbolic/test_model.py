@@ -63,9 +63,9 @@ def test_ad_derivatives_match_sympy_random(model, point):
     ref = _sympy_values(params, theta)
     scale = abs(ref["f"]) + abs(ref["g"]) + abs(ref["df"])
     for key in ("f", "g", "df", "dg"):
-        assert abs(ours[key][0] - ref[key]) <= 1e-10 * scale, key
+        assert abs(ours[key] - ref[key]) <= 1e-10 * scale, key
     for key in ("stiffness", "stiffness_eff"):
-        np.testing.assert_allclose(ours[key][0], ref[key], rtol=1e-8,
+        np.testing.assert_allclose(ours[key], ref[key], rtol=1e-8,
                                    atol=1e-10 * (abs(ref["stiffness"]) + scale), err_msg=key)
 
 
@@ -79,8 +79,8 @@ def test_ad_derivatives_match_central_differences(model, point):
     for key, dkey in (("f", "df"), ("g", "dg")):
         fd = (fg[key][1] - fg[key][0]) / (2 * h)
         # truncation ~h², rounding ~1e-16·|f|/h: 1e-7 relative to the function's scale
-        scale = abs(ours["f"][0]) + abs(ours[dkey][0]) + 1e-3
-        assert abs(ours[dkey][0] - fd) <= 1e-7 * scale, dkey
+        scale = abs(ours["f"]) + abs(ours[dkey]) + 1e-3
+        assert abs(ours[dkey] - fd) <= 1e-7 * scale, dkey
 
 
 @pytest.mark.parametrize("theta_deg", ANGLES_DEG, ids=lambda a: f"theta={a:g}deg")
@@ -89,9 +89,9 @@ def test_jacobian_matches_central_differences(model, params, theta_deg):
     k_i = 7.0
     p = params.vector()
     rhs = model.functions["rhs"]
-    u_eq = model.evaluate("u_eq_gravity", theta, params)[0]
+    u_eq = model.evaluate("u_eq_gravity", theta, params)
     x0 = np.array([theta, 0.0, u_eq])
-    jac = model.evaluate("jacobian", theta, params, k_i=k_i)[0]
+    jac = model.evaluate("jacobian", theta, params, k_i=k_i)
     h = 5e-7
     fd = np.empty((3, 3))
     for j in range(3):
@@ -118,9 +118,9 @@ def test_coefficients_are_the_normalised_cubic(model, point):
     params, theta = point
     k_i = 5.0
     v = model.evaluate(["coeffs", "inertia_total", "stiffness_eff", "f"], theta, params, k_i=k_i)
-    inertia = v["inertia_total"][0]
-    expected = np.array([params.dynamics.viscous, v["stiffness_eff"][0], k_i * v["f"][0]]) / inertia
-    np.testing.assert_allclose(v["coeffs"][0, :, 0], expected, rtol=1e-9,
+    inertia = v["inertia_total"]
+    expected = np.array([params.dynamics.viscous, v["stiffness_eff"], k_i * v["f"]]) / inertia
+    np.testing.assert_allclose(v["coeffs"][:, 0], expected, rtol=1e-9,
                                atol=1e-9 * np.abs(expected).max())
 
 
@@ -130,8 +130,8 @@ def test_jacobian_eigenvalues_are_the_cubic_roots(model, point):
     params, theta = point
     k_i = 3.0
     v = model.evaluate(["jacobian", "coeffs"], theta, params, k_i=k_i)
-    eig = np.sort_complex(np.linalg.eigvals(v["jacobian"][0]))
-    roots = np.sort_complex(np.roots(np.r_[1.0, v["coeffs"][0, :, 0]]))
+    eig = np.sort_complex(np.linalg.eigvals(v["jacobian"]))
+    roots = np.sort_complex(np.roots(np.r_[1.0, v["coeffs"][:, 0]]))
     scale = np.abs(roots).max()
     np.testing.assert_allclose(eig, roots, atol=1e-7 * scale)
 
@@ -140,14 +140,14 @@ def test_jacobian_eigenvalues_are_the_cubic_roots(model, point):
 @given(operating_points())
 def test_routh_bound_separates_stable_from_unstable(model, point):
     params, theta = point
-    k_lim = model.evaluate("k_lim_gravity", theta, params)[0]
+    k_lim = model.evaluate("k_lim_gravity", theta, params)
     if k_lim <= 0:  # no positive gain stabilises: every k_I leaves a pole in the right half
         for k_i in (1e-3, 1.0, 1e3):
-            jac = model.evaluate("jacobian", theta, params, k_i=k_i)[0]
+            jac = model.evaluate("jacobian", theta, params, k_i=k_i)
             assert np.linalg.eigvals(jac).real.max() >= -1e-12
         return
     for factor, stable in ((0.99, True), (1.01, False)):
-        jac = model.evaluate("jacobian", theta, params, k_i=factor * k_lim)[0]
+        jac = model.evaluate("jacobian", theta, params, k_i=factor * k_lim)
         re_max = np.linalg.eigvals(jac).real.max()
         assert (re_max < 0) == stable, (factor, re_max)
 
@@ -173,7 +173,7 @@ def test_torque_is_affine_in_u(model, params):
 def test_paper_zero_angle(model):
     for name in PRESETS:
         v = model.evaluate(["f", "g"], 0.0, preset(name))
-        assert v["f"][0] == 0.0 and v["g"][0] == 0.0
+        assert v["f"] == 0.0 and v["g"] == 0.0
 
 
 def test_paper_fig4_peak_torque(model):
@@ -242,6 +242,6 @@ def test_reachable_range_matches_expressions(model):
         rr = reachable_range(params)
         v = model.evaluate(["eps_biceps", "eps_triceps"], rr.theta_max, params)
         if rr.limited_by == "biceps":
-            assert v["eps_biceps"][0] == pytest.approx(params.biceps.eps_max, rel=1e-12)
-        assert v["eps_biceps"][0] <= params.biceps.eps_max * (1 + 1e-12)
-        assert v["eps_triceps"][0] >= -1e-12
+            assert v["eps_biceps"] == pytest.approx(params.biceps.eps_max, rel=1e-12)
+        assert v["eps_biceps"] <= params.biceps.eps_max * (1 + 1e-12)
+        assert v["eps_triceps"] >= -1e-12

@@ -62,7 +62,7 @@ def test_python_control_poles_are_the_jacobian_eigenvalues(model, params, theta_
     loop = operating_loop(model, params, theta, 3.0, payload_mass=0.3)
     poles = np.sort_complex(ct.poles(loop.closed_loop))
     jac = model.evaluate("jacobian", theta, params, k_i=3.0,
-                         vary={"payload_mass": 0.3})[0]
+                         vary={"payload_mass": 0.3})
     eig = np.sort_complex(np.linalg.eigvals(jac))
     np.testing.assert_allclose(poles, eig, rtol=1e-9, atol=1e-9 * np.abs(eig).max())
 

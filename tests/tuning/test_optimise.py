@@ -75,8 +75,8 @@ def test_phase_margin_case_against_brute_force(model, overrides):
     for t in th:
         for i in I:
             v = model.evaluate(["coeffs", "b0"], t, params, vary={"inertia": i})
-            a2, a1, _ = v["coeffs"][0, :, 0]
-            brute = min(brute, _pc_k_max(a2, a1, v["b0"][0], 2.0, 30.0))
+            a2, a1, _ = v["coeffs"][:, 0]
+            brute = min(brute, _pc_k_max(a2, a1, v["b0"], 2.0, 30.0))
     assert res.k_i == pytest.approx(brute, rel=1e-3)
     assert res.k_i <= brute * (1 + 1e-6)  # the search never reports a gain above the grid's
 
@@ -157,10 +157,10 @@ def _no_gain_works_at(model, params, domain, req, points):
         vary = {domain.vary_name: y}
         v = model.evaluate(["coeffs", "b0", "u_eq_gravity", "k_lim_gravity"],
                            math.radians(th_deg), params, vary=vary)
-        if not 0 <= v["u_eq_gravity"][0] <= 1:
+        if not 0 <= v["u_eq_gravity"] <= 1:
             return True  # the joint cannot even be held there
         cols.append(v)
-    scale = max(abs(c["k_lim_gravity"][0]) for c in cols)
+    scale = max(abs(c["k_lim_gravity"]) for c in cols)
     for k in np.geomspace(scale * 1e-12, scale * 2, 300):
         if all(_meets(c, k, req) for c in cols):
             return False
@@ -168,10 +168,10 @@ def _no_gain_works_at(model, params, domain, req, points):
 
 
 def _meets(v, k, req):
-    a2, a1, _ = v["coeffs"][0, :, 0]
-    loop = ct.tf([k * v["b0"][0]], [1, a2, a1, 0])
+    a2, a1, _ = v["coeffs"][:, 0]
+    loop = ct.tf([k * v["b0"]], [1, a2, a1, 0])
     gm, pm, *_ = ct.stability_margins(loop)
-    p = np.roots([1, a2, a1, k * v["b0"][0]])
+    p = np.roots([1, a2, a1, k * v["b0"]])
     return (gm >= req.gain_margin and pm >= req.phase_margin_deg and p.real.max() < 0
             and np.min(-p.real / np.abs(p)) >= req.damping_min
             and -p.real.max() >= req.decay_rate_min)

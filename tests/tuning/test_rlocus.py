@@ -25,7 +25,7 @@ def test_marked_poles_are_the_closed_loop_poles(model, params):
     theta = np.deg2rad([40.0, 100.0])
     sweep = root_locus_sweep(model, params, theta, k_i=7.0)
     for j, th in enumerate(theta):
-        coeffs = model.evaluate("coeffs", th, params, k_i=7.0)[0, :, 0]
+        coeffs = model.evaluate("coeffs", th, params, k_i=7.0)[:, 0]
         ref = np.sort_complex(np.roots(np.r_[1.0, coeffs]))
         np.testing.assert_allclose(np.sort_complex(sweep.marked[j]), ref, rtol=1e-9)
 

@@ -48,7 +48,7 @@ def test_initial_state_is_at_rest_on_the_equilibrium(model):
     th0 = math.radians(5)
     run = simulate_closed_loop(model, params, 1e-3, Reference("step", target=th0), duration=5,
                                theta0=th0)
-    u_eq = model.evaluate("u_eq_gravity", th0, params)[0]
+    u_eq = model.evaluate("u_eq_gravity", th0, params)
     assert run.u[0] == pytest.approx(u_eq, rel=1e-12)
     np.testing.assert_allclose(run.theta, th0, atol=1e-9)  # nothing moves
 
@@ -56,7 +56,7 @@ def test_initial_state_is_at_rest_on_the_equilibrium(model):
 def test_below_k_lim_settles_on_target(model):
     params = apply_overrides(preset(), LIGHT)
     target = math.radians(80)
-    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    k_lim = model.evaluate("k_lim_gravity", target, params)
     run = simulate_closed_loop(model, params, 0.3 * k_lim, Reference("step", target=target),
                                duration=30, output_rate=100, theta0=math.radians(60))
     assert abs(run.theta[-1] - target) < 1e-3
@@ -65,7 +65,7 @@ def test_below_k_lim_settles_on_target(model):
 def test_above_k_lim_oscillation_grows(model):
     params = apply_overrides(preset(), LIGHT)
     target = math.radians(80)
-    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    k_lim = model.evaluate("k_lim_gravity", target, params)
     # the linear growth rate is about 0.9 1/s: over 4 s a 0.05 deg step stays small
     run = simulate_closed_loop(model, params, 1.3 * k_lim, Reference("step", target=target),
                                duration=4, output_rate=200, theta0=target - math.radians(0.05),
@@ -78,10 +78,10 @@ def test_above_k_lim_oscillation_grows(model):
 def test_small_step_matches_the_linear_poles(model):
     params = apply_overrides(preset(), LIGHT)
     target = math.radians(80)
-    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    k_lim = model.evaluate("k_lim_gravity", target, params)
     k_i = 0.5 * k_lim
     poles = model.evaluate(["poles_re", "poles_im"], target, params, k_i=k_i)
-    re, im = poles["poles_re"][0, :, 0], poles["poles_im"][0, :, 0]
+    re, im = poles["poles_re"][:, 0], poles["poles_im"][:, 0]
     j = int(np.argmax(np.abs(im)))
     sigma, omega = -re[j], abs(im[j])
     run = simulate_closed_loop(model, params, k_i, Reference("step", target=target), duration=40,
@@ -123,7 +123,7 @@ def test_dry_friction_leaves_a_bounded_steady_error(model):
     run = simulate_closed_loop(model, params, 0.2, Reference("step", target=target), duration=60,
                                output_rate=50, theta0=math.radians(30),
                                settings=SimulationSettings(dry_friction=f_c))
-    s_eff = model.evaluate("stiffness_eff", target, params)[0]
+    s_eff = model.evaluate("stiffness_eff", target, params)
     err = np.abs(run.theta - target)
     assert 1e-4 < err[-1] <= f_c / s_eff  # a steady error, within F_c / S
     assert err[-1] <= err[-len(err) // 4] + 1e-9  # the integral keeps it from drifting away
@@ -229,7 +229,7 @@ def test_metrics_do_not_depend_on_the_output_rate(model, sample_time):
 def test_a_gain_above_k_lim_is_flagged(model):
     params = preset()
     target = math.radians(60)
-    k_lim = model.evaluate("k_lim_gravity", target, params)[0]
+    k_lim = model.evaluate("k_lim_gravity", target, params)
     run = simulate_closed_loop(model, params, 1.5 * k_lim, Reference("step", target=target),
                                duration=5, theta0=math.radians(30))
     assert any("above the Routh bound" in w for w in run.warnings)

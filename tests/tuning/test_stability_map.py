@@ -21,8 +21,8 @@ def test_theta_k_boundary_is_k_lim(model, params):
 
 def _margins_pc(model, params, theta, k_i, vary):
     v = model.evaluate(["coeffs", "b0"], theta, params, vary=vary)
-    a2, a1, _ = v["coeffs"][0, :, 0]
-    gm, pm, *_ = ct.stability_margins(ct.tf([k_i * v["b0"][0]], [1, a2, a1, 0]))
+    a2, a1, _ = v["coeffs"][:, 0]
+    gm, pm, *_ = ct.stability_margins(ct.tf([k_i * v["b0"]], [1, a2, a1, 0]))
     return gm, pm
 
 

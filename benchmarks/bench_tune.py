@@ -4,9 +4,13 @@ Default preset, GM >= 2 and PM >= 30 deg over [20, 140] deg × [I_link, 5 I_link
 search time (imports and verification excluded; target <= 0.5 s) and its ratio to a brute
 force that bisects python-control's margins at every point of a grid (each point to 1e-5
 relative) and refines the grid until two successive grids agree to 1e-4 (target >= 20x).
-Run: ``python benchmarks/bench_tune.py``.
+Then the command as a user runs it: ``kitune tune`` end to end (verification included) against
+``python -c "import casadi, control, numpy"``, the imports it cannot avoid (target: at most
+1 s more). Run: ``python benchmarks/bench_tune.py``.
 """
 
+import subprocess
+import sys
 import time
 
 import control as ct
@@ -24,8 +28,8 @@ def brute_force(model, params, domain, G, P, n_theta, n_y):
     for t in th:
         for i in I:
             v = model.evaluate(["coeffs", "b0"], t, params, vary={"inertia": i})
-            a2, a1, _ = v["coeffs"][0, :, 0]
-            b0 = v["b0"][0]
+            a2, a1, _ = v["coeffs"][:, 0]
+            b0 = v["b0"]
             lo, hi = 0.0, a2 * a1 / b0
             while hi - lo > 1e-5 * hi:
                 mid = 0.5 * (lo + hi)
@@ -71,6 +75,20 @@ def main():
           f"{total / t_search:.0f}x (target >= 20)")
     print(f"(the cheapest single grid that happens to be within 1e-4, because this domain's "
           f"worst case is a corner: ratio {t_bf / t_search:.0f}x for the last grid alone)")
+    t_cmd = _wall([sys.executable, "-m", "kitune", "tune"])
+    t_imp = _wall([sys.executable, "-c", "import casadi, control, numpy"])
+    print(f"kitune tune: {t_cmd:.2f} s; import casadi, control, numpy: {t_imp:.2f} s; beyond "
+          f"the imports {t_cmd - t_imp:.2f} s (target <= 1 s); ratio {t_cmd / t_imp:.2f}")
+
+
+def _wall(cmd, repeat=3):
+    """Best of ``repeat`` wall times of a command [s]."""
+    best = float("inf")
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, capture_output=True)
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 if __name__ == "__main__":

@@ -2,8 +2,6 @@
 
 import functools
 import math
-import shutil
-import tempfile
 from types import MappingProxyType
 
 import casadi as ca
@@ -15,6 +13,7 @@ from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError, 
 from .geometry import length_ab, moment_arm, reach_limits, shortening
 from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
     total_inertia
+from .kernels import compiled
 from .muscle import eps_biceps, eps_triceps
 from .params import PARAM_NAMES, TOML_PARAMS, ActuatorParams
 
@@ -54,11 +53,6 @@ MAX_POINTS = 10**7
 
 _CHUNK = 8192
 _JIT_MIN_POINTS = 100_000
-
-
-@functools.cache
-def _jit_available():
-    return shutil.which("gcc") is not None
 
 
 _INPUTS = ("theta", "u", "k_i", "p", "req")
@@ -214,9 +208,9 @@ class ActuatorModel:
                 ins = [ca.MX.sym(fm.name_in(i), fm.sparsity_in(i)) for i in range(fm.n_in())]
                 outs = fm(*ins)
                 outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
-                opts = {"jit": True, "compiler": "shell",
-                        "jit_options": {"flags": ["-O3"], "directory": tempfile.gettempdir() + "/"}}
-                fm = ca.Function(fm.name() + "_jit", ins, outs, fm.name_in(), fm.name_out(), opts)
+                wrapped = ca.Function(f"kitune_{len(names)}q_{size}", ins, outs, fm.name_in(),
+                                      fm.name_out())
+                fm = compiled(wrapped) or fm  # from the disk cache; interpreted without gcc
             self._cache[key] = fm
         return self._cache[key]
 
@@ -247,9 +241,10 @@ class ActuatorModel:
             decay rate [1/s], for the gain bounds (``k_max``, ``k_min``, ``k_gain``, ...);
             the defaults (1, 0, 0, 0) ask for stability only.
         jit : bool or None
-            Compile the quantities to C with the system's ``gcc`` first (about 0.2 s, once
-            per process and set of quantities). ``None``: only for ``n >= 100000`` points
-            and when ``gcc`` is on the PATH; the interpreted path gives the same numbers.
+            Run the quantities compiled to C: by the system's ``gcc`` the first time (about
+            0.2 s), from the disk cache (``kitune.symbolic.kernels``) after that, in this
+            process or any later one. ``None``: for ``n >= 100000`` points. Without gcc and
+            without a cached kernel the interpreted path runs; it gives the same numbers.
         check : bool
             Check the inputs first: finite angles inside the reachable range [0, θ_max]
             (when ``params`` is an ``ActuatorParams`` and ``vary`` leaves the geometry
@@ -293,7 +288,7 @@ class ActuatorModel:
         cols = {k: self._column(k, a, n) for k, a in arrays.items()}
         P = self._param_rows(P, n)
         if jit is None:
-            jit = _jit_available() and n >= _JIT_MIN_POINTS
+            jit = n >= _JIT_MIN_POINTS
         req = np.ascontiguousarray(np.asarray(requirements, dtype=float).reshape(4))
         args = [cols["theta"], cols["u"], cols["k_i"], P, req]
         if vary:

@@ -1,8 +1,11 @@
 """Shared fixtures: the model built once per session, the default parameters, Agg backend."""
 
 import os
+import tempfile
 
 os.environ.setdefault("MPLBACKEND", "Agg")
+# compiled kernels of this test session go to a folder of its own, not the user's cache
+os.environ.setdefault("KITUNE_CACHE_DIR", tempfile.mkdtemp(prefix="kitune-kernels-"))
 
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402

@@ -22,7 +22,7 @@ __all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
 SCENARIOS = ("step", "steps", "payload", "sine", "hold")
 
 MAX_SAMPLES = 10**7
-_DENSE_POINTS = 20001   # the grid the step metrics are read off, whatever the output rate
+_DENSE_POINTS = 4001    # the grid the step metrics are read off, whatever the output rate
 _REFINE_POINTS = 201    # points between two of its points where a crossing is located
 _ACC_CHUNK = 4096
 _N_P = len(PARAM_NAMES)
@@ -384,7 +384,7 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     X = X_all[:, np.searchsorted(t_all, t_out)]
     out = _outputs_fn(model)
     P_all = np.r_[p, flags, 0.0]
-    u, ref = (np.asarray(v).ravel() for v in out.map(t_out.size)(X, t_out[None, :], P_all))
+    u, ref = (np.asarray(v).ravel() for v in out(X, t_out[None, :], P_all))  # column-wise
     run = SimulationRun(label, t_out, X[0], ref, X[1], u, None, k_i, theta0, payload_mass,
                         reference, settings, hold, params.identity())
     theta_max = reachable_range(params).theta_max

@@ -245,3 +245,28 @@ def test_reachable_range_matches_expressions(model):
             assert v["eps_biceps"] == pytest.approx(params.biceps.eps_max, rel=1e-12)
         assert v["eps_biceps"] <= params.biceps.eps_max * (1 + 1e-12)
         assert v["eps_triceps"] >= -1e-12
+
+
+def test_compiled_kernels_are_cached_on_disk(tmp_path):
+    """A second process loads the compiled kernel from the cache: it needs no gcc, and gives
+    the interpreted numbers."""
+    import os
+    import subprocess
+    import sys
+    code = ("import numpy as np, kitune\n"
+            "from kitune.symbolic import kernels\n"
+            "m = kitune.build_actuator_model(); p = kitune.preset()\n"
+            "th = np.linspace(0.2, 2.4, 100_000)\n"
+            "a = m.evaluate(['k_lim'], th, p, jit=True)['k_lim']\n"
+            "b = m.evaluate(['k_lim'], th, p, jit=False)['k_lim']\n"
+            "assert np.array_equal(a, b)\n"
+            "print(kernels.compiler_available(), sorted(f.name for f in kernels.cache_dir().iterdir()))\n")
+    env = {**os.environ, "KITUNE_CACHE_DIR": str(tmp_path)}
+    first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                           timeout=120, check=True).stdout.strip()
+    no_gcc = {**env, "PATH": os.path.dirname(sys.executable)}  # python only
+    second = subprocess.run([sys.executable, "-c", code], env=no_gcc, capture_output=True,
+                            text=True, timeout=120, check=True).stdout.strip()
+    files = first.split(" ", 1)[1]
+    assert first.startswith("True") and ".so" in files
+    assert second == f"False {files}"  # loaded, not compiled again

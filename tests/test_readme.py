@@ -14,6 +14,11 @@ def test_readme_python_example_runs():
     exec(compile(blocks[0], "README.md", "exec"), namespace)  # noqa: S102 - our own README
     assert namespace["res"].verified.all_met
     assert namespace["out"]["k_lim"].min() > 0
+    import control as ct
+    loop = namespace["loop"]
+    gm, pm, *_ = ct.stability_margins(loop.loop)  # the loop the README hands over is the one tuned
+    assert gm >= 2.0 * (1 - 1e-9) and pm >= 30.0 - 1e-6
+    assert loop.to_dict()["num"] == [loop.k_i * loop.b0]
 
 
 def test_readme_commands_exist():

@@ -219,3 +219,59 @@ def test_step_targets_are_filtered_to_the_tunable_range(capsys):
     data = json.loads(out)
     assert [r["label"] for r in data["runs"]] == ["step to 80 deg", "step to 100 deg"]
     assert any("20, 40, 60 deg lie outside" in n for n in data["notes"])
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["model", "--set", "geometry.a=1e308"], r"geometry\.a=1e\+308 m is outside the range"),
+    (["model", "--set", "geometry.a=1e200"], r"geometry\.a=1e\+200 m is outside the range"),
+    (["margins", "--k-i", "1e300"], r"--k-i=1e\+300 1/\(rad s\) is outside the range"),
+    (["tune", "--set", "dynamics.viscous=1e300"], r"dynamics\.viscous=1e\+300 N m s/rad is"),
+    (["margins", "--k-i", "1", "--set", "dynamics.inertia=1e-300"], r"dynamics\.inertia=1e-300"),
+    (["margins", "--k-i", "1e100"], r"--k-i=1e\+100"),
+    (["margins", "--k-i", "1", "--set", "dynamics.viscous=1e-300"], r"dynamics\.viscous=1e-300"),
+])
+def test_what_once_was_an_internal_error_is_a_message(capsys, argv, match):
+    """The inputs the issue lists: exit 2, one line naming the parameter and its range."""
+    import re
+    code, out, err = run(capsys, *argv)
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1, err
+    assert re.search(match, err) and ("[" in err or "(" in err), err
+
+
+def test_saved_json_names_gain_actuator_method_and_units(capsys, tmp_path):
+    path = tmp_path / "m.json"
+    code, _, err = run(capsys, "margins", "--k-i", "2e-3", "--theta-deg", "40", "--out",
+                       str(path), "--set", "dynamics.viscous=80")
+    assert code == 0, err
+    data = json.loads(path.read_text())
+    assert data["k_i"] == 2e-3 and data["method"] == "python-control"
+    assert data["actuator"]["name"] == "bonnaud2015-fig6" and len(data["actuator"]["digest"]) == 12
+    assert data["units"]["phase_margin_deg"] == "deg"
+
+
+def test_a_page_that_cannot_be_made_says_why(capsys, tmp_path):
+    """Tip loads the muscles cannot hold: the payload runs cannot start, and the report says
+    so on the page and on stderr instead of dropping it."""
+    from pypdf import PdfReader
+    path = tmp_path / "r.pdf"
+    code, out, err = run(capsys, "report", "-o", str(path), "--set", "payload.mass_max=50",
+                         "--set", "dynamics.mount_deg=90")
+    assert code == 0, err
+    text = " ".join(p.extract_text() for p in PdfReader(str(path)).pages)
+    assert "Simulated payloads" in text and "This page could not be made" in text
+    assert "page 'Simulated payloads'" in err
+
+
+def test_a_run_that_leaves_the_range_or_runs_too_long_is_flagged(capsys):
+    code, out, err = run(capsys, "simulate", "--k-i", "1e-3", "--duration", "20000",
+                         "--output-rate", "0.1", "--set", "dynamics.viscous=0.5", "--json")
+    assert code == 0, err
+    assert any("over 100 times the slowest linear time constant" in w
+               for w in json.loads(out)["warnings"])
+    code, out, err = run(capsys, "simulate", "--k-i", "3", "--no-saturation", "--theta0-deg",
+                         "30", "--target-deg", "140", "--duration", "30", "--set",
+                         "dynamics.viscous=0.2", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    if data["runs"][0]["metrics"]["left_range_at_s"] is not None:
+        assert any("left the reachable range" in w for w in data["warnings"])

@@ -5,10 +5,11 @@ import contextlib
 import os
 import io
 
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, event, example, given, settings
 from hypothesis import strategies as st
 
 from kitune.reports.cli import main
+from kitune.symbolic import apply_overrides, preset
 from kitune.symbolic.params import LIMITS
 from tests.strategies import actuators
 
@@ -40,10 +41,11 @@ def _bad_override(draw):
     lo, hi = LIMITS.get(key, (0.0, 1.0, "", False))[:2]
     value = draw(st.sampled_from([-1.0, 0.0, 1e-300, 1e300, float("inf"), lo, hi, hi * 10,
                                   lo / 10 if lo else -1e-9]))
-    return f"{section}.{key}={value!r}".replace("inf", "inf")
+    return f"{section}.{key}={value!r}"
 
 
-@settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 60)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 60)), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(COMMANDS), actuators(), st.lists(_bad_override(), max_size=2))
 def test_every_command_exits_0_or_2_with_one_message(command, params, bad):
     argv = list(command)
@@ -52,7 +54,6 @@ def test_every_command_exits_0_or_2_with_one_message(command, params, bad):
     out, err = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
         code = main(argv)
-    from hypothesis import event
     event(f"{command[0]} exit {code}")
     message = err.getvalue()
     assert code in (0, 2), (argv, message)
@@ -72,8 +73,20 @@ _NO_GAIN = ("no k_I", "cannot be held", "can be held and stabilised", "the requi
             "no angle", "kitune tune finds no gain")
 
 
-@settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 40)), deadline=None, suppress_health_check=[HealthCheck.too_slow])
+_SHORT = apply_overrides(preset(), {"geometry.a": 0.4, "biceps.l0": 0.4})     # reach 120 deg
+_MOUNT_90 = apply_overrides(preset(), {"dynamics.mount_deg": 90.0, "dynamics.mass": 3.0})
+
+
+@settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 40)), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow])
 @given(st.sampled_from(DEFAULT_COMMANDS), actuators())
+@example(["tune"], _SHORT)
+@example(["model"], _SHORT)
+@example(["simulate", "--scenario", "steps", "--duration", "2", "--output-rate", "20"], _SHORT)
+@example(["tune"], _MOUNT_90)
+@example(["rootlocus"], _MOUNT_90)
+@example(["simulate", "--duration", "2", "--output-rate", "20"], _MOUNT_90)
+@example(["simulate", "--scenario", "sine", "--duration", "2", "--output-rate", "20"], _MOUNT_90)
 def test_every_command_runs_with_its_defaults_on_random_actuators(command, params):
     """Random valid actuators (reach below 140 deg, mounts up to 90 deg): every command's
     defaults fit the actuator; only where no gain exists may it refuse, and then it says so."""

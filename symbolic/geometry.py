@@ -81,5 +81,5 @@ def reach_limits(params):
     """
     g, bi, tr = params.geometry, params.biceps, params.triceps
     length = g.a + g.b - bi.l0 * bi.eps_max
-    cos_b = (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b)
+    cos_b = min(1.0, (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b))  # 1 + ulp for a tiny ε
     return (math.acos(cos_b) if cos_b > -1.0 else math.pi), tr.eps_max * tr.l0 / g.r

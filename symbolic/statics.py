@@ -270,11 +270,16 @@ def default_angles(params, *, tunable=False, payload_mass=0.0):
     >>> default_angles(preset("bonnaud2015-fig6"))
     [20.0, 40.0, 60.0, 80.0, 100.0, 120.0, 140.0]
     """
+    rr = reachable_range(params)
+    if rr.theta_max_deg < 1.0:
+        raise PhysicalRangeError(f"this actuator reaches only {format_value(rr.theta_max_deg)} "
+                                 f"deg ({rr.limited_by} limit): too little to choose angles "
+                                 f"for it; give them (--theta-deg)")
     if tunable:
         tr = tunable_range(params, payload_mass=payload_mass)
         lo, hi = tr.theta_lo_deg, tr.theta_hi_deg
     else:
-        lo, hi = 0.0, reachable_range(params).theta_max_deg
+        lo, hi = 0.0, rr.theta_max_deg
     angles = [float(v) for v in range(20, 180, 20) if lo <= v <= hi]
     if len(angles) >= 3:
         return angles

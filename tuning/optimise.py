@@ -263,12 +263,24 @@ def _default_theta_range(params, payload_mass, notes):
         ranges.append(tunable_range(params, payload_mass=payload_mass))
     fit_lo = math.ceil(max(r.theta_lo_deg for r in ranges) * 10) / 10
     fit_hi = math.floor(min(r.theta_hi_deg for r in ranges) * 10) / 10
+    if fit_lo >= fit_hi:
+        raise InfeasibleError(f"no k_I can be tuned on this actuator: the joint can be held and "
+                              f"stabilised only between {ranges[-1].theta_lo_deg:.2f} and "
+                              f"{ranges[-1].theta_hi_deg:.2f} deg ({ranges[0].below} below)")
+    written = {key for key in ("theta_min_deg", "theta_max_deg")
+               if f"tuning.{key}" in params.explicit}
+    if not written and not (fit_lo < t.theta_max_deg and t.theta_min_deg < fit_hi):
+        notes.append(f"the preset's range {format_value(t.theta_min_deg)}-"
+                     f"{format_value(t.theta_max_deg)} deg lies outside the angles where this "
+                     f"actuator can be tuned: using all of them, {format_value(fit_lo)}-"
+                     f"{format_value(fit_hi)} deg")
+        return check_theta_range("the tunable range", fit_lo, fit_hi, params)
     ends = {}
     for key, value, fitted, why in (
             ("theta_min_deg", t.theta_min_deg, max(t.theta_min_deg, fit_lo), ranges[0].below),
             ("theta_max_deg", t.theta_max_deg, min(t.theta_max_deg, fit_hi), ranges[0].above)):
         ends[key] = value
-        if fitted != value and f"tuning.{key}" not in params.explicit:
+        if fitted != value and key not in written:
             ends[key] = fitted
             notes.append(f"tuning.{key}={format_value(value)} deg (from the preset) is outside "
                          f"the angles where this actuator can be tuned ({why} beyond "

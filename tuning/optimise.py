@@ -479,7 +479,7 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
             binding, worst_theta, worst_y = _LOWER[lo_info[0]], lo_info[1], lo_info[2]
         else:  # inside the admissible range: no requirement binds, the slowest point does
             binding = "none"
-        message = (f"gain maximising the worst-case decay rate; "
+        message = ("gain maximising the worst-case decay rate; "
                    + (f"{binding} binds at " if binding != "none" else "slowest decay at ")
                    + _where(prob, worst_theta, worst_y))
     search_time = time.perf_counter() - t0

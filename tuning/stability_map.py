@@ -5,7 +5,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic.errors import check_range
 from ..symbolic.model import check_points
 from ..symbolic.params import check_parameter, check_requirements
 from ..symbolic.results import Result, jsonable

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..symbolic import ActuatorError, InfeasibleError
+from ..symbolic import ActuatorError
 from ..symbolic.dimensioning import dimensioning_chart
 from ..symbolic.results import Result
 from ..symbolic.statics import reachable_range, stiffness_sweep, torque_family

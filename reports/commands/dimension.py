@@ -31,8 +31,8 @@ def run(args, params):
         theta_max_deg = rr.theta_max_deg
         if rr.limited_by == "geometry":
             theta_max_deg = 145.0
-            note = (f"\nnote: this actuator reaches 180 deg (its biceps never fully contracts "
-                    f"before the links fold): using the paper's 145 deg")
+            note = ("\nnote: this actuator reaches 180 deg (its biceps never fully contracts "
+                    "before the links fold): using the paper's 145 deg")
     l0a = [params.biceps.l0 / params.geometry.a] if args.l0a is None else args.l0a
     data = dimension_insertion(l0a, eps_max, theta_max_deg).to_dict()
     text = (f"insertion b/a for theta_max = {format_number(theta_max_deg)} deg with the biceps "

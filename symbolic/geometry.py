@@ -7,65 +7,82 @@ import casadi as ca
 __all__ = ["reach_limits", "length_ab", "shortening", "moment_arm"]
 
 
-def length_ab(theta, a, b):
-    """Biceps length L = |AB| = sqrt(a² + b² + 2ab cos θ).
+def length_ab(theta, a, b, h_a=0, h_b=0):
+    """Biceps length L = |AB|, A = (-a, h_a) on the arm, B = b(cos θ, sin θ) + h_b(-sin θ, cos θ).
+
+    L² = a² + b² + 2ab cos θ + h_a² + h_b² - 2 h_a h_b cos θ - 2(a h_b + b h_a) sin θ, written
+    with the offset terms last, so that without offsets it is the paper's eq. 1 to the bit.
 
     Parameters
     ----------
     theta : casadi.SX
         Joint angle, 0 at full extension [rad].
     a, b : casadi.SX
-        Joint centre to the biceps origin and insertion [m].
+        Joint centre to the biceps origin and insertion along the links [m].
+    h_a, h_b : casadi.SX or float
+        Offsets of A and B off the links, towards flexion [m].
 
     Returns
     -------
     casadi.SX
-        L(θ) [m]; L(0) = a + b.
+        L(θ) [m]; without offsets L(0) = a + b.
     """
-    return ca.sqrt(a**2 + b**2 + 2 * a * b * ca.cos(theta))
+    offsets = (h_a**2 + h_b**2 - 2 * h_a * h_b * ca.cos(theta)
+               - 2 * (a * h_b + b * h_a) * ca.sin(theta))
+    return ca.sqrt(a**2 + b**2 + 2 * a * b * ca.cos(theta) + offsets)
 
 
-def shortening(theta, a, b):
-    """Biceps shortening from full extension, ΔL = a + b - L(θ).
+def shortening(theta, a, b, h_a=0, h_b=0):
+    """Biceps shortening from full extension, ΔL = L(0) - L(θ).
 
     Parameters
     ----------
     theta : casadi.SX
         Joint angle [rad].
     a, b : casadi.SX
-        Joint centre to the biceps origin and insertion [m].
+        Joint centre to the biceps origin and insertion along the links [m].
+    h_a, h_b : casadi.SX or float
+        Offsets of A and B off the links [m].
 
     Returns
     -------
     casadi.SX
-        ΔL(θ) [m].
+        ΔL(θ) [m]; L(0) = sqrt((a + b)² + (h_b - h_a)²), a + b without offsets.
     """
-    return a + b - length_ab(theta, a, b)
+    return ca.sqrt((a + b)**2 + (h_b - h_a)**2) - length_ab(theta, a, b, h_a, h_b)
 
 
-def moment_arm(theta, a, b):
-    """Biceps moment arm, the distance from E to the line AB, d = ab sin θ / L.
+def moment_arm(theta, a, b, h_a=0, h_b=0):
+    """Signed biceps moment arm, the distance from E to the line AB (flexion > 0).
+
+    d = (B_x A_y - B_y A_x) / L = (ab sin θ + (a h_b + b h_a) cos θ - h_a h_b sin θ) / L; the
+    paper's ab sin θ / L without offsets, and d(0) = (a h_b + b h_a) / L(0) with them.
 
     Parameters
     ----------
     theta : casadi.SX
         Joint angle [rad].
     a, b : casadi.SX
-        Joint centre to the biceps origin and insertion [m].
+        Joint centre to the biceps origin and insertion along the links [m].
+    h_a, h_b : casadi.SX or float
+        Offsets of A and B off the links [m].
 
     Returns
     -------
     casadi.SX
         d(θ) [m].
     """
-    return a * b * ca.sin(theta) / length_ab(theta, a, b)
+    offsets = (a * h_b + b * h_a) * ca.cos(theta) - h_a * h_b * ca.sin(theta)
+    return (a * b * ca.sin(theta) + offsets) / length_ab(theta, a, b, h_a, h_b)
 
 
 def reach_limits(params):
     """Where each muscle stops the joint, in closed form (plain floats, not CasADi).
 
-    ε_b = ε_max,b means L(θ) = a + b - l0_b ε_max,b, so
-    cos θ_b = ((a + b - l0_b ε_max,b)² - a² - b²) / (2ab); ε_t = 0 at θ_t = ε_max,t l0_t / r.
+    The biceps is fully contracted where L(θ) = L(0) - l0_b ε_max,b. Without offsets
+    cos θ_b = (L² - a² - b²) / (2ab); with them L² = C + P cos θ - Q sin θ, C = a² + b² + h_a²
+    + h_b², P = 2(ab - h_a h_b), Q = 2(a h_b + b h_a), so θ_b = acos((L² - C)/R) - ψ with
+    R = sqrt(P² + Q²), ψ = atan2(Q, P). The triceps: ε_t = 0 at θ_t = ε_max,t l0_t / r.
 
     Parameters
     ----------
@@ -80,6 +97,14 @@ def reach_limits(params):
         Angle where the triceps is fully stretched [rad].
     """
     g, bi, tr = params.geometry, params.biceps, params.triceps
-    length = g.a + g.b - bi.l0 * bi.eps_max
-    cos_b = min(1.0, (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b))  # 1 + ulp for a tiny ε
-    return (math.acos(cos_b) if cos_b > -1.0 else math.pi), tr.eps_max * tr.l0 / g.r
+    theta_t = tr.eps_max * tr.l0 / g.r
+    if g.h_a == 0 and g.h_b == 0:  # the paper's formula, to the bit
+        length = g.a + g.b - bi.l0 * bi.eps_max
+        cos_b = min(1.0, (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b))  # 1 + ulp, tiny ε
+        return (math.acos(cos_b) if cos_b > -1.0 else math.pi), theta_t
+    length = math.hypot(g.a + g.b, g.h_b - g.h_a) - bi.l0 * bi.eps_max
+    c = g.a**2 + g.b**2 + g.h_a**2 + g.h_b**2
+    p, q = 2 * (g.a * g.b - g.h_a * g.h_b), 2 * (g.a * g.h_b + g.b * g.h_a)
+    cos_s = max(-1.0, min(1.0, (length**2 - c) / math.hypot(p, q)))
+    theta_b = math.acos(cos_s) - math.atan2(q, p)
+    return (theta_b if 0 < theta_b < math.pi else math.pi), theta_t

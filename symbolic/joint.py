@@ -6,11 +6,12 @@ from .geometry import moment_arm, shortening
 from .muscle import eps_biceps, eps_triceps, muscle_force
 
 __all__ = ["muscle_forces", "joint_torque", "affine_split", "stiffness", "gravity_torque",
-           "total_inertia"]
+           "total_inertia", "viscous_total"]
 
 
 def muscle_forces(theta, u, p):
-    """Biceps and triceps forces for activation u (biceps u, triceps 1 - u).
+    """Biceps and triceps forces for activation u (biceps u, triceps 1 - u), each section's
+    force times its number of muscles in parallel.
 
     Parameters
     ----------
@@ -26,10 +27,10 @@ def muscle_forces(theta, u, p):
     f_b, f_t : casadi.SX
         Biceps and triceps forces [N].
     """
-    eb = eps_biceps(shortening(theta, p["a"], p["b"]), p["l0_b"])
+    eb = eps_biceps(shortening(theta, p["a"], p["b"], p["h_a"], p["h_b"]), p["l0_b"])
     et = eps_triceps(theta, p["r"], p["l0_t"], p["eps_max_t"])
-    f_b = muscle_force(u, eb, p["f_max_b"], p["eps_max_b"])
-    f_t = muscle_force(1 - u, et, p["f_max_t"], p["eps_max_t"])
+    f_b = muscle_force(u, eb, p["f_max_b"], p["eps_max_b"]) * p["count_b"]
+    f_t = muscle_force(1 - u, et, p["f_max_t"], p["eps_max_t"]) * p["count_t"]
     return f_b, f_t
 
 
@@ -51,7 +52,26 @@ def joint_torque(theta, u, p):
         Torque [N m], positive in flexion.
     """
     f_b, f_t = muscle_forces(theta, u, p)
-    return moment_arm(theta, p["a"], p["b"]) * f_b - p["r"] * f_t
+    return moment_arm(theta, p["a"], p["b"], p["h_a"], p["h_b"]) * f_b - p["r"] * f_t
+
+
+def viscous_total(theta, p):
+    """The joint's damping with the muscles': f_v,tot = f_v + c_b d(θ)² + c_t r².
+
+    Parameters
+    ----------
+    theta : casadi.SX
+        Joint angle [rad].
+    p : dict of casadi.SX
+        Named parameter symbols.
+
+    Returns
+    -------
+    casadi.SX
+        f_v,tot [N m s/rad]; f_v without muscle damping.
+    """
+    d = moment_arm(theta, p["a"], p["b"], p["h_a"], p["h_b"])
+    return p["viscous"] + p["viscous_b"] * d**2 + p["viscous_t"] * p["r"]**2
 
 
 def affine_split(torque, u):

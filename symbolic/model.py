@@ -12,7 +12,7 @@ from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_boun
 from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError, check_range
 from .geometry import length_ab, moment_arm, reach_limits, shortening
 from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
-    total_inertia
+    total_inertia, viscous_total
 from .kernels import compiled
 from .muscle import eps_biceps, eps_triceps
 from .params import PARAM_NAMES, TOML_PARAMS, ActuatorParams
@@ -28,7 +28,7 @@ POINT_QUANTITIES = {
     "f": "N m", "g": "N m", "df": "N m/rad", "dg": "N m/rad",
     "torque": "N m", "torque_slope": "N m/rad", "stiffness": "N m/rad", "u_eq": "-",
     "tau_gravity": "N m", "dtau_gravity": "N m/rad", "stiffness_eff": "N m/rad",
-    "u_eq_gravity": "-", "inertia_total": "kg m^2",
+    "u_eq_gravity": "-", "inertia_total": "kg m^2", "viscous_total": "N m s/rad",
     "a2": "1/s", "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
     "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
@@ -399,9 +399,10 @@ def _typed(name, values):
 def _static_expressions(theta, u, named):
     """Geometry, muscles, torque, its affine split, stiffness and gravity, by name."""
     e = {}
-    e["length_ab"] = length_ab(theta, named["a"], named["b"])
-    e["shortening"] = shortening(theta, named["a"], named["b"])
-    e["moment_arm"] = moment_arm(theta, named["a"], named["b"])
+    offsets = (named["h_a"], named["h_b"])
+    e["length_ab"] = length_ab(theta, named["a"], named["b"], *offsets)
+    e["shortening"] = shortening(theta, named["a"], named["b"], *offsets)
+    e["moment_arm"] = moment_arm(theta, named["a"], named["b"], *offsets)
     e["eps_biceps"] = eps_biceps(e["shortening"], named["l0_b"])
     e["eps_triceps"] = eps_triceps(theta, named["r"], named["l0_t"], named["eps_max_t"])
     e["force_biceps"], e["force_triceps"] = muscle_forces(theta, u, named)
@@ -419,6 +420,7 @@ def _static_expressions(theta, u, named):
     e["stiffness_eff"] = e["stiffness"] + e["df"] * tau_g / f - e["dtau_gravity"]
     e["u_eq_gravity"] = -(g + tau_g) / f
     e["inertia_total"] = total_inertia(named)
+    e["viscous_total"] = viscous_total(theta, named)
     return e
 
 
@@ -435,10 +437,11 @@ def _build():
 
     e = _static_expressions(theta, u, named)
     f, g, tau_g, inertia = e["f"], e["g"], e["tau_gravity"], e["inertia_total"]
+    f_v = e["viscous_total"]
 
-    # Closed loop: f, g, τ_g as functions of the state's angle x[0].
-    on_state = [ca.substitute(v, theta, x[0]) for v in (f, g, tau_g)]
-    rhs = closed_loop_rhs(x, theta_ref, k_i, *on_state, inertia, named["viscous"], tau_ext)
+    # Closed loop: f, g, τ_g and the damping as functions of the state's angle x[0].
+    f_x, g_x, tau_x, f_v_x = [ca.substitute(v, theta, x[0]) for v in (f, g, tau_g, f_v)]
+    rhs = closed_loop_rhs(x, theta_ref, k_i, f_x, g_x, tau_x, inertia, f_v_x, tau_ext)
     x_eq = ca.vertcat(theta, 0, e["u_eq_gravity"])
     jac = ca.jacobian(rhs, x)
     jac_eq = ca.densify(ca.substitute(ca.substitute(jac, theta_ref, theta), x, x_eq))

@@ -44,6 +44,7 @@ PARAM_NAMES = (
     "l0_t", "f_max_t", "eps_max_t",
     "inertia", "viscous", "mass", "l_g", "gravity", "mount",
     "payload_mass", "payload_distance",
+    "h_a", "h_b", "count_b", "count_t", "viscous_b", "viscous_t",
 )
 
 
@@ -58,6 +59,9 @@ TOML_PARAMS = {
     "dynamics.mass": ("mass", 1.0), "dynamics.l_g": ("l_g", 1.0),
     "dynamics.gravity": ("gravity", 1.0), "dynamics.mount_deg": ("mount", math.pi / 180),
     "payload.distance": ("payload_distance", 1.0),
+    "geometry.h_a": ("h_a", 1.0), "geometry.h_b": ("h_b", 1.0),
+    "biceps.count": ("count_b", 1.0), "triceps.count": ("count_t", 1.0),
+    "biceps.viscous": ("viscous_b", 1.0), "triceps.viscous": ("viscous_t", 1.0),
 }
 
 #: Without ``tuning.inertia_max``, the loop is tuned for inertias up to this multiple of the
@@ -76,6 +80,8 @@ LIMITS = {
     "mass_max": (0.0, 1e3, "kg", False), "distance": (0.0, 10.0, "m", True),
     "inertia_max": (1e-6, 1e4, "kg m^2", False), "p_max_bar": (0.0, 1e3, "bar", True),
     "k_i": (1e-12, 1e12, "1/(rad s)", False),
+    "h_a": (-0.5, 0.5, "m", False), "h_b": (-0.5, 0.5, "m", False),
+    "count": (1.0, 100.0, "-", False), "muscle_viscous": (0.0, 1e5, "N s/m", False),
 }
 
 
@@ -112,16 +118,28 @@ class Geometry:
         Joint centre E to the biceps insertion B on the forearm [m].
     r : float
         Triceps tendon radius at the joint [m].
+    h_a : float
+        Offset of the biceps origin A off the arm's line, towards flexion [m].
+    h_b : float
+        Offset of the biceps insertion B off the forearm's line, towards flexion [m].
     """
 
     a: float
     b: float
     r: float
+    h_a: float = 0.0
+    h_b: float = 0.0
     section: InitVar[str] = "geometry"
 
     def __post_init__(self, section):
-        for name in ("a", "b", "r"):
+        for name in ("a", "b", "r", "h_a", "h_b"):
             check_parameter(f"{section}.{name}", getattr(self, name))
+        lever = self.a * self.h_b + self.b * self.h_a
+        if lever < 0:
+            raise PhysicalRangeError(
+                f"{section}.h_a={format_value(self.h_a)} m, {section}.h_b={format_value(self.h_b)} m "
+                f"put the biceps line behind the joint at full extension: a·h_b + b·h_a = "
+                f"{format_value(lever)} m^2 must be >= 0 (the biceps would extend the joint)")
 
 
 @dataclass(frozen=True)
@@ -136,14 +154,27 @@ class Muscle:
         Maximum force at zero contraction and full activation [N].
     eps_max : float
         Maximum contraction ratio, in (0, 1) [-].
+    count : float
+        Identical muscles in parallel (the rig's two lateral triceps): the forces scale with
+        it; a whole number from 1 [-].
+    viscous : float
+        Viscous coefficient c of the whole section along its length, F = c dL/dt; it adds
+        c d(θ)² (biceps) or c r² (triceps) to the joint's damping [N s/m].
     """
 
     l0: float
     f_max: float
     eps_max: float
+    count: float = 1
+    viscous: float = 0.0
     section: InitVar[str] = "muscle"
 
     def __post_init__(self, section):
+        check_parameter(f"{section}.count", self.count)
+        if self.count != int(self.count):
+            raise PhysicalRangeError(f"{section}.count={format_value(self.count)} must be a whole "
+                                     f"number of muscles, from 1")
+        check_parameter(f"{section}.viscous", self.viscous, "muscle_viscous")
         check_parameter(f"{section}.l0", self.l0)
         check_parameter(f"{section}.f_max", self.f_max)
         check_range(f"{section}.eps_max", self.eps_max, 0.0, 1.0, "", lo_open=True,
@@ -433,14 +464,15 @@ class ActuatorParams:
             tr.l0, tr.f_max, tr.eps_max,
             dy.inertia, dy.viscous, dy.mass, dy.l_g, dy.gravity, math.radians(dy.mount_deg),
             payload_mass, pl.distance,
+            g.h_a, g.h_b, bi.count, tr.count, bi.viscous, tr.viscous,
         ], dtype=float)
 
     @property
     def digest(self):
         """Twelve hex digits of SHA-256 over the parameters (the name left out): same digits,
         same actuator."""
-        doc = {k: v for k, v in self.to_dict().items() if k != "name"}
-        return hashlib.sha256(repr(sorted(doc.items())).encode()).hexdigest()[:12]
+        text = to_toml(self).split("\n", 1)[1]  # the TOML without its name line
+        return hashlib.sha256(text.encode()).hexdigest()[:12]
 
     def identity(self):
         """``{"name", "digest"}``: what a saved result names its actuator by.
@@ -759,9 +791,11 @@ def resolve_params(preset_name=None, config=None, overrides=()):
                             explicit=_override_keys(overrides))
 
 
-def _toml_value(v):
+def _toml_value(v, key=""):
     if isinstance(v, str):
         return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if key == "count":
+        return str(int(v))
     return repr(float(v))
 
 
@@ -771,7 +805,10 @@ _UNITS = {
     "mount_deg": "deg", "mass_max": "kg", "distance": "m", "theta_min_deg": "deg",
     "theta_max_deg": "deg", "inertia_max": "kg m^2", "gain_margin": "ratio",
     "phase_margin_deg": "deg", "damping_min": "-", "decay_rate_min": "1/s", "p_max_bar": "bar",
+    "h_a": "m", "h_b": "m", "count": "muscles in parallel",
 }
+#: Units that differ by section: a muscle's viscous is along its length.
+_SECTION_UNITS = {("biceps", "viscous"): "N s/m", ("triceps", "viscous"): "N s/m"}
 
 
 def to_toml(params):
@@ -794,6 +831,7 @@ def to_toml(params):
         lines += ["", f"[{section}]"]
         width = max(len(k) for k in values)
         for key, value in values.items():
-            text = f"{key.ljust(width)} = {_toml_value(value)}"
-            lines.append(f"{text.ljust(36)}  # {_UNITS[key]}")
+            text = f"{key.ljust(width)} = {_toml_value(value, key)}"
+            unit = _SECTION_UNITS.get((section, key), _UNITS[key])
+            lines.append(f"{text.ljust(36)}  # {unit}")
     return "\n".join(lines) + "\n"

@@ -91,6 +91,9 @@ def reachable_range(params):
 def check_theta(name, theta_deg, params):
     """Check joint angles [deg] against the reachable range (0, θ_max]; returns them [rad].
 
+    With attachment offsets the biceps pulls at full extension (f(0) > 0), and 0 is in the
+    range: [0, θ_max].
+
     Parameters
     ----------
     name : str
@@ -106,9 +109,12 @@ def check_theta(name, theta_deg, params):
         The angles [rad].
     """
     rr = reachable_range(params)
-    hint = f"{rr.limited_by} limit; at 0 deg f(0) = 0 and nothing is defined"
+    g = params.geometry
+    at_zero = g.a * g.h_b + g.b * g.h_a > 0  # offsets: the biceps pulls at full extension
+    hint = f"{rr.limited_by} limit" + ("" if at_zero else
+                                        "; at 0 deg f(0) = 0 and nothing is defined")
     checked = check_range(name, theta_deg, 0.0, rr.theta_max_deg + 1e-9, "deg",
-                           lo_open=True, what="the reachable range", hint=hint)
+                          lo_open=not at_zero, what="the reachable range", hint=hint)
     return np.deg2rad(np.atleast_1d(checked))
 
 
@@ -541,7 +547,8 @@ class PointValues(Result):
 #: What ``point_values`` gives by default (``kitune model``).
 MODEL_TABLE = ("length_ab", "shortening", "moment_arm", "eps_biceps", "eps_triceps",
                "force_biceps", "force_triceps", "f", "g", "df", "dg", "torque", "stiffness",
-               "u_eq", "u_eq_gravity", "tau_gravity", "stiffness_eff", "k_lim", "k_lim_gravity")
+               "u_eq", "u_eq_gravity", "tau_gravity", "stiffness_eff", "viscous_total", "k_lim",
+               "k_lim_gravity")
 
 
 def point_values(params, theta, *, u=1.0, names=MODEL_TABLE):

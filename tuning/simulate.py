@@ -274,9 +274,10 @@ def _build_dynamics(model):
     P = ca.SX.sym("P", _N_P + len(_SIM))
     q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
     theta, omega, z = ca.vertsplit(x)
-    pieces = [model.expressions[n] for n in ("f", "g", "tau_gravity", "inertia_total")]
-    f, g, tau_g, inertia = ca.substitute(pieces, [s["theta"], s["p"]], [theta, P[:_N_P]])
-    viscous = P[PARAM_NAMES.index("viscous")]
+    pieces = [model.expressions[n] for n in ("f", "g", "tau_gravity", "inertia_total",
+                                             "viscous_total")]
+    f, g, tau_g, inertia, viscous = ca.substitute(pieces, [s["theta"], s["p"]],
+                                                  [theta, P[:_N_P]])
     mid, amp = (q["ref_a"] + q["ref_b"]) / 2, (q["ref_b"] - q["ref_a"]) / 2
     ref = ca.if_else(q["ref_kind"] > 0.5, mid - amp * ca.cos(2 * math.pi * t / q["ref_period"]),
                      q["ref_a"])

@@ -1,0 +1,98 @@
+"""The physical joint: attachment offsets, muscles in parallel, muscle damping."""
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy.optimize import brentq
+
+from kitune.symbolic import PhysicalRangeError, apply_overrides, preset
+from kitune.symbolic.statics import check_theta, reachable_range
+
+OFFSETS = {"geometry.h_a": 0.02, "geometry.h_b": 0.015}
+
+
+def _points(theta, a, b, h_a, h_b):
+    """A and B as vectors (E at the origin, arm along -x), as docs/model.md places them."""
+    A = np.array([-a, h_a, 0.0])
+    B = np.array([b * math.cos(theta) - h_b * math.sin(theta),
+                  b * math.sin(theta) + h_b * math.cos(theta), 0.0])
+    return A, B
+
+
+@settings(max_examples=60)
+@given(st.floats(0.0, 2.5), st.floats(0.0, 0.05), st.floats(-0.01, 0.05))
+def test_offset_geometry_against_the_vectors(model, theta, h_a, h_b):
+    """L, d and ε_b against the points themselves: |B - A|, and the cross product for the
+    distance of E from the line AB (not the formula the code uses)."""
+    params = apply_overrides(preset(), {"geometry.h_a": h_a, "geometry.h_b": max(h_b, 0.0)})
+    g = params.geometry
+    A, B = _points(theta, g.a, g.b, g.h_a, g.h_b)
+    A0, B0 = _points(0.0, g.a, g.b, g.h_a, g.h_b)
+    length = np.linalg.norm(B - A)
+    arm = np.cross(B, A)[2] / length  # |A x B| / |B - A|: E to the line AB, flexion > 0
+    v = model.evaluate(["length_ab", "moment_arm", "eps_biceps"], theta, params, check=False)
+    assert v["length_ab"] == pytest.approx(length, rel=1e-12)
+    assert v["moment_arm"] == pytest.approx(arm, rel=1e-10, abs=1e-15)
+    expected_eps = (np.linalg.norm(B0 - A0) - length) / params.biceps.l0
+    assert v["eps_biceps"] == pytest.approx(expected_eps, rel=1e-9, abs=1e-14)
+
+
+def test_offsets_make_the_zero_angle_stabilisable(model):
+    params = apply_overrides(preset(), OFFSETS)
+    g = params.geometry
+    d0 = model.evaluate("moment_arm", 0.0, params)
+    assert d0 == pytest.approx((g.a * g.h_b + g.b * g.h_a) / math.hypot(g.a + g.b, g.h_b - g.h_a),
+                               rel=1e-14)
+    v = model.evaluate(["f", "k_lim_gravity"], 0.0, params)
+    assert v["f"] > 0 and v["k_lim_gravity"] > 0  # the paper's f(0) = 0 is gone
+    assert check_theta("theta_deg", 0.0, params)[0] == 0.0
+    with pytest.raises(PhysicalRangeError, match=r"f\(0\) = 0"):
+        check_theta("theta_deg", 0.0, preset())
+
+
+def test_reach_with_offsets_is_where_the_biceps_is_fully_contracted(model):
+    params = apply_overrides(preset(), OFFSETS)
+    rr = reachable_range(params)
+    eps_max = params.biceps.eps_max
+
+    def gap(theta):
+        return model.evaluate("eps_biceps", theta, params, check=False) - eps_max
+    root = brentq(gap, 0.5, 3.0, xtol=1e-14)
+    assert rr.limited_by == "biceps" and rr.theta_max == pytest.approx(root, abs=1e-10)
+    assert rr.theta_max != reachable_range(preset()).theta_max
+
+
+def test_muscles_in_parallel_scale_the_forces(model):
+    one, two = preset(), apply_overrides(preset(), {"triceps.count": 2, "biceps.count": 3})
+    theta = np.deg2rad([20.0, 70.0, 120.0])
+    a = model.evaluate(["force_biceps", "force_triceps"], theta, one, u=0.4)
+    b = model.evaluate(["force_biceps", "force_triceps"], theta, two, u=0.4)
+    np.testing.assert_allclose(b["force_biceps"], 3 * a["force_biceps"], rtol=1e-14)
+    np.testing.assert_allclose(b["force_triceps"], 2 * a["force_triceps"], rtol=1e-14)
+
+
+@settings(max_examples=40)
+@given(st.floats(0.05, 2.3), st.floats(0.0, 500.0), st.floats(0.0, 500.0))
+def test_muscle_damping_adds_to_the_joint(model, theta, c_b, c_t):
+    """f_v,tot = f_v + c_b d² + c_t r², and the Jacobian's (2,2) entry is -f_v,tot / I."""
+    params = apply_overrides(preset(), {"biceps.viscous": c_b, "triceps.viscous": c_t})
+    v = model.evaluate(["viscous_total", "moment_arm", "jacobian", "inertia_total"], theta,
+                       params, k_i=1e-3)
+    expected = params.dynamics.viscous + c_b * v["moment_arm"]**2 + c_t * params.geometry.r**2
+    assert v["viscous_total"] == pytest.approx(expected, rel=1e-13)
+    assert v["jacobian"][1, 1] == pytest.approx(-expected / v["inertia_total"], rel=1e-12)
+
+
+@pytest.mark.parametrize("override, match", [
+    ({"geometry.h_a": -0.05, "geometry.h_b": 0.0}, r"behind the joint"),
+    ({"triceps.count": 1.5}, r"triceps\.count=1\.5 must be a whole number"),
+    ({"triceps.count": 0}, r"triceps\.count=0"),
+    ({"biceps.viscous": -1.0}, r"biceps\.viscous=-1 N s/m is outside"),
+    ({"geometry.h_b": 0.9}, r"geometry\.h_b=0\.9 m is outside"),
+])
+def test_bad_physical_parameters(override, match):
+    with pytest.raises(PhysicalRangeError, match=match):
+        apply_overrides(preset(), override)

@@ -84,9 +84,8 @@ def write_atomic(path, write):
         os.replace(tmp, path)
     except OSError as err:
         _discard(tmp)
-        raise OutputError(f"cannot write {path}: {err.strerror or err}; "
-                          f"{'the existing file is unchanged' if path.exists() else 'nothing written'}"
-                          ) from err
+        kept = "the existing file is unchanged" if path.exists() else "nothing written"
+        raise OutputError(f"cannot write {path}: {err.strerror or err}; {kept}") from err
     except BaseException:
         _discard(tmp)
         raise

@@ -262,7 +262,8 @@ def _summary_lines(study):
                  f"decay rate {m.decay_rate:.3g} 1/s.")
     lines.append(f"Verified on {v.grid_points} points of the domain (closed-form margins, "
                  f"poles from the AD Jacobian), {v.python_control_points} of them, the tightest, "
-                 f"also with python-control (largest differences: GM {v.max_gain_margin_difference:.1g} "
+                 f"also with python-control (largest differences: GM "
+                 f"{v.max_gain_margin_difference:.1g} "
                  f"relative, PM {v.max_phase_margin_difference_deg:.1g} deg): min GM "
                  f"{v.min_gain_margin:.4g}, min PM {v.min_phase_margin_deg:.4g} deg, "
                  f"min damping {v.min_damping:.3g}, min decay rate "

@@ -115,13 +115,15 @@ def dimension_insertion(l0a, eps_max=0.25, theta_max_deg=145.0, *, n_grid=400):
         raise PhysicalRangeError(
             f"l0a={format_value(l0a[k])} with eps_max={format_value(eps_max)} cannot reach "
             f"theta_max_deg={format_value(theta_max_deg)} deg: 1 - cos(theta_max) = "
-            f"{format_value(1 - math.cos(theta_max))} must exceed (l0/a)·eps_max = {format_value(lam[k])}; "
+            f"{format_value(1 - math.cos(theta_max))} must exceed (l0/a)·eps_max = "
+            f"{format_value(lam[k])}; "
             f"use a shorter muscle or a larger theta_max_deg")
     ba = lam * (1.0 - lam / 2.0) / den
     for k in np.flatnonzero(l0a > 1.0 + ba):
         raise PhysicalRangeError(
-            f"l0a={format_value(l0a[k])} exceeds 1 + b/a = {format_value(1 + ba[k])} for eps_max={format_value(eps_max)}, "
-            f"theta_max_deg={format_value(theta_max_deg)} deg: the biceps would not fit between A and B "
+            f"l0a={format_value(l0a[k])} exceeds 1 + b/a = {format_value(1 + ba[k])} for "
+            f"eps_max={format_value(eps_max)}, theta_max_deg={format_value(theta_max_deg)} deg: "
+            f"the biceps would not fit between A and B "
             f"at full extension")
     model = build_actuator_model()
     base = _normalised(float(ba[0]), float(l0a[0]), eps_max)
@@ -162,7 +164,8 @@ def dimensioning_chart(eps_max=0.25, theta_max_deg=145.0, l0a=None):
     ba = np.where(ok, lam * (1 - lam / 2) / np.where(ok, den, 1), np.inf)
     ok &= grid <= 1.0 + ba
     if not ok.any():
-        raise PhysicalRangeError(f"no l0/a in [{format_value(grid.min())}, {format_value(grid.max())}] reaches "
+        raise PhysicalRangeError(f"no l0/a in [{format_value(grid.min())}, "
+                                 f"{format_value(grid.max())}] reaches "
                                  f"theta_max_deg={format_value(theta_max_deg)} deg with "
                                  f"eps_max={format_value(eps_max)}")
     return dimension_insertion(grid[ok], eps_max, theta_max_deg)

@@ -1,4 +1,4 @@
-"""Static joint torque, its affine split f·u + g, stiffness and gravity (docs/model.md, paper eq. 5-6)."""
+"""Joint torque, its split f·u + g, stiffness, gravity and damping (docs/model.md, eq. 5-6)."""
 
 import casadi as ca
 

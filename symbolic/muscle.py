@@ -1,4 +1,4 @@
-"""Static force law of an artificial muscle (docs/model.md, paper eq. 3-4), as CasADi expressions."""
+"""Static force law of an artificial muscle (docs/model.md, paper eq. 3-4), in CasADi."""
 
 __all__ = ["muscle_force", "eps_biceps", "eps_triceps"]
 

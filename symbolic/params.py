@@ -137,7 +137,8 @@ class Geometry:
         lever = self.a * self.h_b + self.b * self.h_a
         if lever < 0:
             raise PhysicalRangeError(
-                f"{section}.h_a={format_value(self.h_a)} m, {section}.h_b={format_value(self.h_b)} m "
+                f"{section}.h_a={format_value(self.h_a)} m, "
+                f"{section}.h_b={format_value(self.h_b)} m "
                 f"put the biceps line behind the joint at full extension: a·h_b + b·h_a = "
                 f"{format_value(lever)} m^2 must be >= 0 (the biceps would extend the joint)")
 
@@ -304,7 +305,8 @@ class TuningDefaults:
         check_range(f"{section}.theta_max_deg", self.theta_max_deg, 0.0, 180.0, "deg")
         if self.theta_max_deg <= self.theta_min_deg:
             raise PhysicalRangeError(
-                f"{section}.theta_max_deg={format_value(self.theta_max_deg)} deg must be larger than "
+                f"{section}.theta_max_deg={format_value(self.theta_max_deg)} deg must be larger "
+                f"than "
                 f"{section}.theta_min_deg={format_value(self.theta_min_deg)} deg")
         if self.inertia_max is not None:
             check_parameter(f"{section}.inertia_max", self.inertia_max)
@@ -385,7 +387,8 @@ class ActuatorParams:
         reach = self.geometry.a + self.geometry.b
         if self.biceps.l0 > reach:
             raise PhysicalRangeError(
-                f"biceps.l0={format_value(self.biceps.l0)} m must not exceed geometry.a + geometry.b = "
+                f"biceps.l0={format_value(self.biceps.l0)} m must not exceed "
+                f"geometry.a + geometry.b = "
                 f"{format_value(reach)} m (the muscle must fit between A and B at full extension)")
 
     def check_inertia(self, value, name="inertia"):

@@ -165,12 +165,13 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     say("stability maps")
     maps = _maps(say, model, params, rr, req, sweep, k_i)
     say("root loci and margins")
-    loci = root_locus_sweep(model, params, np.deg2rad(np.linspace(
-        max(params.tuning.theta_min_deg, 1.0),
-        min(params.tuning.theta_max_deg, rr.theta_max_deg), 7)), k_i=k_i)
-    margins = Skipped("no k_I meets the requirements (see the summary page)") if k_i is None else margin_sweep(
-        model, params, np.linspace(domain.theta_lo, domain.theta_hi, 121), k_i,
-        inertia=domain.y_hi)
+    loci = root_locus_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi, 7),
+                            k_i=k_i)
+    if k_i is None:
+        margins = Skipped("no k_I meets the requirements (see the summary page)")
+    else:
+        margins = margin_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi, 121),
+                               k_i, inertia=domain.y_hi)
     sims = _simulations(say, model, params, rr, k_i, simulate)
     return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
                  dimensioning_chart(params.biceps.eps_max, chart_deg), sweep, *maps, loci,

@@ -21,6 +21,7 @@ def run(args, params):
     items = [{"name": n, "description": d} for n, d in preset_descriptions()]
     indent = max(len(i["name"]) for i in items) + 2
     width = max(60, shutil.get_terminal_size().columns - 1)
-    text = "\n\n".join(textwrap.fill(i["description"], width, initial_indent=i["name"].ljust(indent),
+    text = "\n\n".join(textwrap.fill(i["description"], width,
+                                     initial_indent=i["name"].ljust(indent),
                                      subsequent_indent=" " * indent) for i in items)
     return {"presets": items}, text

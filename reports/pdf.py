@@ -137,7 +137,7 @@ def _dimensioning_page(study):
              f"limited by the {rr.limited_by}, so the star lies off the curve)")
     fig, gs = _page(SECTIONS[2], (
         "How far the biceps must insert along the forearm (b/a) so that the full contraction "
-        f"ε_max = {params.biceps.eps_max:g} is reached exactly at {where}, as a function of the "
+        f"ε_max = {params.biceps.contraction_max:.3g} is reached exactly at {where}, as a function of the "
         "biceps length (the paper's Fig. 5), with the peak torque at u = 1 and the angle where "
         "it occurs. The star is this actuator."), nrows=3)
     F.plot_dimensioning(study.dimensioning, actual=actual,

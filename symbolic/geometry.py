@@ -97,12 +97,12 @@ def reach_limits(params):
         Angle where the triceps is fully stretched [rad].
     """
     g, bi, tr = params.geometry, params.biceps, params.triceps
-    theta_t = tr.eps_max * tr.l0 / g.r
+    theta_t = tr.contraction_max * tr.l0 / g.r
     if g.h_a == 0 and g.h_b == 0:  # the paper's formula, to the bit
-        length = g.a + g.b - bi.l0 * bi.eps_max
+        length = g.a + g.b - bi.l0 * bi.contraction_max
         cos_b = min(1.0, (length**2 - g.a**2 - g.b**2) / (2 * g.a * g.b))  # 1 + ulp, tiny ε
         return (math.acos(cos_b) if cos_b > -1.0 else math.pi), theta_t
-    length = math.hypot(g.a + g.b, g.h_b - g.h_a) - bi.l0 * bi.eps_max
+    length = math.hypot(g.a + g.b, g.h_b - g.h_a) - bi.l0 * bi.contraction_max
     c = g.a**2 + g.b**2 + g.h_a**2 + g.h_b**2
     p, q = 2 * (g.a * g.b - g.h_a * g.h_b), 2 * (g.a * g.h_b + g.b * g.h_a)
     cos_s = max(-1.0, min(1.0, (length**2 - c) / math.hypot(p, q)))

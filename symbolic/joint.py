@@ -3,7 +3,7 @@
 import casadi as ca
 
 from .geometry import moment_arm, shortening
-from .muscle import eps_biceps, eps_triceps, muscle_force
+from .muscle import eps_biceps, eps_triceps, section_force
 
 __all__ = ["muscle_forces", "joint_torque", "affine_split", "stiffness", "gravity_torque",
            "total_inertia", "viscous_total"]
@@ -29,8 +29,8 @@ def muscle_forces(theta, u, p):
     """
     eb = eps_biceps(shortening(theta, p["a"], p["b"], p["h_a"], p["h_b"]), p["l0_b"])
     et = eps_triceps(theta, p["r"], p["l0_t"], p["eps_max_t"])
-    f_b = muscle_force(u, eb, p["f_max_b"], p["eps_max_b"]) * p["count_b"]
-    f_t = muscle_force(1 - u, et, p["f_max_t"], p["eps_max_t"]) * p["count_t"]
+    f_b = section_force(u, eb, p, "b")
+    f_t = section_force(1 - u, et, p, "t")
     return f_b, f_t
 
 

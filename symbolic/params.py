@@ -8,7 +8,8 @@ from dataclasses import InitVar, dataclass, field, fields
 
 import numpy as np
 
-from .errors import ConfigError, PhysicalRangeError, check_range, did_you_mean, format_value
+from .errors import ConfigError, PhysicalRangeError, check_choice, check_range, did_you_mean, \
+    format_value
 
 __all__ = [
     "Geometry",
@@ -16,7 +17,9 @@ __all__ = [
     "Dynamics",
     "Payload",
     "TuningDefaults",
-    "Controller",
+    "Pressure",
+    "MUSCLE_LAWS",
+    "NEUTRAL_BRAID_DEG",
     "ActuatorParams",
     "PARAM_NAMES",
     "PRESETS",
@@ -45,6 +48,7 @@ PARAM_NAMES = (
     "inertia", "viscous", "mass", "l_g", "gravity", "mount",
     "payload_mass", "payload_distance",
     "h_a", "h_b", "count_b", "count_t", "viscous_b", "viscous_t",
+    "law_b", "r0_b", "alpha0_b", "k_end_b", "law_t", "r0_t", "alpha0_t", "k_end_t", "p_max",
 )
 
 
@@ -82,7 +86,12 @@ LIMITS = {
     "k_i": (1e-12, 1e12, "1/(rad s)", False),
     "h_a": (-0.5, 0.5, "m", False), "h_b": (-0.5, 0.5, "m", False),
     "count": (1.0, 100.0, "-", False), "muscle_viscous": (0.0, 1e5, "N s/m", False),
+    "r0": (0.0, 0.1, "m", True),
 }
+#: The muscle force laws.
+MUSCLE_LAWS = ("linear", "mckibben")
+#: The braid angle at which a McKibben muscle neither contracts nor extends, atan(sqrt 2).
+NEUTRAL_BRAID_DEG = math.degrees(math.atan(math.sqrt(2.0)))
 
 
 def check_parameter(name, value, key=None):
@@ -145,41 +154,111 @@ class Geometry:
 
 @dataclass(frozen=True)
 class Muscle:
-    """Static force law of one artificial muscle, F = u F_max (1 - eps/eps_max).
+    """Static force law of one artificial muscle: the paper's linear law
+    F = u F_max (1 - ε/ε_max), or the McKibben (Tondu-Lopez) law
+    F = π r0² P [α (1 - k ε)² - β], α = 3/tan² α0, β = 1/sin² α0 (docs/model.md).
 
     Attributes
     ----------
     l0 : float
         Initial active length [m].
-    f_max : float
-        Maximum force at zero contraction and full activation [N].
-    eps_max : float
-        Maximum contraction ratio, in (0, 1) [-].
+    f_max : float or None
+        Linear law: maximum force at zero contraction and full activation; derived (None
+        here) for the McKibben law [N].
+    eps_max : float or None
+        Linear law: maximum contraction ratio, in (0, 1); derived for the McKibben law [-].
     count : float
         Identical muscles in parallel (the rig's two lateral triceps): the forces scale with
         it; a whole number from 1 [-].
     viscous : float
         Viscous coefficient c of the whole section along its length, F = c dL/dt; it adds
         c d(θ)² (biceps) or c r² (triceps) to the joint's damping [N s/m].
+    law : str
+        ``"linear"`` (the paper's) or ``"mckibben"``.
+    r0 : float or None
+        McKibben law: initial radius of the muscle [m].
+    alpha0_deg : float or None
+        McKibben law: initial braid angle, below the neutral 54.74 deg [deg].
+    k_end : float
+        McKibben law: end-effect factor, >= 1 [-].
     """
 
     l0: float
-    f_max: float
-    eps_max: float
+    f_max: float | None = None
+    eps_max: float | None = None
     count: float = 1
     viscous: float = 0.0
+    law: str = "linear"
+    r0: float | None = None
+    alpha0_deg: float | None = None
+    k_end: float = 1.0
     section: InitVar[str] = "muscle"
 
+    @property
+    def braid(self):
+        """(α, β) = (3/tan² α0, 1/sin² α0) of the McKibben law [-]."""
+        a0 = math.radians(self.alpha0_deg)
+        return 3.0 / math.tan(a0)**2, 1.0 / math.sin(a0)**2
+
+    @property
+    def contraction_max(self):
+        """ε where the force vanishes: ``eps_max``, or (1 - sqrt(β/α))/k for McKibben [-]."""
+        if self.law == "linear":
+            return self.eps_max
+        alpha, beta = self.braid
+        return (1.0 - math.sqrt(beta / alpha)) / self.k_end
+
+    def force_max(self, p_max_bar):
+        """One muscle's force at zero contraction and full pressure [N].
+
+        Parameters
+        ----------
+        p_max_bar : float or None
+            Pressure at u = 1; needed by the McKibben law only [bar].
+
+        Returns
+        -------
+        float
+        """
+        if self.law == "linear":
+            return self.f_max
+        alpha, beta = self.braid
+        return math.pi * self.r0**2 * p_max_bar * 1e5 * (alpha - beta)
+
     def __post_init__(self, section):
+        check_choice(f"{section}.law", self.law, MUSCLE_LAWS)
+        self._check_law(section)
         check_parameter(f"{section}.count", self.count)
         if self.count != int(self.count):
             raise PhysicalRangeError(f"{section}.count={format_value(self.count)} must be a whole "
                                      f"number of muscles, from 1")
         check_parameter(f"{section}.viscous", self.viscous, "muscle_viscous")
         check_parameter(f"{section}.l0", self.l0)
-        check_parameter(f"{section}.f_max", self.f_max)
-        check_range(f"{section}.eps_max", self.eps_max, 0.0, 1.0, "", lo_open=True,
-                     hi_open=True)
+
+    def _check_law(self, section):
+        given = {k: getattr(self, k) is not None for k in ("f_max", "eps_max", "r0", "alpha0_deg")}
+        needs, derived = ((("f_max", "eps_max"), ("r0", "alpha0_deg")) if self.law == "linear"
+                          else (("r0", "alpha0_deg"), ("f_max", "eps_max")))
+        for key in needs:
+            if not given[key]:
+                raise ConfigError(f"key {section}.{key} is missing (law = \"{self.law}\" needs "
+                                  f"{' and '.join(needs)})")
+        for key in derived:
+            if given[key]:
+                raise ConfigError(f"{section}.{key} is not used by law = \"{self.law}\""
+                                  + ("; the McKibben law derives it, leave it out"
+                                     if self.law == "mckibben" else ""))
+        if self.law == "linear":
+            check_parameter(f"{section}.f_max", self.f_max)
+            check_range(f"{section}.eps_max", self.eps_max, 0.0, 1.0, "", lo_open=True,
+                        hi_open=True)
+            return
+        check_parameter(f"{section}.r0", self.r0)
+        check_range(f"{section}.alpha0_deg", self.alpha0_deg, 0.0, NEUTRAL_BRAID_DEG, "deg",
+                    lo_open=True, hi_open=True, what="the braid angles that contract",
+                    hint="at the neutral angle 54.74 deg a McKibben muscle cannot contract")
+        check_range(f"{section}.k_end", self.k_end, 1.0, 10.0, "",
+                    hint="the end-effect factor k >= 1; 1 is the Chou-Hannaford law")
 
 
 @dataclass(frozen=True)
@@ -236,6 +315,14 @@ class Payload:
     def __post_init__(self, section):
         check_parameter(f"{section}.mass_max", self.mass_max)
         check_parameter(f"{section}.distance", self.distance)
+
+
+def _law_entries(muscle):
+    """(law flag, r0 [m], α0 [rad], k) of a muscle for the parameter vector; finite stand-ins
+    for the linear law, whose McKibben branch the graph computes but never selects."""
+    if muscle.law == "linear":
+        return 0.0, 0.0, 0.5, 1.0
+    return 1.0, muscle.r0, math.radians(muscle.alpha0_deg), muscle.k_end
 
 
 def check_requirements(gain_margin, phase_margin_deg, damping_min, decay_rate_min, *,
@@ -315,17 +402,18 @@ class TuningDefaults:
 
 
 @dataclass(frozen=True)
-class Controller:
-    """Controller hardware data.
+class Pressure:
+    """How the pair is driven: the antagonistic pressures P_b = u P_max, P_t = (1 - u) P_max.
 
     Attributes
     ----------
     p_max_bar : float or None
-        Pressure at u = 1, to convert k_I to bar/(rad s); None if unknown [bar].
+        Pressure at u = 1: the McKibben law needs it; with it every gain is also given in
+        bar/(rad s) (k_I P_max); None if unknown [bar].
     """
 
     p_max_bar: float | None = None
-    section: InitVar[str] = "controller"
+    section: InitVar[str] = "pressure"
 
     def __post_init__(self, section):
         if self.p_max_bar is not None:
@@ -339,9 +427,9 @@ _SECTIONS = {
     "dynamics": Dynamics,
     "payload": Payload,
     "tuning": TuningDefaults,
-    "controller": Controller,
+    "pressure": Pressure,
 }
-_OPTIONAL_SECTIONS = ("payload", "tuning", "controller")
+_OPTIONAL_SECTIONS = ("payload", "tuning", "pressure")
 _TOP_KEYS = ("preset", "name")
 
 
@@ -363,8 +451,8 @@ class ActuatorParams:
         Tip payload range.
     tuning : TuningDefaults
         Defaults for the gain tuning.
-    controller : Controller
-        Controller hardware data.
+    pressure : Pressure
+        How the muscles are pressurised.
     name : str
         Label of the actuator (preset name or config file).
     explicit : frozenset of str
@@ -379,7 +467,7 @@ class ActuatorParams:
     dynamics: Dynamics
     payload: Payload = field(default_factory=Payload)
     tuning: TuningDefaults = field(default_factory=TuningDefaults)
-    controller: Controller = field(default_factory=Controller)
+    pressure: Pressure = field(default_factory=Pressure)
     name: str = "custom"
     explicit: frozenset = field(default=frozenset(), compare=False, repr=False)
 
@@ -390,6 +478,10 @@ class ActuatorParams:
                 f"biceps.l0={format_value(self.biceps.l0)} m must not exceed "
                 f"geometry.a + geometry.b = "
                 f"{format_value(reach)} m (the muscle must fit between A and B at full extension)")
+        for name in ("biceps", "triceps"):
+            if getattr(self, name).law == "mckibben" and self.pressure.p_max_bar is None:
+                raise ConfigError(f"{name}.law = \"mckibben\" needs pressure.p_max_bar (the "
+                                  f"pressure at u = 1, bar): its force is proportional to it")
 
     def check_inertia(self, value, name="inertia"):
         """Check inertias against the link's own: a load can only add inertia.
@@ -461,13 +553,15 @@ class ActuatorParams:
         p : ndarray, shape (len(PARAM_NAMES),)
         """
         g, bi, tr, dy, pl = self.geometry, self.biceps, self.triceps, self.dynamics, self.payload
+        p_max = self.pressure.p_max_bar
         return np.array([
             g.a, g.b, g.r,
-            bi.l0, bi.f_max, bi.eps_max,
-            tr.l0, tr.f_max, tr.eps_max,
+            bi.l0, bi.force_max(p_max), bi.contraction_max,
+            tr.l0, tr.force_max(p_max), tr.contraction_max,
             dy.inertia, dy.viscous, dy.mass, dy.l_g, dy.gravity, math.radians(dy.mount_deg),
             payload_mass, pl.distance,
             g.h_a, g.h_b, bi.count, tr.count, bi.viscous, tr.viscous,
+            *_law_entries(bi), *_law_entries(tr), 0.0 if p_max is None else p_max * 1e5,
         ], dtype=float)
 
     @property
@@ -494,6 +588,8 @@ class ActuatorParams:
             obj = getattr(self, section)
             values = {f.name: getattr(obj, f.name) for f in fields(obj)
                       if getattr(obj, f.name) is not None}
+            if isinstance(obj, Muscle) and obj.law == "linear":
+                values.pop("k_end")  # a McKibben parameter
             if values:
                 out[section] = values
         return out
@@ -585,8 +681,14 @@ def _merge(base, doc, origin):
         for sub, v in value.items():
             if sub not in allowed:
                 raise ConfigError(f"{origin}: unknown key {key}.{sub}{did_you_mean(sub, allowed)}")
-            section[sub] = _as_number(f"{key}.{sub}", v)
+            section[sub] = _as_value(f"{key}.{sub}", v)
     return out
+
+
+def _as_value(name, value):
+    if name.endswith(".law") and isinstance(value, str):
+        return value
+    return _as_number(name, value)
 
 
 def _as_number(name, value):
@@ -632,6 +734,10 @@ def params_from_dict(doc, *, name=None, origin="config", explicit=None):
         raise ConfigError(f"{origin}: name={doc['name']!r} must be a string")
     merged = _merge(base, doc, origin)
     label = name or doc.get("name") or doc.get("preset") or "custom"
+    if explicit is None:
+        explicit = {f"{sec}.{key}" for sec, values in doc.items() if isinstance(values, dict)
+                    for key in values}
+    _drop_other_law(merged, explicit)
     parts = {}
     for section, cls in _SECTIONS.items():
         values = merged.get(section)
@@ -647,10 +753,24 @@ def params_from_dict(doc, *, name=None, origin="config", explicit=None):
         if missing:
             raise ConfigError(f"{origin}: key {section}.{missing[0]} is missing")
         parts[section] = cls(**values, section=section)
-    if explicit is None:
-        explicit = {f"{sec}.{key}" for sec, values in doc.items() if isinstance(values, dict)
-                    for key in values}
     return ActuatorParams(**parts, name=label, explicit=frozenset(explicit))
+
+
+#: The keys only one force law uses.
+_LAW_KEYS = {"linear": ("f_max", "eps_max"), "mckibben": ("r0", "alpha0_deg", "k_end")}
+
+
+def _drop_other_law(merged, explicit):
+    """Leave out the other law's keys that a muscle section inherited from its preset (a config
+    that switches a preset's muscle to the McKibben law does not have to unset f_max)."""
+    for section in ("biceps", "triceps"):
+        values = merged.get(section, {})
+        law = values.get("law", "linear")
+        for other, keys in _LAW_KEYS.items():
+            if other != law:
+                for key in keys:
+                    if key in values and f"{section}.{key}" not in explicit:
+                        del values[key]
 
 
 def load_config(path, overrides=()):
@@ -808,7 +928,8 @@ _UNITS = {
     "mount_deg": "deg", "mass_max": "kg", "distance": "m", "theta_min_deg": "deg",
     "theta_max_deg": "deg", "inertia_max": "kg m^2", "gain_margin": "ratio",
     "phase_margin_deg": "deg", "damping_min": "-", "decay_rate_min": "1/s", "p_max_bar": "bar",
-    "h_a": "m", "h_b": "m", "count": "muscles in parallel",
+    "h_a": "m", "h_b": "m", "count": "muscles in parallel", "law": "linear | mckibben",
+    "r0": "m", "alpha0_deg": "deg", "k_end": "-",
 }
 #: Units that differ by section: a muscle's viscous is along its length.
 _SECTION_UNITS = {("biceps", "viscous"): "N s/m", ("triceps", "viscous"): "N s/m"}
@@ -837,4 +958,10 @@ def to_toml(params):
             text = f"{key.ljust(width)} = {_toml_value(value, key)}"
             unit = _SECTION_UNITS.get((section, key), _UNITS[key])
             lines.append(f"{text.ljust(36)}  # {unit}")
+        muscle = getattr(params, section)
+        if isinstance(muscle, Muscle) and muscle.law == "mckibben":
+            f_max = muscle.force_max(params.pressure.p_max_bar)
+            lines += [f"# eps_max = {muscle.contraction_max:.6g}  (derived: the force vanishes)",
+                      f"# f_max = {f_max:.6g} N  (derived: one muscle at p_max_bar, no "
+                      f"contraction)"]
     return "\n".join(lines) + "\n"

@@ -487,7 +487,7 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
                            n_points=settings.verify_points,
                            n_python_control=settings.cross_check_points,
                            extra=[(worst_theta, worst_y)]) if verify else None
-    p_max = params.controller.p_max_bar
+    p_max = params.pressure.p_max_bar
     return TuningResult(
         k_i=float(k_i), objective=objective, requirements=requirements, domain=domain,
         k_range=(float(k_lo), float(k_hi)), worst_theta=float(worst_theta),

@@ -174,7 +174,7 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
                                k_i, inertia=domain.y_hi)
     sims = _simulations(say, model, params, rr, k_i, simulate)
     return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
-                 dimensioning_chart(params.biceps.eps_max, chart_deg), sweep, *maps, loci,
+                 dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep, *maps, loci,
                  margins, *sims)
 
 

@@ -24,7 +24,7 @@ def add_arguments(sub):
 
 def run(args, params):
     """b/a, θ_ext and the peak torque for each l0/a."""
-    eps_max = params.biceps.eps_max if args.eps_max is None else args.eps_max
+    eps_max = params.biceps.contraction_max if args.eps_max is None else args.eps_max
     theta_max_deg, note = args.theta_max_deg, ""
     if theta_max_deg is None:  # the actuator's own reach, unless the links fold first
         rr = reachable_range(params)

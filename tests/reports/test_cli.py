@@ -251,7 +251,7 @@ def test_existing_output_survives_a_failure(capsys, tmp_path, monkeypatch):
 
 
 def test_tune_json_contract(capsys):
-    code, out, err = run(capsys, "tune", "--json", "--set", "controller.p_max_bar=4")
+    code, out, err = run(capsys, "tune", "--json", "--set", "pressure.p_max_bar=4")
     assert code == 0, err
     data = json.loads(out)
     for key in ("k_i", "objective", "requirements", "domain", "worst_theta_deg", "worst_inertia",

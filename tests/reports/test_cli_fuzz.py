@@ -29,9 +29,9 @@ _KEYS = {"geometry": ("a", "b", "r"), "biceps": ("l0", "f_max", "eps_max"),
 
 
 def _overrides_of(params):
-    d = params.to_dict()
-    return [f"{section}.{key}={d[section][key]!r}" for section, keys in _KEYS.items()
-            for key in keys if section != "tuning"]
+    """Every parameter but the tuning defaults, as ``--set`` overrides."""
+    return [f"{section}.{key}={value!r}" for section, values in params.to_dict().items()
+            if section not in ("name", "tuning") for key, value in values.items()]
 
 
 @st.composite
@@ -75,6 +75,10 @@ _NO_GAIN = ("no k_I", "cannot be held", "can be held and stabilised", "the requi
 
 _SHORT = apply_overrides(preset(), {"geometry.a": 0.4, "biceps.l0": 0.4})     # reach 120 deg
 _MOUNT_90 = apply_overrides(preset(), {"dynamics.mount_deg": 90.0, "dynamics.mass": 3.0})
+_PHYSICAL = apply_overrides(preset(), {"pressure.p_max_bar": 4.0, "biceps.law": "mckibben",
+                                       "biceps.r0": 0.008, "biceps.alpha0_deg": 23.0,
+                                       "geometry.h_a": 0.02, "geometry.h_b": 0.015,
+                                       "triceps.count": 2, "biceps.viscous": 100.0})
 
 
 @settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 40)), deadline=None,
@@ -84,6 +88,9 @@ _MOUNT_90 = apply_overrides(preset(), {"dynamics.mount_deg": 90.0, "dynamics.mas
 @example(["model"], _SHORT)
 @example(["simulate", "--scenario", "steps", "--duration", "2", "--output-rate", "20"], _SHORT)
 @example(["tune"], _MOUNT_90)
+@example(["tune"], _PHYSICAL)
+@example(["margins", "--k-i", "1e-3"], _PHYSICAL)
+@example(["simulate", "--duration", "2", "--output-rate", "20"], _PHYSICAL)
 @example(["rootlocus"], _MOUNT_90)
 @example(["simulate", "--duration", "2", "--output-rate", "20"], _MOUNT_90)
 @example(["simulate", "--scenario", "sine", "--duration", "2", "--output-rate", "20"], _MOUNT_90)

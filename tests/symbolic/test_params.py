@@ -121,7 +121,7 @@ def test_preset_and_config_together_are_refused(tmp_path):
 
 @pytest.mark.parametrize("name", list(PRESETS))
 def test_toml_round_trip(tmp_path, name):
-    p = apply_overrides(preset(name), ["controller.p_max_bar=4", "dynamics.viscous=0.123456789"])
+    p = apply_overrides(preset(name), ["pressure.p_max_bar=4", "dynamics.viscous=0.123456789"])
     path = tmp_path / "p.toml"
     path.write_text(to_toml(p))
     assert load_config(path) == p
@@ -131,9 +131,10 @@ _VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(
                     st.text(max_size=5), st.booleans(), st.lists(st.integers(), max_size=2))
 _KEYS = st.sampled_from(["a", "b", "r", "l0", "f_max", "eps_max", "inertia", "viscous", "mass",
                          "l_g", "gravity", "mount_deg", "mass_max", "distance", "zz",
-                         "theta_min_deg", "theta_max_deg", "gain_margin", "p_max_bar"])
+                         "theta_min_deg", "theta_max_deg", "gain_margin", "p_max_bar",
+                         "h_a", "h_b", "count", "law", "r0", "alpha0_deg", "k_end"])
 _SECTION_NAMES = st.sampled_from(["geometry", "biceps", "triceps", "dynamics", "payload",
-                                  "tuning", "controller", "extra"])
+                                  "tuning", "pressure", "controller", "extra"])
 _DOCS = st.dictionaries(_SECTION_NAMES, st.dictionaries(_KEYS, _VALUES, max_size=4), max_size=4)
 
 

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 from scipy.optimize import brentq
 
 from kitune.symbolic import PhysicalRangeError, apply_overrides, preset
+from kitune.symbolic.params import NEUTRAL_BRAID_DEG
 from kitune.symbolic.statics import check_theta, reachable_range
 
 OFFSETS = {"geometry.h_a": 0.02, "geometry.h_b": 0.015}
@@ -96,3 +97,80 @@ def test_muscle_damping_adds_to_the_joint(model, theta, c_b, c_t):
 def test_bad_physical_parameters(override, match):
     with pytest.raises(PhysicalRangeError, match=match):
         apply_overrides(preset(), override)
+
+
+MCK = {"pressure.p_max_bar": 4.0, "biceps.law": "mckibben", "biceps.r0": 0.008,
+       "biceps.alpha0_deg": 23.0, "biceps.k_end": 1.25}
+
+
+def _tondu_lopez(p_pa, eps, r0, alpha0_deg, k):
+    """Tondu & Lopez 2000, typed from the paper's form."""
+    a0 = math.radians(alpha0_deg)
+    return math.pi * r0**2 * p_pa * (3 / math.tan(a0)**2 * (1 - k * eps)**2 - 1 / math.sin(a0)**2)
+
+
+@settings(max_examples=60)
+@given(st.floats(0.5, 8.0), st.floats(0.05, 1.0), st.floats(0.003, 0.02), st.floats(15.0, 50.0),
+       st.floats(1.0, 1.6), st.floats(0.05, 2.0))
+def test_mckibben_force_against_the_closed_form(model, p_bar, u, r0, alpha0, k, theta):
+    params = apply_overrides(preset(), {**MCK, "pressure.p_max_bar": p_bar, "biceps.r0": r0,
+                                        "biceps.alpha0_deg": alpha0, "biceps.k_end": k})
+    theta = min(theta, reachable_range(params).theta_max)
+    v = model.evaluate(["force_biceps", "eps_biceps"], theta, params, u=u)
+    expected = _tondu_lopez(u * p_bar * 1e5, v["eps_biceps"], r0, alpha0, k)
+    assert v["force_biceps"] == pytest.approx(expected, rel=1e-11, abs=1e-9)
+
+
+def test_the_linear_law_is_the_tangent_of_the_mckibben_law():
+    """At ε = 0 the paper's law with F_max = π r0² P_max (α - β) and ε_max = (α - β)/(2αk)
+    has the McKibben law's value and slope (central differences on the closed form)."""
+    from kitune.symbolic.muscle import mckibben_force, muscle_force
+    import casadi as ca
+    r0, a0, k, p = 0.008, math.radians(23.0), 1.25, 4e5
+    alpha, beta = 3 / math.tan(a0)**2, 1 / math.sin(a0)**2
+    f_max, eps_max = math.pi * r0**2 * p * (alpha - beta), (alpha - beta) / (2 * alpha * k)
+    eps = ca.SX.sym("eps")
+    mck = ca.Function("m", [eps], [mckibben_force(p, eps, r0, a0, k)])
+    lin = ca.Function("l", [eps], [muscle_force(1.0, eps, f_max, eps_max)])
+    h = 1e-6
+    assert float(mck(0.0)) == pytest.approx(float(lin(0.0)), rel=1e-14)
+    slope_mck = (float(mck(h)) - float(mck(-h))) / (2 * h)
+    slope_lin = (float(lin(h)) - float(lin(-h))) / (2 * h)
+    assert slope_mck == pytest.approx(slope_lin, rel=1e-6)
+
+
+def test_mckibben_derived_limits():
+    params = apply_overrides(preset(), MCK)
+    bi = params.biceps
+    alpha, beta = bi.braid
+    assert _tondu_lopez(4e5, bi.contraction_max, bi.r0, bi.alpha0_deg, bi.k_end) == \
+        pytest.approx(0.0, abs=1e-9)
+    assert bi.force_max(4.0) == pytest.approx(_tondu_lopez(4e5, 0.0, 0.008, 23.0, 1.25))
+    assert params.vector()[3:6].tolist() == [bi.l0, bi.force_max(4.0), bi.contraction_max]
+
+
+@pytest.mark.parametrize("override, match", [
+    ({"biceps.alpha0_deg": 54.8}, r"biceps\.alpha0_deg=54\.8 deg is outside .*neutral"),
+    ({"biceps.alpha0_deg": NEUTRAL_BRAID_DEG}, r"outside the braid angles that contract"),
+    ({"biceps.r0": 0.0}, r"biceps\.r0=0 m must be positive"),
+    ({"biceps.k_end": 0.9}, r"biceps\.k_end=0\.9 is outside the admissible range \[1, 10\]"),
+    ({"biceps.law": "mckibbon"}, r"did you mean 'mckibben'"),
+    ({"pressure.p_max_bar": None}, r"needs pressure\.p_max_bar"),
+    ({"biceps.f_max": 900.0}, r"biceps\.f_max is not used by law = \"mckibben\""),
+])
+def test_bad_mckibben_parameters(override, match):
+    from kitune.symbolic import ActuatorError
+    overrides = {**MCK, **override}
+    if overrides["pressure.p_max_bar"] is None:
+        del overrides["pressure.p_max_bar"]
+    with pytest.raises(ActuatorError, match=match):
+        apply_overrides(preset(), overrides)
+
+
+def test_a_mckibben_config_reads_back(tmp_path):
+    from kitune.symbolic import load_config, to_toml
+    params = apply_overrides(preset(), MCK)
+    path = tmp_path / "mck.toml"
+    path.write_text(to_toml(params))
+    assert load_config(path) == params
+    assert "# eps_max = 0.298" in to_toml(params) and "(derived" in to_toml(params)

@@ -26,3 +26,15 @@ def test_readme_commands_exist():
     text = (ROOT / "README.md").read_text(encoding="utf-8")
     for name in COMMAND_NAMES:
         assert f"`kitune {name}" in text, name
+
+
+def test_readme_configs_load(tmp_path):
+    """Every TOML block of the README is a config kitune reads."""
+    from kitune.symbolic import load_config
+    text = (ROOT / "README.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```toml\n(.*?)```", text, flags=re.S)
+    assert len(blocks) >= 2
+    for k, block in enumerate(blocks):
+        path = tmp_path / f"readme-{k}.toml"
+        path.write_text(block, encoding="utf-8")
+        assert load_config(path).geometry.a > 0

@@ -2,6 +2,8 @@
 
 import numpy as np
 
+from ..symbolic.results import format_gain
+
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
            "plot_simulation", "plot_torque_family", "plot_dimensioning", "plot_stiffness_sweep",
            "map_figure", "new_figure", "A4_WIDTH_IN"]
@@ -68,7 +70,8 @@ def plot_theta_k_map(smap, *, ax=None):
         ax.plot(th, smap.lines["k_lim"], color="k", lw=1.0, ls=":", label="k_lim without gravity")
     k_i = smap.settings.get("k_i")
     if k_i:
-        ax.axhline(k_i, color="#c00000", lw=1.4, label=f"k_I = {k_i:.4g}")
+        ax.axhline(k_i, color="#c00000", lw=1.4,
+                   label=format_gain(k_i, smap.settings.get("p_max_bar")))
     if smap.y.log:
         ax.set_yscale("log")
     ax.set_ylim(k.min(), k.max())
@@ -205,7 +208,7 @@ def plot_root_loci(sweep, *, ax=None):
     ax.set_ylabel("Im(s) [rad/s]")
     title = "Root loci in k_I from 0 to 3·k_lim"
     if sweep.k_i is not None:
-        title += f"; circles: poles at k_I = {sweep.k_i:.4g}"
+        title += f"; circles: poles at {format_gain(sweep.k_i, sweep.p_max_bar)}"
     ax.set_title(title, fontsize=10)
     return ax
 
@@ -244,8 +247,9 @@ def plot_margin_sweep(sweep, *, axes=None):
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("joint angle θ_d [deg]")
     k = np.unique(sweep.k_i)
-    axes[0].set_title(f"Loop margins across the joint range at k_I = "
-                      f"{', '.join(f'{v:.4g}' for v in k[:3])} 1/(rad s)", fontsize=10)
+    gain = (format_gain(k[0], sweep.p_max_bar) if k.size == 1 else
+            f"k_I = {', '.join(f'{v:.4g}' for v in k[:3])} 1/(rad s)")
+    axes[0].set_title(f"Loop margins across the joint range at {gain}", fontsize=10)
     return list(axes)
 
 
@@ -280,7 +284,8 @@ def plot_simulation(result, *, axes=None):
                            color="0.85", zorder=0)
     top.set_ylabel("joint angle θ [deg]")
     top.legend(fontsize=8, loc="best", ncol=2)
-    top.set_title(f"{result.scenario}: k_I = {result.k_i:.4g} 1/(rad s); dashed: reference",
+    top.set_title(f"{result.scenario}: {format_gain(result.k_i, result.p_max_bar)}; dashed: "
+                  f"reference",
                   fontsize=10)
     bottom.set_ylabel("activation u [-]")
     bottom.set_xlabel(f"time [{unit}]")
@@ -358,7 +363,7 @@ def _positive(values):
     return np.where(values > 0, values, np.nan)
 
 
-def plot_stiffness_sweep(sweep, *, k_i=None, axes=None):
+def plot_stiffness_sweep(sweep, *, k_i=None, p_max_bar=None, axes=None):
     """Stiffness and the Routh bound k_lim across θ, with and without gravity (paper Fig. 6).
 
     Parameters
@@ -367,6 +372,8 @@ def plot_stiffness_sweep(sweep, *, k_i=None, axes=None):
         From ``symbolic.statics.stiffness_sweep``.
     k_i : float, optional
         The safe gain, drawn as a line [1/(rad s)].
+    p_max_bar : float, optional
+        Pressure scale, to label the gain in bar/(rad s) too [bar].
     axes : sequence of 2 matplotlib.axes.Axes, optional
         Where to draw.
 
@@ -388,7 +395,8 @@ def plot_stiffness_sweep(sweep, *, k_i=None, axes=None):
     bottom.plot(deg, _positive(sweep.k_lim_gravity), color="#8a4f00", lw=1.4, ls="--",
                 label="k_lim with gravity")
     if k_i is not None:
-        bottom.axhline(k_i, color="#c00000", lw=1.4, label=f"safe k_I = {k_i:.3g}")
+        bottom.axhline(k_i, color="#c00000", lw=1.4,
+                       label="safe " + format_gain(k_i, p_max_bar, 3))
     bottom.set_yscale("log")
     bottom.set_ylabel("k_lim [1/(rad s)]")
     bottom.set_xlabel("joint angle θ_d [deg]")

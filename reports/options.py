@@ -3,11 +3,13 @@
 import argparse
 
 from ..symbolic import OptionError
+from ..symbolic.errors import check_range
 from ..symbolic.params import check_parameter
 
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 
-__all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "check_k_i",
+__all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "add_gain",
+           "gain_from", "check_k_i",
            "load_columns", "out_path", "requirements_from", "refuse_unused"]
 
 
@@ -169,6 +171,53 @@ def refuse_unused(args, used_by, choice, option):
         if given is not None and given is not False and choice not in users:
             raise OptionError(f"{flag} is not used by {option} {choice} (only by "
                               f"{', '.join(f'{option} {u}' for u in users)}); leave it out")
+
+
+def add_gain(sub, *, required=False, what="integral gain"):
+    """``--k-i`` (for the normalised control) or ``--k-i-bar`` (the number dialled into a
+    pressure controller), one of them.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    required : bool
+        One of the two must be given.
+    what : str
+        What the gain is for, in the help.
+    """
+    group = sub.add_mutually_exclusive_group(required=required)
+    group.add_argument("--k-i", type=float, metavar="K", help=f"{what} [1/(rad s)]")
+    group.add_argument("--k-i-bar", type=float, metavar="K",
+                       help=f"{what} in bar/(rad s), as a pressure controller takes it (needs "
+                       f"pressure.p_max_bar)")
+
+
+def gain_from(args, params):
+    """The gain for the normalised control from ``--k-i`` or ``--k-i-bar``, checked; None
+    when neither was given.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options (those of ``add_gain``).
+    params : ActuatorParams
+        The actuator, for its pressure scale.
+
+    Returns
+    -------
+    float or None
+        [1/(rad s)].
+    """
+    if args.k_i_bar is None:
+        return None if args.k_i is None else check_k_i(args.k_i)
+    p_max = params.pressure.p_max_bar
+    if p_max is None:
+        raise OptionError("--k-i-bar needs a pressure scale: set pressure.p_max_bar (bar), or "
+                          "give --k-i in 1/(rad s)")
+    check_range("--k-i-bar", args.k_i_bar, 0.0, None, "bar/(rad s)", lo_open=True)
+    return check_parameter(f"--k-i-bar={args.k_i_bar:g} bar/(rad s) / pressure.p_max_bar",
+                           args.k_i_bar / p_max, "k_i")
 
 
 def check_k_i(value, option="--k-i"):

@@ -153,6 +153,7 @@ def _stiffness_page(study):
         "but near it almost undamped. The red line is the safe k_I of the summary page, which "
         "also meets the margin requirements."), nrows=2)
     F.plot_stiffness_sweep(study.stiffness, k_i=study.k_i,
+                           p_max_bar=study.params.pressure.p_max_bar,
                            axes=[fig.add_subplot(gs[i]) for i in range(2)])
     return fig
 

@@ -7,7 +7,7 @@ from typing import ClassVar
 
 import numpy as np
 
-__all__ = ["Result", "jsonable"]
+__all__ = ["Result", "jsonable", "format_gain", "gain_dict"]
 
 
 def jsonable(value):
@@ -54,6 +54,53 @@ def jsonable(value):
     if isinstance(value, float):
         return value if math.isfinite(value) else None
     raise TypeError(f"cannot make {type(value).__name__} JSON-ready")
+
+
+def format_gain(k_i, p_max_bar=None, digits=4):
+    """A gain with its unit, and in bar/(rad s) too where a pressure scale is known.
+
+    Parameters
+    ----------
+    k_i : float
+        The gain for the normalised control [1/(rad s)].
+    p_max_bar : float or None
+        Pressure at u = 1 [bar].
+    digits : int
+        Significant digits.
+
+    Returns
+    -------
+    str
+
+    Examples
+    --------
+    >>> format_gain(0.0003266, 4.0)
+    'k_I = 0.0003266 1/(rad s) = 0.001306 bar/(rad s)'
+    """
+    text = f"k_I = {k_i:.{digits}g} 1/(rad s)"
+    if p_max_bar is not None:
+        text += f" = {k_i * p_max_bar:.{digits}g} bar/(rad s)"
+    return text
+
+
+def gain_dict(k_i, p_max_bar=None):
+    """``{"k_i", "k_i_unit"}``, and ``"k_i_bar"`` where a pressure scale is known.
+
+    Parameters
+    ----------
+    k_i : float or None
+        The gain for the normalised control [1/(rad s)].
+    p_max_bar : float or None
+        Pressure at u = 1 [bar].
+
+    Returns
+    -------
+    dict
+    """
+    out = {"k_i": k_i, "k_i_unit": "1/(rad s)"}
+    if p_max_bar is not None and k_i is not None:
+        out["k_i_bar"] = k_i * p_max_bar
+    return out
 
 
 class Result:

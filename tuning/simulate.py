@@ -10,7 +10,7 @@ import numpy as np
 from ..symbolic import PARAM_NAMES, PhysicalRangeError
 from ..symbolic.errors import check_choice, check_interval, check_range, format_value
 from ..symbolic.params import check_parameter
-from ..symbolic.results import Result, jsonable
+from ..symbolic.results import Result, gain_dict, jsonable
 from ..symbolic.statics import check_theta, reachable_range, tunable_range
 
 __all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
@@ -673,6 +673,8 @@ class ScenarioResult(Result):
         What was assumed (initial state, duration chosen, runs that left the range).
     actuator : dict
         ``ActuatorParams.identity()`` of the actuator simulated.
+    p_max_bar : float or None
+        The pressure scale, for the gain in bar/(rad s) [bar].
     """
 
     scenario: str
@@ -680,6 +682,7 @@ class ScenarioResult(Result):
     runs: list
     notes: list
     actuator: dict = dataclasses.field(default_factory=dict)
+    p_max_bar: float | None = None
 
     @property
     def warnings(self):
@@ -698,7 +701,8 @@ class ScenarioResult(Result):
         -------
         dict
         """
-        return {"actuator": self.actuator, "scenario": self.scenario, "k_i": self.k_i,
+        return {"actuator": self.actuator, "scenario": self.scenario,
+                **gain_dict(self.k_i, self.p_max_bar),
                 "settings": self.runs[0].settings.to_dict() if self.runs else None,
                 "notes": list(self.notes), "warnings": self.warnings,
                 "runs": [r.to_dict(series=series) for r in self.runs],
@@ -822,7 +826,8 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
         notes.append(f"duration {runs[0].t[-1]:.4g} s"
                      + (" (ten linear time constants at the target, within 5..3600 s)"
                         if scenario in ("step", "steps", "payload") else " (three periods)"))
-    return ScenarioResult(scenario, float(k_i), runs, notes, params.identity())
+    return ScenarioResult(scenario, float(k_i), runs, notes, params.identity(),
+                          params.pressure.p_max_bar)
 
 
 def _fitted_targets(params, targets, notes):

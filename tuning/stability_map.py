@@ -173,7 +173,8 @@ def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k
     settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "inertia": params.dynamics.inertia if inertia is None else float(inertia),
                 "payload_mass": 0.0 if payload_mass is None else float(payload_mass),
-                "k_i": None if k_mark is None else float(k_mark)}
+                "k_i": None if k_mark is None else float(k_mark),
+                "p_max_bar": params.pressure.p_max_bar}
     y = MapAxis("k_i", k_i, "1/(rad s)", "integral gain k_I [1/(rad s)]",
                 log=_is_log(k_i))
     return StabilityMap("theta-k", _theta_axis(theta), y, fields, units, lines, settings)

@@ -7,8 +7,8 @@ from ...symbolic.errors import check_count, check_interval, format_value
 from ...symbolic.model import build_actuator_model, check_points
 from ...symbolic.statics import check_theta_range, reachable_range
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_load, add_out, add_requirements, check_k_i, load_columns, out_path, \
-    refuse_unused, requirements_from
+from ..options import add_gain, add_load, add_out, add_requirements, gain_from, load_columns, \
+    out_path, refuse_unused, requirements_from
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -26,8 +26,7 @@ def add_arguments(sub):
     sub.add_argument("--n-theta", type=int, default=121, help="angles (default 121)")
     sub.add_argument("--n-y", type=int, default=160,
                      help="points on the second axis (default 160)")
-    sub.add_argument("--k-i", type=float, metavar="K",
-                     help="theta-k: gain to draw [1/(rad s)] (default: what kitune tune gives)")
+    add_gain(sub, what="theta-k: gain to draw (default: what kitune tune gives)")
     sub.add_argument("--k-range", type=float, nargs=2, metavar=("LO", "HI"),
                      help="theta-k: gain range [1/(rad s)] (default 3·max k_lim down seven "
                      "decades)")
@@ -43,7 +42,8 @@ def add_arguments(sub):
 
 def run(args, params):
     """The map, its summary, and the file."""
-    refuse_unused(args, {"--k-i": ("theta-k",), "--k-range": ("theta-k",),
+    refuse_unused(args, {"--k-i": ("theta-k",), "--k-i-bar": ("theta-k",),
+                         "--k-range": ("theta-k",),
                          "--inertia": ("theta-k",), "--inertia-max": ("theta-inertia",),
                          "--payload-max": ("theta-payload",),
                          "--gain-margin": ("theta-inertia", "theta-payload"),
@@ -88,7 +88,9 @@ def _tuned_gain(model, params):
 def _theta_k(args, params, theta, n_y):
     from ...tuning.stability_map import theta_k_map
     model = build_actuator_model()
-    mark = _tuned_gain(model, params) if args.k_i is None else check_k_i(args.k_i)
+    mark = gain_from(args, params)
+    if mark is None:
+        mark = _tuned_gain(model, params)
     if args.k_range is None:
         k_lim = model.evaluate("k_lim_gravity", theta, params)
         top = 3 * float(np.max(k_lim)) if np.max(k_lim) > 0 else 1.0

@@ -5,8 +5,9 @@ import math
 from ...symbolic.model import build_actuator_model
 from ...symbolic.statics import check_theta, default_angles
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
-from ..tables import format_number, format_table
+from ...symbolic.results import format_gain
+from ..options import add_gain, add_load, add_out, float_list, gain_from, load_columns, out_path
+from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
 
@@ -19,8 +20,7 @@ _CSV = ("theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s", "cross
 def add_arguments(sub):
     """``--k-i``, ``--theta-deg``, the load, ``--method``, ``--disk`` and ``--out``."""
     from ...tuning.margins import METHODS
-    sub.add_argument("--k-i", type=float, required=True, metavar="K",
-                     help="integral gain [1/(rad s)]")
+    add_gain(sub, required=True)
     sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
                      help="joint angles [deg] (default: the multiples of 20 inside the range "
                      "where a gain can be tuned)")
@@ -36,7 +36,7 @@ def add_arguments(sub):
 def run(args, params):
     """The margin sweep at the given angles, printed, and written to ``--out``."""
     from ...tuning.margins import margin_sweep
-    k_i = check_k_i(args.k_i)
+    k_i = gain_from(args, params)
     out = out_path(args)
     angles = args.theta_deg
     if angles is None:
@@ -54,7 +54,7 @@ def run(args, params):
              "no k_I > 0" if p["unstable_for_all"] else ("yes" if p["stable"] else "unstable")]
             + ([p["disk_margin"]] if sweep.disk_margin is not None else [])
             for p in sweep.rows()]
-    text = (f"{params.name}: loop margins at k_I = {format_number(k_i)} 1/(rad s) "
+    text = (f"{params.name}: loop margins at {format_gain(k_i, sweep.p_max_bar, 6)} "
             f"({sweep.method})\n"
             + format_table(["theta [deg]", "GM [-]", "GM [dB]", "PM [deg]", "delay margin [s]",
                             "crossover [rad/s]", "damping min [-]", "decay [1/s]", "stable"]

@@ -3,7 +3,7 @@
 from ...symbolic.model import build_actuator_model
 from ...symbolic.statics import check_theta, default_angles
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_load, add_out, check_k_i, float_list, load_columns, out_path
+from ..options import add_gain, add_load, add_out, float_list, gain_from, load_columns, out_path
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -14,8 +14,7 @@ HELP = "root loci in k_I across angles"
 
 def add_arguments(sub):
     """``--k-i`` (to mark), ``--theta-deg``, the load and ``--out``."""
-    sub.add_argument("--k-i", type=float, metavar="K",
-                     help="integral gain [1/(rad s)] to mark on the loci")
+    add_gain(sub, what="integral gain to mark on the loci")
     sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
                      help="joint angles [deg] (default: the multiples of 20 inside the range "
                      "where a gain can be tuned)")
@@ -26,7 +25,7 @@ def add_arguments(sub):
 def run(args, params):
     """The loci at each angle, their axis crossing, and the file."""
     from ...tuning.rlocus import root_locus_sweep
-    k_i = None if args.k_i is None else check_k_i(args.k_i)
+    k_i = gain_from(args, params)
     out = out_path(args)
     angles = args.theta_deg
     if angles is None:

@@ -6,7 +6,8 @@ from ...symbolic import InfeasibleError, OptionError
 from ...symbolic.errors import format_value
 from ...symbolic.model import build_actuator_model
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_out, check_k_i, float_list, out_path, refuse_unused
+from ...symbolic.results import format_gain
+from ..options import add_gain, add_out, float_list, gain_from, out_path, refuse_unused
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -18,8 +19,7 @@ HELP = "nonlinear closed-loop runs of the paper's experiments"
 def add_arguments(sub):
     """The gain, the scenario and its settings, and ``--out``."""
     from ...tuning.simulate import SCENARIOS
-    sub.add_argument("--k-i", type=float, metavar="K",
-                     help="integral gain [1/(rad s)] (default: what kitune tune gives)")
+    add_gain(sub, what="integral gain (default: what kitune tune gives)")
     sub.add_argument("--scenario", choices=SCENARIOS, default="step")
     sub.add_argument("--target-deg", type=float_list, metavar="LIST",
                      help="step target [deg] (step: one, default 60; steps: a list, default the "
@@ -79,7 +79,7 @@ def run(args, params):
     metrics = [r.metrics.to_dict() for r in result.runs]
     keys = [k for k in metrics[0] if any(m[k] is not None for m in metrics)]
     rows = [[r.label] + [m[k] for k in keys] for r, m in zip(result.runs, metrics)]
-    text = (f"{params.name}: {result.scenario} at k_I = {k_i:.6g} 1/(rad s)\n"
+    text = (f"{params.name}: {result.scenario} at {format_gain(k_i, result.p_max_bar, 6)}\n"
             + format_table(["run"] + [_metric_header(k) for k in keys], rows,
                            align=["<"] + [">"] * len(keys))
             + "".join(f"\nwarning: {w}" for w in result.warnings)
@@ -90,8 +90,9 @@ def run(args, params):
 
 def _gain(args, model, params):
     """``--k-i``, or the gain kitune tune gives, with a note saying so."""
-    if args.k_i is not None:
-        return check_k_i(args.k_i), []
+    k_i = gain_from(args, params)
+    if k_i is not None:
+        return k_i, []
     from ...tuning.optimise import choose_integral_gain, tuning_domain
     from ...tuning.settings import Requirements
     try:
@@ -100,8 +101,8 @@ def _gain(args, model, params):
     except InfeasibleError as err:
         raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
                               f"give --k-i to simulate anyway") from err
-    return res.k_i, [f"k_I = {res.k_i:.6g} 1/(rad s) from kitune tune (max-gain, defaults of "
-                     f"[tuning]); give --k-i to choose another"]
+    return res.k_i, [f"{format_gain(res.k_i, params.pressure.p_max_bar, 6)} from kitune tune "
+                     f"(max-gain, defaults of [tuning]); give --k-i to choose another"]
 
 
 def _scenario_options(args):

@@ -275,3 +275,27 @@ def test_a_run_that_leaves_the_range_or_runs_too_long_is_flagged(capsys):
     data = json.loads(out)
     if data["runs"][0]["metrics"]["left_range_at_s"] is not None:
         assert any("left the reachable range" in w for w in data["warnings"])
+
+
+def test_gains_in_bar_per_radian_second(capsys, tmp_path):
+    """--k-i-bar is the number a pressure controller takes: k_I = k_I,bar / P_max, and every
+    output gives both."""
+    bar = ["--set", "pressure.p_max_bar=4"]
+    code, out, err = run(capsys, "margins", "--k-i-bar", "0.004", "--theta-deg", "30,60", *bar,
+                         "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["k_i"] == pytest.approx(0.001) and data["k_i_bar"] == pytest.approx(0.004)
+    assert data["k_i_unit"] == "1/(rad s)"
+    _, same, _ = run(capsys, "margins", "--k-i", "0.001", "--theta-deg", "30,60", *bar, "--json")
+    assert json.loads(same)["points"] == data["points"]
+    code, text, _ = run(capsys, "simulate", "--k-i-bar", "0.005", *bar, "--duration", "2",
+                        "--output-rate", "10")
+    assert code == 0 and "k_I = 0.00125 1/(rad s) = 0.005 bar/(rad s)" in text
+    code, out, err = run(capsys, "rootlocus", "--k-i-bar", "0.004", "--theta-deg", "40", *bar,
+                         "--json")
+    assert code == 0 and json.loads(out)["k_i_bar"] == pytest.approx(0.004)
+    code, out, err = run(capsys, "margins", "--k-i-bar", "0.004")
+    assert code == 2 and "--k-i-bar needs a pressure scale" in err
+    code, out, err = run(capsys, "margins", "--k-i", "1", "--k-i-bar", "2", *bar)
+    assert code == 2 and "not allowed with argument" in err

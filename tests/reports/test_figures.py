@@ -52,7 +52,7 @@ def test_theta_k_map_structure(model, params):
     assert "[deg]" in ax.get_xlabel() and "[1/(rad s)]" in ax.get_ylabel()
     assert ax.get_yscale() == "log"
     labels = [line.get_label() for line in ax.get_lines()]
-    assert "k_lim (Routh bound)" in labels and "k_I = 2" in labels
+    assert "k_lim (Routh bound)" in labels and "k_I = 2 1/(rad s)" in labels
     assert "k_lim without gravity" in labels
 
 
@@ -109,5 +109,5 @@ def test_static_figures_structure(model, params):
                                              "θ_ext [deg]"]
     top, bottom = plot_stiffness_sweep(stiffness_sweep(params, np.deg2rad([20.0, 80.0, 140.0])),
                                        k_i=2.0)
-    assert bottom.get_yscale() == "log" and "safe k_I = 2" in [
+    assert bottom.get_yscale() == "log" and "safe k_I = 2 1/(rad s)" in [
         line.get_label() for line in bottom.get_lines()]

@@ -3,8 +3,9 @@
 import argparse
 import json
 import sys
+import warnings
 
-from ..symbolic import ActuatorError, resolve_params
+from ..symbolic import ActuatorError, ConvergenceWarning, resolve_params
 
 from .commands import COMMANDS
 from .options import add_common
@@ -72,8 +73,10 @@ def main(argv=None):
         return int(exc.code or 0)
     prog = f"kitune {args.command}"
     try:
-        params = resolve_params(args.preset, args.config, args.overrides)
-        data, text = args.run(args, params)
+        with warnings.catch_warnings(record=True) as caught:  # said as one line each, below
+            warnings.simplefilter("always", ConvergenceWarning)
+            params = resolve_params(args.preset, args.config, args.overrides)
+            data, text = args.run(args, params)
         output = json.dumps(data, indent=2, allow_nan=False) if args.json else text
     except ActuatorError as err:
         sys.stderr.write(f"{prog}: error: {err}\n")
@@ -82,5 +85,7 @@ def main(argv=None):
         sys.stderr.write(f"{prog}: internal error: {type(err).__name__}: {err}\n"
                          f"Please report this with the command that caused it.\n")
         return 1
+    for w in caught:
+        sys.stderr.write(f"{prog}: warning: {w.message}\n")
     sys.stdout.write(output + "\n")
     return 0

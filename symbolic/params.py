@@ -76,8 +76,9 @@ INERTIA_FACTOR = 5.0
 #: Wide enough for any joint of this kind, narrow enough that no number in the model
 #: overflows or underflows double precision.
 LIMITS = {
-    "a": (0.0, 10.0, "m", True), "b": (0.0, 10.0, "m", True), "r": (0.0, 1.0, "m", True),
-    "l0": (0.0, 10.0, "m", True), "f_max": (0.0, 1e6, "N", True),
+    "a": (1e-4, 10.0, "m", False), "b": (1e-4, 10.0, "m", False),
+    "r": (1e-4, 1.0, "m", False), "l0": (1e-4, 10.0, "m", False),
+    "f_max": (1e-3, 1e6, "N", False),
     "inertia": (1e-6, 1e4, "kg m^2", False), "viscous": (1e-6, 1e6, "N m s/rad", False),
     "mass": (0.0, 1e3, "kg", False), "l_g": (0.0, 10.0, "m", False),
     "gravity": (0.0, 100.0, "m/s^2", False), "mount_deg": (-180.0, 180.0, "deg", False),
@@ -86,7 +87,7 @@ LIMITS = {
     "k_i": (1e-12, 1e12, "1/(rad s)", False),
     "h_a": (-0.5, 0.5, "m", False), "h_b": (-0.5, 0.5, "m", False),
     "count": (1.0, 100.0, "-", False), "muscle_viscous": (0.0, 1e5, "N s/m", False),
-    "r0": (0.0, 0.1, "m", True),
+    "r0": (1e-4, 0.1, "m", False),
 }
 #: The muscle force laws.
 MUSCLE_LAWS = ("linear", "mckibben")
@@ -112,7 +113,7 @@ def check_parameter(name, value, key=None):
     """
     lo, hi, unit, lo_open = LIMITS[key or name.rsplit(".", 1)[-1]]
     return check_range(name, value, lo, hi, unit, lo_open=lo_open,
-                       what="the range kitune accepts", positive=0 < lo <= 1e-6)
+                       what="the range kitune accepts", positive=0 < lo <= 1e-3)
 
 
 @dataclass(frozen=True)
@@ -615,9 +616,40 @@ def _paper_dict(b):
     }
 
 
+#: The rig's McKibben muscles: 2 cm² section, and a braid and end effect chosen so that one
+#: muscle gives F(P_max, 0) = 1000 N and ε_max = 0.25 at P_max = 4 bar (the paper's linear
+#: law's numbers): (α - β) π r0² P_max = 1000 N and (1 - sqrt(β/α))/k = 0.25.
+RIG_MUSCLE = {"r0": math.sqrt(2e-4 / math.pi), "alpha0_deg": math.degrees(math.acos(math.sqrt(
+    (1000.0 / (2e-4 * 4e5) + 1) / (1000.0 / (2e-4 * 4e5) + 3)))), "p_max_bar": 4.0}
+RIG_MUSCLE["k_end"] = (1 - math.sqrt(1 / (3 * math.cos(math.radians(RIG_MUSCLE["alpha0_deg"]))**2))
+                       ) / 0.25
+#: The rig's measured reach [deg], which the attachment offsets reproduce.
+RIG_REACH_DEG = 120.0
+
+
+def _rig_offset(a, b, l0, eps_max, reach_deg):
+    """The hooks' offset h = h_a = h_b that puts the biceps' full contraction at
+    ``reach_deg``: CasADi's Newton rootfinder on ε_b(reach) - ε_max = 0 in h [m]."""
+    import casadi as ca
+    h = ca.SX.sym("h")
+    th = math.radians(reach_deg)
+    length2 = (a**2 + b**2 + 2 * a * b * math.cos(th)
+               + 2 * h**2 - 2 * h**2 * math.cos(th) - 2 * (a + b) * h * math.sin(th))
+    gap = ((a + b) - ca.sqrt(length2)) / l0 - eps_max   # L(0) = a + b when h_a = h_b
+    solve = ca.rootfinder("rig_offset", "newton", ca.Function("gap", [h], [gap]),
+                          {"abstol": 1e-14})
+    return float(solve(0.01))
+
+
 def _rig_dict():
     d = _paper_dict(0.07)
-    d["triceps"] = {"l0": 0.33, "f_max": 2000.0, "eps_max": 0.25}
+    mck = {k: RIG_MUSCLE[k] for k in ("r0", "alpha0_deg", "k_end")}
+    d["biceps"] = {"l0": 0.5, "law": "mckibben", **mck, "viscous": 100.0}
+    d["triceps"] = {"l0": 0.33, "law": "mckibben", **mck, "count": 2, "viscous": 100.0}
+    h = _rig_offset(0.5, 0.07, 0.5, 0.25, RIG_REACH_DEG)
+    d["geometry"].update(h_a=h, h_b=h)
+    d["dynamics"]["viscous"] = 0.01
+    d["pressure"] = {"p_max_bar": RIG_MUSCLE["p_max_bar"]}
     return d
 
 
@@ -632,8 +664,13 @@ PRESETS = {
         f"{_PAYLOAD_NOTE}",
         _paper_dict(0.07)),
     "bonnaud2015-rig": (
-        f"{_PAPER} test rig: biceps l0 0.50 m 1000 N, two lateral triceps l0 0.33 m taken as one "
-        f"of 2000 N; geometry and dynamics of Fig. 6; {_MASS_NOTE}",
+        f"{_PAPER} test rig, as physical joint: McKibben biceps l0 0.50 m and two lateral "
+        f"triceps l0 0.33 m, 2 cm^2 section, braid {RIG_MUSCLE['alpha0_deg']:.1f} deg and end "
+        f"effect k {RIG_MUSCLE['k_end']:.3f} chosen for F(P_max, 0) = 1000 N and eps_max 0.25 at "
+        f"p_max 4 bar (assumed); equal hook offsets h_a = h_b found by a CasADi rootfinder so "
+        f"that the reach is the measured 120 deg; muscle damping c = 100 N s/m per section, a "
+        f"reading of the paper's f_v (not a measurement), joint f_v 0.01 N m s/rad assumed; "
+        f"geometry and link of Fig. 6; {_MASS_NOTE}",
         _rig_dict()),
 }
 DEFAULT_PRESET = "bonnaud2015-fig6"

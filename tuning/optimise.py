@@ -333,7 +333,8 @@ def _solver(model, name, vary_name, sign, tol):
     signed = name == "decay_rate"
     f = sign * (expr if signed else ca.log(ca.fmax(expr, 1e-300)))
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
-            "ipopt.tol": tol, "ipopt.max_iter": 200, "error_on_fail": False}
+            "ipopt.tol": tol, "ipopt.max_iter": 200, "error_on_fail": False,
+            "show_eval_warnings": False}  # a failed refinement is a ConvergenceWarning
     return ca.nlpsol(f"worst_{name}", "ipopt", {"x": z, "p": P, "f": f}, opts)
 
 

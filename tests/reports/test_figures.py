@@ -6,6 +6,7 @@ import pytest
 from kitune.reports.export import write_figure
 from kitune.reports.figures import map_figure, plot_margin_sweep, plot_root_loci, plot_theta_k_map
 from kitune.symbolic import preset
+from kitune.symbolic.statics import reachable_range
 from kitune.tuning.margins import margin_sweep
 from kitune.tuning.rlocus import root_locus_sweep
 from kitune.tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
@@ -14,11 +15,11 @@ PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
 
 
 def _figures(model, params):
-    theta = np.deg2rad(np.linspace(10, 140, 14))
+    theta = np.deg2rad(np.linspace(10, min(140.0, reachable_range(params).theta_max_deg), 14))
     kmap = theta_k_map(model, params, theta, np.geomspace(1e-3, 1e4, 30), k_mark=1.0)
     imap = theta_inertia_map(model, params, theta, np.linspace(0.045, 0.2, 8))
     pmap = theta_payload_map(model, params, theta, np.linspace(0, 0.8, 8))
-    loci = root_locus_sweep(model, params, np.deg2rad([20.0, 80.0, 140.0]), k_i=1.0, n_gains=60)
+    loci = root_locus_sweep(model, params, theta[[1, 6, -1]], k_i=1.0, n_gains=60)
     sweep = margin_sweep(model, params, theta, 1.0)
     from kitune.reports.figures import plot_dimensioning, plot_stiffness_sweep, plot_torque_family
     from kitune.symbolic.dimensioning import dimensioning_chart

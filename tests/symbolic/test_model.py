@@ -1,5 +1,6 @@
 """The CasADi model: AD derivatives, Jacobian, cubic, Routh bound, vectorised evaluation."""
 
+import functools
 import shutil
 
 import numpy as np
@@ -7,7 +8,7 @@ import pytest
 import sympy as sp
 from hypothesis import given, settings
 
-from kitune.symbolic import ModelFrozenError, param_matrix, preset
+from kitune.symbolic import PARAM_NAMES, ModelFrozenError, param_matrix, preset
 from kitune.symbolic.statics import reachable_range
 from tests.strategies import actuators, angle_grid, operating_points
 
@@ -15,33 +16,45 @@ ANGLES_DEG = [5.0, 30.0, 60.0, 90.0, 110.0, 140.0]
 PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
 
 
-def _sympy_model():
-    """f, g, f', g', S and gravity terms typed from docs/model.md and differentiated by sympy."""
-    th = sp.Symbol("theta")
-    names = "a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t mass l_g gravity mount " \
-            "payload_mass payload_distance"
-    a, b, r, l0b, fb, eb, l0t, ft, et, M, lg, grav, phi, m, lp = sp.symbols(names)
-    L = sp.sqrt(a**2 + b**2 + 2 * a * b * sp.cos(th))
-    d = a * b * sp.sin(th) / L
-    f = fb * d * (1 - (a + b - L) / (l0b * eb)) + ft * r**2 * th / (l0t * et)
-    g = -ft * r**2 * th / (l0t * et)
+_SYMPY_NAMES = ("a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t mass l_g gravity mount "
+                "payload_mass payload_distance h_a h_b count_b count_t r0_b alpha0_b k_end_b "
+                "r0_t alpha0_t k_end_t p_max").split()
+
+
+@functools.cache
+def _sympy_model(law_b, law_t):
+    """T(θ, u) typed from docs/model.md (offsets, either force law, muscles in parallel),
+    f = ∂T/∂u and g = T(u = 0) taken by sympy, and f', g', S, S_eff differentiated by sympy."""
+    th, u = sp.Symbol("theta"), sp.Symbol("u")
+    (a, b, r, l0b, fb, eb, l0t, ft, et, M, lg, grav, phi, m, lp, ha, hb, nb, nt, r0b, a0b, kb,
+     r0t, a0t, kt, pmax) = sp.symbols(_SYMPY_NAMES)
+    L = sp.sqrt(a**2 + b**2 + ha**2 + hb**2 + 2 * (a * b - ha * hb) * sp.cos(th)
+                - 2 * (a * hb + b * ha) * sp.sin(th))
+    L0 = sp.sqrt((a + b)**2 + (hb - ha)**2)
+    d = (a * b * sp.sin(th) + (a * hb + b * ha) * sp.cos(th) - ha * hb * sp.sin(th)) / L
+    eps_b, eps_t = (L0 - L) / l0b, et - r * th / l0t
+
+    def force(law, share, eps, f_max, eps_max, r0, a0, k):
+        if law == "linear":
+            return share * f_max * (1 - eps / eps_max)
+        return sp.pi * r0**2 * share * pmax * (3 / sp.tan(a0)**2 * (1 - k * eps)**2
+                                               - 1 / sp.sin(a0)**2)
+    T = (d * force(law_b, u, eps_b, fb, eb, r0b, a0b, kb) * nb
+         - r * force(law_t, 1 - u, eps_t, ft, et, r0t, a0t, kt) * nt)
+    f, g = sp.diff(T, u), T.subs(u, 0)
     tau = -(M * lg + m * lp) * grav * sp.sin(th + phi)
     df, dg, dtau = sp.diff(f, th), sp.diff(g, th), sp.diff(tau, th)
     S = df * g / f - dg
     S_eff = S + df * tau / f - dtau
-    args = [th] + [sp.Symbol(n) for n in names.split()]
-    fn = sp.lambdify(args, [f, g, df, dg, S, S_eff], "numpy")
-    return fn, names.split()
-
-
-SYMPY_MODEL, SYMPY_ARGS = _sympy_model()
+    args = [th, u] + [sp.Symbol(n) for n in _SYMPY_NAMES]
+    return sp.lambdify(args, [f, g, df, dg, S, S_eff], "numpy")
 
 
 def _sympy_values(params, theta):
-    p = dict(zip(("a b r l0_b f_max_b eps_max_b l0_t f_max_t eps_max_t inertia viscous mass "
-                  "l_g gravity mount payload_mass payload_distance").split(), params.vector()))
+    p = dict(zip(PARAM_NAMES, params.vector()))
+    fn = _sympy_model(params.biceps.law, params.triceps.law)
     return dict(zip(["f", "g", "df", "dg", "stiffness", "stiffness_eff"],
-                    SYMPY_MODEL(theta, *(p[n] for n in SYMPY_ARGS))))
+                    fn(theta, 0.5, *(p[n] for n in _SYMPY_NAMES))))
 
 
 @pytest.mark.parametrize("name", PRESETS)
@@ -171,9 +184,11 @@ def test_torque_is_affine_in_u(model, params):
 
 
 def test_paper_zero_angle(model):
-    for name in PRESETS:
+    for name in ("bonnaud2015-fig4", "bonnaud2015-fig6"):
         v = model.evaluate(["f", "g"], 0.0, preset(name))
         assert v["f"] == 0.0 and v["g"] == 0.0
+    # the rig's hook offsets: the biceps pulls at full extension (the paper's explanation)
+    assert model.evaluate("f", 0.0, preset("bonnaud2015-rig")) > 0
 
 
 def test_paper_fig4_peak_torque(model):
@@ -242,8 +257,8 @@ def test_reachable_range_matches_expressions(model):
         rr = reachable_range(params)
         v = model.evaluate(["eps_biceps", "eps_triceps"], rr.theta_max, params)
         if rr.limited_by == "biceps":
-            assert v["eps_biceps"] == pytest.approx(params.biceps.eps_max, rel=1e-12)
-        assert v["eps_biceps"] <= params.biceps.eps_max * (1 + 1e-12)
+            assert v["eps_biceps"] == pytest.approx(params.biceps.contraction_max, rel=1e-12)
+        assert v["eps_biceps"] <= params.biceps.contraction_max * (1 + 1e-12)
         assert v["eps_triceps"] >= -1e-12
 
 

@@ -12,6 +12,7 @@ from kitune.symbolic import (PRESETS, ActuatorError, ConfigError, Dynamics, Geom
                       PhysicalRangeError, apply_overrides, load_config, params_from_dict, preset,
                       resolve_params, to_toml)
 from kitune.symbolic.params import PARAM_NAMES
+from kitune.symbolic.statics import reachable_range
 
 
 def test_presets_exist_and_state_their_assumptions():
@@ -25,7 +26,13 @@ def test_preset_values():
     assert preset("bonnaud2015-fig4").geometry.b == 0.05
     assert preset("bonnaud2015-fig6").geometry.b == 0.07
     rig = preset("bonnaud2015-rig")
-    assert (rig.biceps.l0, rig.triceps.l0, rig.triceps.f_max) == (0.5, 0.33, 2000.0)
+    assert (rig.biceps.l0, rig.triceps.l0, rig.triceps.count) == (0.5, 0.33, 2)
+    assert rig.biceps.law == rig.triceps.law == "mckibben"
+    # the muscle's numbers are the paper's linear law's: 1000 N and eps_max 0.25 at 4 bar
+    assert rig.biceps.force_max(rig.pressure.p_max_bar) == pytest.approx(1000.0, rel=1e-12)
+    assert rig.biceps.contraction_max == pytest.approx(0.25, rel=1e-12)
+    assert math.pi * rig.biceps.r0**2 == pytest.approx(2e-4, rel=1e-12)
+    assert reachable_range(rig).theta_max_deg == pytest.approx(120.0, abs=1e-6)  # the measured
 
 
 def test_default_resolution_is_fig6():

@@ -1,6 +1,8 @@
 """Benchmark: stiffness and k_lim at 10^6 random (θ, parameter) points, kitune vs sympy/numpy.
 
-Prints the ratio kitune / lambdified numpy (target <= 1.0) and the wall time of
+Prints the ratio kitune / lambdified numpy (target <= 1.0), once for the paper's model and once
+for the physical rig (McKibben law on both muscles, attachment offsets, muscles in parallel and
+muscle damping on, against lambdified numpy of the same formulas), and the wall time of
 ``kitune model --theta-deg 20,60,100`` over that of ``python -c "import casadi"`` (target <= 3).
 Run: ``python benchmarks/bench_model.py [--n 1000000]``.
 """
@@ -49,6 +51,63 @@ def sympy_lambdified():
     return lambda theta, P: fn(theta, *(P[:, k] for k in index))
 
 
+def rig_points(n, rng):
+    """Random (θ, parameter-row) pairs around the physical rig, inside its reach."""
+    P = np.tile(preset("bonnaud2015-rig").vector(), (n, 1))
+    col = {name: k for k, name in enumerate(PARAM_NAMES)}
+    for name in ("r0_b", "r0_t", "p_max", "inertia", "viscous_b", "viscous_t", "h_a", "h_b"):
+        P[:, col[name]] *= rng.uniform(0.8, 1.2, n)
+    theta = rng.uniform(0.05, 0.95, n) * np.deg2rad(110.0)
+    return theta, np.ascontiguousarray(P)
+
+
+def sympy_rig_lambdified():
+    """The same two quantities with the McKibben law, offsets, counts and muscle damping,
+    written from docs/model.md in sympy, lambdified to numpy."""
+    th, u = sp.Symbol("theta"), sp.Symbol("u")
+    names = ("a b r l0_b l0_t eps_max_t inertia viscous h_a h_b count_b count_t viscous_b "
+             "viscous_t r0_b alpha0_b k_end_b r0_t alpha0_t k_end_t p_max").split()
+    (a, b, r, l0b, l0t, et, inertia, fv, ha, hb, nb, nt, cb, ct, r0b, a0b, kb, r0t, a0t, kt,
+     pmax) = sp.symbols(names)
+    L = sp.sqrt(a**2 + b**2 + ha**2 + hb**2 + 2 * (a * b - ha * hb) * sp.cos(th)
+                - 2 * (a * hb + b * ha) * sp.sin(th))
+    d = (a * b * sp.sin(th) + (a * hb + b * ha) * sp.cos(th) - ha * hb * sp.sin(th)) / L
+    eps_b = (sp.sqrt((a + b)**2 + (hb - ha)**2) - L) / l0b
+    eps_t = et - r * th / l0t
+
+    def mck(pressure, eps, r0, a0, k):
+        return sp.pi * r0**2 * pressure * (3 / sp.tan(a0)**2 * (1 - k * eps)**2
+                                           - 1 / sp.sin(a0)**2)
+    T = (d * nb * mck(u * pmax, eps_b, r0b, a0b, kb)
+         - r * nt * mck((1 - u) * pmax, eps_t, r0t, a0t, kt))
+    f, g = sp.diff(T, u), T.subs(u, 0)
+    S = sp.diff(f, th) * g / f - sp.diff(g, th)
+    k_lim = (fv + cb * d**2 + ct * r**2) * S / (inertia * f)
+    fn = sp.lambdify([th] + list(sp.symbols(names)), [S, k_lim], "numpy", cse=True)
+    index = [PARAM_NAMES.index(n) for n in names]
+    return lambda theta, P: fn(theta, *(P[:, k] for k in index))
+
+
+def compare(title, model, lamb, theta, P, repeat):
+    """Time kitune and numpy on the same points; print the ratio and the difference."""
+    t0 = time.perf_counter()
+    model.evaluate(["stiffness", "k_lim"], theta, P)
+    t_first = time.perf_counter() - t0
+    t_k, out_k = best_of(lambda: model.evaluate(["stiffness", "k_lim"], theta, P), repeat)
+    t_i, _ = best_of(lambda: model.evaluate(["stiffness", "k_lim"], theta, P, jit=False),
+                     repeat)
+    t_n, out_n = best_of(lambda: lamb(theta, P), repeat)
+    err = max(np.max(np.abs(out_k["stiffness"] - out_n[0]) / np.abs(out_n[0])),
+              np.max(np.abs(out_k["k_lim"] - out_n[1]) / np.abs(out_n[1])))
+    print(f"{title}: {theta.size} points")
+    print(f"  kitune evaluate (stiffness, k_lim): {t_k:.3f} s (first call, with the one-off C "
+          f"compilation: {t_first:.3f} s; interpreted, jit=False: {t_i:.3f} s)")
+    print(f"  sympy-lambdified numpy (cse=True):  {t_n:.3f} s; max relative difference "
+          f"{err:.2e}")
+    print(f"  ratio kitune/numpy: {t_k / t_n:.2f}  (target <= 1.0); first call "
+          f"{t_first / t_n:.2f}, interpreted {t_i / t_n:.2f}")
+
+
 def best_of(fn, repeat):
     times = []
     for _ in range(repeat):
@@ -72,23 +131,10 @@ def main():
     model = build_actuator_model()
     lamb = sympy_lambdified()
 
-    t0 = time.perf_counter()
-    model.evaluate(["stiffness", "k_lim"], theta, P)
-    t_first = time.perf_counter() - t0
-    t_k, out_k = best_of(lambda: model.evaluate(["stiffness", "k_lim"], theta, P), args.repeat)
-    t_i, _ = best_of(lambda: model.evaluate(["stiffness", "k_lim"], theta, P, jit=False),
-                     args.repeat)
-    t_n, out_n = best_of(lambda: lamb(theta, P), args.repeat)
-    err = max(np.max(np.abs(out_k["stiffness"] - out_n[0]) / np.abs(out_n[0])),
-              np.max(np.abs(out_k["k_lim"] - out_n[1]) / np.abs(out_n[1])))
-    print(f"points: {args.n}")
-    print(f"kitune evaluate (stiffness, k_lim): {t_k:.3f} s "
-          f"(first call, with the one-off C compilation: {t_first:.3f} s; "
-          f"interpreted, jit=False: {t_i:.3f} s)")
-    print(f"sympy-lambdified numpy (cse=True):  {t_n:.3f} s")
-    print(f"max relative difference: {err:.2e}")
-    print(f"ratio kitune/numpy: {t_k / t_n:.2f}  (target <= 1.0); first call "
-          f"{t_first / t_n:.2f}, interpreted {t_i / t_n:.2f}")
+    compare("the paper's model", model, lamb, theta, P, args.repeat)
+    theta_r, P_r = rig_points(args.n, rng)
+    compare("the physical rig (McKibben, offsets, counts, muscle damping)", model,
+            sympy_rig_lambdified(), theta_r, P_r, args.repeat)
 
     t_cli = wall([sys.executable, "-m", "kitune", "model", "--theta-deg", "20,60,100"])
     t_ca = wall([sys.executable, "-c", "import casadi"])

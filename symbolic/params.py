@@ -1,6 +1,7 @@
 """Physical parameters as frozen, validated dataclasses; TOML configs, presets and overrides."""
 
 import dataclasses
+import functools
 import hashlib
 import math
 import tomllib
@@ -653,16 +654,17 @@ def _rig_dict():
     return d
 
 
-#: Named presets: name -> (one-line description, parameter dict in the TOML schema).
+#: Named presets: name -> (one-line description, a function giving the parameter dict in the
+#: TOML schema; the rig's solves for its offsets, so it is built when first asked for).
 PRESETS = {
     "bonnaud2015-fig4": (
         f"{_PAPER} Fig. 4: identical muscles l0 0.5 m, 1000 N, eps_max 0.25; a 0.5 m, b 0.05 m, "
         f"r 0.025 m; I 0.045 kg m^2, f_v 100 N m s/rad; {_MASS_NOTE}",
-        _paper_dict(0.05)),
+        functools.partial(_paper_dict, 0.05)),
     "bonnaud2015-fig6": (
         f"{_PAPER} Fig. 6 (the default): as Fig. 4 but b = 0.14a = 0.07 m; {_MASS_NOTE}; "
         f"{_PAYLOAD_NOTE}",
-        _paper_dict(0.07)),
+        functools.partial(_paper_dict, 0.07)),
     "bonnaud2015-rig": (
         f"{_PAPER} test rig, as physical joint: McKibben biceps l0 0.50 m and two lateral "
         f"triceps l0 0.33 m, 2 cm^2 section, braid {RIG_MUSCLE['alpha0_deg']:.1f} deg and end "
@@ -671,7 +673,7 @@ PRESETS = {
         f"that the reach is the measured 120 deg; muscle damping c = 100 N s/m per section, a "
         f"reading of the paper's f_v (not a measurement), joint f_v 0.01 N m s/rad assumed; "
         f"geometry and link of Fig. 6; {_MASS_NOTE}",
-        _rig_dict()),
+        functools.cache(_rig_dict)),
 }
 DEFAULT_PRESET = "bonnaud2015-fig6"
 
@@ -684,7 +686,7 @@ def preset_descriptions():
 def _preset_dict(name):
     if not isinstance(name, str) or name not in PRESETS:
         raise ConfigError(f"preset={name!r} is not a known preset{did_you_mean(name, PRESETS)}")
-    return {k: dict(v) for k, v in PRESETS[name][1].items()}
+    return {k: dict(v) for k, v in PRESETS[name][1]().items()}
 
 
 def preset(name=DEFAULT_PRESET):

@@ -9,6 +9,7 @@ from ..symbolic.params import check_parameter
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 
 __all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "add_gain",
+           "add_angles", "angles_from",
            "gain_from", "check_k_i",
            "load_columns", "out_path", "requirements_from", "refuse_unused"]
 
@@ -171,6 +172,47 @@ def refuse_unused(args, used_by, choice, option):
         if given is not None and given is not False and choice not in users:
             raise OptionError(f"{flag} is not used by {option} {choice} (only by "
                               f"{', '.join(f'{option} {u}' for u in users)}); leave it out")
+
+
+def add_angles(sub, *, tunable):
+    """``--theta-deg LIST``, defaulting to the actuator's own angles.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    tunable : bool
+        Default to the range where a gain can be tuned, not the whole reach.
+    """
+    where = "the range where a gain can be tuned" if tunable else "the reachable range"
+    sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
+                     help=f"joint angles [deg], comma-separated (default: the multiples of 20 "
+                     f"inside {where})")
+
+
+def angles_from(args, params, *, tunable):
+    """``--theta-deg`` checked against the reach, or the default angles [rad].
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options (``--theta-deg``, and ``--payload`` where the command has it).
+    params : ActuatorParams
+        The actuator.
+    tunable : bool
+        As for ``add_angles``.
+
+    Returns
+    -------
+    ndarray
+        The angles [rad].
+    """
+    from ..symbolic.statics import check_theta, default_angles
+    angles = args.theta_deg
+    if angles is None:
+        angles = default_angles(params, tunable=tunable,
+                                payload_mass=getattr(args, "payload", None) or 0.0)
+    return check_theta("--theta-deg", angles, params)
 
 
 def add_gain(sub, *, required=False, what="integral gain"):

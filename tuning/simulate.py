@@ -421,6 +421,14 @@ def _warnings(model, params, run, metrics, payload_mass):
     return tuple(out)
 
 
+def _check_angles(params, reference, theta0):
+    """The start and the reference's angles inside the reachable range, named in degrees."""
+    ends = ((("target", reference.target),) if reference.kind == "step" else
+            (("low", reference.low), ("high", reference.high)))
+    for name, value in (("theta0", theta0),) + ends:
+        check_theta(f"{name}_deg", math.degrees(value), params)
+
+
 def _check_run(model, params, k_i, reference, duration, output_rate, theta0, payload_mass,
                settings):
     """The run's inputs checked; returns k_i, duration, output_rate, payload_mass and u(0)."""
@@ -436,10 +444,7 @@ def _check_run(model, params, k_i, reference, duration, output_rate, theta0, pay
     if settings.sample_time > duration:
         raise PhysicalRangeError(f"sample_time={format_value(settings.sample_time)} s is longer "
                                  f"than the run (duration={format_value(duration)} s)")
-    for name, value in (("theta0", theta0),) + (
-            (("target", reference.target),) if reference.kind == "step" else
-            (("low", reference.low), ("high", reference.high))):
-        check_theta(f"{name}_deg", math.degrees(value), params)
+    _check_angles(params, reference, theta0)
     payload_mass = check_range("payload_mass", payload_mass, 0.0, None, "kg")
     u0 = float(model.evaluate("u_eq_gravity", theta0, params,
                               vary={"payload_mass": payload_mass}))
@@ -808,10 +813,7 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
         plans = _sine_plans(params, scenario, theta0_deg, sines_deg, period, hold_start,
                             hold_duration, notes)
     for _, ref, th0, _, _ in plans:  # before anything is evaluated there
-        ends = ((("target", ref.target),) if ref.kind == "step" else
-                (("low", ref.low), ("high", ref.high)))
-        for name, value in (("theta0", th0),) + ends:
-            check_theta(f"{name}_deg", math.degrees(value), params)
+        _check_angles(params, ref, th0)
     if duration is None:  # one duration for all runs, the longest any of them needs
         dur = max(default_duration(model, params, k_i, ref.target, mass) if ref.kind == "step"
                   else 3 * period for _, ref, _, mass, _ in plans)

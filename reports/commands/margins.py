@@ -3,10 +3,10 @@
 import math
 
 from ...symbolic.model import build_actuator_model
-from ...symbolic.statics import check_theta, default_angles
-from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ...symbolic.results import format_gain
-from ..options import add_gain, add_load, add_out, float_list, gain_from, load_columns, out_path
+from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
+from ..options import add_angles, add_gain, add_load, add_out, angles_from, gain_from, \
+    load_columns, out_path
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -21,9 +21,7 @@ def add_arguments(sub):
     """``--k-i``, ``--theta-deg``, the load, ``--method``, ``--disk`` and ``--out``."""
     from ...tuning.margins import METHODS
     add_gain(sub, required=True)
-    sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
-                     help="joint angles [deg] (default: the multiples of 20 inside the range "
-                     "where a gain can be tuned)")
+    add_angles(sub, tunable=True)
     add_load(sub)
     sub.add_argument("--method", choices=METHODS, default=METHODS[0],
                      help="python-control's stability_margins (default) or the vectorised "
@@ -38,10 +36,7 @@ def run(args, params):
     from ...tuning.margins import margin_sweep
     k_i = gain_from(args, params)
     out = out_path(args)
-    angles = args.theta_deg
-    if angles is None:
-        angles = default_angles(params, tunable=True, payload_mass=args.payload or 0.0)
-    theta = check_theta("--theta-deg", angles, params)
+    theta = angles_from(args, params, tunable=True)
     sweep = margin_sweep(build_actuator_model(), params, theta, k_i, method=args.method,
                          disk=args.disk, **load_columns(args))
     data = sweep.to_dict()

@@ -1,9 +1,9 @@
 """``kitune model``: torque, stiffness and the Routh bound at given angles."""
 
-from ...symbolic.model import POINT_QUANTITIES
 from ...symbolic.errors import check_range
-from ...symbolic.statics import check_theta, default_angles, point_values
-from ..options import float_list
+from ...symbolic.model import POINT_QUANTITIES
+from ...symbolic.statics import point_values
+from ..options import add_angles, angles_from
 from ..tables import format_number, format_table
 
 __all__ = ["NAME", "HELP"]
@@ -14,9 +14,7 @@ HELP = "static torque, stiffness and stability bound at given angles"
 
 def add_arguments(sub):
     """``--theta-deg LIST`` and ``--u``."""
-    sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
-                     help="joint angles [deg], comma-separated (default: the multiples of 20 "
-                     "inside the reachable range)")
+    add_angles(sub, tunable=False)
     sub.add_argument("--u", type=float, default=1.0,
                      help="biceps activation for torque and forces [-] (default 1)")
 
@@ -24,8 +22,7 @@ def add_arguments(sub):
 def run(args, params):
     """Every quantity of ``MODEL_TABLE`` at each angle."""
     check_range("--u", args.u, 0.0, 1.0, "", what="the activation range")
-    angles = default_angles(params) if args.theta_deg is None else args.theta_deg
-    values = point_values(params, check_theta("--theta-deg", angles, params), u=args.u)
+    values = point_values(params, angles_from(args, params, tunable=False), u=args.u)
     data = values.to_dict()
     headers = ["quantity", "unit"] + [f"{format_number(p['theta_deg'])} deg"
                                       for p in data["points"]]

@@ -1,9 +1,9 @@
 """``kitune rootlocus``: root loci in k_I across angles, and where they cross the axis."""
 
 from ...symbolic.model import build_actuator_model
-from ...symbolic.statics import check_theta, default_angles
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_gain, add_load, add_out, float_list, gain_from, load_columns, out_path
+from ..options import add_angles, add_gain, add_load, add_out, angles_from, gain_from, \
+    load_columns, out_path
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -15,9 +15,7 @@ HELP = "root loci in k_I across angles"
 def add_arguments(sub):
     """``--k-i`` (to mark), ``--theta-deg``, the load and ``--out``."""
     add_gain(sub, what="integral gain to mark on the loci")
-    sub.add_argument("--theta-deg", type=float_list, metavar="LIST",
-                     help="joint angles [deg] (default: the multiples of 20 inside the range "
-                     "where a gain can be tuned)")
+    add_angles(sub, tunable=True)
     add_load(sub)
     add_out(sub)
 
@@ -27,10 +25,7 @@ def run(args, params):
     from ...tuning.rlocus import root_locus_sweep
     k_i = gain_from(args, params)
     out = out_path(args)
-    angles = args.theta_deg
-    if angles is None:
-        angles = default_angles(params, tunable=True, payload_mass=args.payload or 0.0)
-    theta = check_theta("--theta-deg", angles, params)
+    theta = angles_from(args, params, tunable=True)
     sweep = root_locus_sweep(build_actuator_model(), params, theta, k_i=k_i,
                              **load_columns(args))
     data = sweep.to_dict()

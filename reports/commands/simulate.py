@@ -5,8 +5,8 @@ import numpy as np
 from ...symbolic import InfeasibleError, OptionError
 from ...symbolic.errors import format_value
 from ...symbolic.model import build_actuator_model
-from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ...symbolic.results import format_gain
+from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_gain, add_out, float_list, gain_from, out_path, refuse_unused
 from ..tables import format_table
 

@@ -2,7 +2,7 @@
 
 import numpy as np
 
-from ..symbolic.results import format_gain
+from ..symbolic.results import GainScale, format_gain
 
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
            "plot_simulation", "plot_torque_family", "plot_dimensioning", "plot_stiffness_sweep",
@@ -71,7 +71,7 @@ def plot_theta_k_map(smap, *, ax=None):
     k_i = smap.settings.get("k_i")
     if k_i:
         ax.axhline(k_i, color="#c00000", lw=1.4,
-                   label=format_gain(k_i, smap.settings.get("p_max_bar")))
+                   label=format_gain(k_i, smap.settings.get("gain_scale")))
     if smap.y.log:
         ax.set_yscale("log")
     ax.set_ylim(k.min(), k.max())
@@ -112,7 +112,7 @@ def plot_gain_map(smap, field="k_max", *, ax=None):
         mesh = ax.pcolormesh(T, Y, shown, norm=norm, cmap="viridis", shading="auto",
                              rasterized=True)
         cb = ax.figure.colorbar(mesh, ax=ax)
-        cb.set_label(f"{_FIELD_LABELS[field]} [1/(rad s)]")
+        cb.set_label(f"{_FIELD_LABELS[field]} [{smap.units[field]}]")
         levels = np.geomspace(finite.min(), finite.max(), 6)[1:-1]
         cs = ax.contour(T, Y, shown, levels=levels, colors="w", linewidths=0.7)
         ax.clabel(cs, fmt=lambda v: f"{v:.3g}", fontsize=7)
@@ -208,7 +208,7 @@ def plot_root_loci(sweep, *, ax=None):
     ax.set_ylabel("Im(s) [rad/s]")
     title = "Root loci in k_I from 0 to 3·k_lim"
     if sweep.k_i is not None:
-        title += f"; circles: poles at {format_gain(sweep.k_i, sweep.p_max_bar)}"
+        title += f"; circles: poles at {format_gain(sweep.k_i, sweep.gain_scale)}"
     ax.set_title(title, fontsize=10)
     return ax
 
@@ -247,7 +247,7 @@ def plot_margin_sweep(sweep, *, axes=None):
         ax.grid(alpha=0.3)
     axes[-1].set_xlabel("joint angle θ_d [deg]")
     k = np.unique(sweep.k_i)
-    gain = (format_gain(k[0], sweep.p_max_bar) if k.size == 1 else
+    gain = (format_gain(k[0], sweep.gain_scale) if k.size == 1 else
             f"k_I = {', '.join(f'{v:.4g}' for v in k[:3])} 1/(rad s)")
     axes[0].set_title(f"Loop margins across the joint range at {gain}", fontsize=10)
     return list(axes)
@@ -284,7 +284,7 @@ def plot_simulation(result, *, axes=None):
                            color="0.85", zorder=0)
     top.set_ylabel("joint angle θ [deg]")
     top.legend(fontsize=8, loc="best", ncol=2)
-    top.set_title(f"{result.scenario}: {format_gain(result.k_i, result.p_max_bar)}; dashed: "
+    top.set_title(f"{result.scenario}: {format_gain(result.k_i, result.gain_scale)}; dashed: "
                   f"reference",
                   fontsize=10)
     bottom.set_ylabel("activation u [-]")
@@ -363,7 +363,7 @@ def _positive(values):
     return np.where(values > 0, values, np.nan)
 
 
-def plot_stiffness_sweep(sweep, *, k_i=None, p_max_bar=None, axes=None):
+def plot_stiffness_sweep(sweep, *, k_i=None, axes=None):
     """Stiffness and the Routh bound k_lim across θ, with and without gravity (paper Fig. 6).
 
     Parameters
@@ -371,9 +371,7 @@ def plot_stiffness_sweep(sweep, *, k_i=None, p_max_bar=None, axes=None):
     sweep : StiffnessSweep
         From ``symbolic.statics.stiffness_sweep``.
     k_i : float, optional
-        The safe gain, drawn as a line [1/(rad s)].
-    p_max_bar : float, optional
-        Pressure scale, to label the gain in bar/(rad s) too [bar].
+        The safe gain, drawn as a line [``sweep.gain_scale.unit``].
     axes : sequence of 2 matplotlib.axes.Axes, optional
         Where to draw.
 
@@ -396,9 +394,9 @@ def plot_stiffness_sweep(sweep, *, k_i=None, p_max_bar=None, axes=None):
                 label="k_lim with gravity")
     if k_i is not None:
         bottom.axhline(k_i, color="#c00000", lw=1.4,
-                       label="safe " + format_gain(k_i, p_max_bar, 3))
+                       label="safe " + format_gain(k_i, sweep.gain_scale, 3))
     bottom.set_yscale("log")
-    bottom.set_ylabel("k_lim [1/(rad s)]")
+    bottom.set_ylabel(f"k_lim [{(sweep.gain_scale or GainScale()).unit}]")
     bottom.set_xlabel("joint angle θ_d [deg]")
     bottom.legend(fontsize=8)
     for ax in axes:

@@ -229,15 +229,17 @@ def add_gain(sub, *, required=False, what="integral gain"):
         What the gain is for, in the help.
     """
     group = sub.add_mutually_exclusive_group(required=required)
-    group.add_argument("--k-i", type=float, metavar="K", help=f"{what} [1/(rad s)]")
+    group.add_argument("--k-i", type=float, metavar="K",
+                       help=f"{what} [1/(rad s); bar/(rad s) when pressure.mode is "
+                       f"co-contraction]")
     group.add_argument("--k-i-bar", type=float, metavar="K",
                        help=f"{what} in bar/(rad s), as a pressure controller takes it (needs "
                        f"pressure.p_max_bar)")
 
 
 def gain_from(args, params):
-    """The gain for the normalised control from ``--k-i`` or ``--k-i-bar``, checked; None
-    when neither was given.
+    """The gain from ``--k-i`` or ``--k-i-bar``, checked, in the unit of the actuator's
+    control (``params.pressure.gain_scale.unit``); None when neither was given.
 
     Parameters
     ----------
@@ -249,17 +251,19 @@ def gain_from(args, params):
     Returns
     -------
     float or None
-        [1/(rad s)].
+        [1/(rad s), or bar/(rad s) for a control in bar].
     """
     if args.k_i_bar is None:
         return None if args.k_i is None else check_k_i(args.k_i)
-    p_max = params.pressure.p_max_bar
-    if p_max is None:
+    scale = params.pressure.gain_scale
+    if scale.bar is None:
         raise OptionError("--k-i-bar needs a pressure scale: set pressure.p_max_bar (bar), or "
                           "give --k-i in 1/(rad s)")
     check_range("--k-i-bar", args.k_i_bar, 0.0, None, "bar/(rad s)", lo_open=True)
+    if scale.unit == "bar/(rad s)":
+        return check_parameter("--k-i-bar", args.k_i_bar, "k_i")
     return check_parameter(f"--k-i-bar={args.k_i_bar:g} bar/(rad s) / pressure.p_max_bar",
-                           args.k_i_bar / p_max, "k_i")
+                           args.k_i_bar / scale.bar, "k_i")
 
 
 def check_k_i(value, option="--k-i"):

@@ -7,6 +7,7 @@ import textwrap
 from dataclasses import dataclass
 
 from ..symbolic import to_toml
+from ..symbolic.results import format_gain
 from ..tuning.study import Skipped
 
 from .export import write_atomic
@@ -153,7 +154,6 @@ def _stiffness_page(study):
         "but near it almost undamped. The red line is the safe k_I of the summary page, which "
         "also meets the margin requirements."), nrows=2)
     F.plot_stiffness_sweep(study.stiffness, k_i=study.k_i,
-                           p_max_bar=study.params.pressure.p_max_bar,
                            axes=[fig.add_subplot(gs[i]) for i in range(2)])
     return fig
 
@@ -252,8 +252,7 @@ def _summary_lines(study):
     if isinstance(tuned, Skipped):
         return lines + [f"No k_I meets these requirements: {tuned.reason}."]
     m, v = tuned.margins_at_worst, tuned.verified
-    kbar = "" if tuned.k_i_bar is None else f" = {tuned.k_i_bar:.4g} bar/(rad s)"
-    lines.append(f"Safe integral gain: k_I = {tuned.k_i:.4g} 1/(rad s){kbar} (largest gain "
+    lines.append(f"Safe integral gain: {format_gain(tuned.k_i, tuned.gain_scale)} (largest gain "
                  f"meeting every requirement everywhere; admissible range "
                  f"[{tuned.k_range[0]:.3g}, {tuned.k_range[1]:.4g}]).")
     lines.append(f"Worst case: theta = {tuned.worst_theta_deg:.1f} deg, inertia "
@@ -275,8 +274,8 @@ def _summary_lines(study):
                  f"domain: {v.slowest_settling_time_s:.4g} s.")
     routh = study.routh
     if not isinstance(routh, Skipped):
-        lines += ["", f"Reading: the Routh bound alone would allow k_I up to {routh.k_i:.4g} "
-                      f"1/(rad s) (at {routh.worst_theta_deg:.0f} deg), but there the slow pole "
+        lines += ["", f"Reading: the Routh bound alone would allow gains up to "
+                      f"{format_gain(routh.k_i, routh.gain_scale)} (at {routh.worst_theta_deg:.0f} deg), but there the slow pole "
                       f"pair sits on the imaginary axis and just below it is almost undamped. "
                       f"The requirements lower the gain by a factor of "
                       f"{routh.k_i / tuned.k_i:.3g}; the binding one is {tuned.binding}."]

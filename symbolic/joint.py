@@ -5,12 +5,54 @@ import casadi as ca
 from .geometry import moment_arm, shortening
 from .muscle import eps_biceps, eps_triceps, section_force
 
-__all__ = ["muscle_forces", "joint_torque", "affine_split", "stiffness", "gravity_torque",
+__all__ = ["pressure_shares", "control_bounds", "muscle_forces", "joint_torque", "affine_split", "stiffness", "gravity_torque",
            "total_inertia", "viscous_total"]
 
 
+def pressure_shares(u, p):
+    """Each muscle's pressure as a fraction of P_max, for the control u.
+
+    Antagonistic (the paper's): u and 1 - u, u normalised. Co-contraction:
+    (P0 + ΔP)/P_max and (P0 - ΔP)/P_max, the control u = ΔP in bar.
+
+    Parameters
+    ----------
+    u : casadi.SX
+        The control [-, or bar in co-contraction].
+    p : dict of casadi.SX
+        Named parameter symbols (``cocontraction``, ``p0`` and ``p_max`` in Pa).
+
+    Returns
+    -------
+    share_b, share_t : casadi.SX
+        [-]; exactly u and 1 - u when ``cocontraction`` is 0.
+    """
+    delta = u * 1e5 / p["p_max"]
+    mid = p["p0"] / p["p_max"]
+    co = p["cocontraction"] > 0.5
+    return ca.if_else(co, mid + delta, u), ca.if_else(co, mid - delta, 1 - u)
+
+
+def control_bounds(p):
+    """The control's range: [0, 1] antagonistic, ±min(P0, P_max - P0) in bar co-contraction.
+
+    Parameters
+    ----------
+    p : dict of casadi.SX
+        Named parameter symbols.
+
+    Returns
+    -------
+    u_min, u_max : casadi.SX
+        [-, or bar].
+    """
+    half = ca.fmin(p["p0"], p["p_max"] - p["p0"]) / 1e5
+    co = p["cocontraction"] > 0.5
+    return ca.if_else(co, -half, 0), ca.if_else(co, half, 1)
+
+
 def muscle_forces(theta, u, p):
-    """Biceps and triceps forces for activation u (biceps u, triceps 1 - u), each section's
+    """Biceps and triceps forces for the control u (``pressure_shares``), each section's
     force times its number of muscles in parallel.
 
     Parameters
@@ -18,7 +60,7 @@ def muscle_forces(theta, u, p):
     theta : casadi.SX
         Joint angle [rad].
     u : casadi.SX
-        Normalised activation of the biceps [-].
+        The control: normalised activation of the biceps, or ΔP in bar [-, or bar].
     p : dict of casadi.SX
         Named parameter symbols (see ``symbolic.params.PARAM_NAMES``).
 
@@ -29,8 +71,9 @@ def muscle_forces(theta, u, p):
     """
     eb = eps_biceps(shortening(theta, p["a"], p["b"], p["h_a"], p["h_b"]), p["l0_b"])
     et = eps_triceps(theta, p["r"], p["l0_t"], p["eps_max_t"])
-    f_b = section_force(u, eb, p, "b")
-    f_t = section_force(1 - u, et, p, "t")
+    share_b, share_t = pressure_shares(u, p)
+    f_b = section_force(share_b, eb, p, "b")
+    f_t = section_force(share_t, et, p, "t")
     return f_b, f_t
 
 

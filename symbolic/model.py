@@ -11,14 +11,15 @@ from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_boun
     loop_margins
 from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError, check_range
 from .geometry import length_ab, moment_arm, reach_limits, shortening
-from .joint import affine_split, gravity_torque, joint_torque, muscle_forces, stiffness, \
-    total_inertia, viscous_total
+from .joint import affine_split, control_bounds, gravity_torque, joint_torque, muscle_forces, \
+    stiffness, total_inertia, viscous_total
 from .kernels import compiled
 from .muscle import eps_biceps, eps_triceps
 from .params import PARAM_NAMES, TOML_PARAMS, ActuatorParams
 
 __all__ = ["ActuatorModel", "build_actuator_model", "POINT_QUANTITIES", "MATRIX_QUANTITIES",
-           "FLAG_QUANTITIES", "CODED_QUANTITIES", "MAX_POINTS", "check_points", "param_matrix"]
+           "FLAG_QUANTITIES", "CODED_QUANTITIES", "MAX_POINTS", "check_points", "param_matrix",
+           "control_range"]
 
 #: Scalar quantities available from ``ActuatorModel.evaluate``, with their units.
 POINT_QUANTITIES = {
@@ -29,6 +30,7 @@ POINT_QUANTITIES = {
     "torque": "N m", "torque_slope": "N m/rad", "stiffness": "N m/rad", "u_eq": "-",
     "tau_gravity": "N m", "dtau_gravity": "N m/rad", "stiffness_eff": "N m/rad",
     "u_eq_gravity": "-", "inertia_total": "kg m^2", "viscous_total": "N m s/rad",
+    "u_min": "-", "u_max": "-",
     "a2": "1/s", "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
     "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
@@ -214,7 +216,7 @@ class ActuatorModel:
             self._cache[key] = fm
         return self._cache[key]
 
-    def evaluate(self, names, theta, params, *, u=1.0, k_i=1.0, vary=None,
+    def evaluate(self, names, theta, params, *, u=None, k_i=1.0, vary=None,
                  requirements=(1.0, 0.0, 0.0, 0.0), jit=None, check=True):
         """Evaluate quantities at many points, numpy in and numpy out.
 
@@ -227,8 +229,9 @@ class ActuatorModel:
         params : ActuatorParams or array_like, shape (n_p,) or (n, n_p)
             One parameter set for all points, or one row per point (``param_matrix``),
             in the units of ``PARAM_NAMES`` [SI].
-        u : float or array_like, shape (n,)
-            Biceps activation, for ``torque`` and the muscle forces [-].
+        u : float or array_like, shape (n,), optional
+            The control, for ``torque`` and the muscle forces: the biceps activation [-],
+            or ΔP in co-contraction [bar]; default the top of its range (1 antagonistic).
         k_i : float or array_like, shape (n,)
             Integral gain, for ``a0``, ``jacobian``, ``coeffs`` and the margins [1/(rad s)].
         vary : dict of str to array_like, optional
@@ -248,7 +251,8 @@ class ActuatorModel:
         check : bool
             Check the inputs first: finite angles inside the reachable range [0, θ_max]
             (when ``params`` is an ``ActuatorParams`` and ``vary`` leaves the geometry
-            alone), u in [0, 1], finite gains >= 0. ``False`` skips it, for speed.
+            alone), u in the control range ([0, 1] antagonistic), finite gains >= 0.
+            ``False`` skips it, for speed.
 
         Returns
         -------
@@ -275,6 +279,9 @@ class ActuatorModel:
         single = isinstance(names, str)
         names = (names,) if single else tuple(names)
         vary = _vary_columns(vary or {})
+        if u is None:
+            u = (params.pressure.control_range if isinstance(params, ActuatorParams)
+                 else control_range(params))[1]
         if check:
             _check_inputs(theta, u, k_i, params, vary)
         if isinstance(params, ActuatorParams):
@@ -374,8 +381,37 @@ def _check_inputs(theta, u, k_i, params, vary):
     if isinstance(params, ActuatorParams) and not set(vary) & set(_REACH):
         hi = _reach(params) * (1 + 1e-12) + 1e-12
     check_range("theta", theta, 0.0, hi, "rad", what="the reachable range")
-    check_range("u", u, 0.0, 1.0, "", what="the activation range")
+    if isinstance(params, ActuatorParams):
+        params.pressure.check_control("u", u)
+    else:
+        lo, hi = control_range(params)
+        check_range("u", u, lo, hi, "", what="the control range of the parameter vector")
     check_range("k_i", k_i, 0.0, None, "1/(rad s)")
+
+
+def control_range(p):
+    """(lowest, highest) control of a parameter vector, as ``Pressure.control_range`` gives it.
+
+    Parameters
+    ----------
+    p : array_like, shape (n_p,) or (n, n_p)
+        ``ActuatorParams.vector()``, or rows of it (the first row is read) [SI].
+
+    Returns
+    -------
+    tuple of float
+        [-, or bar in co-contraction].
+    """
+    p = np.asarray(p, dtype=float)
+    if p.shape[-1:] != (len(PARAM_NAMES),):
+        raise PhysicalRangeError(f"params has shape {p.shape}; expected ({len(PARAM_NAMES)},) "
+                                 f"or (n, {len(PARAM_NAMES)})")
+    p = p if p.ndim == 1 else p[0]
+    index = {n: i for i, n in enumerate(PARAM_NAMES)}
+    if p[index["cocontraction"]] < 0.5:
+        return 0.0, 1.0
+    half = min(p[index["p0"]], p[index["p_max"]] - p[index["p0"]]) / 1e5
+    return -half, half
 
 
 def _reach(params):
@@ -421,6 +457,7 @@ def _static_expressions(theta, u, named):
     e["u_eq_gravity"] = -(g + tau_g) / f
     e["inertia_total"] = total_inertia(named)
     e["viscous_total"] = viscous_total(theta, named)
+    e["u_min"], e["u_max"] = control_bounds(named)
     return e
 
 

@@ -9,6 +9,7 @@ from dataclasses import InitVar, dataclass, field, fields
 
 import numpy as np
 
+from .results import GainScale
 from .errors import ConfigError, PhysicalRangeError, check_choice, check_range, did_you_mean, \
     format_value
 
@@ -20,6 +21,7 @@ __all__ = [
     "TuningDefaults",
     "Pressure",
     "MUSCLE_LAWS",
+    "PRESSURE_MODES",
     "NEUTRAL_BRAID_DEG",
     "ActuatorParams",
     "PARAM_NAMES",
@@ -50,6 +52,7 @@ PARAM_NAMES = (
     "payload_mass", "payload_distance",
     "h_a", "h_b", "count_b", "count_t", "viscous_b", "viscous_t",
     "law_b", "r0_b", "alpha0_b", "k_end_b", "law_t", "r0_t", "alpha0_t", "k_end_t", "p_max",
+    "cocontraction", "p0",
 )
 
 
@@ -67,6 +70,7 @@ TOML_PARAMS = {
     "geometry.h_a": ("h_a", 1.0), "geometry.h_b": ("h_b", 1.0),
     "biceps.count": ("count_b", 1.0), "triceps.count": ("count_t", 1.0),
     "biceps.viscous": ("viscous_b", 1.0), "triceps.viscous": ("viscous_t", 1.0),
+    "pressure.p0_bar": ("p0", 1e5),
 }
 
 #: Without ``tuning.inertia_max``, the loop is tuned for inertias up to this multiple of the
@@ -92,6 +96,8 @@ LIMITS = {
 }
 #: The muscle force laws.
 MUSCLE_LAWS = ("linear", "mckibben")
+#: The two drives of the pair.
+PRESSURE_MODES = ("antagonistic", "co-contraction")
 #: The braid angle at which a McKibben muscle neither contracts nor extends, atan(sqrt 2).
 NEUTRAL_BRAID_DEG = math.degrees(math.atan(math.sqrt(2.0)))
 
@@ -405,21 +411,98 @@ class TuningDefaults:
 
 @dataclass(frozen=True)
 class Pressure:
-    """How the pair is driven: the antagonistic pressures P_b = u P_max, P_t = (1 - u) P_max.
+    """How the pair is driven (docs/model.md, "Pressures").
+
+    ``mode = "antagonistic"`` (the paper's): P_b = u P_max, P_t = (1 - u) P_max with the
+    normalised control u in [0, 1]. ``mode = "co-contraction"``: P_b = P0 + ΔP,
+    P_t = P0 - ΔP with the control ΔP in bar, |ΔP| <= min(P0, P_max - P0).
 
     Attributes
     ----------
     p_max_bar : float or None
-        Pressure at u = 1: the McKibben law needs it; with it every gain is also given in
-        bar/(rad s) (k_I P_max); None if unknown [bar].
+        Largest pressure: the McKibben law and co-contraction need it; with it every gain
+        is also given in bar/(rad s); None if unknown [bar].
+    mode : str
+        ``"antagonistic"`` or ``"co-contraction"``.
+    p0_bar : float or None
+        Co-contraction only: the pressure in both muscles at ΔP = 0, in (0, p_max_bar) [bar].
     """
 
     p_max_bar: float | None = None
+    mode: str = "antagonistic"
+    p0_bar: float | None = None
     section: InitVar[str] = "pressure"
 
     def __post_init__(self, section):
+        check_choice(f"{section}.mode", self.mode, PRESSURE_MODES)
         if self.p_max_bar is not None:
             check_parameter(f"{section}.p_max_bar", self.p_max_bar)
+        if self.mode == "antagonistic":
+            if self.p0_bar is not None:
+                raise ConfigError(f"{section}.p0_bar is used by mode = \"co-contraction\" "
+                                  f"only; leave it out, or set {section}.mode = \"co-contraction\"")
+            return
+        if self.p_max_bar is None:
+            raise ConfigError(f"{section}.mode = \"co-contraction\" needs {section}.p_max_bar "
+                              f"(bar): the control ΔP is bounded by min(P0, P_max - P0)")
+        if self.p0_bar is None:
+            raise ConfigError(f"key {section}.p0_bar is missing (mode = \"co-contraction\" "
+                              f"needs the pressure P0 of both muscles at ΔP = 0, bar)")
+        check_range(f"{section}.p0_bar", self.p0_bar, 0.0, self.p_max_bar, "bar", lo_open=True,
+                    hi_open=True, what=f"(0, {section}.p_max_bar)",
+                    hint="at P0 = 0 or P0 = P_max the control has no room: |ΔP| <= "
+                         "min(P0, P_max - P0)")
+
+    @property
+    def cocontraction(self):
+        """True for ``mode = "co-contraction"``."""
+        return self.mode == "co-contraction"
+
+    @property
+    def control_range(self):
+        """(lowest, highest) control: (0, 1) antagonistic, ±min(P0, P_max - P0) bar
+        co-contraction."""
+        if not self.cocontraction:
+            return 0.0, 1.0
+        half = min(self.p0_bar, self.p_max_bar - self.p0_bar)
+        return -half, half
+
+    @property
+    def control_unit(self):
+        """The control's unit: ``"-"`` (normalised u) or ``"bar"`` (ΔP)."""
+        return "bar" if self.cocontraction else "-"
+
+    @property
+    def control_name(self):
+        """The control's symbol in messages: ``"u"`` or ``"ΔP"``."""
+        return "ΔP" if self.cocontraction else "u"
+
+    @property
+    def gain_scale(self):
+        """How k_I reads: its unit and its value in bar/(rad s) per unit of k_I."""
+        if self.cocontraction:
+            return GainScale("bar/(rad s)", 1.0)
+        return GainScale("1/(rad s)", self.p_max_bar)
+
+    def check_control(self, name, value):
+        """Check controls against ``control_range``.
+
+        Parameters
+        ----------
+        name : str
+            The name in messages.
+        value : float or array_like
+            Controls [``control_unit``].
+
+        Returns
+        -------
+        float or ndarray
+        """
+        lo, hi = self.control_range
+        what = ("the activation range" if not self.cocontraction else
+                "the control range ±min(p0_bar, p_max_bar - p0_bar)")
+        return check_range(name, value, lo, hi, "" if not self.cocontraction else "bar",
+                           what=what)
 
 
 _SECTIONS = {
@@ -564,6 +647,7 @@ class ActuatorParams:
             payload_mass, pl.distance,
             g.h_a, g.h_b, bi.count, tr.count, bi.viscous, tr.viscous,
             *_law_entries(bi), *_law_entries(tr), 0.0 if p_max is None else p_max * 1e5,
+            float(self.pressure.cocontraction), (self.pressure.p0_bar or 0.0) * 1e5,
         ], dtype=float)
 
     @property
@@ -725,7 +809,7 @@ def _merge(base, doc, origin):
 
 
 def _as_value(name, value):
-    if name.endswith(".law") and isinstance(value, str):
+    if name.endswith((".law", ".mode")) and isinstance(value, str):
         return value
     return _as_number(name, value)
 
@@ -810,6 +894,10 @@ def _drop_other_law(merged, explicit):
                 for key in keys:
                     if key in values and f"{section}.{key}" not in explicit:
                         del values[key]
+    pressure = merged.get("pressure", {})
+    if (pressure.get("mode", "antagonistic") == "antagonistic" and "p0_bar" in pressure
+            and "pressure.p0_bar" not in explicit):
+        del pressure["p0_bar"]
 
 
 def load_config(path, overrides=()):
@@ -967,6 +1055,7 @@ _UNITS = {
     "mount_deg": "deg", "mass_max": "kg", "distance": "m", "theta_min_deg": "deg",
     "theta_max_deg": "deg", "inertia_max": "kg m^2", "gain_margin": "ratio",
     "phase_margin_deg": "deg", "damping_min": "-", "decay_rate_min": "1/s", "p_max_bar": "bar",
+    "mode": "antagonistic | co-contraction", "p0_bar": "bar",
     "h_a": "m", "h_b": "m", "count": "muscles in parallel", "law": "linear | mckibben",
     "r0": "m", "alpha0_deg": "deg", "k_end": "-",
 }

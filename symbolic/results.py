@@ -3,11 +3,11 @@
 import dataclasses
 import enum
 import math
-from typing import ClassVar
+from typing import ClassVar, NamedTuple
 
 import numpy as np
 
-__all__ = ["Result", "jsonable", "format_gain", "gain_dict"]
+__all__ = ["Result", "GainScale", "jsonable", "format_gain", "gain_dict", "with_gain_unit"]
 
 
 def jsonable(value):
@@ -56,15 +56,36 @@ def jsonable(value):
     raise TypeError(f"cannot make {type(value).__name__} JSON-ready")
 
 
-def format_gain(k_i, p_max_bar=None, digits=4):
+class GainScale(NamedTuple):
+    """How an integral gain reads: its own unit, and bar/(rad s) per unit of it.
+
+    Attributes
+    ----------
+    unit : str
+        ``"1/(rad s)"`` for the normalised control u, ``"bar/(rad s)"`` for a control in bar.
+    bar : float or None
+        bar/(rad s) per unit of the gain: P_max for u, 1 for a control in bar; None when no
+        pressure scale is known.
+    """
+
+    unit: str = "1/(rad s)"
+    bar: float | None = None
+
+    def to_dict(self):
+        """``{"unit", "bar"}``."""
+        return {"unit": self.unit, "bar": self.bar}
+
+
+def format_gain(k_i, scale=None, digits=4):
     """A gain with its unit, and in bar/(rad s) too where a pressure scale is known.
 
     Parameters
     ----------
     k_i : float
-        The gain for the normalised control [1/(rad s)].
-    p_max_bar : float or None
-        Pressure at u = 1 [bar].
+        The gain [``scale.unit``].
+    scale : GainScale or None
+        Its unit and pressure scale (``params.pressure.gain_scale``); None: normalised, no
+        pressure scale.
     digits : int
         Significant digits.
 
@@ -74,40 +95,75 @@ def format_gain(k_i, p_max_bar=None, digits=4):
 
     Examples
     --------
-    >>> format_gain(0.0003266, 4.0)
+    >>> format_gain(0.0003266, GainScale("1/(rad s)", 4.0))
     'k_I = 0.0003266 1/(rad s) = 0.001306 bar/(rad s)'
+    >>> format_gain(0.005, GainScale("bar/(rad s)", 1.0))
+    'k_I = 0.005 bar/(rad s)'
     """
-    text = f"k_I = {k_i:.{digits}g} 1/(rad s)"
-    if p_max_bar is not None:
-        text += f" = {k_i * p_max_bar:.{digits}g} bar/(rad s)"
+    scale = scale or GainScale()
+    text = f"k_I = {k_i:.{digits}g} {scale.unit}"
+    if scale.bar is not None and scale.unit != "bar/(rad s)":
+        text += f" = {k_i * scale.bar:.{digits}g} bar/(rad s)"
     return text
 
 
-def gain_dict(k_i, p_max_bar=None):
+def gain_dict(k_i, scale=None):
     """``{"k_i", "k_i_unit"}``, and ``"k_i_bar"`` where a pressure scale is known.
 
     Parameters
     ----------
     k_i : float or None
-        The gain for the normalised control [1/(rad s)].
-    p_max_bar : float or None
-        Pressure at u = 1 [bar].
+        The gain [``scale.unit``].
+    scale : GainScale or None
+        Its unit and pressure scale; None: normalised, no pressure scale.
 
     Returns
     -------
     dict
     """
-    out = {"k_i": k_i, "k_i_unit": "1/(rad s)"}
-    if p_max_bar is not None and k_i is not None:
-        out["k_i_bar"] = k_i * p_max_bar
+    scale = scale or GainScale()
+    out = {"k_i": k_i, "k_i_unit": scale.unit}
+    if scale.bar is not None and k_i is not None:
+        out["k_i_bar"] = k_i * scale.bar
     return out
+
+
+def with_gain_unit(units, scale):
+    """A ``UNITS`` dict with the gain unit of ``scale``: "1/(rad s)" entries become
+    "bar/(rad s)", and the control ``u`` "bar", when the control is a pressure.
+
+    Parameters
+    ----------
+    units : dict
+        Field name -> unit, written for the normalised control.
+    scale : GainScale or None
+        The gain's unit and pressure scale.
+
+    Returns
+    -------
+    dict
+
+    Examples
+    --------
+    >>> with_gain_unit({"k_i": "1/(rad s)", "u": "-"}, GainScale("bar/(rad s)", 1.0))
+    {'k_i': 'bar/(rad s)', 'u': 'bar'}
+    """
+    if scale is None or scale.unit == "1/(rad s)":
+        return dict(units)
+    return {k: scale.unit if v == "1/(rad s)" else _PER_BAR.get(k, v) for k, v in units.items()}
+
+
+#: Units of the fields that scale with the control, when it is a pressure in bar.
+_PER_BAR = {"u": "bar", "u_eq": "bar", "u_eq_gravity": "bar", "f": "N m/bar",
+            "df": "N m/(rad bar)"}
 
 
 class Result:
     """Base of the frozen result dataclasses: ``to_dict()`` gives their fields as plain data.
 
     A subclass lists the unit of each field in ``UNITS``; ``to_dict`` returns every field
-    (inputs and outputs) through ``jsonable``, plus ``"units"``. Results whose command-line
+    (inputs and outputs) through ``jsonable``, plus ``"units"`` (in bar where the result's
+    ``gain_scale`` says the control is a pressure). Results whose command-line
     form differs (points per angle, degrees) override ``to_dict``.
     """
 
@@ -122,5 +178,5 @@ class Result:
         """
         out = {f.name: jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
         if self.UNITS:
-            out["units"] = dict(self.UNITS)
+            out["units"] = with_gain_unit(self.UNITS, getattr(self, "gain_scale", None))
         return out

@@ -8,7 +8,7 @@ import numpy as np
 from .errors import PhysicalRangeError, check_interval, check_range, format_value
 from .geometry import reach_limits
 from .model import POINT_QUANTITIES, build_actuator_model
-from .results import Result, jsonable
+from .results import GainScale, Result, jsonable, with_gain_unit
 
 __all__ = ["bisect_roots", "ReachableRange", "reachable_range", "TunableRange",
            "tunable_range", "default_angles", "Equilibria", "open_loop_equilibria",
@@ -476,6 +476,8 @@ class StiffnessSweep(Result):
         f_v S/(I f) and f_v S_eff/(I f) [1/(rad s)].
     gravity : float
         The gravity used for the "with" curves [m/s^2].
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale (``params.pressure.gain_scale``).
     """
 
     theta: np.ndarray
@@ -484,6 +486,7 @@ class StiffnessSweep(Result):
     k_lim: np.ndarray
     k_lim_gravity: np.ndarray
     gravity: float
+    gain_scale: GainScale | None = None
 
     UNITS = {"theta": "rad", "stiffness": "N m/rad", "stiffness_eff": "N m/rad",
              "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)", "gravity": "m/s^2"}
@@ -507,7 +510,7 @@ def stiffness_sweep(params, theta):
     v = build_actuator_model().evaluate(["stiffness", "stiffness_eff", "k_lim", "k_lim_gravity"],
                                         theta, params)
     return StiffnessSweep(theta, v["stiffness"], v["stiffness_eff"], v["k_lim"],
-                          v["k_lim_gravity"], params.dynamics.gravity)
+                          v["k_lim_gravity"], params.dynamics.gravity, params.pressure.gain_scale)
 
 
 @dataclass(frozen=True)
@@ -524,12 +527,15 @@ class PointValues(Result):
         Each quantity at each angle, in the unit of ``POINT_QUANTITIES``.
     actuator : dict
         ``ActuatorParams.identity()``.
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale (``params.pressure.gain_scale``).
     """
 
     theta: np.ndarray
     u: float
     values: dict
     actuator: dict = field(default_factory=dict)
+    gain_scale: GainScale | None = None
 
     def to_dict(self):
         """One ``{"theta_deg", quantity...}`` per angle, with the units.
@@ -541,7 +547,9 @@ class PointValues(Result):
         points = [{"theta_deg": float(deg), **{k: jsonable(v[j]) for k, v in self.values.items()}}
                   for j, deg in enumerate(np.round(np.rad2deg(self.theta), 10))]
         return {"actuator": self.actuator, "u": self.u, "points": points,
-                "units": {"theta_deg": "deg", **{k: POINT_QUANTITIES[k] for k in self.values}}}
+                "units": with_gain_unit({"theta_deg": "deg", "u": "-",
+                                         **{k: POINT_QUANTITIES[k] for k in self.values}},
+                                        self.gain_scale)}
 
 
 #: What ``point_values`` gives by default (``kitune model``).
@@ -572,4 +580,4 @@ def point_values(params, theta, *, u=1.0, names=MODEL_TABLE):
     u = check_range("u", u, 0.0, 1.0, "", what="the activation range")
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     values = build_actuator_model().evaluate(tuple(names), theta, params, u=u)
-    return PointValues(theta, u, values, params.identity())
+    return PointValues(theta, u, values, params.identity(), params.pressure.gain_scale)

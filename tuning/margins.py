@@ -8,7 +8,7 @@ from ..symbolic import OptionError
 from ..symbolic.errors import check_choice, check_range
 from ..symbolic.model import check_points
 from ..symbolic.params import check_parameter
-from ..symbolic.results import Result, gain_dict, jsonable
+from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 
 __all__ = ["OperatingLoop", "operating_loop", "MarginSweep", "margin_sweep", "point_columns",
            "METHODS"]
@@ -160,8 +160,8 @@ class MarginSweep(Result):
         Symmetric disk margin (python-control path with ``disk=True``) [-].
     actuator : dict
         ``ActuatorParams.identity()`` of the actuator analysed.
-    p_max_bar : float or None
-        The pressure scale, for the gain in bar/(rad s) [bar].
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale (``params.pressure.gain_scale``).
     """
 
     theta: np.ndarray
@@ -181,7 +181,7 @@ class MarginSweep(Result):
     method: str
     disk_margin: np.ndarray | None = None
     actuator: dict = field(default_factory=dict)
-    p_max_bar: float | None = None
+    gain_scale: GainScale | None = None
 
     UNITS = {"theta_deg": "deg", "k_i": "1/(rad s)", "inertia": "kg m^2", "payload_mass": "kg",
              "gain_margin": "-", "phase_margin_deg": "deg", "delay_margin_s": "s",
@@ -233,10 +233,12 @@ class MarginSweep(Result):
         if (~self.stable & ~self.unstable_for_all).any():
             notes.append("the loop is unstable where stable is false: its gain margin is below "
                          "1 and its phase margin negative")
-        gain = gain_dict(float(k[0]), self.p_max_bar) if k.size == 1 else {
-            "k_i": k.tolist(), "k_i_unit": "1/(rad s)"}
+        scale = self.gain_scale or GainScale()
+        gain = gain_dict(float(k[0]), scale) if k.size == 1 else {
+            "k_i": k.tolist(), "k_i_unit": scale.unit}
         return {"actuator": self.actuator, **gain, "method": self.method,
-                "points": jsonable(self.rows()), "units": self.UNITS, "notes": notes}
+                "points": jsonable(self.rows()), "units": with_gain_unit(self.UNITS, scale),
+                "notes": notes}
 
 
 def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
@@ -290,7 +292,7 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
     common = dict(theta=theta, k_i=k_i, inertia=v["inertia_total"], payload_mass=payload,
                   unstable_for_all=v["unstable_for_all"], k_lim=v["k_lim_gravity"],
                   method=method, actuator=params.identity(),
-                  p_max_bar=params.pressure.p_max_bar)
+                  gain_scale=params.pressure.gain_scale)
     if method == "closed-form":
         poles = v["poles_re"][:, :, 0] + 1j * v["poles_im"][:, :, 0]
         return MarginSweep(**common, **{k: v[k] for k in _MARGIN_FIELDS}, poles=poles,

@@ -14,7 +14,7 @@ from scipy.optimize import minimize_scalar
 from ..symbolic import PARAM_NAMES, ConvergenceWarning, InfeasibleError
 from ..symbolic import OptionError
 from ..symbolic.errors import check_choice, check_range, format_value
-from ..symbolic.results import Result, jsonable
+from ..symbolic.results import GainScale, Result, gain_dict, jsonable
 from ..symbolic.statics import check_theta, check_theta_range, tunable_range
 
 from .margins import margin_sweep
@@ -154,8 +154,8 @@ class TuningResult(Result):
         Wall time of the search, verification excluded [s].
     actuator : dict
         ``ActuatorParams.identity()`` of the actuator tuned.
-    k_i_bar : float or None
-        The gain in bar/(rad s) where a pressure scale is known [bar/(rad s)].
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale (``params.pressure.gain_scale``).
     """
 
     k_i: float
@@ -174,7 +174,12 @@ class TuningResult(Result):
     n_evaluations: int
     search_time_s: float
     actuator: dict = field(default_factory=dict)
-    k_i_bar: float | None = None
+    gain_scale: GainScale | None = None
+
+    @property
+    def k_i_bar(self):
+        """The gain in bar/(rad s), or None without a pressure scale [bar/(rad s)]."""
+        return gain_dict(self.k_i, self.gain_scale).get("k_i_bar")
 
     @property
     def worst_theta_deg(self):
@@ -193,7 +198,7 @@ class TuningResult(Result):
         -------
         dict
         """
-        out = {"actuator": self.actuator, "k_i": self.k_i, "k_i_unit": "1/(rad s)",
+        out = {"actuator": self.actuator, **gain_dict(self.k_i, self.gain_scale),
                "objective": self.objective, "requirements": self.requirements.to_dict(),
                "domain": self.domain.to_dict(), "k_range": list(self.k_range),
                "worst_theta_deg": self.worst_theta_deg, "worst_inertia": self.worst_inertia}
@@ -207,8 +212,6 @@ class TuningResult(Result):
                    converged=self.converged,
                    message=self.message, search_time_s=self.search_time_s,
                    n_evaluations=self.n_evaluations)
-        if self.k_i_bar is not None:
-            out["k_i_bar"] = self.k_i_bar
         return jsonable(out)
 
 
@@ -488,7 +491,6 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
                            n_points=settings.verify_points,
                            n_python_control=settings.cross_check_points,
                            extra=[(worst_theta, worst_y)]) if verify else None
-    p_max = params.pressure.p_max_bar
     return TuningResult(
         k_i=float(k_i), objective=objective, requirements=requirements, domain=domain,
         k_range=(float(k_lo), float(k_hi)), worst_theta=float(worst_theta),
@@ -497,7 +499,7 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
         binding=binding, margins_at_worst=_margins_at(prob, worst_theta, worst_y, k_i),
         verified=verified, converged=converged, message=message,
         n_evaluations=prob.n_evaluations, search_time_s=search_time,
-        actuator=params.identity(), k_i_bar=None if p_max is None else float(k_i) * p_max)
+        actuator=params.identity(), gain_scale=params.pressure.gain_scale)
 
 
 def _margins_at(prob, theta, y, k_i):

@@ -4,7 +4,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic.results import Result, gain_dict, jsonable
+from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 
 from .margins import point_columns
 
@@ -36,8 +36,8 @@ class RootLocusSweep(Result):
         Poles at ``k_i`` [1/s].
     actuator : dict
         ``ActuatorParams.identity()`` of the actuator analysed.
-    p_max_bar : float or None
-        The pressure scale, for the gain in bar/(rad s) [bar].
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale (``params.pressure.gain_scale``).
     """
 
     theta: np.ndarray
@@ -49,7 +49,7 @@ class RootLocusSweep(Result):
     k_i: float | None = None
     marked: np.ndarray | None = None
     actuator: dict = field(default_factory=dict)
-    p_max_bar: float | None = None
+    gain_scale: GainScale | None = None
 
     UNITS = {"theta_deg": "deg", "k_lim": "1/(rad s)", "k_cross": "1/(rad s)",
              "poles_at_k_i": "1/s, [re, im]", "k_i": "1/(rad s)", "re": "1/s", "im": "rad/s"}
@@ -102,8 +102,9 @@ class RootLocusSweep(Result):
         -------
         dict
         """
-        out = {"actuator": self.actuator, **gain_dict(self.k_i, self.p_max_bar),
-               "angles": jsonable(self.angles()), "units": self.UNITS}
+        out = {"actuator": self.actuator, **gain_dict(self.k_i, self.gain_scale),
+               "angles": jsonable(self.angles()),
+               "units": with_gain_unit(self.UNITS, self.gain_scale)}
         if loci:
             out["columns"] = ["theta_deg", "k_i", "branch", "re", "im"]
             out["rows"] = jsonable(self.locus_rows())
@@ -180,4 +181,4 @@ def root_locus_sweep(model, params, theta, *, k_i=None, n_gains=240, inertia=Non
     return RootLocusSweep(theta, gains, loci, k_lim, k_cross, unstable,
                           None if k_i is None else float(k_i),
                           np.array(marked) if k_i is not None else None, params.identity(),
-                          params.pressure.p_max_bar)
+                          params.pressure.gain_scale)

@@ -10,7 +10,7 @@ import numpy as np
 from ..symbolic import PARAM_NAMES, PhysicalRangeError
 from ..symbolic.errors import check_choice, check_interval, check_range, format_value
 from ..symbolic.params import check_parameter
-from ..symbolic.results import Result, gain_dict, jsonable
+from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 from ..symbolic.statics import check_theta, reachable_range, tunable_range
 
 __all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
@@ -678,8 +678,8 @@ class ScenarioResult(Result):
         What was assumed (initial state, duration chosen, runs that left the range).
     actuator : dict
         ``ActuatorParams.identity()`` of the actuator simulated.
-    p_max_bar : float or None
-        The pressure scale, for the gain in bar/(rad s) [bar].
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale (``params.pressure.gain_scale``).
     """
 
     scenario: str
@@ -687,7 +687,7 @@ class ScenarioResult(Result):
     runs: list
     notes: list
     actuator: dict = dataclasses.field(default_factory=dict)
-    p_max_bar: float | None = None
+    gain_scale: GainScale | None = None
 
     @property
     def warnings(self):
@@ -707,12 +707,13 @@ class ScenarioResult(Result):
         dict
         """
         return {"actuator": self.actuator, "scenario": self.scenario,
-                **gain_dict(self.k_i, self.p_max_bar),
+                **gain_dict(self.k_i, self.gain_scale),
                 "settings": self.runs[0].settings.to_dict() if self.runs else None,
                 "notes": list(self.notes), "warnings": self.warnings,
                 "runs": [r.to_dict(series=series) for r in self.runs],
-                "units": {"t": "s", "theta_deg": "deg", "theta_ref_deg": "deg", "u": "-",
-                          "k_i": "1/(rad s)", "payload_mass": "kg"}}
+                "units": with_gain_unit({"t": "s", "theta_deg": "deg", "theta_ref_deg": "deg",
+                                         "u": "-", "k_i": "1/(rad s)", "payload_mass": "kg"},
+                                        self.gain_scale)}
 
 
 def default_duration(model, params, k_i, theta_ref, payload_mass=0.0):
@@ -829,7 +830,7 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
                      + (" (ten linear time constants at the target, within 5..3600 s)"
                         if scenario in ("step", "steps", "payload") else " (three periods)"))
     return ScenarioResult(scenario, float(k_i), runs, notes, params.identity(),
-                          params.pressure.p_max_bar)
+                          params.pressure.gain_scale)
 
 
 def _fitted_targets(params, targets, notes):

@@ -7,7 +7,7 @@ import numpy as np
 
 from ..symbolic.model import check_points
 from ..symbolic.params import check_parameter, check_requirements
-from ..symbolic.results import Result, jsonable
+from ..symbolic.results import Result, jsonable, with_gain_unit
 
 from .margins import point_columns
 
@@ -168,15 +168,16 @@ def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k
     fields = {k: v[k].reshape(shape) for k in names}
     lv = point_columns(params, theta.size, inertia=inertia, payload_mass=payload_mass)
     lines = model.evaluate(["k_lim_gravity", "k_lim"], theta, params, vary=lv)
-    units = {"stable": "-", "gain_margin": "-", "phase_margin_deg": "deg", "damping_min": "-",
-             "decay_rate": "1/s", "k_lim_gravity": "1/(rad s)", "k_lim": "1/(rad s)"}
+    scale = params.pressure.gain_scale
+    units = with_gain_unit({"stable": "-", "gain_margin": "-", "phase_margin_deg": "deg",
+                            "damping_min": "-", "decay_rate": "1/s", "k_lim_gravity": "1/(rad s)",
+                            "k_lim": "1/(rad s)"}, scale)
     settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "inertia": params.dynamics.inertia if inertia is None else float(inertia),
                 "payload_mass": 0.0 if payload_mass is None else float(payload_mass),
                 "k_i": None if k_mark is None else float(k_mark),
-                "p_max_bar": params.pressure.p_max_bar}
-    y = MapAxis("k_i", k_i, "1/(rad s)", "integral gain k_I [1/(rad s)]",
-                log=_is_log(k_i))
+                "gain_scale": scale}
+    y = MapAxis("k_i", k_i, scale.unit, f"integral gain k_I [{scale.unit}]", log=_is_log(k_i))
     return StabilityMap("theta-k", _theta_axis(theta), y, fields, units, lines, settings)
 
 
@@ -241,9 +242,11 @@ def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_m
     fields = _gain_fields(model, params, T, vary, req, (theta.size, inertia.size))
     y = MapAxis("inertia", inertia, "kg m^2", "inertia I [kg m²]", log=_is_log(inertia))
     settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
-                "gain_margin": req[0], "phase_margin_deg": req[1]}
+                "gain_margin": req[0], "phase_margin_deg": req[1],
+                "gain_scale": params.pressure.gain_scale}
     lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}
-    return StabilityMap("theta-inertia", _theta_axis(theta), y, fields, _GAIN_UNITS, lines,
+    return StabilityMap("theta-inertia", _theta_axis(theta), y, fields,
+                        with_gain_unit(_GAIN_UNITS, settings["gain_scale"]), lines,
                         settings)
 
 
@@ -281,7 +284,8 @@ def theta_payload_map(model, params, theta, payload_mass, *, gain_margin=2.0,
     y = MapAxis("payload_mass", payload_mass, "kg", "tip payload m [kg]")
     settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "payload_distance": params.payload.distance, "gain_margin": req[0],
-                "phase_margin_deg": req[1]}
+                "phase_margin_deg": req[1], "gain_scale": params.pressure.gain_scale}
     lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}
-    return StabilityMap("theta-payload", _theta_axis(theta), y, fields, _GAIN_UNITS, lines,
+    return StabilityMap("theta-payload", _theta_axis(theta), y, fields,
+                        with_gain_unit(_GAIN_UNITS, settings["gain_scale"]), lines,
                         settings)

@@ -98,10 +98,11 @@ def _theta_k(args, params, theta, n_y):
         if mark is not None:  # keep the gain's line in view
             k_lo = min(k_lo, mark / 10)
     else:
-        k_lo, k_hi = check_interval("--k-range", *args.k_range, "1/(rad s)")
+        unit = params.pressure.gain_scale.unit
+        k_lo, k_hi = check_interval("--k-range", *args.k_range, unit)
         if k_lo <= 0:
             raise OptionError(f"--k-range {format_value(k_lo)} {format_value(k_hi)}: the gains "
-                              f"must be positive, 0 < LO < HI in 1/(rad s)")
+                              f"must be positive, 0 < LO < HI in {unit}")
     return theta_k_map(model, params, theta, np.geomspace(k_lo, k_hi, n_y), k_mark=mark,
                        inertia=load_columns(args)["inertia"])
 

@@ -49,7 +49,7 @@ def run(args, params):
              "no k_I > 0" if p["unstable_for_all"] else ("yes" if p["stable"] else "unstable")]
             + ([p["disk_margin"]] if sweep.disk_margin is not None else [])
             for p in sweep.rows()]
-    text = (f"{params.name}: loop margins at {format_gain(k_i, sweep.p_max_bar, 6)} "
+    text = (f"{params.name}: loop margins at {format_gain(k_i, sweep.gain_scale, 6)} "
             f"({sweep.method})\n"
             + format_table(["theta [deg]", "GM [-]", "GM [dB]", "PM [deg]", "delay margin [s]",
                             "crossover [rad/s]", "damping min [-]", "decay [1/s]", "stable"]
@@ -69,9 +69,9 @@ def _write(out, sweep, data):
         write_json(out, data)
     else:
         keys = _CSV + (("disk_margin",) if sweep.disk_margin is not None else ())
-        units = {**sweep.UNITS, "stable": "-", "unstable_for_all": "-"}
+        units = {**data["units"], "stable": "-", "unstable_for_all": "-"}
         write_table(out, [f"{k} [{units[k]}]" for k in keys],
                     [[float(p[k]) for k in keys] for p in sweep.rows()],
                     meta={"kitune": "margins", "actuator": data["actuator"]["name"],
-                          "digest": data["actuator"]["digest"], "k_i [1/(rad s)]": data["k_i"],
+                          "digest": data["actuator"]["digest"], f"k_i [{data['k_i_unit']}]": data["k_i"],
                           "method": data["method"]})

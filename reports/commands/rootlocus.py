@@ -34,8 +34,9 @@ def run(args, params):
         data["file"] = str(out)
     rows = [[i["theta_deg"], i["k_lim"], i["k_cross"] if i["k_cross"] is not None else "-",
              "no k_I > 0 is stable" if i["unstable_for_all"] else ""] for i in data["angles"]]
+    unit = data["k_i_unit"]
     text = (f"{params.name}: root loci in k_I; the loci cross the imaginary axis at k_cross\n"
-            + format_table(["theta [deg]", "k_lim [1/(rad s)]", "k_cross [1/(rad s)]", "note"],
+            + format_table(["theta [deg]", f"k_lim [{unit}]", f"k_cross [{unit}]", "note"],
                            rows, align=[">", ">", ">", "<"]))
     if out is not None:
         text += f"\nwrote {out}"
@@ -50,8 +51,9 @@ def _write(out, sweep):
     elif suffix == ".json":
         write_json(out, sweep.to_dict(loci=True))
     else:
-        write_table(out, ["theta_deg [deg]", "k_i [1/(rad s)]", "branch [-]", "re [1/s]",
+        unit = sweep.to_dict()["k_i_unit"]
+        write_table(out, ["theta_deg [deg]", f"k_i [{unit}]", "branch [-]", "re [1/s]",
                           "im [rad/s]"], sweep.locus_rows(),
                     meta={"kitune": "rootlocus", "actuator": sweep.actuator["name"],
                           "digest": sweep.actuator["digest"],
-                          "k_i marked [1/(rad s)]": sweep.k_i, "method": "python-control"})
+                          f"k_i marked [{unit}]": sweep.k_i, "method": "python-control"})

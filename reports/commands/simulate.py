@@ -79,7 +79,7 @@ def run(args, params):
     metrics = [r.metrics.to_dict() for r in result.runs]
     keys = [k for k in metrics[0] if any(m[k] is not None for m in metrics)]
     rows = [[r.label] + [m[k] for k in keys] for r, m in zip(result.runs, metrics)]
-    text = (f"{params.name}: {result.scenario} at {format_gain(k_i, result.p_max_bar, 6)}\n"
+    text = (f"{params.name}: {result.scenario} at {format_gain(k_i, result.gain_scale, 6)}\n"
             + format_table(["run"] + [_metric_header(k) for k in keys], rows,
                            align=["<"] + [">"] * len(keys))
             + "".join(f"\nwarning: {w}" for w in result.warnings)
@@ -101,7 +101,7 @@ def _gain(args, model, params):
     except InfeasibleError as err:
         raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
                               f"give --k-i to simulate anyway") from err
-    return res.k_i, [f"{format_gain(res.k_i, params.pressure.p_max_bar, 6)} from kitune tune "
+    return res.k_i, [f"{format_gain(res.k_i, params.pressure.gain_scale, 6)} from kitune tune "
                      f"(max-gain, defaults of [tuning]); give --k-i to choose another"]
 
 
@@ -157,10 +157,12 @@ def _write(out, result):
         rows = np.vstack([np.column_stack([np.full(r.t.size, j), r.t, r.theta_deg,
                                            r.theta_ref_deg, r.u])
                           for j, r in enumerate(result.runs)])
-        write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]", "u [-]"],
+        units = result.to_dict(series=False)["units"]
+        write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]",
+                          f"u [{units['u']}]"],
                     rows, meta={"kitune": f"simulate --scenario {result.scenario}",
                                 "actuator": result.actuator["name"],
                                 "digest": result.actuator["digest"],
-                                "k_i [1/(rad s)]": result.k_i, "method": "cvodes" if
+                                f"k_i [{units['k_i']}]": result.k_i, "method": "cvodes" if
                                 result.runs[0].settings.sample_time == 0 else "sampled, RK4",
                                 "runs": [r.label for r in result.runs]})

@@ -1,6 +1,7 @@
 """``kitune tune``: the k_I safe over the joint range and the load range, with margins."""
 
 from ...symbolic.model import build_actuator_model
+from ...symbolic.results import GainScale, format_gain
 from ..options import add_requirements, requirements_from
 from ..tables import format_table
 
@@ -49,9 +50,8 @@ def tune_text(res, name):
     -------
     str
     """
-    lines = [f"k_I = {res.k_i:.6g} 1/(rad s)"
-             + (f" = {res.k_i_bar:.6g} bar/(rad s)" if res.k_i_bar is not None else "")
-             + f"   ({res.objective}, {name})"]
+    unit = (res.gain_scale or GainScale()).unit
+    lines = [f"{format_gain(res.k_i, res.gain_scale, 6)}   ({res.objective}, {name})"]
     req, dom = res.requirements, res.domain
     load = (f"I in [{dom.y_lo:.4g}, {dom.y_hi:.4g}] kg m^2" if dom.kind == "inertia" else
             f"tip payload in [0, {dom.y_hi:.4g}] kg")
@@ -61,7 +61,7 @@ def tune_text(res, name):
                  f"({req.to_dict()['gain_margin_db']:.3g} dB), PM >= {req.phase_margin_deg:g} "
                  f"deg, damping >= {req.damping_min:g}, decay >= {req.decay_rate_min:g} 1/s")
     lines.append(f"admissible gains everywhere: [{res.k_range[0]:.4g}, {res.k_range[1]:.4g}] "
-                 f"1/(rad s); binding: {res.binding}")
+                 f"{unit}; binding: {res.binding}")
     m = res.margins_at_worst
     where = "worst case" if res.binding != "none" else "slowest decay"
     rows = [[where, "theta", f"{res.worst_theta_deg:.4g}", "deg"],

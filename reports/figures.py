@@ -287,7 +287,8 @@ def plot_simulation(result, *, axes=None):
     top.set_title(f"{result.scenario}: {format_gain(result.k_i, result.gain_scale)}; dashed: "
                   f"reference",
                   fontsize=10)
-    bottom.set_ylabel("activation u [-]")
+    bottom.set_ylabel("ΔP [bar]" if (result.gain_scale or GainScale()).unit == "bar/(rad s)"
+                      else "activation u [-]")
     bottom.set_xlabel(f"time [{unit}]")
     for ax in axes:
         ax.grid(alpha=0.3)
@@ -310,15 +311,18 @@ def plot_torque_family(family, *, ax=None):
     """
     ax = _axes(ax)
     deg = np.rad2deg(family.theta)
+    in_bar = (family.gain_scale or GainScale()).unit == "bar/(rad s)"
     for j, u in enumerate(family.u):
-        ax.plot(deg, family.torque[j], color=f"C{j}", lw=1.4, label=f"u = {u:g}")
+        ax.plot(deg, family.torque[j], color=f"C{j}", lw=1.4,
+                label=f"ΔP = {u:g} bar" if in_bar else f"u = {u:g}")
         th_eq = family.equilibria.theta_eq_deg[j]
         if family.equilibria.where[j] != "full-extension":
             ax.plot(th_eq, 0.0, "o", color=f"C{j}", ms=5)
     ax.axhline(0, color="0.4", lw=0.8)
     ax.set_xlabel("joint angle θ [deg]")
     ax.set_ylabel("muscle torque T [N m]")
-    ax.set_title("Static torque for constant activations; dots: open-loop equilibria",
+    ax.set_title(f"Static torque for constant {'ΔP' if in_bar else 'activations'}; dots: "
+                 f"open-loop equilibria",
                  fontsize=10)
     ax.legend(fontsize=8)
     ax.grid(alpha=0.3)

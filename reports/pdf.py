@@ -108,7 +108,7 @@ def _sections(study):
             (SECTIONS[8], study.margins, lambda part: _margins_page(study, part)),
             (SECTIONS[9], study.steps, lambda part: _simulation_page(SECTIONS[9], part, (
                 "Nonlinear step responses from rest to the paper's targets, with u "
-                "clamped to [0, 1] and anti-windup, at the safe k_I (dashed: reference)."))),
+                "clamped to its range and anti-windup, at the safe k_I (dashed: reference)."))),
             (SECTIONS[10], study.payloads, lambda part: _simulation_page(SECTIONS[10], part, (
                 f"Steps with tip loads of 0 to {study.params.payload.mass_max:g} kg at the "
                 "same k_I: heavier loads slow the response and lower its damping."))),

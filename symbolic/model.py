@@ -30,7 +30,7 @@ POINT_QUANTITIES = {
     "torque": "N m", "torque_slope": "N m/rad", "stiffness": "N m/rad", "u_eq": "-",
     "tau_gravity": "N m", "dtau_gravity": "N m/rad", "stiffness_eff": "N m/rad",
     "u_eq_gravity": "-", "inertia_total": "kg m^2", "viscous_total": "N m s/rad",
-    "u_min": "-", "u_max": "-",
+    "u_min": "-", "u_max": "-", "held": "-",
     "a2": "1/s", "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
     "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
@@ -44,7 +44,7 @@ POINT_QUANTITIES = {
 MATRIX_QUANTITIES = {"jacobian": (3, 3), "coeffs": (3, 1), "poles_re": (3, 1), "poles_im": (3, 1)}
 #: Yes/no quantities: ``evaluate`` returns them as bool arrays.
 FLAG_QUANTITIES = ("stable", "unstable_for_all", "damping_possible", "decay_possible",
-                   "phase_binds")
+                   "phase_binds", "held")
 #: Quantities that name a requirement: the graph's code -> the name ``evaluate`` returns.
 CODED_QUANTITIES = {
     "binding": {0: "gain_margin", 1: "phase_margin", 2: "damping", 3: "decay_rate"},
@@ -458,6 +458,7 @@ def _static_expressions(theta, u, named):
     e["inertia_total"] = total_inertia(named)
     e["viscous_total"] = viscous_total(theta, named)
     e["u_min"], e["u_max"] = control_bounds(named)
+    e["held"] = ca.logic_and(e["u_eq_gravity"] >= e["u_min"], e["u_eq_gravity"] <= e["u_max"])
     return e
 
 

@@ -449,7 +449,7 @@ class Pressure:
             raise ConfigError(f"key {section}.p0_bar is missing (mode = \"co-contraction\" "
                               f"needs the pressure P0 of both muscles at ΔP = 0, bar)")
         check_range(f"{section}.p0_bar", self.p0_bar, 0.0, self.p_max_bar, "bar", lo_open=True,
-                    hi_open=True, what=f"(0, {section}.p_max_bar)",
+                    hi_open=True, what=f"the range between 0 and {section}.p_max_bar",
                     hint="at P0 = 0 or P0 = P_max the control has no room: |ΔP| <= "
                          "min(P0, P_max - P0)")
 

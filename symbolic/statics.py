@@ -149,7 +149,7 @@ class TunableRange(Result):
     theta_lo, theta_hi : float
         The largest such interval of the reachable range, to 1e-6 rad [rad].
     below, above : str
-        What fails just outside it: ``"cannot be held"`` (u_eq outside [0, 1]), ``"no gain
+        What fails just outside it: ``"cannot be held"`` (u_eq outside the control range), ``"no gain
         is stable"`` (f <= 0 or S_eff <= 0: gravity beats the muscles' stiffness), or
         ``"reachable limit"``.
     payload_mass : float
@@ -184,10 +184,11 @@ class TunableRange(Result):
 
 
 def _tunable(model, params, theta, payload_mass):
-    """(ok, reason) at each angle: held with u_eq in [0, 1] and some k_I > 0 stable."""
-    v = model.evaluate(["u_eq_gravity", "unstable_for_all"], theta, params,
+    """(ok, reason) at each angle: held with u_eq in the control range and some k_I > 0
+    stable."""
+    v = model.evaluate(["held", "unstable_for_all"], theta, params,
                        vary={"payload_mass": np.full(np.size(theta), payload_mass)})
-    held = (v["u_eq_gravity"] >= 0) & (v["u_eq_gravity"] <= 1)
+    held = v["held"]
     ok = held & ~v["unstable_for_all"]
     reason = np.where(~held, "cannot be held", "no gain is stable")
     return ok, reason
@@ -372,7 +373,8 @@ def open_loop_equilibria(params, u, *, n_grid=512, gravity=False):
     params : ActuatorParams
         The actuator.
     u : float or array_like
-        Activations, each in [0, 1] [-].
+        Controls, each in the control range: activations in [0, 1], or ΔP in bar in
+        co-contraction [-, or bar].
     n_grid : int
         Grid points used to bracket the root.
     gravity : bool
@@ -382,7 +384,7 @@ def open_loop_equilibria(params, u, *, n_grid=512, gravity=False):
     -------
     Equilibria
     """
-    u = np.atleast_1d(check_range("u", u, 0.0, 1.0, "", what="the activation range"))
+    u = np.atleast_1d(params.pressure.check_control("u", u))
     model = build_actuator_model()
     theta_max = reachable_range(params).theta_max
     grid = np.linspace(theta_max / n_grid, theta_max, n_grid)
@@ -423,30 +425,35 @@ class TorqueFamily(Result):
     theta : ndarray, shape (n,)
         Joint angles over the reachable range [rad].
     u : ndarray, shape (m,)
-        Activations [-].
+        Controls [-, or bar in co-contraction].
     torque : ndarray, shape (m, n)
         Muscle torque, no gravity [N m].
     equilibria : Equilibria
         Where each curve crosses zero.
+    gain_scale : GainScale or None
+        The control's unit (``params.pressure.gain_scale``).
     """
 
     theta: np.ndarray
     u: np.ndarray
     torque: np.ndarray
     equilibria: Equilibria
+    gain_scale: GainScale | None = None
 
     UNITS = {"theta": "rad", "u": "-", "torque": "N m"}
 
 
-def torque_family(params, u=(1.0, 0.8, 0.6, 0.4, 0.2), *, n=361):
+def torque_family(params, u=None, *, n=361):
     """Torque curves over the reachable range and their open-loop equilibria.
 
     Parameters
     ----------
     params : ActuatorParams
         The actuator.
-    u : sequence of float
-        Activations, each in [0, 1] [-].
+    u : sequence of float, optional
+        Controls, each in the control range; default five from the top of the range down:
+        (1, 0.8, 0.6, 0.4, 0.2) antagonistic (the paper's Fig. 4), ±ΔP_max, ±ΔP_max/2 and 0
+        in co-contraction [-, or bar].
     n : int
         Angles per curve.
 
@@ -454,12 +461,16 @@ def torque_family(params, u=(1.0, 0.8, 0.6, 0.4, 0.2), *, n=361):
     -------
     TorqueFamily
     """
-    u = np.atleast_1d(np.asarray(u, dtype=float))
+    if u is None:
+        lo, hi = params.pressure.control_range
+        u = (1.0, 0.8, 0.6, 0.4, 0.2) if lo == 0 else np.linspace(hi, lo, 5)
+    u = np.atleast_1d(params.pressure.check_control("u", u))
     theta = np.linspace(0.0, reachable_range(params).theta_max, n)
     model = build_actuator_model()
     torque = model.evaluate("torque", np.tile(theta, u.size), params,
                             u=np.repeat(u, n)).reshape(u.size, n)
-    return TorqueFamily(theta, u, torque, open_loop_equilibria(params, u))
+    return TorqueFamily(theta, u, torque, open_loop_equilibria(params, u),
+                        params.pressure.gain_scale)
 
 
 @dataclass(frozen=True)
@@ -559,7 +570,7 @@ MODEL_TABLE = ("length_ab", "shortening", "moment_arm", "eps_biceps", "eps_trice
                "k_lim_gravity")
 
 
-def point_values(params, theta, *, u=1.0, names=MODEL_TABLE):
+def point_values(params, theta, *, u=None, names=MODEL_TABLE):
     """Model quantities at some angles, for one activation.
 
     Parameters
@@ -568,8 +579,9 @@ def point_values(params, theta, *, u=1.0, names=MODEL_TABLE):
         The actuator.
     theta : array_like, shape (n,)
         Joint angles, inside the reachable range [rad].
-    u : float
-        Biceps activation in [0, 1], for the torque and the muscle forces [-].
+    u : float, optional
+        The control, for the torque and the muscle forces: biceps activation in [0, 1], or
+        ΔP in co-contraction; default the top of its range [-, or bar].
     names : sequence of str
         Keys of ``POINT_QUANTITIES``.
 
@@ -577,7 +589,7 @@ def point_values(params, theta, *, u=1.0, names=MODEL_TABLE):
     -------
     PointValues
     """
-    u = check_range("u", u, 0.0, 1.0, "", what="the activation range")
+    u = params.pressure.check_control("u", params.pressure.control_range[1] if u is None else u)
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     values = build_actuator_model().evaluate(tuple(names), theta, params, u=u)
     return PointValues(theta, u, values, params.identity(), params.pressure.gain_scale)

@@ -28,7 +28,7 @@ _UPPER = {"k_gain": "gain_margin", "k_phase": "phase_margin", "k_damping": "damp
 _LOWER = {"k_damping_lo": "damping", "k_decay_lo": "decay_rate"}
 _GRID_NAMES = tuple(_UPPER) + tuple(_LOWER) + (
     "k_max", "k_min", "unstable_for_all", "damping_possible", "decay_possible", "u_eq_gravity",
-    "stiffness_eff", "inertia_total")
+    "held", "stiffness_eff", "inertia_total")
 
 
 @dataclass(frozen=True)
@@ -538,7 +538,7 @@ def _max_decay(prob, T, Y, shape, k_lo, k_hi, settings):
 
 #: What each feasibility check needs of the model, and when a point passes it.
 _CONDITIONS = {
-    "held": (("u_eq_gravity",), lambda v: (v["u_eq_gravity"] >= 0) & (v["u_eq_gravity"] <= 1)),
+    "held": (("held",), lambda v: v["held"]),
     "stable": (("unstable_for_all",), lambda v: ~v["unstable_for_all"]),
     "damping": (("damping_possible",), lambda v: v["damping_possible"]),
     "decay": (("decay_possible",), lambda v: v["decay_possible"]),
@@ -556,11 +556,15 @@ def _check_feasible(prob, g, T, Y, shape):
     u = g["u_eq_gravity"]
     bad = ~_CONDITIONS["held"][1](g)
     if bad.any():
-        i = int(np.argmax(np.abs(u - 0.5)))
-        side = ("> 1: the biceps at full activation cannot hold the load there" if u[i] > 1
-                else "< 0: the triceps alone cannot hold the link there")
+        pressure = prob.params.pressure
+        lo, hi = pressure.control_range
+        i = int(np.argmax(np.abs(u - (lo + hi) / 2)))
+        side = (f"> {hi:g}: the biceps at its highest pressure cannot hold the load there"
+                if u[i] > hi else
+                f"< {lo:g}: the triceps at its highest pressure cannot hold the link there")
+        unit = " bar" if pressure.cocontraction else ""
         raise InfeasibleError(f"the joint cannot be held at {_where(prob, T[i], Y[i])}: it "
-                              f"needs u = {u[i]:.3g} {side}"
+                              f"needs {pressure.control_name} = {u[i]:.3g}{unit} {side}"
                               f"{_tunable(prob, 'held', T, Y, ~bad, shape)}")
     bad = g["unstable_for_all"]
     if bad.any():

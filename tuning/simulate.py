@@ -38,7 +38,8 @@ class SimulationSettings(Result):
     Attributes
     ----------
     saturation : bool
-        Clamp the activation u to [0, 1] (the pressure limits).
+        Clamp the control to its range ([0, 1] for the activation u, ±min(P0, P_max - P0)
+        in co-contraction): the pressure limits.
     antiwindup : bool
         Stop integrating while u is saturated and the error pushes further.
     dry_friction : float
@@ -275,16 +276,16 @@ def _build_dynamics(model):
     q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
     theta, omega, z = ca.vertsplit(x)
     pieces = [model.expressions[n] for n in ("f", "g", "tau_gravity", "inertia_total",
-                                             "viscous_total")]
-    f, g, tau_g, inertia, viscous = ca.substitute(pieces, [s["theta"], s["p"]],
-                                                  [theta, P[:_N_P]])
+                                             "viscous_total", "u_min", "u_max")]
+    f, g, tau_g, inertia, viscous, u_lo, u_hi = ca.substitute(pieces, [s["theta"], s["p"]],
+                                                              [theta, P[:_N_P]])
     mid, amp = (q["ref_a"] + q["ref_b"]) / 2, (q["ref_b"] - q["ref_a"]) / 2
     ref = ca.if_else(q["ref_kind"] > 0.5, mid - amp * ca.cos(2 * math.pi * t / q["ref_period"]),
                      q["ref_a"])
     sat = q["saturation"] > 0.5
-    u = ca.if_else(sat, ca.fmin(ca.fmax(z, 0), 1), z)
+    u = ca.if_else(sat, ca.fmin(ca.fmax(z, u_lo), u_hi), z)
     err = ref - theta
-    pushing = ca.logic_or(ca.logic_and(z >= 1, err > 0), ca.logic_and(z <= 0, err < 0))
+    pushing = ca.logic_or(ca.logic_and(z >= u_hi, err > 0), ca.logic_and(z <= u_lo, err < 0))
     windup = ca.logic_and(ca.logic_and(sat, q["antiwindup"] > 0.5), pushing)
     friction = -q["friction"] * ca.tanh(omega / q["friction_speed"])
     accel = (f * u + g - viscous * omega + tau_g + friction) / inertia
@@ -401,15 +402,22 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
 
 
 def _warnings(model, params, run, metrics, payload_mass):
-    """What makes a run's metrics untrustworthy: a loop unstable at the target, a run that
-    left the model's range, a run much longer than the loop's slowest time constant."""
+    """What makes a run's metrics untrustworthy: a target the control cannot hold, a loop
+    unstable at the target, a run that left the model's range, a run much longer than the
+    loop's slowest time constant."""
     out = []
     target = run.reference.target if run.reference.kind == "step" else run.reference.high
-    v = model.evaluate(["k_lim_gravity", "decay_rate"], target, params, k_i=run.k_i,
-                       vary={"payload_mass": payload_mass})
+    v = model.evaluate(["k_lim_gravity", "decay_rate", "held", "u_eq_gravity"], target, params,
+                       k_i=run.k_i, vary={"payload_mass": payload_mass})
     k_lim, decay = float(v["k_lim_gravity"]), float(v["decay_rate"])
+    pressure, unit = params.pressure, params.pressure.gain_scale.unit
+    if run.settings.saturation and not v["held"]:
+        lo, hi = pressure.control_range
+        out.append(f"{math.degrees(target):g} deg cannot be held: it needs "
+                   f"{pressure.control_name} = {float(v['u_eq_gravity']):.4g}, outside "
+                   f"[{lo:g}, {hi:g}]; the control saturates and the joint stops short")
     if not run.k_i < k_lim:
-        out.append(f"k_I = {run.k_i:.4g} 1/(rad s) is above the Routh bound k_lim = "
+        out.append(f"k_I = {run.k_i:.4g} {unit} is above the Routh bound k_lim = "
                    f"{k_lim:.4g} at {math.degrees(target):g} deg: the loop is unstable there, "
                    f"and the metrics describe a diverging run")
     if metrics.left_range_at_s is not None:
@@ -448,9 +456,12 @@ def _check_run(model, params, k_i, reference, duration, output_rate, theta0, pay
     payload_mass = check_range("payload_mass", payload_mass, 0.0, None, "kg")
     u0 = float(model.evaluate("u_eq_gravity", theta0, params,
                               vary={"payload_mass": payload_mass}))
-    if settings.saturation and not 0.0 <= u0 <= 1.0:
+    lo, hi = params.pressure.control_range
+    if settings.saturation and not lo <= u0 <= hi:
         raise PhysicalRangeError(f"theta0_deg={format_value(math.degrees(theta0))} deg cannot be "
-                                 f"held at rest: it needs u = {format_value(u0)}, outside [0, 1]")
+                                 f"held at rest: it needs {params.pressure.control_name} = "
+                                 f"{format_value(u0)}, outside [{format_value(lo)}, "
+                                 f"{format_value(hi)}]")
     return k_i, duration, output_rate, payload_mass, u0
 
 
@@ -863,7 +874,7 @@ def _fitted_target(params, notes):
 
 def default_start(model, params, k_i, *, payloads=(0.0,)):
     """The lowest angle from 5 deg up (in 0.5 deg steps) where the joint can be held at rest
-    (u_eq in [0, 1]) and the loop is stable at ``k_i`` (k_i < k_lim) for every payload [rad].
+    (u_eq in the control range) and the loop is stable at ``k_i`` (k_i < k_lim) for every payload [rad].
 
     Parameters
     ----------
@@ -884,9 +895,9 @@ def default_start(model, params, k_i, *, payloads=(0.0,)):
     grid = np.deg2rad(np.arange(5.0, reachable_range(params).theta_max_deg, 0.5))
     ok = np.ones(grid.size, dtype=bool)
     for mass in payloads:
-        v = model.evaluate(["u_eq_gravity", "k_lim_gravity"], grid, params,
+        v = model.evaluate(["held", "k_lim_gravity"], grid, params,
                            vary={"payload_mass": np.full(grid.size, float(mass))})
-        ok &= (v["u_eq_gravity"] >= 0) & (v["u_eq_gravity"] <= 1) & (v["k_lim_gravity"] > k_i)
+        ok &= v["held"] & (v["k_lim_gravity"] > k_i)
     if not ok.any():
         raise PhysicalRangeError(f"no angle from 5 deg up can be held at rest with the loop "
                                  f"stable at k_i={format_value(k_i)} 1/(rad s); give "

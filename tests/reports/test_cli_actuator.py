@@ -299,3 +299,42 @@ def test_gains_in_bar_per_radian_second(capsys, tmp_path):
     assert code == 2 and "--k-i-bar needs a pressure scale" in err
     code, out, err = run(capsys, "margins", "--k-i", "1", "--k-i-bar", "2", *bar)
     assert code == 2 and "not allowed with argument" in err
+
+
+def test_a_cocontraction_drive_from_the_command_line(capsys, tmp_path):
+    """A config in co-contraction: the control is ΔP in bar, so the gain is in bar/(rad s)
+    (k_i_bar = k_i), the simulation keeps ΔP inside ±min(P0, P_max - P0), and the tuned gain
+    equals the antagonistic rig's in bar/(rad s) at P0 = P_max/2 (the same pressures)."""
+    cfg = tmp_path / "co.toml"
+    cfg.write_text('preset = "bonnaud2015-rig"\n[pressure]\nmode = "co-contraction"\n'
+                   'p0_bar = 2.0\n')
+    code, out, err = run(capsys, "tune", "--config", str(cfg), "--json")
+    assert code == 0, err
+    co = json.loads(out)
+    assert co["k_i_unit"] == "bar/(rad s)" and co["k_i_bar"] == co["k_i"]
+    code, out, err = run(capsys, "tune", "--preset", "bonnaud2015-rig", "--json")
+    assert json.loads(out)["k_i_bar"] == pytest.approx(co["k_i"], rel=1e-6)
+    code, out, err = run(capsys, "margins", "--config", str(cfg), "--k-i-bar", "0.3",
+                         "--theta-deg", "40", "--json")
+    assert code == 0 and json.loads(out)["k_i"] == pytest.approx(0.3)
+    assert json.loads(out)["units"]["k_i"] == "bar/(rad s)"
+    # at P0 = 0.5 bar, 110 deg needs more than ΔP = +0.5 bar: the control saturates there
+    code, out, err = run(capsys, "simulate", "--config", str(cfg), "--set",
+                         "pressure.p0_bar=0.5", "--k-i", "0.5", "--scenario", "step",
+                         "--target-deg", "110", "--theta0-deg", "5", "--duration", "30",
+                         "--output-rate", "50", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    u = np.array(data["runs"][0]["u"])
+    assert u.max() == pytest.approx(0.5, abs=1e-12) and u.min() >= -0.5 - 1e-12
+    assert data["units"]["u"] == "bar"
+    assert any("110 deg cannot be held: it needs ΔP = " in w for w in data["warnings"])
+    co_rig = apply_overrides(preset("bonnaud2015-rig"), {"pressure.mode": "co-contraction",
+                                                         "pressure.p0_bar": 0.5})
+    u_eq = build_actuator_model().evaluate("u_eq_gravity", math.radians(110), co_rig)
+    assert u_eq > 0.5 and data["runs"][0]["theta_deg"][-1] < 110 - 1
+    cfg.write_text('preset = "bonnaud2015-rig"\n[pressure]\nmode = "co-contraction"\n'
+                   'p0_bar = 5.0\n')
+    code, out, err = run(capsys, "tune", "--config", str(cfg))
+    assert code == 2 and out == ""
+    assert "pressure.p0_bar=5 bar is outside the range between 0 and pressure.p_max_bar" in err

@@ -79,6 +79,8 @@ _PHYSICAL = apply_overrides(preset(), {"pressure.p_max_bar": 4.0, "biceps.law": 
                                        "biceps.r0": 0.008, "biceps.alpha0_deg": 23.0,
                                        "geometry.h_a": 0.02, "geometry.h_b": 0.015,
                                        "triceps.count": 2, "biceps.viscous": 100.0})
+_COCONTRACTION = apply_overrides(_PHYSICAL, {"pressure.mode": "co-contraction",
+                                             "pressure.p0_bar": 1.5})
 
 
 @settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 40)), deadline=None,
@@ -92,6 +94,11 @@ _PHYSICAL = apply_overrides(preset(), {"pressure.p_max_bar": 4.0, "biceps.law": 
 @example(["margins", "--k-i", "1e-3"], _PHYSICAL)
 @example(["simulate", "--duration", "2", "--output-rate", "20"], _PHYSICAL)
 @example(["rootlocus"], _MOUNT_90)
+@example(["tune"], _COCONTRACTION)
+@example(["range"], _COCONTRACTION)
+@example(["model"], _COCONTRACTION)
+@example(["simulate", "--scenario", "steps", "--duration", "2", "--output-rate", "20"],
+         _COCONTRACTION)
 @example(["simulate", "--duration", "2", "--output-rate", "20"], _MOUNT_90)
 @example(["simulate", "--scenario", "sine", "--duration", "2", "--output-rate", "20"], _MOUNT_90)
 def test_every_command_runs_with_its_defaults_on_random_actuators(command, params):

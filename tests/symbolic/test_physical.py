@@ -174,3 +174,95 @@ def test_a_mckibben_config_reads_back(tmp_path):
     path.write_text(to_toml(params))
     assert load_config(path) == params
     assert "# eps_max = 0.298" in to_toml(params) and "(derived" in to_toml(params)
+
+
+CO = {"pressure.mode": "co-contraction", "pressure.p0_bar": 2.0}
+
+
+@pytest.mark.parametrize("name, overrides", [
+    ("bonnaud2015-fig6", {}),
+    ("bonnaud2015-rig", {}),
+    ("bonnaud2015-fig6", {"pressure.p_max_bar": 4.0, **CO}),
+    ("bonnaud2015-rig", {**CO, "pressure.p0_bar": 1.3}),
+])
+def test_f_and_g_are_the_torques_slope_and_bias_in_the_control(model, name, overrides):
+    """f = ∂T/∂u and g = T(u = 0) for both drives, by central differences in the control
+    (the torque is affine in it, so the difference is exact up to rounding)."""
+    params = apply_overrides(preset(name), overrides)
+    lo, hi = params.pressure.control_range
+    theta = np.deg2rad([10.0, 45.0, 80.0, 110.0])
+    v = model.evaluate(["f", "g"], theta, params)
+    h = (hi - lo) / 4
+    mid = (lo + hi) / 2
+    t_plus = model.evaluate("torque", theta, params, u=mid + h)
+    t_minus = model.evaluate("torque", theta, params, u=mid - h)
+    assert v["f"] == pytest.approx((t_plus - t_minus) / (2 * h), rel=1e-10)
+    at_zero = 2 * model.evaluate("torque", theta, params, u=mid) - mid / h * (t_plus - t_minus)
+    assert v["g"] == pytest.approx(at_zero / 2, rel=1e-9, abs=1e-9)
+
+
+def test_cocontraction_at_half_pressure_is_the_antagonistic_drive(model):
+    """With P0 = P_max/2, P_b = P0 + ΔP is u P_max for u = 1/2 + ΔP/P_max: the torques agree,
+    f in N m/bar is f in N m over P_max, and the gain in bar/(rad s) is the same."""
+    rig = preset("bonnaud2015-rig")
+    co = apply_overrides(rig, CO)
+    theta = np.deg2rad(np.linspace(5.0, 115.0, 23))
+    dp = np.linspace(-2.0, 2.0, 23)
+    t_co = model.evaluate("torque", theta, co, u=dp)
+    t_an = model.evaluate("torque", theta, rig, u=0.5 + dp / 4.0)
+    np.testing.assert_allclose(t_co, t_an, rtol=1e-12, atol=1e-12)
+    v_co = model.evaluate(["f", "stiffness", "k_lim"], theta, co)
+    v_an = model.evaluate(["f", "stiffness", "k_lim"], theta, rig)
+    np.testing.assert_allclose(v_co["f"] * 4.0, v_an["f"], rtol=1e-12)
+    np.testing.assert_allclose(v_co["stiffness"], v_an["stiffness"], rtol=1e-10)
+    np.testing.assert_allclose(v_co["k_lim"], v_an["k_lim"] * 4.0, rtol=1e-10)
+    assert co.pressure.control_range == (-2.0, 2.0)
+    assert co.pressure.gain_scale == ("bar/(rad s)", 1.0)
+
+
+def test_cocontraction_stiffens_the_joint_as_p0_grows(model):
+    """Forces are linear in the pressure, so with P_b,t = P0 ± ΔP the bias g and the stiffness
+    S = f'g/f - g' grow in proportion to P0 (a closed form for both laws)."""
+    theta = np.deg2rad([20.0, 50.0, 80.0, 110.0])
+    for name, extra in (("bonnaud2015-rig", {}), ("bonnaud2015-fig6", {"pressure.p_max_bar": 4.0})):
+        s = [model.evaluate("stiffness", theta, apply_overrides(
+            preset(name), {**extra, **CO, "pressure.p0_bar": p0})) for p0 in (0.5, 1.0, 2.0, 3.5)]
+        for p0, values in zip((0.5, 1.0, 2.0, 3.5), s):
+            np.testing.assert_allclose(values, s[0] * p0 / 0.5, rtol=1e-10)
+        assert np.all(np.diff(np.array(s), axis=0) > 0)
+
+
+def test_the_control_range_bounds_the_held_angles_and_the_inputs(model):
+    """u_eq outside ±min(P0, P_max - P0) cannot be held; controls outside it are refused."""
+    co = apply_overrides(preset("bonnaud2015-rig"), {**CO, "pressure.p0_bar": 1.0})
+    theta = np.deg2rad(np.linspace(1.0, 119.0, 60))
+    v = model.evaluate(["u_eq_gravity", "held", "u_min", "u_max"], theta, co)
+    assert np.all(v["u_min"] == -1.0) and np.all(v["u_max"] == 1.0)
+    np.testing.assert_array_equal(v["held"], np.abs(v["u_eq_gravity"]) <= 1.0)
+    assert v["held"].any() and not v["held"].all()
+    with pytest.raises(PhysicalRangeError, match=r"u=1\.5 bar is outside the control range"):
+        model.evaluate("torque", 0.5, co, u=1.5)
+
+
+@pytest.mark.parametrize("override, match", [
+    ({"pressure.p0_bar": 4.5}, r"pressure\.p0_bar=4\.5 bar is outside the range between 0 "
+                               r"and pressure\.p_max_bar \(0, 4\) bar"),
+    ({"pressure.p0_bar": 4.0}, r"pressure\.p0_bar=4 bar is outside"),
+    ({"pressure.p0_bar": 0.0}, r"pressure\.p0_bar=0 bar must be positive"),
+    ({"pressure.mode": "cocontraction"}, r"did you mean 'co-contraction'"),
+    ({"pressure.p0_bar": None}, r"key pressure\.p0_bar is missing"),
+    ({"pressure.mode": "antagonistic"}, r"pressure\.p0_bar is used by mode = \"co-contraction\""),
+])
+def test_bad_pressure_parameters(override, match):
+    from kitune.symbolic import ActuatorError
+    overrides = {**CO, **override}
+    if overrides["pressure.p0_bar"] is None:
+        del overrides["pressure.p0_bar"]
+    with pytest.raises(ActuatorError, match=match):
+        apply_overrides(preset("bonnaud2015-rig"), overrides)
+
+
+def test_cocontraction_needs_a_pressure_scale():
+    from kitune.symbolic import ActuatorError
+    with pytest.raises(ActuatorError, match=r"co-contraction\" needs pressure\.p_max_bar"):
+        apply_overrides(preset(), CO)

@@ -5,8 +5,8 @@ import numpy as np
 from ..symbolic.results import GainScale, format_gain
 
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
-           "plot_simulation", "plot_torque_family", "plot_dimensioning", "plot_stiffness_sweep",
-           "map_figure", "new_figure", "A4_WIDTH_IN"]
+           "plot_simulation", "plot_paper_runs", "plot_torque_family", "plot_dimensioning",
+           "plot_stiffness_sweep", "map_figure", "new_figure", "A4_WIDTH_IN"]
 
 A4_WIDTH_IN = 7.5  # printable width of an A4 page with margins [in]
 
@@ -291,6 +291,45 @@ def plot_simulation(result, *, axes=None):
                       else "activation u [-]")
     bottom.set_xlabel(f"time [{unit}]")
     for ax in axes:
+        ax.grid(alpha=0.3)
+    return list(axes)
+
+
+def plot_paper_runs(comparison, *, axes=None):
+    """The paper's experiments replayed at its gains: steps, loads, the lower gain, and the
+    sine with the manual stop; one panel each, the angle against time.
+
+    Parameters
+    ----------
+    comparison : PaperComparison
+        From ``tuning.paper.paper_comparison``.
+    axes : sequence of 4 matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    if axes is None:
+        _, grid = new_figure(6.5, nrows=2, ncols=2)
+        axes = list(np.ravel(grid))
+    panels = (("steps", "Fig. 7: steps"), ("loads", "Fig. 8.b: tip loads"),
+              ("lower", "Fig. 8.c: lower gain"), ("hold", "Fig. 9: sine, manual stop"))
+    for ax, (key, title) in zip(axes, panels):
+        result = comparison.runs[key]
+        t_max = max(r.t[-1] for r in result.runs)
+        scale, unit = (60.0, "min") if t_max > 600 else (1.0, "s")
+        for j, run in enumerate(result.runs):
+            ax.plot(run.t / scale, run.theta_deg, color=f"C{j % 10}", lw=1.1, label=run.label)
+            ax.plot(run.t / scale, run.theta_ref_deg, color=f"C{j % 10}", lw=0.7, ls="--")
+            if run.hold is not None:
+                ax.axvspan(run.hold[0] / scale, (run.hold[0] + run.hold[1]) / scale,
+                           color="0.85", zorder=0)
+        ax.set_title(f"{title}\n{format_gain(result.k_i, result.gain_scale, 3)}", fontsize=8)
+        ax.set_xlabel(f"time [{unit}]", fontsize=8)
+        ax.set_ylabel("θ [deg]", fontsize=8)
+        ax.tick_params(labelsize=7)
+        ax.legend(fontsize=6, loc="best")
         ax.grid(alpha=0.3)
     return list(axes)
 

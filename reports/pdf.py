@@ -18,7 +18,8 @@ A4_IN = (8.27, 11.69)
 SECTIONS = ("Summary", "Static torque", "Dimensioning", "Stiffness and stability bound",
             "Stability map: angle and gain", "Stability map: angle and inertia",
             "Stability map: angle and tip payload", "Root loci", "Loop margins",
-            "Simulated steps", "Simulated payloads", "Simulated tracking with a manual stop")
+            "Simulated steps", "Simulated payloads", "Simulated tracking with a manual stop",
+            "The paper against the model", "The paper's experiments at its gains")
 
 
 @dataclass
@@ -90,7 +91,9 @@ def build_report(study, *, version, progress=None):
             say(f"page '{title}': {part.reason}")
             pages.append(_skipped_page(title, part.reason))
         else:
-            pages.append(ReportPage(title, draw(part)))
+            drawn = draw(part)
+            pages += [ReportPage(title, fig) for fig in
+                      (drawn if isinstance(drawn, list) else [drawn])]
     return pages
 
 
@@ -115,7 +118,9 @@ def _sections(study):
             (SECTIONS[11], study.hold, lambda part: _simulation_page(SECTIONS[11], part, (
                 "Sine tracking between 40° and 80° (period 5 s); the grey band is a manual "
                 "stop of the link for 2 s at its lowest point, after which it is released. "
-                "With a gain this small the joint may not follow a 5 s period at all.")))]
+                "With a gain this small the joint may not follow a 5 s period at all."))),
+            (SECTIONS[12], study.paper, _paper_table_pages),
+            (SECTIONS[13], study.paper, _paper_runs_page)]
 
 
 def _torque_page(study):
@@ -217,6 +222,73 @@ def _simulation_page(title, result, caption):
                                                     for n in result.notes[:3] + result.warnings),
                     nrows=2, height_ratios=[2, 1])
     F.plot_simulation(result, axes=[fig.add_subplot(gs[0]), fig.add_subplot(gs[1])])
+    return fig
+
+
+#: Columns of the paper-against-model table: (heading, left edge, characters per line).
+_PAPER_COLUMNS = (("the paper", 0.06, 44), ("kitune", 0.355, 40), ("agrees", 0.625, 7),
+                  ("to agree, one parameter at a time", 0.685, 43))
+
+
+def _paper_table_pages(comparison):
+    """The claims as a table over as many pages as it needs."""
+    from matplotlib.figure import Figure
+    rows = []
+    for c in comparison.claims:
+        fix = ([f"(solving: {c.proxy})"] + c.to_agree_text()) if not c.agrees else []
+        cells = [c.paper, f"{c.kitune}. Tolerance: {c.tolerance}.", "yes" if c.agrees else "NO",
+                 fix]
+        rows.append([sum((textwrap.wrap(t, width) for t in (cell if isinstance(cell, list)
+                                                           else [cell])), [])
+                     for cell, (_, _, width) in zip(cells, _PAPER_COLUMNS)])
+    step, pages, fig, y = 0.0112, [], None, 0.0
+    intro = ("Each claim of Bonnaud et al. 2015 set against this actuator's model, the "
+             "experiments replayed by the nonlinear simulation at the paper's gains (next page). "
+             "For each disagreement: the factor on one parameter (or group) that makes the "
+             "model meet the claim's linear proxy, or, where none in [0.001, 1000] does, how "
+             "close it gets — a sensitivity, not a fit. " + " ".join(
+                 n[0].upper() + n[1:] + "." for n in comparison.notes))
+    for row in rows:
+        height = step * max(len(cell) for cell in row) + 0.012
+        if fig is None or y - height < 0.05:
+            fig = Figure(figsize=A4_IN)
+            fig.text(0.08, 0.955, SECTIONS[12] + (" (continued)" if pages else ""),
+                     fontsize=14, weight="bold", va="top")
+            y = 0.925
+            if not pages:
+                text = textwrap.fill(intro, 118)
+                fig.text(0.06, y, text, fontsize=7.5, va="top", family="serif")
+                y -= 0.0125 * (text.count("\n") + 1) + 0.01
+            for head, x, _ in _PAPER_COLUMNS:
+                fig.text(x, y, head, fontsize=8, weight="bold", va="top")
+            y -= 0.018
+            pages.append(fig)
+        fig.add_artist(_rule(fig, y + 0.004))
+        for cell, (_, x, _) in zip(row, _PAPER_COLUMNS):
+            bold = cell == ["NO"]
+            fig.text(x, y, "\n".join(cell), fontsize=6.8, va="top", family="serif",
+                     linespacing=1.2, weight="bold" if bold else "normal",
+                     color="#b00000" if bold else "black")
+        y -= height
+    return pages
+
+
+def _rule(fig, y):
+    from matplotlib.lines import Line2D
+    return Line2D([0.06, 0.96], [y, y], transform=fig.transFigure, color="0.6", lw=0.5)
+
+
+def _paper_runs_page(comparison):
+    from . import figures as F
+    fig, gs = _page(SECTIONS[13], (
+        "The paper's experiments on the model at the paper's gains (in bar/(rad s), converted "
+        "with this actuator's pressure scale): steps to 20-100° at 0.005, 90° steps with tip "
+        "loads 0-0.8 kg at 0.005 and at 0.004, and the 40-80° sine of period 5 s at 0.025 "
+        "with a 2 s manual stop (grey). Dashed: the references. What the table calls agreeing "
+        "or not is read off these runs."), nrows=2, height=0.7, hspace=0.35)
+    sub = gs[0].subgridspec(1, 2, wspace=0.3), gs[1].subgridspec(1, 2, wspace=0.3)
+    axes = [fig.add_subplot(sub[i][0, j]) for i in range(2) for j in range(2)]
+    F.plot_paper_runs(comparison, axes=axes)
     return fig
 
 

@@ -71,6 +71,8 @@ TOML_PARAMS = {
     "biceps.count": ("count_b", 1.0), "triceps.count": ("count_t", 1.0),
     "biceps.viscous": ("viscous_b", 1.0), "triceps.viscous": ("viscous_t", 1.0),
     "pressure.p0_bar": ("p0", 1e5),
+    "biceps.r0": ("r0_b", 1.0), "triceps.r0": ("r0_t", 1.0),
+    "biceps.k_end": ("k_end_b", 1.0), "triceps.k_end": ("k_end_t", 1.0),
 }
 
 #: Without ``tuning.inertia_max``, the loop is tuned for inertias up to this multiple of the

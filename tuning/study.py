@@ -11,6 +11,7 @@ from ..symbolic.statics import reachable_range, stiffness_sweep, torque_family
 
 from .margins import margin_sweep
 from .optimise import choose_integral_gain, tuning_domain
+from .paper import paper_comparison
 from .rlocus import root_locus_sweep
 from .settings import Requirements
 from .simulate import run_scenario
@@ -68,6 +69,9 @@ class Study(Result):
         Margins at the safe gain and the largest inertia.
     steps, payloads, hold : ScenarioResult or Skipped
         The paper's experiments, simulated at the safe gain.
+    paper : PaperComparison or Skipped
+        The paper's claims against this actuator, at the paper's gains (with a pressure
+        scale and simulations only).
     """
 
     params: object
@@ -88,6 +92,7 @@ class Study(Result):
     steps: object
     payloads: object
     hold: object
+    paper: object = None
 
     @property
     def k_i(self):
@@ -115,7 +120,7 @@ class Study(Result):
     def _parts(self):
         return {name: getattr(self, name) for name in (
             "tuned", "routh", "theta_k", "theta_inertia", "theta_payload", "margins", "steps",
-            "payloads", "hold")}
+            "payloads", "hold", "paper")}
 
 
 def _attempt(say, what, compute):
@@ -173,9 +178,18 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
         margins = margin_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi, 121),
                                k_i, inertia=domain.y_hi)
     sims = _simulations(say, model, params, rr, k_i, simulate)
+    if not simulate:
+        paper = Skipped("left out (--no-simulation)")
+    elif params.pressure.gain_scale.bar is None:
+        paper = Skipped("left out: no pressure scale (pressure.p_max_bar) for the paper's gains "
+                        "in bar/(rad s)")
+    else:
+        say("the paper's claims against the model, at the paper's gains")
+        paper = _attempt(say, "the paper against the model",
+                         lambda: paper_comparison(model, params))
     return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
                  dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep, *maps, loci,
-                 margins, *sims)
+                 margins, *sims, paper)
 
 
 def _maps(say, model, params, rr, req, sweep, k_i):

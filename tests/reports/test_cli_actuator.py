@@ -338,3 +338,22 @@ def test_a_cocontraction_drive_from_the_command_line(capsys, tmp_path):
     code, out, err = run(capsys, "tune", "--config", str(cfg))
     assert code == 2 and out == ""
     assert "pressure.p0_bar=5 bar is outside the range between 0 and pressure.p_max_bar" in err
+
+
+def test_the_paper_command(capsys, tmp_path):
+    """kitune paper: the table on the rig, its JSON, a figure; refused without a pressure
+    scale and for a data format it does not write."""
+    code, out, err = run(capsys, "paper", "--preset", "bonnaud2015-rig", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    assert data["of"] == 10 and data["agreeing"] == 3
+    reach = next(c for c in data["claims"] if c["key"] == "reach")
+    assert reach["agrees"] and abs(reach["values"]["reach_deg"] - 120.0) < 1e-6
+    code, text, err = run(capsys, "paper", "--preset", "bonnaud2015-rig", "--out",
+                          str(tmp_path / "paper.png"))
+    assert code == 0 and "3 of 10 agree" in text and (tmp_path / "paper.png").stat().st_size
+    code, out, err = run(capsys, "paper")
+    assert code == 2 and out == "" and "needs a pressure scale, pressure.p_max_bar" in err
+    code, out, err = run(capsys, "paper", "--preset", "bonnaud2015-rig", "--out",
+                         str(tmp_path / "paper.csv"))
+    assert code == 2 and not (tmp_path / "paper.csv").exists()

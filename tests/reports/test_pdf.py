@@ -40,7 +40,10 @@ def default_report(epoch_reports):
 
 def test_default_report_pages_and_sections(default_report):
     reader, pages = _text(default_report)
-    assert len(pages) == len(SECTIONS)  # the default preset has a payload range: every page
+    # the default preset has a payload range: every page but the paper's two, which need a
+    # pressure scale
+    assert len(pages) == len(SECTIONS) - 2
+    assert "The paper against the model" not in " ".join(pages)
     for title, text in zip(SECTIONS, pages):
         assert title in text.replace("\n", " ")
     for k, text in enumerate(pages, 1):
@@ -66,6 +69,24 @@ def test_report_for_other_presets(tmp_path, argv):
     assert main(["report", "-o", str(path), "--quiet", *argv]) == 0
     _, pages = _text(path)
     assert len(pages) >= 9 and "Simulated" not in " ".join(pages)
+
+
+def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model):
+    """With a pressure scale the report ends with the claims table (over two pages) and the
+    experiments replayed at the paper's gains; the table says what paper_comparison says."""
+    from kitune.symbolic import preset
+    from kitune.tuning.paper import paper_comparison
+    path = tmp_path / "rig.pdf"
+    assert main(["report", "-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"]) == 0
+    _, pages = _text(path)
+    assert pages[-3].startswith("The paper against the model\n")
+    assert pages[-2].startswith("The paper against the model (continued)\n")
+    assert "The paper's experiments at its gains" in pages[-1]
+    table = " ".join(pages[-3:-1])
+    comparison = paper_comparison(model, preset("bonnaud2015-rig"))
+    disagreeing = sum(not c.agrees for c in comparison.claims)
+    assert table.split().count("NO") == disagreeing == 7
+    assert "k_I ×586" in table and "dynamics.viscous ×938" in table
 
 
 def test_report_mounted_at_90_deg_with_payload(tmp_path):

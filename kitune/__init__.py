@@ -47,6 +47,7 @@ _LAZY = {
     "simulate_closed_loop": "tuning.simulate", "run_scenario": "tuning.simulate",
     "SimulationSettings": "tuning.simulate", "Reference": "tuning.simulate",
     "Study": "tuning.study", "compute_study": "tuning.study",
+    "paper_comparison": "tuning.paper", "PaperComparison": "tuning.paper",
 }
 
 __all__ = [

@@ -12,7 +12,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.optimize import brentq
+from scipy.optimize import brentq, minimize_scalar
 
 from ..symbolic import ActuatorError, apply_overrides, preset
 from ..symbolic.dimensioning import dimension_insertion
@@ -261,7 +261,12 @@ def _sensitivities(ctx, proxy, target, candidates, gain=None):
                 out.append(Sensitivity(name, None))
                 continue
             j = finite[np.argmin(np.abs(g[finite]))]
-            out.append(Sensitivity(name, None, "", float(g[j] + target), float(xs[j])))
+            lo, hi = math.log(xs[max(j - 1, 0)]), math.log(xs[min(j + 1, xs.size - 1)])
+            best = minimize_scalar(lambda lx: abs(float(gap(math.exp(lx))[0])), bounds=(lo, hi),
+                                   method="bounded", options={"xatol": 1e-8})
+            lx = best.x if np.isfinite(best.fun) and best.fun <= abs(g[j]) else math.log(xs[j])
+            x = math.exp(lx)
+            out.append(Sensitivity(name, None, "", float(gap(x)[0] + target), x))
             continue
         j = cross[np.argmin(np.abs(np.log(xs[cross]) + np.log(xs[cross + 1])))]
         x = math.exp(brentq(lambda lx: float(gap(math.exp(lx))[0]), math.log(xs[j]),

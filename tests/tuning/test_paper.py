@@ -104,6 +104,23 @@ def test_the_experiments_are_the_simulations_at_the_papers_gains(rig_comparison)
     assert best.factor is None and best.closest > 1.0 and best.closest_factor > 1
 
 
+def test_the_closest_any_gain_gets_is_the_minimum_of_a_fine_scan(rig_comparison, model):
+    """The settling proxy's closest value over k_I is the minimum, over a fine scan of gains
+    done here, of the slowest 4/decay among the five targets."""
+    best = next(s for s in _claim(rig_comparison, "steps_time").to_agree
+                if s.parameter == "k_I")
+    rig = preset("bonnaud2015-rig")
+    factors = np.geomspace(1.0, 1e3, 20001)
+    slowest = np.zeros(factors.size)
+    for deg in (20.0, 40.0, 60.0, 80.0, 100.0):
+        v = model.evaluate(["decay_rate", "stable"], np.full(factors.size, math.radians(deg)),
+                           rig, k_i=PAPER_GAINS_BAR["steps"] / 4.0 * factors)
+        slowest = np.maximum(slowest, np.where(v["stable"], 4.0 / v["decay_rate"], np.inf))
+    j = int(np.argmin(slowest))
+    assert best.closest == pytest.approx(slowest[j], rel=1e-4)
+    assert best.closest_factor == pytest.approx(factors[j], rel=1e-3)
+
+
 def test_a_claim_set_against_itself_agrees(model):
     """The paper's own model with a pressure scale: its k_lim claim is its own."""
     fig6 = apply_overrides(preset("bonnaud2015-fig6"), {"pressure.p_max_bar": 4.0})

@@ -5,7 +5,8 @@ import numpy as np
 from ..symbolic.results import GainScale, format_gain
 
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
-           "plot_simulation", "plot_paper_runs", "plot_torque_family", "plot_dimensioning",
+           "plot_simulation", "plot_paper_runs", "plot_fit", "plot_torque_family",
+           "plot_dimensioning",
            "plot_stiffness_sweep", "map_figure", "new_figure", "A4_WIDTH_IN"]
 
 A4_WIDTH_IN = 7.5  # printable width of an A4 page with margins [in]
@@ -331,6 +332,43 @@ def plot_paper_runs(comparison, *, axes=None):
         ax.tick_params(labelsize=7)
         ax.legend(fontsize=6, loc="best")
         ax.grid(alpha=0.3)
+    return list(axes)
+
+
+def plot_fit(result, *, axes=None):
+    """Measured and fitted angle per log, with the residuals below each.
+
+    Parameters
+    ----------
+    result : FitResult
+        From ``tuning.identify.fit_parameters``.
+    axes : sequence of matplotlib.axes.Axes, optional
+        Two per log (angle, residual), in that order.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    n = len(result.fitted)
+    if axes is None:
+        _, grid = new_figure(2.6 * n + 0.6, nrows=2 * n, height_ratios=[2, 1] * n)
+        axes = list(np.ravel(grid))
+    fits = ", ".join(f"{k} = {e.value:.4g} ± {e.stderr:.2g} {e.unit}"
+                     for k, e in result.estimates.items())
+    for j, ((t, measured, fitted), log) in enumerate(zip(result.fitted, result.logs)):
+        top, bottom = axes[2 * j], axes[2 * j + 1]
+        top.plot(t, np.rad2deg(measured), ".", ms=2, color="0.55", label="measured")
+        top.plot(t, np.rad2deg(fitted), color="C0", lw=1.2, label="fitted model")
+        top.set_ylabel("θ [deg]")
+        top.set_title(f"{log['name']}: residual RMS {log['rms_deg']:.3g} deg", fontsize=9)
+        top.legend(fontsize=7, loc="best")
+        bottom.plot(t, np.rad2deg(measured - fitted), color="C3", lw=0.8)
+        bottom.axhline(0, color="0.4", lw=0.6)
+        bottom.set_ylabel("residual [deg]", fontsize=8)
+        bottom.set_xlabel("time [s]")
+        for ax in (top, bottom):
+            ax.grid(alpha=0.3)
+    axes[0].figure.suptitle(fits, fontsize=8)
     return list(axes)
 
 

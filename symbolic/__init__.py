@@ -1,7 +1,8 @@
 """kitune.symbolic: the actuator model as CasADi expressions, and its parameters."""
 
-from .errors import ActuatorError, ConfigError, ConvergenceWarning, InfeasibleError, \
-    ModelFrozenError, OptionError, OutputError, PhysicalRangeError, UnknownQuantityError
+from .errors import ActuatorError, ConfigError, ConvergenceWarning, DataError, FitError, \
+    InfeasibleError, ModelFrozenError, OptionError, OutputError, PhysicalRangeError, \
+    UnknownQuantityError
 from .model import MAX_POINTS, POINT_QUANTITIES, ActuatorModel, build_actuator_model, \
     param_matrix
 from .params import DEFAULT_PRESET, PARAM_NAMES, PRESETS, ActuatorParams, Pressure, \
@@ -10,7 +11,8 @@ from .params import DEFAULT_PRESET, PARAM_NAMES, PRESETS, ActuatorParams, Pressu
 from .results import Result, jsonable
 
 __all__ = [
-    "ActuatorError", "ConfigError", "ConvergenceWarning", "InfeasibleError", "ModelFrozenError",
+    "ActuatorError", "ConfigError", "ConvergenceWarning", "DataError", "FitError",
+    "InfeasibleError", "ModelFrozenError",
     "OptionError", "OutputError", "PhysicalRangeError", "UnknownQuantityError", "MAX_POINTS",
     "POINT_QUANTITIES", "ActuatorModel", "build_actuator_model", "param_matrix",
     "DEFAULT_PRESET", "PARAM_NAMES", "PRESETS", "ActuatorParams", "Pressure", "Dynamics",

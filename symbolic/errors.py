@@ -253,3 +253,11 @@ def check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_ope
 
 class InfeasibleError(ActuatorError, ValueError):
     """No integral gain meets the requirements over the domain; the message says where and why."""
+
+
+class DataError(ActuatorError, ValueError):
+    """A logged response cannot be used: a missing column, a bad cell, times out of order."""
+
+
+class FitError(ActuatorError, RuntimeError):
+    """A fit did not converge, or the data do not determine the parameters asked for."""

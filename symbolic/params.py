@@ -34,6 +34,7 @@ __all__ = [
     "apply_overrides",
     "params_from_dict",
     "to_toml",
+    "fitted_toml",
     "check_requirements",
     "check_parameter",
     "LIMITS",
@@ -1095,3 +1096,52 @@ def to_toml(params):
                       f"# f_max = {f_max:.6g} N  (derived: one muscle at p_max_bar, no "
                       f"contraction)"]
     return "\n".join(lines) + "\n"
+
+
+def fitted_toml(params, values, comments, header=()):
+    """A config that starts from the preset ``params`` came from (or, for a config file, all
+    of ``params``) and sets the fitted ``values``, each with a comment.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator the fit started from.
+    values : dict of str to float
+        Fitted values by TOML key [TOML units].
+    comments : dict of str to str
+        What to say after each fitted value (its interval).
+    header : sequence of str
+        Comment lines at the top.
+
+    Returns
+    -------
+    str
+        TOML that ``load_config`` reads back as ``params`` with the fitted values.
+    """
+    fitted = apply_overrides(params, values)
+    lines = [f"# {h}" for h in header]
+    if params.name in PRESETS:
+        keys = sorted(set(params.explicit) | set(values))
+        lines.append(f"preset = {_toml_value(params.name)}")
+        sections = {}
+        for key in keys:
+            section, name = key.split(".")
+            sections.setdefault(section, []).append(name)
+        for section, names in sections.items():
+            lines += ["", f"[{section}]"]
+            for name in names:
+                value = getattr(getattr(fitted, section), name)
+                text = f"{name} = {_toml_value(value, name)}"
+                note = comments.get(f"{section}.{name}", "")
+                unit = _SECTION_UNITS.get((section, name), _UNITS[name])
+                lines.append(f"{text.ljust(36)}  # {unit}" + (f"; {note}" if note else ""))
+        return "\n".join(lines) + "\n"
+    body = to_toml(fitted).splitlines()
+    out, section = [], None
+    for line in body:
+        if line.startswith("["):
+            section = line.strip("[]")
+        key = line.split("=", 1)[0].strip() if "=" in line and section else None
+        note = comments.get(f"{section}.{key}") if key else None
+        out.append(line + (f"; {note}" if note else ""))
+    return "\n".join(lines + out) + "\n"

@@ -27,8 +27,8 @@ _REFINE_POINTS = 201    # points between two of its points where a crossing is l
 _ACC_CHUNK = 4096
 _N_P = len(PARAM_NAMES)
 # simulation parameter vector: p, then these
-_SIM = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "friction", "friction_speed",
-        "saturation", "antiwindup", "hold")
+_SIM = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "ref_c", "ref_d", "friction",
+        "friction_speed", "saturation", "antiwindup", "hold")
 
 
 @dataclass(frozen=True)
@@ -123,10 +123,10 @@ class Reference(Result):
                 "high_deg": math.degrees(self.high), "period_s": self.period}
 
     def vector(self):
-        """(kind flag, a, b, period) for the simulation parameters."""
+        """(kind flag, a, b, period, 0, 0) for the simulation parameters."""
         if self.kind == "step":
-            return [0.0, self.target, self.target, 1.0]
-        return [1.0, self.low, self.high, self.period]
+            return [0.0, self.target, self.target, 1.0, 0.0, 0.0]
+        return [1.0, self.low, self.high, self.period, 0.0, 0.0]
 
 
 @dataclass(frozen=True)
@@ -280,8 +280,13 @@ def _build_dynamics(model):
     f, g, tau_g, inertia, viscous, u_lo, u_hi = ca.substitute(pieces, [s["theta"], s["p"]],
                                                               [theta, P[:_N_P]])
     mid, amp = (q["ref_a"] + q["ref_b"]) / 2, (q["ref_b"] - q["ref_a"]) / 2
-    ref = ca.if_else(q["ref_kind"] > 0.5, mid - amp * ca.cos(2 * math.pi * t / q["ref_period"]),
-                     q["ref_a"])
+    # kind 0: constant ref_a; 1: sine between ref_a and ref_b; 2: the cubic
+    # ref_a + ref_b τ + ref_c τ² + ref_d τ³ in τ = t - ref_period (a logged reference between
+    # two of its samples)
+    tau = t - q["ref_period"]
+    cubic = q["ref_a"] + tau * (q["ref_b"] + tau * (q["ref_c"] + tau * q["ref_d"]))
+    ref = ca.if_else(q["ref_kind"] > 1.5, cubic, ca.if_else(
+        q["ref_kind"] > 0.5, mid - amp * ca.cos(2 * math.pi * t / q["ref_period"]), q["ref_a"]))
     sat = q["saturation"] > 0.5
     u = ca.if_else(sat, ca.fmin(ca.fmax(z, u_lo), u_hi), z)
     err = ref - theta

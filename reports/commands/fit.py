@@ -1,0 +1,113 @@
+"""``kitune fit``: parameters of the model fitted to logged responses, with their intervals."""
+
+import pathlib
+
+from ...symbolic import OptionError
+from ...symbolic.model import build_actuator_model
+from ...symbolic.params import fitted_toml
+from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
+from ..options import add_gain, gain_from
+from ..tables import format_number, format_table
+
+__all__ = ["NAME", "HELP"]
+
+NAME = "fit"
+HELP = "fit model parameters to logged responses (CSV): estimates, 95 % intervals, residuals"
+
+
+def add_arguments(sub):
+    """The logs, ``--free``, ``--init``, the controller's gain and period, ``--save``, ``--out``."""
+    sub.add_argument("logs", nargs="+", metavar="LOG.csv",
+                     help="logged responses: columns t [s], theta_deg, and u (the control "
+                     "applied) or theta_ref_deg (the reference; then give --k-i)")
+    sub.add_argument("--free", required=True, metavar="KEY[,KEY...]",
+                     help="parameters to fit, by their TOML names, e.g. "
+                     "dynamics.viscous,dynamics.inertia")
+    sub.add_argument("--init", action="append", default=[], metavar="KEY=VALUE",
+                     help="start a free parameter here instead of its current value "
+                     "(repeatable)")
+    add_gain(sub, what="the controller's gain, for logs with theta_ref_deg")
+    sub.add_argument("--sample-time", type=float, default=0.0, metavar="TS",
+                     help="the controller's period for theta_ref_deg logs [s] (default 0: "
+                     "continuous)")
+    sub.add_argument("--save", metavar="FILE.toml",
+                     help="write a config with the fitted values (intervals as comments) "
+                     "that reads back with --config; an existing file is not overwritten")
+    sub.add_argument("--out", metavar="FILE",
+                     help="write the measured and fitted responses (.png .pdf .svg) or the "
+                     "fit (.json)")
+
+
+def _init(items):
+    out = {}
+    for item in items:
+        key, sep, text = item.partition("=")
+        try:
+            out[key.strip()] = float(text)
+        except ValueError:
+            raise OptionError(f"--init {item!r}: expected KEY=NUMBER, e.g. --init "
+                              f"dynamics.inertia=0.05") from None
+        if not sep:
+            raise OptionError(f"--init {item!r}: expected KEY=NUMBER")
+    return out
+
+
+def _save_path(args):
+    if args.save is None:
+        return None
+    path = pathlib.Path(args.save)
+    if path.suffix.lower() != ".toml":
+        raise OptionError(f"--save {args.save}: give a .toml file name")
+    if path.exists():
+        raise OptionError(f"--save {args.save}: the file exists; kitune does not overwrite it "
+                          f"(choose another name, or remove it first)")
+    if args.config is not None and path.resolve() == pathlib.Path(args.config).resolve():
+        raise OptionError(f"--save {args.save} is the --config file itself")
+    return path
+
+
+def run(args, params):
+    """Read the logs, fit, and print the estimates with their intervals and correlations."""
+    from ...tuning.identify import fit_parameters, read_log
+    free = [k.strip() for k in args.free.split(",") if k.strip()]
+    init = _init(args.init)
+    save = _save_path(args)
+    out = None if args.out is None else check_output_path(args.out, FIGURE_SUFFIXES + (".json",))
+    logs = [read_log(path) for path in args.logs]
+    result = fit_parameters(build_actuator_model(), params, logs, free, init=init,
+                            k_i=gain_from(args, params), sample_time=args.sample_time)
+    data = result.to_dict()
+    if save is not None:
+        comments = {k: f"fitted ± {e.stderr:.3g} (1 s.e.), 95 % [{e.ci95[0]:.6g}, "
+                       f"{e.ci95[1]:.6g}]" for k, e in result.estimates.items()}
+        header = [f"kitune fit of {params.name} to {', '.join(lg['name'] for lg in result.logs)}"
+                  f" ({result.n_samples} samples); residual RMS "
+                  f"{', '.join(f'{r:.3g}' for r in result.rms_deg)} deg"]
+        text = fitted_toml(params, {k: e.value for k, e in result.estimates.items()}, comments,
+                           header)
+        write_atomic(save, lambda tmp: pathlib.Path(tmp).write_text(text, encoding="utf-8"))
+        data["saved"] = str(save)
+    if out is not None:
+        if out.suffix.lower() == ".json":
+            write_json(out, data)
+        else:
+            from ..figures import plot_fit
+            write_figure(plot_fit(result)[0].figure, out)
+        data["file"] = str(out)
+    rows = [[k, format_number(e.value), format_number(e.stderr),
+             f"[{format_number(e.ci95[0])}, {format_number(e.ci95[1])}]", e.unit,
+             format_number(e.initial)] for k, e in result.estimates.items()]
+    keys = list(result.estimates)
+    corr = [[k] + [f"{v:+.3f}" for v in row] for k, row in zip(keys, result.correlation)]
+    logs_rows = [[lg["name"], lg["kind"], lg["n_samples"], format_number(lg["duration_s"]),
+                  format_number(lg["rms_deg"])] for lg in result.logs]
+    text = (f"{params.name}: {result.message}, {result.n_samples} samples\n"
+            + format_table(["parameter", "estimate", "std. error", "95 % interval", "unit",
+                            "start"], rows)
+            + "\n\ncorrelation\n" + format_table([""] + keys, corr)
+            + "\n\n" + format_table(["log", "kind", "samples", "duration [s]",
+                                     "residual RMS [deg]"], logs_rows)
+            + "".join(f"\nnote: {lg['name']}: {n}" for lg in result.logs for n in lg["notes"])
+            + (f"\nwrote {save}" if save is not None else "")
+            + (f"\nwrote {out}" if out is not None else ""))
+    return data, text

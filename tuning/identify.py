@@ -1,0 +1,711 @@
+"""Identification: fit parameters of kitune's own CasADi model to logged responses.
+
+A log is a CSV of the joint's angle over time with either the control actually applied (``u``,
+held from one sample to the next, as a digital controller applies it) or the reference the
+integral controller followed (``theta_ref_deg``; the controller is then part of the fitted
+model, continuous or sampled, as ``kitune simulate`` runs it). The free parameters are named by
+their TOML keys and scaled by their starting values; the fit is a multiple-shooting least
+squares over the samples (the states at every sample are decision variables, the gaps between
+one RK4-integrated interval and the next state are equality constraints), solved by IPOPT with
+exact derivatives from AD. The covariance is the Gauss-Newton one, s² (JᵀJ)⁻¹, with J the
+sensitivity of the simulated angles to the parameters and each log's initial state, and s² the
+residual variance (docs/model.md, "Identification").
+"""
+
+import csv
+import math
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+from scipy.stats import t as student_t
+
+from ..symbolic import DataError, FitError, OptionError, apply_overrides
+from ..symbolic.errors import check_range, did_you_mean, format_value
+from ..symbolic.params import LIMITS, NEUTRAL_BRAID_DEG, PARAM_NAMES, TOML_PARAMS
+from ..symbolic.results import Result, jsonable
+from ..symbolic.kernels import compiled
+from .simulate import _N_P, _SIM, _dynamics
+
+__all__ = ["Log", "read_log", "FREE_PARAMETERS", "Estimate", "FitResult", "fit_parameters",
+           "MIN_SAMPLES_PER_PARAMETER", "MAX_SUBSTEPS"]
+
+#: A fit needs at least this many samples per free parameter.
+MIN_SAMPLES_PER_PARAMETER = 10
+#: Integration steps per log interval at most (each one is compiled into the fit's kernel).
+MAX_SUBSTEPS = 64
+#: Parameters that can be fitted: TOML key -> (LIMITS entry or None, unit). Counts are whole
+#: numbers and are not fitted.
+FREE_PARAMETERS = {
+    key: (None if key.endswith(("eps_max", "k_end", "p0_bar", "alpha0_deg")) else
+          "muscle_viscous" if key in ("biceps.viscous", "triceps.viscous") else
+          key.rsplit(".", 1)[1], unit)
+    for key, unit in {
+        "dynamics.inertia": "kg m^2", "dynamics.viscous": "N m s/rad", "dynamics.mass": "kg",
+        "dynamics.l_g": "m", "dynamics.mount_deg": "deg", "dynamics.gravity": "m/s^2",
+        "geometry.a": "m", "geometry.b": "m", "geometry.r": "m", "geometry.h_a": "m",
+        "geometry.h_b": "m", "biceps.l0": "m", "triceps.l0": "m", "biceps.f_max": "N",
+        "triceps.f_max": "N", "biceps.eps_max": "-", "triceps.eps_max": "-",
+        "biceps.viscous": "N s/m", "triceps.viscous": "N s/m", "biceps.r0": "m",
+        "triceps.r0": "m", "biceps.k_end": "-", "triceps.k_end": "-",
+        "biceps.alpha0_deg": "deg", "triceps.alpha0_deg": "deg", "payload.distance": "m",
+        "pressure.p0_bar": "bar",
+    }.items()}
+_COLUMNS = ("t", "theta_deg", "u", "theta_ref_deg")
+_STATE_HINT = 0.05   # RK4 steps with h·rate <= this: errors far below any logged noise
+_COLLINEAR = 0.999   # |correlation| beyond which two estimates are not separately determined
+_CONDITION = 1e10    # condition number of the scaled sensitivity beyond which a fit is refused
+
+
+@dataclass(frozen=True)
+class Log(Result):
+    """A logged response of the joint.
+
+    Attributes
+    ----------
+    name : str
+        Where it came from (the file name).
+    t : ndarray, shape (n,)
+        Sample times, strictly increasing [s].
+    theta : ndarray, shape (n,)
+        Measured angle [rad].
+    u : ndarray or None
+        The control applied from each sample to the next [-, or bar in co-contraction].
+    theta_ref : ndarray or None
+        The reference the controller followed, when ``u`` was not logged [rad].
+    notes : tuple of str
+        What was read and ignored.
+    """
+
+    name: str
+    t: np.ndarray
+    theta: np.ndarray
+    u: np.ndarray | None = None
+    theta_ref: np.ndarray | None = None
+    notes: tuple = ()
+
+    UNITS = {"t": "s", "theta": "rad", "u": "-", "theta_ref": "rad"}
+
+    def __post_init__(self):
+        t = np.asarray(self.t, dtype=float)
+        if t.ndim != 1 or t.size < 2:
+            raise DataError(f"{self.name}: a log needs at least 2 samples, got {t.size}")
+        for label, values in (("theta_deg", self.theta), ("u", self.u),
+                              ("theta_ref_deg", self.theta_ref)):
+            if values is not None and np.shape(values) != t.shape:
+                raise DataError(f"{self.name}: column {label} has {np.size(values)} values for "
+                                f"{t.size} times")
+        bad = np.flatnonzero(np.diff(t) <= 0)
+        if bad.size:
+            k = int(bad[0]) + 1
+            raise DataError(f"{self.name}: t must increase strictly; sample {k + 1} (t = "
+                            f"{format_value(t[k])} s) does not come after sample {k} "
+                            f"(t = {format_value(t[k - 1])} s)")
+        if (self.u is None) == (self.theta_ref is None):
+            raise DataError(f"{self.name}: give either u or theta_ref, not "
+                            f"{'both' if self.u is not None else 'neither'}")
+
+    @property
+    def kind(self):
+        """``"u"`` (the control was logged) or ``"reference"``."""
+        return "u" if self.u is not None else "reference"
+
+    def summary(self):
+        """Name, samples, duration and kind, for JSON."""
+        return {"name": self.name, "n_samples": int(self.t.size),
+                "duration_s": float(self.t[-1] - self.t[0]), "kind": self.kind,
+                "notes": list(self.notes)}
+
+
+def read_log(path):
+    """Read a logged response from a CSV file with a header line.
+
+    Columns: ``t`` [s], ``theta_deg`` [deg], and ``u`` [the control's unit] or
+    ``theta_ref_deg`` [deg]; other columns are ignored with a note. Cells must be numbers;
+    times strictly increasing.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+
+    Returns
+    -------
+    Log
+
+    Raises
+    ------
+    DataError
+        A missing column, an empty or non-numeric cell, NaN, times out of order; the message
+        names the file, the line and the column.
+    """
+    name = str(path)
+    try:
+        with open(path, newline="", encoding="utf-8") as fh:
+            rows = list(csv.reader(line for line in fh if not line.lstrip().startswith("#")))
+    except OSError as err:
+        raise DataError(f"cannot read log {name}: {err.strerror or err}") from err
+    except UnicodeDecodeError as err:
+        raise DataError(f"{name}: not a text CSV file ({err.reason})") from err
+    if not rows:
+        raise DataError(f"{name}: the file is empty; expected a header line t,theta_deg,u or "
+                        f"t,theta_deg,theta_ref_deg")
+    header = [h.strip() for h in rows[0]]
+    for need in ("t", "theta_deg"):
+        if need not in header:
+            raise DataError(f"{name}: column {need!r} is missing (header: "
+                            f"{', '.join(header)}){did_you_mean(need, header)}")
+    if "u" not in header and "theta_ref_deg" not in header:
+        raise DataError(f"{name}: give the applied control 'u' or the reference "
+                        f"'theta_ref_deg' as a column (header: {', '.join(header)})")
+    notes = []
+    extra = [h for h in header if h not in _COLUMNS]
+    if extra:
+        notes.append(f"columns ignored: {', '.join(extra)}")
+    use = ["t", "theta_deg", "u" if "u" in header else "theta_ref_deg"]
+    if "u" in header and "theta_ref_deg" in header:
+        notes.append("theta_ref_deg ignored: the applied control u is fitted directly")
+    index = [header.index(c) for c in use]
+    data = np.empty((len(rows) - 1, 3))
+    for r, row in enumerate(rows[1:]):
+        line = r + 2
+        for c, (col, j) in enumerate(zip(use, index)):
+            cell = row[j].strip() if j < len(row) else ""
+            if not cell:
+                raise DataError(f"{name}: line {line}, column {col} is empty")
+            try:
+                value = float(cell)
+            except ValueError:
+                raise DataError(f"{name}: line {line}, column {col}: {cell!r} is not a "
+                                f"number") from None
+            if not math.isfinite(value):
+                raise DataError(f"{name}: line {line}, column {col} is {cell} (not finite)")
+            data[r, c] = value
+    t, theta = data[:, 0], np.deg2rad(data[:, 1])
+    if use[2] == "u":
+        return Log(name, t, theta, u=data[:, 2], notes=tuple(notes))
+    return Log(name, t, theta, theta_ref=np.deg2rad(data[:, 2]), notes=tuple(notes))
+
+
+@dataclass(frozen=True)
+class Estimate(Result):
+    """One fitted parameter.
+
+    Attributes
+    ----------
+    key : str
+        Its TOML name.
+    value : float
+        The estimate [unit].
+    stderr : float
+        Gauss-Newton standard error [unit].
+    ci95 : tuple of float
+        95 % confidence interval (Student's t) [unit].
+    unit : str
+        The TOML unit.
+    initial : float
+        Where the fit started [unit].
+    """
+
+    key: str
+    value: float
+    stderr: float
+    ci95: tuple
+    unit: str
+    initial: float
+
+    def to_dict(self):
+        """``{"value", "stderr", "ci95", "unit", "initial"}``."""
+        return jsonable({"value": self.value, "stderr": self.stderr, "ci95": list(self.ci95),
+                         "unit": self.unit, "initial": self.initial})
+
+
+@dataclass(frozen=True)
+class FitResult(Result):
+    """What a fit found and how sure it is.
+
+    Attributes
+    ----------
+    estimates : dict of str to Estimate
+        By TOML key, in the order given.
+    correlation : ndarray, shape (m, m)
+        Correlation matrix of the estimates [-].
+    rms_deg : list of float
+        Residual RMS per log [deg].
+    n_samples : int
+        Samples used, all logs together.
+    converged : bool
+        IPOPT's verdict.
+    message : str
+        What the solver said.
+    logs : list of dict
+        Per log: name, samples, duration, kind, notes, the fitted initial angle and speed.
+    params : ActuatorParams
+        The actuator with the fitted values.
+    fitted : list of tuple
+        Per log (t, θ measured, θ fitted) [s, rad, rad].
+    actuator : dict
+        ``identity()`` of the actuator the fit started from.
+    k_i : float or None
+        The controller gain of reference logs [1/(rad s), or bar/(rad s)].
+    sample_time : float
+        The controller period of reference logs; 0: continuous [s].
+    """
+
+    estimates: dict
+    correlation: np.ndarray
+    rms_deg: list
+    n_samples: int
+    converged: bool
+    message: str
+    logs: list
+    params: object = field(repr=False)
+    fitted: list = field(repr=False)
+    actuator: dict = field(default_factory=dict)
+    k_i: float | None = None
+    sample_time: float = 0.0
+
+    def to_dict(self):
+        """The estimates as ``kitune fit --json`` prints them.
+
+        Returns
+        -------
+        dict
+        """
+        return jsonable({"actuator": self.actuator,
+                         "estimates": {k: e.to_dict() for k, e in self.estimates.items()},
+                         "keys": list(self.estimates), "correlation": self.correlation,
+                         "rms_deg": self.rms_deg, "n_samples": self.n_samples,
+                         "converged": self.converged, "message": self.message,
+                         "logs": self.logs, "k_i": self.k_i,
+                         "sample_time_s": self.sample_time})
+
+    def intervals(self):
+        """``{key: (lo, hi)}``: the 95 % intervals, for a robust tuning."""
+        return {k: tuple(e.ci95) for k, e in self.estimates.items()}
+
+
+def _bounds(params, key):
+    """(low, high) of a free parameter in its TOML unit, from the parameter validation."""
+    section, name = key.split(".")
+    limit = FREE_PARAMETERS[key][0]
+    if limit is not None:
+        lo, hi, _, lo_open = LIMITS[limit]
+        return lo + (1e-12 if lo_open else 0.0), hi
+    if name == "eps_max":
+        return 1e-6, 1 - 1e-6
+    if name == "k_end":
+        return 1.0, 10.0
+    if name == "alpha0_deg":
+        return 1e-3, NEUTRAL_BRAID_DEG - 1e-3
+    p_max = params.pressure.p_max_bar
+    return 1e-6, p_max * (1 - 1e-9)
+
+
+def _check_free(params, free, init):
+    """The free keys, checked, and their starting values [TOML units]."""
+    if not free:
+        raise OptionError("--free: name at least one parameter to fit, e.g. --free "
+                          "dynamics.viscous,dynamics.inertia")
+    if len(set(free)) < len(free):
+        raise OptionError(f"--free lists a parameter twice: {', '.join(free)}")
+    for key in list(free) + list(init):
+        if key not in FREE_PARAMETERS:
+            raise OptionError(f"--free/--init: {key!r} is not a parameter kitune can fit"
+                              f"{did_you_mean(key, FREE_PARAMETERS)}; these can: "
+                              f"{', '.join(FREE_PARAMETERS)}")
+    for key in init:
+        if key not in free:
+            raise OptionError(f"--init {key}: not in --free ({', '.join(free)})")
+    start = {}
+    for key in free:
+        section, name = key.split(".")
+        value = init.get(key, getattr(getattr(params, section), name))
+        if value is None:
+            raise OptionError(f"--free {key}: this actuator does not use it (e.g. a derived "
+                              f"value of the McKibben law, or co-contraction's p0_bar in the "
+                              f"antagonistic drive)")
+        lo, hi = _bounds(params, key)
+        unit = FREE_PARAMETERS[key][1]
+        check_range(f"{key} (start)", value, lo if lo > 0 else 0.0, hi, unit)
+        if value == 0 or value <= lo or value >= hi:
+            raise OptionError(f"--free {key}: its start {format_value(value)} {unit} is at a "
+                              f"bound of [{format_value(lo)}, {format_value(hi)}] {unit}; give "
+                              f"--init {key}=VALUE inside it")
+        start[key] = float(value)
+    apply_overrides(params, start)  # the start must be a valid actuator
+    return start
+
+
+def _params_with(params, values):
+    return apply_overrides(params, {k: float(v) for k, v in values.items()})
+
+
+def _sim_flags(k_i, kind, sample_time):
+    """The simulator's settings column: gain, reference (set per interval), no friction,
+    saturation and anti-windup on for the controller, off (and the gain 0) for logged u."""
+    q = dict.fromkeys(_SIM, 0.0)
+    q.update(ref_period=1.0, friction_speed=1e-3)
+    if kind == "reference":
+        q.update(k_i=float(k_i), saturation=1.0, antiwindup=1.0)
+    return q
+
+
+def _interval_function(model, n_sub, sampled):
+    """One interval [t_k, t_k + h]: (x, t_k, h, P) -> x, the simulator's own dynamics by RK4
+    in ``n_sub`` substeps: the loop with the continuous controller (or a plant under a held
+    control), or, for a sampled controller, the plant under the held u followed by the
+    controller's update u += h k_I (θ_ref - θ) at t_k, as ``kitune simulate`` steps it."""
+    def build():
+        x, t, P, xdot, _, _, windup, err = _dynamics(model)
+        q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
+        rate = ca.vertcat(xdot[0], xdot[1], 0) if sampled else xdot
+        f = ca.Function("rhs", [x, t, P], [rate])
+        x0, t0, dt = ca.SX.sym("x0", 3), ca.SX.sym("t0"), ca.SX.sym("dt")
+        k1 = f(x0, t0, P)
+        k2 = f(x0 + dt / 2 * k1, t0 + dt / 2, P)
+        k3 = f(x0 + dt / 2 * k2, t0 + dt / 2, P)
+        k4 = f(x0 + dt * k3, t0 + dt, P)
+        rk4 = ca.Function("rk4", [x0, t0, dt, P], [x0 + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
+        xs, ts, h = ca.MX.sym("x", 3), ca.MX.sym("t"), ca.MX.sym("h")
+        Ps = ca.MX.sym("P", P.shape[0])
+        times = ts + h / n_sub * ca.DM(np.arange(n_sub)).T
+        # the substeps as one loop (a mapaccum), so the compiled code does not grow with them
+        xn = rk4.expand().mapaccum(n_sub)(xs, times, h / n_sub, Ps)[:, -1]
+        if sampled:
+            update = ca.Function("update", [x, t, P], [ca.if_else(windup, 0, q["k_i"] * err)])
+            xn = ca.vertcat(xn[0], xn[1], xs[2] + h * update(xs, ts, Ps))
+        return ca.Function("interval", [xs, ts, h, Ps], [xn])
+    return model.memo(("fit_interval", n_sub, sampled), build)
+
+
+def _kernel(model, params, keys, n_sub, sampled):
+    """One interval and its derivatives, compiled: (x, t_k, h, q, p, start, cols) ->
+    (x_next, ∂x_next/∂x, ∂x_next/∂q), with the free entries of the parameter vector p
+    replaced by q·start (q ~ 1) and a McKibben muscle's ε_max derived from its α0 and k. The
+    data (p's fixed entries, the starts, each interval's reference or control) are inputs, so
+    the C source depends only on which parameters are free: the disk cache serves repeated
+    fits."""
+    laws = tuple(m.law for m in (params.biceps, params.triceps))
+
+    def build():
+        names = list(PARAM_NAMES)
+        m = len(keys)
+        q, start = ca.SX.sym("q", m), ca.SX.sym("start", m)
+        pfix = ca.SX.sym("p", _N_P)
+        p = ca.SX(pfix)
+        for j, key in enumerate(keys):
+            entry, factor = TOML_PARAMS[key]
+            p[names.index(entry)] = q[j] * start[j] * factor
+        for side, law in zip("bt", laws):
+            if law == "mckibben":  # the derived ε_max follows α0 and k
+                a0, k = p[names.index(f"alpha0_{side}")], p[names.index(f"k_end_{side}")]
+                p[names.index(f"eps_max_{side}")] = (1 - ca.sqrt(1 / (3 * ca.cos(a0)**2))) / k
+        p_of = ca.Function("p_of", [q, pfix, start], [p])
+        x, t0, h = ca.MX.sym("x", 3), ca.MX.sym("t0"), ca.MX.sym("h")
+        qm, sm = ca.MX.sym("q", m), ca.MX.sym("start", m)
+        pm, cols = ca.MX.sym("p", _N_P), ca.MX.sym("cols", len(_SIM))
+        xn = _interval_function(model, n_sub, sampled)(x, t0, h,
+                                                       ca.vertcat(p_of(qm, pm, sm), cols))
+        fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, cols],
+                         [xn, ca.jacobian(xn, x), ca.jacobian(xn, qm)])
+        return compiled(fn) or fn
+    return model.memo(("fit_kernel", tuple(keys), laws, n_sub, sampled), build)
+
+
+def _substeps(model, params, logs):
+    """RK4 substeps per interval: h·f_v,tot/I <= 1 (RK4 stays stable and accurate on the
+    damped mode) and h·sqrt(S_eff/I) <= _STATE_HINT (the oscillatory mode to ~1e-6)."""
+    theta = np.concatenate([lg.theta for lg in logs])
+    grid = np.linspace(max(theta.min(), 1e-3), max(theta.max(), 2e-3), 9)
+    c = model.evaluate("coeffs", grid, params, check=False)[:, :2, 0]
+    h = max(float(np.max(np.diff(lg.t))) for lg in logs)
+    n = max(h * float(np.max(c[:, 0])), h * float(np.sqrt(np.max(np.maximum(c[:, 1], 0.0))))
+            / _STATE_HINT)
+    n_sub = max(1, int(math.ceil(n)))
+    if n_sub > MAX_SUBSTEPS:
+        raise DataError(f"the logs' longest interval, {format_value(h)} s, is too long for "
+                        f"this actuator's fastest rate ({float(np.max(c[:, 0])):.3g} 1/s): it "
+                        f"would need {n_sub} integration steps per interval (at most "
+                        f"{MAX_SUBSTEPS}); log at least every "
+                        f"{format_value(h * MAX_SUBSTEPS / n_sub)} s")
+    return n_sub
+
+
+def _check_logs(logs, n_free, k_i, sample_time):
+    if not logs:
+        raise DataError("give at least one log (a CSV file)")
+    n = sum(lg.t.size for lg in logs)
+    if n < MIN_SAMPLES_PER_PARAMETER * n_free:
+        raise DataError(f"{n} samples for {n_free} free parameters: a fit needs at least "
+                        f"{MIN_SAMPLES_PER_PARAMETER} samples per parameter "
+                        f"({MIN_SAMPLES_PER_PARAMETER * n_free})")
+    for lg in logs:
+        drive = lg.u if lg.u is not None else lg.theta_ref
+        if np.ptp(drive) == 0 and np.ptp(lg.theta) < 1e-9:
+            column = "u" if lg.u is not None else "theta_ref_deg"
+            raise DataError(f"{lg.name}: no excitation: {column} and theta_deg are constant, "
+                            f"so the log says nothing about the dynamics")
+        if lg.kind == "reference" and k_i is None:
+            raise OptionError(f"{lg.name} logs theta_ref_deg: the controller is simulated, give "
+                              f"its gain with --k-i (or --k-i-bar)")
+        if lg.kind == "reference" and sample_time > 0:
+            dt = np.diff(lg.t)
+            if np.max(np.abs(dt - sample_time)) > 1e-6 * sample_time:
+                raise DataError(f"{lg.name}: with --sample-time {format_value(sample_time)} s "
+                                f"the samples must be the controller's, one every "
+                                f"{format_value(sample_time)} s (found {format_value(dt.min())}"
+                                f" to {format_value(dt.max())} s)")
+    return n
+
+
+def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_time=0.0,
+                   max_iter=100):
+    """Fit parameters of the model to logged responses.
+
+    Multiple shooting with a Gauss-Newton (Bock) iteration: the states at every sample are
+    unknowns beside the parameters; each iteration linearises the intervals (one compiled
+    call for all of them), condenses the linear system onto the parameters and each log's
+    initial state by a forward recursion, solves that small least-squares problem and updates
+    every state, so the gaps between intervals close as the fit converges.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator: every parameter not in ``free`` is taken from it, and the free ones
+        start from it (or from ``init``).
+    logs : sequence of Log
+        The responses, fitted jointly.
+    free : sequence of str
+        TOML names of the parameters to estimate (``FREE_PARAMETERS``).
+    init : dict of str to float, optional
+        Starting values of some free parameters [TOML units].
+    k_i : float, optional
+        The controller's gain, for logs with a reference [1/(rad s), or bar/(rad s) in
+        co-contraction].
+    sample_time : float
+        The controller's period for reference logs; 0: continuous [s].
+    max_iter : int
+        Gauss-Newton iterations at most.
+
+    Returns
+    -------
+    FitResult
+
+    Raises
+    ------
+    DataError, OptionError
+        Unusable logs or parameter names.
+    FitError
+        The iteration did not converge, an estimate ended at a bound of the valid set, or the
+        data do not determine the free parameters (the message names the correlated ones).
+    """
+    free, init = list(free), dict(init or {})
+    sample_time = check_range("sample_time", sample_time, 0.0, None, "s")
+    if k_i is not None:
+        k_i = check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
+    start = _check_free(params, free, init)
+    n_total = _check_logs(logs, len(free), k_i, sample_time)
+    keys = list(start)
+    s0 = np.array([start[k] for k in keys])
+    m = len(keys)
+    bounds = np.sort(np.array([_bounds(params, k) for k in keys]) / s0[:, None], axis=1)
+    first = _params_with(params, start)
+    n_sub = _substeps(model, first, logs)
+    kernel = _kernel(model, params, keys, n_sub, sample_time > 0)
+    pfix = params.vector()
+    shots = [_Shots(lg, first, model, k_i, sample_time) for lg in logs]
+    q = np.ones(m)
+    converged, message = False, ""
+    for it in range(max_iter):
+        rows, rhs = [], []
+        for j, sh in enumerate(shots):
+            S, s = sh.linearise(kernel, q, pfix, s0, m)
+            r = np.rad2deg(sh.log.theta - sh.X[0] - s[0])
+            block = np.zeros((sh.n, m + sum(x.nx for x in shots)))
+            block[:, :m] = np.rad2deg(S[0][:, sh.nx:])
+            off = m + sum(x.nx for x in shots[:j])
+            block[:, off:off + sh.nx] = np.rad2deg(S[0][:, :sh.nx])
+            rows.append(block)
+            rhs.append(r)
+        J, r = np.vstack(rows), np.concatenate(rhs)
+        if it == 10:  # slow: is a parameter the data hardly see drifting?
+            _raise_if_vague(J, r, n_total, m, keys)
+        z = np.linalg.lstsq(J, r, rcond=None)[0]
+        step = min(1.0, 0.5 / max(float(np.max(np.abs(z[:m]))), 1e-300))  # q moves <= 0.5
+        q_new = np.clip(q + step * z[:m], bounds[:, 0], bounds[:, 1])
+        for j, sh in enumerate(shots):
+            off = m + sum(x.nx for x in shots[:j])
+            sh.update(step * z[off:off + sh.nx], q_new - q, step)
+        step_q, q = q_new - q, q_new
+        gap = max(sh.gap_max() for sh in shots)
+        if np.max(np.abs(step_q)) < 1e-10 and gap < 1e-9 and step == 1.0:
+            converged, message = True, f"converged in {it + 1} Gauss-Newton iterations"
+            break
+    if not converged:
+        _raise_if_vague(J, r, n_total, m, keys)
+        raise FitError(f"the fit did not converge in {max_iter} Gauss-Newton iterations (last "
+                       f"step {float(np.max(np.abs(step_q))):.2g}, largest gap between "
+                       f"intervals {gap:.2g} rad); try other --init values, or fewer --free "
+                       f"parameters")
+    values = dict(zip(keys, q * s0))
+    for j, key in enumerate(keys):
+        span = bounds[j, 1] - bounds[j, 0]
+        if q[j] <= bounds[j, 0] + 1e-9 * span or q[j] >= bounds[j, 1] - 1e-9 * span:
+            lo, hi = sorted(bounds[j] * s0[j])
+            raise FitError(f"{key} ended at a bound of its valid range [{format_value(lo)}, "
+                           f"{format_value(hi)}] {FREE_PARAMETERS[key][1]} "
+                           f"({format_value(values[key])}): the data push it out of the valid "
+                           f"set; the model may not describe this joint")
+    fitted_params = _params_with(params, values)
+    res = np.concatenate([np.rad2deg(sh.log.theta - sh.X[0]) for sh in shots])
+    n_par = m + sum(sh.nx for sh in shots)
+    dof = n_total - n_par
+    if dof <= 0:
+        raise DataError(f"{n_total} samples leave no degree of freedom for {n_par} unknowns "
+                        f"({m} parameters and each log's initial state)")
+    s2 = float(res @ res) / dof
+    vague = _undetermined(J, s2, m, keys)
+    if vague:
+        raise FitError(f"the logs do not determine {vague}: fix it (leave it out of --free), "
+                       f"or log a response that excites it")
+    cov_q = _covariance(J, s2, m, keys)
+    se = np.sqrt(np.diag(cov_q)) * np.abs(s0)
+    corr = cov_q / np.sqrt(np.outer(np.diag(cov_q), np.diag(cov_q)))
+    tq = float(student_t.ppf(0.975, dof))
+    estimates = {k: Estimate(k, values[k], float(se[j]),
+                             (values[k] - tq * float(se[j]), values[k] + tq * float(se[j])),
+                             FREE_PARAMETERS[k][1], start[k]) for j, k in enumerate(keys)}
+    rms, fitted, per_log, a = [], [], [], 0
+    for sh in shots:
+        b = a + sh.n
+        rms.append(float(np.sqrt(np.mean(res[a:b] ** 2))))
+        fitted.append((sh.log.t, sh.log.theta, sh.X[0].copy()))
+        per_log.append({**sh.log.summary(), "rms_deg": rms[-1],
+                        "theta0_deg": math.degrees(sh.X[0, 0]),
+                        "omega0_deg_s": math.degrees(sh.X[1, 0])})
+        a = b
+    return FitResult(estimates, corr, rms, n_total, converged, message, per_log, fitted_params,
+                     fitted, params.identity(), k_i, sample_time)
+
+
+def _hermite(t, y):
+    """Per interval: (t_k, a, b, c, d) of the cubic a + b τ + c τ² + d τ³ (τ = t - t_k) through
+    the samples, with the slopes of the three-point (second-order) differences at them."""
+    slope = np.gradient(y, t, edge_order=2)
+    h = np.diff(t)
+    dy = np.diff(y)
+    m0, m1 = slope[:-1], slope[1:]
+    c = (3 * dy / h - 2 * m0 - m1) / h
+    d = (m0 + m1 - 2 * dy / h) / h**2
+    return t[:-1], y[:-1], m0, c, d
+
+
+class _Shots:
+    """One log's shooting nodes: the states at every sample, initialised from the data."""
+
+    def __init__(self, log, params, model, k_i, sample_time):
+        self.log, self.n = log, log.t.size
+        self.nx = 2 if log.kind == "u" else 3
+        omega = np.gradient(log.theta, log.t)
+        if self.nx == 2:
+            self.X = np.vstack([log.theta, omega])
+        else:
+            lo, hi = params.pressure.control_range
+            u = model.evaluate("u_eq_gravity", log.theta, params, check=False)
+            self.X = np.vstack([log.theta, omega, np.clip(u, lo, hi)])
+        flags = _sim_flags(k_i, log.kind, sample_time)
+        cols = np.tile(np.array([flags[k] for k in _SIM]).reshape(-1, 1), (1, self.n - 1))
+        if log.kind == "reference":
+            ref = log.theta_ref
+            if sample_time > 0:
+                cols[_SIM.index("ref_a")] = ref[:-1]
+            else:  # the logged reference between its samples: a cubic Hermite curve
+                cols[_SIM.index("ref_kind")] = 2.0
+                for name, coef in zip(("ref_period", "ref_a", "ref_b", "ref_c", "ref_d"),
+                                      _hermite(log.t, ref)):
+                    cols[_SIM.index(name)] = coef
+        self.cols = cols
+        self.t0 = log.t[:-1]
+        self.h = np.diff(log.t)
+
+    def _inputs(self):
+        if self.nx == 3:
+            return self.X[:, :-1]
+        return np.vstack([self.X[:, :-1], self.log.u[:-1]])
+
+    def linearise(self, kernel, q, pfix, s0, m):
+        """The condensed linearisation: S_k = ∂ΔX_k/∂(ΔX_0, Δq) and the offsets s_k."""
+        n, nx = self.n, self.nx
+        xn, A, B = (v.full() for v in kernel.map(n - 1)(self._inputs(), self.t0[None, :],
+                                                         self.h[None, :], q, pfix, s0,
+                                                         self.cols))
+        A = A.reshape(3, n - 1, 3)[:nx, :, :nx]     # (row, k, col): call k's columns
+        B = B.reshape(3, n - 1, m)[:nx]
+        c = xn[:nx] - self.X[:, 1:]
+        S = np.zeros((n, nx, nx + m))
+        s = np.zeros((n, nx))
+        S[0, :, :nx] = np.eye(nx)
+        for k in range(n - 1):
+            Ak = A[:, k, :]
+            S[k + 1] = Ak @ S[k]
+            S[k + 1, :, nx:] += B[:, k, :]
+            s[k + 1] = Ak @ s[k] + c[:, k]
+        self._S, self._s, self._gap = S, s, c
+        return np.moveaxis(S, 1, 0), s.T
+
+    def update(self, dx0, dq, step):
+        """The states after a step: ΔX_k = S_k (ΔX_0, Δq) + step·s_k."""
+        self.X = self.X + (self._S @ np.r_[dx0, dq] + step * self._s).T
+
+    def gap_max(self):
+        return float(np.max(np.abs(self._gap)))
+
+
+#: A relative standard error above this means the data do not determine a parameter.
+_VAGUE = 0.5
+
+
+def _undetermined(jac, s2, m, keys):
+    """The parameters whose relative standard error exceeds ``_VAGUE``, in words ('' if none):
+    q is scaled by the start, so its standard error is relative."""
+    cov = np.linalg.pinv(jac.T @ jac) * s2
+    rel = np.sqrt(np.abs(np.diag(cov)[:m]))
+    return ", ".join(f"{keys[j]} (its standard error would be {100 * rel[j]:.3g} % of it)"
+                     for j in range(m) if rel[j] > _VAGUE)
+
+
+def _raise_if_vague(J, r, n_total, m, keys):
+    vague = _undetermined(J, float(r @ r) / max(n_total - J.shape[1], 1), m, keys)
+    if vague:
+        raise FitError(f"the logs hardly depend on {vague}: the fit wanders instead of "
+                       f"converging; fix it (leave it out of --free), or log a response that "
+                       f"excites it")
+
+
+def _covariance(jac, s2, m, keys):
+    """The parameters' block of s² (JᵀJ)⁻¹, refused when J is (nearly) rank deficient, with
+    the parameters that cannot be told apart named."""
+    norms = np.linalg.norm(jac, axis=0)
+    if np.any(norms[:m] == 0):
+        dead = [keys[j] for j in range(m) if norms[j] == 0]
+        raise FitError(f"the logs do not depend on {', '.join(dead)} at all: it cannot be "
+                       f"fitted from them")
+    scaled = jac / np.where(norms > 0, norms, 1.0)
+    sv = np.linalg.svd(scaled, compute_uv=False)
+    cov = np.linalg.pinv(scaled.T @ scaled) / np.outer(norms, norms) * s2
+    cov_q = cov[:m, :m]
+    d = np.sqrt(np.abs(np.diag(cov_q)))
+    corr = cov_q / np.outer(d, d)
+    pairs = [(keys[i], keys[j], corr[i, j]) for i in range(m) for j in range(i + 1, m)
+             if abs(corr[i, j]) > _COLLINEAR]
+    cond = sv[0] / sv[-1] if sv[-1] > 0 else math.inf
+    if pairs or cond > _CONDITION:
+        named = "; ".join(f"{a} and {b} (correlation {c:+.4f})" for a, b, c in pairs)
+        raise FitError("the logs do not determine the free parameters separately: "
+                       + (named if named else f"the sensitivity matrix is nearly singular "
+                          f"(condition number {cond:.3g})")
+                       + "; fix one of them, or log a response that excites them differently")
+    return cov_q

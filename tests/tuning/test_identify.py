@@ -1,0 +1,223 @@
+"""Identification: round trips from kitune's simulator and from an independent integrator,
+coverage of the intervals over seeds, undetermined parameters, and every bad input."""
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from kitune.reports.cli import main
+from kitune.symbolic import DataError, FitError, OptionError, apply_overrides, load_config, \
+    preset
+from kitune.tuning.identify import Log, fit_parameters, read_log
+from kitune.tuning.simulate import Reference, SimulationSettings, simulate_closed_loop
+
+TRUTH = {"dynamics.inertia": 0.045, "biceps.viscous": 100.0}
+START = {"dynamics.inertia": 0.06, "biceps.viscous": 60.0}
+K_I = 0.125  # 0.5 bar/(rad s) on the rig: its tuned gain
+
+
+def _runs(model, params, *, sample_time, gravity=True, duration=19.99):
+    """A step and a sine of the rig (20 s at 100 Hz), noise-free, as kitune simulates them."""
+    if not gravity:
+        params = apply_overrides(params, {"dynamics.gravity": 0.0})
+    refs = [Reference("step", math.radians(80)),
+            Reference("sine", low=math.radians(30), high=math.radians(90), period=5.0)]
+    settings = SimulationSettings(sample_time=sample_time, rtol=1e-11, atol=1e-13)
+    return params, [simulate_closed_loop(model, params, K_I, ref, duration=duration,
+                                         output_rate=100.0, theta0=math.radians(30),
+                                         settings=settings) for ref in refs]
+
+
+def _logs(runs, kind, noise_deg=0.0, rng=None):
+    out = []
+    for j, run in enumerate(runs):
+        theta = run.theta + (np.deg2rad(rng.normal(0, noise_deg, run.t.size)) if noise_deg
+                             else 0.0)
+        if kind == "u":
+            out.append(Log(f"run{j}", run.t, theta, u=run.u))
+        else:
+            out.append(Log(f"run{j}", run.t, theta, theta_ref=run.theta_ref))
+    return out
+
+
+@pytest.mark.parametrize("sample_time, kind, gravity", [
+    (0.01, "u", True), (0.0, "reference", True), (0.01, "reference", False)])
+def test_noise_free_logs_give_the_true_values(model, sample_time, kind, gravity):
+    """Noise-free logs of kitune's simulator: the truth to 1e-6 relative (what remains is the
+    simulator's own RK4 error, ~5e-7, for the sampled controller)."""
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=sample_time,
+                         gravity=gravity)
+    res = fit_parameters(model, params, _logs(runs, kind), list(TRUTH), init=START, k_i=K_I,
+                         sample_time=sample_time)
+    for key, value in TRUTH.items():
+        assert res.estimates[key].value == pytest.approx(value, rel=1e-6)
+    assert res.converged and max(res.rms_deg) < 1e-6
+
+
+def test_intervals_cover_the_truth_over_seeds(model):
+    """40 seeds, noise of 0.05, 0.2 and 0.5 deg in turn: the truth lies within 3 standard
+    errors in at least 95 % of the fits, and the reported standard errors agree with the
+    spread of the estimates over the seeds of one noise level within a factor of 2."""
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01, duration=9.99)
+    noises = (0.05, 0.2, 0.5)
+    inside, by_noise = 0, {n: {k: ([], []) for k in TRUTH} for n in noises}
+    for seed in range(40):
+        noise = noises[seed % 3]
+        res = fit_parameters(model, params, _logs(runs, "u", noise, np.random.default_rng(seed)),
+                             list(TRUTH), init=START)
+        ok = True
+        for key, value in TRUTH.items():
+            e = res.estimates[key]
+            ok &= abs(e.value - value) <= 3 * e.stderr
+            by_noise[noise][key][0].append(e.value)
+            by_noise[noise][key][1].append(e.stderr)
+        inside += ok
+    assert inside >= 38, inside
+    for noise in noises:
+        for key in TRUTH:
+            values, errors = by_noise[noise][key]
+            ratio = np.std(values, ddof=1) / np.mean(errors)
+            assert 0.5 <= ratio <= 2.0, (noise, key, ratio)
+
+
+def _paper_rhs(params):
+    """The linear-law joint retyped in numpy from docs/model.md (eq. 1-5 and gravity)."""
+    g, b_, t_, d = params.geometry, params.biceps, params.triceps, params.dynamics
+
+    def torque(theta, u):
+        length = np.sqrt(g.a**2 + g.b**2 + 2 * g.a * g.b * np.cos(theta))
+        arm = g.a * g.b * np.sin(theta) / length
+        eps_b = (g.a + g.b - length) / b_.l0
+        eps_t = t_.eps_max - g.r * theta / t_.l0
+        f_b = u * b_.f_max * (1 - eps_b / b_.eps_max)
+        f_t = (1 - u) * t_.f_max * (1 - eps_t / t_.eps_max)
+        return arm * f_b - g.r * f_t - d.mass * d.l_g * d.gravity * np.sin(theta)
+
+    def rhs(_, x, u):
+        return [x[1], (torque(x[0], u) - d.viscous * x[1]) / d.inertia]
+    return rhs
+
+
+def test_a_log_of_an_independent_integrator(model):
+    """A log made by scipy's solve_ivp on the joint's equations retyped in numpy, under a
+    piecewise-constant u: fitted as well (noise-free: to 1e-6; with 0.1 deg of noise: within
+    3 standard errors)."""
+    params = apply_overrides(preset(), {"dynamics.viscous": 0.5})
+    rhs = _paper_rhs(params)
+    rng = np.random.default_rng(7)
+    t = np.arange(1500) * 0.01
+    u = np.repeat(rng.uniform(0.08, 0.3, 15), 100)
+    x = [math.radians(60.0), 0.0]
+    theta = [x[0]]
+    for k in range(t.size - 1):
+        sol = solve_ivp(rhs, (t[k], t[k + 1]), x, args=(u[k],), method="DOP853", rtol=1e-12,
+                        atol=1e-14)
+        x = sol.y[:, -1]
+        theta.append(x[0])
+    theta = np.array(theta)
+    truth = {"dynamics.inertia": 0.045, "dynamics.viscous": 0.5}
+    start = {"dynamics.inertia": 0.03, "dynamics.viscous": 0.8}
+    exact = fit_parameters(model, params, [Log("ivp", t, theta, u=u)], list(truth), init=start)
+    for key, value in truth.items():
+        assert exact.estimates[key].value == pytest.approx(value, rel=1e-6)
+    noisy = theta + np.deg2rad(np.random.default_rng(8).normal(0, 0.1, t.size))
+    res = fit_parameters(model, params, [Log("ivp", t, noisy, u=u)], list(truth), init=start)
+    for key, value in truth.items():
+        assert abs(res.estimates[key].value - value) <= 3 * res.estimates[key].stderr
+
+
+def test_an_inertia_the_log_cannot_see_is_reported(model):
+    """With the paper's f_v = 100 the inertia only sets a 0.5 ms pole: a log at 40 Hz does not
+    see it, and the fit says so instead of printing a number."""
+    params = preset("bonnaud2015-fig6")
+    run = simulate_closed_loop(model, params, 2e-3, Reference("step", math.radians(60)),
+                               duration=50.0, output_rate=40.0, theta0=math.radians(40),
+                               settings=SimulationSettings(sample_time=0.025))
+    theta = run.theta + np.deg2rad(np.random.default_rng(0).normal(0, 0.1, run.t.size))
+    with pytest.raises(FitError, match=r"hardly depend on dynamics\.inertia"):
+        fit_parameters(model, params, [Log("slow", run.t, theta, u=run.u)],
+                       ["dynamics.inertia", "dynamics.viscous"])
+
+
+def _write(path, header, rows):
+    path.write_text(header + "\n" + "\n".join(",".join(str(v) for v in r) for r in rows) + "\n")
+    return path
+
+
+@pytest.mark.parametrize("header, rows, match", [
+    ("t,theta_deg,u", [(0, 10, 0.1), (0.01, 10.1, 0.1), (0.01, 10.2, 0.1)],
+     r"t must increase strictly; sample 3 \(t = 0\.01 s\)"),
+    ("t,theta_deg,u", [(0, 10, 0.1), (0.01, "", 0.1)], r"line 3, column theta_deg is empty"),
+    ("t,theta_deg,u", [(0, 10, 0.1), (0.01, "nan", 0.1)], r"line 3, column theta_deg is nan"),
+    ("t,theta_deg,u", [(0, 10, 0.1), (0.01, "1o", 0.1)], r"line 3, column theta_deg: '1o' is not"),
+    ("t,theta,u", [(0, 10, 0.1)], r"column 'theta_deg' is missing .*did you mean 'theta'"),
+    ("t,theta_deg", [(0, 10)], r"give the applied control 'u' or the reference"),
+])
+def test_bad_logs(tmp_path, header, rows, match):
+    with pytest.raises(DataError, match=match):
+        read_log(_write(tmp_path / "log.csv", header, rows))
+
+
+def test_bad_fits(model, tmp_path):
+    params = preset("bonnaud2015-rig")
+    t = np.arange(100) * 0.01
+    flat = Log("flat", t, np.full(t.size, 0.5), u=np.full(t.size, 0.2))
+    moving = Log("moving", t, 0.5 + 0.1 * np.sin(t), u=0.2 + 0.01 * t)
+    with pytest.raises(DataError, match=r"flat: no excitation"):
+        fit_parameters(model, params, [flat], ["dynamics.inertia"])
+    with pytest.raises(DataError, match=r"100 samples for 11 free parameters"):
+        fit_parameters(model, params, [moving], ["dynamics.inertia", "dynamics.viscous",
+                                                 "dynamics.mass", "dynamics.l_g", "geometry.a",
+                                                 "geometry.b", "geometry.r", "biceps.l0",
+                                                 "triceps.l0", "biceps.r0", "triceps.r0"])
+    with pytest.raises(OptionError, match=r"'dynamics.inertai' is not a parameter kitune can "
+                                          r"fit; did you mean 'dynamics.inertia'"):
+        fit_parameters(model, params, [moving], ["dynamics.inertai"])
+    with pytest.raises(OptionError, match=r"dynamics\.mass: its start 0 kg is at a bound"):
+        fit_parameters(model, apply_overrides(params, {"dynamics.mass": 0.0}), [moving],
+                       ["dynamics.mass"])
+    with pytest.raises(OptionError, match=r"--free biceps\.f_max: this actuator does not use"):
+        fit_parameters(model, params, [moving], ["biceps.f_max"])
+    ref = Log("ref", t, 0.5 + 0.1 * np.sin(t), theta_ref=np.full(t.size, 0.6))
+    with pytest.raises(OptionError, match=r"give its gain with --k-i"):
+        fit_parameters(model, params, [ref], ["dynamics.inertia"])
+    with pytest.raises(DataError, match=r"log at least every"):
+        fit_parameters(model, preset("bonnaud2015-fig6"),
+                       [Log("coarse", t * 20, moving.theta, u=moving.u)], ["dynamics.inertia"])
+
+
+def test_the_fit_command(model, tmp_path, capsys):
+    """kitune fit from CSV files: JSON as the issue gives it, a figure, a config that reads
+    back with the fitted values, and no overwriting of an existing file."""
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01)
+    rng = np.random.default_rng(1)
+    paths = []
+    for j, run in enumerate(runs):
+        noisy = np.rad2deg(run.theta) + rng.normal(0, 0.1, run.t.size)
+        paths.append(_write(tmp_path / f"log{j}.csv", "t,theta_deg,u,comment",
+                            [(a, b, c, 0) for a, b, c in zip(run.t, noisy, run.u)]))
+    saved = tmp_path / "fitted.toml"
+    argv = ["fit", *map(str, paths), "--preset", "bonnaud2015-rig", "--free",
+            "dynamics.inertia,biceps.viscous", "--init", "dynamics.inertia=0.06", "--save",
+            str(saved), "--out", str(tmp_path / "fit.png"), "--json"]
+    assert main(argv) == 0
+    data = json.loads(capsys.readouterr().out)
+    est = data["estimates"]["dynamics.inertia"]
+    assert set(est) >= {"value", "stderr", "ci95", "unit"} and est["unit"] == "kg m^2"
+    assert est["ci95"][0] < 0.045 < est["ci95"][1]
+    assert data["n_samples"] == 4000 and len(data["rms_deg"]) == 2 and data["converged"]
+    assert abs(data["rms_deg"][0] - 0.1) < 0.01
+    assert data["logs"][0]["notes"] == ["columns ignored: comment"]
+    assert np.allclose(np.diag(data["correlation"]), 1.0)
+    back = load_config(saved)
+    assert back.dynamics.inertia == est["value"]
+    assert back.biceps.viscous == data["estimates"]["biceps.viscous"]["value"]
+    # nothing else changed: with the two values set back, it is the preset itself
+    assert apply_overrides(back, TRUTH).digest == params.digest
+    assert "fitted ± " in saved.read_text() and (tmp_path / "fit.png").stat().st_size > 0
+    before = saved.read_text()
+    assert main(argv[:-5] + ["--save", str(saved)]) == 2
+    assert "does not overwrite" in capsys.readouterr().err and saved.read_text() == before

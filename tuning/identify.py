@@ -27,7 +27,8 @@ from ..symbolic.results import Result, jsonable
 from ..symbolic.kernels import compiled
 from .simulate import _N_P, _SIM, _dynamics
 
-__all__ = ["Log", "read_log", "FREE_PARAMETERS", "Estimate", "FitResult", "fit_parameters",
+__all__ = ["Log", "read_log", "FREE_PARAMETERS", "parameter_bounds", "Estimate", "FitResult",
+           "fit_parameters",
            "MIN_SAMPLES_PER_PARAMETER", "MAX_SUBSTEPS"]
 
 #: A fit needs at least this many samples per free parameter.
@@ -285,8 +286,20 @@ class FitResult(Result):
         return {k: tuple(e.ci95) for k, e in self.estimates.items()}
 
 
-def _bounds(params, key):
-    """(low, high) of a free parameter in its TOML unit, from the parameter validation."""
+def parameter_bounds(params, key):
+    """(low, high) of a free parameter in its TOML unit, from the parameter validation.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator (for co-contraction's p0_bar, bounded by p_max_bar).
+    key : str
+        A key of ``FREE_PARAMETERS``.
+
+    Returns
+    -------
+    tuple of float
+    """
     section, name = key.split(".")
     limit = FREE_PARAMETERS[key][0]
     if limit is not None:
@@ -325,7 +338,7 @@ def _check_free(params, free, init):
             raise OptionError(f"--free {key}: this actuator does not use it (e.g. a derived "
                               f"value of the McKibben law, or co-contraction's p0_bar in the "
                               f"antagonistic drive)")
-        lo, hi = _bounds(params, key)
+        lo, hi = parameter_bounds(params, key)
         unit = FREE_PARAMETERS[key][1]
         check_range(f"{key} (start)", value, lo if lo > 0 else 0.0, hi, unit)
         if value == 0 or value <= lo or value >= hi:
@@ -511,7 +524,8 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
     keys = list(start)
     s0 = np.array([start[k] for k in keys])
     m = len(keys)
-    bounds = np.sort(np.array([_bounds(params, k) for k in keys]) / s0[:, None], axis=1)
+    bounds = np.sort(np.array([parameter_bounds(params, k) for k in keys]) / s0[:, None],
+                     axis=1)
     first = _params_with(params, start)
     n_sub = _substeps(model, first, logs)
     kernel = _kernel(model, params, keys, n_sub, sample_time > 0)

@@ -36,6 +36,9 @@ def add_arguments(sub):
     sub.add_argument("--out", metavar="FILE",
                      help="write the measured and fitted responses (.png .pdf .svg) or the "
                      "fit (.json)")
+    sub.add_argument("--tune", action="store_true",
+                     help="then tune k_I on the fitted model, robust over the estimates' 95 %% "
+                     "intervals (as kitune tune --uncertain; requirements of [tuning])")
 
 
 def _init(items):
@@ -94,6 +97,10 @@ def run(args, params):
             from ..figures import plot_fit
             write_figure(plot_fit(result)[0].figure, out)
         data["file"] = str(out)
+    tuned_text = ""
+    if args.tune:
+        tuned, tuned_text = _robust(result)
+        data["tuning"] = tuned
     rows = [[k, format_number(e.value), format_number(e.stderr),
              f"[{format_number(e.ci95[0])}, {format_number(e.ci95[1])}]", e.unit,
              format_number(e.initial)] for k, e in result.estimates.items()]
@@ -108,6 +115,23 @@ def run(args, params):
             + "\n\n" + format_table(["log", "kind", "samples", "duration [s]",
                                      "residual RMS [deg]"], logs_rows)
             + "".join(f"\nnote: {lg['name']}: {n}" for lg in result.logs for n in lg["notes"])
+            + (f"\n\n{tuned_text}" if tuned_text else "")
             + (f"\nwrote {save}" if save is not None else "")
             + (f"\nwrote {out}" if out is not None else ""))
     return data, text
+
+
+def _robust(result):
+    """The robust gain over the 95 % intervals, each clipped to its valid range."""
+    from ...tuning.identify import parameter_bounds
+    from ...tuning.optimise import tuning_domain
+    from ...tuning.robust import UncertainBox, robust_gain
+    from ...tuning.settings import Requirements
+    params = result.params
+    ranges = {}
+    for key, e in result.estimates.items():
+        lo, hi = parameter_bounds(params, key)
+        ranges[key] = (max(e.ci95[0], lo), min(e.ci95[1], hi))
+    res = robust_gain(build_actuator_model(), params, UncertainBox(ranges), tuning_domain,
+                      Requirements.from_params(params))
+    return res.to_dict(), res.text()

@@ -5,7 +5,7 @@ from ...symbolic.results import GainScale, format_gain
 from ..options import add_requirements, requirements_from
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "tune_text"]
+__all__ = ["NAME", "HELP", "tune_text", "robust_run"]
 
 NAME = "tune"
 HELP = "the k_I safe over the joint range and load range, with margins"
@@ -24,16 +24,35 @@ def add_arguments(sub):
     add_requirements(sub, extended=True)
     sub.add_argument("--objective", choices=OBJECTIVES, default=OBJECTIVES[0],
                      help="largest safe gain (default) or fastest worst-case decay")
+    sub.add_argument("--uncertain", action="append", default=[], metavar="KEY=LO:HI",
+                     help="tune over this parameter's interval too, e.g. "
+                     "dynamics.viscous=0.4:0.6 (TOML name and unit; repeatable)")
 
 
 def run(args, params):
     """The tuned gain, where it binds, and its verification."""
-    from ...tuning.optimise import choose_integral_gain, tuning_domain
-    domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
-                           inertia_max=args.inertia_max, payload_max=args.payload_max)
-    res = choose_integral_gain(build_actuator_model(), params, domain,
-                               requirements_from(args, params), objective=args.objective)
+    from ...tuning.optimise import choose_integral_gain
+    model, req = build_actuator_model(), requirements_from(args, params)
+    if args.uncertain:
+        from ...tuning.robust import parse_uncertain
+        return robust_run(model, params, parse_uncertain(args.uncertain, params), args, req)
+    res = choose_integral_gain(model, params, _domain_of(args)(params), req,
+                               objective=args.objective)
     return res.to_dict(), tune_text(res, params.name)
+
+
+def _domain_of(args):
+    from ...tuning.optimise import tuning_domain
+    return lambda p: tuning_domain(p, theta_range_deg=args.theta_range_deg,
+                                   inertia_max=args.inertia_max, payload_max=args.payload_max)
+
+
+def robust_run(model, params, box, args, req):
+    """The gain over a parameter box: (data, text), the binding sample's tuning below."""
+    from ...tuning.robust import robust_gain
+    res = robust_gain(model, params, box, _domain_of(args), req, objective=args.objective)
+    return res.to_dict(), (res.text() + "\nat the binding sample:\n"
+                           + tune_text(res.worst, params.name))
 
 
 def tune_text(res, name):

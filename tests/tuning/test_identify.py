@@ -221,3 +221,26 @@ def test_the_fit_command(model, tmp_path, capsys):
     before = saved.read_text()
     assert main(argv[:-5] + ["--save", str(saved)]) == 2
     assert "does not overwrite" in capsys.readouterr().err and saved.read_text() == before
+
+
+def test_fit_then_tune_over_the_intervals(model, tmp_path, capsys):
+    """kitune fit --tune: the robust gain over the estimates' 95 % intervals, no larger than
+    the gain tuned on the fitted values alone."""
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01, duration=9.99)
+    rng = np.random.default_rng(2)
+    path = _write(tmp_path / "log.csv", "t,theta_deg,u",
+                  [(a, b, c) for a, b, c in zip(runs[0].t, np.rad2deg(runs[0].theta)
+                                                 + rng.normal(0, 0.2, runs[0].t.size),
+                                                 runs[0].u)])
+    assert main(["fit", str(path), "--preset", "bonnaud2015-rig", "--free",
+                 "dynamics.inertia,biceps.viscous", "--tune", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    box = data["tuning"]["uncertain"]
+    for key, est in data["estimates"].items():
+        assert box[key] == pytest.approx(est["ci95"])
+    fitted = apply_overrides(params, {k: e["value"] for k, e in data["estimates"].items()})
+    from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+    from kitune.tuning.settings import Requirements
+    alone = choose_integral_gain(model, fitted, tuning_domain(fitted),
+                                 Requirements.from_params(fitted), verify=False).k_i
+    assert data["tuning"]["k_i"] <= alone * (1 + 1e-9) and data["tuning"]["all_met"]

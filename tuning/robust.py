@@ -1,0 +1,209 @@
+"""A gain safe over a box of uncertain parameters as well as over θ and the load.
+
+The box is sampled at its corners, its centre and a Latin-hypercube set of interior points;
+at each the gain is tuned over the actuator's domain, and the robust gain is the smallest of
+them, verified at every sample. This is sampling, not a proof: a certificate over the
+continuous box is the certification issue's (``kitune certify``).
+"""
+
+import itertools
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..symbolic import InfeasibleError, OptionError, apply_overrides
+from ..symbolic.errors import did_you_mean, format_value
+from ..symbolic.results import GainScale, Result, format_gain, gain_dict
+from .identify import FREE_PARAMETERS
+from .optimise import choose_integral_gain, verify_gain
+
+__all__ = ["UncertainBox", "RobustTuning", "robust_gain", "parse_uncertain"]
+
+
+@dataclass(frozen=True)
+class UncertainBox(Result):
+    """Intervals of uncertain parameters.
+
+    Attributes
+    ----------
+    ranges : dict of str to tuple of float
+        TOML key -> (low, high) [its TOML unit].
+    """
+
+    ranges: dict
+
+    def corners(self):
+        """Every corner of the box, as {key: value}."""
+        keys = list(self.ranges)
+        return [dict(zip(keys, c)) for c in itertools.product(*(self.ranges[k] for k in keys))]
+
+    def centre(self):
+        """The centre of the box."""
+        return {k: (lo + hi) / 2 for k, (lo, hi) in self.ranges.items()}
+
+    def latin(self, n, seed=0):
+        """``n`` Latin-hypercube points inside the box (a fixed seed: the same every run)."""
+        rng = np.random.default_rng(seed)
+        keys = list(self.ranges)
+        cells = np.array([rng.permutation(n) for _ in keys]).T
+        u = (cells + rng.uniform(size=cells.shape)) / n
+        return [{k: self.ranges[k][0] + u[i, j] * (self.ranges[k][1] - self.ranges[k][0])
+                 for j, k in enumerate(keys)} for i in range(n)]
+
+
+@dataclass(frozen=True)
+class RobustTuning(Result):
+    """The gain safe at every sample of the box, and where it binds.
+
+    Attributes
+    ----------
+    k_i : float
+        The robust gain [1/(rad s), or bar/(rad s) in co-contraction].
+    box : UncertainBox
+        The uncertain parameters.
+    samples : list of dict
+        Per sample: its parameter values, its own tuned gain, whether the robust gain meets
+        every requirement there.
+    binding : dict
+        The sample whose gain is the robust one.
+    worst : TuningResult
+        The tuning at the binding sample (its domain, margins and verification).
+    all_met : bool
+        Every sample meets every requirement at ``k_i``.
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale.
+    actuator : dict
+        ``identity()`` of the nominal actuator.
+    """
+
+    k_i: float
+    box: UncertainBox
+    samples: list
+    binding: dict
+    worst: object = field(repr=False)
+    all_met: bool = True
+    gain_scale: GainScale | None = None
+    actuator: dict = field(default_factory=dict)
+
+    def to_dict(self):
+        """The gain, the box, the samples and the binding one's tuning."""
+        return {"actuator": self.actuator, **gain_dict(self.k_i, self.gain_scale),
+                "uncertain": {k: list(v) for k, v in self.box.ranges.items()},
+                "n_samples": len(self.samples), "binding": self.binding,
+                "all_met": self.all_met, "samples": self.samples,
+                "tuning_at_binding": self.worst.to_dict(),
+                "method": "box corners, centre and Latin-hypercube samples; the smallest "
+                          "tuned gain, verified at every sample (sampling, not a proof)"}
+
+    def text(self):
+        """A few lines for ``kitune tune --uncertain``."""
+        box = ", ".join(f"{k} in [{format_value(lo)}, {format_value(hi)}]"
+                        for k, (lo, hi) in self.box.ranges.items())
+        where = ", ".join(f"{k} = {format_value(v)}" for k, v in self.binding.items()
+                          if k in self.box.ranges)
+        return (f"robust over {box}: {format_gain(self.k_i, self.gain_scale, 6)}, the "
+                f"smallest of {len(self.samples)} samples (corners, centre, Latin hypercube), "
+                f"binding at {where}; every sample meets every requirement at it: "
+                f"{'yes' if self.all_met else 'NO'}")
+
+
+def parse_uncertain(items, params):
+    """``["dynamics.viscous=0.4:0.6"]`` -> UncertainBox, checked.
+
+    Parameters
+    ----------
+    items : sequence of str
+        ``KEY=LO:HI`` [TOML units].
+    params : ActuatorParams
+        The actuator, for the checks.
+
+    Returns
+    -------
+    UncertainBox
+    """
+    ranges = {}
+    for item in items:
+        key, sep, span = item.partition("=")
+        key = key.strip()
+        lo_text, colon, hi_text = span.partition(":")
+        try:
+            lo, hi = float(lo_text), float(hi_text)
+        except ValueError:
+            lo = hi = math.nan
+        if not sep or not colon or not (math.isfinite(lo) and math.isfinite(hi)):
+            raise OptionError(f"--uncertain {item!r}: expected KEY=LO:HI, e.g. --uncertain "
+                              f"dynamics.viscous=0.4:0.6")
+        if key not in FREE_PARAMETERS:
+            raise OptionError(f"--uncertain {key!r} is not a parameter kitune can vary"
+                              f"{did_you_mean(key, FREE_PARAMETERS)}")
+        if key in ranges:
+            raise OptionError(f"--uncertain {key} is given twice")
+        if not lo < hi:
+            raise OptionError(f"--uncertain {item}: need LO < HI")
+        unit = FREE_PARAMETERS[key][1]
+        for value in (lo, hi):  # each end must be a valid actuator, with its own message
+            try:
+                apply_overrides(params, {key: value})
+            except Exception as err:
+                raise OptionError(f"--uncertain {key}={format_value(lo)}:{format_value(hi)} "
+                                  f"{unit}: at {format_value(value)}: {err}") from err
+        ranges[key] = (lo, hi)
+    return UncertainBox(ranges)
+
+
+def robust_gain(model, params, box, domain_of, requirements, *, objective="max-gain",
+                n_latin=16):
+    """The gain safe at every sample of an uncertain parameter box.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The nominal actuator.
+    box : UncertainBox
+        The uncertain parameters.
+    domain_of : callable
+        ``domain_of(params) -> TuningDomain``: the θ × load domain of one sample.
+    requirements : Requirements
+        What the gain must meet.
+    objective : str
+        As ``choose_integral_gain``.
+    n_latin : int
+        Interior samples besides the corners and the centre.
+
+    Returns
+    -------
+    RobustTuning
+
+    Raises
+    ------
+    InfeasibleError
+        Where some sample has no safe gain (the sample is named).
+    """
+    points = box.corners() + [box.centre()] + box.latin(n_latin)
+    tuned = []
+    for values in points:
+        sample = apply_overrides(params, values)
+        try:
+            res = choose_integral_gain(model, sample, domain_of(sample), requirements,
+                                       objective=objective, verify=False)
+        except InfeasibleError as err:
+            where = ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
+            raise InfeasibleError(f"at {where}: {err}") from err
+        tuned.append((values, sample, res))
+    j = int(np.argmin([res.k_i for _, _, res in tuned]))
+    k_i = tuned[j][2].k_i
+    samples, all_met = [], True
+    for values, sample, res in tuned:
+        # closed form on the dense grid; python-control checks the binding sample in full below
+        check = verify_gain(model, sample, domain_of(sample), requirements, k_i,
+                            n_python_control=4)
+        all_met &= check.all_met
+        samples.append({**values, "k_i": res.k_i, "met_at_robust_gain": check.all_met})
+    values, sample, _ = tuned[j]
+    worst = choose_integral_gain(model, sample, domain_of(sample), requirements,
+                                 objective=objective)
+    return RobustTuning(k_i, box, samples, dict(values), worst, bool(all_met),
+                        params.pressure.gain_scale, params.identity())

@@ -43,7 +43,19 @@ class UncertainBox(Result):
         return {k: (lo + hi) / 2 for k, (lo, hi) in self.ranges.items()}
 
     def latin(self, n, seed=0):
-        """``n`` Latin-hypercube points inside the box (a fixed seed: the same every run)."""
+        """Latin-hypercube points inside the box, the same every run for a seed.
+
+        Parameters
+        ----------
+        n : int
+            How many points.
+        seed : int
+            The generator's seed.
+
+        Returns
+        -------
+        list of dict
+        """
         rng = np.random.default_rng(seed)
         keys = list(self.ranges)
         cells = np.array([rng.permutation(n) for _ in keys]).T

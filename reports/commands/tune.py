@@ -48,7 +48,26 @@ def _domain_of(args):
 
 
 def robust_run(model, params, box, args, req):
-    """The gain over a parameter box: (data, text), the binding sample's tuning below."""
+    """The gain over a parameter box, as ``kitune tune --uncertain`` prints it.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The nominal actuator.
+    box : UncertainBox
+        The uncertain parameters.
+    args : argparse.Namespace
+        The domain options and ``--objective``.
+    req : Requirements
+        What the gain must meet.
+
+    Returns
+    -------
+    data, text
+        The JSON object and the text: the robust gain, then the binding sample's tuning.
+    """
     from ...tuning.robust import robust_gain
     res = robust_gain(model, params, box, _domain_of(args), req, objective=args.objective)
     return res.to_dict(), (res.text() + "\nat the binding sample:\n"

@@ -2,15 +2,16 @@
 
 import argparse
 
-from ..symbolic import OptionError
+from ..symbolic import InfeasibleError, OptionError
 from ..symbolic.errors import check_range
 from ..symbolic.params import check_parameter
+from ..symbolic.results import format_gain
 
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 
 __all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "add_gain",
            "add_angles", "angles_from",
-           "gain_from", "check_k_i",
+           "gain_from", "gain_or_tuned", "check_k_i",
            "load_columns", "out_path", "requirements_from", "refuse_unused"]
 
 
@@ -264,6 +265,42 @@ def gain_from(args, params):
         return check_parameter("--k-i-bar", args.k_i_bar, "k_i")
     return check_parameter(f"--k-i-bar={args.k_i_bar:g} bar/(rad s) / pressure.p_max_bar",
                            args.k_i_bar / scale.bar, "k_i")
+
+
+def gain_or_tuned(args, model, params, what):
+    """``--k-i`` (or ``--k-i-bar``), or else the gain ``kitune tune`` gives, with a note.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options (those of ``add_gain``).
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    what : str
+        What the command does with the gain, for the message when there is none.
+
+    Returns
+    -------
+    k_i : float
+        [1/(rad s), or bar/(rad s) in co-contraction].
+    notes : list of str
+        Where the gain came from, when it was tuned.
+    """
+    k_i = gain_from(args, params)
+    if k_i is not None:
+        return k_i, []
+    from ..tuning.optimise import choose_integral_gain, tuning_domain
+    from ..tuning.settings import Requirements
+    try:
+        res = choose_integral_gain(model, params, tuning_domain(params),
+                                   Requirements.from_params(params), verify=False)
+    except InfeasibleError as err:
+        raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
+                              f"give --k-i to {what} anyway") from err
+    return res.k_i, [f"{format_gain(res.k_i, params.pressure.gain_scale, 6)} from kitune tune "
+                     f"(max-gain, defaults of [tuning]); give --k-i to choose another"]
 
 
 def check_k_i(value, option="--k-i"):

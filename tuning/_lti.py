@@ -4,7 +4,7 @@ import control as ct
 import numpy as np
 
 __all__ = ["loop_from_coefficients", "closed_loop", "loop_margins", "closed_loop_poles",
-           "disk_margin", "root_locus_loci"]
+           "disk_margin", "root_locus_loci", "loop_models", "plot_loops", "step_with_info"]
 
 
 def loop_from_coefficients(a2, a1, b0, k_i=1.0):
@@ -109,3 +109,72 @@ def root_locus_loci(loop_per_unit_gain, gains):
     """
     data = ct.root_locus_map(loop_per_unit_gain, np.asarray(gains, dtype=float))
     return np.asarray(data.loci, dtype=complex)
+
+
+def loop_models(loop):
+    """The loop as numbers: transfer function (descending powers) and state space.
+
+    Parameters
+    ----------
+    loop : control.TransferFunction
+        The open loop.
+
+    Returns
+    -------
+    dict
+        ``num``, ``den``, ``dt`` (None: continuous), ``A``, ``B``, ``C``, ``D``.
+    """
+    ss = ct.ss(loop)
+    return {"num": [float(v) for v in np.atleast_1d(np.squeeze(loop.num[0][0]))],
+            "den": [float(v) for v in np.atleast_1d(np.squeeze(loop.den[0][0]))],
+            "dt": None, "A": ss.A.tolist(), "B": ss.B.tolist(), "C": ss.C.tolist(),
+            "D": ss.D.tolist()}
+
+
+def plot_loops(view, loops, labels, omega=None):
+    """python-control's Bode (margins marked), Nyquist or Nichols plot of several loops, in
+    matplotlib's current figure.
+
+    Parameters
+    ----------
+    view : str
+        ``"bode"``, ``"nyquist"`` or ``"nichols"``.
+    loops : sequence of control.TransferFunction
+        The loops, overlaid.
+    labels : sequence of str
+        One per loop.
+    omega : ndarray, optional
+        Frequencies for Bode and Nichols [rad/s]; Nyquist uses its own, from 0 (around the
+        integrator) to infinity.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    named = [ct.tf(lp.num, lp.den, name=label) for lp, label in zip(loops, labels)]
+    if view == "bode":
+        return ct.bode_plot(named, omega, label=labels, display_margins=True).figure
+    if view == "nyquist":
+        return ct.nyquist_plot(named, label=labels, unit_circle=True, ms_circles=[2.0]).figure
+    return ct.nichols_plot(ct.frequency_response(named, omega), label=labels).figure
+
+
+def step_with_info(system, t):
+    """The step response on ``t`` and python-control's ``step_info`` of it.
+
+    Parameters
+    ----------
+    system : control.TransferFunction
+        A closed loop.
+    t : ndarray
+        Times [s].
+
+    Returns
+    -------
+    y : ndarray
+        The response [-].
+    info : dict
+        ``step_info``'s keys (rise and settling time, overshoot, peak, ...).
+    """
+    response = ct.step_response(system, T=t)
+    return np.squeeze(response.outputs), ct.step_info(system, T=t)

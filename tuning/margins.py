@@ -1,5 +1,6 @@
 """Stability margins of the integral loop across joint angle: closed form and python-control."""
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -10,7 +11,8 @@ from ..symbolic.model import check_points
 from ..symbolic.params import check_parameter
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 
-__all__ = ["OperatingLoop", "operating_loop", "MarginSweep", "margin_sweep", "point_columns",
+__all__ = ["OperatingLoop", "operating_loop", "LoopMargins", "loop_margins_all", "MarginSweep",
+           "margin_sweep", "point_columns",
            "METHODS"]
 
 #: How ``margin_sweep`` computes: vectorised closed form, or python-control point by point.
@@ -118,6 +120,97 @@ def operating_loop(model, params, theta, k_i, *, inertia=None, payload_mass=None
     b0 = float(v["b0"][0])
     loop = _lti.loop_from_coefficients(a2, a1, b0, k_i)
     return OperatingLoop(float(theta), float(k_i), a2, a1, a0, b0, loop, _lti.closed_loop(loop))
+
+
+@dataclass(frozen=True)
+class LoopMargins(Result):
+    """Every crossover of one loop, as ``allmargin`` lists them, and its stability margin.
+
+    Attributes
+    ----------
+    gain_crossovers_rad_s : list of float
+        Every ω with |L(jω)| = 1, ascending [rad/s].
+    phase_crossovers_rad_s : list of float
+        Every ω > 0 with ∠L(jω) = -180° [rad/s].
+    gain_margin : float
+        1/|L| at the phase crossover; inf without one [-].
+    phase_margin_deg : float
+        The smallest 180° + ∠L over the gain crossovers [deg].
+    phase_margins_deg : list of float
+        180° + ∠L at each gain crossover [deg].
+    delay_margin_s : float
+        The smallest PM/ω over the gain crossovers with PM > 0 [s].
+    stability_margin : float
+        min over ω of |1 + L(jω)|, python-control's ``sm`` [-].
+    stability_margin_rad_s : float
+        Where it is reached [rad/s].
+    ms : float
+        The sensitivity peak 1/sm [-].
+    stable : bool
+        The closed loop is stable (the Routh test on the cubic).
+    """
+
+    gain_crossovers_rad_s: list
+    phase_crossovers_rad_s: list
+    gain_margin: float
+    phase_margin_deg: float
+    phase_margins_deg: list
+    delay_margin_s: float
+    stability_margin: float
+    stability_margin_rad_s: float
+    ms: float
+    stable: bool
+
+
+def loop_margins_all(op):
+    """All crossovers of L(s) = K/(s³ + a2 s² + a1 s) in closed form, and its stability margin.
+
+    With s = jω the denominator is D = -a2 ω² + j ω (a1 - ω²): the phase crosses -180° where
+    D is real and negative, at ω = sqrt(a1) (a1 > 0); |L| = 1 where |D|² = K², i.e.
+    x³ + (a2² - 2 a1) x² + a1² x - K² = 0 in x = ω² (up to three crossovers), roots refined
+    by Newton's method. sm = min |1 + L(jω)| is located on a log grid and refined by a
+    bounded search.
+
+    Parameters
+    ----------
+    op : OperatingLoop
+        The loop at one operating point.
+
+    Returns
+    -------
+    LoopMargins
+    """
+    from scipy.optimize import minimize_scalar  # here: `kitune margins --help` stays light
+    a2, a1, gain = op.a2, op.a1, op.k_i * op.b0
+    poly = np.array([1.0, a2**2 - 2 * a1, a1**2, -gain**2])
+    x = np.roots(poly)
+    x = np.real(x[(np.abs(x.imag) <= 1e-9 * np.abs(x)) & (x.real > 0)])
+    for _ in range(3):  # Newton polish of each root
+        x = x - np.polyval(poly, x) / np.polyval(np.polyder(poly), x)
+    w_gc = np.unique(np.sqrt(x))
+
+    def loop_at(w):
+        s = 1j * np.asarray(w, dtype=float)
+        return gain / (s**3 + a2 * s**2 + a1 * s)
+    pm = [float(180.0 + math.degrees(np.angle(loop_at(w)))) for w in w_gc]
+    pm = [p - 360.0 if p > 180.0 else p for p in pm]
+    w_pc = [math.sqrt(a1)] if a1 > 0 else []
+    gm = float(a2 * a1 / gain) if w_pc else math.inf
+    delays = [math.radians(p) / w for p, w in zip(pm, w_gc) if p > 0]
+    scales = list(w_gc) + [math.sqrt(abs(a1)), a2]
+    scales = [v for v in scales if v > 0] or [1.0]
+    grid = np.geomspace(1e-3 * min(scales), 1e3 * max(scales), 8001)
+    dist = np.abs(1 + loop_at(grid))
+    j = int(np.argmin(dist))
+    lo, hi = grid[max(j - 1, 0)], grid[min(j + 1, grid.size - 1)]
+    best = minimize_scalar(lambda w: abs(1 + loop_at(w)), bounds=(lo, hi), method="bounded",
+                           options={"xatol": 1e-12 * hi})
+    sm, w_sm = (float(best.fun), float(best.x)) if best.fun <= dist[j] else (
+        float(dist[j]), float(grid[j]))
+    stable = bool(a2 > 0 and a1 > 0 and gain > 0 and a2 * a1 > gain)
+    return LoopMargins([float(w) for w in w_gc], w_pc, gm, float(min(pm)) if pm else math.inf,
+                       pm, float(min(delays)) if delays else math.inf, sm, w_sm,
+                       1.0 / sm if sm > 0 else math.inf, stable)
 
 
 @dataclass(frozen=True)

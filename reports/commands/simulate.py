@@ -2,12 +2,12 @@
 
 import numpy as np
 
-from ...symbolic import InfeasibleError, OptionError
+from ...symbolic import OptionError
 from ...symbolic.errors import format_value
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_gain, add_out, float_list, gain_from, out_path, refuse_unused
+from ..options import add_gain, add_out, float_list, gain_or_tuned, out_path, refuse_unused
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -59,7 +59,7 @@ def run(args, params):
                   args.scenario, "--scenario")
     out = out_path(args)
     model = build_actuator_model()
-    k_i, notes = _gain(args, model, params)
+    k_i, notes = gain_or_tuned(args, model, params, "simulate")
     settings = SimulationSettings(saturation=not args.no_saturation,
                                   antiwindup=not args.no_antiwindup,
                                   dry_friction=args.dry_friction, sample_time=args.sample_time)
@@ -86,23 +86,6 @@ def run(args, params):
             + "".join(f"\nnote: {n}" for n in notes)
             + (f"\nwrote {out}" if out is not None else ""))
     return data, text
-
-
-def _gain(args, model, params):
-    """``--k-i``, or the gain kitune tune gives, with a note saying so."""
-    k_i = gain_from(args, params)
-    if k_i is not None:
-        return k_i, []
-    from ...tuning.optimise import choose_integral_gain, tuning_domain
-    from ...tuning.settings import Requirements
-    try:
-        res = choose_integral_gain(model, params, tuning_domain(params),
-                                   Requirements.from_params(params), verify=False)
-    except InfeasibleError as err:
-        raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
-                              f"give --k-i to simulate anyway") from err
-    return res.k_i, [f"{format_gain(res.k_i, params.pressure.gain_scale, 6)} from kitune tune "
-                     f"(max-gain, defaults of [tuning]); give --k-i to choose another"]
 
 
 def _scenario_options(args):

@@ -190,7 +190,11 @@ def test_random_actuators_verify_or_explain_truthfully(model, params):
     except InfeasibleError as err:
         points = [(float(m[0]), float(m[1] or m[2])) for m in _POINT.findall(str(err))]
         assert points, str(err)
-        assert _no_gain_works_at(model, params, domain, req, points), str(err)
+        # the message gives the angle to 0.1 deg: somewhere within that rounding no gain works
+        # (at a boundary of the feasible range the rounded angle itself may still be tunable)
+        assert any(_no_gain_works_at(model, params, domain, req,
+                                     [(th + d, y) for th, y in points])
+                   for d in (0.0, -0.05, 0.05)), str(err)
         return
     assert res.verified.all_met, res
 

@@ -1,0 +1,139 @@
+"""``kitune loop``: the loop at an operating point as a control engineer looks at it."""
+
+import math
+
+import numpy as np
+
+from ...symbolic import OptionError
+from ...symbolic.model import build_actuator_model
+from ...symbolic.results import format_gain
+from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
+from ..options import add_angles, add_gain, add_load, angles_from, gain_or_tuned, load_columns
+from ..tables import format_number, format_table
+
+__all__ = ["NAME", "HELP", "PLOTS"]
+
+NAME = "loop"
+HELP = "the loop at given angles: Bode, Nyquist, Nichols or step plots, every crossover, export"
+#: The views ``--plot`` draws, with python-control's own plotting.
+PLOTS = ("bode", "nyquist", "nichols", "step")
+
+
+def add_arguments(sub):
+    """``--theta-deg``, the gain, the load, ``--plot`` with ``--out``, ``--export``."""
+    add_angles(sub, tunable=True)
+    add_gain(sub, what="integral gain (default: what kitune tune gives)")
+    add_load(sub)
+    sub.add_argument("--plot", metavar="VIEW",
+                     help=f"draw the loop: {' | '.join(PLOTS)} (with --out; angles overlaid)")
+    sub.add_argument("--out", metavar="FILE", help="the plot's file (.png .pdf .svg)")
+    sub.add_argument("--export", metavar="FILE",
+                     help="the loop at the first angle as a transfer function and a state-space "
+                     "model (.json, or .mat for MATLAB)")
+
+
+def _check(args):
+    if args.plot is not None and args.plot not in PLOTS:
+        from ...symbolic.errors import did_you_mean
+        raise OptionError(f"--plot {args.plot!r} is not one of {', '.join(PLOTS)}"
+                          f"{did_you_mean(args.plot, PLOTS)}")
+    if (args.plot is None) != (args.out is None):
+        raise OptionError("--plot and --out go together: --plot VIEW --out FILE")
+    out = None if args.out is None else check_output_path(args.out, FIGURE_SUFFIXES)
+    export = None if args.export is None else check_output_path(args.export, (".json", ".mat"),
+                                                                "--export")
+    return out, export
+
+
+def run(args, params):
+    """Every crossover and the stability margin at each angle; the plot and the export."""
+    from ...tuning.margins import loop_margins_all, operating_loop
+    out, export = _check(args)
+    model = build_actuator_model()
+    k_i, notes = gain_or_tuned(args, model, params, "draw the loop")
+    loads = load_columns(args)
+    loops = [operating_loop(model, params, th, k_i, **loads)
+             for th in angles_from(args, params, tunable=True)]
+    margins = [loop_margins_all(op) for op in loops]
+    points = [{**op.to_dict(), **m.to_dict(), "theta_deg": round(math.degrees(op.theta), 10)}
+              for op, m in zip(loops, margins)]
+    data = {"actuator": params.identity(), "k_i": k_i,
+            "k_i_unit": params.pressure.gain_scale.unit, "points": points, "notes": notes,
+            "units": {"gain_crossovers_rad_s": "rad/s", "phase_crossovers_rad_s": "rad/s",
+                      "phase_margin_deg": "deg", "delay_margin_s": "s",
+                      "stability_margin": "-", "ms": "-", "num": "rad/(s^3) per rad",
+                      "den": "descending powers of s"}}
+    if export is not None:
+        _export(export, loops[0], params, k_i, loads)
+        data["export"] = str(export)
+    if out is not None:
+        write_figure(_plot(args.plot, loops, margins, params), out)
+        data["file"] = str(out)
+    rows = [[format_number(p["theta_deg"]),
+             ", ".join(format_number(w) for w in m.gain_crossovers_rad_s) or "-",
+             ", ".join(format_number(w) for w in m.phase_crossovers_rad_s) or "-",
+             format_number(m.gain_margin), format_number(m.phase_margin_deg),
+             format_number(m.delay_margin_s), format_number(m.stability_margin),
+             format_number(m.ms), "yes" if m.stable else "NO"]
+            for p, m in zip(points, margins)]
+    text = (f"{params.name}: the loop L(s) = k_I f/(I s^3 + f_v s^2 + S_eff s) at "
+            f"{format_gain(k_i, params.pressure.gain_scale, 6)}\n"
+            + format_table(["theta [deg]", "gain crossovers [rad/s]",
+                            "phase crossovers [rad/s]", "GM [-]", "PM [deg]",
+                            "delay margin [s]", "sm [-]", "Ms [-]", "stable"], rows)
+            + "".join(f"\nnote: {n}" for n in notes)
+            + (f"\nwrote {export}" if export is not None else "")
+            + (f"\nwrote {out}" if out is not None else ""))
+    return data, text
+
+
+def _export(path, op, params, k_i, loads):
+    from ...tuning import _lti
+    content = {"actuator": params.identity(), "theta_deg": math.degrees(op.theta), "k_i": k_i,
+               "k_i_unit": params.pressure.gain_scale.unit, **{k: v for k, v in loads.items()},
+               **_lti.loop_models(op.loop)}
+    if path.suffix.lower() == ".json":
+        write_json(path, content)
+        return
+    from scipy.io import savemat
+    mat = {k: (np.array(v, dtype=float) if isinstance(v, list) else v) for k, v in content.items()
+           if k not in ("actuator", "dt") and v is not None}
+    mat.update(actuator=params.name, digest=params.digest, dt=np.array([]))
+    write_atomic(path, lambda tmp: savemat(tmp, mat))
+
+
+def _plot(view, loops, margins, params):
+    from ...tuning import _lti
+    labels = [f"θ = {math.degrees(op.theta):g}°" for op in loops]
+    # the frequencies around every crossover, so that the margins python-control marks are
+    # the loop's own (its default range can miss a crossover at low frequency)
+    marks = [w for m in margins for w in m.gain_crossovers_rad_s + m.phase_crossovers_rad_s]
+    omega = np.geomspace(min(marks) / 30, max(marks) * 30, 2000) if marks else None
+    if view == "step":
+        fig = _step_figure(loops, labels)
+    else:
+        import matplotlib.pyplot as plt
+        plt.figure()  # python-control draws into the current figure: a fresh one
+        fig = _lti.plot_loops(view, [op.loop for op in loops], labels, omega)
+    fig.set_size_inches(7.5, 5.5)
+    gain = format_gain(loops[0].k_i, params.pressure.gain_scale, 4)
+    fig.suptitle(f"{params.name}: {view} at {gain}", fontsize=9)
+    return fig
+
+
+def _step_figure(loops, labels):
+    import matplotlib.pyplot as plt
+    from ...tuning import _lti
+    decays = [-max(p.real for p in _lti.closed_loop_poles(op.loop)) for op in loops]
+    t = np.linspace(0, max(10.0 / d if d > 0 else 100.0 for d in decays), 2000)
+    fig, ax = plt.subplots(layout="constrained")
+    for op, label in zip(loops, labels):
+        y, info = _lti.step_with_info(op.closed_loop, t)
+        ax.plot(t, y, label=f"{label}: overshoot {info['Overshoot']:.2g} %, settling "
+                f"{info['SettlingTime']:.3g} s")
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.set_xlabel("time [s]")
+    ax.set_ylabel("θ / θ_d step, linearised closed loop [-]")
+    ax.legend(fontsize=8)
+    ax.grid(alpha=0.3)
+    return fig

@@ -13,6 +13,8 @@ __all__ = ["NAME", "HELP"]
 
 NAME = "margins"
 HELP = "gain, phase and delay margins, poles and damping across angles"
+#: What ``margins`` adds of ``loop_margins_all`` to each point.
+_ALL = ("gain_crossovers_rad_s", "phase_crossovers_rad_s", "stability_margin", "ms")
 _CSV = ("theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s", "crossover_rad_s",
         "damping_min", "decay_rate", "stable", "unstable_for_all")
 
@@ -33,45 +35,56 @@ def add_arguments(sub):
 
 def run(args, params):
     """The margin sweep at the given angles, printed, and written to ``--out``."""
-    from ...tuning.margins import margin_sweep
+    from ...tuning.margins import loop_margins_all, margin_sweep, operating_loop
     k_i = gain_from(args, params)
     out = out_path(args)
     theta = angles_from(args, params, tunable=True)
-    sweep = margin_sweep(build_actuator_model(), params, theta, k_i, method=args.method,
+    model = build_actuator_model()
+    sweep = margin_sweep(model, params, theta, k_i, method=args.method,
                          disk=args.disk, **load_columns(args))
     data = sweep.to_dict()
+    # allmargin: every crossover, python-control's stability margin sm and Ms = 1/sm
+    every = [loop_margins_all(operating_loop(model, params, th, k_i, **load_columns(args)))
+             for th in theta]
+    for point, m in zip(data["points"], every):
+        point.update({k: v for k, v in m.to_dict().items() if k in _ALL})
+    data["units"].update(gain_crossovers_rad_s="rad/s", phase_crossovers_rad_s="rad/s",
+                         stability_margin="-", ms="-")
     if out is not None:
-        _write(out, sweep, data)
+        _write(out, sweep, data, every)
         data["file"] = str(out)
     rows = [[p["theta_deg"], p["gain_margin"], 20 * math.log10(p["gain_margin"]),
              p["phase_margin_deg"], p["delay_margin_s"], p["crossover_rad_s"], p["damping_min"],
-             p["decay_rate"],
+             p["decay_rate"], m.stability_margin, m.ms, len(m.gain_crossovers_rad_s),
              "no k_I > 0" if p["unstable_for_all"] else ("yes" if p["stable"] else "unstable")]
             + ([p["disk_margin"]] if sweep.disk_margin is not None else [])
-            for p in sweep.rows()]
+            for p, m in zip(sweep.rows(), every)]
     text = (f"{params.name}: loop margins at {format_gain(k_i, sweep.gain_scale, 6)} "
             f"({sweep.method})\n"
             + format_table(["theta [deg]", "GM [-]", "GM [dB]", "PM [deg]", "delay margin [s]",
-                            "crossover [rad/s]", "damping min [-]", "decay [1/s]", "stable"]
+                            "crossover [rad/s]", "damping min [-]", "decay [1/s]", "sm [-]",
+                            "Ms [-]", "gain crossovers", "stable"]
                            + (["disk margin [-]"] if sweep.disk_margin is not None else []),
                            rows)
-            + "".join(f"\nnote: {n}" for n in data["notes"]))
+            + "".join(f"\nnote: {n}" for n in data["notes"])
+            + "\nnote: every gain and phase crossover frequency is in --json and kitune loop")
     if out is not None:
         text += f"\nwrote {out}"
     return data, text
 
 
-def _write(out, sweep, data):
+def _write(out, sweep, data, every):
     if out.suffix.lower() in FIGURE_SUFFIXES:
         from ..figures import plot_margin_sweep
         write_figure(plot_margin_sweep(sweep)[0].figure, out)
     elif out.suffix.lower() == ".json":
         write_json(out, data)
     else:
-        keys = _CSV + (("disk_margin",) if sweep.disk_margin is not None else ())
-        units = {**data["units"], "stable": "-", "unstable_for_all": "-"}
-        write_table(out, [f"{k} [{units[k]}]" for k in keys],
-                    [[float(p[k]) for k in keys] for p in sweep.rows()],
+        disk = ("disk_margin",) if sweep.disk_margin is not None else ()
+        units = {**data["units"], "stable": "-", "unstable_for_all": "-", "disk_margin": "-"}
+        write_table(out, [f"{k} [{units[k]}]" for k in _CSV + ("stability_margin", "ms") + disk],
+                    [[float(p[k]) for k in _CSV] + [m.stability_margin, m.ms]
+                     + [float(p[k]) for k in disk] for p, m in zip(sweep.rows(), every)],
                     meta={"kitune": "margins", "actuator": data["actuator"]["name"],
                           "digest": data["actuator"]["digest"], f"k_i [{data['k_i_unit']}]": data["k_i"],
                           "method": data["method"]})

@@ -77,6 +77,12 @@ def run(args, params):
     if out is not None:
         data["file"] = str(out)
     metrics = [r.metrics.to_dict() for r in result.runs]
+    if result.runs and result.runs[0].reference.kind == "step":
+        # the linearised closed loop's step information beside the nonlinear metrics
+        for run, m, entry in zip(result.runs, metrics, data["runs"]):
+            linear = _linear_step(model, params, run)
+            entry["linear"] = linear
+            m.update({f"linear_{k}": v for k, v in linear.items() if k != "peak"})
     keys = [k for k in metrics[0] if any(m[k] is not None for m in metrics)]
     rows = [[r.label] + [m[k] for k in keys] for r, m in zip(result.runs, metrics)]
     text = (f"{params.name}: {result.scenario} at {format_gain(k_i, result.gain_scale, 6)}\n"
@@ -120,6 +126,24 @@ def _targets(scenario, targets):
         raise OptionError(f"--target-deg takes one angle for --scenario {scenario}, got "
                           f"{len(targets)}; --scenario steps takes a list")
     return {"target_deg" if scenario == "step" else "payload_target_deg": targets[0]}
+
+
+def _linear_step(model, params, run):
+    """python-control's step_info of the loop linearised at the run's target (with its
+    payload): 10-90 % rise, 2 % settling, overshoot, peak; over the run, or over ten of the
+    linear loop's time constants if that is longer."""
+    from ...tuning import _lti
+    from ...tuning.margins import operating_loop
+    op = operating_loop(model, params, run.reference.target, run.k_i,
+                        payload_mass=run.payload_mass or None)
+    decay = -max(p.real for p in _lti.closed_loop_poles(op.loop))
+    if not decay > 0:
+        return dict.fromkeys(("rise_time_s", "settling_time_s", "overshoot_pct", "peak"))
+    _, info = _lti.step_with_info(op.closed_loop,
+                                  np.linspace(0.0, max(run.t[-1], 10.0 / decay), 4001))
+    out = {"rise_time_s": info["RiseTime"], "settling_time_s": info["SettlingTime"],
+           "overshoot_pct": info["Overshoot"], "peak": info["Peak"]}
+    return {k: float(v) if np.isfinite(v) else None for k, v in out.items()}
 
 
 def _metric_header(key):

@@ -93,3 +93,38 @@ def test_the_bode_plot_crosses_one_at_the_listed_crossover(model):
     w, mag = line.get_xdata(), line.get_ydata()
     w_gc = m.gain_crossovers_rad_s[0]
     assert np.interp(math.log(w_gc), np.log(w), np.log(mag)) == pytest.approx(0.0, abs=1e-4)
+
+
+def test_margins_lists_every_crossover_and_ms(model, capsys, tmp_path):
+    """kitune margins, allmargin-style: the crossovers, sm and Ms per point are those of
+    python-control's stability_margins(returnall=True) on the same loop; the CSV has sm, Ms."""
+    argv = ["margins", "--preset", "bonnaud2015-rig", "--k-i", "0.125", "--theta-deg", "20,80"]
+    assert main([*argv, "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    params = preset("bonnaud2015-rig")
+    for p in data["points"]:
+        op = operating_loop(model, params, math.radians(p["theta_deg"]), 0.125)
+        gm, pm, sm, wpc, wgc, wms = ct.stability_margins(op.loop, returnall=True)
+        np.testing.assert_allclose(p["gain_crossovers_rad_s"], np.sort(wgc), rtol=1e-7)
+        np.testing.assert_allclose(p["phase_crossovers_rad_s"], wpc[wpc > 0], rtol=1e-7)
+        assert p["stability_margin"] == pytest.approx(min(sm), rel=1e-6)
+        assert p["ms"] == pytest.approx(1 / min(sm), rel=1e-6)
+    assert main([*argv, "--out", str(tmp_path / "m.csv")]) == 0
+    header = [ln for ln in (tmp_path / "m.csv").read_text().splitlines()
+              if not ln.startswith("#")][0]
+    assert header.endswith("stability_margin [-],ms [-]")
+
+
+def test_simulate_shows_the_linear_step_information_beside_the_nonlinear(model, capsys):
+    """For a small step the linearised loop predicts the nonlinear settling time (within 5 %);
+    the numbers are python-control's step_info of the loop at the target."""
+    assert main(["simulate", "--preset", "bonnaud2015-rig", "--k-i", "0.125", "--scenario",
+                 "step", "--theta0-deg", "59", "--target-deg", "60", "--duration", "40",
+                 "--json"]) == 0
+    run = json.loads(capsys.readouterr().out)["runs"][0]
+    linear, nonlinear = run["linear"], run["metrics"]
+    assert linear["settling_time_s"] == pytest.approx(nonlinear["settling_time_s"], rel=0.05)
+    op = operating_loop(model, preset("bonnaud2015-rig"), math.radians(60), 0.125)
+    info = ct.step_info(op.closed_loop, T=np.linspace(0, 40, 4001))
+    assert linear["settling_time_s"] == pytest.approx(info["SettlingTime"], rel=1e-12)
+    assert linear["rise_time_s"] == pytest.approx(info["RiseTime"], rel=1e-12)

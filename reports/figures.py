@@ -192,6 +192,7 @@ def plot_root_loci(sweep, *, ax=None):
         color = cmap(norm(deg[j]))
         for b in range(3):
             ax.plot(sweep.loci[j, :, b].real, sweep.loci[j, :, b].imag, color=color, lw=1.0)
+        ax.plot(sweep.loci[j, 0].real, sweep.loci[j, 0].imag, "x", ms=5, color=color)
         if sweep.marked is not None:
             ax.plot(sweep.marked[j].real, sweep.marked[j].imag, "o", ms=4, mfc="none",
                     color=color)

@@ -1,5 +1,6 @@
 """Root loci of the integral loop in k_I, across joint angle (python-control)."""
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -8,7 +9,7 @@ from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain
 
 from .margins import point_columns
 
-__all__ = ["RootLocusSweep", "root_locus_sweep"]
+__all__ = ["RootLocusSweep", "root_locus_sweep", "breakaway_points"]
 
 
 @dataclass(frozen=True)
@@ -38,6 +39,12 @@ class RootLocusSweep(Result):
         ``ActuatorParams.identity()`` of the actuator analysed.
     gain_scale : GainScale or None
         The gain's unit and pressure scale (``params.pressure.gain_scale``).
+    breakaway : list of list of tuple
+        Per angle, the break-away and break-in points (k, s) on the real axis: where two
+        closed-loop poles meet, dk/ds = 0 [1/(rad s), 1/s].
+    crossings : list of list of tuple
+        Per angle, the imaginary-axis crossings (k, ω) in closed form: k = a2 a1/b0 at
+        ω = sqrt(a1) [1/(rad s), rad/s].
     """
 
     theta: np.ndarray
@@ -50,6 +57,8 @@ class RootLocusSweep(Result):
     marked: np.ndarray | None = None
     actuator: dict = field(default_factory=dict)
     gain_scale: GainScale | None = None
+    breakaway: list = field(default_factory=list)
+    crossings: list = field(default_factory=list)
 
     UNITS = {"theta_deg": "deg", "k_lim": "1/(rad s)", "k_cross": "1/(rad s)",
              "poles_at_k_i": "1/s, [re, im]", "k_i": "1/(rad s)", "re": "1/s", "im": "rad/s"}
@@ -74,6 +83,9 @@ class RootLocusSweep(Result):
                     "n_gains": int(self.gains.shape[1])}
             if self.marked is not None:
                 item["poles_at_k_i"] = jsonable(self.marked[j])
+            if self.breakaway:
+                item["breakaway"] = [{"k_i": k, "s": p} for k, p in self.breakaway[j]]
+                item["crossings"] = [{"k_i": k, "omega_rad_s": w} for k, w in self.crossings[j]]
             items.append(item)
         return items
 
@@ -111,10 +123,44 @@ class RootLocusSweep(Result):
         return out
 
 
-def _gains(scale, n_gains):
+def _gains(scale, n_gains, breaks=()):
+    """Evenly spaced gains to 3 scale, dense within ±3 % of it and, where the poles move
+    fastest, around each break-away gain (the poles move as sqrt(k - k_b) there)."""
     coarse = np.linspace(0.0, 3.0 * scale, n_gains)
     fine = scale * (1.0 + np.linspace(-0.03, 0.03, 61))
-    return np.unique(np.concatenate([coarse, fine]))
+    near = [k_b * (1.0 + np.r_[-np.geomspace(0.3, 1e-6, 25), 0.0, np.geomspace(1e-6, 0.3, 25)])
+            for k_b in breaks if 0 < k_b <= 3.0 * scale]
+    return np.unique(np.concatenate([coarse, fine, *near]))
+
+
+def breakaway_points(a2, a1, b0):
+    """Break-away and break-in points of the locus of s³ + a2 s² + a1 s + k b0 = 0 in k.
+
+    On the real axis k(s) = -(s³ + a2 s² + a1 s)/b0; two poles meet where dk/ds = 0, i.e.
+    3 s² + 2 a2 s + a1 = 0, at the real roots with k > 0.
+
+    Parameters
+    ----------
+    a2, a1 : float
+        f_v/I [1/s] and S_eff/I [1/s²].
+    b0 : float
+        f/I [N m/(kg m²)].
+
+    Returns
+    -------
+    list of tuple
+        (k, s) [1/(rad s), 1/s], by increasing k.
+    """
+    disc = a2**2 - 3 * a1
+    if disc < 0 or b0 <= 0:
+        return []
+    out = []
+    for sign in (1.0, -1.0):
+        s_b = (-a2 + sign * math.sqrt(disc)) / 3
+        k_b = -(s_b**3 + a2 * s_b**2 + a1 * s_b) / b0
+        if k_b > 0:
+            out.append((float(k_b), float(s_b)))
+    return sorted(out)
 
 
 def _crossing(gains, loci):
@@ -163,10 +209,16 @@ def root_locus_sweep(model, params, theta, *, k_i=None, n_gains=240, inertia=Non
     positive = k_lim[~unstable]
     fallback = k_i if k_i is not None else (positive.max() if positive.size else 1.0)
     gain_rows, loci_rows, k_cross, marked = [], [], np.full(n, np.nan), []
+    breakaway, crossings = [], []
     for j in range(n):
         a2, a1, _ = v["coeffs"][j, :, 0]
         unit = _lti.loop_from_coefficients(a2, a1, v["b0"][j], 1.0)
-        gains = _gains(k_lim[j] if not unstable[j] else fallback, n_gains)
+        breaks = breakaway_points(a2, a1, v["b0"][j])
+        breakaway.append(breaks)
+        crossings.append([(float(a2 * a1 / v["b0"][j]), math.sqrt(a1))]
+                         if a1 > 0 and a2 > 0 and v["b0"][j] > 0 else [])
+        gains = _gains(k_lim[j] if not unstable[j] else fallback, n_gains,
+                       [k for k, _ in breaks])
         loci = _lti.root_locus_loci(unit, gains)
         gain_rows.append(gains)
         loci_rows.append(loci)
@@ -181,4 +233,4 @@ def root_locus_sweep(model, params, theta, *, k_i=None, n_gains=240, inertia=Non
     return RootLocusSweep(theta, gains, loci, k_lim, k_cross, unstable,
                           None if k_i is None else float(k_i),
                           np.array(marked) if k_i is not None else None, params.identity(),
-                          params.pressure.gain_scale)
+                          params.pressure.gain_scale, breakaway, crossings)

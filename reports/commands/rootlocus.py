@@ -4,7 +4,7 @@ from ...symbolic.model import build_actuator_model
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_angles, add_gain, add_load, add_out, angles_from, gain_from, \
     load_columns, out_path
-from ..tables import format_table
+from ..tables import format_number, format_table
 
 __all__ = ["NAME", "HELP"]
 
@@ -33,11 +33,14 @@ def run(args, params):
         _write(out, sweep)
         data["file"] = str(out)
     rows = [[i["theta_deg"], i["k_lim"], i["k_cross"] if i["k_cross"] is not None else "-",
+             "; ".join(f"k {format_number(b['k_i'])} at s = {format_number(b['s'])}"
+                       for b in i["breakaway"]) or "-",
              "no k_I > 0 is stable" if i["unstable_for_all"] else ""] for i in data["angles"]]
     unit = data["k_i_unit"]
     text = (f"{params.name}: root loci in k_I; the loci cross the imaginary axis at k_cross\n"
-            + format_table(["theta [deg]", f"k_lim [{unit}]", f"k_cross [{unit}]", "note"],
-                           rows, align=[">", ">", ">", "<"]))
+            + format_table(["theta [deg]", f"k_lim [{unit}]", f"k_cross [{unit}]",
+                            "break-away / break-in [k, 1/s]", "note"],
+                           rows, align=[">", ">", ">", "<", "<"]))
     if out is not None:
         text += f"\nwrote {out}"
     return data, text

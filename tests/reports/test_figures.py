@@ -70,8 +70,12 @@ def test_gain_map_has_two_panels_with_colour_bars(model, params):
 def test_root_loci_one_line_per_branch_and_angle(model, params):
     sweep = root_locus_sweep(model, params, np.deg2rad([20.0, 80.0]), k_i=1.0, n_gains=40)
     ax = plot_root_loci(sweep)
-    # 3 branches per angle, plus one marker line per angle, plus the two axis lines
-    assert len(ax.get_lines()) == 2 * 3 + 2 + 2
+    # 3 branches per angle, the open-loop poles (x) and the marked poles per angle, the two
+    # axis lines
+    assert len(ax.get_lines()) == 2 * 3 + 2 + 2 + 2
+    crosses = [ln for ln in ax.get_lines() if ln.get_marker() == "x"]
+    for line, j in zip(crosses, range(2)):  # the open-loop poles: the loci at k = 0
+        np.testing.assert_allclose(line.get_xdata(), sweep.loci[j, 0].real)
     assert "[1/s]" in ax.get_xlabel() and "[rad/s]" in ax.get_ylabel()
     assert len(ax.figure.axes) == 2  # the plot and its θ colour bar
 

@@ -282,8 +282,13 @@ class FitResult(Result):
                          "sample_time_s": self.sample_time})
 
     def intervals(self):
-        """``{key: (lo, hi)}``: the 95 % intervals, for a robust tuning."""
-        return {k: tuple(e.ci95) for k, e in self.estimates.items()}
+        """``{key: (lo, hi)}``: the 95 % intervals, each clipped to the parameter's valid
+        range, for a robust tuning [TOML units]."""
+        out = {}
+        for key, e in self.estimates.items():
+            lo, hi = parameter_bounds(self.params, key)
+            out[key] = (max(e.ci95[0], lo), min(e.ci95[1], hi))
+        return out
 
 
 def parameter_bounds(params, key):
@@ -532,26 +537,25 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
     pfix = params.vector()
     shots = [_Shots(lg, first, model, k_i, sample_time) for lg in logs]
     q = np.ones(m)
+    # columns of the condensed system: q, then each log's initial state
+    offsets = m + np.cumsum([0] + [sh.nx for sh in shots])
     converged, message = False, ""
     for it in range(max_iter):
         rows, rhs = [], []
-        for j, sh in enumerate(shots):
+        for sh, off in zip(shots, offsets):
             S, s = sh.linearise(kernel, q, pfix, s0, m)
-            r = np.rad2deg(sh.log.theta - sh.X[0] - s[0])
-            block = np.zeros((sh.n, m + sum(x.nx for x in shots)))
+            block = np.zeros((sh.n, offsets[-1]))
             block[:, :m] = np.rad2deg(S[0][:, sh.nx:])
-            off = m + sum(x.nx for x in shots[:j])
             block[:, off:off + sh.nx] = np.rad2deg(S[0][:, :sh.nx])
             rows.append(block)
-            rhs.append(r)
+            rhs.append(np.rad2deg(sh.log.theta - sh.X[0] - s[0]))
         J, r = np.vstack(rows), np.concatenate(rhs)
         if it == 10:  # slow: is a parameter the data hardly see drifting?
             _raise_if_vague(J, r, n_total, m, keys)
         z = np.linalg.lstsq(J, r, rcond=None)[0]
         step = min(1.0, 0.5 / max(float(np.max(np.abs(z[:m]))), 1e-300))  # q moves <= 0.5
         q_new = np.clip(q + step * z[:m], bounds[:, 0], bounds[:, 1])
-        for j, sh in enumerate(shots):
-            off = m + sum(x.nx for x in shots[:j])
+        for sh, off in zip(shots, offsets):
             sh.update(step * z[off:off + sh.nx], q_new - q, step)
         step_q, q = q_new - q, q_new
         gap = max(sh.gap_max() for sh in shots)

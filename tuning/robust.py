@@ -6,6 +6,7 @@ them, verified at every sample. This is sampling, not a proof: a certificate ove
 continuous box is the certification issue's (``kitune certify``).
 """
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -198,24 +199,26 @@ def robust_gain(model, params, box, domain_of, requirements, *, objective="max-g
     tuned = []
     for values in points:
         sample = apply_overrides(params, values)
+        domain = domain_of(sample)
         try:
-            res = choose_integral_gain(model, sample, domain_of(sample), requirements,
+            res = choose_integral_gain(model, sample, domain, requirements,
                                        objective=objective, verify=False)
         except InfeasibleError as err:
             where = ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
             raise InfeasibleError(f"at {where}: {err}") from err
-        tuned.append((values, sample, res))
-    j = int(np.argmin([res.k_i for _, _, res in tuned]))
-    k_i = tuned[j][2].k_i
-    samples, all_met = [], True
-    for values, sample, res in tuned:
-        # closed form on the dense grid; python-control checks the binding sample in full below
-        check = verify_gain(model, sample, domain_of(sample), requirements, k_i,
-                            n_python_control=4)
+        tuned.append((values, sample, domain, res))
+    j = int(np.argmin([res.k_i for *_, res in tuned]))
+    k_i = tuned[j][3].k_i
+    samples, all_met, worst = [], True, None
+    for i, (values, sample, domain, res) in enumerate(tuned):
+        if i == j:  # the binding sample: verified in full, python-control on its tightest
+            check = verify_gain(model, sample, domain, requirements, k_i,
+                                extra=[(res.worst_theta, res.worst_y)])
+            worst = dataclasses.replace(res, verified=check)
+        else:  # closed form on the dense grid
+            check = verify_gain(model, sample, domain, requirements, k_i, n_python_control=4)
         all_met &= check.all_met
         samples.append({**values, "k_i": res.k_i, "met_at_robust_gain": check.all_met})
-    values, sample, _ = tuned[j]
-    worst = choose_integral_gain(model, sample, domain_of(sample), requirements,
-                                 objective=objective)
+    values = tuned[j][0]
     return RobustTuning(k_i, box, samples, dict(values), worst, bool(all_met),
                         params.pressure.gain_scale, params.identity())

@@ -44,14 +44,12 @@ def add_arguments(sub):
 def _init(items):
     out = {}
     for item in items:
-        key, sep, text = item.partition("=")
+        key, _, text = item.partition("=")
         try:
             out[key.strip()] = float(text)
-        except ValueError:
+        except ValueError:  # no "=" leaves no number either
             raise OptionError(f"--init {item!r}: expected KEY=NUMBER, e.g. --init "
                               f"dynamics.inertia=0.05") from None
-        if not sep:
-            raise OptionError(f"--init {item!r}: expected KEY=NUMBER")
     return out
 
 
@@ -123,15 +121,10 @@ def run(args, params):
 
 def _robust(result):
     """The robust gain over the 95 % intervals, each clipped to its valid range."""
-    from ...tuning.identify import parameter_bounds
     from ...tuning.optimise import tuning_domain
     from ...tuning.robust import UncertainBox, robust_gain
     from ...tuning.settings import Requirements
     params = result.params
-    ranges = {}
-    for key, e in result.estimates.items():
-        lo, hi = parameter_bounds(params, key)
-        ranges[key] = (max(e.ci95[0], lo), min(e.ci95[1], hi))
-    res = robust_gain(build_actuator_model(), params, UncertainBox(ranges), tuning_domain,
-                      Requirements.from_params(params))
+    res = robust_gain(build_actuator_model(), params, UncertainBox(result.intervals()),
+                      tuning_domain, Requirements.from_params(params))
     return res.to_dict(), res.text()

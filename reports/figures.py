@@ -7,7 +7,8 @@ from ..symbolic.results import GainScale, format_gain
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
            "plot_simulation", "plot_paper_runs", "plot_fit", "plot_torque_family",
            "plot_dimensioning",
-           "plot_stiffness_sweep", "map_figure", "new_figure", "A4_WIDTH_IN"]
+           "plot_stiffness_sweep", "plot_region", "plot_certified_steps", "map_figure",
+           "new_figure", "A4_WIDTH_IN"]
 
 A4_WIDTH_IN = 7.5  # printable width of an A4 page with margins [in]
 
@@ -484,3 +485,86 @@ def plot_stiffness_sweep(sweep, *, k_i=None, axes=None):
     for ax in axes:
         ax.grid(alpha=0.3)
     return list(axes)
+
+
+def plot_region(region, trajectories=(), *, ax=None):
+    """The certified level set in the (θ, ω) plane with trajectories from its edge.
+
+    Parameters
+    ----------
+    region : RegionOfAttraction
+        From ``tuning.region.region_of_attraction``.
+    trajectories : sequence of dict
+        ``x`` (3, m) per run, from ``tuning.region.boundary_trajectories``.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    ax = _axes(ax)
+    th_d = region.theta_d_deg
+    edge = region.boundary(240, shrink=1.0)
+    # the set's shadow on (θ, ω): z' (P⁻¹[:2, :2])⁻¹ z <= c
+    S = np.linalg.inv(region.P)[:2, :2]
+    w, v = np.linalg.eigh(S)
+    phi = np.linspace(0, 2 * np.pi, 241)
+    shadow = v @ (np.vstack([np.cos(phi), np.sin(phi)]) * np.sqrt(w * region.level)[:, None])
+    ax.fill(np.rad2deg(shadow[0]) + th_d, np.rad2deg(shadow[1]), color="#dbe9f6",
+            label="V ≤ c, projected")
+    ax.plot(np.rad2deg(edge[0]), np.rad2deg(edge[1]), color="C0", lw=1.4,
+            label=f"V = c at u = u_eq (c = {region.level:.3g})")
+    for j, run in enumerate(trajectories):
+        x = run["x"]
+        ax.plot(np.rad2deg(x[0]), np.rad2deg(x[1]), color="C3", lw=0.8,
+                label="trajectories from the edge" if j == 0 else None)
+        ax.plot(np.rad2deg(x[0, 0]), np.rad2deg(x[1, 0]), "o", color="C3", ms=3)
+    ax.plot([th_d - region.step_down_deg, th_d + region.step_up_deg], [0, 0], color="k",
+            lw=3, solid_capstyle="butt",
+            label=f"certified steps from rest: {region.max_step_deg:.3g} deg")
+    ax.plot([th_d], [0], "+", color="k", ms=10)
+    ax.set_xlabel("θ [deg]")
+    ax.set_ylabel("ω [deg/s]")
+    ax.set_title(f"region of attraction at θ_d = {th_d:.4g} deg, "
+                 f"{format_gain(region.k_i, region.gain_scale, 4)}", fontsize=9)
+    ax.legend(fontsize=7, loc="best")
+    ax.grid(alpha=0.3)
+    return ax
+
+
+def plot_certified_steps(regions, *, ax=None):
+    """The largest step from rest with proven convergence, up and down, across θ_d.
+
+    Parameters
+    ----------
+    regions : sequence of RegionOfAttraction or Skipped
+        One per target angle.
+    ax : matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    matplotlib.axes.Axes
+    """
+    ax = _axes(ax)
+    done = [r for r in regions if hasattr(r, "theta_d")]
+    th = np.array([r.theta_d_deg for r in done])
+    up = np.array([r.step_up_deg for r in done])
+    down = np.array([r.step_down_deg for r in done])
+    width = 0.5 * (np.min(np.diff(th)) if th.size > 1 else 10.0)
+    ax.bar(th, up, width, color="C0", label="step up (θ0 > θ_d)")
+    ax.bar(th, -down, width, color="C1", label="step down (θ0 < θ_d)")
+    for t, u, d in zip(th, up, down):
+        ax.annotate(f"+{u:.3g}°", (t, u), ha="center", va="bottom", fontsize=7)
+        ax.annotate(f"-{d:.3g}°", (t, -d), ha="center", va="top", fontsize=7)
+    ax.axhline(0, color="0.3", lw=0.8)
+    skipped = [r.reason for r in regions if not hasattr(r, "theta_d")]
+    if skipped:
+        ax.set_title("not certified: " + "; ".join(skipped), fontsize=7)
+    ax.set_xlabel("target θ_d [deg]")
+    ax.set_ylabel("certified step from rest θ0 - θ_d [deg]")
+    ax.legend(fontsize=8, loc="best")
+    ax.grid(alpha=0.3)
+    ax.margins(y=0.15)
+    return ax

@@ -19,7 +19,8 @@ SECTIONS = ("Summary", "Static torque", "Dimensioning", "Stiffness and stability
             "Stability map: angle and gain", "Stability map: angle and inertia",
             "Stability map: angle and tip payload", "Root loci", "Loop margins",
             "Simulated steps", "Simulated payloads", "Simulated tracking with a manual stop",
-            "The paper against the model", "The paper's experiments at its gains")
+            "The paper against the model", "The paper's experiments at its gains",
+            "Certificate")
 
 
 @dataclass
@@ -120,7 +121,8 @@ def _sections(study):
                 "stop of the link for 2 s at its lowest point, after which it is released. "
                 "With a gain this small the joint may not follow a 5 s period at all."))),
             (SECTIONS[12], study.paper, _paper_table_pages),
-            (SECTIONS[13], study.paper, _paper_runs_page)]
+            (SECTIONS[13], study.paper, _paper_runs_page),
+            (SECTIONS[14], study.certificate, _certificate_page)]
 
 
 def _torque_page(study):
@@ -289,6 +291,36 @@ def _paper_runs_page(comparison):
     sub = gs[0].subgridspec(1, 2, wspace=0.3), gs[1].subgridspec(1, 2, wspace=0.3)
     axes = [fig.add_subplot(sub[i][0, j]) for i in range(2) for j in range(2)]
     F.plot_paper_runs(comparison, axes=axes)
+    return fig
+
+
+def _certificate_page(part):
+    from . import figures as F
+    cert = part.certificate
+    box = ", ".join(f"{k} in [{lo:.4g}, {hi:.4g}]" for k, (lo, hi) in cert.box.items())
+    fig, gs = _page(SECTIONS[14], (
+        f"Top: the requirements at the safe gain proven over the continuous box {box} by "
+        f"branch and bound with rigorous ball arithmetic (python-flint) on kitune's CasADi "
+        f"graph ({cert.boxes} boxes, {cert.seconds:.1f} s); 'proven' is a lower bound that "
+        f"holds everywhere in the box, 'sampled' the smallest value found at box centres. A "
+        f"gain tuned on a grid sits on its binding requirement's edge, where a certificate "
+        f"cannot decide (kitune tune --certify gives the largest certified gain). Bottom: "
+        f"around each target θ_d, the largest step from rest whose convergence is proven by a "
+        f"Lyapunov level set V = (x - x_d)' P (x - x_d) <= c on which dV/dt < 0 is certified "
+        f"for the nonlinear loop (kitune certify --region draws one; the set stays inside the "
+        f"control's range, so saturation never acts in it)."), nrows=2, height=0.6,
+        height_ratios=[1, 2])
+    ax = fig.add_subplot(gs[0])
+    ax.axis("off")
+    rows = [[r.name.replace("_", " "), f"{r.level:.4g}", r.status, f"{r.lower_bound:.6g}",
+             f"{r.sampled_min:.6g}", f"{100 * r.gap:.2g} %" if math.isfinite(r.gap) else "-"]
+            for r in cert.requirements]
+    table = ax.table(cellText=rows, colLabels=["requirement", "level", "status", "proven",
+                                               "sampled", "gap"], loc="center")
+    table.auto_set_font_size(False)
+    table.set_fontsize(8.5)
+    table.scale(1, 1.4)
+    F.plot_certified_steps(part.regions, ax=fig.add_subplot(gs[1]))
     return fig
 
 

@@ -464,6 +464,10 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
     up_name, k_hi, hi_theta, hi_y, converged = _upper_bound(prob, g, T, Y, shape, settings)
     k_lo, lo_info, ok = _lower_bound(prob, g, T, Y, shape, settings)
     converged &= ok
+    if k_hi <= 0:     # the refinement found a point beyond the grid's where no gain works
+        raise InfeasibleError(
+            f"no k_I > 0 meets {_UPPER[up_name]} at {_where(prob, hi_theta, hi_y)} (it needs "
+            f"k_I <= {k_hi:.4g} 1/(rad s)); narrow the domain or relax the requirement")
     if k_lo >= k_hi:
         name, wt, wy = lo_info
         raise InfeasibleError(

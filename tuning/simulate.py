@@ -7,14 +7,15 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..symbolic import PARAM_NAMES, PhysicalRangeError
+from ..symbolic import PARAM_NAMES, OptionError, PhysicalRangeError
 from ..symbolic.errors import check_choice, check_interval, check_range, format_value
 from ..symbolic.params import check_parameter
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 from ..symbolic.statics import check_theta, reachable_range, tunable_range
 
 __all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
-           "SimulationRun", "simulate_closed_loop", "step_metrics", "tracking_metrics",
+           "SimulationRun", "simulate_closed_loop", "simulate_from_state", "step_metrics",
+           "tracking_metrics",
            "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration",
            "default_start", "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG",
            "PAPER_SINES_DEG"]
@@ -440,6 +441,43 @@ def _check_angles(params, reference, theta0):
             (("low", reference.low), ("high", reference.high)))
     for name, value in (("theta0", theta0),) + ends:
         check_theta(f"{name}_deg", math.degrees(value), params)
+
+
+def simulate_from_state(model, params, k_i, theta_ref, x0, t, *, payload_mass=0.0,
+                        settings=SimulationSettings()):
+    """The continuous closed loop from any state, toward a constant reference.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    k_i : float
+        Integral gain, > 0 [1/(rad s), or bar/(rad s) in co-contraction].
+    theta_ref : float
+        Constant reference θ_d [rad].
+    x0 : array_like, shape (3,)
+        Initial (θ [rad], ω [rad/s], u [its unit]).
+    t : array_like, shape (n,)
+        Output times, increasing, from the start time [s].
+    payload_mass : float
+        Tip payload [kg].
+    settings : SimulationSettings
+        Saturation, anti-windup, friction and tolerances (``sample_time`` must be 0).
+
+    Returns
+    -------
+    ndarray, shape (3, n)
+        The states at ``t``.
+    """
+    if settings.sample_time > 0:
+        raise OptionError("simulate_from_state runs the continuous loop: sample_time must be 0")
+    p = params.vector(payload_mass=payload_mass)
+    flags = [k_i, *Reference("step", target=theta_ref).vector(), settings.dry_friction,
+             settings.friction_speed, float(settings.saturation), float(settings.antiwindup)]
+    return _integrate(model, np.asarray(x0, dtype=float), np.asarray(t, dtype=float),
+                      np.r_[p, flags, 0.0], settings)
 
 
 def _check_run(model, params, k_i, reference, duration, output_rate, theta0, payload_mass,

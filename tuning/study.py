@@ -17,7 +17,8 @@ from .settings import Requirements
 from .simulate import run_scenario
 from .stability_map import theta_inertia_map, theta_k_map, theta_payload_map
 
-__all__ = ["Skipped", "Study", "compute_study"]
+__all__ = ["Skipped", "Study", "compute_study", "CertificateStudy", "certificate_study",
+           "REPORT_CERTIFICATE_BUDGET", "REPORT_REGION_BUDGET"]
 
 
 @dataclass(frozen=True)
@@ -72,6 +73,9 @@ class Study(Result):
     paper : PaperComparison or Skipped
         The paper's claims against this actuator, at the paper's gains (with a pressure
         scale and simulations only).
+    certificate : CertificateStudy or Skipped
+        The requirements proven over the continuous domain at the safe gain, and the
+        certified step size across the range.
     """
 
     params: object
@@ -93,6 +97,7 @@ class Study(Result):
     payloads: object
     hold: object
     paper: object = None
+    certificate: object = None
 
     @property
     def k_i(self):
@@ -120,7 +125,68 @@ class Study(Result):
     def _parts(self):
         return {name: getattr(self, name) for name in (
             "tuned", "routh", "theta_k", "theta_inertia", "theta_payload", "margins", "steps",
-            "payloads", "hold", "paper")}
+            "payloads", "hold", "paper", "certificate")}
+
+
+@dataclass(frozen=True)
+class CertificateStudy(Result):
+    """What the report's certificate page shows.
+
+    Attributes
+    ----------
+    certificate : Certificate
+        The requirements at the safe gain over θ × load, proven by branch and bound.
+    regions : list
+        ``RegionOfAttraction`` (or ``Skipped``) at each target angle.
+    """
+
+    certificate: object
+    regions: list
+
+
+#: Branch-and-bound budget of the report's certificate page: per requirement, and per target
+#: angle of the region of attraction (boxes, seconds).
+REPORT_CERTIFICATE_BUDGET = (2000, 1.0)
+REPORT_REGION_BUDGET = (2500, 1.5)
+
+
+def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
+    """The certificate at ``k_i`` and the certified step from rest at a few target angles.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    domain : TuningDomain
+        θ × load.
+    requirements : Requirements
+        The levels to prove.
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s)].
+    n_angles : int
+        Target angles across the domain for the region of attraction.
+
+    Returns
+    -------
+    CertificateStudy
+    """
+    from .certify import certify, requirement_levels
+    from .region import region_of_attraction
+    boxes, seconds = REPORT_CERTIFICATE_BUDGET
+    cert = certify(model, params, k_i, domain, requirement_levels(requirements),
+                   max_boxes=boxes, time_limit=seconds)
+    boxes, seconds = REPORT_REGION_BUDGET
+    regions = []
+    for theta in np.linspace(domain.theta_lo, domain.theta_hi, n_angles):
+        try:
+            regions.append(region_of_attraction(model, params, k_i, theta,
+                                                q_weights=(1.0, 1.0, 1.0), max_boxes=boxes,
+                                                time_limit=seconds))
+        except ActuatorError as err:
+            regions.append(Skipped(f"{np.rad2deg(theta):.4g} deg: {err}"))
+    return CertificateStudy(cert, regions)
 
 
 def _attempt(say, what, compute):
@@ -187,9 +253,15 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
         say("the paper's claims against the model, at the paper's gains")
         paper = _attempt(say, "the paper against the model",
                          lambda: paper_comparison(model, params))
+    if k_i is None:
+        certificate = Skipped("no k_I meets the requirements (see the summary page)")
+    else:
+        say("certifying the gain over the continuous domain, and regions of attraction")
+        certificate = _attempt(say, "the certificate", lambda: certificate_study(
+            model, params, domain, req, k_i))
     return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
                  dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep, *maps, loci,
-                 margins, *sims, paper)
+                 margins, *sims, paper, certificate)
 
 
 def _maps(say, model, params, rr, req, sweep, k_i):

@@ -27,6 +27,9 @@ def add_arguments(sub):
     sub.add_argument("--uncertain", action="append", default=[], metavar="KEY=LO:HI",
                      help="tune over this parameter's interval too, e.g. "
                      "dynamics.viscous=0.4:0.6 (TOML name and unit; repeatable)")
+    sub.add_argument("--certify", action="store_true",
+                     help="then the largest gain whose requirements are proven over the "
+                     "continuous box (kitune certify), by bisection from the tuned one")
 
 
 def run(args, params):
@@ -35,10 +38,33 @@ def run(args, params):
     model, req = build_actuator_model(), requirements_from(args, params)
     if args.uncertain:
         from ...tuning.robust import parse_uncertain
-        return robust_run(model, params, parse_uncertain(args.uncertain, params), args, req)
-    res = choose_integral_gain(model, params, _domain_of(args)(params), req,
-                               objective=args.objective)
-    return res.to_dict(), tune_text(res, params.name)
+        box = parse_uncertain(args.uncertain, params)
+        data, text = robust_run(model, params, box, args, req)
+        k_i, k_floor = data["k_i"], data["tuning_at_binding"]["k_range"][0]
+    else:
+        box = None
+        res = choose_integral_gain(model, params, _domain_of(args)(params), req,
+                                   objective=args.objective)
+        data, text = res.to_dict(), tune_text(res, params.name)
+        k_i, k_floor = res.k_i, res.k_range[0]
+    if args.certify:
+        data["certified"], more = _certified(model, params, args, req, box, k_i, k_floor)
+        text += "\n" + more
+    return data, text
+
+
+def _certified(model, params, args, req, box, k_i, k_floor):
+    """``--certify``: the largest certified gain below the tuned one, as JSON and text."""
+    from ...tuning.certify import certified_gain, requirement_levels
+    from .certify import certificate_text
+    got = certified_gain(model, params, k_i, _domain_of(args)(params), requirement_levels(req),
+                         uncertain=box, k_floor=k_floor)
+    scale = params.pressure.gain_scale
+    text = (f"certified: {format_gain(got.k_i, scale, 6)}, {got.below_percent:.3g} % below the "
+            f"tuned {format_gain(got.k_i_tuned, scale, 6)} ({got.steps} certificates, "
+            f"bisection to 1e-4)\n" + certificate_text(got.certificate, params.name))
+    return {**got.certificate.to_dict(), "k_i_tuned": got.k_i_tuned,
+            "below_percent": got.below_percent, "steps": got.steps}, text
 
 
 def _domain_of(args):

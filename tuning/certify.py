@@ -1,0 +1,730 @@
+"""Certified requirements: bounds proven over the continuous θ × load × parameter box.
+
+The loop's closed-loop polynomial is s³ + a2 s² + a1 s + a0 with a2 = f_v/I, a1 = S_eff/I and
+a0 = k_I f/I, all SX expressions of θ, the load and the parameters in kitune's CasADi graph.
+``certify`` encloses them over boxes with the interval evaluator (``symbolic.interval``: ball
+arithmetic, direct ∩ mean-value form with the AD Jacobian) and runs a best-first branch and
+bound per requirement: the box with the smallest rigorous lower bound of the margin is split
+until the lower bound reaches the requirement and the sampled minimum (at box centres) within
+the tolerance, or a box centre violates it (a counterexample, checked with python-control).
+
+Each requirement is a polynomial condition on the coefficients:
+
+- gain margin ≥ G: a2, a1, a0 > 0 and a2·a1/a0 ≥ G (stability is G = 1), the ratio enclosed
+  directly from the graph of k_lim/k_I;
+- decay rate ≥ α: Routh–Hurwitz of the cubic shifted by s → s - α;
+- damping ≥ ζ: the cubic rotated by e^{-jγ}, γ = asin ζ, has its roots in the left half-plane
+  exactly when the roots of the original lie in the sector |arg(-s)| < acos ζ; the rotated
+  cubic q has complex coefficients, so q·q̄ (real, degree 6) is tested by Liénard–Chipart;
+- phase margin ≥ P: with an extra lag e^{-jφ} the loop has a root at s = jω, ω > 0, only
+  where a0 cos φ = a2 ω² and a0 sin φ = ω (a1 - ω²), i.e. where
+  Φ(φ) = a1 - (a0/a2) cos φ - sin φ sqrt(a0 a2 / cos φ) vanishes; Φ(0) > 0 is the Routh
+  condition, and PM is the first zero of Φ, so PM ≥ P when Φ > 0 on [0, P], which is proven
+  by marching over φ with interval pieces.
+
+The lower bounds of the last three are found per box by bisection on the level over the
+coefficients' enclosures (each condition is tested for every coefficient in them): sound, with
+an overestimate that shrinks linearly with the box.
+"""
+
+import heapq
+import itertools
+import math
+import time
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+import casadi as ca
+import numpy as np
+
+from ..symbolic import InfeasibleError, apply_overrides
+from ..symbolic.errors import format_value
+from ..symbolic.interval import BoxEnclosure, flint_arb, interval, lower, meet
+from ..symbolic.params import TOML_PARAMS
+from ..symbolic.results import GainScale, Result, gain_dict, jsonable
+
+__all__ = ["REQUIREMENTS", "RequirementCertificate", "Certificate", "certify",
+           "requirement_levels", "point_margins", "certified_gain", "CertifiedGain"]
+
+#: The requirements a certificate can prove: name -> (unit, what it is).
+REQUIREMENTS = {
+    "gain_margin": ("-", "gain margin a2 a1 / a0 (stability: 1)"),
+    "decay_rate": ("1/s", "decay rate -max Re(pole)"),
+    "damping": ("-", "damping ratio of the least-damped pole"),
+    "phase_margin_deg": ("deg", "phase margin"),
+}
+_LEVEL_STEPS = 24      # bisection steps of the decay rate's fallback (2^-24 of the span)
+
+
+def requirement_levels(requirements):
+    """The levels to certify from ``Requirements``: the gain margin always, the others > 0.
+
+    Parameters
+    ----------
+    requirements : Requirements
+        Gain margin [-], phase margin [deg], damping [-], decay rate [1/s].
+
+    Returns
+    -------
+    dict of str to float
+    """
+    levels = {"gain_margin": requirements.gain_margin}
+    for name, value in (("decay_rate", requirements.decay_rate_min),
+                        ("damping", requirements.damping_min),
+                        ("phase_margin_deg", requirements.phase_margin_deg)):
+        if value > 0:
+            levels[name] = float(value)
+    return levels
+
+
+def point_margins(a2, a1, a0):
+    """The four margins of s³ + a2 s² + a1 s + a0 at a point, in closed form.
+
+    Parameters
+    ----------
+    a2, a1, a0 : float
+        Monic coefficients [1/s, 1/s², 1/s³].
+
+    Returns
+    -------
+    dict of str to float
+        ``gain_margin`` (0 when a coefficient is not positive) [-], ``decay_rate`` [1/s],
+        ``damping`` [-], ``phase_margin_deg`` (the smallest atan2(a1 - ω², a2 ω) over the
+        gain crossovers; -90 without positive coefficients) [deg].
+    """
+    positive = a2 > 0 and a1 > 0 and a0 > 0
+    roots = np.roots([1.0, a2, a1, a0])
+    mag = np.abs(roots)
+    damping = np.where(mag > 0, -roots.real / np.where(mag > 0, mag, 1.0), 1.0)
+    pm = -90.0
+    if positive:
+        w = np.roots([1.0, a2**2 - 2 * a1, a1**2, -a0**2])
+        w = np.real(w[(np.abs(w.imag) <= 1e-9 * np.abs(w)) & (w.real > 0)])
+        if w.size:
+            pm = float(np.degrees(np.min(np.arctan2(a1 - w, a2 * np.sqrt(w)))))
+    return {"gain_margin": a2 * a1 / a0 if positive else 0.0,
+            "decay_rate": float(-np.max(roots.real)), "damping": float(np.min(damping)),
+            "phase_margin_deg": pm}
+
+
+@dataclass(frozen=True)
+class _Dim:
+    key: str          # name in the output: theta_deg, inertia, payload or a TOML key
+    entry: str        # the PARAM_NAMES entry (theta: "theta")
+    lo: float         # SI
+    hi: float
+    to_user: float    # SI -> the user's unit
+    unit: str
+
+
+def _dims(params, domain, uncertain):
+    dims = [_Dim("theta_deg", "theta", domain.theta_lo, domain.theta_hi, 180 / math.pi, "deg")]
+    if domain.kind == "inertia":
+        dims.append(_Dim("inertia", "inertia", domain.y_lo, domain.y_hi, 1.0, "kg m^2"))
+    else:
+        dims.append(_Dim("payload", "payload_mass", domain.y_lo, domain.y_hi, 1.0, "kg"))
+    from .identify import FREE_PARAMETERS
+    for key, (lo, hi) in (uncertain.ranges.items() if uncertain else ()):
+        entry, scale = TOML_PARAMS[key]
+        dims.append(_Dim(key, entry, lo * scale, hi * scale, 1 / scale,
+                         FREE_PARAMETERS[key][1]))
+    return dims
+
+
+def _user_box(dims, box):
+    return {d.key: [lo * d.to_user, hi * d.to_user] for d, (lo, hi) in zip(dims, box)}
+
+
+def _user_point(dims, x):
+    return {d.key: float(v * d.to_user) for d, v in zip(dims, x)}
+
+
+@dataclass(frozen=True)
+class RequirementCertificate(Result):
+    """The outcome of one requirement's branch and bound.
+
+    Attributes
+    ----------
+    name : str
+        A key of ``REQUIREMENTS``.
+    level : float
+        The required value [its unit].
+    certified : bool
+        Proven to hold everywhere in the box.
+    status : str
+        ``"certified"``, ``"violated"`` (a counterexample) or ``"undecided"`` (the budget ran
+        out with the lower bound below the level and no point below it).
+    lower_bound : float
+        Proven lower bound of the margin over the box [its unit].
+    sampled_min : float
+        The smallest margin at the boxes' centres [its unit].
+    gap : float
+        (sampled_min - lower_bound) / |sampled_min| [-].
+    at : dict
+        The box where the lower bound is reached, per coordinate [low, high] [user units].
+    counterexample : dict or None
+        Where it fails: the coordinates, the margin in closed form and from python-control.
+    boxes : int
+        Boxes evaluated.
+    seconds : float
+        Time spent [s].
+    unit : str
+        The margin's unit.
+    """
+
+    name: str
+    level: float
+    certified: bool
+    status: str
+    lower_bound: float
+    sampled_min: float
+    gap: float
+    at: dict
+    counterexample: dict | None
+    boxes: int
+    seconds: float
+    unit: str
+
+
+@dataclass(frozen=True)
+class Certificate(Result):
+    """Every requirement's certificate over one box.
+
+    Attributes
+    ----------
+    certified : bool
+        Every requirement is certified.
+    requirements : list of RequirementCertificate
+        One per requirement.
+    boxes : int
+        Boxes evaluated in all.
+    seconds : float
+        Wall time [s].
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s) in co-contraction].
+    box : dict
+        The box: coordinate -> [low, high] [user units].
+    tolerance : float
+        The relative gap the refinement aims for [-].
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale.
+    actuator : dict
+        ``identity()`` of the actuator.
+    """
+
+    certified: bool
+    requirements: list
+    boxes: int
+    seconds: float
+    k_i: float
+    box: dict
+    tolerance: float
+    gain_scale: GainScale | None = None
+    actuator: dict = field(default_factory=dict)
+
+    def to_dict(self):
+        """The JSON object of ``kitune certify``."""
+        return jsonable({"actuator": self.actuator, **gain_dict(self.k_i, self.gain_scale),
+                "certified": self.certified, "box": self.box, "tolerance": self.tolerance,
+                "requirements": [r.to_dict() for r in self.requirements],
+                "boxes": self.boxes, "seconds": self.seconds,
+                "method": "branch and bound over the box; python-flint ball arithmetic on the "
+                          "CasADi graph (direct and mean-value forms); counterexamples checked "
+                          "with python-control"})
+
+
+def _coefficient_graph(model, params, k_i, dims):
+    x = ca.SX.sym("x", len(dims))
+    vary = [d.entry for d in dims[1:]]
+    fn = model.function(["a2", "a1", "a0", "k_lim_gravity"], vary)
+    a2, a1, a0, k_lim = fn(x[0], 0.0, k_i, params.vector(), np.ones(4), x[1:])
+    return BoxEnclosure(x, ca.vertcat(a2, a1, a0, k_lim / k_i), "certify_coefficients")
+
+
+class _Node:
+    __slots__ = ("box", "enclosed", "values", "jac", "point", "margins")
+
+    def __init__(self, box, enclosure):
+        self.box = box
+        self.enclosed = enclosure(box)
+        self.values, self.jac, self.point = (self.enclosed.values, self.enclosed.jacobian,
+                                             self.enclosed.mid)
+        y = np.asarray(enclosure.point(self.point), dtype=float).ravel()
+        self.margins = point_margins(*y[:3])
+
+
+def _positive(*balls):
+    return all(b.is_finite() and b > 0 for b in balls)
+
+
+def _gain_margin_bound(node, scale, level):
+    a2, a1, a0, gm = node.values
+    return lower(gm) if _positive(a2, a1, a0) else -math.inf
+
+
+def _krawczyk(coeffs, z, real):
+    """A ball holding exactly one root of s³ + a2 s² + a1 s + a0 for every coefficient in the
+    balls ``coeffs``, near the approximate root z; None when the test fails.
+
+    For a box Z about z and Y = 1/p'(z), K = z - Y p(z) + (1 - Y p'(Z)) (Z - z) ⊂ int Z proves
+    one root in Z (p' over the convex Z holds every slope). A real root's box is symmetric
+    about the real axis, so its one root is real; a complex root's must stay off the axis."""
+    from flint import acb
+    a2, a1, a0 = coeffs
+    arb = type(a2)
+    zb = acb(z.real, z.imag)
+    dp = 3 * z * z + 2 * float(a2.mid()) * z + float(a1.mid())
+    if dp == 0:
+        return None
+    y = acb(1 / dp)
+    shift = y * (((zb + a2) * zb + a1) * zb + a0)
+    r = 2 * float(abs(shift).abs_upper()) + 1e-15 * abs(z) + 1e-300
+    for _ in range(6):
+        box = acb(arb(z.real, r), arb(z.imag, r))
+        k = zb - shift + (1 - y * ((3 * box + 2 * a2) * box + a1)) * (box - zb)
+        if box.contains_interior(k):
+            return k if real or k.imag > 0 else None
+        r *= 4
+    return None
+
+
+def _cubic_roots(coeffs, centre, jacobian, offsets):
+    """Each root of the monic cubics s³ + c2 s² + c1 s + c0 over a box enclosed, a complex
+    pair once (Im > 0); None when they cannot be separated (a double root, too wide a box).
+
+    ``coeffs`` hold (c2, c1, c0) over the box, ``centre`` at its midpoint, ``jacobian`` their
+    derivatives per coordinate over it, ``offsets`` X_j - m_j. Two enclosures are met:
+    Krawczyk's over the coefficients' balls, and the mean-value form
+    λ(X) ⊂ λ(m) + Σ_j ∂λ/∂x_j(X)·(X_j - m_j) with ∂λ/∂x_j = -(λ² ∂c2 + λ ∂c1 + ∂c0)/p'(λ)
+    over that enclosure, which keeps the coefficients' joint dependence on the box."""
+    if not all(v.is_finite() for v in coeffs):
+        return None
+    found = []
+    for z in np.roots([1.0] + [float(v.mid()) for v in centre]):
+        if z.imag < 0:
+            continue
+        real = abs(z.imag) <= 1e-12 * abs(z)
+        z = complex(z.real, 0.0) if real else complex(z)
+        k, k_centre = _krawczyk(coeffs, z, real), _krawczyk(centre, z, real)
+        if k is None or k_centre is None:
+            return None
+        slope = (3 * k + 2 * coeffs[0]) * k + coeffs[1]
+        mv, grads = k_centre, []
+        for j, d in enumerate(offsets):
+            grad = -((k * jacobian[0][j] + jacobian[1][j]) * k + jacobian[2][j])
+            grads.append(grad / slope)
+            mv += grads[-1] * d
+        found.append(_Root(type(k)(meet(k.real, mv.real), meet(k.imag, mv.imag)), real,
+                           k_centre, grads))
+    if sum(1 if r.real else 2 for r in found) != 3:
+        return None
+    for p, q in itertools.combinations(found, 2):
+        if p.ball.overlaps(q.ball):
+            return None
+    return found
+
+
+def _root_enclosures(node):
+    """The closed-loop poles over the node's box (see ``_cubic_roots``)."""
+    enc = node.enclosed
+    return _cubic_roots(enc.values[:3], enc.centre[:3], enc.jacobian[:3], enc.offsets)
+
+
+class _Root(NamedTuple):
+    ball: object      # acb: the root over the box
+    real: bool
+    centre: object    # acb: the root at the box's midpoint
+    grads: list       # acb per coordinate: ∂λ/∂x_j over the box
+
+
+def _pair_factor(node):
+    """p(s) = (s - r)(s² + b s + d) over the box, with r the root farthest from the other
+    two (Krawczyk), d = -a0/r and b = (d - a1)/r (met with b = a2 + r, d = a1 + r b): for a
+    pair too close to separate (near a double root). Returns balls (r, b, d), or None."""
+    enc = node.enclosed
+    coeffs, centre = enc.values[:3], enc.centre[:3]
+    if not all(v.is_finite() for v in coeffs):
+        return None
+    z = np.roots([1.0] + [float(v.mid()) for v in centre])
+    gaps = [min(abs(z[i] - z[j]) for j in range(3) if j != i) for i in range(3)]
+    far = z[int(np.argmax(gaps))]
+    if abs(far.imag) > 1e-12 * abs(far):
+        return None
+    k = _krawczyk(coeffs, complex(far.real, 0.0), True)
+    if k is None:
+        return None
+    r = k.real
+    a2, a1, a0 = coeffs
+    d = -a0 / r                      # the forms without cancellation when |r| >> the pair
+    b = meet((d - a1) / r, a2 + r)
+    return r, b, meet(d, a1 + r * b)
+
+
+def _decay_bound(node, scale, level):
+    roots = _root_enclosures(node)
+    if roots is not None:
+        return min(lower(-r.ball.real) for r in roots)
+    # near a double root: the Routh test of the cubic shifted by s -> s - α, smooth there,
+    # bisected on α
+    a2, a1, a0, _ = node.values
+    arb = type(a2)
+
+    def holds(alpha):
+        al = arb(alpha)
+        b2 = a2 - 3 * al
+        b1 = a1 - 2 * al * a2 + 3 * al * al
+        b0 = a0 - al * a1 + al * al * a2 - al * al * al
+        return _positive(b2, b1, b0, b2 * b1 - b0)
+    top = node.margins["decay_rate"]
+    lo = min(level, top) - abs(top) - scale
+    if not holds(lo):
+        return -math.inf
+    hi = top
+    for _ in range(_LEVEL_STEPS):
+        mid = (lo + hi) / 2
+        lo, hi = (mid, hi) if holds(mid) else (lo, mid)
+    return lo
+
+
+def _root_damping(root, offsets):
+    """Lower bound of ζ = -u/|λ| (λ = u + jv) over the box: direct ∩ mean-value form, with
+    ∂ζ/∂u = -v²/|λ|³ and ∂ζ/∂v = u v/|λ|³ over the root's enclosure."""
+    u, v = root.ball.real, root.ball.imag
+    if root.real:
+        return 1.0 if u < 0 else -math.inf
+    mod2 = u * u + v * v
+    direct = -u / mod2.sqrt()
+    cu, cv = root.centre.real, root.centre.imag
+    mv = -cu / (cu * cu + cv * cv).sqrt()
+    cube = mod2 * mod2.sqrt()
+    du, dv = -v * v / cube, u * v / cube
+    for g, d in zip(root.grads, offsets):
+        mv += (du * g.real + dv * g.imag) * d
+    return lower(meet(direct, mv))
+
+
+def _damping_bound(node, scale, level):
+    roots = _root_enclosures(node)
+    if roots is not None:
+        return min(_root_damping(r, node.enclosed.offsets) for r in roots)
+    factor = _pair_factor(node)
+    if factor is None:
+        return -math.inf
+    r, b, d = factor      # the pair's damping: min(1, b / (2 sqrt d)) when b, d > 0
+    if not (r < 0 and _positive(b, d)):
+        return -math.inf
+    return min(1.0, lower(b / (2 * d.sqrt())))
+
+
+def _crossover_phase(node):
+    """Lower bound of the phase margin from every gain crossover, or None.
+
+    The crossovers are the positive roots w = ω² of the cubic
+    h(w) = w³ + (a2² - 2 a1) w² + a1² w - a0² (enclosed as ``_cubic_roots`` does, with
+    ∂h's coefficients by the chain rule); at each, 180° + ∠L = atan2(a1 - w, a2 √w), enclosed
+    directly and in the mean-value form."""
+    enc = node.enclosed
+    (a2, a1, a0), (m2, m1, m0) = enc.values[:3], enc.centre[:3]
+    J = enc.jacobian
+    coeffs = [a2 * a2 - 2 * a1, a1 * a1, -(a0 * a0)]
+    centre = [m2 * m2 - 2 * m1, m1 * m1, -(m0 * m0)]
+    jac = [[2 * a2 * g2 - 2 * g1 for g2, g1 in zip(J[0], J[1])],
+           [2 * a1 * g1 for g1 in J[1]], [-2 * a0 * g0 for g0 in J[2]]]
+    roots = _cubic_roots(coeffs, centre, jac, enc.offsets)
+    if roots is None:
+        return None
+    bounds = []
+    for r in roots:
+        if not r.real or r.ball.real < 0:
+            continue
+        w, wc = r.ball.real, r.centre.real
+        if not w > 0 or not wc > 0:
+            return None
+        y, x = a1 - w, a2 * w.sqrt()
+        direct = type(w).atan2(y, x)
+        mv = type(w).atan2(m1 - wc, m2 * wc.sqrt())
+        den = x * x + y * y
+        for j, d in enumerate(enc.offsets):
+            dw = r.grads[j].real
+            dy = J[1][j] - dw
+            dx = w.sqrt() * J[0][j] + a2 * dw / (2 * w.sqrt())
+            mv += (x * dy - y * dx) / den * d
+        bounds.append(math.degrees(lower(meet(direct, mv))) * (1 - 1e-15))
+    return min(bounds) if bounds else None
+
+
+def _phase_bound(node, scale, level):
+    a2, a1, a0, _ = node.values
+    if not (_positive(a2, a1, a0) and _positive(a2 * a1 - a0)):
+        return -math.inf
+    bound = _crossover_phase(node)
+    if bound is not None:
+        return bound
+    # a crossover about to split in two (h has a double root): march over the lag φ instead,
+    # proving Φ(φ) > 0 piece by piece
+    top = math.radians(node.margins["phase_margin_deg"])
+    if top <= 0:
+        return 0.0
+    ratio, prod = a0 / a2, a0 * a2
+    phi, step = 0.0, top / 8
+    while phi < top and step > 1e-7 * top:
+        end = min(phi + step, top)
+        piece = interval(phi, end)
+        c = piece.cos()
+        if _positive(c) and _positive(a1 - ratio * c - piece.sin() * (prod / c).sqrt()):
+            phi, step = end, step * 2
+        else:
+            step /= 2
+    return math.degrees(phi) * (1 - 1e-15)
+
+
+_BOUNDS = {"gain_margin": (_gain_margin_bound, 3), "decay_rate": (_decay_bound, None),
+           "damping": (_damping_bound, None), "phase_margin_deg": (_phase_bound, None)}
+
+
+def _split(node, row):
+    """Halve the box across the coordinate that moves the quantities most."""
+    scores = []
+    for j, (lo, hi) in enumerate(node.box):
+        width = hi - lo
+        rows = [row] if row is not None else range(3)
+        s = 0.0
+        for i in rows:
+            mid = abs(float(node.values[i].mid())) or 1.0
+            s += float(node.jac[i][j].abs_upper()) * width / mid
+        scores.append(s if width > 0 else -1.0)
+    j = int(np.argmax(scores))
+    lo, hi = node.box[j]
+    mid = (lo + hi) / 2
+    left, right = list(node.box), list(node.box)
+    left[j], right[j] = (lo, mid), (mid, hi)
+    return tuple(left), tuple(right)
+
+
+def _counterexample(model, params, k_i, dims, x, name):
+    """The margin at x from python-control, with the coordinates in user units."""
+    from . import _lti
+    from .margins import operating_loop
+    values = {d.key: float(v * d.to_user) for d, v in zip(dims[2:], x[2:])}
+    sample = apply_overrides(params, values) if values else params
+    load = {"inertia": x[1]} if dims[1].entry == "inertia" else {"payload_mass": x[1]}
+    op = operating_loop(model, sample, x[0], k_i, **load)
+    gm, pm, _, _ = _lti.loop_margins(op.loop)
+    poles = _lti.closed_loop_poles(op.loop)
+    mag = np.abs(poles)
+    value = {"gain_margin": gm,
+             "decay_rate": float(-np.max(poles.real)),
+             "damping": float(np.min(-poles.real / np.where(mag > 0, mag, 1.0))),
+             "phase_margin_deg": pm}[name]
+    return {**_user_point(dims, x), "python_control": float(value),
+            "stable": bool(np.max(poles.real) < 0)}
+
+
+def _branch_and_bound(make, root_box, name, level, confirm, tolerance, max_boxes, deadline,
+                      tight):
+    """Best-first branch and bound: (status, lower bound, sampled min, its point, the tightest
+    node, boxes, counterexample). A box centre below the level is a counterexample only when
+    python-control agrees (``confirm``); one within rounding of the level is not."""
+    bound, row = _BOUNDS[name]
+    scale = 1e-12
+    counter = itertools.count()
+    root = make(root_box)
+    heap = [(bound(root, scale, level), next(counter), root)]
+    best, best_at, boxes, checked = root.margins[name], root.point, 1, None
+    while True:
+        lb, _, node = heap[0]
+        if best < level and checked is not best_at:
+            checked, found = best_at, confirm(best_at)
+            if found["python_control"] < level:
+                return "violated", lb, best, best_at, node, boxes, found
+        done = lb >= level and (not tight or best - lb <= tolerance * abs(best))
+        if done:
+            return "certified", lb, best, best_at, node, boxes, None
+        if boxes >= max_boxes or time.perf_counter() > deadline:
+            status = "certified" if lb >= level else "undecided"
+            return status, lb, best, best_at, node, boxes, None
+        heapq.heappop(heap)
+        for child_box in _split(node, row):
+            child = make(child_box)
+            boxes += 1
+            value = child.margins[name]
+            if value < best:
+                best, best_at = value, child.point
+            heapq.heappush(heap, (bound(child, scale, level), next(counter), child))
+
+
+class _Cache:
+    """Nodes by box, shared by the requirements' searches (their splits often coincide)."""
+
+    def __init__(self, enclosure):
+        self.enclosure, self.nodes = enclosure, {}
+
+    def __call__(self, box):
+        node = self.nodes.get(box)
+        if node is None:
+            node = self.nodes[box] = _Node(box, self.enclosure)
+        return node
+
+
+def certify(model, params, k_i, domain, levels, *, uncertain=None, tolerance=1e-3,
+            max_boxes=20_000, time_limit=60.0, tight=True):
+    """Prove requirements over the continuous box θ × load × uncertain parameters.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator (the nominal values of the parameters not in ``uncertain``).
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s) in co-contraction].
+    domain : TuningDomain
+        θ range and inertia or payload range.
+    levels : mapping of str to float
+        Requirement name (``REQUIREMENTS``) -> level [its unit]; see ``requirement_levels``.
+    uncertain : UncertainBox, optional
+        Intervals of further parameters [TOML units].
+    tolerance : float
+        Relative gap between the proven bound and the sampled minimum to refine to [-].
+    max_boxes : int
+        Boxes per requirement at most.
+    time_limit : float
+        Seconds per requirement at most [s].
+    tight : bool
+        Refine a certified requirement until the gap is within ``tolerance``; ``False`` stops
+        as soon as the bound reaches the level.
+
+    Returns
+    -------
+    Certificate
+
+    Raises
+    ------
+    MissingDependencyError
+        python-flint is not installed.
+    """
+    flint_arb()
+    start = time.perf_counter()
+    dims = _dims(params, domain, uncertain)
+    enclosure = _coefficient_graph(model, params, k_i, dims)
+    root = tuple((d.lo, d.hi) for d in dims)
+    cache = _Cache(enclosure)
+    results, total = [], 0
+    for name, level in levels.items():
+        if name not in REQUIREMENTS:
+            raise KeyError(name)
+        t0 = time.perf_counter()
+        status, lb, best, best_at, node, boxes, counter = _branch_and_bound(
+            cache, root, name, float(level),
+            lambda x, name=name: _counterexample(model, params, k_i, dims, x, name),
+            tolerance, max_boxes, t0 + time_limit, tight)
+        total += boxes
+        if counter is not None:
+            counter["value"] = float(best)
+        gap = (best - lb) / abs(best) if math.isfinite(lb) and best != 0 else math.inf
+        results.append(RequirementCertificate(
+            name, float(level), status == "certified", status, float(lb), float(best),
+            float(gap), _user_box(dims, node.box), counter, boxes,
+            time.perf_counter() - t0, REQUIREMENTS[name][0]))
+    return Certificate(all(r.certified for r in results), results, total,
+                       time.perf_counter() - start, float(k_i), _user_box(dims, root),
+                       float(tolerance), params.pressure.gain_scale, params.identity())
+
+
+@dataclass(frozen=True)
+class CertifiedGain(Result):
+    """The largest gain whose requirements are certified, below the grid-tuned one.
+
+    Attributes
+    ----------
+    k_i : float
+        The certified gain [1/(rad s), or bar/(rad s)].
+    k_i_tuned : float
+        The grid-tuned gain it started from [same unit].
+    below_percent : float
+        How far below the tuned gain it is [%].
+    certificate : Certificate
+        The certificate at ``k_i``.
+    steps : int
+        Certificates computed.
+    """
+
+    k_i: float
+    k_i_tuned: float
+    below_percent: float
+    certificate: Certificate
+    steps: int
+
+
+def certified_gain(model, params, k_tuned, domain, levels, *, uncertain=None, k_floor=None,
+                   rel_tol=1e-4, **options):
+    """The largest gain at or below ``k_tuned`` whose requirements are certified.
+
+    Bisection between a certified gain (found by stepping down from ``k_tuned``: 0.1 %, 1 %,
+    10 %, ...) and an uncertified one, to ``rel_tol``.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    k_tuned : float
+        The grid-tuned gain [1/(rad s), or bar/(rad s)].
+    domain : TuningDomain
+        θ × load.
+    levels : mapping of str to float
+        The requirements [their units].
+    uncertain : UncertainBox, optional
+        Further parameter intervals [TOML units].
+    k_floor : float, optional
+        Do not go below this gain (the tuning's lower admissible gain) [same unit].
+    rel_tol : float
+        Relative width of the final bracket [-].
+    **options
+        Passed to ``certify`` (``max_boxes``, ``time_limit``).
+
+    Returns
+    -------
+    CertifiedGain
+
+    Raises
+    ------
+    InfeasibleError
+        No gain down to ``k_floor`` (or 10⁻⁴ of ``k_tuned``) is certified.
+    """
+    def run(k):
+        return certify(model, params, k, domain, levels, uncertain=uncertain, tight=False,
+                       **options)
+    steps = 1
+    cert = run(k_tuned)
+    if cert.certified:
+        return CertifiedGain(k_tuned, k_tuned, 0.0, cert, steps)
+    bad, good, good_cert = k_tuned, None, None
+    floor = k_floor if k_floor is not None else 1e-4 * k_tuned
+    for drop in (1e-3, 1e-2, 1e-1, 0.5, 0.9, 0.99, 0.999, 0.9999):
+        k = max(k_tuned * (1 - drop), floor)
+        cert = run(k)
+        steps += 1
+        if cert.certified:
+            good, good_cert = k, cert
+            break
+        bad = k
+        if k <= floor:
+            break
+    if good is None:
+        failing = [r for r in cert.requirements if not r.certified]
+        raise InfeasibleError(
+            f"no gain between {format_value(floor)} and {format_value(k_tuned)} is certified: "
+            f"at {format_value(bad)} {failing[0].name} is {failing[0].status} (proven lower "
+            f"bound {format_value(failing[0].lower_bound)}, required "
+            f"{format_value(failing[0].level)})")
+    while bad - good > rel_tol * good:
+        k = (good + bad) / 2
+        cert = run(k)
+        steps += 1
+        if cert.certified:
+            good, good_cert = k, cert
+        else:
+            bad = k
+    return CertifiedGain(good, k_tuned, 100 * (1 - good / k_tuned), good_cert, steps)

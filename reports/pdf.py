@@ -301,7 +301,7 @@ def _certificate_page(part):
     fig, gs = _page(SECTIONS[14], (
         f"Top: the requirements at the safe gain proven over the continuous box {box} by "
         f"branch and bound with rigorous ball arithmetic (python-flint) on kitune's CasADi "
-        f"graph ({cert.boxes} boxes, {cert.seconds:.1f} s); 'proven' is a lower bound that "
+        f"graph ({cert.boxes} boxes); 'proven' is a lower bound that "
         f"holds everywhere in the box, 'sampled' the smallest value found at box centres. A "
         f"gain tuned on a grid sits on its binding requirement's edge, where a certificate "
         f"cannot decide (kitune tune --certify gives the largest certified gain). Bottom: "

@@ -188,7 +188,7 @@ class IntervalFunction:
     >>> import casadi as ca
     >>> x = ca.SX.sym("x")
     >>> f = IntervalFunction(ca.Function("f", [x], [ca.sin(x) * x]))
-    >>> y = f([interval(0.0, 0.5)])[0][0]
+    >>> y = f([[interval(0.0, 0.5)]])[0][0]
     >>> lower(y) <= 0.0 and upper(y) >= math.sin(0.5) * 0.5
     True
     """

@@ -31,7 +31,7 @@ import numpy as np
 
 from ..symbolic import InfeasibleError
 from ..symbolic.errors import format_value
-from ..symbolic.interval import IntervalFunction, flint_arb, interval, upper
+from ..symbolic.interval import BoxEnclosure, IntervalFunction, flint_arb, interval, upper
 from ..symbolic.params import PARAM_NAMES
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable
 from ..symbolic.statics import reachable_range
@@ -428,22 +428,26 @@ class _VdotBound:
         return best[0] * (1 - 1e-9), best[1]
 
 
-def _max_steps(model, p, x_eq, P, level, theta_max):
+def _max_steps(model, p, x_eq, P, level, theta_max, budget=3000):
     """(up, down) [deg]: the largest steps whose every rest start lies in {V <= level},
-    V along θ0 enclosed over each piece of the step."""
+    V along θ0 enclosed (direct ∩ mean-value) over pieces of the step, refined where needed;
+    a step that cannot be proven within ``budget`` enclosures is shortened."""
     th = ca.SX.sym("th")
     u_eq = model.function(["u_eq_gravity"])(th, 0.0, 0.0, p, np.ones(4))
     d = ca.vertcat(th - x_eq[0], 0.0, u_eq - x_eq[2])
-    V = ca.Function("v_rest", [th], [ca.bilin(ca.DM(P), d, d)])
-    Vi = IntervalFunction(V)
+    v_expr = ca.bilin(ca.DM(P), d, d)
+    V = ca.Function("v_rest", [th], [v_expr])
+    enclosure = BoxEnclosure(ca.vertcat(th), v_expr, "v_rest")
+    left = [budget]
 
     def certified(a, b, depth=0):
-        if upper(Vi([[interval(min(a, b), max(a, b))]])[0][0]) <= level:
-            return True
-        if depth >= 12:
+        left[0] -= 1
+        if left[0] < 0:
             return False
+        if upper(enclosure([(min(a, b), max(a, b))]).values[0]) <= level:
+            return True
         m = (a + b) / 2
-        return certified(a, m, depth + 1) and certified(m, b, depth + 1)
+        return depth < 10 and certified(a, m, depth + 1) and certified(m, b, depth + 1)
     steps = []
     for sign, end in ((1, theta_max), (-1, 0.0)):
         span = abs(end - x_eq[0])
@@ -456,13 +460,16 @@ def _max_steps(model, p, x_eq, P, level, theta_max):
             for _ in range(50):
                 mid = (lo + hi) / 2
                 lo, hi = (mid, hi) if float(V(x_eq[0] + sign * mid)) <= level else (lo, mid)
-            s = lo
-        pieces = 32
-        while s > 0:
-            edges = x_eq[0] + sign * s * np.linspace(0, 1, pieces + 1)
+            s = lo * (1 - 1e-3)      # just inside, so the last piece's enclosure can pass
+        left[0] = budget
+        for _ in range(60):
+            edges = x_eq[0] + sign * s * np.linspace(0, 1, 17)
             if all(certified(a, b) for a, b in zip(edges[:-1], edges[1:])):
                 break
-            s *= 0.99
+            s *= 0.9
+            left[0] = max(left[0], budget // 4)
+        else:
+            s = 0.0
         steps.append(math.degrees(s))
     return tuple(steps)
 

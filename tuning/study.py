@@ -1,5 +1,6 @@
 """One study of an actuator: everything the report shows, computed once, before any drawing."""
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -18,7 +19,7 @@ from .simulate import run_scenario
 from .stability_map import theta_inertia_map, theta_k_map, theta_payload_map
 
 __all__ = ["Skipped", "Study", "compute_study", "CertificateStudy", "certificate_study",
-           "REPORT_CERTIFICATE_BUDGET", "REPORT_REGION_BUDGET"]
+           "REPORT_CERTIFICATE_BOXES", "REPORT_REGION_BOXES"]
 
 
 @dataclass(frozen=True)
@@ -144,10 +145,10 @@ class CertificateStudy(Result):
     regions: list
 
 
-#: Branch-and-bound budget of the report's certificate page: per requirement, and per target
-#: angle of the region of attraction (boxes, seconds).
-REPORT_CERTIFICATE_BUDGET = (2000, 1.0)
-REPORT_REGION_BUDGET = (2500, 1.5)
+#: Branch-and-bound budget of the report's certificate page, in boxes (not seconds, so that a
+#: report is the same every run): per requirement, and per target angle of the region.
+REPORT_CERTIFICATE_BOXES = 2000
+REPORT_REGION_BOXES = 2500
 
 
 def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
@@ -174,16 +175,15 @@ def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
     """
     from .certify import certify, requirement_levels
     from .region import region_of_attraction
-    boxes, seconds = REPORT_CERTIFICATE_BUDGET
     cert = certify(model, params, k_i, domain, requirement_levels(requirements),
-                   max_boxes=boxes, time_limit=seconds)
-    boxes, seconds = REPORT_REGION_BUDGET
+                   max_boxes=REPORT_CERTIFICATE_BOXES, time_limit=math.inf)
     regions = []
     for theta in np.linspace(domain.theta_lo, domain.theta_hi, n_angles):
         try:
             regions.append(region_of_attraction(model, params, k_i, theta,
-                                                q_weights=(1.0, 1.0, 1.0), max_boxes=boxes,
-                                                time_limit=seconds))
+                                                q_weights=(1.0, 1.0, 1.0),
+                                                max_boxes=REPORT_REGION_BOXES,
+                                                time_limit=math.inf))
         except ActuatorError as err:
             regions.append(Skipped(f"{np.rad2deg(theta):.4g} deg: {err}"))
     return CertificateStudy(cert, regions)

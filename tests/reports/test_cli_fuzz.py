@@ -20,6 +20,9 @@ COMMANDS = [
     ["map", "--kind", "theta-inertia", "--n-theta", "6", "--n-y", "5"],
     ["rootlocus"], ["tune"],
     ["simulate", "--k-i", "1e-3", "--duration", "2", "--output-rate", "20"],
+    ["certify", "--k-i", "1e-3", "--max-boxes", "200", "--time-limit", "2"],
+    ["certify", "--region", "--theta-d-deg", "60", "--k-i", "1e-3", "--max-boxes", "200",
+     "--q-weights", "1", "1", "1"],
 ]
 _KEYS = {"geometry": ("a", "b", "r"), "biceps": ("l0", "f_max", "eps_max"),
          "triceps": ("l0", "f_max", "eps_max"),

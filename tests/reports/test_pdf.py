@@ -42,10 +42,15 @@ def test_default_report_pages_and_sections(default_report):
     reader, pages = _text(default_report)
     # the default preset has a payload range: every page but the paper's two, which need a
     # pressure scale
-    assert len(pages) == len(SECTIONS) - 2
+    expected = [s for s in SECTIONS if not s.startswith("The paper")]
+    assert len(pages) == len(expected)
     assert "The paper against the model" not in " ".join(pages)
-    for title, text in zip(SECTIONS, pages):
+    for title, text in zip(expected, pages):
         assert title in text.replace("\n", " ")
+    # the certificate page: the requirements' proven bounds and the certified steps
+    last = pages[-1].replace("\n", " ")
+    assert "Certificate" in last and "gain margin" in last and "certified" in last
+    assert "certified step from rest" in last
     for k, text in enumerate(pages, 1):
         assert f"page {k} of {len(pages)}" in text
     meta = reader.metadata
@@ -79,10 +84,11 @@ def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model):
     path = tmp_path / "rig.pdf"
     assert main(["report", "-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"]) == 0
     _, pages = _text(path)
-    assert pages[-3].startswith("The paper against the model\n")
-    assert pages[-2].startswith("The paper against the model (continued)\n")
-    assert "The paper's experiments at its gains" in pages[-1]
-    table = " ".join(pages[-3:-1])
+    assert pages[-4].startswith("The paper against the model\n")
+    assert pages[-3].startswith("The paper against the model (continued)\n")
+    assert "The paper's experiments at its gains" in pages[-2]
+    assert "Certificate" in pages[-1] and "proven" in pages[-1]
+    table = " ".join(pages[-4:-2])
     comparison = paper_comparison(model, preset("bonnaud2015-rig"))
     disagreeing = sum(not c.agrees for c in comparison.claims)
     assert table.split().count("NO") == disagreeing == 7
@@ -140,5 +146,6 @@ def test_bad_config_writes_nothing(tmp_path, monkeypatch, capsys, extra, match):
 def test_progress_lines_go_to_stderr(epoch_reports):
     path, _, out, err = epoch_reports
     assert out.strip() == str(path) and "tuning the integral gain" in err
-    assert "simulating the paper's experiments" in err and "writing 12 pages" in err
+    assert "simulating the paper's experiments" in err and "writing 13 pages" in err
+    assert "certifying the gain" in err
     assert os.path.getsize(path) > 10000

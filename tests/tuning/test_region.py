@@ -129,3 +129,26 @@ def test_the_level_is_below_where_trajectories_first_fail(case, model):
             if 2 * (x0 - region.x_eq) @ region.P @ rhs(0, x0) >= 0:
                 assert v0 >= region.level
                 break
+
+
+def test_the_level_is_below_the_first_start_that_fails_to_converge(case, model):
+    """Along rays from x_d out to three times the capped level, the first start from which
+    the simulated loop (saturation and anti-windup on) does not settle has V >= the level."""
+    params, k, region = case
+    A = np.asarray(model.functions["jacobian"](region.theta_d, k, params.vector()))
+    t = np.linspace(0, 15 / -np.max(np.linalg.eigvals(A).real), 200)
+    L = np.linalg.cholesky(region.P)
+    for d in np.random.default_rng(4).normal(size=(6, 3)):
+        d /= np.linalg.norm(d)
+        for scale in np.sqrt(3 * region.level_cap) * np.geomspace(0.05, 1.0, 10):
+            x0 = np.asarray(region.x_eq) + np.linalg.solve(L.T, d * scale)
+            if not 0 < x0[0] < math.pi:
+                break
+            try:
+                x = simulate_from_state(model, params, k, region.theta_d, x0, t)
+                settled = abs(x[0, -1] - region.theta_d) < 1e-3
+            except RuntimeError:       # the integrator gave up: not converging either
+                settled = False
+            if not settled:
+                assert region.value(x0) >= region.level
+                break

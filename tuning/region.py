@@ -157,7 +157,7 @@ class RegionOfAttraction(Result):
     def to_dict(self):
         """The JSON ``region`` object and the Lyapunov matrices."""
         return jsonable({"region": {"level": self.level, "max_step_deg": self.max_step_deg,
-                           "theta_d_deg": self.theta_d_deg, "k_i": self.k_i,
+                           "theta_d_deg": round(self.theta_d_deg, 10), "k_i": self.k_i,
                            "boxes": self.boxes, "seconds": self.seconds,
                            "step_up_deg": self.step_up_deg,
                            "step_down_deg": self.step_down_deg,
@@ -499,8 +499,11 @@ def boundary_trajectories(model, params, region, *, n=8, periods=12.0):
     from .simulate import simulate_from_state
     p = _parameters(params, region.load["inertia"], region.load["payload"])
     A = np.asarray(model.functions["jacobian"](region.theta_d, region.k_i, p), dtype=float)
-    slowest = -float(np.max(np.linalg.eigvals(A).real))
-    t = np.linspace(0.0, periods / slowest, 600)
+    lam = np.linalg.eigvals(A)
+    duration = periods / -float(np.max(lam.real))
+    # 40 points per period of the fastest oscillation, so the drawn paths are smooth
+    t = np.linspace(0.0, duration, int(np.clip(40 * duration * np.max(np.abs(lam.imag))
+                                               / (2 * np.pi), 600, 20_000)))
     runs = []
     sample = _with_load(params, region.load)
     for x0 in region.boundary(n).T:

@@ -182,7 +182,7 @@ def _parameters(params, inertia, payload_mass):
 
 
 def region_of_attraction(model, params, k_i, theta_d, *, inertia=None, payload_mass=None,
-                         q_weights=None, tolerance=0.02, max_boxes=4000, time_limit=20.0):
+                         q_weights=None, tolerance=0.02, max_boxes=8000, time_limit=20.0):
     """The largest certified level set of V and the step it proves, around θ_d.
 
     Parameters
@@ -296,11 +296,11 @@ def _certify_level(model, p, k_i, x_eq, A, P, u_range, theta_max, tolerance, max
         return sum(0.0 if lo <= 0 <= hi else min(lo * lo, hi * hi) for lo, hi in box)
     R = math.sqrt(cap)
     counter = itertools.count()
-    heap = [(0.0, next(counter), ((-R, R),) * 3)]
+    heap = [(0.0, next(counter), ((-R, R),) * 3, None)]
     sampled, n_boxes, level = math.inf, 0, None
     deadline = time.perf_counter() + time_limit
     while heap:
-        v_lo, _, box = heap[0]
+        v_lo, _, box, hessian = heap[0]
         if v_lo >= cap:
             break
         if v_lo >= sampled * (1 - tolerance) or n_boxes >= max_boxes or \
@@ -311,7 +311,8 @@ def _certify_level(model, p, k_i, x_eq, A, P, u_range, theta_max, tolerance, max
         if sum(max(lo * lo, hi * hi) for lo, hi in box) < inner * inner:
             continue
         n_boxes += 1
-        if bound.upper(box) < 0:
+        value, hessian = bound.upper(box, hessian)
+        if value < 0:
             continue
         mid = [(lo + hi) / 2 for lo, hi in box]
         r2 = sum(m * m for m in mid)
@@ -323,7 +324,7 @@ def _certify_level(model, p, k_i, x_eq, A, P, u_range, theta_max, tolerance, max
             child = tuple(half if i == j else box[i] for i in range(3))
             child_lo = vmin(child)
             if child_lo < cap:
-                heapq.heappush(heap, (child_lo, next(counter), child))
+                heapq.heappush(heap, (child_lo, next(counter), child, hessian))
     limited_by = cap_name if level is None else "V-dot"
     level = cap if level is None else level
     return {"P": P, "Q": Q, "level": float(level) * (1 - 1e-12), "cap": float(cap),
@@ -372,11 +373,22 @@ class _VdotBound:
         """V̇ at a point (a float; for the sampled upper bound of the level)."""
         return float(self.point_fn(y))
 
-    def upper(self, box):
-        """A proven upper bound of V̇ over the box."""
-        arb = self.arb
+    def upper(self, box, hessian=None):
+        """A proven upper bound of V̇ over the box, and the enclosure of R's Hessian it used.
+
+        ``hessian``, an enclosure over a box holding this one (the parent's), is tried first:
+        when it already proves V̇ < 0 the box's own is not computed (half the work)."""
         X = [interval(lo, hi) for lo, hi in box]
-        total = self._rest_taylor(box, X)
+        if hessian is not None:
+            value = self._bound(box, X, hessian)
+            if value < 0:
+                return value, hessian
+        hessian = self.rest_hessian([X])[0]
+        return self._bound(box, X, hessian), hessian
+
+    def _bound(self, box, X, hessian):
+        arb = self.arb
+        total = self._rest_taylor(box, X, hessian)
         for gi, Xi in zip(self.g, X):
             total += 2 * arb(gi) * Xi
         for k in range(3):
@@ -387,13 +399,12 @@ class _VdotBound:
         total += arb(self.e_norm) * sum(max(lo * lo, hi * hi) for lo, hi in box)
         return upper(total)
 
-    def _rest_taylor(self, box, X):
+    def _rest_taylor(self, box, X, H):
         """R(m) + ∇R(m)·d + ½ dᵀ H_R(X) d over d ∈ X - m: R's second-order Taylor form,
         whose overestimate is O(width³) where R itself is O(|y|³)."""
         arb = self.arb
         mid = [(lo + hi) / 2 for lo, hi in box]
         value, grad = self.rest_point([[arb(m) for m in mid]])
-        H = self.rest_hessian([X])[0]
         d = [Xi - arb(m) for Xi, m in zip(X, mid)]
         total = value[0]
         for i in range(3):

@@ -148,7 +148,7 @@ class CertificateStudy(Result):
 #: Branch-and-bound budget of the report's certificate page, in boxes (not seconds, so that a
 #: report is the same every run): per requirement, and per target angle of the region.
 REPORT_CERTIFICATE_BOXES = 2000
-REPORT_REGION_BOXES = 2500
+REPORT_REGION_BOXES = 4000
 
 
 def certificate_study(model, params, domain, requirements, k_i, n_angles=4):

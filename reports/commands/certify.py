@@ -30,27 +30,31 @@ def add_budget(sub):
     sub.add_argument("--tolerance", type=float, default=1e-3, metavar="T",
                      help="refine until the proven bound is within this fraction of the "
                      "sampled minimum (default 0.001)")
-    sub.add_argument("--max-boxes", type=int, default=20_000, metavar="N",
-                     help="boxes per requirement at most (default 20000)")
+    sub.add_argument("--max-boxes", type=int, metavar="N",
+                     help="boxes per requirement at most (default 20000; with --region, per "
+                     "Q weighting, default 8000)")
     sub.add_argument("--time-limit", type=float, default=60.0, metavar="S",
                      help="seconds per requirement at most (default 60)")
 
 
-def budget_from(args):
+def budget_from(args, max_boxes=20_000):
     """The checked budget options as ``certify`` keywords.
 
     Parameters
     ----------
     args : argparse.Namespace
         Parsed options (those of ``add_budget``).
+    max_boxes : int
+        The default of ``--max-boxes``.
 
     Returns
     -------
     dict
     """
     check_range("--tolerance", args.tolerance, 0.0, 0.5, "", lo_open=True)
+    boxes = max_boxes if args.max_boxes is None else args.max_boxes
     return {"tolerance": args.tolerance,
-            "max_boxes": check_count("--max-boxes", args.max_boxes, 10, 10_000_000),
+            "max_boxes": check_count("--max-boxes", boxes, 10, 10_000_000),
             "time_limit": check_range("--time-limit", args.time_limit, 0.0, 86_400.0, "s",
                                       lo_open=True)}
 
@@ -174,12 +178,12 @@ def _region(args, params):
     theta_d = float(check_theta("--theta-d-deg", args.theta_d_deg, params)[0])
     out = None if args.out is None else check_output_path(args.out,
                                                           FIGURE_SUFFIXES + (".json",))
-    budget = budget_from(args)
+    budget = budget_from(args, max_boxes=8000)
     model = build_actuator_model()
     k_i, notes = gain_or_tuned(args, model, params, "certify its region")
     region = region_of_attraction(
         model, params, k_i, theta_d, inertia=args.inertia, payload_mass=args.payload,
-        q_weights=args.q_weights, max_boxes=min(budget["max_boxes"], 4000),
+        q_weights=args.q_weights, max_boxes=budget["max_boxes"],
         time_limit=budget["time_limit"])
     data = {**region.to_dict(), "notes": notes}
     if out is not None:

@@ -27,6 +27,8 @@ def add_arguments(sub):
     sub.add_argument("--uncertain", action="append", default=[], metavar="KEY=LO:HI",
                      help="tune over this parameter's interval too, e.g. "
                      "dynamics.viscous=0.4:0.6 (TOML name and unit; repeatable)")
+    from .margins import add_sampling
+    add_sampling(sub)
     sub.add_argument("--certify", action="store_true",
                      help="then the largest gain whose requirements are proven over the "
                      "continuous box (kitune certify), by bisection from the tuned one")
@@ -47,10 +49,37 @@ def run(args, params):
                                    objective=args.objective)
         data, text = res.to_dict(), tune_text(res, params.name)
         k_i, k_floor = res.k_i, res.k_range[0]
+    if args.sample_time is not None or args.delay or args.valve_tau:
+        data["sampled"], more = _sampled(model, params, args, req, k_i)
+        text += "\n" + more
     if args.certify:
         data["certified"], more = _certified(model, params, args, req, box, k_i, k_floor)
         text += "\n" + more
     return data, text
+
+
+def _sampled(model, params, args, req, k_i):
+    """``--sample-time``: the largest gain meeting GM and PM on the sampled loop."""
+    from ...tuning.margins import operating_loop
+    from ...tuning.sampled import sampled_gain
+    from .margins import sampled_points
+    domain = _domain_of(args)(params)
+    ends = [operating_loop(model, params, t, k_i, **({"inertia": domain.y_hi}
+                                                      if domain.kind == "inertia" else
+                                                      {"payload_mass": domain.y_hi}))
+            for t in (domain.theta_lo, domain.theta_hi)]
+    sampled_points(args, ends)                  # checks the options, with their messages
+    got = sampled_gain(model, params, domain, req, k_i, sample_time=args.sample_time,
+                       delay=args.delay, valve_tau=args.valve_tau, integrator=args.integrator)
+    scale = params.pressure.gain_scale
+    text = (f"sampled at Ts = {args.sample_time:g} s ({args.integrator}), delay {args.delay:g} "
+            f"s, valve lag {args.valve_tau:g} s: {format_gain(got.k_i, scale, 6)} "
+            f"({got.k_i / k_i:.4g} x the continuous loop's), {got.binding} binding at theta = "
+            f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
+            f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, stable "
+            f"{'yes' if got.stable else 'NO'} (GM and PM only: damping and decay are not "
+            f"applied to the sampled loop)")
+    return got.to_dict(), text
 
 
 def _certified(model, params, args, req, box, k_i, k_floor):

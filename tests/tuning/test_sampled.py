@@ -1,0 +1,159 @@
+"""The sampled loop: its frequency response against a 40-digit mpmath evaluation of the same
+sampled-data system (written without the δ-form), its margins against python-control where
+python-control is well conditioned, and the continuous loop as the limit Ts -> 0."""
+
+import math
+
+import control as ct
+import mpmath as mp
+import numpy as np
+import pytest
+
+from kitune.symbolic import preset
+from kitune.tuning.margins import loop_margins_all, operating_loop
+from kitune.tuning.sampled import SampledLoop, sampled_margins
+
+
+@pytest.fixture(scope="module")
+def rig_loops(model):
+    params = preset("bonnaud2015-rig")
+    return {th: operating_loop(model, params, math.radians(th), 0.1255) for th in (30, 60, 100)}
+
+
+def _mp_response(loop, w, dps=40):
+    """L(e^{jωTs}) from Φ = e^{ATs} and the delayed-input integrals, in 40 digits."""
+    with mp.workdps(dps):
+        tau = mp.mpf(loop.valve_tau)
+        if tau > 0:
+            A = mp.matrix([[0, 1, 0], [-loop.a1, -loop.a2, loop.b0], [0, 0, -1 / tau]])
+            B = mp.matrix([0, 0, 1 / tau])
+        else:
+            A = mp.matrix([[0, 1], [-loop.a1, -loop.a2]])
+            B = mp.matrix([0, loop.b0])
+        n = A.rows
+        Ts = mp.mpf(loop.sample_time)
+        steps = mp.mpf(loop.delay) / Ts
+        d = int(mp.floor(steps + mp.mpf("1e-12")))
+        f = steps - d
+        if f < mp.mpf("1e-12"):
+            f = mp.mpf(0)
+
+        def block(h):     # (e^{Ah}, ∫_0^h e^{As} ds B)
+            M = mp.zeros(n + 1, n + 1)
+            for i in range(n):
+                for j in range(n):
+                    M[i, j] = A[i, j] * h
+                M[i, n] = B[i] * h
+            E = mp.expm(M)
+            return E[:n, :n], E[:n, n]
+        Phi, _ = block(Ts)
+        E0, G0 = block((1 - f) * Ts)
+        _, Gf = block(f * Ts)
+        G1 = E0 * Gf
+        z = mp.exp(1j * mp.mpf(w) * Ts)
+        x = mp.lu_solve(z * mp.eye(n) - Phi, G0 + G1 / z)
+        plant = x[0] * z ** (-d)
+        k = mp.mpf(loop.k_i)
+        ctrl = Ts * k / (z - 1) if loop.integrator == "euler" else Ts * k * (z + 1) / (2 * (z - 1))
+        return complex(ctrl * plant)
+
+
+@pytest.mark.parametrize("ts, delay, tau, integrator", [
+    (1e-5, 0.0, 0.0, "euler"), (1e-3, 0.0025, 0.0, "euler"), (0.01, 0.02, 0.05, "euler"),
+    (0.01, 0.013, 0.02, "tustin"), (0.05, 0.0, 0.0, "tustin")])
+def test_frequency_response_matches_40_digits(rig_loops, ts, delay, tau, integrator):
+    for op in rig_loops.values():
+        loop = SampledLoop(op.a2, op.a1, op.b0, op.k_i, ts, delay, tau, integrator)
+        w = np.array([1e-3, 0.3, 3.0, 20.0, 0.9 * math.pi / ts])
+        ours = loop.frequency_response(w)
+        exact = np.array([_mp_response(loop, x) for x in w])
+        assert np.max(np.abs(ours / exact - 1)) < 1e-9
+
+
+@pytest.mark.parametrize("ts, delay, tau", [(1e-5, 0.0, 0.0), (0.01, 0.02, 0.05),
+                                            (0.02, 0.031, 0.1)])
+def test_every_crossover_is_one_to_1e8(rig_loops, ts, delay, tau):
+    for op in rig_loops.values():
+        loop = SampledLoop(op.a2, op.a1, op.b0, op.k_i, ts, delay, tau)
+        m = sampled_margins(loop)
+        assert m.gain_crossovers_rad_s and m.phase_crossovers_rad_s
+        for w in m.gain_crossovers_rad_s:
+            assert abs(abs(_mp_response(loop, w)) - 1) < 1e-8
+        for w in m.phase_crossovers_rad_s:
+            L = _mp_response(loop, w)
+            assert abs(L.imag) < 1e-8 * abs(L) and L.real < 0
+
+
+@pytest.mark.parametrize("ts, delay, tau, integrator", [
+    (0.01, 0.0, 0.0, "euler"), (0.01, 0.02, 0.05, "euler"), (0.05, 0.1, 0.0, "tustin")])
+def test_margins_agree_with_python_control_where_it_is_well_conditioned(rig_loops, ts, delay,
+                                                                         tau, integrator):
+    for op in rig_loops.values():
+        loop = SampledLoop(op.a2, op.a1, op.b0, op.k_i, ts, delay, tau, integrator)
+        m = sampled_margins(loop)
+        plant = ct.tf([op.b0], [1.0, op.a2, op.a1])
+        if tau:
+            plant = plant * ct.tf([1.0], [tau, 1.0])
+        C = ct.c2d(ct.tf([op.k_i], [1.0, 0.0]), ts, "tustin") if integrator == "tustin" else \
+            ct.tf([ts * op.k_i], [1.0, -1.0], ts)
+        L = C * ct.c2d(plant, ts, "zoh") * ct.tf([1.0], [1.0] + [0.0] * round(delay / ts), ts)
+        gm, pm, *_ = ct.stability_margins(L, method="poly")
+        assert m.gain_margin == pytest.approx(gm, rel=1e-9)
+        assert m.phase_margin_deg == pytest.approx(pm, abs=0.05)  # 'poly' loses digits in PM
+        rho = np.max(np.abs(ct.poles(ct.feedback(L, 1))))
+        assert m.spectral_radius == pytest.approx(rho, rel=1e-10)
+
+
+def test_at_gm_times_the_gain_the_spectral_radius_is_one(rig_loops):
+    for op in rig_loops.values():
+        loop = SampledLoop(op.a2, op.a1, op.b0, op.k_i, 0.02, 0.03, 0.05)
+        m = sampled_margins(loop)
+        assert loop.spectral_radius(m.gain_margin * op.k_i) == pytest.approx(1.0, abs=1e-9)
+        assert loop.spectral_radius(0.99 * m.gain_margin * op.k_i) < 1
+        assert loop.spectral_radius(1.01 * m.gain_margin * op.k_i) > 1
+
+
+def test_the_continuous_loop_is_the_limit(rig_loops):
+    for op in rig_loops.values():
+        cont = loop_margins_all(op)
+        m = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, op.k_i, 1e-6))
+        assert m.gain_margin == pytest.approx(cont.gain_margin, rel=1e-4)
+        assert m.phase_margin_deg == pytest.approx(cont.phase_margin_deg, abs=1e-3)
+        assert m.stable and m.spectral_radius < 1
+
+
+def test_a_gain_safe_continuous_is_unsafe_sampled(rig_loops):
+    """At 60 deg on the rig, GM ≈ 40 continuous: 35 × k_I is stable there but not with a 0.2 s
+    delay and a 0.1 s valve lag at Ts = 0.05 s."""
+    op = rig_loops[60]
+    k = 0.9 * loop_margins_all(op).gain_margin * op.k_i
+    assert loop_margins_all(operating_loop_like(op, k)).stable
+    loop = SampledLoop(op.a2, op.a1, op.b0, k, 0.05, 0.2, 0.1)
+    m = sampled_margins(loop)
+    assert not m.stable and m.gain_margin < 1 and m.spectral_radius > 1
+
+
+def operating_loop_like(op, k):
+    import dataclasses
+    return dataclasses.replace(op, k_i=k, a0=k * op.b0)
+
+
+def test_tune_finds_the_gain_that_sampling_makes_unsafe(model):
+    """fig6 at Ts = 100 s: the continuous tuned gain is unstable sampled at the worst point
+    (20 deg, the largest inertia); the sampled tuning's gain is stable there and everywhere on
+    its grid, with GM >= 2 and PM >= 30 deg met."""
+    from kitune.symbolic import apply_overrides
+    from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+    from kitune.tuning.sampled import sampled_gain
+    from kitune.tuning.settings import Requirements
+    params = preset("bonnaud2015-fig6")
+    domain, req = tuning_domain(params), Requirements.from_params(params)
+    k_c = choose_integral_gain(model, params, domain, req, verify=False).k_i
+    got = sampled_gain(model, params, domain, req, k_c, sample_time=100.0)
+    assert got.k_i < 0.5 * k_c and got.stable
+    assert got.min_gain_margin >= 2 * (1 - 1e-9) and got.min_phase_margin_deg >= 30 - 1e-4
+    heavy = apply_overrides(params, {"dynamics.inertia": domain.y_hi})
+    op = operating_loop(model, heavy, domain.theta_lo, k_c)
+    continuous = SampledLoop(op.a2, op.a1, op.b0, k_c, 100.0)
+    assert loop_margins_all(op).stable and continuous.spectral_radius() > 1
+    assert SampledLoop(op.a2, op.a1, op.b0, got.k_i, 100.0).spectral_radius() < 1

@@ -1,0 +1,397 @@
+"""The integral loop as it runs on a rig: sampled at Ts behind a zero-order hold, with a
+transport delay and a first-order valve lag, and its exact discrete margins.
+
+Plant (u to θ, linearised at θ_d): b0 / (s² + a2 s + a1), times 1/(τ s + 1) for the valve.
+With the input delayed by T_D = (d + f) Ts (d whole samples, 0 <= f < 1) and held between
+samples, the sampled plant is exactly
+
+    x[k+1] = Φ x[k] + Γ0 u[k-d] + Γ1 u[k-d-1],   Φ = e^{A Ts},
+    Γ0 = ∫_0^{(1-f)Ts} e^{As} ds B,   Γ1 = e^{A(1-f)Ts} ∫_0^{f Ts} e^{As} ds B,
+
+and the integrator as implemented is u[n+1] = u[n] + Ts k_I e[n] (forward Euler) or Tustin's.
+The frequency response is evaluated in δ-form, δ = (z - 1)/Ts = expm1(jωTs)/Ts and
+(zI - Φ)⁻¹ = (δI - (Φ - I)/Ts)⁻¹/Ts with (Φ - I)/Ts = A·(1/Ts)∫_0^{Ts} e^{As} ds from one
+exponential of an augmented matrix: no cancellation as Ts → 0, where L tends to the continuous
+loop's. Crossovers are located on a logarithmic grid up to the Nyquist frequency and refined by
+Brent's method; stability is the spectral radius of the closed loop's state matrix.
+"""
+
+import functools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..symbolic.errors import check_choice, check_range
+from ..symbolic.results import Result
+
+__all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
+           "INTEGRATORS"]
+
+#: How the rig's computer integrates the error.
+INTEGRATORS = ("euler", "tustin")
+
+
+def _integral_blocks(A, B, h):
+    """(e^{Ah}, ∫_0^h e^{As} ds B) from the exponential of [[A, B], [0, 0]] h."""
+    from scipy.linalg import expm
+    n = A.shape[0]
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[:n, n] = A * h, B * h
+    E = expm(M)
+    return E[:n, :n], E[:n, n]
+
+
+@dataclass(frozen=True)
+class SampledLoop(Result):
+    """The sampled loop at one operating point.
+
+    Attributes
+    ----------
+    a2, a1 : float
+        f_v/I [1/s] and S_eff/I [1/s²] of the linearised joint.
+    b0 : float
+        f/I, the plant's gain [N m/(kg m²)].
+    k_i : float
+        Integral gain [1/(rad s)].
+    sample_time : float
+        Ts [s].
+    delay : float
+        Transport delay T_D in the control path [s].
+    valve_tau : float
+        Time constant of the valve's first-order lag; 0 for none [s].
+    integrator : str
+        ``"euler"`` (u[n+1] = u[n] + Ts k_I e[n]) or ``"tustin"``.
+    """
+
+    a2: float
+    a1: float
+    b0: float
+    k_i: float
+    sample_time: float
+    delay: float = 0.0
+    valve_tau: float = 0.0
+    integrator: str = "euler"
+
+    def __post_init__(self):
+        check_range("sample_time", self.sample_time, 0.0, None, "s", lo_open=True)
+        check_range("delay", self.delay, 0.0, None, "s")
+        check_range("valve_tau", self.valve_tau, 0.0, None, "s")
+        check_choice("integrator", self.integrator, INTEGRATORS)
+
+    def _plant(self):
+        """(A, B, C) of the plant with the valve, state (θ, ω[, valve output])."""
+        if self.valve_tau > 0:
+            A = np.array([[0.0, 1.0, 0.0], [-self.a1, -self.a2, self.b0],
+                          [0.0, 0.0, -1.0 / self.valve_tau]])
+            B = np.array([0.0, 0.0, 1.0 / self.valve_tau])
+        else:
+            A = np.array([[0.0, 1.0], [-self.a1, -self.a2]])
+            B = np.array([0.0, self.b0])
+        C = np.zeros(A.shape[0])
+        C[0] = 1.0
+        return A, B, C
+
+    def _split_delay(self):
+        steps = self.delay / self.sample_time
+        d = int(math.floor(steps + 1e-12))
+        f = max(steps - d, 0.0)
+        return d, (0.0 if f < 1e-12 else f)
+
+    def discrete(self):
+        """Φ, Γ0, Γ1, C, d and (Φ - I)/Ts of the sampled plant (see the module's notes)."""
+        return self._discrete
+
+    @functools.cached_property
+    def _discrete(self):
+        A, B, C = self._plant()
+        Ts = self.sample_time
+        d, f = self._split_delay()
+        Phi, _ = _integral_blocks(A, B, Ts)
+        E0, G0 = _integral_blocks(A, B, (1 - f) * Ts)
+        Ef, Gf = _integral_blocks(A, B, f * Ts)
+        G1 = E0 @ Gf
+        # (Φ - I)/Ts = A ∫_0^Ts e^{As} ds / Ts, from the augmented exponential with B = I
+        from scipy.linalg import expm
+        n = A.shape[0]
+        M = np.zeros((2 * n, 2 * n))
+        M[:n, :n], M[:n, n:] = A * Ts, np.eye(n) * Ts
+        S = expm(M)[:n, n:]            # ∫_0^Ts e^{As} ds
+        Adelta = A @ S / Ts
+        return Phi, G0, G1, C, d, Adelta
+
+    def frequency_response(self, omega):
+        """L(e^{jωTs}) of the loop broken at the controller's output.
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies, below the Nyquist frequency π/Ts [rad/s].
+
+        Returns
+        -------
+        ndarray, complex
+        """
+        omega = np.atleast_1d(np.asarray(omega, dtype=float))
+        Phi, G0, G1, C, d, Adelta = self.discrete()
+        Ts, n = self.sample_time, Phi.shape[0]
+        z = np.exp(1j * omega * Ts)
+        delta = np.expm1(1j * omega * Ts) / Ts
+        lhs = delta[:, None, None] * np.eye(n) - Adelta
+        rhs = (G0[None, :] + G1[None, :] / z[:, None])[:, :, None]
+        plant = (np.linalg.solve(lhs, rhs)[:, :, 0] @ C) / Ts * z ** (-d)
+        if self.integrator == "euler":
+            ctrl = self.k_i / delta                     # Ts k/(z - 1)
+        else:
+            ctrl = self.k_i * (z + 1) / (2 * delta)     # Ts k (z + 1)/(2 (z - 1))
+        return ctrl * plant
+
+    def closed_loop_matrix(self, gain=None):
+        """State matrix of the sampled closed loop (plant, delay line, integrator).
+
+        Parameters
+        ----------
+        gain : float, optional
+            Integral gain instead of ``k_i`` [1/(rad s)].
+
+        Returns
+        -------
+        ndarray, shape (m, m)
+        """
+        k = self.k_i if gain is None else gain
+        Phi, G0, G1, C, d, _ = self.discrete()
+        Ts, n = self.sample_time, Phi.shape[0]
+        # state: x (n), the integrator u, and the last d + 1 applied controls v[k-1..k-d-1]
+        m = n + 1 + d + 1
+        M = np.zeros((m, m))
+        iu = n
+        lag = list(range(n + 1, m))    # lag[j] holds u[k-1-j]
+        # the control applied now is u[k-d] (lag[d-1] when d > 0, else the integrator itself)
+        now = iu if d == 0 else lag[d - 1]
+        before = lag[d]
+        M[:n, :n] = Phi
+        M[:n, now] += G0
+        M[:n, before] += G1
+        # integrator: u[k+1] = u[k] - Ts k θ[k] (the reference is a constant: left out)
+        if self.integrator == "euler":
+            M[iu, :n] = -Ts * k * C
+            M[iu, iu] = 1.0
+        else:
+            # u[k+1] = u[k] - Ts k (θ[k] + θ[k+1]) / 2, θ[k+1] = C (Φ x + Γ0 v_now + Γ1 v_before)
+            M[iu, :n] = -Ts * k / 2 * (C + C @ Phi)
+            M[iu, iu] = 1.0
+            M[iu, now] += -Ts * k / 2 * (C @ G0)
+            M[iu, before] += -Ts * k / 2 * (C @ G1)
+        M[lag[0], iu] = 1.0
+        for j in range(1, len(lag)):
+            M[lag[j], lag[j - 1]] = 1.0
+        return M
+
+    def spectral_radius(self, gain=None):
+        """max |eigenvalue| of the closed loop's state matrix (< 1: stable).
+
+        Parameters
+        ----------
+        gain : float, optional
+            Integral gain instead of ``k_i`` [1/(rad s)].
+
+        Returns
+        -------
+        float
+        """
+        return float(np.max(np.abs(np.linalg.eigvals(self.closed_loop_matrix(gain)))))
+
+
+@dataclass(frozen=True)
+class SampledMargins(Result):
+    """Margins of the sampled loop.
+
+    Attributes
+    ----------
+    gain_margin : float
+        1/|L| at the first phase crossover; inf without one [-].
+    phase_crossover_rad_s : float
+        Where ∠L = -180° first [rad/s].
+    phase_margin_deg : float
+        The smallest 180° + ∠L over the gain crossovers [deg].
+    gain_crossovers_rad_s : list of float
+        Every ω < π/Ts with |L| = 1 [rad/s].
+    phase_crossovers_rad_s : list of float
+        Every ω < π/Ts with ∠L = -180° [rad/s].
+    delay_margin_s : float
+        The smallest extra delay PM/ω over the gain crossovers [s].
+    spectral_radius : float
+        Of the closed loop at k_I [-].
+    stable : bool
+        spectral radius < 1.
+    """
+
+    gain_margin: float
+    phase_crossover_rad_s: float
+    phase_margin_deg: float
+    gain_crossovers_rad_s: list
+    phase_crossovers_rad_s: list
+    delay_margin_s: float
+    spectral_radius: float
+    stable: bool
+
+
+def sampled_margins(loop, n_grid=4000):
+    """Exact crossovers of the sampled loop by root-finding on its frequency response.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop.
+    n_grid : int
+        Points of the logarithmic bracketing grid up to the Nyquist frequency.
+
+    Returns
+    -------
+    SampledMargins
+    """
+    from scipy.optimize import brentq
+    nyquist = math.pi / loop.sample_time
+    scale = [v for v in (math.sqrt(abs(loop.a1)), abs(loop.a2), abs(loop.k_i * loop.b0)
+                         ** (1 / 3)) if v > 0] or [1.0]
+    w = np.geomspace(min(1e-4 * min(scale), 1e-3 * nyquist), nyquist * (1 - 1e-9), n_grid)
+    L = loop.frequency_response(w)
+    mag = np.log(np.abs(L))
+    # the phase, unwrapped from low frequency, where the integrator gives -90°
+    phase = np.unwrap(np.angle(L))
+    phase += -2 * np.pi * np.round((phase[0] + np.pi / 2) / (2 * np.pi))
+
+    def logmag(x):
+        return math.log(abs(loop.frequency_response(x)[0]))
+
+    def phase_at(x, ref):
+        p = np.angle(loop.frequency_response(x)[0])
+        return p + 2 * np.pi * np.round((ref - p) / (2 * np.pi))
+
+    gains, pms = [], []
+    for i in np.flatnonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0):
+        wc = brentq(logmag, w[i], w[i + 1], xtol=1e-14 * w[i], rtol=1e-14)
+        gains.append(wc)
+        pms.append(math.degrees(phase_at(wc, phase[i]) + np.pi))
+    phases, gms = [], []
+    for k in range(-8, 1):
+        target = -np.pi + 2 * np.pi * k
+        s = phase - target
+        for i in np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0):
+            wp = brentq(lambda x: phase_at(x, phase[i]) - target, w[i], w[i + 1],
+                        xtol=1e-14 * w[i], rtol=1e-14)
+            phases.append(wp)
+            gms.append(1.0 / abs(loop.frequency_response(wp)[0]))
+    order = np.argsort(phases)
+    phases = [float(phases[j]) for j in order]
+    gms = [float(gms[j]) for j in order]
+    delays = [math.radians(p) / wc for p, wc in zip(pms, gains) if p > 0]
+    rho = loop.spectral_radius()
+    return SampledMargins(gms[0] if gms else math.inf, phases[0] if phases else math.nan,
+                          float(min(pms)) if pms else math.inf, [float(g) for g in gains],
+                          phases, float(min(delays)) if delays else math.inf, rho, rho < 1)
+
+
+@dataclass(frozen=True)
+class SampledTuning(Result):
+    """The largest gain meeting GM and PM on the sampled loop over a θ × load grid.
+
+    Attributes
+    ----------
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s)].
+    k_i_continuous : float
+        The continuous loop's tuned gain it started from [same unit].
+    binding : str
+        ``"gain margin"`` or ``"phase margin"``.
+    worst_theta_deg : float
+        Where it binds [deg].
+    worst_load : float
+        The inertia [kg m^2] or payload [kg] there.
+    min_gain_margin, min_phase_margin_deg : float
+        Over the grid at ``k_i`` [-], [deg].
+    stable : bool
+        Every grid point's spectral radius is below 1 at ``k_i``.
+    grid_points : int
+        θ × load points checked.
+    sampling : dict
+        ``sample_time_s``, ``delay_s``, ``valve_tau_s``, ``integrator``.
+    """
+
+    k_i: float
+    k_i_continuous: float
+    binding: str
+    worst_theta_deg: float
+    worst_load: float
+    min_gain_margin: float
+    min_phase_margin_deg: float
+    stable: bool
+    grid_points: int
+    sampling: dict
+
+
+def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, delay=0.0,
+                 valve_tau=0.0, integrator="euler", n_theta=25, n_load=3):
+    """The largest k_I whose sampled loop meets GM and PM at every point of a θ × load grid.
+
+    The loop is linear in k_I, so at each point the sampled GM scales as 1/k_I: the gain-margin
+    bound is k · GM(k)/G in closed form. The phase margin is bisected on k_I (to 1e-6) at the
+    points where it is smallest, and the result is checked on the whole grid.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    domain : TuningDomain
+        θ × load.
+    requirements : Requirements
+        GM [-] and PM [deg] (damping and decay are not applied to the sampled loop).
+    k_start : float
+        The continuous tuned gain [1/(rad s), or bar/(rad s)].
+    sample_time, delay, valve_tau : float
+        Ts, T_D and the valve's time constant [s].
+    integrator : str
+        ``"euler"`` or ``"tustin"``.
+    n_theta, n_load : int
+        Grid size.
+
+    Returns
+    -------
+    SampledTuning
+    """
+    from .margins import operating_loop
+    th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
+    loads = np.linspace(domain.y_lo, domain.y_hi, n_load if domain.y_hi > domain.y_lo else 1)
+    key = "inertia" if domain.kind == "inertia" else "payload_mass"
+    ops = [operating_loop(model, params, t, k_start, **{key: y}) for t in th for y in loads]
+    where = [(t, y) for t in th for y in loads]
+
+    def margins(op, k):
+        return sampled_margins(SampledLoop(op.a2, op.a1, op.b0, k, sample_time, delay,
+                                           valve_tau, integrator))
+    at_start = [margins(op, k_start) for op in ops]
+    k_gm = [k_start * m.gain_margin / requirements.gain_margin for m in at_start]
+    k_pm = []
+    worst = np.argsort([m.phase_margin_deg for m in at_start])[:3]
+    for i in worst:   # PM falls as k_I grows (towards 90 deg as k_I -> 0)
+        lo, hi = 0.0, k_gm[i]
+        if margins(ops[i], hi).phase_margin_deg >= requirements.phase_margin_deg:
+            lo = hi
+        while hi - lo > 1e-6 * hi:
+            mid = (lo + hi) / 2
+            ok = margins(ops[i], mid).phase_margin_deg >= requirements.phase_margin_deg
+            lo, hi = (mid, hi) if ok else (lo, mid)
+        k_pm.append((lo, i))
+    j_gm = int(np.argmin(k_gm))
+    k_p, j_pm = min(k_pm)
+    k_i, binding, j = (k_gm[j_gm], "gain margin", j_gm) if k_gm[j_gm] <= k_p else \
+        (k_p, "phase margin", j_pm)
+    final = [margins(op, k_i) for op in ops]
+    return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
+                         float(where[j][1]), float(min(m.gain_margin for m in final)),
+                         float(min(m.phase_margin_deg for m in final)),
+                         bool(all(m.stable for m in final)), len(ops),
+                         {"sample_time_s": sample_time, "delay_s": delay,
+                          "valve_tau_s": valve_tau, "integrator": integrator})

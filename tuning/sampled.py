@@ -312,6 +312,8 @@ class SampledTuning(Result):
         Over the grid at ``k_i`` [-], [deg].
     stable : bool
         Every grid point's spectral radius is below 1 at ``k_i``.
+    all_met : bool
+        Stable, and GM and PM met at every grid point at ``k_i``.
     grid_points : int
         θ × load points checked.
     sampling : dict
@@ -326,6 +328,7 @@ class SampledTuning(Result):
     min_gain_margin: float
     min_phase_margin_deg: float
     stable: bool
+    all_met: bool
     grid_points: int
     sampling: dict
 
@@ -373,25 +376,37 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
                                            valve_tau, integrator))
     at_start = [margins(op, k_start) for op in ops]
     k_gm = [k_start * m.gain_margin / requirements.gain_margin for m in at_start]
-    k_pm = []
-    worst = np.argsort([m.phase_margin_deg for m in at_start])[:3]
-    for i in worst:   # PM falls as k_I grows (towards 90 deg as k_I -> 0)
-        lo, hi = 0.0, k_gm[i]
+    j_gm = int(np.argmin(k_gm))
+    k_i, binding, j = k_gm[j_gm], "gain margin", j_gm
+
+    def pm_bound(i, hi):   # the largest k <= hi with PM >= P at point i (PM falls as k grows)
+        lo = 0.0
         if margins(ops[i], hi).phase_margin_deg >= requirements.phase_margin_deg:
-            lo = hi
+            return hi
         while hi - lo > 1e-6 * hi:
             mid = (lo + hi) / 2
             ok = margins(ops[i], mid).phase_margin_deg >= requirements.phase_margin_deg
             lo, hi = (mid, hi) if ok else (lo, mid)
-        k_pm.append((lo, i))
-    j_gm = int(np.argmin(k_gm))
-    k_p, j_pm = min(k_pm)
-    k_i, binding, j = (k_gm[j_gm], "gain margin", j_gm) if k_gm[j_gm] <= k_p else \
-        (k_p, "phase margin", j_pm)
-    final = [margins(op, k_i) for op in ops]
+        return lo
+    # the phase margin where it is smallest at the start, then wherever it still fails
+    suspects = list(np.argsort([m.phase_margin_deg for m in at_start])[:3])
+    for _ in range(6):
+        for i in suspects:
+            k = pm_bound(i, k_i)
+            if k < k_i:
+                k_i, binding, j = k, "phase margin", i
+        final = [margins(op, k_i) for op in ops]
+        suspects = [i for i, m in enumerate(final)
+                    if m.phase_margin_deg < requirements.phase_margin_deg]
+        if not suspects:
+            break
     return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
                          float(where[j][1]), float(min(m.gain_margin for m in final)),
                          float(min(m.phase_margin_deg for m in final)),
-                         bool(all(m.stable for m in final)), len(ops),
+                         bool(all(m.stable for m in final)),
+                         bool(all(m.stable and m.gain_margin >= requirements.gain_margin
+                                  * (1 - 1e-9) and m.phase_margin_deg
+                                  >= requirements.phase_margin_deg - 1e-6 for m in final)),
+                         len(ops),
                          {"sample_time_s": sample_time, "delay_s": delay,
                           "valve_tau_s": valve_tau, "integrator": integrator})

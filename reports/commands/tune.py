@@ -77,8 +77,8 @@ def _sampled(model, params, args, req, k_i):
             f"({got.k_i / k_i:.4g} x the continuous loop's), {got.binding} binding at theta = "
             f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
             f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, stable "
-            f"{'yes' if got.stable else 'NO'} (GM and PM only: damping and decay are not "
-            f"applied to the sampled loop)")
+            f"{'yes' if got.stable else 'NO'}, all met {'yes' if got.all_met else 'NO'} (GM and "
+            f"PM only: damping and decay are not applied to the sampled loop)")
     return got.to_dict(), text
 
 

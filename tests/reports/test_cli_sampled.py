@@ -58,5 +58,5 @@ def test_tune_reports_the_sampled_gain(capsys):
     # tests/tuning/test_sampled.py)
     assert s["k_i_continuous"] == data["k_i"] and s["k_i"] > 0
     assert s["stable"] and s["min_gain_margin"] >= 2 * (1 - 1e-9)
-    assert s["min_phase_margin_deg"] >= 30 - 1e-4
+    assert s["min_phase_margin_deg"] >= 30 - 1e-4 and s["all_met"]
     assert s["sampling"]["delay_s"] == 0.1

@@ -150,10 +150,24 @@ def test_tune_finds_the_gain_that_sampling_makes_unsafe(model):
     domain, req = tuning_domain(params), Requirements.from_params(params)
     k_c = choose_integral_gain(model, params, domain, req, verify=False).k_i
     got = sampled_gain(model, params, domain, req, k_c, sample_time=100.0)
-    assert got.k_i < 0.5 * k_c and got.stable
+    assert got.k_i < 0.5 * k_c and got.stable and got.all_met
     assert got.min_gain_margin >= 2 * (1 - 1e-9) and got.min_phase_margin_deg >= 30 - 1e-4
     heavy = apply_overrides(params, {"dynamics.inertia": domain.y_hi})
     op = operating_loop(model, heavy, domain.theta_lo, k_c)
     continuous = SampledLoop(op.a2, op.a1, op.b0, k_c, 100.0)
     assert loop_margins_all(op).stable and continuous.spectral_radius() > 1
     assert SampledLoop(op.a2, op.a1, op.b0, got.k_i, 100.0).spectral_radius() < 1
+
+
+def test_a_long_delay_keeps_the_phase_margin_everywhere(model):
+    """With 0.3 s of delay the phase wraps near the rig's resonance and the PM is smallest at
+    points other than where it started smallest: every grid point still meets it."""
+    from kitune.tuning.optimise import tuning_domain
+    from kitune.tuning.sampled import sampled_gain
+    from kitune.tuning.settings import Requirements
+    params = preset("bonnaud2015-rig")
+    domain, req = tuning_domain(params), Requirements.from_params(params)
+    got = sampled_gain(model, params, domain, req, 0.1255, sample_time=0.01, delay=0.3,
+                       valve_tau=0.05)
+    assert got.all_met and got.min_phase_margin_deg >= 30 - 1e-6
+    assert got.min_gain_margin >= 2 * (1 - 1e-9)

@@ -198,8 +198,6 @@ class IntervalFunction:
             raise TypeError(f"{function.name()} is not an SX Function")
         arb = flint_arb()
         rules = _rules(arb)
-        self.n_in = [function.nnz_in(i) for i in range(function.n_in())]
-        self.shape_out = [function.size_out(i) for i in range(function.n_out())]
         self._sparsity = [function.sparsity_out(i) for i in range(function.n_out())]
         self._zero = arb(0)
         program = []

@@ -117,7 +117,7 @@ class _Dim:
     unit: str
 
 
-def _dims(params, domain, uncertain):
+def _dims(domain, uncertain):
     dims = [_Dim("theta_deg", "theta", domain.theta_lo, domain.theta_hi, 180 / math.pi, "deg")]
     if domain.kind == "inertia":
         dims.append(_Dim("inertia", "inertia", domain.y_lo, domain.y_hi, 1.0, "kg m^2"))
@@ -257,7 +257,7 @@ def _positive(*balls):
     return all(b.is_finite() and b > 0 for b in balls)
 
 
-def _gain_margin_bound(node, scale, level):
+def _gain_margin_bound(node, level):
     a2, a1, a0, gm = node.values
     return lower(gm) if _positive(a2, a1, a0) else -math.inf
 
@@ -360,7 +360,7 @@ def _pair_factor(node):
     return r, b, meet(d, a1 + r * b)
 
 
-def _decay_bound(node, scale, level):
+def _decay_bound(node, level):
     roots = _root_enclosures(node)
     if roots is not None:
         return min(lower(-r.ball.real) for r in roots)
@@ -376,7 +376,7 @@ def _decay_bound(node, scale, level):
         b0 = a0 - al * a1 + al * al * a2 - al * al * al
         return _positive(b2, b1, b0, b2 * b1 - b0)
     top = node.margins["decay_rate"]
-    lo = min(level, top) - abs(top) - scale
+    lo = min(level, top) - abs(top) - 1e-12
     if not holds(lo):
         return -math.inf
     hi = top
@@ -403,7 +403,7 @@ def _root_damping(root, offsets):
     return lower(meet(direct, mv))
 
 
-def _damping_bound(node, scale, level):
+def _damping_bound(node, level):
     roots = _root_enclosures(node)
     if roots is not None:
         return min(_root_damping(r, node.enclosed.offsets) for r in roots)
@@ -453,7 +453,7 @@ def _crossover_phase(node):
     return min(bounds) if bounds else None
 
 
-def _phase_bound(node, scale, level):
+def _phase_bound(node, level):
     a2, a1, a0, _ = node.values
     if not (_positive(a2, a1, a0) and _positive(a2 * a1 - a0)):
         return -math.inf
@@ -526,10 +526,9 @@ def _branch_and_bound(make, root_box, name, level, confirm, tolerance, max_boxes
     node, boxes, counterexample). A box centre below the level is a counterexample only when
     python-control agrees (``confirm``); one within rounding of the level is not."""
     bound, row = _BOUNDS[name]
-    scale = 1e-12
     counter = itertools.count()
     root = make(root_box)
-    heap = [(bound(root, scale, level), next(counter), root)]
+    heap = [(bound(root, level), next(counter), root)]
     best, best_at, boxes, checked = root.margins[name], root.point, 1, None
     while True:
         lb, _, node = heap[0]
@@ -550,7 +549,7 @@ def _branch_and_bound(make, root_box, name, level, confirm, tolerance, max_boxes
             value = child.margins[name]
             if value < best:
                 best, best_at = value, child.point
-            heapq.heappush(heap, (bound(child, scale, level), next(counter), child))
+            heapq.heappush(heap, (bound(child, level), next(counter), child))
 
 
 class _Cache:
@@ -605,7 +604,7 @@ def certify(model, params, k_i, domain, levels, *, uncertain=None, tolerance=1e-
     """
     flint_arb()
     start = time.perf_counter()
-    dims = _dims(params, domain, uncertain)
+    dims = _dims(domain, uncertain)
     enclosure = _coefficient_graph(model, params, k_i, dims)
     root = tuple((d.lo, d.hi) for d in dims)
     cache = _Cache(enclosure)

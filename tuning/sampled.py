@@ -33,13 +33,16 @@ INTEGRATORS = ("euler", "tustin")
 
 
 def _integral_blocks(A, B, h):
-    """(e^{Ah}, ∫_0^h e^{As} ds B) from the exponential of [[A, B], [0, 0]] h."""
+    """(e^{Ah}, ∫_0^h e^{As} ds B) from the exponential of [[A, B], [0, 0]] h (B a vector or
+    a matrix)."""
     from scipy.linalg import expm
     n = A.shape[0]
-    M = np.zeros((n + 1, n + 1))
-    M[:n, :n], M[:n, n] = A * h, B * h
+    B = np.asarray(B, dtype=float).reshape(n, -1)
+    M = np.zeros((n + B.shape[1], n + B.shape[1]))
+    M[:n, :n], M[:n, n:] = A * h, B * h
     E = expm(M)
-    return E[:n, :n], E[:n, n]
+    integral = E[:n, n:]
+    return E[:n, :n], integral[:, 0] if B.shape[1] == 1 else integral
 
 
 @dataclass(frozen=True)
@@ -107,18 +110,12 @@ class SampledLoop(Result):
         A, B, C = self._plant()
         Ts = self.sample_time
         d, f = self._split_delay()
-        Phi, _ = _integral_blocks(A, B, Ts)
+        # Φ and (Φ - I)/Ts = A ∫_0^Ts e^{As} ds / Ts, without the cancellation of Φ - I
+        Phi, S = _integral_blocks(A, np.eye(A.shape[0]), Ts)
         E0, G0 = _integral_blocks(A, B, (1 - f) * Ts)
-        Ef, Gf = _integral_blocks(A, B, f * Ts)
+        _, Gf = _integral_blocks(A, B, f * Ts)
         G1 = E0 @ Gf
-        # (Φ - I)/Ts = A ∫_0^Ts e^{As} ds / Ts, from the augmented exponential with B = I
-        from scipy.linalg import expm
-        n = A.shape[0]
-        M = np.zeros((2 * n, 2 * n))
-        M[:n, :n], M[:n, n:] = A * Ts, np.eye(n) * Ts
-        S = expm(M)[:n, n:]            # ∫_0^Ts e^{As} ds
-        Adelta = A @ S / Ts
-        return Phi, G0, G1, C, d, Adelta
+        return Phi, G0, G1, C, d, A @ S / Ts
 
     def frequency_response(self, omega):
         """L(e^{jωTs}) of the loop broken at the controller's output.

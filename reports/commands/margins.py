@@ -58,6 +58,37 @@ def add_sampling(sub):
                      "default) or tustin")
 
 
+def check_sampling(args, loops):
+    """Refuse bad ``--sample-time``, ``--delay`` and ``--valve-tau``; True when sampled.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options (those of ``add_sampling``).
+    loops : sequence of OperatingLoop
+        Continuous loops whose slowest time constant bounds Ts.
+
+    Returns
+    -------
+    bool
+    """
+    from ...symbolic import OptionError
+    from ...symbolic.errors import check_range
+    if args.sample_time is None:
+        if args.delay or args.valve_tau:
+            raise OptionError("--delay and --valve-tau are analysed on the sampled loop: give "
+                              "--sample-time TS too")
+        return False
+    check_range("--sample-time", args.sample_time, 0.0, None, "s", lo_open=True)
+    check_range("--delay", args.delay, 0.0, None, "s")
+    check_range("--valve-tau", args.valve_tau, 0.0, None, "s")
+    slowest = max(1.0 / max(-np.max(np.roots([1.0, op.a2, op.a1, op.a0]).real), 1e-300)
+                  for op in loops)
+    check_range("--sample-time", args.sample_time, 0.0, 100 * slowest, "s", lo_open=True,
+                what="100 times the slowest time constant of the loop")
+    return True
+
+
 def sampled_points(args, loops):
     """The sampled margins at each operating loop, or None without ``--sample-time``.
 
@@ -72,21 +103,9 @@ def sampled_points(args, loops):
     -------
     list of SampledMargins or None
     """
-    from ...symbolic import OptionError
-    from ...symbolic.errors import check_range
     from ...tuning.sampled import SampledLoop, sampled_margins
-    if args.sample_time is None:
-        if args.delay or args.valve_tau:
-            raise OptionError("--delay and --valve-tau are analysed on the sampled loop: give "
-                              "--sample-time TS too")
+    if not check_sampling(args, loops):
         return None
-    check_range("--sample-time", args.sample_time, 0.0, None, "s", lo_open=True)
-    check_range("--delay", args.delay, 0.0, None, "s")
-    check_range("--valve-tau", args.valve_tau, 0.0, None, "s")
-    slowest = max(1.0 / max(-np.max(np.roots([1.0, op.a2, op.a1, op.a0]).real), 1e-300)
-                  for op in loops)
-    check_range("--sample-time", args.sample_time, 0.0, 100 * slowest, "s", lo_open=True,
-                what="100 times the slowest time constant of the loop")
     return [sampled_margins(SampledLoop(op.a2, op.a1, op.b0, op.k_i, args.sample_time,
                                         args.delay, args.valve_tau, args.integrator))
             for op in loops]

@@ -62,13 +62,13 @@ def _sampled(model, params, args, req, k_i):
     """``--sample-time``: the largest gain meeting GM and PM on the sampled loop."""
     from ...tuning.margins import operating_loop
     from ...tuning.sampled import sampled_gain
-    from .margins import sampled_points
+    from .margins import check_sampling
     domain = _domain_of(args)(params)
     ends = [operating_loop(model, params, t, k_i, **({"inertia": domain.y_hi}
                                                       if domain.kind == "inertia" else
                                                       {"payload_mass": domain.y_hi}))
             for t in (domain.theta_lo, domain.theta_hi)]
-    sampled_points(args, ends)                  # checks the options, with their messages
+    check_sampling(args, ends)
     got = sampled_gain(model, params, domain, req, k_i, sample_time=args.sample_time,
                        delay=args.delay, valve_tau=args.valve_tau, integrator=args.integrator)
     scale = params.pressure.gain_scale

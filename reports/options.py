@@ -12,7 +12,8 @@ from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 __all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "add_gain",
            "add_angles", "angles_from",
            "gain_from", "gain_or_tuned", "check_k_i",
-           "load_columns", "out_path", "requirements_from", "refuse_unused"]
+           "load_columns", "out_path", "requirements_from", "refuse_unused", "add_sampling",
+           "controller_from", "check_sample_time"]
 
 
 def float_list(text):
@@ -320,3 +321,79 @@ def check_k_i(value, option="--k-i"):
     if value is None:
         raise OptionError(f"{option} is required: the integral gain [1/(rad s)]")
     return check_parameter(option, value, "k_i")
+
+
+#: The sampling options and the ``[controller]`` keys they override.
+_SAMPLING = (("--sample-time", "sample_time"), ("--delay", "delay"),
+             ("--valve-tau", "valve_tau"), ("--integrator", "integrator"))
+
+
+def add_sampling(sub):
+    """``--sample-time``, ``--delay``, ``--valve-tau`` and ``--integrator`` (default: the
+    ``[controller]`` section).
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    from ..symbolic.params import INTEGRATORS
+    sub.add_argument("--sample-time", type=float, metavar="TS",
+                     help="the controller's period [s] (default controller.sample_time): the "
+                     "sampled loop (zero-order hold, exact) beside the continuous one")
+    sub.add_argument("--delay", type=float, metavar="TD",
+                     help="transport delay in the control path [s], any fraction of Ts "
+                     "(default controller.delay, else 0)")
+    sub.add_argument("--valve-tau", type=float, metavar="T",
+                     help="time constant of the pressure valve's first-order lag [s] (default "
+                     "controller.valve_tau, else 0)")
+    sub.add_argument("--integrator", choices=INTEGRATORS,
+                     help="how the rig integrates: u[n+1] = u[n] + Ts k_I e[n] (euler, the "
+                     "default) or tustin (default controller.integrator)")
+
+
+def controller_from(args, params):
+    """The controller as it runs: ``[controller]`` with the sampling options over it.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options (those of ``add_sampling``).
+    params : ActuatorParams
+        The actuator, whose ``controller`` section gives the defaults.
+
+    Returns
+    -------
+    Controller
+        ``sampled`` is False for the continuous controller.
+    """
+    import dataclasses
+    given = {key: getattr(args, option[2:].replace("-", "_")) for option, key in _SAMPLING}
+    given = {k: v for k, v in given.items() if v is not None}
+    for option, key in _SAMPLING[:3]:
+        if key in given:
+            check_range(option, given[key], 0.0, None, "s", lo_open=key == "sample_time")
+    if given.get("sample_time", params.controller.sample_time) is None:
+        extra = [option for option, key in _SAMPLING[1:] if given.get(key)]
+        if extra:
+            raise OptionError(f"{extra[0]} acts on the sampled loop: give --sample-time TS too "
+                              f"(or controller.sample_time in the config)")
+    controller = dataclasses.replace(params.controller, **given) if given else params.controller
+    return controller
+
+
+def check_sample_time(args, controller, slowest):
+    """Refuse a sample time longer than 100 times the loop's slowest time constant.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options, to name ``--sample-time`` or ``controller.sample_time``.
+    controller : Controller
+        The sampled controller.
+    slowest : float
+        The slowest time constant of the continuous loop over the points analysed [s].
+    """
+    name = "--sample-time" if args.sample_time is not None else "controller.sample_time"
+    check_range(name, controller.sample_time, 0.0, 100 * slowest, "s", lo_open=True,
+                what="100 times the slowest time constant of the loop")

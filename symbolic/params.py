@@ -20,6 +20,8 @@ __all__ = [
     "Payload",
     "TuningDefaults",
     "Pressure",
+    "Controller",
+    "INTEGRATORS",
     "MUSCLE_LAWS",
     "PRESSURE_MODES",
     "NEUTRAL_BRAID_DEG",
@@ -101,6 +103,8 @@ LIMITS = {
 MUSCLE_LAWS = ("linear", "mckibben")
 #: The two drives of the pair.
 PRESSURE_MODES = ("antagonistic", "co-contraction")
+#: How the rig's computer integrates the error (``[controller] integrator``).
+INTEGRATORS = ("euler", "tustin")
 #: The braid angle at which a McKibben muscle neither contracts nor extends, atan(sqrt 2).
 NEUTRAL_BRAID_DEG = math.degrees(math.atan(math.sqrt(2.0)))
 
@@ -508,6 +512,74 @@ class Pressure:
                            what=what)
 
 
+@dataclass(frozen=True)
+class Controller:
+    """The integral controller as it runs on the rig (docs/model.md, "The sampled loop").
+
+    Without ``sample_time`` the controller is continuous and instantaneous, as in the paper;
+    with it, every command analyses and simulates the sampled loop too.
+
+    Attributes
+    ----------
+    sample_time : float or None
+        The controller's period Ts, zero-order hold; None: continuous [s].
+    delay : float or None
+        Transport delay in the control path, any fraction of Ts; None: none [s].
+    valve_tau : float or None
+        Time constant of the pressure valve's first-order lag; None: none [s].
+    integrator : str or None
+        ``"euler"`` (u[n+1] = u[n] + Ts k_I e[n], the default) or ``"tustin"``.
+    """
+
+    sample_time: float | None = None
+    delay: float | None = None
+    valve_tau: float | None = None
+    integrator: str | None = None
+    section: InitVar[str] = "controller"
+
+    def __post_init__(self, section):
+        if self.sample_time is not None:
+            check_range(f"{section}.sample_time", self.sample_time, 0.0, None, "s",
+                        lo_open=True)
+        for key in ("delay", "valve_tau"):
+            if getattr(self, key) is not None:
+                check_range(f"{section}.{key}", getattr(self, key), 0.0, None, "s")
+        if self.integrator is not None:
+            check_choice(f"{section}.integrator", self.integrator, INTEGRATORS)
+        if self.sample_time is None and (self.delay or self.valve_tau
+                                         or self.integrator is not None):
+            raise ConfigError(f"{section}.delay, valve_tau and integrator describe the sampled "
+                              f"loop: set {section}.sample_time (s) too")
+
+    @property
+    def sampled(self):
+        """True when the controller has a sample time."""
+        return self.sample_time is not None
+
+    def summary(self):
+        """``{"sample_time_s", "delay_s", "valve_tau_s", "integrator"}``, the unset ones as
+        their defaults.
+
+        Returns
+        -------
+        dict
+        """
+        return {"sample_time_s": self.sample_time, "delay_s": self.delay or 0.0,
+                "valve_tau_s": self.valve_tau or 0.0,
+                "integrator": self.integrator or INTEGRATORS[0]}
+
+    def describe(self):
+        """One line: ``Ts = 0.01 s (euler), delay 0 s, valve lag 0 s``.
+
+        Returns
+        -------
+        str
+        """
+        d = self.summary()
+        return (f"Ts = {d['sample_time_s']:g} s ({d['integrator']}), delay {d['delay_s']:g} s, "
+                f"valve lag {d['valve_tau_s']:g} s")
+
+
 _SECTIONS = {
     "geometry": Geometry,
     "biceps": Muscle,
@@ -516,8 +588,9 @@ _SECTIONS = {
     "payload": Payload,
     "tuning": TuningDefaults,
     "pressure": Pressure,
+    "controller": Controller,
 }
-_OPTIONAL_SECTIONS = ("payload", "tuning", "pressure")
+_OPTIONAL_SECTIONS = ("payload", "tuning", "pressure", "controller")
 _TOP_KEYS = ("preset", "name")
 
 
@@ -541,6 +614,8 @@ class ActuatorParams:
         Defaults for the gain tuning.
     pressure : Pressure
         How the muscles are pressurised.
+    controller : Controller
+        The controller as it runs: continuous, or sampled with delay and valve lag.
     name : str
         Label of the actuator (preset name or config file).
     explicit : frozenset of str
@@ -556,6 +631,7 @@ class ActuatorParams:
     payload: Payload = field(default_factory=Payload)
     tuning: TuningDefaults = field(default_factory=TuningDefaults)
     pressure: Pressure = field(default_factory=Pressure)
+    controller: Controller = field(default_factory=Controller)
     name: str = "custom"
     explicit: frozenset = field(default=frozenset(), compare=False, repr=False)
 
@@ -812,7 +888,7 @@ def _merge(base, doc, origin):
 
 
 def _as_value(name, value):
-    if name.endswith((".law", ".mode")) and isinstance(value, str):
+    if name.endswith((".law", ".mode", ".integrator")) and isinstance(value, str):
         return value
     return _as_number(name, value)
 
@@ -1061,6 +1137,7 @@ _UNITS = {
     "mode": "antagonistic | co-contraction", "p0_bar": "bar",
     "h_a": "m", "h_b": "m", "count": "muscles in parallel", "law": "linear | mckibben",
     "r0": "m", "alpha0_deg": "deg", "k_end": "-",
+    "sample_time": "s", "delay": "s", "valve_tau": "s", "integrator": "euler | tustin",
 }
 #: Units that differ by section: a muscle's viscous is along its length.
 _SECTION_UNITS = {("biceps", "viscous"): "N s/m", ("triceps", "viscous"): "N s/m"}

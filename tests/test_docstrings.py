@@ -101,7 +101,8 @@ def test_every_result_dataclass_serialises_itself():
     from kitune.reports.pdf import ReportPage
     from kitune.symbolic import params
     sections = {getattr(params, n) for n in ("Geometry", "Muscle", "Dynamics", "Payload",
-                                             "TuningDefaults", "Pressure", "ActuatorParams")}
+                                             "TuningDefaults", "Pressure", "Controller",
+                                             "ActuatorParams")}
     sections.add(ReportPage)
     missing = [cls.__qualname__ for cls, ok in _result_classes() if not ok and cls not in sections]
     assert not missing, missing

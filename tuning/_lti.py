@@ -4,7 +4,8 @@ import control as ct
 import numpy as np
 
 __all__ = ["loop_from_coefficients", "closed_loop", "loop_margins", "closed_loop_poles",
-           "disk_margin", "root_locus_loci", "loop_models", "plot_loops", "step_with_info"]
+           "disk_margin", "root_locus_loci", "loop_models", "plot_loops", "step_with_info",
+           "sampled_loop"]
 
 
 def loop_from_coefficients(a2, a1, b0, k_i=1.0):
@@ -111,24 +112,70 @@ def root_locus_loci(loop_per_unit_gain, gains):
     return np.asarray(data.loci, dtype=complex)
 
 
+def sampled_loop(Phi, G0, G1, C, d, sample_time, k_i, integrator):
+    """The sampled loop controller × plant as a python-control discrete system (dt = Ts).
+
+    The plant x[k+1] = Φ x[k] + Γ0 u[k-d] + Γ1 u[k-d-1], θ = C x, with its delay line as
+    states; the controller Ts k_I/(z - 1) (``"euler"``) or Ts k_I (z + 1)/(2 (z - 1))
+    (``"tustin"``).
+
+    Parameters
+    ----------
+    Phi, G0, G1, C : ndarray
+        The sampled plant (``SampledLoop.discrete``).
+    d : int
+        Whole samples of delay.
+    sample_time : float
+        Ts [s].
+    k_i : float
+        Integral gain [1/(rad s)].
+    integrator : str
+        ``"euler"`` or ``"tustin"``.
+
+    Returns
+    -------
+    control.StateSpace
+        The open loop L(z), input the error, output θ.
+    """
+    n = Phi.shape[0]
+    lags = d + (1 if np.any(G1) else 0)      # u[k-1] .. u[k-lags]
+    m = n + lags
+    A, B = np.zeros((m, m)), np.zeros((m, 1))
+    A[:n, :n] = Phi
+    taps = [(d, G0)] + ([(d + 1, G1)] if lags > d else [])
+    for j, G in taps:                        # u[k-j]: the input itself, or lag state j
+        if j == 0:
+            B[:n, 0] += G
+        else:
+            A[:n, n + j - 1] += G
+    if lags:
+        B[n, 0] = 1.0
+        for j in range(1, lags):
+            A[n + j, n + j - 1] = 1.0
+    plant = ct.ss(A, B, np.r_[C, np.zeros(lags)][None, :], [[0.0]], sample_time)
+    num = [sample_time * k_i] if integrator == "euler" else [sample_time * k_i / 2] * 2
+    return ct.series(ct.tf(num, [1.0, -1.0], sample_time), plant)
+
+
 def loop_models(loop):
     """The loop as numbers: transfer function (descending powers) and state space.
 
     Parameters
     ----------
-    loop : control.TransferFunction
-        The open loop.
+    loop : control.TransferFunction or control.StateSpace
+        The open loop, continuous or discrete.
 
     Returns
     -------
     dict
-        ``num``, ``den``, ``dt`` (None: continuous), ``A``, ``B``, ``C``, ``D``.
+        ``num``, ``den`` (descending powers of s or z), ``dt`` (None: continuous), ``A``,
+        ``B``, ``C``, ``D``.
     """
-    ss = ct.ss(loop)
-    return {"num": [float(v) for v in np.atleast_1d(np.squeeze(loop.num[0][0]))],
-            "den": [float(v) for v in np.atleast_1d(np.squeeze(loop.den[0][0]))],
-            "dt": None, "A": ss.A.tolist(), "B": ss.B.tolist(), "C": ss.C.tolist(),
-            "D": ss.D.tolist()}
+    ss, tf = ct.ss(loop), ct.tf(loop)
+    return {"num": [float(v) for v in np.atleast_1d(np.squeeze(tf.num[0][0]))],
+            "den": [float(v) for v in np.atleast_1d(np.squeeze(tf.den[0][0]))],
+            "dt": float(loop.dt) if ct.isdtime(loop, strict=True) else None,
+            "A": ss.A.tolist(), "B": ss.B.tolist(), "C": ss.C.tolist(), "D": ss.D.tolist()}
 
 
 def plot_loops(view, loops, labels, omega=None):

@@ -23,13 +23,47 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..symbolic.errors import check_choice, check_range
+from ..symbolic.params import INTEGRATORS
 from ..symbolic.results import Result
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
-           "INTEGRATORS"]
+           "INTEGRATORS", "loop_settings", "slowest_time_constant", "SampledPolynomials",
+           "sampled_polynomials"]
 
-#: How the rig's computer integrates the error.
-INTEGRATORS = ("euler", "tustin")
+
+def loop_settings(controller):
+    """``sample_time``, ``delay``, ``valve_tau`` and ``integrator`` of a sampled controller, as
+    ``SampledLoop`` and ``sampled_gain`` take them.
+
+    Parameters
+    ----------
+    controller : Controller
+        A controller with a sample time.
+
+    Returns
+    -------
+    dict
+    """
+    d = controller.summary()
+    return {"sample_time": d["sample_time_s"], "delay": d["delay_s"],
+            "valve_tau": d["valve_tau_s"], "integrator": d["integrator"]}
+
+
+def slowest_time_constant(loops):
+    """The slowest time constant 1/min(decay rate) of continuous closed loops.
+
+    Parameters
+    ----------
+    loops : sequence of OperatingLoop
+        The loops.
+
+    Returns
+    -------
+    float
+        [s]; inf when a loop does not decay.
+    """
+    rates = [-np.max(np.roots([1.0, op.a2, op.a1, op.a0]).real) for op in loops]
+    return math.inf if min(rates) <= 0 else 1.0 / min(rates)
 
 
 def _integral_blocks(A, B, h):
@@ -81,6 +115,26 @@ class SampledLoop(Result):
         check_range("delay", self.delay, 0.0, None, "s")
         check_range("valve_tau", self.valve_tau, 0.0, None, "s")
         check_choice("integrator", self.integrator, INTEGRATORS)
+
+    @classmethod
+    def at(cls, op, controller, k_i=None):
+        """The sampled loop of a continuous operating loop under a sampled controller.
+
+        Parameters
+        ----------
+        op : OperatingLoop
+            The loop linearised at one angle.
+        controller : Controller
+            The controller, with a sample time.
+        k_i : float, optional
+            The gain instead of ``op.k_i`` [1/(rad s)].
+
+        Returns
+        -------
+        SampledLoop
+        """
+        return cls(op.a2, op.a1, op.b0, op.k_i if k_i is None else k_i,
+                   **loop_settings(controller))
 
     def _plant(self):
         """(A, B, C) of the plant with the valve, state (θ, ω[, valve output])."""
@@ -142,6 +196,19 @@ class SampledLoop(Result):
         else:
             ctrl = self.k_i * (z + 1) / (2 * delta)     # Ts k (z + 1)/(2 (z - 1))
         return ctrl * plant
+
+    def python_control(self):
+        """The open loop L(z) and the closed loop θ/θ_d as python-control discrete systems.
+
+        Returns
+        -------
+        loop, closed_loop : control.StateSpace
+            dt = Ts; the delay line and the valve are states.
+        """
+        from . import _lti
+        Phi, G0, G1, C, d, _ = self.discrete()
+        loop = _lti.sampled_loop(Phi, G0, G1, C, d, self.sample_time, self.k_i, self.integrator)
+        return loop, _lti.closed_loop(loop)
 
     def closed_loop_matrix(self, gain=None):
         """State matrix of the sampled closed loop (plant, delay line, integrator).
@@ -407,3 +474,113 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
                          len(ops),
                          {"sample_time_s": sample_time, "delay_s": delay,
                           "valve_tau_s": valve_tau, "integrator": integrator})
+
+
+@dataclass(frozen=True)
+class SampledPolynomials(Result):
+    """The sampled loop at each angle from the CasADi closed form (``symbolic.sampled``).
+
+    Attributes
+    ----------
+    theta_deg : ndarray, shape (n,)
+        Angles [deg].
+    num, den : ndarray, shape (n, m)
+        L(z) = num/den, descending powers of z (num padded with leading zeros, den monic)
+        [-].
+    char : ndarray, shape (n, m)
+        The closed loop's monic characteristic polynomial in z [-].
+    num_delta, den_delta, char_delta : ndarray, shape (n, m)
+        The same in δ = (z - 1)/Ts, well conditioned as Ts → 0 (not normalised) [-].
+    poles : ndarray, complex, shape (n, m - 1)
+        The sampled closed loop's poles in z, 1 + Ts × the roots of ``char_delta`` [-].
+    sample_time : float
+        Ts [s].
+    """
+
+    theta_deg: np.ndarray
+    num: np.ndarray
+    den: np.ndarray
+    char: np.ndarray
+    num_delta: np.ndarray
+    den_delta: np.ndarray
+    char_delta: np.ndarray
+    poles: np.ndarray
+    sample_time: float
+
+    def frequency_response(self, omega):
+        """L(e^{jωTs}) at each angle, evaluated in δ.
+
+        Parameters
+        ----------
+        omega : array_like
+            Frequencies below π/Ts [rad/s].
+
+        Returns
+        -------
+        ndarray, complex, shape (n, len(omega))
+        """
+        delta = np.expm1(1j * np.asarray(omega, dtype=float) * self.sample_time) \
+            / self.sample_time
+        return np.array([np.polyval(n, delta) / np.polyval(d, delta)
+                         for n, d in zip(self.num_delta, self.den_delta)])
+
+    @property
+    def poles_s(self):
+        """The poles as continuous-time equivalents log(z)/Ts [1/s] (z = 0: -inf)."""
+        with np.errstate(divide="ignore"):
+            return np.log(self.poles.astype(complex)) / self.sample_time
+
+
+def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
+                        payload_mass=None):
+    """L(z) and the closed loop's poles at each angle, from one CasADi graph.
+
+    The independent route to ``SampledLoop`` (whose Φ, Γ come from scipy's ``expm`` and
+    whose poles are the eigenvalues of the closed loop's state matrix).
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    theta : array_like
+        Angles [rad].
+    k_i : float
+        Integral gain [1/(rad s)].
+    controller : Controller
+        The sampled controller.
+    inertia : float, optional
+        Link inertia instead of ``dynamics.inertia`` [kg m^2].
+    payload_mass : float, optional
+        Tip payload [kg].
+
+    Returns
+    -------
+    SampledPolynomials
+    """
+    from ..symbolic.sampled import sampled_kernel, squarings_for
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    cfg = loop_settings(controller)
+    ts, tau = cfg["sample_time"], cfg["valve_tau"]
+    probe = SampledLoop(1.0, 1.0, 1.0, k_i, ts, cfg["delay"], tau, cfg["integrator"])
+    d, f = probe._split_delay()
+    vary = {"inertia": params.dynamics.inertia if inertia is None else inertia,
+            "payload_mass": 0.0 if payload_mass is None else payload_mass}
+    from .margins import point_columns
+    cols = point_columns(params, theta.size, **vary)
+    v = model.evaluate(["a2", "a1", "b0"], theta, params, k_i=k_i, vary=cols)
+    a2, a1, b0 = (np.asarray(v[q], dtype=float) for q in ("a2", "a1", "b0"))
+    # the augmented matrix's 1-norm times Ts bounds what the squarings must scale down
+    norm = ts * np.max(np.maximum(1.0 + np.abs(a2) + (1.0 if tau > 0 else 0.0),
+                                  np.abs(a1) + (2.0 / tau if tau > 0 else 0.0)))
+    fn = sampled_kernel(model, delay_steps=d, fractional=f > 0, valve=tau > 0,
+                        integrator=cfg["integrator"], squarings=squarings_for(norm))
+    p = params.vector()
+    rows = [fn(t, k_i, p, [cols["inertia"][j], cols["payload_mass"][j]], ts, f, tau)
+            for j, t in enumerate(theta)]
+    num_d, den_d, char_d, num, den, char = (np.array([np.asarray(r[i]).ravel() for r in rows])
+                                            for i in range(6))
+    poles = np.array([1.0 + ts * np.roots(c) for c in char_d])
+    return SampledPolynomials(np.degrees(theta), num, den, char, num_d, den_d, char_d, poles,
+                              ts)

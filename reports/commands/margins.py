@@ -7,8 +7,8 @@ import numpy as np
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_angles, add_gain, add_load, add_out, angles_from, gain_from, \
-    load_columns, out_path
+from ..options import add_angles, add_gain, add_load, add_out, add_sampling, angles_from, \
+    check_sample_time, controller_from, gain_from, load_columns, out_path
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -36,79 +36,29 @@ def add_arguments(sub):
     add_out(sub)
 
 
-def add_sampling(sub):
-    """``--sample-time``, ``--delay``, ``--valve-tau`` and ``--integrator``.
-
-    Parameters
-    ----------
-    sub : argparse.ArgumentParser
-        The command's parser.
-    """
-    from ...tuning.sampled import INTEGRATORS
-    sub.add_argument("--sample-time", type=float, metavar="TS",
-                     help="the controller's period [s]: margins of the sampled loop (zero-order "
-                     "hold, exact) beside the continuous ones")
-    sub.add_argument("--delay", type=float, default=0.0, metavar="TD",
-                     help="transport delay in the control path [s] (with --sample-time)")
-    sub.add_argument("--valve-tau", type=float, default=0.0, metavar="T",
-                     help="time constant of the pressure valve's first-order lag [s] (with "
-                     "--sample-time)")
-    sub.add_argument("--integrator", choices=INTEGRATORS, default=INTEGRATORS[0],
-                     help="how the rig integrates: u[n+1] = u[n] + Ts k_I e[n] (euler, "
-                     "default) or tustin")
-
-
-def check_sampling(args, loops):
-    """Refuse bad ``--sample-time``, ``--delay`` and ``--valve-tau``; True when sampled.
+def sampled_points(args, params, loops):
+    """The controller, and the sampled margins at each operating loop (None when continuous).
 
     Parameters
     ----------
     args : argparse.Namespace
         Parsed options (those of ``add_sampling``).
-    loops : sequence of OperatingLoop
-        Continuous loops whose slowest time constant bounds Ts.
-
-    Returns
-    -------
-    bool
-    """
-    from ...symbolic import OptionError
-    from ...symbolic.errors import check_range
-    if args.sample_time is None:
-        if args.delay or args.valve_tau:
-            raise OptionError("--delay and --valve-tau are analysed on the sampled loop: give "
-                              "--sample-time TS too")
-        return False
-    check_range("--sample-time", args.sample_time, 0.0, None, "s", lo_open=True)
-    check_range("--delay", args.delay, 0.0, None, "s")
-    check_range("--valve-tau", args.valve_tau, 0.0, None, "s")
-    slowest = max(1.0 / max(-np.max(np.roots([1.0, op.a2, op.a1, op.a0]).real), 1e-300)
-                  for op in loops)
-    check_range("--sample-time", args.sample_time, 0.0, 100 * slowest, "s", lo_open=True,
-                what="100 times the slowest time constant of the loop")
-    return True
-
-
-def sampled_points(args, loops):
-    """The sampled margins at each operating loop, or None without ``--sample-time``.
-
-    Parameters
-    ----------
-    args : argparse.Namespace
-        Parsed options (those of ``add_sampling``).
+    params : ActuatorParams
+        The actuator (its ``[controller]``).
     loops : sequence of OperatingLoop
         The continuous loops.
 
     Returns
     -------
-    list of SampledMargins or None
+    controller : Controller
+    margins : list of SampledMargins or None
     """
-    from ...tuning.sampled import SampledLoop, sampled_margins
-    if not check_sampling(args, loops):
-        return None
-    return [sampled_margins(SampledLoop(op.a2, op.a1, op.b0, op.k_i, args.sample_time,
-                                        args.delay, args.valve_tau, args.integrator))
-            for op in loops]
+    from ...tuning.sampled import SampledLoop, sampled_margins, slowest_time_constant
+    controller = controller_from(args, params)
+    if not controller.sampled:
+        return controller, None
+    check_sample_time(args, controller, slowest_time_constant(loops))
+    return controller, [sampled_margins(SampledLoop.at(op, controller)) for op in loops]
 
 
 def run(args, params):
@@ -124,12 +74,11 @@ def run(args, params):
     # allmargin: every crossover, python-control's stability margin sm and Ms = 1/sm
     loops = [operating_loop(model, params, th, k_i, **load_columns(args)) for th in theta]
     every = [loop_margins_all(op) for op in loops]
-    sampled = sampled_points(args, loops)
+    controller, sampled = sampled_points(args, params, loops)
     for point, m in zip(data["points"], every):
         point.update({k: v for k, v in m.to_dict().items() if k in _ALL})
     if sampled is not None:
-        data["sampling"] = {"sample_time_s": args.sample_time, "delay_s": args.delay,
-                            "valve_tau_s": args.valve_tau, "integrator": args.integrator}
+        data["sampling"] = controller.summary()
         for point, sm in zip(data["points"], sampled):
             point["sampled"] = sm.to_dict()
     data["units"].update(gain_crossovers_rad_s="rad/s", phase_crossovers_rad_s="rad/s",
@@ -153,8 +102,7 @@ def run(args, params):
             + "".join(f"\nnote: {n}" for n in data["notes"])
             + "\nnote: every gain and phase crossover frequency is in --json and kitune loop")
     if sampled is not None:
-        text += (f"\nsampled at Ts = {args.sample_time:g} s ({args.integrator}), delay "
-                 f"{args.delay:g} s, valve lag {args.valve_tau:g} s (zero-order hold, exact):\n"
+        text += (f"\nsampled at {controller.describe()} (zero-order hold, exact):\n"
                  + format_table(["theta [deg]", "GM [-]", "PM [deg]", "delay margin [s]",
                                  "spectral radius [-]", "stable"],
                                 [[p["theta_deg"], sm.gain_margin, sm.phase_margin_deg,

@@ -2,7 +2,8 @@
 
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import GainScale, format_gain
-from ..options import add_requirements, requirements_from
+from ..options import add_requirements, add_sampling, check_sample_time, controller_from, \
+    requirements_from
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP", "tune_text", "robust_run"]
@@ -27,7 +28,6 @@ def add_arguments(sub):
     sub.add_argument("--uncertain", action="append", default=[], metavar="KEY=LO:HI",
                      help="tune over this parameter's interval too, e.g. "
                      "dynamics.viscous=0.4:0.6 (TOML name and unit; repeatable)")
-    from .margins import add_sampling
     add_sampling(sub)
     sub.add_argument("--certify", action="store_true",
                      help="then the largest gain whose requirements are proven over the "
@@ -49,8 +49,9 @@ def run(args, params):
                                    objective=args.objective)
         data, text = res.to_dict(), tune_text(res, params.name)
         k_i, k_floor = res.k_i, res.k_range[0]
-    if args.sample_time is not None or args.delay or args.valve_tau:
-        data["sampled"], more = _sampled(model, params, args, req, k_i)
+    controller = controller_from(args, params)
+    if controller.sampled:
+        data["sampled"], more = _sampled(model, params, args, controller, req, k_i)
         text += "\n" + more
     if args.certify:
         data["certified"], more = _certified(model, params, args, req, box, k_i, k_floor)
@@ -58,22 +59,19 @@ def run(args, params):
     return data, text
 
 
-def _sampled(model, params, args, req, k_i):
+def _sampled(model, params, args, controller, req, k_i):
     """``--sample-time``: the largest gain meeting GM and PM on the sampled loop."""
     from ...tuning.margins import operating_loop
-    from ...tuning.sampled import sampled_gain
-    from .margins import check_sampling
+    from ...tuning.sampled import loop_settings, sampled_gain, slowest_time_constant
     domain = _domain_of(args)(params)
     ends = [operating_loop(model, params, t, k_i, **({"inertia": domain.y_hi}
                                                       if domain.kind == "inertia" else
                                                       {"payload_mass": domain.y_hi}))
             for t in (domain.theta_lo, domain.theta_hi)]
-    check_sampling(args, ends)
-    got = sampled_gain(model, params, domain, req, k_i, sample_time=args.sample_time,
-                       delay=args.delay, valve_tau=args.valve_tau, integrator=args.integrator)
+    check_sample_time(args, controller, slowest_time_constant(ends))
+    got = sampled_gain(model, params, domain, req, k_i, **loop_settings(controller))
     scale = params.pressure.gain_scale
-    text = (f"sampled at Ts = {args.sample_time:g} s ({args.integrator}), delay {args.delay:g} "
-            f"s, valve lag {args.valve_tau:g} s: {format_gain(got.k_i, scale, 6)} "
+    text = (f"sampled at {controller.describe()}: {format_gain(got.k_i, scale, 6)} "
             f"({got.k_i / k_i:.4g} x the continuous loop's), {got.binding} binding at theta = "
             f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
             f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, stable "

@@ -9,9 +9,9 @@ import mpmath as mp
 import numpy as np
 import pytest
 
-from kitune.symbolic import preset
+from kitune.symbolic import Controller, preset
 from kitune.tuning.margins import loop_margins_all, operating_loop
-from kitune.tuning.sampled import SampledLoop, sampled_margins
+from kitune.tuning.sampled import SampledLoop, sampled_margins, sampled_polynomials
 
 
 @pytest.fixture(scope="module")
@@ -171,3 +171,48 @@ def test_a_long_delay_keeps_the_phase_margin_everywhere(model):
                        valve_tau=0.05)
     assert got.all_met and got.min_phase_margin_deg >= 30 - 1e-6
     assert got.min_gain_margin >= 2 * (1 - 1e-9)
+
+
+_CONTROLLERS = [Controller(0.01), Controller(1.0, 0.35, None, "tustin"),
+                Controller(0.02, 0.03, 0.05), Controller(1e-4, 2e-4, 0.01, "tustin"),
+                Controller(10.0, 5.0)]
+
+
+@pytest.mark.parametrize("name, k_i", [("bonnaud2015-fig6", 3.2e-4),
+                                       ("bonnaud2015-rig", 0.12)])
+@pytest.mark.parametrize("controller", _CONTROLLERS, ids=lambda c: c.describe())
+def test_closed_form_poles_agree_with_the_state_matrix(model, name, k_i, controller):
+    """The CasADi path (Taylor exponential, Faddeev–LeVerrier, δ-polynomials) against scipy's
+    expm and the eigenvalues of the closed loop's state matrix: poles within 1e-6 in z, the
+    frequency response to 1e-9."""
+    params = preset(name)
+    theta = np.radians([30.0, 60.0, 100.0])
+    got = sampled_polynomials(model, params, theta, k_i, controller)
+    w = np.array([1e-3, 0.1, 1.0, 10.0])
+    w = w[w < 0.9 * math.pi / controller.sample_time]
+    for j, th in enumerate(theta):
+        loop = SampledLoop.at(operating_loop(model, params, th, k_i), controller)
+        eig = list(np.linalg.eigvals(loop.closed_loop_matrix()))
+        for z in got.poles[j]:     # one to one: each pole takes its nearest eigenvalue
+            i = int(np.argmin(np.abs(np.array(eig) - z)))
+            assert abs(eig.pop(i) - z) < 1e-6
+        # the state matrix has one more eigenvalue without a fractional delay: the unused
+        # lag state's, at (or, rounded, next to) z = 0
+        assert len(eig) == (0 if loop._split_delay()[1] > 0 else 1)
+        assert all(abs(z) < 1e-6 for z in eig)
+        np.testing.assert_allclose(got.frequency_response(w)[j],
+                                   loop.frequency_response(w), rtol=1e-9)
+
+
+def test_closed_form_tends_to_the_continuous_cubic(model):
+    """As Ts -> 0 the δ-poles tend to the continuous closed loop's, by O(Ts)."""
+    params = preset("bonnaud2015-rig")
+    op = operating_loop(model, params, math.radians(60.0), 0.12)
+    cont = np.sort_complex(np.roots([1.0, op.a2, op.a1, op.a0]))
+    errors = []
+    for ts in (1e-3, 1e-4, 1e-5):
+        got = sampled_polynomials(model, params, [op.theta], 0.12, Controller(ts))
+        delta = np.sort_complex((got.poles[0] - 1.0) / ts)
+        errors.append(np.max(np.abs(delta - cont) / np.abs(cont)))
+    assert errors[-1] < 1e-3
+    assert errors[1] / errors[0] < 0.15 and errors[2] / errors[1] < 0.15   # first order

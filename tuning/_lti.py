@@ -179,28 +179,32 @@ def loop_models(loop):
 
 
 def plot_loops(view, loops, labels, omega=None):
-    """python-control's Bode (margins marked), Nyquist or Nichols plot of several loops, in
-    matplotlib's current figure.
+    """python-control's Bode, Nyquist or Nichols plot of several loops, in matplotlib's
+    current figure; on continuous loops the Bode plot marks python-control's margins.
 
     Parameters
     ----------
     view : str
         ``"bode"``, ``"nyquist"`` or ``"nichols"``.
-    loops : sequence of control.TransferFunction
-        The loops, overlaid.
+    loops : sequence of control.LTI
+        The loops, overlaid: continuous, or discrete (up to the Nyquist frequency; their
+        margins are not marked, as python-control's discrete margins are unreliable here —
+        ``kitune.tuning.sampled`` gives the exact ones).
     labels : sequence of str
         One per loop.
     omega : ndarray, optional
         Frequencies for Bode and Nichols [rad/s]; Nyquist uses its own, from 0 (around the
-        integrator) to infinity.
+        integrator) to infinity (or the Nyquist frequency).
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    named = [ct.tf(lp.num, lp.den, name=label) for lp, label in zip(loops, labels)]
+    named = [lp.copy(name=label) for lp, label in zip(loops, labels)]
     if view == "bode":
-        return ct.bode_plot(named, omega, label=labels, display_margins=True).figure
+        return ct.bode_plot(named, omega, label=labels,
+                            display_margins=not any(ct.isdtime(lp, strict=True)
+                                                    for lp in loops)).figure
     if view == "nyquist":
         return ct.nyquist_plot(named, label=labels, unit_circle=True, ms_circles=[2.0]).figure
     return ct.nichols_plot(ct.frequency_response(named, omega), label=labels).figure
@@ -211,10 +215,10 @@ def step_with_info(system, t):
 
     Parameters
     ----------
-    system : control.TransferFunction
-        A closed loop.
+    system : control.LTI
+        A closed loop, continuous or discrete.
     t : ndarray
-        Times [s].
+        Times [s] (multiples of dt for a discrete system).
 
     Returns
     -------
@@ -223,5 +227,5 @@ def step_with_info(system, t):
     info : dict
         ``step_info``'s keys (rise and settling time, overshoot, peak, ...).
     """
-    response = ct.step_response(system, T=t)
-    return np.squeeze(response.outputs), ct.step_info(system, T=t)
+    y = np.squeeze(ct.step_response(system, T=t).outputs)
+    return y, ct.step_info(y, T=t, yfinal=float(np.squeeze(ct.dcgain(system))))

@@ -8,7 +8,8 @@ from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
-from ..options import add_angles, add_gain, add_load, angles_from, gain_or_tuned, load_columns
+from ..options import add_angles, add_gain, add_load, add_sampling, angles_from, \
+    gain_or_tuned, load_columns
 from ..tables import format_number, format_table
 
 __all__ = ["NAME", "HELP", "PLOTS"]
@@ -17,6 +18,8 @@ NAME = "loop"
 HELP = "the loop at given angles: Bode, Nyquist, Nichols or step plots, every crossover, export"
 #: The views ``--plot`` draws, with python-control's own plotting.
 PLOTS = ("bode", "nyquist", "nichols", "step")
+#: The most samples a sampled step view simulates.
+_MAX_STEP_SAMPLES = 1_000_000
 
 
 def add_arguments(sub):
@@ -24,12 +27,14 @@ def add_arguments(sub):
     add_angles(sub, tunable=True)
     add_gain(sub, what="integral gain (default: what kitune tune gives)")
     add_load(sub)
+    add_sampling(sub)
     sub.add_argument("--plot", metavar="VIEW",
                      help=f"draw the loop: {' | '.join(PLOTS)} (with --out; angles overlaid)")
     sub.add_argument("--out", metavar="FILE", help="the plot's file (.png .pdf .svg)")
     sub.add_argument("--export", metavar="FILE",
                      help="the loop at the first angle as a transfer function and a state-space "
-                     "model (.json, or .mat for MATLAB)")
+                     "model (.json, or .mat for MATLAB); the sampled loop in z with "
+                     "--sample-time")
 
 
 def _check(args):
@@ -48,6 +53,7 @@ def _check(args):
 def run(args, params):
     """Every crossover and the stability margin at each angle; the plot and the export."""
     from ...tuning.margins import loop_margins_all, operating_loop
+    from .margins import sampled_points
     out, export = _check(args)
     model = build_actuator_model()
     k_i, notes = gain_or_tuned(args, model, params, "draw the loop")
@@ -55,6 +61,7 @@ def run(args, params):
     loops = [operating_loop(model, params, th, k_i, **loads)
              for th in angles_from(args, params, tunable=True)]
     margins = [loop_margins_all(op) for op in loops]
+    controller, sampled = sampled_points(args, params, loops)
     points = [{**op.to_dict(), **m.to_dict(), "theta_deg": round(math.degrees(op.theta), 10)}
               for op, m in zip(loops, margins)]
     data = {"actuator": params.identity(), "k_i": k_i,
@@ -63,11 +70,15 @@ def run(args, params):
                       "phase_margin_deg": "deg", "delay_margin_s": "s",
                       "stability_margin": "-", "ms": "-", "num": "rad/(s^3) per rad",
                       "den": "descending powers of s"}}
+    if sampled is not None:
+        data["sampling"] = controller.summary()
+        for point, sm in zip(points, sampled):
+            point["sampled"] = sm.to_dict()
     if export is not None:
-        _export(export, loops[0], params, k_i, loads)
+        _export(export, model, loops[0], params, k_i, loads, controller)
         data["export"] = str(export)
     if out is not None:
-        write_figure(_plot(args.plot, loops, margins, params), out)
+        write_figure(_plot(args.plot, loops, margins, params, controller, sampled), out)
         data["file"] = str(out)
     rows = [[format_number(p["theta_deg"]),
              ", ".join(format_number(w) for w in m.gain_crossovers_rad_s) or "-",
@@ -80,56 +91,127 @@ def run(args, params):
             f"{format_gain(k_i, params.pressure.gain_scale, 6)}\n"
             + format_table(["theta [deg]", "gain crossovers [rad/s]",
                             "phase crossovers [rad/s]", "GM [-]", "PM [deg]",
-                            "delay margin [s]", "sm [-]", "Ms [-]", "stable"], rows)
-            + "".join(f"\nnote: {n}" for n in notes)
-            + (f"\nwrote {export}" if export is not None else "")
-            + (f"\nwrote {out}" if out is not None else ""))
+                            "delay margin [s]", "sm [-]", "Ms [-]", "stable"], rows))
+    if sampled is not None:
+        text += (f"\nsampled at {controller.describe()} (zero-order hold, exact; crossovers "
+                 f"below the Nyquist frequency {math.pi / controller.sample_time:.4g} rad/s):\n"
+                 + format_table(["theta [deg]", "gain crossovers [rad/s]",
+                                 "phase crossovers [rad/s]", "GM [-]", "PM [deg]",
+                                 "delay margin [s]", "spectral radius [-]", "stable"],
+                                [[format_number(p["theta_deg"]),
+                                  ", ".join(format_number(w) for w in sm.gain_crossovers_rad_s)
+                                  or "-",
+                                  ", ".join(format_number(w) for w in sm.phase_crossovers_rad_s)
+                                  or "-", format_number(sm.gain_margin),
+                                  format_number(sm.phase_margin_deg),
+                                  format_number(sm.delay_margin_s),
+                                  format_number(sm.spectral_radius),
+                                  "yes" if sm.stable else "NO"]
+                                 for p, sm in zip(points, sampled)]))
+    text += ("".join(f"\nnote: {n}" for n in notes)
+             + (f"\nwrote {export}" if export is not None else "")
+             + (f"\nwrote {out}" if out is not None else ""))
     return data, text
 
 
-def _export(path, op, params, k_i, loads):
+def _export(path, model, op, params, k_i, loads, controller):
     from ...tuning import _lti
     content = {"actuator": params.identity(), "theta_deg": math.degrees(op.theta), "k_i": k_i,
-               "k_i_unit": params.pressure.gain_scale.unit, **{k: v for k, v in loads.items()},
-               **_lti.loop_models(op.loop)}
+               "k_i_unit": params.pressure.gain_scale.unit, **{k: v for k, v in loads.items()}}
+    if controller.sampled:
+        from ...tuning.sampled import SampledLoop, sampled_polynomials
+        models = _lti.loop_models(SampledLoop.at(op, controller).python_control()[0])
+        # num and den from the closed form, without the rounding of a state-space conversion
+        polys = sampled_polynomials(model, params, [op.theta], k_i, controller, **loads)
+        num = list(np.trim_zeros(polys.num[0], "f"))
+        models.update(num=[float(v) for v in num], den=[float(v) for v in polys.den[0]])
+        content.update(sampling=controller.summary(), **models)
+    else:
+        content.update(_lti.loop_models(op.loop))
     if path.suffix.lower() == ".json":
         write_json(path, content)
         return
     from scipy.io import savemat
     mat = {k: (np.array(v, dtype=float) if isinstance(v, list) else v) for k, v in content.items()
-           if k not in ("actuator", "dt") and v is not None}
-    mat.update(actuator=params.name, digest=params.digest, dt=np.array([]))
+           if k not in ("actuator", "dt", "sampling") and v is not None}
+    mat.update(actuator=params.name, digest=params.digest,
+               dt=np.array([]) if content["dt"] is None else content["dt"])
+    if controller.sampled:
+        mat.update({k: v for k, v in controller.summary().items()})
     write_atomic(path, lambda tmp: savemat(tmp, mat))
 
 
-def _plot(view, loops, margins, params):
+def _plot(view, loops, margins, params, controller, sampled):
     from ...tuning import _lti
     labels = [f"θ = {math.degrees(op.theta):g}°" for op in loops]
+    every = sampled if sampled is not None else margins
     # the frequencies around every crossover, so that the margins python-control marks are
     # the loop's own (its default range can miss a crossover at low frequency)
-    marks = [w for m in margins for w in m.gain_crossovers_rad_s + m.phase_crossovers_rad_s]
+    marks = [w for m in every for w in m.gain_crossovers_rad_s + m.phase_crossovers_rad_s]
     omega = np.geomspace(min(marks) / 30, max(marks) * 30, 2000) if marks else None
+    if sampled is not None:
+        from ...tuning.sampled import SampledLoop
+        systems = [SampledLoop.at(op, controller).python_control() for op in loops]
+        nyquist = math.pi / controller.sample_time
+        if omega is not None:
+            omega = omega[omega < nyquist * (1 - 1e-6)]
+    else:
+        systems = [(op.loop, op.closed_loop) for op in loops]
     if view == "step":
-        fig = _step_figure(loops, labels)
+        fig = _step_figure(loops, labels, [t for _, t in systems], controller)
     else:
         import matplotlib.pyplot as plt
         plt.figure()  # python-control draws into the current figure: a fresh one
-        fig = _lti.plot_loops(view, [op.loop for op in loops], labels, omega)
+        fig = _lti.plot_loops(view, [lp for lp, _ in systems], labels, omega)
+        if view == "bode" and sampled is not None:
+            _mark_sampled(fig, sampled)
     fig.set_size_inches(7.5, 5.5)
     gain = format_gain(loops[0].k_i, params.pressure.gain_scale, 4)
-    fig.suptitle(f"{params.name}: {view} at {gain}", fontsize=9)
+    where = f"\nsampled at {controller.describe()}" if sampled is not None else ""
+    fig.suptitle(f"{params.name}: {view} at {gain}{where}", fontsize=9)
     return fig
 
 
-def _step_figure(loops, labels):
+def _mark_sampled(fig, sampled):
+    """The sampled loop's exact crossovers on python-control's Bode axes, with the margins."""
+    mag, phase = fig.axes[0], fig.axes[1]
+    for i, sm in enumerate(sampled):
+        colour = f"C{i}"
+        for w in sm.gain_crossovers_rad_s:
+            for ax in (mag, phase):
+                ax.axvline(w, color=colour, ls=":", lw=0.9)
+        for w in sm.phase_crossovers_rad_s:
+            for ax in (mag, phase):
+                ax.axvline(w, color=colour, ls="--", lw=0.9)
+    mag.text(0.02, 0.04, "\n".join(f"GM {sm.gain_margin:.3g} at {sm.phase_crossover_rad_s:.3g} "
+                                    f"rad/s (--), PM {sm.phase_margin_deg:.3g}° (:)"
+                                    for sm in sampled),
+             transform=mag.transAxes, fontsize=7, va="bottom",
+             bbox={"facecolor": "white", "edgecolor": "0.7", "alpha": 0.9})
+
+
+def _step_figure(loops, labels, closed, controller):
     import matplotlib.pyplot as plt
     from ...tuning import _lti
     decays = [-max(p.real for p in _lti.closed_loop_poles(op.loop)) for op in loops]
-    t = np.linspace(0, max(10.0 / d if d > 0 else 100.0 for d in decays), 2000)
+    end = max(10.0 / d if d > 0 else 100.0 for d in decays)
+    if controller.sampled:
+        ts = controller.sample_time
+        count = int(math.ceil(end / ts)) + 1
+        if count > _MAX_STEP_SAMPLES:
+            name = "--sample-time" if controller.sample_time else "controller.sample_time"
+            raise OptionError(f"the sampled step view would take {count} samples of "
+                              f"{ts:g} s ({name}) to show {end:.4g} s; at most "
+                              f"{_MAX_STEP_SAMPLES}: draw the continuous loop, or a longer "
+                              f"sample time")
+        t = np.arange(count) * ts
+    else:
+        t = np.linspace(0, end, 2000)
     fig, ax = plt.subplots(layout="constrained")
-    for op, label in zip(loops, labels):
-        y, info = _lti.step_with_info(op.closed_loop, t)
-        ax.plot(t, y, label=f"{label}: overshoot {info['Overshoot']:.2g} %, settling "
+    for system, label in zip(closed, labels):
+        y, info = _lti.step_with_info(system, t)
+        ax.plot(t, y, drawstyle="steps-post" if controller.sampled else "default",
+                label=f"{label}: overshoot {info['Overshoot']:.2g} %, settling "
                 f"{info['SettlingTime']:.3g} s")
     ax.axhline(1.0, color="0.5", lw=0.8)
     ax.set_xlabel("time [s]")

@@ -374,6 +374,10 @@ class SampledTuning(Result):
         The inertia [kg m^2] or payload [kg] there.
     min_gain_margin, min_phase_margin_deg : float
         Over the grid at ``k_i`` [-], [deg].
+    continuous_min_gain_margin : float
+        The continuous gain's smallest sampled GM over the grid (< 1: unstable sampled) [-].
+    continuous_max_spectral_radius : float
+        The continuous gain's largest sampled spectral radius over the grid [-].
     stable : bool
         Every grid point's spectral radius is below 1 at ``k_i``.
     all_met : bool
@@ -391,6 +395,8 @@ class SampledTuning(Result):
     worst_load: float
     min_gain_margin: float
     min_phase_margin_deg: float
+    continuous_min_gain_margin: float
+    continuous_max_spectral_radius: float
     stable: bool
     all_met: bool
     grid_points: int
@@ -467,6 +473,8 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
                          float(where[j][1]), float(min(m.gain_margin for m in final)),
                          float(min(m.phase_margin_deg for m in final)),
+                         float(min(m.gain_margin for m in at_start)),
+                         float(max(m.spectral_radius for m in at_start)),
                          bool(all(m.stable for m in final)),
                          bool(all(m.stable and m.gain_margin >= requirements.gain_margin
                                   * (1 - 1e-9) and m.phase_margin_deg

@@ -9,7 +9,7 @@ import numpy as np
 
 from ..symbolic import PARAM_NAMES, OptionError, PhysicalRangeError
 from ..symbolic.errors import check_choice, check_interval, check_range, format_value
-from ..symbolic.params import check_parameter
+from ..symbolic.params import INTEGRATORS, check_parameter
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 from ..symbolic.statics import check_theta, reachable_range, tunable_range
 
@@ -49,6 +49,14 @@ class SimulationSettings(Result):
         ω_s of the smooth sign [rad/s].
     sample_time : float
         Controller period with zero-order hold; 0 for a continuous controller [s].
+    delay : float
+        Transport delay of the sampled controller's output, any fraction of Ts [s].
+    valve_tau : float
+        Time constant of the valve's first-order lag between the held control and the
+        muscles (sampled controller) [s].
+    integrator : str
+        The sampled controller's ``"euler"`` u[n+1] = u[n] + Ts k_I e[n] or ``"tustin"``
+        u[n+1] = u[n] + Ts k_I (e[n] + e[n+1])/2, with e[n+1] from the angle at t_(n+1).
     rtol, atol : float
         cvodes relative and absolute tolerances [-].
     """
@@ -58,6 +66,9 @@ class SimulationSettings(Result):
     dry_friction: float = 0.0
     friction_speed: float = 1e-3
     sample_time: float = 0.0
+    delay: float = 0.0
+    valve_tau: float = 0.0
+    integrator: str = "euler"
     rtol: float = 1e-9
     atol: float = 1e-11
 
@@ -65,6 +76,13 @@ class SimulationSettings(Result):
         check_range("dry_friction", self.dry_friction, 0.0, None, "N m")
         check_range("friction_speed", self.friction_speed, 0.0, None, "rad/s", lo_open=True)
         check_range("sample_time", self.sample_time, 0.0, None, "s")
+        check_range("delay", self.delay, 0.0, None, "s")
+        check_range("valve_tau", self.valve_tau, 0.0, None, "s")
+        check_choice("integrator", self.integrator, INTEGRATORS)
+        if self.sample_time == 0 and (self.delay or self.valve_tau
+                                      or self.integrator != INTEGRATORS[0]):
+            raise OptionError("delay, valve_tau and integrator belong to the sampled "
+                              "controller: give sample_time too")
         check_range("rtol", self.rtol, 0.0, 1e-2, "", lo_open=True)
         check_range("atol", self.atol, 0.0, 1e-2, "", lo_open=True)
 
@@ -317,21 +335,81 @@ def _integrate(model, x0, grid, P, settings):
     return np.column_stack([np.asarray(x0, dtype=float), X])
 
 
-def _step_function(model, n_sub):
-    """One controller period with zero-order hold: RK4 on the plant, then the integrator."""
-    return model.memo(("sim_step", n_sub), lambda: _build_step(model, n_sub))
+#: Most RK4 substeps per controller period; beyond, cvodes integrates the period.
+_MAX_RK_SUBSTEPS = 16
 
 
-def _build_step(model, n_sub):
+def _sampled_functions(model, settings, delay_steps, fractional, n_sub):
+    """The sampled controller's period and the plant between samples, as CasADi Functions.
+
+    The state is S = (θ, ω, w, z, c[k-1], ..., c[k-L]): w the control acting on the muscles
+    (the valve's output, or the held command), z the integrator, c the saturated commands
+    sent in the last L = d (+ 1 with a fractional delay) periods. Over a period the muscles
+    receive c[k-d-1] for f Ts, then c[k-d] (through the valve when it lags); each piece is
+    integrated in the time scaled to [0, 1], by RK4 in ``n_sub`` substeps when
+    ``n_sub <= _MAX_RK_SUBSTEPS``, else by cvodes (a period long against a stiff plant's
+    fast pole).
+    """
+    valve = settings.valve_tau > 0
+    n_sub = n_sub if n_sub <= _MAX_RK_SUBSTEPS else 0
+    key = (delay_steps, fractional, valve, settings.integrator, n_sub,
+           *((settings.rtol, settings.atol) if n_sub == 0 else ()))
+    return key, model.memo(("sim_sampled", *key), lambda: _build_sampled(
+        model, delay_steps, fractional, valve, settings, n_sub))
+
+
+def _build_sampled(model, delay_steps, fractional, valve, settings, n_sub):
     x, t, P, xdot, u, ref, windup, err = _dynamics(model)
-    ts = ca.SX.sym("ts")
-    q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
-    # the plant alone (u is held: its derivative is 0), RK4 in n_sub substeps of the period
-    plant = ca.Function("plant", [x, P], [ca.vertcat(xdot[0], xdot[1], 0)])
-    rk = ca.simpleRK(plant, n_sub, 4).expand()
-    x_next = rk(x0=x, p=P, h=ts)["xf"]
-    z_next = x[2] + ca.if_else(windup, 0, ts * q["k_i"] * err)  # error sampled at t_k
-    return ca.Function("ctrl_step", [x, t, ts, P], [ca.vertcat(x_next[0], x_next[1], z_next)])
+    ctrl = ca.Function("ctrl", [x, t, P], [u, windup, err])
+    # the plant under an input v over a length h, in the time scaled to [0, 1]: y = (θ, ω, w)
+    y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
+    moving = ca.substitute(xdot[:2], x, y)
+    wdot = (v - y[2]) / tau if valve else ca.SX(0)
+    q = ca.vertcat(v, h, tau, P)
+    scaled = h * ca.vertcat(moving, wdot)
+    if n_sub:
+        rk = ca.simpleRK(ca.Function("plant", [y, q], [scaled]), n_sub, 4).expand()
+
+        def flow(x0, p):
+            return {"xf": rk(x0=x0, p=p, h=1.0)["xf"]}
+    else:
+        opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
+        flow = ca.integrator("piece", "cvodes", {"x": y, "p": q, "ode": scaled}, 0.0, 1.0,
+                             opts)
+    lags = delay_steps + int(fractional)
+    S, tk = ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
+    ts, frac, tauv, hv = (ca.MX.sym(n) for n in ("ts", "frac", "tau", "h"))
+    Pm = ca.MX.sym("P", P.shape[0])
+
+    def piece(y0, v_in, length):
+        start = y0 if valve else ca.vertcat(y0[0], y0[1], v_in)   # no valve: w is v itself
+        return flow(x0=start, p=ca.vertcat(v_in, length, tauv, Pm))["xf"]
+
+    theta, omega, w, z = S[0], S[1], S[2], S[3]
+    buf = [S[4 + j] for j in range(lags)]                  # buf[j] = c[k-1-j]
+    at_k = ca.vertcat(theta, omega, z)
+    command, stop, e_k = ctrl(at_k, tk, Pm)               # c[k]: the saturated integrator
+    now = command if delay_steps == 0 else buf[delay_steps - 1]
+    before = buf[delay_steps] if fractional else now
+    y0 = ca.vertcat(theta, omega, w)
+    if fractional:
+        y_end = piece(piece(y0, before, frac * ts), now, (1 - frac) * ts)
+        y_part = piece(piece(y0, before, ca.fmin(hv, frac * ts)), now,
+                       ca.fmax(hv - frac * ts, 0))
+    else:
+        y_end = piece(y0, now, ts)
+        y_part = piece(y0, now, hv)
+    if settings.integrator == "euler":
+        increment = ts * e_k                               # the error sampled at t_k
+    else:
+        e_next = ctrl(ca.vertcat(y_end[0], y_end[1], z), tk + ts, Pm)[2]
+        increment = ts * (e_k + e_next) / 2
+    k_i = Pm[_N_P + _SIM.index("k_i")]
+    z_next = z + ca.if_else(stop, 0, k_i * increment)
+    S_next = ca.vertcat(y_end, z_next, *([command] + buf[:lags - 1] if lags else []))
+    step = ca.Function("ctrl_step", [S, tk, ts, frac, tauv, Pm], [S_next])
+    partial = ca.Function("partial_step", [S, tk, hv, ts, frac, tauv, Pm], [y_part])
+    return step, partial
 
 
 def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate=1000.0,
@@ -426,6 +504,19 @@ def _warnings(model, params, run, metrics, payload_mass):
         out.append(f"k_I = {run.k_i:.4g} {unit} is above the Routh bound k_lim = "
                    f"{k_lim:.4g} at {math.degrees(target):g} deg: the loop is unstable there, "
                    f"and the metrics describe a diverging run")
+    elif run.settings.sample_time > 0:
+        from .margins import operating_loop
+        from .sampled import SampledLoop
+        st = run.settings
+        op = operating_loop(model, params, target, run.k_i, payload_mass=payload_mass or None)
+        rho = SampledLoop(op.a2, op.a1, op.b0, run.k_i, st.sample_time, st.delay, st.valve_tau,
+                          st.integrator).spectral_radius()
+        if not rho < 1:
+            out.append(f"k_I = {run.k_i:.4g} {unit} is stable continuous but not sampled at "
+                       f"Ts = {st.sample_time:g} s (delay {st.delay:g} s, valve lag "
+                       f"{st.valve_tau:g} s) at {math.degrees(target):g} deg: the sampled loop's "
+                       f"spectral radius is {rho:.4g} >= 1, and the metrics describe a "
+                       f"diverging run")
     if metrics.left_range_at_s is not None:
         out.append(f"the angle left the reachable range at t = {metrics.left_range_at_s:.3g} s: "
                    f"the model is not valid beyond, nor the metrics after it")
@@ -539,8 +630,9 @@ def _continuous(model, x0, p, flags, segments, t_out, settings):
 
 
 class _SampledPlant:
-    """The loop with the controller sampled every T_s: the states at the sampling instants,
-    and the plant's true motion under the held input at any time between them."""
+    """The loop with the controller sampled every T_s (its output delayed and lagged by the
+    valve as the settings say): the states at the sampling instants, and the plant's true
+    motion under the held input at any time between them."""
 
     def __init__(self, model, x0, p, flags, segments, settings, duration):
         ts = settings.sample_time
@@ -551,22 +643,30 @@ class _SampledPlant:
         for t0, t1, h in segments:
             if h:
                 self.held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
+        steps = settings.delay / ts
+        d = int(math.floor(steps + 1e-12))
+        f = steps - d
+        self.frac = 0.0 if f < 1e-12 else f
+        self.tau = settings.valve_tau
         # RK4 substeps short against the plant's fastest rate (damping f_v/I plus the natural
-        # frequency sqrt(S_eff/I) at the start): h·rate <= 0.2 keeps it to ~1e-5 rad
+        # frequency sqrt(S_eff/I) at the start, and the valve's 1/τ): h·rate <= 0.2 keeps it
+        # to ~1e-5 rad
         a2, a1 = (float(c) for c in model.evaluate("coeffs", x0[0], p, check=False)[:2, 0])
-        rate = a2 + math.sqrt(max(a1, 0.0))
-        self.n_sub = max(1, int(math.ceil(ts * rate / 0.2)))
+        rate = a2 + math.sqrt(max(a1, 0.0)) + (1.0 / self.tau if self.tau > 0 else 0.0)
+        n_sub = max(1, int(math.ceil(ts * rate / 0.2)))
+        self.key, (self.step, self.partial) = _sampled_functions(model, settings, d,
+                                                                 self.frac > 0, n_sub)
         self.model, self.p, self.flags = model, p, flags
-        self.X = self._samples(x0)
+        # at rest: the valve, the integrator and the commands in flight all at u_eq
+        self.X = self._samples(np.r_[x0[:2], np.full(2 + d + int(self.frac > 0), x0[2])])
 
-    def _samples(self, x0):
+    def _samples(self, s0):
         model, ts, n, held = self.model, self.ts, self.n, self.held
-        step = _step_function(model, self.n_sub)
         # constant-flag pieces, so the parameters go in as one column (CasADi repeats it)
         bounds = np.r_[0, np.flatnonzero(np.diff(held[:n])) + 1, n]
-        X = np.empty((3, n + 1))
-        X[:, 0] = x0
-        x = x0.copy()
+        X = np.empty((s0.size, n + 1))
+        X[:, 0] = s0
+        x = s0.copy()
         for a, b in zip(bounds[:-1], bounds[1:]):
             if held[a]:
                 x[1] = 0.0  # the hand stops the link
@@ -574,9 +674,10 @@ class _SampledPlant:
             for c in range(a, b, _ACC_CHUNK):  # fixed-size chunks: a long mapaccum is slow
                 m = int(min(_ACC_CHUNK, b - c))
                 size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
-                acc = model.memo(("sim_acc", self.n_sub, size), lambda n=size: step.mapaccum(n))
+                acc = model.memo(("sim_acc", *self.key, size),
+                                 lambda n=size: self.step.mapaccum(n))
                 times = c * ts + np.arange(size)[None, :] * ts  # steps past b: unused
-                Xs = acc(x, times, ts, P).full()
+                Xs = acc(x, times, ts, self.frac, self.tau, P).full()
                 X[:, c + 1:c + m + 1] = Xs[:, :m]
                 x = Xs[:, m - 1].copy()
         return X
@@ -587,33 +688,20 @@ class _SampledPlant:
                        self.n)
 
     def states(self, t):
-        """(θ, ω, u) at times t: the plant integrated from its last sample under the held u."""
+        """(θ, ω, u) at times t, u the control acting on the muscles: the plant integrated
+        from its last sample under the inputs of that period."""
         t = np.asarray(t, dtype=float)
         k = self.sample_index(t)
-        X = self.X[:, k].copy()
-        h = t - k * self.ts
-        moving = (h > 0) & (self.held[k] < 0.5)
-        if moving.any():
-            fn = self.model.memo(("sim_partial", self.n_sub), lambda: _partial_function(
-                self.model, self.n_sub))
-            m = int(moving.sum())
-            P = np.r_[self.p, self.flags, 0.0]
-            X[:2, moving] = fn.map(m)(X[:, moving], h[moving][None, :], P).full()[:2]
-        return X
+        h = np.maximum(t - k * self.ts, 0.0)
+        P = np.vstack([np.tile(np.r_[self.p, self.flags][:, None], (1, t.size)),
+                       self.held[k][None, :]])
+        return self.partial.map(t.size)(self.X[:, k], k[None, :] * self.ts, h[None, :],
+                                        self.ts, self.frac, self.tau, P).full()
 
     def refine(self, t_a, t_b, x_a):
         """θ on a fine grid of [t_a, t_b] (``x_a`` is not needed: the samples are kept)."""
         grid = np.linspace(t_a, t_b, _REFINE_POINTS)
         return grid, self.states(grid)[0]
-
-
-def _partial_function(model, n_sub):
-    """The plant over a part h of a period under the held u: (x, h, P) -> x."""
-    x, t, P, xdot, *_ = _dynamics(model)
-    h = ca.SX.sym("h")
-    plant = ca.Function("plant", [x, P], [ca.vertcat(xdot[0], xdot[1], 0)])
-    rk = ca.simpleRK(plant, n_sub, 4).expand()
-    return ca.Function("partial_step", [x, h, P], [rk(x0=x, p=P, h=h)["xf"]])
 
 
 def step_metrics(run, *, dense=None):

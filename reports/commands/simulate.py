@@ -1,5 +1,7 @@
 """``kitune simulate``: nonlinear closed-loop runs of the paper's experiments."""
 
+import math
+
 import numpy as np
 
 from ...symbolic import OptionError
@@ -7,7 +9,8 @@ from ...symbolic.errors import format_value
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_gain, add_out, float_list, gain_or_tuned, out_path, refuse_unused
+from ..options import add_gain, add_out, add_sampling, controller_from, float_list, \
+    gain_or_tuned, out_path, refuse_unused
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -30,8 +33,7 @@ def add_arguments(sub):
                      help="run length [s] (default ten time constants, or 3 periods)")
     sub.add_argument("--output-rate", type=float,
                      help="output samples per second [Hz] (default min(1000, 20000/duration))")
-    sub.add_argument("--sample-time", type=float, default=0.0,
-                     help="sampled controller period with zero-order hold [s] (0: continuous)")
+    add_sampling(sub)
     sub.add_argument("--dry-friction", type=float, default=0.0,
                      help="Coulomb friction torque [N m]")
     sub.add_argument("--no-saturation", action="store_true", help="do not clamp the control to its range ([0, 1] for u)")
@@ -59,17 +61,22 @@ def run(args, params):
                   args.scenario, "--scenario")
     out = out_path(args)
     model = build_actuator_model()
+    controller = controller_from(args, params)
     k_i, notes = gain_or_tuned(args, model, params, "simulate")
+    sampling = {}
+    if controller.sampled:
+        from ...tuning.sampled import loop_settings
+        sampling = loop_settings(controller)
     settings = SimulationSettings(saturation=not args.no_saturation,
                                   antiwindup=not args.no_antiwindup,
-                                  dry_friction=args.dry_friction, sample_time=args.sample_time)
+                                  dry_friction=args.dry_friction, **sampling)
     result = run_scenario(model, params, args.scenario, k_i, settings=settings,
                           **_scenario_options(args))
     notes += result.notes
     notes.append("saturation " + ("on" if settings.saturation else "off") + ", anti-windup "
                  + ("on" if settings.antiwindup and settings.saturation else "off")
                  + f", dry friction {settings.dry_friction:g} N m, controller "
-                 + (f"sampled every {settings.sample_time:g} s" if settings.sample_time > 0
+                 + (f"sampled at {controller.describe()}" if controller.sampled
                     else "continuous"))
     if out is not None:
         _write(out, result)
@@ -80,7 +87,7 @@ def run(args, params):
     if result.runs and result.runs[0].reference.kind == "step":
         # the linearised closed loop's step information beside the nonlinear metrics
         for run, m, entry in zip(result.runs, metrics, data["runs"]):
-            linear = _linear_step(model, params, run)
+            linear = _linear_step(model, params, run, controller)
             entry["linear"] = linear
             m.update({f"linear_{k}": v for k, v in linear.items() if k != "peak"})
     keys = [k for k in metrics[0] if any(m[k] is not None for m in metrics)]
@@ -128,19 +135,29 @@ def _targets(scenario, targets):
     return {"target_deg" if scenario == "step" else "payload_target_deg": targets[0]}
 
 
-def _linear_step(model, params, run):
+def _linear_step(model, params, run, controller):
     """python-control's step_info of the loop linearised at the run's target (with its
-    payload): 10-90 % rise, 2 % settling, overshoot, peak; over the run, or over ten of the
-    linear loop's time constants if that is longer."""
+    payload), continuous or sampled as the run: 10-90 % rise, 2 % settling, overshoot, peak;
+    over the run, or over ten of the linear loop's time constants if that is longer."""
     from ...tuning import _lti
     from ...tuning.margins import operating_loop
     op = operating_loop(model, params, run.reference.target, run.k_i,
                         payload_mass=run.payload_mass or None)
-    decay = -max(p.real for p in _lti.closed_loop_poles(op.loop))
+    if controller.sampled:
+        from ...tuning.sampled import SampledLoop
+        loop = SampledLoop.at(op, controller)
+        ts = controller.sample_time
+        decay = -math.log(max(loop.spectral_radius(), 1e-300)) / ts
+        system = loop.python_control()[1]
+    else:
+        decay = -max(p.real for p in _lti.closed_loop_poles(op.loop))
+        system = op.closed_loop
     if not decay > 0:
         return dict.fromkeys(("rise_time_s", "settling_time_s", "overshoot_pct", "peak"))
-    _, info = _lti.step_with_info(op.closed_loop,
-                                  np.linspace(0.0, max(run.t[-1], 10.0 / decay), 4001))
+    end = max(run.t[-1], 10.0 / decay)
+    t = (np.arange(int(math.ceil(end / ts)) + 1) * ts if controller.sampled
+         else np.linspace(0.0, end, 4001))
+    _, info = _lti.step_with_info(system, t)
     out = {"rise_time_s": info["RiseTime"], "settling_time_s": info["SettlingTime"],
            "overshoot_pct": info["Overshoot"], "peak": info["Peak"]}
     return {k: float(v) if np.isfinite(v) else None for k, v in out.items()}
@@ -171,5 +188,6 @@ def _write(out, result):
                                 "actuator": result.actuator["name"],
                                 "digest": result.actuator["digest"],
                                 f"k_i [{units['k_i']}]": result.k_i, "method": "cvodes" if
-                                result.runs[0].settings.sample_time == 0 else "sampled, RK4",
+                                result.runs[0].settings.sample_time == 0 else
+                                "sampled (RK4, or cvodes for long periods)",
                                 "runs": [r.label for r in result.runs]})

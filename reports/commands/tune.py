@@ -76,7 +76,13 @@ def _sampled(model, params, args, controller, req, k_i):
             f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
             f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, stable "
             f"{'yes' if got.stable else 'NO'}, all met {'yes' if got.all_met else 'NO'} (GM and "
-            f"PM only: damping and decay are not applied to the sampled loop)")
+            f"PM only: damping and decay are not applied to the sampled loop)\n"
+            f"the continuous loop's gain {format_gain(k_i, scale, 6)} sampled: min GM "
+            f"{got.continuous_min_gain_margin:.4g}, largest spectral radius "
+            f"{got.continuous_max_spectral_radius:.4g} ("
+            + ("UNSTABLE on the rig: use the sampled gain" if got.continuous_max_spectral_radius
+               >= 1 else "stable" if got.continuous_min_gain_margin >= req.gain_margin else
+               "stable, but below the required GM") + ")")
     return got.to_dict(), text
 
 

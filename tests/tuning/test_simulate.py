@@ -237,3 +237,97 @@ def test_a_gain_above_k_lim_is_flagged(model):
     ok = simulate_closed_loop(model, params, 0.5 * k_lim, Reference("step", target=target),
                               duration=5, theta0=math.radians(30))
     assert ok.warnings == ()
+
+
+_RIG_LOOP = dict(sample_time=0.02, delay=0.03, valve_tau=0.02)
+
+
+def _small_step(model, params, k_i, settings, theta_deg=60.0, step_deg=0.2, duration=4.0):
+    th = math.radians(theta_deg)
+    return th, simulate_closed_loop(model, params, k_i, Reference("step", target=th),
+                                    duration=duration, output_rate=1 / settings.sample_time,
+                                    theta0=th - math.radians(step_deg), settings=settings)
+
+
+@pytest.mark.parametrize("integrator", ["euler", "tustin"])
+def test_sampled_simulation_has_the_discrete_linear_models_poles(model, integrator):
+    """A 0.2 deg step of the rig at 60 deg, Ts = 20 ms, 30 ms of delay (a fraction of Ts), a
+    20 ms valve lag: Prony's fit of the simulated samples finds the discrete linear loop's
+    dominant poles within 5 % (the state matrix's eigenvalues), and the samples follow
+    python-control's step response of the discrete closed loop to 1 % of the step."""
+    import control as ct
+
+    from kitune.tuning.margins import operating_loop
+    from kitune.tuning.sampled import SampledLoop
+    params, k_i = preset("bonnaud2015-rig"), 0.12
+    settings = SimulationSettings(saturation=False, antiwindup=False, integrator=integrator,
+                                  **_RIG_LOOP)
+    th, run = _small_step(model, params, k_i, settings)
+    err = run.theta - th
+    order = 5                   # the poles that the step excites, of the six
+    rows = np.array([err[i - order:i][::-1] for i in range(order, err.size)])
+    coeffs = np.linalg.lstsq(rows, err[order:], rcond=None)[0]
+    fitted = np.roots(np.r_[1.0, -coeffs])
+    loop = SampledLoop.at(operating_loop(model, params, th, k_i),
+                          _controller(integrator=integrator))
+    poles = np.linalg.eigvals(loop.closed_loop_matrix())
+    dominant = poles[np.abs(poles) > 0.1]
+    assert dominant.size == 4
+    for z in dominant:
+        assert np.min(np.abs(fitted - z)) / abs(z) < 0.05
+    t = np.arange(err.size) * settings.sample_time
+    linear = np.squeeze(ct.step_response(loop.python_control()[1], T=t).outputs)
+    step = math.radians(0.2)
+    np.testing.assert_allclose(err, -step * (1 - linear), atol=0.01 * step)
+
+
+def _controller(**kw):
+    from kitune.symbolic import Controller
+    return Controller(_RIG_LOOP["sample_time"], _RIG_LOOP["delay"], _RIG_LOOP["valve_tau"],
+                      kw.get("integrator"))
+
+
+def test_rk4_periods_and_cvodes_periods_agree(model, monkeypatch):
+    """The sampled loop's periods by RK4 substeps (short periods) and by cvodes (the path of
+    long periods, forced here) give the same run to 1e-6 rad."""
+    import kitune.tuning.simulate as sim
+    params, k_i = preset("bonnaud2015-rig"), 0.12
+    settings = SimulationSettings(**_RIG_LOOP)
+    _, rk = _small_step(model, params, k_i, settings, step_deg=20.0)
+    monkeypatch.setattr(sim, "_MAX_RK_SUBSTEPS", 0)
+    _, cv = _small_step(model, params, k_i, settings, step_deg=20.0)
+    assert np.max(np.abs(rk.theta - cv.theta)) < 1e-6
+    np.testing.assert_allclose(rk.u, cv.u, atol=1e-7)
+
+
+def test_the_gain_sampling_makes_unsafe_diverges_in_simulation(model):
+    """fig6 with its largest inertia at 20 deg, Ts = 100 s: the continuous tuned gain's
+    sampled loop has spectral radius 1.10 (tune reports it, test_sampled) and its simulated
+    step grows period by period as that radius says, with a warning; the sampled tuning's gain
+    (2.888e-1 of it) settles."""
+    from kitune.tuning.margins import operating_loop
+    from kitune.tuning.sampled import SampledLoop
+    params = apply_overrides(preset("bonnaud2015-fig6"), {"dynamics.inertia": 0.225})
+    settings = SimulationSettings(saturation=False, antiwindup=False, sample_time=100.0)
+    th = math.radians(20.0)
+    k_c = 3.26572e-4
+    rho = SampledLoop.at(operating_loop(model, params, th, k_c),
+                         _fig6_controller()).spectral_radius()
+    assert rho > 1.05
+    runs = {}
+    for k in (k_c, 0.2888 * k_c):
+        runs[k] = simulate_closed_loop(model, params, k, Reference("step", target=th),
+                                       duration=8000.0, output_rate=0.01,
+                                       theta0=th - math.radians(0.01), settings=settings)
+    err = np.abs(runs[k_c].theta - th)       # one output per period
+    # once the other modes have died out, the envelope grows by rho per period
+    growth = (np.max(err[64:70]) / np.max(err[24:30])) ** (1 / 40)
+    assert growth == pytest.approx(rho, rel=0.02)
+    assert any("not sampled" in w for w in runs[k_c].warnings)
+    settled = np.abs(runs[0.2888 * k_c].theta - th)
+    assert settled[-1] < 1e-3 * math.radians(0.01) and not runs[0.2888 * k_c].warnings
+
+
+def _fig6_controller():
+    from kitune.symbolic import Controller
+    return Controller(100.0)

@@ -4,7 +4,8 @@ import numpy as np
 
 from ..symbolic.results import GainScale, format_gain
 
-__all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_margin_sweep",
+__all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_sampled_root_loci",
+           "plot_margin_sweep",
            "plot_simulation", "plot_paper_runs", "plot_fit", "plot_torque_family",
            "plot_dimensioning",
            "plot_stiffness_sweep", "plot_region", "plot_certified_steps", "map_figure",
@@ -214,6 +215,76 @@ def plot_root_loci(sweep, *, ax=None):
         title += f"; circles: poles at {format_gain(sweep.k_i, sweep.gain_scale)}"
     ax.set_title(title, fontsize=10)
     return ax
+
+
+def plot_sampled_root_loci(sweep, *, axes=None, gain_scale=None):
+    """Root loci of the sampled loop in the z-plane, coloured by angle: the unit disc, and
+    the slow poles near z = 1 enlarged.
+
+    Parameters
+    ----------
+    sweep : SampledRootLocus
+        From ``tuning.sampled.sampled_root_locus``.
+    axes : sequence of 2 matplotlib.axes.Axes, optional
+        Where to draw.
+    gain_scale : GainScale, optional
+        How the marked gain reads.
+
+    Returns
+    -------
+    sequence of matplotlib.axes.Axes
+    """
+    import matplotlib as mpl
+    if axes is None:
+        _, axes = new_figure(4.0, ncols=2)
+    deg = sweep.theta_deg
+    norm = mpl.colors.Normalize(vmin=deg.min(), vmax=deg.max() if deg.max() > deg.min()
+                                else deg.min() + 1)
+    cmap = mpl.colormaps["plasma"]
+    circle = np.exp(1j * np.linspace(0, 2 * np.pi, 721))
+    for ax in axes:
+        ax.plot(circle.real, circle.imag, color="0.3", lw=0.8)
+        for j in range(deg.size):
+            color = cmap(norm(deg[j]))
+            lc = sweep.loci[j]
+            for b in range(lc.shape[1]):
+                ax.plot(lc[:, b].real, lc[:, b].imag, color=color, lw=1.0)
+            ax.plot(lc[0].real, lc[0].imag, "x", ms=5, color=color)
+            if sweep.marked is not None:
+                ax.plot(sweep.marked[j].real, sweep.marked[j].imag, "o", ms=4, mfc="none",
+                        color=color)
+            for k, w in sweep.crossings[j]:
+                if k <= sweep.gains[j][-1]:           # the crossings the loci reach
+                    z = np.exp(1j * w * sweep.sampling["sample_time_s"])
+                    ax.plot([z.real, z.real], [z.imag, -z.imag], "d", ms=4, color=color)
+        ax.axhline(0, color="0.8", lw=0.6)
+        ax.set_xlabel("Re(z) [-]")
+        ax.set_aspect("equal", adjustable="box")
+    axes[0].set_xlim(-1.25, 1.25)
+    axes[0].set_ylim(-1.25, 1.25)
+    axes[0].set_ylabel("Im(z) [-]")
+    # the slowest poles: at each angle, that of the marked gain (or where the loci leave the
+    # unit circle) nearest z = 1, and the poles near it
+    poles = (sweep.marked if sweep.marked is not None else
+             np.array([lc[np.searchsorted(g, kc)] for lc, g, kc in
+                       zip(sweep.loci, sweep.gains, sweep.k_cross)]))
+    gap = np.min(np.abs(poles - 1), axis=1)
+    near = poles[np.abs(poles - 1) <= 4 * np.max(gap)]
+    span = max(1.5 * np.max(np.abs(near - 1)), 1e-9)
+    axes[1].set_xlim(1 - span, 1 + 0.6 * span)
+    axes[1].set_ylim(-span, span)
+    axes[1].set_title("the slowest poles, near z = 1", fontsize=9)
+    sm = mpl.cm.ScalarMappable(norm=norm, cmap=cmap)
+    cb = axes[1].figure.colorbar(sm, ax=list(axes))
+    cb.set_label("joint angle θ_d [deg]")
+    s = sweep.sampling
+    title = (f"Sampled root loci in k_I from 0 to 3·k_cross (Ts = {s['sample_time_s']:g} s, "
+             f"delay {s['delay_s']:g} s, valve {s['valve_tau_s']:g} s, {s['integrator']})\n"
+             f"× open loop, ◆ unit-circle crossings")
+    if sweep.k_i is not None:
+        title += f", circles: poles at {format_gain(sweep.k_i, gain_scale)}"
+    axes[0].figure.suptitle(title, fontsize=9)
+    return axes
 
 
 def plot_margin_sweep(sweep, *, axes=None):

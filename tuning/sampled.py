@@ -28,7 +28,7 @@ from ..symbolic.results import Result
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
            "INTEGRATORS", "loop_settings", "slowest_time_constant", "SampledPolynomials",
-           "sampled_polynomials"]
+           "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
 
 
 def loop_settings(controller):
@@ -592,3 +592,165 @@ def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
     poles = np.array([1.0 + ts * np.roots(c) for c in char_d])
     return SampledPolynomials(np.degrees(theta), num, den, char, num_d, den_d, char_d, poles,
                               ts)
+
+
+@dataclass(frozen=True)
+class SampledRootLocus(Result):
+    """The sampled closed loop's poles in z as k_I grows from 0, one family per angle.
+
+    Attributes
+    ----------
+    theta_deg : ndarray, shape (n,)
+        Angles [deg].
+    gains : list of ndarray
+        Per angle, the gains from 0 to 3 k_cross, refined where the poles move fast (near
+        k_cross and the break-away gains) [1/(rad s)].
+    loci : list of ndarray, complex, shape (m, q)
+        Per angle, the closed loop's eigenvalues at each gain, in z [-].
+    k_cross : ndarray, shape (n,)
+        The smallest gain where a pole leaves the unit circle: k_I × GM of the sampled loop
+        [1/(rad s)].
+    crossings : list of list of tuple
+        Per angle, (k, ω) where the loci cross the unit circle at z = e^{jωTs}: the sampled
+        loop's phase crossovers, at k = k_I × 1/|L| [1/(rad s), rad/s].
+    breakaway : list of list of tuple
+        Per angle, (k, z) where two real poles meet and leave the real axis, or meet on it
+        again (break-in), located by bisection on the number of real poles [1/(rad s), -].
+    marked : ndarray, complex, shape (n, q) or None
+        The poles at ``k_i`` [-].
+    k_i : float or None
+        The marked gain [1/(rad s)].
+    sampling : dict
+        ``sample_time_s``, ``delay_s``, ``valve_tau_s``, ``integrator``.
+    """
+
+    theta_deg: np.ndarray
+    gains: list
+    loci: list
+    k_cross: np.ndarray
+    crossings: list
+    breakaway: list
+    marked: np.ndarray | None
+    k_i: float | None
+    sampling: dict
+
+    def angles(self):
+        """One summary dict per angle.
+
+        Returns
+        -------
+        list of dict
+        """
+        out = []
+        for j, deg in enumerate(self.theta_deg):
+            item = {"theta_deg": float(round(deg, 10)), "k_cross": float(self.k_cross[j]),
+                    "crossings": [{"k_i": k, "omega_rad_s": w} for k, w in self.crossings[j]],
+                    "breakaway": [{"k_i": k, "z": z} for k, z in self.breakaway[j]],
+                    "n_gains": int(len(self.gains[j]))}
+            if self.marked is not None:
+                item["poles_at_k_i"] = self.marked[j]
+                item["spectral_radius_at_k_i"] = float(np.max(np.abs(self.marked[j])))
+            out.append(item)
+        return out
+
+    def to_dict(self):
+        """The sampling, the marked gain and the per-angle summary.
+
+        Returns
+        -------
+        dict
+        """
+        from ..symbolic.results import jsonable
+        return jsonable({"sampling": self.sampling, "k_i": self.k_i, "angles": self.angles()})
+
+    def locus_rows(self):
+        """Every locus point: columns theta_deg, k_i, branch, re, im (of z).
+
+        Returns
+        -------
+        ndarray, shape (N, 5)
+        """
+        rows = []
+        for deg, g, lc in zip(self.theta_deg, self.gains, self.loci):
+            q = lc.shape[1]
+            rows.append(np.column_stack([np.full(g.size * q, deg), np.repeat(g, q),
+                                         np.tile(np.arange(q), g.size), lc.ravel().real,
+                                         lc.ravel().imag]))
+        return np.vstack(rows)
+
+
+def _tracked_eigenvalues(loop, gains):
+    """Eigenvalues along the gains, each branch continued from the nearest one before."""
+    from scipy.optimize import linear_sum_assignment
+    out = []
+    for k in gains:
+        ev = np.linalg.eigvals(loop.closed_loop_matrix(k))
+        if out:
+            prev = out[-1]
+            rows, cols = linear_sum_assignment(np.abs(prev[:, None] - ev[None, :]))
+            ev = ev[cols[np.argsort(rows)]]
+        out.append(ev)
+    return np.array(out)
+
+
+def _real_count(loop, k, tol=1e-9):
+    ev = np.linalg.eigvals(loop.closed_loop_matrix(k))
+    return int(np.sum(np.abs(ev.imag) <= tol * np.maximum(np.abs(ev), 1e-300)))
+
+
+def sampled_root_locus(loops, controller, *, k_i=None, n_gains=240):
+    """Root loci in z of the sampled loop at each operating point.
+
+    Parameters
+    ----------
+    loops : sequence of OperatingLoop
+        The continuous loops (their a2, a1, b0 and angle).
+    controller : Controller
+        The sampled controller.
+    k_i : float, optional
+        The gain to mark [1/(rad s)].
+    n_gains : int
+        Evenly spaced gains from 0 to 3 k_cross, before refinement.
+
+    Returns
+    -------
+    SampledRootLocus
+    """
+    gains_all, loci_all, k_cross, crossings, breakaway, marked = [], [], [], [], [], []
+    for op in loops:
+        loop = SampledLoop.at(op, controller, k_i=1.0)
+        m = sampled_margins(loop)
+        # L is linear in k_I: the loci reach the unit circle at 1/|L(e^{jωTs})| of each
+        # phase crossover
+        cross = sorted((1.0 / abs(loop.frequency_response(w)[0]), float(w))
+                       for w in m.phase_crossovers_rad_s)
+        kc = m.gain_margin
+        top = 3.0 * kc if math.isfinite(kc) else 3.0 * (k_i or 1.0)
+        coarse = np.linspace(0.0, top, n_gains)
+        # break-away: where the number of real poles changes, bisected
+        counts = [_real_count(loop, k) for k in coarse[1:]]
+        breaks = []
+        for i in np.flatnonzero(np.diff(counts)):
+            lo, hi = coarse[i + 1], coarse[i + 2]
+            for _ in range(60):
+                mid = (lo + hi) / 2
+                lo, hi = (mid, hi) if _real_count(loop, mid) == counts[i] else (lo, mid)
+            ev = np.linalg.eigvals(loop.closed_loop_matrix(hi))
+            gap = np.abs(ev[:, None] - ev[None, :]) + np.diag(np.full(ev.size, np.inf))
+            a, b = np.unravel_index(np.argmin(gap), gap.shape)   # the two poles that meet
+            breaks.append((float(hi), float((ev[a].real + ev[b].real) / 2)))
+        near = [k_b * (1.0 + np.r_[-np.geomspace(0.3, 1e-6, 25), 0.0,
+                                   np.geomspace(1e-6, 0.3, 25)])
+                for k_b in [kc] + [k for k, _ in breaks] if 0 < k_b <= top]
+        gains = np.unique(np.concatenate([coarse, *near]))
+        gains_all.append(gains)
+        loci_all.append(_tracked_eigenvalues(loop, gains))
+        k_cross.append(kc)
+        crossings.append(cross)
+        breakaway.append(breaks)
+        if k_i is not None:
+            marked.append(np.linalg.eigvals(loop.closed_loop_matrix(k_i)))
+    return SampledRootLocus(np.degrees([op.theta for op in loops]), gains_all, loci_all,
+                            np.array(k_cross), crossings, breakaway,
+                            np.array(marked) if k_i is not None else None,
+                            None if k_i is None else float(k_i), controller.summary())

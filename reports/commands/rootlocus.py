@@ -2,8 +2,8 @@
 
 from ...symbolic.model import build_actuator_model
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_angles, add_gain, add_load, add_out, angles_from, gain_from, \
-    load_columns, out_path
+from ..options import add_angles, add_gain, add_load, add_out, add_sampling, angles_from, \
+    gain_from, load_columns, out_path
 from ..tables import format_number, format_table
 
 __all__ = ["NAME", "HELP"]
@@ -17,6 +17,7 @@ def add_arguments(sub):
     add_gain(sub, what="integral gain to mark on the loci")
     add_angles(sub, tunable=True)
     add_load(sub)
+    add_sampling(sub)
     add_out(sub)
 
 
@@ -26,11 +27,14 @@ def run(args, params):
     k_i = gain_from(args, params)
     out = out_path(args)
     theta = angles_from(args, params, tunable=True)
-    sweep = root_locus_sweep(build_actuator_model(), params, theta, k_i=k_i,
-                             **load_columns(args))
+    model = build_actuator_model()
+    sweep = root_locus_sweep(model, params, theta, k_i=k_i, **load_columns(args))
     data = sweep.to_dict()
+    sampled = _sampled(args, params, model, theta, k_i)
+    if sampled is not None:
+        data["sampled"] = sampled.to_dict()
     if out is not None:
-        _write(out, sweep)
+        _write(out, sweep, sampled)
         data["file"] = str(out)
     rows = [[i["theta_deg"], i["k_lim"], i["k_cross"] if i["k_cross"] is not None else "-",
              "; ".join(f"k {format_number(b['k_i'])} at s = {format_number(b['s'])}"
@@ -41,18 +45,80 @@ def run(args, params):
             + format_table(["theta [deg]", f"k_lim [{unit}]", f"k_cross [{unit}]",
                             "break-away / break-in [k, 1/s]", "note"],
                            rows, align=[">", ">", ">", "<", "<"]))
+    if sampled is not None:
+        text += (f"\nsampled at {sampled_text(sampled)}: the loci in z leave the unit circle "
+                 f"at k_cross\n"
+                 + format_table(["theta [deg]", f"k_cross [{unit}]",
+                                 "unit-circle crossings [k, rad/s]",
+                                 "break-away / break-in [k, z]"],
+                                [[a["theta_deg"], a["k_cross"],
+                                  "; ".join(f"k {format_number(c['k_i'])} at "
+                                            f"{format_number(c['omega_rad_s'])}"
+                                            for c in a["crossings"]) or "-",
+                                  "; ".join(f"k {format_number(b['k_i'])} at z = "
+                                            f"{format_number(b['z'])}"
+                                            for b in a["breakaway"]) or "-"]
+                                 for a in data["sampled"]["angles"]],
+                                align=[">", ">", "<", "<"]))
     if out is not None:
         text += f"\nwrote {out}"
     return data, text
 
 
-def _write(out, sweep):
+def sampled_text(sweep):
+    """``Ts = 0.01 s (euler), delay 0 s, valve lag 0 s`` of a sampled sweep.
+
+    Parameters
+    ----------
+    sweep : SampledRootLocus
+        The sweep.
+
+    Returns
+    -------
+    str
+    """
+    s = sweep.sampling
+    return (f"Ts = {s['sample_time_s']:g} s ({s['integrator']}), delay {s['delay_s']:g} s, "
+            f"valve lag {s['valve_tau_s']:g} s")
+
+
+def _sampled(args, params, model, theta, k_i):
+    """The sampled loci, or None for the continuous controller."""
+    from ...tuning.margins import operating_loop
+    from ...tuning.sampled import sampled_root_locus
+    from .margins import sampled_points
+    loops = [operating_loop(model, params, th, k_i or 1.0, **load_columns(args))
+             for th in theta]
+    controller, _ = sampled_points(args, params, loops, margins=False)
+    if not controller.sampled:
+        return None
+    return sampled_root_locus(loops, controller, k_i=k_i)
+
+
+def _write(out, sweep, sampled):
     suffix = out.suffix.lower()
     if suffix in FIGURE_SUFFIXES:
-        from ..figures import plot_root_loci
-        write_figure(plot_root_loci(sweep).figure, out)
+        if sampled is not None:
+            from ..figures import plot_sampled_root_loci
+            write_figure(plot_sampled_root_loci(sampled, gain_scale=sweep.gain_scale)[0].figure,
+                         out)
+        else:
+            from ..figures import plot_root_loci
+            write_figure(plot_root_loci(sweep).figure, out)
     elif suffix == ".json":
-        write_json(out, sweep.to_dict(loci=True))
+        write_json(out, {**sweep.to_dict(loci=True),
+                         **({"sampled": {**sampled.to_dict(), "columns": ["theta_deg", "k_i",
+                                                                          "branch", "re", "im"],
+                                         "rows": sampled.locus_rows()}}
+                            if sampled is not None else {})})
+    elif sampled is not None:
+        unit = sweep.to_dict()["k_i_unit"]
+        write_table(out, ["theta_deg [deg]", f"k_i [{unit}]", "branch [-]", "re(z) [-]",
+                          "im(z) [-]"], sampled.locus_rows(),
+                    meta={"kitune": "rootlocus", "actuator": sweep.actuator["name"],
+                          "digest": sweep.actuator["digest"],
+                          f"k_i marked [{unit}]": sweep.k_i, "method": "sampled, eigenvalues",
+                          "sampling": sampled_text(sampled)})
     else:
         unit = sweep.to_dict()["k_i_unit"]
         write_table(out, ["theta_deg [deg]", f"k_i [{unit}]", "branch [-]", "re [1/s]",

@@ -71,6 +71,11 @@ def plot_theta_k_map(smap, *, ax=None):
     ax.plot(th, smap.lines["k_lim_gravity"], color="k", lw=1.6, label="k_lim (Routh bound)")
     if smap.settings.get("gravity", 0) > 0:
         ax.plot(th, smap.lines["k_lim"], color="k", lw=1.0, ls=":", label="k_lim without gravity")
+    sampling = smap.settings.get("sampling")
+    if sampling:
+        ax.plot(th, smap.lines["k_cross_sampled"], color="#6a00a8", lw=1.6, ls="--",
+                label=f"sampled loop's limit (Ts = {sampling['sample_time_s']:g} s, delay "
+                f"{sampling['delay_s']:g} s, valve {sampling['valve_tau_s']:g} s)")
     k_i = smap.settings.get("k_i")
     if k_i:
         ax.axhline(k_i, color="#c00000", lw=1.4,
@@ -158,10 +163,28 @@ def map_figure(smap):
         fig, ax = new_figure(4.6)
         plot_theta_k_map(smap, ax=ax)
         return fig
-    fig, axes = new_figure(6.4, nrows=2, sharex=True)
+    sampling = smap.settings.get("sampling")
+    fig, axes = new_figure(9.0 if sampling else 6.4, nrows=3 if sampling else 2, sharex=True)
     plot_gain_map(smap, "k_lim_gravity", ax=axes[0])
     plot_gain_map(smap, "k_max", ax=axes[1])
-    axes[0].set_xlabel("")
+    for ax in axes[:-1]:
+        ax.set_xlabel("")
+    if sampling:
+        ax, th = axes[2], smap.x.values
+        unit = smap.units["k_max_over_theta"]
+        ax.plot(th, smap.lines["k_max_over_theta"], color="k", lw=1.4,
+                label="continuous: GM and PM at every load")
+        ax.plot(th, smap.lines["k_gm_sampled_over_theta"], color="#6a00a8", lw=1.4, ls="--",
+                label=f"sampled (Ts = {sampling['sample_time_s']:g} s, delay "
+                f"{sampling['delay_s']:g} s, valve {sampling['valve_tau_s']:g} s): GM only")
+        ax.plot(th, smap.lines["k_cross_sampled_over_theta"], color="#6a00a8", lw=0.9, ls=":",
+                label="sampled stability limit")
+        ax.set_yscale("log")
+        ax.set_ylabel(f"k_I [{unit}]")
+        ax.set_xlabel(smap.x.label)
+        ax.set_title("The largest gain at every load", fontsize=10)
+        ax.legend(fontsize=7)
+        ax.grid(alpha=0.3)
     return fig
 
 

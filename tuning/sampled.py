@@ -273,15 +273,18 @@ class SampledMargins(Result):
     Attributes
     ----------
     gain_margin : float
-        1/|L| at the first phase crossover; inf without one [-].
+        The smallest 1/|L| over the phase crossovers, where a pole reaches the unit circle
+        first as k_I grows; inf without one [-].
     phase_crossover_rad_s : float
-        Where ∠L = -180° first [rad/s].
+        Where that is [rad/s].
     phase_margin_deg : float
         The smallest 180° + ∠L over the gain crossovers [deg].
     gain_crossovers_rad_s : list of float
         Every ω < π/Ts with |L| = 1 [rad/s].
     phase_crossovers_rad_s : list of float
-        Every ω < π/Ts with ∠L = -180° [rad/s].
+        Every ω < π/Ts with ∠L = -180° (mod 360°) [rad/s].
+    gain_margins : list of float
+        1/|L| at each phase crossover [-].
     delay_margin_s : float
         The smallest extra delay PM/ω over the gain crossovers [s].
     spectral_radius : float
@@ -295,6 +298,7 @@ class SampledMargins(Result):
     phase_margin_deg: float
     gain_crossovers_rad_s: list
     phase_crossovers_rad_s: list
+    gain_margins: list
     delay_margin_s: float
     spectral_radius: float
     stable: bool
@@ -351,9 +355,11 @@ def sampled_margins(loop, n_grid=4000):
     gms = [float(gms[j]) for j in order]
     delays = [math.radians(p) / wc for p, wc in zip(pms, gains) if p > 0]
     rho = loop.spectral_radius()
-    return SampledMargins(gms[0] if gms else math.inf, phases[0] if phases else math.nan,
+    first = int(np.argmin(gms)) if gms else None
+    return SampledMargins(gms[first] if gms else math.inf,
+                          phases[first] if gms else math.nan,
                           float(min(pms)) if pms else math.inf, [float(g) for g in gains],
-                          phases, float(min(delays)) if delays else math.inf, rho, rho < 1)
+                          phases, gms, float(min(delays)) if delays else math.inf, rho, rho < 1)
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from ..symbolic.results import Result, jsonable, with_gain_unit
 from .margins import point_columns
 
 __all__ = ["MapAxis", "StabilityMap", "theta_k_map", "theta_inertia_map", "theta_payload_map",
+           "sampled_k_cross", "SAMPLED_LOADS",
            "MAP_KINDS"]
 
 MAP_KINDS = ("theta-k", "theta-inertia", "theta-payload")
@@ -133,7 +134,53 @@ def _theta_axis(theta):
     return MapAxis("theta_deg", np.rad2deg(theta), "deg", "joint angle θ_d [deg]")
 
 
-def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k_mark=None):
+#: Loads (inertias or payloads, both ends included) at which the sampled lines of the
+#: θ × load maps are evaluated.
+SAMPLED_LOADS = 9
+
+
+def sampled_k_cross(model, params, theta, controller, *, inertia=None, payload_mass=None):
+    """Where the sampled loop leaves the unit circle, k_cross = 1/max|L| on the negative
+    real axis (the sampled GM at k_I = 1), at each angle and load.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    theta : array_like, shape (n,)
+        Angles [rad].
+    controller : Controller
+        The sampled controller.
+    inertia, payload_mass : array_like, shape (n,), optional
+        The load at each point [kg m^2], [kg].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        [1/(rad s)]; 0 where no gain stabilises the continuous loop.
+    """
+    from .sampled import SampledLoop, loop_settings, sampled_margins
+    theta = np.atleast_1d(np.asarray(theta, dtype=float))
+    vary = point_columns(params, theta.size, inertia=inertia, payload_mass=payload_mass)
+    v = model.evaluate(["a2", "a1", "b0"], theta, params, vary=vary)
+    out = np.zeros(theta.size)
+    for j in range(theta.size):
+        a2, a1, b0 = (float(v[q][j]) for q in ("a2", "a1", "b0"))
+        if a2 > 0 and a1 > 0 and b0 > 0:
+            loop = SampledLoop(a2, a1, b0, 1.0, **loop_settings(controller))
+            out[j] = sampled_margins(loop, n_grid=1000).gain_margin
+    return out
+
+
+def _sampling_settings(controller):
+    return {} if controller is None or not controller.sampled else \
+        {"sampling": controller.summary()}
+
+
+def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k_mark=None,
+                controller=None):
     """Stability, margins, damping and decay over θ × k_I.
 
     Parameters
@@ -152,6 +199,9 @@ def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k
         Tip payload [kg].
     k_mark : float, optional
         The current gain, stored for figures [1/(rad s)].
+    controller : Controller, optional
+        A sampled controller: adds the line ``k_cross_sampled`` (the sampled loop's
+        stability limit) and the field ``stable_sampled``.
 
     Returns
     -------
@@ -176,7 +226,14 @@ def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k
                 "inertia": params.dynamics.inertia if inertia is None else float(inertia),
                 "payload_mass": 0.0 if payload_mass is None else float(payload_mass),
                 "k_i": None if k_mark is None else float(k_mark),
-                "gain_scale": scale}
+                "gain_scale": scale, **_sampling_settings(controller)}
+    if "sampling" in settings:
+        lines["k_cross_sampled"] = sampled_k_cross(model, params, theta, controller,
+                                                   inertia=inertia, payload_mass=payload_mass)
+        # the loop is linear in k_I: stable from 0 up to where a pole reaches the unit circle
+        fields["stable_sampled"] = (k_i[None, :] < lines["k_cross_sampled"][:, None]) * 1.0
+        units.update(with_gain_unit({"k_cross_sampled": "1/(rad s)", "stable_sampled": "-"},
+                                    scale))
     y = MapAxis("k_i", k_i, scale.unit, f"integral gain k_I [{scale.unit}]", log=_is_log(k_i))
     return StabilityMap("theta-k", _theta_axis(theta), y, fields, units, lines, settings)
 
@@ -211,7 +268,20 @@ def _requirements(gain_margin, phase_margin_deg):
     return float(gain_margin), float(phase_margin_deg), 0.0, 0.0
 
 
-def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_margin_deg=30.0):
+def _sampled_load_lines(model, params, theta, loads, key, controller, gain_margin, scale):
+    """The sampled lines of a θ × load map: the smallest k_cross over ``SAMPLED_LOADS``
+    loads, and that over the required GM."""
+    picks = loads[np.unique(np.linspace(0, loads.size - 1, SAMPLED_LOADS).round().astype(int))]
+    T, Y = np.meshgrid(theta, picks, indexing="ij")
+    k_cross = sampled_k_cross(model, params, T.ravel(), controller,
+                              **{key: Y.ravel()}).reshape(T.shape).min(axis=1)
+    lines = {"k_cross_sampled_over_theta": k_cross,
+             "k_gm_sampled_over_theta": k_cross / gain_margin}
+    return lines, with_gain_unit({k: "1/(rad s)" for k in lines}, scale)
+
+
+def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_margin_deg=30.0,
+                      controller=None):
     """k_lim and the largest k_I meeting the margin requirements over θ × inertia.
 
     Parameters
@@ -228,6 +298,10 @@ def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_m
         Required gain margin, a ratio >= 1 [-].
     phase_margin_deg : float
         Required phase margin [deg].
+    controller : Controller, optional
+        A sampled controller: adds the lines ``k_cross_sampled_over_theta`` (the sampled
+        loop's stability limit at every load) and ``k_gm_sampled_over_theta`` (that over the
+        required GM; the PM is not applied), over ``SAMPLED_LOADS`` loads.
 
     Returns
     -------
@@ -243,15 +317,24 @@ def theta_inertia_map(model, params, theta, inertia, *, gain_margin=2.0, phase_m
     y = MapAxis("inertia", inertia, "kg m^2", "inertia I [kg m²]", log=_is_log(inertia))
     settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "gain_margin": req[0], "phase_margin_deg": req[1],
-                "gain_scale": params.pressure.gain_scale}
+                "gain_scale": params.pressure.gain_scale, **_sampling_settings(controller)}
+    return _load_map("theta-inertia", model, params, theta, y, fields, settings, controller,
+                     "inertia")
+
+
+def _load_map(kind, model, params, theta, y, fields, settings, controller, key):
     lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}
-    return StabilityMap("theta-inertia", _theta_axis(theta), y, fields,
-                        with_gain_unit(_GAIN_UNITS, settings["gain_scale"]), lines,
-                        settings)
+    units = with_gain_unit(_GAIN_UNITS, settings["gain_scale"])
+    if "sampling" in settings:
+        more, more_units = _sampled_load_lines(model, params, theta, y.values, key, controller,
+                                               settings["gain_margin"], settings["gain_scale"])
+        lines.update(more)
+        units = {**units, **more_units}
+    return StabilityMap(kind, _theta_axis(theta), y, fields, units, lines, settings)
 
 
 def theta_payload_map(model, params, theta, payload_mass, *, gain_margin=2.0,
-                      phase_margin_deg=30.0):
+                      phase_margin_deg=30.0, controller=None):
     """k_lim and the largest k_I meeting the requirements over θ × tip payload.
 
     The payload sits at ``payload.distance``: it adds m l_p² to the inertia and m l_p to
@@ -271,6 +354,8 @@ def theta_payload_map(model, params, theta, payload_mass, *, gain_margin=2.0,
         Required gain margin, a ratio >= 1 [-].
     phase_margin_deg : float
         Required phase margin [deg].
+    controller : Controller, optional
+        A sampled controller, as for ``theta_inertia_map``.
 
     Returns
     -------
@@ -284,8 +369,7 @@ def theta_payload_map(model, params, theta, payload_mass, *, gain_margin=2.0,
     y = MapAxis("payload_mass", payload_mass, "kg", "tip payload m [kg]")
     settings = {"actuator": params.identity(), "gravity": params.dynamics.gravity,
                 "payload_distance": params.payload.distance, "gain_margin": req[0],
-                "phase_margin_deg": req[1], "gain_scale": params.pressure.gain_scale}
-    lines = {"k_max_over_theta": fields["k_max"].min(axis=1)}
-    return StabilityMap("theta-payload", _theta_axis(theta), y, fields,
-                        with_gain_unit(_GAIN_UNITS, settings["gain_scale"]), lines,
-                        settings)
+                "phase_margin_deg": req[1], "gain_scale": params.pressure.gain_scale,
+                **_sampling_settings(controller)}
+    return _load_map("theta-payload", model, params, theta, y, fields, settings, controller,
+                     "payload_mass")

@@ -7,8 +7,9 @@ from ...symbolic.errors import check_count, check_interval, format_value
 from ...symbolic.model import build_actuator_model, check_points
 from ...symbolic.statics import check_theta_range, reachable_range
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
-from ..options import add_gain, add_load, add_out, add_requirements, gain_from, load_columns, \
-    out_path, refuse_unused, requirements_from
+from ..options import add_gain, add_load, add_out, add_requirements, add_sampling, \
+    check_sample_time, controller_from, gain_from, load_columns, out_path, refuse_unused, \
+    requirements_from
 from ..tables import format_table
 
 __all__ = ["NAME", "HELP"]
@@ -37,6 +38,7 @@ def add_arguments(sub):
                      help="theta-payload: largest tip load [kg] (default payload.mass_max)")
     add_requirements(sub, extended=False)
     add_load(sub, payload=False)
+    add_sampling(sub)
     add_out(sub)
 
 
@@ -57,8 +59,11 @@ def run(args, params):
     check_points(n_theta * n_y, f"--n-theta {n_theta} × --n-y {n_y}")
     out = out_path(args)
     theta = np.deg2rad(np.linspace(lo, hi, n_theta))
+    controller = controller_from(args, params)
     smap = {"theta-k": _theta_k, "theta-inertia": _theta_inertia,
-            "theta-payload": _theta_payload}[args.kind](args, params, theta, n_y)
+            "theta-payload": _theta_payload}[args.kind](args, params, theta, n_y,
+                                                        _sampled(args, params, controller,
+                                                                 theta))
     if out is not None:
         _write(out, smap)
     summary = smap.to_dict(values=False)
@@ -85,7 +90,21 @@ def _tuned_gain(model, params):
         return None
 
 
-def _theta_k(args, params, theta, n_y):
+def _sampled(args, params, controller, theta):
+    """The sampled controller, its Ts checked against the loop at the tuned gain; or None."""
+    if not controller.sampled:
+        return None
+    from ...tuning.margins import operating_loop
+    from ...tuning.sampled import slowest_time_constant
+    model = build_actuator_model()
+    k = gain_from(args, params) or _tuned_gain(model, params)
+    if k is not None:
+        check_sample_time(args, controller, slowest_time_constant(
+            [operating_loop(model, params, t, k) for t in (theta[0], theta[-1])]))
+    return controller
+
+
+def _theta_k(args, params, theta, n_y, controller):
     from ...tuning.stability_map import theta_k_map
     model = build_actuator_model()
     mark = gain_from(args, params)
@@ -104,10 +123,10 @@ def _theta_k(args, params, theta, n_y):
             raise OptionError(f"--k-range {format_value(k_lo)} {format_value(k_hi)}: the gains "
                               f"must be positive, 0 < LO < HI in {unit}")
     return theta_k_map(model, params, theta, np.geomspace(k_lo, k_hi, n_y), k_mark=mark,
-                       inertia=load_columns(args)["inertia"])
+                       inertia=load_columns(args)["inertia"], controller=controller)
 
 
-def _theta_inertia(args, params, theta, n_y):
+def _theta_inertia(args, params, theta, n_y, controller):
     from ...tuning.stability_map import theta_inertia_map
     i_link = params.dynamics.inertia
     if args.inertia_max is None:
@@ -121,10 +140,10 @@ def _theta_inertia(args, params, theta, n_y):
     req = requirements_from(args, params)
     return theta_inertia_map(build_actuator_model(), params, theta,
                              np.linspace(i_link, i_max, n_y), gain_margin=req.gain_margin,
-                             phase_margin_deg=req.phase_margin_deg)
+                             phase_margin_deg=req.phase_margin_deg, controller=controller)
 
 
-def _theta_payload(args, params, theta, n_y):
+def _theta_payload(args, params, theta, n_y, controller):
     from ...tuning.stability_map import theta_payload_map
     m_max = params.payload.mass_max if args.payload_max is None else args.payload_max
     if not m_max > 0:
@@ -133,7 +152,7 @@ def _theta_payload(args, params, theta, n_y):
     req = requirements_from(args, params)
     return theta_payload_map(build_actuator_model(), params, theta,
                              np.linspace(0.0, m_max, n_y), gain_margin=req.gain_margin,
-                             phase_margin_deg=req.phase_margin_deg)
+                             phase_margin_deg=req.phase_margin_deg, controller=controller)
 
 
 def _write(out, smap):

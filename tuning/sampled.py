@@ -27,7 +27,7 @@ from ..symbolic.params import INTEGRATORS
 from ..symbolic.results import Result
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
-           "INTEGRATORS", "loop_settings", "slowest_time_constant", "SampledPolynomials",
+           "INTEGRATORS", "loop_settings", "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
            "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
 
 
@@ -304,21 +304,9 @@ class SampledMargins(Result):
     stable: bool
 
 
-def sampled_margins(loop, n_grid=4000):
-    """Exact crossovers of the sampled loop by root-finding on its frequency response.
-
-    Parameters
-    ----------
-    loop : SampledLoop
-        The loop.
-    n_grid : int
-        Points of the logarithmic bracketing grid up to the Nyquist frequency.
-
-    Returns
-    -------
-    SampledMargins
-    """
-    from scipy.optimize import brentq
+def _sweep(loop, n_grid):
+    """The loop on a logarithmic grid up to the Nyquist frequency: ω, L, log|L|, the phase
+    unwrapped from -90° at low frequency, and pointwise log|L| and phase near a reference."""
     nyquist = math.pi / loop.sample_time
     scale = [v for v in (math.sqrt(abs(loop.a1)), abs(loop.a2), abs(loop.k_i * loop.b0)
                          ** (1 / 3)) if v > 0] or [1.0]
@@ -335,6 +323,81 @@ def sampled_margins(loop, n_grid=4000):
     def phase_at(x, ref):
         p = np.angle(loop.frequency_response(x)[0])
         return p + 2 * np.pi * np.round((ref - p) / (2 * np.pi))
+    return w, L, mag, phase, logmag, phase_at
+
+
+def crossover_gain_bound(loop, phase_margin_deg=0.0, delay_margin_s=0.0, n_grid=4000):
+    """The largest k_I at which every gain crossover keeps PM >= P and the delay margin
+    >= S, in closed form: L is linear in k_I, so the crossovers of k L1 are where
+    |L1| = 1/k.
+
+    With ψ(ω) = min(π + ∠L1 - P, π + ∠L1 - S ω), a crossover first violates a requirement
+    either by moving onto a root of ψ (at k = 1/|L1(ω_root)|) or by being born where ψ < 0,
+    at a local maximum of |L1| or at the Nyquist frequency when |L1| rises into it
+    (k = 1/|L1(ω_peak)|): the bound is the smallest of these.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop; its ``k_i`` is ignored.
+    phase_margin_deg : float
+        P [deg].
+    delay_margin_s : float
+        S [s].
+    n_grid : int
+        Points of the bracketing grid.
+
+    Returns
+    -------
+    float
+        [1/(rad s)]; inf when no gain violates them below the Nyquist frequency.
+    """
+    from dataclasses import replace
+
+    from scipy.optimize import brentq, minimize_scalar
+    unit = replace(loop, k_i=1.0)
+    w, L, mag, phase, logmag, phase_at = _sweep(unit, n_grid)
+    p_rad = math.radians(phase_margin_deg)
+
+    def psi(x, ref):
+        margin = np.pi + phase_at(x, ref)
+        return min(margin - p_rad, margin - delay_margin_s * x)
+    values = np.minimum(np.pi + phase - p_rad, np.pi + phase - delay_margin_s * w)
+    candidates = []
+    for i in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
+        root = brentq(lambda x: psi(x, phase[i]), w[i], w[i + 1], xtol=1e-14 * w[i],
+                      rtol=1e-14)
+        candidates.append(math.exp(-logmag(root)))
+    peaks = list(np.flatnonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])) + 1)
+    if mag[-1] > mag[-2]:           # rising into the Nyquist frequency: born there
+        peaks.append(w.size - 1)
+    for i in peaks:
+        if values[i] < 0:
+            top = mag[i]
+            if i < w.size - 1:          # the maximum itself, between the neighbours
+                found = minimize_scalar(lambda x: -logmag(x), bounds=(w[i - 1], w[i + 1]),
+                                        method="bounded", options={"xatol": 1e-12 * w[i]})
+                top = max(top, -found.fun)
+            candidates.append(math.exp(-top))
+    return min(candidates) if candidates else math.inf
+
+
+def sampled_margins(loop, n_grid=4000):
+    """Exact crossovers of the sampled loop by root-finding on its frequency response.
+
+    Parameters
+    ----------
+    loop : SampledLoop
+        The loop.
+    n_grid : int
+        Points of the logarithmic bracketing grid up to the Nyquist frequency.
+
+    Returns
+    -------
+    SampledMargins
+    """
+    from scipy.optimize import brentq
+    w, L, mag, phase, logmag, phase_at = _sweep(loop, n_grid)
 
     gains, pms = [], []
     for i in np.flatnonzero(np.sign(mag[:-1]) * np.sign(mag[1:]) < 0):
@@ -373,7 +436,7 @@ class SampledTuning(Result):
     k_i_continuous : float
         The continuous loop's tuned gain it started from [same unit].
     binding : str
-        ``"gain margin"`` or ``"phase margin"``.
+        ``"gain margin"``, ``"phase margin"`` or ``"delay margin"``.
     worst_theta_deg : float
         Where it binds [deg].
     worst_load : float
@@ -384,6 +447,8 @@ class SampledTuning(Result):
         The continuous gain's smallest sampled GM over the grid (< 1: unstable sampled) [-].
     continuous_max_spectral_radius : float
         The continuous gain's largest sampled spectral radius over the grid [-].
+    min_delay_margin_s : float
+        Over the grid at ``k_i`` [s].
     stable : bool
         Every grid point's spectral radius is below 1 at ``k_i``.
     all_met : bool
@@ -403,6 +468,7 @@ class SampledTuning(Result):
     min_phase_margin_deg: float
     continuous_min_gain_margin: float
     continuous_max_spectral_radius: float
+    min_delay_margin_s: float
     stable: bool
     all_met: bool
     grid_points: int
@@ -410,12 +476,14 @@ class SampledTuning(Result):
 
 
 def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, delay=0.0,
-                 valve_tau=0.0, integrator="euler", n_theta=25, n_load=3):
-    """The largest k_I whose sampled loop meets GM and PM at every point of a θ × load grid.
+                 valve_tau=0.0, integrator="euler", delay_margin_min=0.0, n_theta=25,
+                 n_load=3):
+    """The largest k_I whose sampled loop meets GM, PM (and a delay margin) at every point of
+    a θ × load grid.
 
     The loop is linear in k_I, so at each point the sampled GM scales as 1/k_I: the gain-margin
-    bound is k · GM(k)/G in closed form. The phase margin is bisected on k_I (to 1e-6) at the
-    points where it is smallest, and the result is checked on the whole grid.
+    bound is k · GM(k)/G in closed form, and the phase- and delay-margin bound is
+    ``crossover_gain_bound``'s. The result is checked on the whole grid.
 
     Parameters
     ----------
@@ -433,6 +501,8 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
         Ts, T_D and the valve's time constant [s].
     integrator : str
         ``"euler"`` or ``"tustin"``.
+    delay_margin_min : float
+        The smallest delay margin allowed; 0: none [s].
     n_theta, n_load : int
         Grid size.
 
@@ -447,44 +517,32 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     ops = [operating_loop(model, params, t, k_start, **{key: y}) for t in th for y in loads]
     where = [(t, y) for t in th for y in loads]
 
-    def margins(op, k):
-        return sampled_margins(SampledLoop(op.a2, op.a1, op.b0, k, sample_time, delay,
-                                           valve_tau, integrator))
-    at_start = [margins(op, k_start) for op in ops]
+    def loop_at(op, k):
+        return SampledLoop(op.a2, op.a1, op.b0, k, sample_time, delay, valve_tau, integrator)
+    at_start = [sampled_margins(loop_at(op, k_start)) for op in ops]
+    # the GM bound: k GM(k)/G; the PM and delay-margin bound from the crossovers
     k_gm = [k_start * m.gain_margin / requirements.gain_margin for m in at_start]
-    j_gm = int(np.argmin(k_gm))
-    k_i, binding, j = k_gm[j_gm], "gain margin", j_gm
-
-    def pm_bound(i, hi):   # the largest k <= hi with PM >= P at point i (PM falls as k grows)
-        lo = 0.0
-        if margins(ops[i], hi).phase_margin_deg >= requirements.phase_margin_deg:
-            return hi
-        while hi - lo > 1e-6 * hi:
-            mid = (lo + hi) / 2
-            ok = margins(ops[i], mid).phase_margin_deg >= requirements.phase_margin_deg
-            lo, hi = (mid, hi) if ok else (lo, mid)
-        return lo
-    # the phase margin where it is smallest at the start, then wherever it still fails
-    suspects = list(np.argsort([m.phase_margin_deg for m in at_start])[:3])
-    for _ in range(6):
-        for i in suspects:
-            k = pm_bound(i, k_i)
-            if k < k_i:
-                k_i, binding, j = k, "phase margin", i
-        final = [margins(op, k_i) for op in ops]
-        suspects = [i for i, m in enumerate(final)
-                    if m.phase_margin_deg < requirements.phase_margin_deg]
-        if not suspects:
-            break
+    k_req = [crossover_gain_bound(loop_at(op, k_start), requirements.phase_margin_deg,
+                                  delay_margin_min) for op in ops]
+    bounds = np.minimum(k_gm, k_req)
+    j = int(np.argmin(bounds))
+    k_i = float(bounds[j])
+    binding = "gain margin" if k_gm[j] <= k_req[j] else (
+        "phase margin" if delay_margin_min == 0 or sampled_margins(loop_at(ops[j], k_i))
+        .phase_margin_deg <= requirements.phase_margin_deg + 1e-6 else "delay margin")
+    final = [sampled_margins(loop_at(op, k_i)) for op in ops]
     return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
                          float(where[j][1]), float(min(m.gain_margin for m in final)),
                          float(min(m.phase_margin_deg for m in final)),
                          float(min(m.gain_margin for m in at_start)),
                          float(max(m.spectral_radius for m in at_start)),
+                         float(min(m.delay_margin_s for m in final)),
                          bool(all(m.stable for m in final)),
                          bool(all(m.stable and m.gain_margin >= requirements.gain_margin
                                   * (1 - 1e-9) and m.phase_margin_deg
-                                  >= requirements.phase_margin_deg - 1e-6 for m in final)),
+                                  >= requirements.phase_margin_deg - 1e-6
+                                  and m.delay_margin_s >= delay_margin_min * (1 - 1e-6)
+                                  for m in final)),
                          len(ops),
                          {"sample_time_s": sample_time, "delay_s": delay,
                           "valve_tau_s": valve_tau, "integrator": integrator})

@@ -1,5 +1,7 @@
 """``kitune tune``: the k_I safe over the joint range and the load range, with margins."""
 
+from ...symbolic import OptionError
+from ...symbolic.errors import check_range
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import GainScale, format_gain
 from ..options import add_requirements, add_sampling, check_sample_time, controller_from, \
@@ -29,6 +31,9 @@ def add_arguments(sub):
                      help="tune over this parameter's interval too, e.g. "
                      "dynamics.viscous=0.4:0.6 (TOML name and unit; repeatable)")
     add_sampling(sub)
+    sub.add_argument("--delay-margin-min", type=float, metavar="S",
+                     help="with --sample-time: the sampled loop's delay margin must be at "
+                     "least S [s] everywhere")
     sub.add_argument("--certify", action="store_true",
                      help="then the largest gain whose requirements are proven over the "
                      "continuous box (kitune certify), by bisection from the tuned one")
@@ -38,6 +43,12 @@ def run(args, params):
     """The tuned gain, where it binds, and its verification."""
     from ...tuning.optimise import choose_integral_gain
     model, req = build_actuator_model(), requirements_from(args, params)
+    controller = controller_from(args, params)
+    if args.delay_margin_min is not None:
+        if not controller.sampled:
+            raise OptionError("--delay-margin-min is a requirement of the sampled loop: give "
+                              "--sample-time TS too (or controller.sample_time in the config)")
+        check_range("--delay-margin-min", args.delay_margin_min, 0.0, None, "s")
     if args.uncertain:
         from ...tuning.robust import parse_uncertain
         box = parse_uncertain(args.uncertain, params)
@@ -49,7 +60,6 @@ def run(args, params):
                                    objective=args.objective)
         data, text = res.to_dict(), tune_text(res, params.name)
         k_i, k_floor = res.k_i, res.k_range[0]
-    controller = controller_from(args, params)
     if controller.sampled:
         data["sampled"], more = _sampled(model, params, args, controller, req, k_i)
         text += "\n" + more
@@ -69,14 +79,19 @@ def _sampled(model, params, args, controller, req, k_i):
                                                       {"payload_mass": domain.y_hi}))
             for t in (domain.theta_lo, domain.theta_hi)]
     check_sample_time(args, controller, slowest_time_constant(ends))
-    got = sampled_gain(model, params, domain, req, k_i, **loop_settings(controller))
+    dm = args.delay_margin_min or 0.0
+    got = sampled_gain(model, params, domain, req, k_i, delay_margin_min=dm,
+                       **loop_settings(controller))
     scale = params.pressure.gain_scale
     text = (f"sampled at {controller.describe()}: {format_gain(got.k_i, scale, 6)} "
             f"({got.k_i / k_i:.4g} x the continuous loop's), {got.binding} binding at theta = "
             f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
-            f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, stable "
-            f"{'yes' if got.stable else 'NO'}, all met {'yes' if got.all_met else 'NO'} (GM and "
-            f"PM only: damping and decay are not applied to the sampled loop)\n"
+            f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, min delay "
+            f"margin {got.min_delay_margin_s:.4g} s"
+            + (f" (required {dm:g} s)" if dm else "") + ", stable "
+            f"{'yes' if got.stable else 'NO'}, all met {'yes' if got.all_met else 'NO'} ("
+            f"{'GM, PM and delay margin' if dm else 'GM and PM'} only: damping and decay are "
+            f"not applied to the sampled loop)\n"
             f"the continuous loop's gain {format_gain(k_i, scale, 6)} sampled: min GM "
             f"{got.continuous_min_gain_margin:.4g}, largest spectral radius "
             f"{got.continuous_max_spectral_radius:.4g} ("

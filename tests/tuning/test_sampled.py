@@ -216,3 +216,37 @@ def test_closed_form_tends_to_the_continuous_cubic(model):
         errors.append(np.max(np.abs(delta - cont) / np.abs(cont)))
     assert errors[-1] < 1e-3
     assert errors[1] / errors[0] < 0.15 and errors[2] / errors[1] < 0.15   # first order
+
+
+@pytest.mark.parametrize("ts, delay, tau, pm, dm", [(0.01, 0.0, 0.0, 30.0, 0.0),
+                                                   (0.05, 0.2, 0.1, 30.0, 0.0),
+                                                   (0.5, 0.0, 0.0, 30.0, 0.0),
+                                                   (0.01, 0.02, 0.0, 0.0, 3.0),
+                                                   (0.02, 0.03, 0.05, 45.0, 1.0)])
+def test_the_crossover_bound_is_where_a_requirement_becomes_equality(rig_loops, ts, delay,
+                                                                     tau, pm, dm):
+    """sampled_margins (root-finding on the crossovers of k L, another route) finds both
+    requirements met 1e-6 below the bound and one of them failing 1e-4 above it (at the bound
+    a crossover either sits on PM = P or delay margin = S, or is born at a resonance peak
+    where the phase is already too low); bisection on sampled_margins, on a grid fine enough
+    to see a crossover pair just born (40 000 points), lands on the same gain to 2e-6."""
+    from kitune.tuning.sampled import crossover_gain_bound
+    for op in rig_loops.values():
+        loop = SampledLoop(op.a2, op.a1, op.b0, 1.0, ts, delay, tau)
+        k = crossover_gain_bound(loop, pm, dm)
+        below = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, k * (1 - 1e-6), ts, delay,
+                                            tau))
+        assert below.phase_margin_deg >= pm and below.delay_margin_s >= dm
+        above = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, k * (1 + 1e-4), ts, delay,
+                                            tau))
+        assert above.phase_margin_deg < pm or above.delay_margin_s < dm
+
+        def ok(g):
+            m = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, g, ts, delay, tau),
+                                n_grid=40000)
+            return m.phase_margin_deg >= pm and m.delay_margin_s >= dm
+        lo, hi = 0.5 * k, 2 * k
+        while hi - lo > 1e-7 * k:
+            mid = (lo + hi) / 2
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        assert lo == pytest.approx(k, rel=2e-6)

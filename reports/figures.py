@@ -5,7 +5,7 @@ import numpy as np
 from ..symbolic.results import GainScale, format_gain
 
 __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_sampled_root_loci",
-           "plot_margin_sweep",
+           "plot_margin_sweep", "plot_sampling_gain",
            "plot_simulation", "plot_paper_runs", "plot_fit", "plot_torque_family",
            "plot_dimensioning",
            "plot_stiffness_sweep", "plot_region", "plot_certified_steps", "map_figure",
@@ -307,6 +307,56 @@ def plot_sampled_root_loci(sweep, *, axes=None, gain_scale=None):
     if sweep.k_i is not None:
         title += f", circles: poles at {format_gain(sweep.k_i, gain_scale)}"
     axes[0].figure.suptitle(title, fontsize=9)
+    return axes
+
+
+def plot_sampling_gain(study, *, axes=None):
+    """The sampled loop's safe gain over the continuous one, against Ts and against the
+    delay.
+
+    Parameters
+    ----------
+    study : SamplingStudy
+        From ``tuning.study.sampling_study``.
+    axes : sequence of 2 matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    sequence of matplotlib.axes.Axes
+    """
+    if axes is None:
+        _, axes = new_figure(6.0, nrows=2)
+    ax = axes[0]
+    ts, ratio = study.sample_times, study.ratio_ts
+    ax.semilogx(ts, ratio, color="k", lw=1.2)
+    for binding, marker in (("gain margin", "o"), ("phase margin", "s")):
+        pick = [b == binding for b in study.binding_ts]
+        ax.semilogx(ts[pick], ratio[pick], marker, ms=5, mfc="white", color="k",
+                    label=f"{binding} binds")
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.axhspan(0.99, 1.01, color="#cfe8cf", alpha=0.6, label="within 1 % of continuous")
+    if study.matters_at is not None:
+        ax.axvline(study.matters_at, color="#c00000", lw=1.0, ls="--",
+                   label=f"sampling matters from Ts ≈ {study.matters_at:.3g} s")
+    if study.configured is not None:
+        c = study.configured
+        ax.plot([c.sampling["sample_time_s"]], [c.k_i / study.k_continuous], "*", ms=11,
+                color="#6a00a8", label=f"configured: {c.sampling['sample_time_s']:g} s, "
+                f"delay {c.sampling['delay_s']:g} s, valve {c.sampling['valve_tau_s']:g} s")
+    ax.set_xlabel("sample time Ts [s] (zero-order hold, no delay)")
+    ax.set_ylabel("safe k_I sampled / continuous [-]")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3, which="both")
+    ax = axes[1]
+    ax.plot(study.delays, study.ratio_td, "o-", color="k", ms=4, mfc="white")
+    ax.axhline(1.0, color="0.5", lw=0.8)
+    ax.axvline(study.delay_margin_s, color="#c00000", lw=1.0, ls="--",
+               label=f"continuous delay margin at the worst case: {study.delay_margin_s:.3g} s")
+    ax.set_xlabel(f"transport delay T_D [s] (Ts = {study.delay_sample_time:.3g} s)")
+    ax.set_ylabel("safe k_I sampled / continuous [-]")
+    ax.legend(fontsize=7)
+    ax.grid(alpha=0.3)
     return axes
 
 

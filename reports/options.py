@@ -379,6 +379,12 @@ def controller_from(args, params):
             raise OptionError(f"{extra[0]} acts on the sampled loop: give --sample-time TS too "
                               f"(or controller.sample_time in the config)")
     controller = dataclasses.replace(params.controller, **given) if given else params.controller
+    if controller.sampled and controller.delay:
+        from ..tuning.sampled import MAX_DELAY_STEPS
+        name = "--delay" if "delay" in given else "controller.delay"
+        check_range(name, controller.delay, 0.0, MAX_DELAY_STEPS * controller.sample_time, "s",
+                    what=f"{MAX_DELAY_STEPS} sample times (the delay line is part of the "
+                    f"loop's state)")
     return controller
 
 

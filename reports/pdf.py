@@ -20,7 +20,7 @@ SECTIONS = ("Summary", "Static torque", "Dimensioning", "Stiffness and stability
             "Stability map: angle and tip payload", "Root loci", "Loop margins",
             "Simulated steps", "Simulated payloads", "Simulated tracking with a manual stop",
             "The paper against the model", "The paper's experiments at its gains",
-            "Certificate")
+            "Certificate", "The loop on a digital controller")
 
 
 @dataclass
@@ -122,7 +122,8 @@ def _sections(study):
                 "With a gain this small the joint may not follow a 5 s period at all."))),
             (SECTIONS[12], study.paper, _paper_table_pages),
             (SECTIONS[13], study.paper, _paper_runs_page),
-            (SECTIONS[14], study.certificate, _certificate_page)]
+            (SECTIONS[14], study.certificate, _certificate_page),
+            (SECTIONS[15], study.sampling, lambda part: _sampling_page(study, part))]
 
 
 def _torque_page(study):
@@ -321,6 +322,38 @@ def _certificate_page(part):
     table.set_fontsize(8.5)
     table.scale(1, 1.4)
     F.plot_certified_steps(part.regions, ax=fig.add_subplot(gs[1]))
+    return fig
+
+
+def _sampling_page(study, part):
+    from . import figures as F
+    from ..symbolic.results import format_gain
+    scale = study.params.pressure.gain_scale
+    configured = part.configured
+    where = ("" if part.matters_at is None else
+             f" The safe gain moves by more than 1 % from Ts ≈ {part.matters_at:.3g} s on.")
+    conf = ""
+    if configured is not None:
+        c = configured
+        conf = (f" The configured controller (Ts = {c.sampling['sample_time_s']:g} s, "
+                f"{c.sampling['integrator']}, delay {c.sampling['delay_s']:g} s, valve lag "
+                f"{c.sampling['valve_tau_s']:g} s) needs {format_gain(c.k_i, scale, 4)} "
+                f"({c.k_i / part.k_continuous:.4g} × the continuous gain; {c.binding} binds at "
+                f"θ = {c.worst_theta_deg:.3g}°; all met on {c.grid_points} points: "
+                f"{'yes' if c.all_met else 'NO'}); the simulated pages run that loop at that "
+                f"gain.")
+    fig, gs = _page(SECTIONS[15], (
+        f"The integral controller as a computer runs it: u[n+1] = u[n] + Ts k_I e[n] behind a "
+        f"zero-order hold, the plant discretised exactly (kitune tune --sample-time). Top: the "
+        f"largest gain meeting GM ≥ {study.requirements.gain_margin:g} and PM ≥ "
+        f"{study.requirements.phase_margin_deg:g}° on the sampled loop at every point of a "
+        f"{part.grid[0]} × {part.grid[1]} θ × load grid, over the continuous loop's "
+        f"{format_gain(part.k_continuous, scale, 4)}, against Ts (damping and decay are not "
+        f"applied).{where} Bottom: the same against a transport delay in the control path "
+        f"(exact, no Padé), at Ts = {part.delay_sample_time:.3g} s; a delay adds phase lag "
+        f"where the loop crosses over, and can also move the phase crossover off a lightly "
+        f"damped resonance.{conf}"), nrows=2, height=0.58)
+    F.plot_sampling_gain(part, axes=[fig.add_subplot(gs[0]), fig.add_subplot(gs[1])])
     return fig
 
 

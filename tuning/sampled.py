@@ -27,8 +27,12 @@ from ..symbolic.params import INTEGRATORS
 from ..symbolic.results import Result
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
-           "INTEGRATORS", "loop_settings", "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
+           "INTEGRATORS", "MAX_DELAY_STEPS", "loop_settings", "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
            "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
+
+
+#: The longest delay, in sample times, that the sampled loop takes.
+MAX_DELAY_STEPS = 1000
 
 
 def loop_settings(controller):
@@ -112,7 +116,9 @@ class SampledLoop(Result):
 
     def __post_init__(self):
         check_range("sample_time", self.sample_time, 0.0, None, "s", lo_open=True)
-        check_range("delay", self.delay, 0.0, None, "s")
+        check_range("delay", self.delay, 0.0, MAX_DELAY_STEPS * self.sample_time, "s",
+                    what=f"{MAX_DELAY_STEPS} sample times (the delay line is part of the "
+                    f"loop's state)")
         check_range("valve_tau", self.valve_tau, 0.0, None, "s")
         check_choice("integrator", self.integrator, INTEGRATORS)
 
@@ -171,6 +177,20 @@ class SampledLoop(Result):
         G1 = E0 @ Gf
         return Phi, G0, G1, C, d, A @ S / Ts
 
+    @functools.cached_property
+    def _delta_polynomials(self):
+        """det(δI - A_δ) and C adj(δI - A_δ) Γ0, Γ1 as polynomials in δ (Faddeev–LeVerrier)."""
+        Phi, G0, G1, C, d, Adelta = self.discrete()
+        n = Adelta.shape[0]
+        B, det, n0, n1 = np.eye(n), [1.0], [], []
+        for k in range(1, n + 1):
+            n0.append(C @ B @ G0)
+            n1.append(C @ B @ G1)
+            M = Adelta @ B
+            det.append(-np.trace(M) / k)
+            B = M + det[-1] * np.eye(n)
+        return np.array(det), np.array(n0), np.array(n1), d
+
     def frequency_response(self, omega):
         """L(e^{jωTs}) of the loop broken at the controller's output.
 
@@ -184,13 +204,13 @@ class SampledLoop(Result):
         ndarray, complex
         """
         omega = np.atleast_1d(np.asarray(omega, dtype=float))
-        Phi, G0, G1, C, d, Adelta = self.discrete()
-        Ts, n = self.sample_time, Phi.shape[0]
+        det, n0, n1, d = self._delta_polynomials
+        Ts = self.sample_time
         z = np.exp(1j * omega * Ts)
         delta = np.expm1(1j * omega * Ts) / Ts
-        lhs = delta[:, None, None] * np.eye(n) - Adelta
-        rhs = (G0[None, :] + G1[None, :] / z[:, None])[:, :, None]
-        plant = (np.linalg.solve(lhs, rhs)[:, :, 0] @ C) / Ts * z ** (-d)
+        # C (δI - A_δ)⁻¹ (Γ0 + Γ1/z) / Ts = (N0(δ) + N1(δ)/z) / (det(δI - A_δ) Ts)
+        plant = (np.polyval(n0, delta) + np.polyval(n1, delta) / z) \
+            / (np.polyval(det, delta) * Ts) * z ** (-d)
         if self.integrator == "euler":
             ctrl = self.k_i / delta                     # Ts k/(z - 1)
         else:

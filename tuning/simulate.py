@@ -336,7 +336,7 @@ def _integrate(model, x0, grid, P, settings):
 
 
 #: Most RK4 substeps per controller period; beyond, cvodes integrates the period.
-_MAX_RK_SUBSTEPS = 16
+_MAX_RK_SUBSTEPS = 64
 
 
 def _sampled_functions(model, settings, delay_steps, fractional, n_sub):

@@ -19,7 +19,7 @@ from .simulate import run_scenario
 from .stability_map import theta_inertia_map, theta_k_map, theta_payload_map
 
 __all__ = ["Skipped", "Study", "compute_study", "CertificateStudy", "certificate_study",
-           "REPORT_CERTIFICATE_BOXES", "REPORT_REGION_BOXES"]
+           "REPORT_CERTIFICATE_BOXES", "REPORT_REGION_BOXES", "SamplingStudy", "sampling_study"]
 
 
 @dataclass(frozen=True)
@@ -77,6 +77,9 @@ class Study(Result):
     certificate : CertificateStudy or Skipped
         The requirements proven over the continuous domain at the safe gain, and the
         certified step size across the range.
+    sampling : SamplingStudy or Skipped
+        The safe gain of the loop run by a sampled controller, against Ts and against the
+        delay.
     """
 
     params: object
@@ -99,6 +102,7 @@ class Study(Result):
     hold: object
     paper: object = None
     certificate: object = None
+    sampling: object = None
 
     @property
     def k_i(self):
@@ -126,7 +130,7 @@ class Study(Result):
     def _parts(self):
         return {name: getattr(self, name) for name in (
             "tuned", "routh", "theta_k", "theta_inertia", "theta_payload", "margins", "steps",
-            "payloads", "hold", "paper", "certificate")}
+            "payloads", "hold", "paper", "certificate", "sampling")}
 
 
 @dataclass(frozen=True)
@@ -149,6 +153,118 @@ class CertificateStudy(Result):
 #: report is the same every run): per requirement, and per target angle of the region.
 REPORT_CERTIFICATE_BOXES = 2000
 REPORT_REGION_BOXES = 4000
+
+
+@dataclass(frozen=True)
+class SamplingStudy(Result):
+    """The safe gain of the sampled loop against the sample time and the delay.
+
+    Attributes
+    ----------
+    k_continuous : float
+        The continuous loop's safe gain [1/(rad s), or bar/(rad s)].
+    sample_times : ndarray
+        Ts, logarithmic from 1e-6 to 0.3 of the slowest time constant over the domain [s].
+    ratio_ts : ndarray
+        The sampled loop's safe gain over ``k_continuous`` at each Ts (no delay) [-].
+    binding_ts : list of str
+        Which requirement binds at each Ts.
+    matters_at : float or None
+        The Ts where the safe gain first differs from the continuous one by 1 %, interpolated
+        between the grid's points in log Ts [s].
+    delay_sample_time : float
+        The Ts of the delay curve: the configured one, else the smallest of the grid or a
+        40th of the longest delay, whichever is longer [s].
+    delays : ndarray
+        T_D, from 0 to 0.8 × the continuous delay margin at the worst case (at most 40 Ts)
+        [s].
+    ratio_td : ndarray
+        The safe gain over ``k_continuous`` at each delay [-].
+    delay_margin_s : float
+        The continuous loop's delay margin at the worst case [s].
+    configured : SampledTuning or None
+        With ``[controller] sample_time`` (or the report's options): the safe gain of that
+        loop, on the full 25 × 3 grid.
+    grid : tuple of int
+        θ × load points of each curve's tuning.
+    """
+
+    k_continuous: float
+    sample_times: np.ndarray
+    ratio_ts: np.ndarray
+    binding_ts: list
+    matters_at: float | None
+    delay_sample_time: float
+    delays: np.ndarray
+    ratio_td: np.ndarray
+    delay_margin_s: float
+    configured: object
+    grid: tuple
+
+
+#: θ × load points of each tuning on the report's sampling page.
+SAMPLING_GRID = (7, 2)
+
+
+def sampling_study(model, params, domain, requirements, tuned, controller=None):
+    """The safe gain against Ts and against the delay, and that of the configured loop.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    domain : TuningDomain
+        θ × load.
+    requirements : Requirements
+        GM and PM (damping and decay are not applied to the sampled loop).
+    tuned : TuningResult
+        The continuous tuning.
+    controller : Controller, optional
+        The controller as it runs (default ``params.controller``).
+
+    Returns
+    -------
+    SamplingStudy
+    """
+    from .sampled import loop_settings, sampled_gain
+    controller = params.controller if controller is None else controller
+    k_c, worst = tuned.k_i, tuned.margins_at_worst
+    slow = (tuned.verified.slowest_settling_time_s / 4 if tuned.verified is not None
+            else 1.0 / worst.decay_rate)
+    n_theta, n_load = SAMPLING_GRID
+
+    def gain(**kw):
+        return sampled_gain(model, params, domain, requirements, k_c, n_theta=n_theta,
+                            n_load=n_load, **kw)
+    sample_times = np.geomspace(1e-6 * slow, 0.3 * slow, 12)
+    runs = [gain(sample_time=ts) for ts in sample_times]
+    ratio_ts = np.array([r.k_i / k_c for r in runs])
+    off = np.flatnonzero(np.abs(ratio_ts - 1) > 0.01)
+    matters = None
+    if off.size:   # where |ratio - 1| reaches 1 %, interpolated in log Ts
+        j = off[0]
+        matters = float(sample_times[0])
+        if j > 0:
+            d0, d1 = abs(ratio_ts[j - 1] - 1), abs(ratio_ts[j] - 1)
+            frac = (0.01 - d0) / (d1 - d0)
+            matters = float(np.exp(np.log(sample_times[j - 1]) + frac * np.log(
+                sample_times[j] / sample_times[j - 1])))
+    # the delay line is part of the state: at most 40 samples of it
+    longest = 0.8 * worst.delay_margin_s
+    ts_d = controller.sample_time if controller.sampled else max(float(sample_times[0]),
+                                                                  longest / 40)
+    delays = np.linspace(0.0, min(longest, 40 * ts_d), 5)
+    ratio_td = np.array([gain(sample_time=ts_d, delay=td).k_i / k_c for td in delays])
+    configured = None
+    if controller.sampled:
+        configured = sampled_gain(model, params, domain, requirements, k_c,
+                                  **loop_settings(controller))
+    return SamplingStudy(k_c, sample_times, ratio_ts, [r.binding for r in runs],
+                         matters, ts_d, delays,
+                         ratio_td, float(worst.delay_margin_s), configured,
+                         (n_theta, n_load))
 
 
 def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
@@ -198,7 +314,8 @@ def _attempt(say, what, compute):
         return Skipped(str(err))
 
 
-def compute_study(model, params, *, requirements=None, simulate=True, progress=None):
+def compute_study(model, params, *, requirements=None, simulate=True, progress=None,
+                  controller=None):
     """Compute everything a report on ``params`` shows.
 
     Parameters
@@ -214,12 +331,16 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     progress : callable, optional
         Called with a short text before each step that may take a while, and for each part
         that could not be computed.
+    controller : Controller, optional
+        The controller as it runs (default ``params.controller``): when sampled, the maps
+        draw the sampled loop's limits and the simulations run it at its safe gain.
 
     Returns
     -------
     Study
     """
     say = progress or (lambda text: None)
+    controller = params.controller if controller is None else controller
     req = Requirements.from_params(params) if requirements is None else requirements
     domain = tuning_domain(params)
     rr = reachable_range(params)
@@ -233,8 +354,14 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     chart_deg = rr.theta_max_deg if rr.limited_by == "biceps" else 145.0
     sweep = stiffness_sweep(params, np.deg2rad(np.linspace(
         max(1.0, 0.01 * rr.theta_max_deg), rr.theta_max_deg, 300)))
+    if k_i is None:
+        sampling = Skipped("no k_I meets the requirements (see the summary page)")
+    else:
+        say("the safe gain against the sample time and the delay")
+        sampling = _attempt(say, "sampling", lambda: sampling_study(
+            model, params, domain, req, tuned, controller))
     say("stability maps")
-    maps = _maps(say, model, params, rr, req, sweep, k_i)
+    maps = _maps(say, model, params, rr, req, sweep, k_i, controller)
     say("root loci and margins")
     loci = root_locus_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi, 7),
                             k_i=k_i)
@@ -243,7 +370,11 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     else:
         margins = margin_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi, 121),
                                k_i, inertia=domain.y_hi)
-    sims = _simulations(say, model, params, rr, k_i, simulate)
+    if isinstance(sampling, SamplingStudy) and sampling.configured is not None:
+        sims = _simulations(say, model, params, rr, sampling.configured.k_i, simulate,
+                            controller)
+    else:
+        sims = _simulations(say, model, params, rr, k_i, simulate)
     if not simulate:
         paper = Skipped("left out (--no-simulation)")
     elif params.pressure.gain_scale.bar is None:
@@ -261,41 +392,53 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
             model, params, domain, req, k_i))
     return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
                  dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep, *maps, loci,
-                 margins, *sims, paper, certificate)
+                 margins, *sims, paper, certificate, sampling)
 
 
-def _maps(say, model, params, rr, req, sweep, k_i):
+def _maps(say, model, params, rr, req, sweep, k_i, controller):
     th = np.deg2rad(np.linspace(min(5.0, rr.theta_max_deg / 2), rr.theta_max_deg, 121))
     k_top = float(np.nanmax(np.where(sweep.k_lim_gravity > 0, sweep.k_lim_gravity, np.nan)))
     k_bottom = k_top * 3e-7 if k_i is None else min(k_top * 3e-7, k_i / 10)
     kmap = _attempt(say, "theta-k map", lambda: theta_k_map(
-        model, params, th, np.geomspace(k_bottom, 3 * k_top, 160), k_mark=k_i))
+        model, params, th, np.geomspace(k_bottom, 3 * k_top, 160), k_mark=k_i,
+        controller=controller))
     i_link = params.dynamics.inertia
     i_max = max(params.inertia_max()[0], 1.0001 * i_link)
     imap = _attempt(say, "theta-inertia map", lambda: theta_inertia_map(
         model, params, th, np.linspace(i_link, i_max, 80), gain_margin=req.gain_margin,
-        phase_margin_deg=req.phase_margin_deg))
+        phase_margin_deg=req.phase_margin_deg, controller=controller))
     if params.payload.mass_max > 0:
         pmap = _attempt(say, "theta-payload map", lambda: theta_payload_map(
             model, params, th, np.linspace(0, params.payload.mass_max, 60),
-            gain_margin=req.gain_margin, phase_margin_deg=req.phase_margin_deg))
+            gain_margin=req.gain_margin, phase_margin_deg=req.phase_margin_deg,
+            controller=controller))
     else:
         pmap = Skipped("payload.mass_max is 0: no payload study")
     return kmap, imap, pmap
 
 
-def _simulations(say, model, params, rr, k_i, simulate):
+def _simulations(say, model, params, rr, k_i, simulate, controller=None):
     if not simulate:
         return (Skipped("left out (--no-simulation)"),) * 3
     if k_i is None:
         return (Skipped("no k_I meets the requirements (see the summary page)"),) * 3
-    say("simulating the paper's experiments")
-    steps = _attempt(say, "simulated steps", lambda: run_scenario(model, params, "steps", k_i))
+    settings = {}
+    if controller is not None and controller.sampled:
+        from .sampled import loop_settings
+        from .simulate import SimulationSettings
+        settings = {"settings": SimulationSettings(**loop_settings(controller))}
+        say(f"simulating the paper's experiments, sampled at {controller.describe()}")
+    else:
+        say("simulating the paper's experiments")
+    steps = _attempt(say, "simulated steps", lambda: run_scenario(model, params, "steps", k_i,
+                                                                   **settings))
     if params.payload.mass_max > 0:
         payloads = _attempt(say, "simulated payloads", lambda: run_scenario(
-            model, params, "payload", k_i, payloads=np.linspace(0, params.payload.mass_max, 5)))
+            model, params, "payload", k_i, payloads=np.linspace(0, params.payload.mass_max, 5),
+            **settings))
     else:
         payloads = Skipped("payload.mass_max is 0: no payload runs")
-    hold = _attempt(say, "simulated tracking", lambda: run_scenario(model, params, "hold", k_i))
+    hold = _attempt(say, "simulated tracking", lambda: run_scenario(model, params, "hold", k_i,
+                                                                     **settings))
     return steps, payloads, hold
 

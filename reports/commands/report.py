@@ -5,6 +5,7 @@ import time
 
 from ...symbolic.model import build_actuator_model
 from ..export import check_output_path
+from ..options import add_sampling, controller_from
 
 __all__ = ["NAME", "HELP"]
 
@@ -19,6 +20,7 @@ def add_arguments(sub):
     sub.add_argument("--no-simulation", action="store_true",
                      help="leave out the simulated responses")
     sub.add_argument("--quiet", action="store_true", help="no progress lines on stderr")
+    add_sampling(sub)
 
 
 def run(args, params):
@@ -29,13 +31,14 @@ def run(args, params):
     from ..pdf import build_report, write_report
     out = check_output_path(args.output, (".pdf",), option="-o")
     tuning_domain(params)  # refuse a bad [tuning] section before any work
+    controller = controller_from(args, params)
     start = time.perf_counter()
 
     def progress(text):
         if not args.quiet:
             sys.stderr.write(f"[{time.perf_counter() - start:5.1f} s] {text}\n")
     study = compute_study(build_actuator_model(), params, simulate=not args.no_simulation,
-                          progress=progress)
+                          progress=progress, controller=controller)
     pages = build_report(study, version=version(), progress=progress)
     progress(f"writing {len(pages)} pages")
     write_report(out, pages, title=f"kitune report: {params.name}",

@@ -238,7 +238,7 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
     def gain(**kw):
         return sampled_gain(model, params, domain, requirements, k_c, n_theta=n_theta,
                             n_load=n_load, **kw)
-    sample_times = np.geomspace(1e-6 * slow, 0.3 * slow, 12)
+    sample_times = np.geomspace(1e-6 * slow, 0.3 * slow, 16)
     runs = [gain(sample_time=ts) for ts in sample_times]
     ratio_ts = np.array([r.k_i / k_c for r in runs])
     off = np.flatnonzero(np.abs(ratio_ts - 1) > 0.01)
@@ -255,7 +255,7 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
     longest = 0.8 * worst.delay_margin_s
     ts_d = controller.sample_time if controller.sampled else max(float(sample_times[0]),
                                                                   longest / 40)
-    delays = np.linspace(0.0, min(longest, 40 * ts_d), 5)
+    delays = np.linspace(0.0, min(longest, 40 * ts_d), 9)
     ratio_td = np.array([gain(sample_time=ts_d, delay=td).k_i / k_c for td in delays])
     configured = None
     if controller.sampled:

@@ -1,8 +1,11 @@
-"""kitune margins --sample-time: the sampled loop's margins per angle, and its bad input."""
+"""Every command with a sampled controller (--sample-time, --delay, --valve-tau,
+--integrator, or the [controller] section): the numbers against the library and
+python-control, the figures' data, and bad input."""
 
 import json
 import math
 
+import numpy as np
 import pytest
 
 from kitune.reports.cli import main
@@ -41,6 +44,10 @@ def test_margins_json_has_the_sampled_loop(capsys):
     (["--delay", "0.1"], "--sample-time"),
     (["--sample-time", "1e9"], "100 times the slowest time constant"),
     (["--sample-time", "0.01", "--integrator", "rk4"], "--integrator"),
+    (["--integrator", "tustin"], "--sample-time"),
+    (["--sample-time", "0.001", "--delay", "2"], "1000 sample times"),
+    (["--set", "controller.sample_time=-1"], "controller.sample_time"),
+    (["--set", "controller.delay=0.1"], "controller.sample_time"),
 ])
 def test_margins_sampling_bad_input(capsys, argv, needle):
     code, out, err = run(capsys, "margins", "--k-i", "3e-4", *argv)
@@ -60,3 +67,159 @@ def test_tune_reports_the_sampled_gain(capsys):
     assert s["stable"] and s["min_gain_margin"] >= 2 * (1 - 1e-9)
     assert s["min_phase_margin_deg"] >= 30 - 1e-4 and s["all_met"]
     assert s["sampling"]["delay_s"] == 0.1
+
+
+def _config(tmp_path, text):
+    path = tmp_path / "rig.toml"
+    path.write_text('preset = "bonnaud2015-rig"\n\n[controller]\n' + text)
+    return str(path)
+
+
+def test_the_controller_section_is_the_default_and_options_override_it(capsys, tmp_path):
+    """[controller] gives margins the same sampled loop as the options; an option wins over
+    its key; show writes the section back, and it reads back unchanged."""
+    cfg = _config(tmp_path, "sample_time = 0.01\ndelay = 0.02\nvalve_tau = 0.05\n")
+    common = ["margins", "--k-i", "0.1255", "--theta-deg", "40", "--json"]
+    _, by_config, _ = run(capsys, *common, "--config", cfg)
+    _, by_options, _ = run(capsys, *common, "--preset", "bonnaud2015-rig", "--sample-time",
+                           "0.01", "--delay", "0.02", "--valve-tau", "0.05")
+    a, b = json.loads(by_config), json.loads(by_options)
+    assert a["sampling"] == b["sampling"]
+    assert a["points"][0]["sampled"] == b["points"][0]["sampled"]
+    _, over, _ = run(capsys, *common, "--config", cfg, "--delay", "0")
+    assert json.loads(over)["sampling"]["delay_s"] == 0.0
+    code, toml, err = run(capsys, "show", "--config", cfg)
+    assert code == 0 and "[controller]" in toml and "valve_tau" in toml
+    again = tmp_path / "again.toml"
+    again.write_text(toml)
+    assert run(capsys, "show", "--config", str(again))[1] == toml
+
+
+def test_tune_delay_margin_requirement(capsys):
+    """--delay-margin-min 3 s binds on the rig: every grid point keeps 3 s, checked again by
+    margins at the worst angle."""
+    code, out, err = run(capsys, "tune", "--preset", "bonnaud2015-rig", "--sample-time", "0.01",
+                         "--delay", "0.02", "--delay-margin-min", "3", "--json")
+    assert code == 0, err
+    s = json.loads(out)["sampled"]
+    assert s["binding"] == "delay margin" and s["all_met"]
+    assert s["min_delay_margin_s"] == pytest.approx(3.0, rel=1e-6)
+    op = operating_loop(build_actuator_model(), preset("bonnaud2015-rig"),
+                        math.radians(s["worst_theta_deg"]), s["k_i"],
+                        inertia=s["worst_load"])
+    m = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, s["k_i"], 0.01, 0.02))
+    assert m.delay_margin_s == pytest.approx(3.0, rel=1e-6)
+    code, out, err = run(capsys, "tune", "--delay-margin-min", "3")
+    assert code == 2 and "--sample-time" in err and out == ""
+
+
+@pytest.mark.parametrize("view", ["bode", "nyquist", "nichols", "step"])
+def test_loop_draws_the_sampled_loop(capsys, tmp_path, view):
+    """The four views of the sampled loop are written; the Bode magnitude python-control draws
+    is 1 at the exact gain crossover and its frequencies stop at the Nyquist frequency."""
+    import matplotlib
+    matplotlib.use("Agg")
+    out = tmp_path / f"{view}.png"
+    code, text, err = run(capsys, "loop", "--preset", "bonnaud2015-rig", "--theta-deg", "30,90",
+                          "--k-i", "0.12", "--sample-time", "0.05", "--delay", "0.03",
+                          "--valve-tau", "0.02", "--plot", view, "--out", str(out), "--json")
+    assert code == 0, err and out.stat().st_size > 10000
+    data = json.loads(text)
+    if view == "bode":
+        from kitune.reports.commands.loop import _plot
+        from kitune.symbolic import Controller
+        from kitune.tuning.sampled import SampledLoop as SL
+        model, params = build_actuator_model(), preset("bonnaud2015-rig")
+        controller = Controller(0.05, 0.03, 0.02)
+        loops = [operating_loop(model, params, math.radians(t), 0.12) for t in (30, 90)]
+        sampled = [sampled_margins(SL.at(op, controller)) for op in loops]
+        fig = _plot("bode", loops, None, params, controller, sampled)
+        line = fig.axes[0].get_lines()[0]
+        w, mag = (line.get_xdata(), line.get_ydata())
+        assert w.max() < math.pi / 0.05
+        wc = data["points"][0]["sampled"]["gain_crossovers_rad_s"][0]
+        assert float(np.interp(math.log(wc), np.log(w), np.log(mag))) == pytest.approx(
+            0.0, abs=1e-4)
+
+
+def test_loop_exports_the_discrete_loop(capsys, tmp_path):
+    """--export with --sample-time: num/den in z (dt = Ts) whose response on the unit circle is
+    the sampled loop's, and a state space with the same poles in feedback as the closed
+    loop's state matrix."""
+    import control as ct
+    out = tmp_path / "loop.json"
+    code, _, err = run(capsys, "loop", "--preset", "bonnaud2015-rig", "--theta-deg", "60",
+                       "--k-i", "0.12", "--sample-time", "0.02", "--delay", "0.03",
+                       "--export", str(out))
+    assert code == 0, err
+    got = json.loads(out.read_text())
+    assert got["dt"] == 0.02 and got["sampling"]["delay_s"] == 0.03
+    op = operating_loop(build_actuator_model(), preset("bonnaud2015-rig"), math.radians(60),
+                        0.12)
+    loop = SampledLoop(op.a2, op.a1, op.b0, 0.12, 0.02, 0.03)
+    w = np.array([0.05, 0.5, 5.0, 50.0])
+    z = np.exp(1j * w * 0.02)
+    np.testing.assert_allclose(np.polyval(got["num"], z) / np.polyval(got["den"], z),
+                               loop.frequency_response(w), rtol=1e-8)
+    ss = ct.ss(got["A"], got["B"], got["C"], got["D"], 0.02)
+    poles = np.sort_complex(ct.poles(ct.feedback(ss, 1)))
+    eig = np.linalg.eigvals(loop.closed_loop_matrix())
+    for p in poles:
+        assert np.min(np.abs(eig - p)) < 1e-9
+
+
+def test_rootlocus_sampled_crossings_are_on_the_unit_circle(capsys):
+    """At each listed unit-circle crossing the sampled closed loop has a pole of modulus 1 at
+    e^{±jωTs}; k_cross is where the spectral radius reaches 1."""
+    code, out, err = run(capsys, "rootlocus", "--preset", "bonnaud2015-rig", "--theta-deg",
+                         "30,100", "--k-i", "0.12", "--sample-time", "0.02", "--delay", "0.03",
+                         "--valve-tau", "0.02", "--json")
+    assert code == 0, err
+    data = json.loads(out)["sampled"]
+    model, params = build_actuator_model(), preset("bonnaud2015-rig")
+    for a in data["angles"]:
+        op = operating_loop(model, params, math.radians(a["theta_deg"]), 1.0)
+        loop = SampledLoop(op.a2, op.a1, op.b0, 1.0, 0.02, 0.03, 0.02)
+        for c in a["crossings"]:
+            eig = np.linalg.eigvals(loop.closed_loop_matrix(c["k_i"]))
+            target = np.exp(1j * c["omega_rad_s"] * 0.02)
+            assert np.min(np.abs(eig - target)) < 1e-6
+        assert loop.spectral_radius(a["k_cross"] * (1 - 1e-6)) < 1
+        assert loop.spectral_radius(a["k_cross"] * (1 + 1e-4)) > 1
+        for b in a["breakaway"]:     # two poles meet there
+            eig = np.linalg.eigvals(loop.closed_loop_matrix(b["k_i"]))
+            gap = np.abs(eig[:, None] - eig[None, :]) + np.diag(np.full(eig.size, np.inf))
+            assert gap.min() < 1e-4 and np.min(np.abs(eig - b["z"])) < 1e-4
+
+
+def test_map_theta_k_sampled_limit(capsys):
+    """theta-k with --sample-time: just below the drawn limit the sampled loop is stable, just
+    above it is not."""
+    code, out, err = run(capsys, "map", "--kind", "theta-k", "--sample-time", "10", "--delay",
+                         "3", "--n-theta", "5", "--n-y", "4", "--json")
+    assert code == 0, err
+    from kitune.symbolic import Controller
+    from kitune.tuning.stability_map import sampled_k_cross
+    model, params = build_actuator_model(), preset()
+    theta = np.radians([30.0, 90.0])
+    k_cross = sampled_k_cross(model, params, theta, Controller(10.0, 3.0))
+    for th, k in zip(theta, k_cross):
+        op = operating_loop(model, params, th, 1.0)
+        loop = SampledLoop(op.a2, op.a1, op.b0, 1.0, 10.0, 3.0)
+        assert loop.spectral_radius(k * (1 - 1e-5)) < 1 < loop.spectral_radius(k * (1 + 1e-5))
+    assert "k_cross_sampled" in json.loads(out)["lines"]
+
+
+def test_simulate_with_delay_and_valve(capsys):
+    """simulate applies the sampled controller's delay and valve: the run differs from the
+    undelayed one, its linear step information is the discrete loop's, and the notes say so."""
+    base = ["simulate", "--preset", "bonnaud2015-rig", "--k-i", "0.12", "--target-deg", "60",
+            "--duration", "10", "--sample-time", "0.02", "--json"]
+    code, out, err = run(capsys, *base, "--delay", "0.03", "--valve-tau", "0.02")
+    assert code == 0, err
+    delayed = json.loads(out)
+    _, out, _ = run(capsys, *base)
+    plain = json.loads(out)
+    assert delayed["runs"][0]["metrics"] != plain["runs"][0]["metrics"]
+    assert any("delay 0.03 s, valve lag 0.02 s" in n for n in delayed["notes"])
+    assert delayed["runs"][0]["linear"]["settling_time_s"] > 0

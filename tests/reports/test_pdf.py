@@ -48,9 +48,13 @@ def test_default_report_pages_and_sections(default_report):
     for title, text in zip(expected, pages):
         assert title in text.replace("\n", " ")
     # the certificate page: the requirements' proven bounds and the certified steps
+    cert = pages[-2].replace("\n", " ")
+    assert "Certificate" in cert and "gain margin" in cert and "certified" in cert
+    assert "certified step from rest" in cert
+    # the digital controller's page: the safe gain against Ts and the delay
     last = pages[-1].replace("\n", " ")
-    assert "Certificate" in last and "gain margin" in last and "certified" in last
-    assert "certified step from rest" in last
+    assert "sample time Ts" in last and "transport delay" in last
+    assert "The safe gain moves by more than 1 % from Ts" in last
     for k, text in enumerate(pages, 1):
         assert f"page {k} of {len(pages)}" in text
     meta = reader.metadata
@@ -84,11 +88,12 @@ def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model):
     path = tmp_path / "rig.pdf"
     assert main(["report", "-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"]) == 0
     _, pages = _text(path)
-    assert pages[-4].startswith("The paper against the model\n")
-    assert pages[-3].startswith("The paper against the model (continued)\n")
-    assert "The paper's experiments at its gains" in pages[-2]
-    assert "Certificate" in pages[-1] and "proven" in pages[-1]
-    table = " ".join(pages[-4:-2])
+    assert pages[-5].startswith("The paper against the model\n")
+    assert pages[-4].startswith("The paper against the model (continued)\n")
+    assert "The paper's experiments at its gains" in pages[-3]
+    assert "Certificate" in pages[-2] and "proven" in pages[-2]
+    assert "The loop on a digital controller" in pages[-1]
+    table = " ".join(pages[-5:-3])
     comparison = paper_comparison(model, preset("bonnaud2015-rig"))
     disagreeing = sum(not c.agrees for c in comparison.claims)
     assert table.split().count("NO") == disagreeing == 7
@@ -146,6 +151,32 @@ def test_bad_config_writes_nothing(tmp_path, monkeypatch, capsys, extra, match):
 def test_progress_lines_go_to_stderr(epoch_reports):
     path, _, out, err = epoch_reports
     assert out.strip() == str(path) and "tuning the integral gain" in err
-    assert "simulating the paper's experiments" in err and "writing 13 pages" in err
+    assert "simulating the paper's experiments" in err and "writing 14 pages" in err
     assert "certifying the gain" in err
     assert os.path.getsize(path) > 10000
+
+
+def test_sampling_page_follows_the_sampled_tuning(model):
+    """The page's curve is sampled_gain's on the same grid: at Ts = 1e-6 of the slowest time
+    constant the gain is the continuous one to 1e-3, and the ratios fall for long Ts on the
+    default preset (its slow poles near 0.002 1/s: sampling costs gain); a configured controller
+    gets its own gain on the full grid."""
+    from kitune.symbolic import Controller, preset
+    from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+    from kitune.tuning.sampled import sampled_gain
+    from kitune.tuning.settings import Requirements
+    from kitune.tuning.study import SAMPLING_GRID, sampling_study
+    params = preset()
+    domain, req = tuning_domain(params), Requirements.from_params(params)
+    tuned = choose_integral_gain(model, params, domain, req)
+    got = sampling_study(model, params, domain, req, tuned, Controller(1.0))
+    assert got.ratio_ts[0] == pytest.approx(1.0, abs=1e-3)
+    assert got.ratio_ts[-1] < 0.1 and got.matters_at is not None
+    j = 8
+    again = sampled_gain(model, params, domain, req, tuned.k_i,
+                         sample_time=got.sample_times[j], n_theta=SAMPLING_GRID[0],
+                         n_load=SAMPLING_GRID[1])
+    assert got.ratio_ts[j] == pytest.approx(again.k_i / tuned.k_i, rel=1e-12)
+    full = sampled_gain(model, params, domain, req, tuned.k_i, sample_time=1.0)
+    assert got.configured.k_i == pytest.approx(full.k_i, rel=1e-12)
+    assert got.configured.k_i / tuned.k_i == pytest.approx(0.9692, abs=1e-4)

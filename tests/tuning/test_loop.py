@@ -10,7 +10,7 @@ import pytest
 from scipy.io import loadmat
 
 from kitune.reports.cli import main
-from kitune.symbolic import apply_overrides, preset
+from kitune.symbolic import Controller, apply_overrides, preset
 from kitune.tuning.margins import OperatingLoop, loop_margins_all, operating_loop
 
 
@@ -88,7 +88,7 @@ def test_the_bode_plot_crosses_one_at_the_listed_crossover(model):
     params = preset("bonnaud2015-rig")
     op = operating_loop(model, params, math.radians(60), 0.125)
     m = loop_margins_all(op)
-    fig = _plot("bode", [op], [m], params)
+    fig = _plot("bode", [op], [m], params, Controller(), None)
     line = fig.axes[0].get_lines()[0]
     w, mag = line.get_xdata(), line.get_ydata()
     w_gc = m.gain_crossovers_rad_s[0]

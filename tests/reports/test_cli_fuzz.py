@@ -23,6 +23,13 @@ COMMANDS = [
     ["certify", "--k-i", "1e-3", "--max-boxes", "200", "--time-limit", "2"],
     ["certify", "--region", "--theta-d-deg", "60", "--k-i", "1e-3", "--max-boxes", "200",
      "--q-weights", "1", "1", "1"],
+    # the sampled loop: a delay of one and a half periods and a valve lag
+    ["margins", "--k-i", "1e-3", "--sample-time", "0.02", "--delay", "0.03", "--valve-tau",
+     "0.02"],
+    ["loop", "--k-i", "1e-3", "--theta-deg", "40,80", "--sample-time", "0.05"],
+    ["rootlocus", "--k-i", "1e-3", "--sample-time", "0.05", "--integrator", "tustin"],
+    ["simulate", "--k-i", "1e-3", "--duration", "2", "--output-rate", "20", "--sample-time",
+     "0.02", "--delay", "0.03", "--valve-tau", "0.02"],
 ]
 _KEYS = {"geometry": ("a", "b", "r"), "biceps": ("l0", "f_max", "eps_max"),
          "triceps": ("l0", "f_max", "eps_max"),

@@ -223,3 +223,29 @@ def test_simulate_with_delay_and_valve(capsys):
     assert delayed["runs"][0]["metrics"] != plain["runs"][0]["metrics"]
     assert any("delay 0.03 s, valve lag 0.02 s" in n for n in delayed["notes"])
     assert delayed["runs"][0]["linear"]["settling_time_s"] > 0
+
+
+def test_fit_takes_the_controllers_sample_time(capsys, tmp_path, model):
+    """A reference log of the rig run by a controller sampled at 10 ms: with [controller]
+    sample_time = 0.01 in the config, fit simulates that controller without --sample-time and
+    recovers the inertia; --sample-time 0 (continuous) over the same config fits it worse."""
+    from kitune.tuning.simulate import Reference, SimulationSettings, simulate_closed_loop
+    params = preset("bonnaud2015-rig")
+    run_ = simulate_closed_loop(model, params, 0.125, Reference("step", math.radians(80)),
+                                duration=9.99, output_rate=100.0, theta0=math.radians(30),
+                                settings=SimulationSettings(sample_time=0.01, rtol=1e-11,
+                                                            atol=1e-13))
+    log = tmp_path / "ref.csv"
+    log.write_text("t,theta_deg,theta_ref_deg\n" + "".join(
+        f"{float(t)!r},{math.degrees(a)!r},{math.degrees(b)!r}\n"
+        for t, a, b in zip(run_.t, run_.theta, run_.theta_ref)))
+    cfg = _config(tmp_path, "sample_time = 0.01\n")
+    argv = ["fit", str(log), "--free", "dynamics.inertia", "--init", "dynamics.inertia=0.06",
+            "--k-i", "0.125", "--config", cfg, "--json"]
+    code, out, err = run(capsys, *argv)
+    assert code == 0, err
+    got = json.loads(out)
+    assert got["estimates"]["dynamics.inertia"]["value"] == pytest.approx(0.045, rel=1e-5)
+    code, out, err = run(capsys, *argv, "--sample-time", "0")
+    assert code == 0, err
+    assert max(json.loads(out)["rms_deg"]) > 10 * max(got["rms_deg"])

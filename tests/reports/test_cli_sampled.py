@@ -249,3 +249,25 @@ def test_fit_takes_the_controllers_sample_time(capsys, tmp_path, model):
     code, out, err = run(capsys, *argv, "--sample-time", "0")
     assert code == 0, err
     assert max(json.loads(out)["rms_deg"]) > 10 * max(got["rms_deg"])
+
+
+@pytest.mark.parametrize("command", [
+    ["simulate", "--k-i", "0.1", "--duration", "2"], ["loop", "--k-i", "0.1"],
+    ["rootlocus", "--k-i", "0.1"], ["map", "--kind", "theta-k", "--n-theta", "4", "--n-y", "4"],
+    ["tune"], ["report"]])
+@pytest.mark.parametrize("argv, needle", [
+    (["--sample-time", "-1"], "--sample-time"),
+    (["--sample-time", "0.01", "--delay", "-0.1"], "--delay"),
+    (["--delay", "0.1"], "--sample-time"),
+    (["--sample-time", "0.01", "--valve-tau", "-1"], "--valve-tau"),
+])
+def test_every_command_refuses_bad_sampling(capsys, tmp_path, command, argv, needle):
+    """Exit 2, the option named, nothing on stdout and no file written."""
+    out_file = tmp_path / ("r.pdf" if command[0] == "report" else "f.png")
+    extra = ["-o", str(out_file)] if command[0] == "report" else (
+        ["--plot", "bode", "--out", str(out_file)] if command[0] == "loop" else
+        [] if command[0] == "tune" else ["--out", str(out_file)])
+    code, out, err = run(capsys, *command, "--preset", "bonnaud2015-rig", *extra, *argv)
+    assert code == 2 and out == "" and needle in err and "Traceback" not in err
+    assert len(err.strip().splitlines()) <= 2
+    assert not out_file.exists()

@@ -311,6 +311,11 @@ class SampledMargins(Result):
         Of the closed loop at k_I [-].
     stable : bool
         spectral radius < 1.
+    stability_margin : float
+        sm = min |1 + L(e^{jωTs})| over 0 < ω < π/Ts, the distance of the Nyquist curve to -1
+        [-].
+    ms : float
+        The sensitivity peak 1/sm [-].
     """
 
     gain_margin: float
@@ -322,6 +327,8 @@ class SampledMargins(Result):
     delay_margin_s: float
     spectral_radius: float
     stable: bool
+    stability_margin: float
+    ms: float
 
 
 def _sweep(loop, n_grid):
@@ -439,10 +446,25 @@ def sampled_margins(loop, n_grid=4000):
     delays = [math.radians(p) / wc for p, wc in zip(pms, gains) if p > 0]
     rho = loop.spectral_radius()
     first = int(np.argmin(gms)) if gms else None
+    sm = _stability_margin(loop, w, L)
     return SampledMargins(gms[first] if gms else math.inf,
                           phases[first] if gms else math.nan,
                           float(min(pms)) if pms else math.inf, [float(g) for g in gains],
-                          phases, gms, float(min(delays)) if delays else math.inf, rho, rho < 1)
+                          phases, gms, float(min(delays)) if delays else math.inf, rho, rho < 1,
+                          sm, 1.0 / sm if sm > 0 else math.inf)
+
+
+def _stability_margin(loop, w, L):
+    """min |1 + L| on the grid, refined between the neighbours of its smallest point."""
+    from scipy.optimize import minimize_scalar
+    i = int(np.argmin(np.abs(1 + L)))
+    best = float(np.abs(1 + L[i]))
+    if 0 < i < w.size - 1:
+        found = minimize_scalar(lambda x: abs(1 + loop.frequency_response(x)[0]),
+                                bounds=(w[i - 1], w[i + 1]), method="bounded",
+                                options={"xatol": 1e-12 * w[i]})
+        best = min(best, float(found.fun))
+    return best
 
 
 @dataclass(frozen=True)

@@ -97,7 +97,8 @@ def run(args, params):
                  f"below the Nyquist frequency {math.pi / controller.sample_time:.4g} rad/s):\n"
                  + format_table(["theta [deg]", "gain crossovers [rad/s]",
                                  "phase crossovers [rad/s]", "GM [-]", "PM [deg]",
-                                 "delay margin [s]", "spectral radius [-]", "stable"],
+                                 "delay margin [s]", "sm [-]", "Ms [-]",
+                                 "spectral radius [-]", "stable"],
                                 [[format_number(p["theta_deg"]),
                                   ", ".join(format_number(w) for w in sm.gain_crossovers_rad_s)
                                   or "-",
@@ -105,6 +106,7 @@ def run(args, params):
                                   or "-", format_number(sm.gain_margin),
                                   format_number(sm.phase_margin_deg),
                                   format_number(sm.delay_margin_s),
+                                  format_number(sm.stability_margin), format_number(sm.ms),
                                   format_number(sm.spectral_radius),
                                   "yes" if sm.stable else "NO"]
                                  for p, sm in zip(points, sampled)]))

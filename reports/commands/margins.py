@@ -108,9 +108,11 @@ def run(args, params):
     if sampled is not None:
         text += (f"\nsampled at {controller.describe()} (zero-order hold, exact):\n"
                  + format_table(["theta [deg]", "GM [-]", "PM [deg]", "delay margin [s]",
-                                 "spectral radius [-]", "stable"],
+                                 "sm [-]", "Ms [-]", "gain crossovers", "spectral radius [-]",
+                                 "stable"],
                                 [[p["theta_deg"], sm.gain_margin, sm.phase_margin_deg,
-                                  sm.delay_margin_s, sm.spectral_radius,
+                                  sm.delay_margin_s, sm.stability_margin, sm.ms,
+                                  len(sm.gain_crossovers_rad_s), sm.spectral_radius,
                                   "yes" if sm.stable else "UNSTABLE"]
                                  for p, sm in zip(sweep.rows(), sampled)]))
     if out is not None:

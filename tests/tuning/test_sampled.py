@@ -97,9 +97,17 @@ def test_margins_agree_with_python_control_where_it_is_well_conditioned(rig_loop
         C = ct.c2d(ct.tf([op.k_i], [1.0, 0.0]), ts, "tustin") if integrator == "tustin" else \
             ct.tf([ts * op.k_i], [1.0, -1.0], ts)
         L = C * ct.c2d(plant, ts, "zoh") * ct.tf([1.0], [1.0] + [0.0] * round(delay / ts), ts)
-        gm, pm, *_ = ct.stability_margins(L, method="poly")
+        gm, pm, sm, *_ = ct.stability_margins(L, method="poly")
         assert m.gain_margin == pytest.approx(gm, rel=1e-9)
         assert m.phase_margin_deg == pytest.approx(pm, abs=0.05)  # 'poly' loses digits in PM
+        # sm = min |1 + L| on the unit circle against a 10^6-point brute force; python-control's
+        # discrete sm is a local search, which can only find a larger value
+        assert m.stability_margin <= sm * (1 + 1e-9)
+        w = np.linspace(1e-5, math.pi / ts * (1 - 1e-9), 1_000_000)
+        brute = np.min(np.abs(1 + loop.frequency_response(w)))
+        assert brute * (1 - 1e-9) <= m.stability_margin * (1 + 1e-12) and \
+            m.stability_margin == pytest.approx(brute, rel=1e-6)
+        assert m.ms == pytest.approx(1 / m.stability_margin, rel=1e-15)
         rho = np.max(np.abs(ct.poles(ct.feedback(L, 1))))
         assert m.spectral_radius == pytest.approx(rho, rel=1e-10)
 

@@ -335,81 +335,128 @@ def _integrate(model, x0, grid, P, settings):
     return np.column_stack([np.asarray(x0, dtype=float), X])
 
 
-#: Most RK4 substeps per controller period; beyond, cvodes integrates the period.
+#: Most RK4 substeps per controller period (or per stretch between two outputs); beyond,
+#: cvodes integrates it.
 _MAX_RK_SUBSTEPS = 64
 
 
+def _substeps(length, rate):
+    """RK4 substeps short against the plant's fastest rate (h·rate <= 0.2 keeps the error to
+    ~1e-5 rad); 0: more than ``_MAX_RK_SUBSTEPS``, cvodes instead."""
+    n = max(1, int(math.ceil(length * rate / 0.2)))
+    return n if n <= _MAX_RK_SUBSTEPS else 0
+
+
+def _flow(model, valve, n_sub, settings):
+    """The plant under a held input v over a length h, in the time scaled to [0, 1]:
+    (y, v, h, τ, P) -> y, y = (θ, ω, w) with w the control acting on the muscles (the valve's
+    output; without a valve, v itself). RK4 in ``n_sub`` substeps, or cvodes for 0."""
+    key = ("sim_flow", valve, n_sub, *((settings.rtol, settings.atol) if n_sub == 0 else ()))
+
+    def build():
+        x, t, P, xdot, *_ = _dynamics(model)
+        y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
+        start = y if valve else ca.vertcat(y[0], y[1], v)
+        wdot = (v - start[2]) / tau if valve else ca.SX(0)
+        q = ca.vertcat(v, h, tau, P)
+        yy = ca.SX.sym("yy", 3)
+        ode = h * ca.vertcat(ca.substitute(xdot[:2], x, yy), ca.substitute(wdot, y, yy))
+        if n_sub:
+            rk = ca.simpleRK(ca.Function("plant", [yy, q], [ode]), n_sub, 4).expand()
+            end = rk(x0=start, p=q, h=1.0)["xf"]
+            return ca.Function("flow", [y, v, h, tau, P], [end])
+        opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
+        F = ca.integrator("piece", "cvodes", {"x": yy, "p": q, "ode": ode}, 0.0, 1.0, opts)
+        ym, vm, hm, taum, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
+                                (("y", y), ("v", v), ("h", h), ("tau", tau), ("P", P)))
+        startm = ym if valve else ca.vertcat(ym[0], ym[1], vm)
+        return ca.Function("flow", [ym, vm, hm, taum, Pm],
+                           [F(x0=startm, p=ca.vertcat(vm, hm, taum, Pm))["xf"]])
+    return model.memo(key, build)
+
+
+def _commands(model, S, tk, P, delay_steps, fractional):
+    """From the sampled state S: the new command c[k] (the saturated integrator), the command
+    acting after the switch at f Ts (c[k-d]) and before it (c[k-d-1]), the windup flag and the
+    error at t_k."""
+    x, t, Ps, xdot, u, ref, windup, err = _dynamics(model)
+    ctrl = model.memo("sim_ctrl", lambda: ca.Function("ctrl", [x, t, Ps], [u, windup, err]))
+    lags = delay_steps + int(fractional)
+    buf = [S[4 + j] for j in range(lags)]                  # buf[j] = c[k-1-j]
+    command, stop, e_k = ctrl(ca.vertcat(S[0], S[1], S[3]), tk, P)
+    now = command if delay_steps == 0 else buf[delay_steps - 1]
+    before = buf[delay_steps] if fractional else now
+    return command, now, before, stop, e_k, buf
+
+
 def _sampled_functions(model, settings, delay_steps, fractional, n_sub):
-    """The sampled controller's period and the plant between samples, as CasADi Functions.
+    """The sampled controller's period as a CasADi Function (S, t_k, Ts, f, τ, P) -> S.
 
     The state is S = (θ, ω, w, z, c[k-1], ..., c[k-L]): w the control acting on the muscles
     (the valve's output, or the held command), z the integrator, c the saturated commands
     sent in the last L = d (+ 1 with a fractional delay) periods. Over a period the muscles
-    receive c[k-d-1] for f Ts, then c[k-d] (through the valve when it lags); each piece is
-    integrated in the time scaled to [0, 1], by RK4 in ``n_sub`` substeps when
-    ``n_sub <= _MAX_RK_SUBSTEPS``, else by cvodes (a period long against a stiff plant's
-    fast pole).
+    receive c[k-d-1] for f Ts, then c[k-d] (through the valve when it lags).
     """
     valve = settings.valve_tau > 0
-    n_sub = n_sub if n_sub <= _MAX_RK_SUBSTEPS else 0
     key = (delay_steps, fractional, valve, settings.integrator, n_sub,
            *((settings.rtol, settings.atol) if n_sub == 0 else ()))
-    return key, model.memo(("sim_sampled", *key), lambda: _build_sampled(
-        model, delay_steps, fractional, valve, settings, n_sub))
+
+    def build():
+        flow = _flow(model, valve, n_sub, settings)
+        lags = delay_steps + int(fractional)
+        S, tk = ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
+        ts, frac, tau = ca.MX.sym("ts"), ca.MX.sym("frac"), ca.MX.sym("tau")
+        P = ca.MX.sym("P", _N_P + len(_SIM))
+        command, now, before, stop, e_k, buf = _commands(model, S, tk, P, delay_steps,
+                                                         fractional)
+        y0 = S[:3]
+        if fractional:
+            y_end = flow(flow(y0, before, frac * ts, tau, P), now, (1 - frac) * ts, tau, P)
+        else:
+            y_end = flow(y0, now, ts, tau, P)
+        if settings.integrator == "euler":
+            increment = ts * e_k                           # the error sampled at t_k
+        else:
+            x, t, Ps, xdot, u, ref, windup, err = _dynamics(model)
+            ctrl = model.memo("sim_ctrl", lambda: ca.Function("ctrl", [x, t, Ps],
+                                                              [u, windup, err]))
+            e_next = ctrl(ca.vertcat(y_end[0], y_end[1], S[3]), tk + ts, P)[2]
+            increment = ts * (e_k + e_next) / 2
+        k_i = P[_N_P + _SIM.index("k_i")]
+        z_next = S[3] + ca.if_else(stop, 0, k_i * increment)
+        S_next = ca.vertcat(y_end, z_next, *([command] + buf[:lags - 1] if lags else []))
+        return ca.Function("ctrl_step", [S, tk, ts, frac, tau, P], [S_next])
+    return key, model.memo(("sim_sampled", *key), build)
 
 
-def _build_sampled(model, delay_steps, fractional, valve, settings, n_sub):
-    x, t, P, xdot, u, ref, windup, err = _dynamics(model)
-    ctrl = ca.Function("ctrl", [x, t, P], [u, windup, err])
-    # the plant under an input v over a length h, in the time scaled to [0, 1]: y = (θ, ω, w)
-    y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
-    moving = ca.substitute(xdot[:2], x, y)
-    wdot = (v - y[2]) / tau if valve else ca.SX(0)
-    q = ca.vertcat(v, h, tau, P)
-    scaled = h * ca.vertcat(moving, wdot)
-    if n_sub:
-        rk = ca.simpleRK(ca.Function("plant", [y, q], [scaled]), n_sub, 4).expand()
+def _dense_function(model, settings, delay_steps, fractional, n_sub):
+    """The plant between samples, from one output time to the next, as a Function
+    (y, S_k, t_k, h_prev, h, restart, Ts, f, τ, P) -> y at h: from the sample S_k when
+    ``restart`` (a new period; h_prev = 0), else from y at h_prev, under the inputs of the
+    period (the switch at f Ts included); with its key in the model's cache."""
+    valve = settings.valve_tau > 0
+    key = (delay_steps, fractional, valve, n_sub,
+           *((settings.rtol, settings.atol) if n_sub == 0 else ()))
 
-        def flow(x0, p):
-            return {"xf": rk(x0=x0, p=p, h=1.0)["xf"]}
-    else:
-        opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
-        flow = ca.integrator("piece", "cvodes", {"x": y, "p": q, "ode": scaled}, 0.0, 1.0,
-                             opts)
-    lags = delay_steps + int(fractional)
-    S, tk = ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
-    ts, frac, tauv, hv = (ca.MX.sym(n) for n in ("ts", "frac", "tau", "h"))
-    Pm = ca.MX.sym("P", P.shape[0])
-
-    def piece(y0, v_in, length):
-        start = y0 if valve else ca.vertcat(y0[0], y0[1], v_in)   # no valve: w is v itself
-        return flow(x0=start, p=ca.vertcat(v_in, length, tauv, Pm))["xf"]
-
-    theta, omega, w, z = S[0], S[1], S[2], S[3]
-    buf = [S[4 + j] for j in range(lags)]                  # buf[j] = c[k-1-j]
-    at_k = ca.vertcat(theta, omega, z)
-    command, stop, e_k = ctrl(at_k, tk, Pm)               # c[k]: the saturated integrator
-    now = command if delay_steps == 0 else buf[delay_steps - 1]
-    before = buf[delay_steps] if fractional else now
-    y0 = ca.vertcat(theta, omega, w)
-    if fractional:
-        y_end = piece(piece(y0, before, frac * ts), now, (1 - frac) * ts)
-        y_part = piece(piece(y0, before, ca.fmin(hv, frac * ts)), now,
-                       ca.fmax(hv - frac * ts, 0))
-    else:
-        y_end = piece(y0, now, ts)
-        y_part = piece(y0, now, hv)
-    if settings.integrator == "euler":
-        increment = ts * e_k                               # the error sampled at t_k
-    else:
-        e_next = ctrl(ca.vertcat(y_end[0], y_end[1], z), tk + ts, Pm)[2]
-        increment = ts * (e_k + e_next) / 2
-    k_i = Pm[_N_P + _SIM.index("k_i")]
-    z_next = z + ca.if_else(stop, 0, k_i * increment)
-    S_next = ca.vertcat(y_end, z_next, *([command] + buf[:lags - 1] if lags else []))
-    step = ca.Function("ctrl_step", [S, tk, ts, frac, tauv, Pm], [S_next])
-    partial = ca.Function("partial_step", [S, tk, hv, ts, frac, tauv, Pm], [y_part])
-    return step, partial
+    def build():
+        flow = _flow(model, valve, n_sub, settings)
+        lags = delay_steps + int(fractional)
+        y, S, tk = ca.MX.sym("y", 3), ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
+        h_prev, h, restart = ca.MX.sym("h_prev"), ca.MX.sym("h"), ca.MX.sym("restart")
+        ts, frac, tau = ca.MX.sym("ts"), ca.MX.sym("frac"), ca.MX.sym("tau")
+        P = ca.MX.sym("P", _N_P + len(_SIM))
+        _, now, before, *_ = _commands(model, S, tk, P, delay_steps, fractional)
+        y0 = ca.if_else(restart > 0.5, S[:3], y)
+        if fractional:
+            switch = frac * ts
+            first = ca.fmax(ca.fmin(h, switch) - h_prev, 0)
+            y1 = flow(y0, before, first, tau, P)
+            out = flow(y1, now, ca.fmax(h - ca.fmax(h_prev, switch), 0), tau, P)
+        else:
+            out = flow(y0, now, h - h_prev, tau, P)
+        return ca.Function("dense_step", [y, S, tk, h_prev, h, restart, ts, frac, tau, P],
+                           [out])
+    return key, model.memo(("sim_dense", *key), build)
 
 
 def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate=1000.0,
@@ -648,14 +695,13 @@ class _SampledPlant:
         f = steps - d
         self.frac = 0.0 if f < 1e-12 else f
         self.tau = settings.valve_tau
-        # RK4 substeps short against the plant's fastest rate (damping f_v/I plus the natural
-        # frequency sqrt(S_eff/I) at the start, and the valve's 1/τ): h·rate <= 0.2 keeps it
-        # to ~1e-5 rad
+        # the plant's fastest rate: damping f_v/I plus the natural frequency sqrt(S_eff/I) at
+        # the start, and the valve's 1/τ
         a2, a1 = (float(c) for c in model.evaluate("coeffs", x0[0], p, check=False)[:2, 0])
-        rate = a2 + math.sqrt(max(a1, 0.0)) + (1.0 / self.tau if self.tau > 0 else 0.0)
-        n_sub = max(1, int(math.ceil(ts * rate / 0.2)))
-        self.key, (self.step, self.partial) = _sampled_functions(model, settings, d,
-                                                                 self.frac > 0, n_sub)
+        self.rate = a2 + math.sqrt(max(a1, 0.0)) + (1.0 / self.tau if self.tau > 0 else 0.0)
+        self.key, self.step = _sampled_functions(model, settings, d, self.frac > 0,
+                                                 _substeps(ts, self.rate))
+        self.settings, self.structure = settings, (d, self.frac > 0)
         self.model, self.p, self.flags = model, p, flags
         # at rest: the valve, the integrator and the commands in flight all at u_eq
         self.X = self._samples(np.r_[x0[:2], np.full(2 + d + int(self.frac > 0), x0[2])])
@@ -689,14 +735,33 @@ class _SampledPlant:
 
     def states(self, t):
         """(θ, ω, u) at times t, u the control acting on the muscles: the plant integrated
-        from its last sample under the inputs of that period."""
+        from the last sample, output time after output time, under the inputs of the period."""
         t = np.asarray(t, dtype=float)
-        k = self.sample_index(t)
-        h = np.maximum(t - k * self.ts, 0.0)
-        P = np.vstack([np.tile(np.r_[self.p, self.flags][:, None], (1, t.size)),
-                       self.held[k][None, :]])
-        return self.partial.map(t.size)(self.X[:, k], k[None, :] * self.ts, h[None, :],
-                                        self.ts, self.frac, self.tau, P).full()
+        order = np.argsort(t, kind="stable")
+        ts_sorted = t[order]
+        k = self.sample_index(ts_sorted)
+        h = np.maximum(ts_sorted - k * self.ts, 0.0)
+        restart = np.r_[True, k[1:] != k[:-1]]
+        h_prev = np.where(restart, 0.0, np.r_[0.0, h[:-1]])
+        key, dense = _dense_function(self.model, self.settings, *self.structure,
+                                     _substeps(float(np.max(h - h_prev, initial=0.0)),
+                                               self.rate))
+        flags = np.r_[self.p, self.flags]
+        out = np.empty((3, t.size))
+        y = self.X[:3, k[0]].copy() if t.size else np.zeros(3)
+        for c in range(0, t.size, _ACC_CHUNK):
+            m = int(min(_ACC_CHUNK, t.size - c))
+            size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
+            acc = self.model.memo(("sim_dense_acc", *key, size), lambda n=size:
+                                  dense.mapaccum(n))
+            idx = np.r_[np.arange(c, c + m), np.full(size - m, c + m - 1)]  # padded: unused
+            P = np.vstack([np.tile(flags[:, None], (1, size)), self.held[k[idx]][None, :]])
+            Y = acc(y, self.X[:, k[idx]], k[idx][None, :] * self.ts, h_prev[idx][None, :],
+                    h[idx][None, :], restart[idx][None, :].astype(float), self.ts, self.frac,
+                    self.tau, P).full()
+            out[:, order[c:c + m]] = Y[:, :m]
+            y = Y[:, m - 1].copy()
+        return out
 
     def refine(self, t_a, t_b, x_a):
         """θ on a fine grid of [t_a, t_b] (``x_a`` is not needed: the samples are kept)."""

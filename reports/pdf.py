@@ -221,6 +221,11 @@ def _margins_page(study, sweep):
 
 def _simulation_page(title, result, caption):
     from . import figures as F
+    st = result.runs[0].settings if result.runs else None
+    if st is not None and st.sample_time > 0:
+        caption += (f" The controller is sampled as configured: Ts = {st.sample_time:g} s "
+                    f"({st.integrator}), delay {st.delay:g} s, valve lag {st.valve_tau:g} s, at "
+                    f"the sampled loop's safe gain (last page).")
     fig, gs = _page(title, caption + " " + " ".join(n[0].upper() + n[1:] + "."
                                                     for n in result.notes[:3] + result.warnings),
                     nrows=2, height_ratios=[2, 1])

@@ -180,3 +180,19 @@ def test_sampling_page_follows_the_sampled_tuning(model):
     full = sampled_gain(model, params, domain, req, tuned.k_i, sample_time=1.0)
     assert got.configured.k_i == pytest.approx(full.k_i, rel=1e-12)
     assert got.configured.k_i / tuned.k_i == pytest.approx(0.9692, abs=1e-4)
+
+
+def test_report_with_a_sampled_controller(tmp_path):
+    """--sample-time on report: the last page gives the configured loop's safe gain, the one
+    kitune tune --sample-time gives on the same grid."""
+    path = tmp_path / "sampled.pdf"
+    argv = ["--preset", "bonnaud2015-rig", "--sample-time", "0.05", "--delay", "0.02"]
+    assert main(["report", "-o", str(path), "--quiet", "--no-simulation", *argv]) == 0
+    _, pages = _text(path)
+    last = pages[-1].replace("\n", " ")
+    assert "The configured controller (Ts = 0.05 s, euler, delay 0.02 s" in last
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["tune", "--json", *argv]) == 0
+    k = json.loads(out.getvalue())["sampled"]["k_i"]
+    assert f"needs k_I = {k:.4g} 1/(rad s)" in last

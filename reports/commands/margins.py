@@ -2,8 +2,6 @@
 
 import math
 
-import numpy as np
-
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table

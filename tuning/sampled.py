@@ -27,12 +27,34 @@ from ..symbolic.params import INTEGRATORS
 from ..symbolic.results import Result
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
-           "INTEGRATORS", "MAX_DELAY_STEPS", "loop_settings", "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
+           "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings", "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
            "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
 
 
 #: The longest delay, in sample times, that the sampled loop takes.
 MAX_DELAY_STEPS = 1000
+
+
+def split_delay(delay, sample_time):
+    """T_D = (d + f) Ts: the whole samples d and the fraction f of the delay.
+
+    Parameters
+    ----------
+    delay : float
+        T_D [s].
+    sample_time : float
+        Ts [s].
+
+    Returns
+    -------
+    d : int
+    f : float
+        In [0, 1), 0 within 1e-12 of a whole number of samples [-].
+    """
+    steps = delay / sample_time
+    d = int(math.floor(steps + 1e-12))
+    f = max(steps - d, 0.0)
+    return d, (0.0 if f < 1e-12 else f)
 
 
 def loop_settings(controller):
@@ -155,11 +177,16 @@ class SampledLoop(Result):
         C[0] = 1.0
         return A, B, C
 
-    def _split_delay(self):
-        steps = self.delay / self.sample_time
-        d = int(math.floor(steps + 1e-12))
-        f = max(steps - d, 0.0)
-        return d, (0.0 if f < 1e-12 else f)
+    def split_delay(self):
+        """(d, f): the delay as d whole sample times and a fraction f of one.
+
+        Returns
+        -------
+        d : int
+        f : float
+            In [0, 1) [-].
+        """
+        return split_delay(self.delay, self.sample_time)
 
     def discrete(self):
         """Φ, Γ0, Γ1, C, d and (Φ - I)/Ts of the sampled plant (see the module's notes)."""
@@ -169,7 +196,7 @@ class SampledLoop(Result):
     def _discrete(self):
         A, B, C = self._plant()
         Ts = self.sample_time
-        d, f = self._split_delay()
+        d, f = self.split_delay()
         # Φ and (Φ - I)/Ts = A ∫_0^Ts e^{As} ds / Ts, without the cancellation of Φ - I
         Phi, S = _integral_blocks(A, np.eye(A.shape[0]), Ts)
         E0, G0 = _integral_blocks(A, B, (1 - f) * Ts)
@@ -677,8 +704,7 @@ def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     cfg = loop_settings(controller)
     ts, tau = cfg["sample_time"], cfg["valve_tau"]
-    probe = SampledLoop(1.0, 1.0, 1.0, k_i, ts, cfg["delay"], tau, cfg["integrator"])
-    d, f = probe._split_delay()
+    d, f = split_delay(cfg["delay"], ts)
     vary = {"inertia": params.dynamics.inertia if inertia is None else inertia,
             "payload_mass": 0.0 if payload_mass is None else payload_mass}
     from .margins import point_columns

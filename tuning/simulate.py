@@ -690,10 +690,8 @@ class _SampledPlant:
         for t0, t1, h in segments:
             if h:
                 self.held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
-        steps = settings.delay / ts
-        d = int(math.floor(steps + 1e-12))
-        f = steps - d
-        self.frac = 0.0 if f < 1e-12 else f
+        from .sampled import split_delay
+        d, self.frac = split_delay(settings.delay, ts)
         self.tau = settings.valve_tau
         # the plant's fastest rate: damping f_v/I plus the natural frequency sqrt(S_eff/I) at
         # the start, and the valve's 1/τ

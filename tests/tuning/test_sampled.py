@@ -206,7 +206,7 @@ def test_closed_form_poles_agree_with_the_state_matrix(model, name, k_i, control
             assert abs(eig.pop(i) - z) < 1e-6
         # the state matrix has one more eigenvalue without a fractional delay: the unused
         # lag state's, at (or, rounded, next to) z = 0
-        assert len(eig) == (0 if loop._split_delay()[1] > 0 else 1)
+        assert len(eig) == (0 if loop.split_delay()[1] > 0 else 1)
         assert all(abs(z) < 1e-6 for z in eig)
         np.testing.assert_allclose(got.frequency_response(w)[j],
                                    loop.frequency_response(w), rtol=1e-9)

@@ -108,7 +108,7 @@ def run(args, params):
     levels = requirement_levels(requirements_from(args, params))
     cert = certify(model, params, k_i, domain, levels, uncertain=box, **budget)
     data = cert.to_dict()
-    data["notes"] = notes + list(domain.notes)
+    data["notes"] = notes + list(domain.notes) + _continuous_only(params)
     if out is not None:
         write_json(out, data)
         data["file"] = str(out)
@@ -116,6 +116,15 @@ def run(args, params):
     if out is not None:
         text += f"\nwrote {out}"
     return data, text
+
+
+def _continuous_only(params):
+    """A note when the config describes a sampled controller: certificates are continuous."""
+    if not params.controller.sampled:
+        return []
+    return [f"the certificate is of the continuous loop; the sampled controller of "
+            f"[controller] ({params.controller.describe()}) is analysed by margins, tune and "
+            f"loop with the sample time, not certified"]
 
 
 def certificate_text(cert, name):
@@ -185,7 +194,7 @@ def _region(args, params):
         model, params, k_i, theta_d, inertia=args.inertia, payload_mass=args.payload,
         q_weights=args.q_weights, max_boxes=budget["max_boxes"],
         time_limit=budget["time_limit"])
-    data = {**region.to_dict(), "notes": notes}
+    data = {**region.to_dict(), "notes": notes + _continuous_only(params)}
     if out is not None:
         if out.suffix.lower() == ".json":
             write_json(out, data)
@@ -195,7 +204,7 @@ def _region(args, params):
             write_figure(plot_region(region, boundary_trajectories(model, params, region))
                          .figure, out)
         data["file"] = str(out)
-    text = region_text(region, params.name) + "".join(f"\nnote: {n}" for n in notes)
+    text = region_text(region, params.name) + "".join(f"\nnote: {n}" for n in data["notes"])
     if out is not None:
         text += f"\nwrote {out}"
     return data, text

@@ -351,11 +351,14 @@ def plot_sampling_gain(study, *, axes=None):
     ax = axes[1]
     ax.plot(study.delays, study.ratio_td, "o-", color="k", ms=4, mfc="white")
     ax.axhline(1.0, color="0.5", lw=0.8)
-    ax.axvline(study.delay_margin_s, color="#c00000", lw=1.0, ls="--",
-               label=f"continuous delay margin at the worst case: {study.delay_margin_s:.3g} s")
+    if np.isfinite(study.delay_margin_s):
+        ax.axvline(study.delay_margin_s, color="#c00000", lw=1.0, ls="--",
+                   label=f"continuous delay margin at the worst case: "
+                   f"{study.delay_margin_s:.3g} s")
     ax.set_xlabel(f"transport delay T_D [s] (Ts = {study.delay_sample_time:.3g} s)")
     ax.set_ylabel("safe k_I sampled / continuous [-]")
-    ax.legend(fontsize=7)
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7)
     ax.grid(alpha=0.3)
     return axes
 

@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..symbolic import ActuatorError
+from ..symbolic import ActuatorError, InfeasibleError
 from ..symbolic.dimensioning import dimensioning_chart
 from ..symbolic.results import Result
 from ..symbolic.statics import reachable_range, stiffness_sweep, torque_family
@@ -176,8 +176,8 @@ class SamplingStudy(Result):
         The Ts of the delay curve: the configured one, else the smallest of the grid or a
         40th of the longest delay, whichever is longer [s].
     delays : ndarray
-        T_D, from 0 to 0.8 × the continuous delay margin at the worst case (at most 40 Ts)
-        [s].
+        T_D, from 0 to 0.8 × the continuous delay margin at the worst case (0.3 × the slowest
+        time constant where that is infinite; at most 40 Ts) [s].
     ratio_td : ndarray
         The safe gain over ``k_continuous`` at each delay [-].
     delay_margin_s : float
@@ -233,6 +233,9 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
     k_c, worst = tuned.k_i, tuned.margins_at_worst
     slow = (tuned.verified.slowest_settling_time_s / 4 if tuned.verified is not None
             else 1.0 / worst.decay_rate)
+    if not 0 < slow < math.inf:
+        raise InfeasibleError("the tuned loop does not decay everywhere: no time scale for "
+                              "the sample times")
     n_theta, n_load = SAMPLING_GRID
 
     def gain(**kw):
@@ -252,7 +255,8 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
             matters = float(np.exp(np.log(sample_times[j - 1]) + frac * np.log(
                 sample_times[j] / sample_times[j - 1])))
     # the delay line is part of the state: at most 40 samples of it
-    longest = 0.8 * worst.delay_margin_s
+    longest = (0.8 * worst.delay_margin_s if math.isfinite(worst.delay_margin_s)
+               else 0.3 * slow)
     ts_d = controller.sample_time if controller.sampled else max(float(sample_times[0]),
                                                                   longest / 40)
     delays = np.linspace(0.0, min(longest, 40 * ts_d), 9)

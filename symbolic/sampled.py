@@ -30,7 +30,7 @@ import casadi as ca
 __all__ = ["TAYLOR_ORDER", "squarings_for", "sampled_polynomials", "sampled_kernel"]
 
 #: What ``sampled_kernel`` returns, in this order.
-_OUTPUTS = ("num_delta", "den_delta", "char_delta", "num", "den", "char")
+_OUTPUTS = ("num_delta", "den_delta", "char_delta", "num", "den")
 
 #: Degree of the Taylor polynomial of the scaled exponential (its remainder is below 2e-14
 #: for a scaled norm <= 1/2).
@@ -154,9 +154,9 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     -------
     dict of list of casadi.SX
         ``num_delta``, ``den_delta``, ``char_delta`` (descending powers of δ; ``char_delta``
-        is the denominator plus the numerator, not normalised), and ``num``, ``den``,
-        ``char`` in z (``char`` monic). The degree of ``char`` is n + d + 1, + 1 when
-        ``fractional``; n = 2, or 3 with the valve.
+        is the denominator plus the numerator, not normalised, of degree n + d + 1, + 1 when
+        ``fractional``; n = 2, or 3 with the valve), and L's ``num``, ``den`` in z (``den``
+        monic).
     """
     if valve:
         A = ca.SX.zeros(3, 3)
@@ -194,11 +194,9 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     num, den = _polymul(num_c, num_p), _polymul(den_c, den_p)
     char = _polyadd(den, num)
     num = [ca.SX(0)] * (len(den) - len(num)) + num
-    num_z, den_z, char_z = (_to_z(q, ts) for q in (num, den, char))
-    lead = den_z[0]
+    num_z, den_z = _to_z(num, ts), _to_z(den, ts)
     return {"num_delta": num, "den_delta": den, "char_delta": char,
-            "num": [c / lead for c in num_z], "den": [c / lead for c in den_z],
-            "char": [c / char_z[0] for c in char_z]}
+            "num": [c / den_z[0] for c in num_z], "den": [c / den_z[0] for c in den_z]}
 
 
 def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarings):

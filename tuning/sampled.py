@@ -628,10 +628,10 @@ class SampledPolynomials(Result):
     num, den : ndarray, shape (n, m)
         L(z) = num/den, descending powers of z (num padded with leading zeros, den monic)
         [-].
-    char : ndarray, shape (n, m)
-        The closed loop's monic characteristic polynomial in z [-].
-    num_delta, den_delta, char_delta : ndarray, shape (n, m)
+    num_delta, den_delta : ndarray, shape (n, m)
         The same in δ = (z - 1)/Ts, well conditioned as Ts → 0 (not normalised) [-].
+    char_delta : ndarray, shape (n, m)
+        The closed loop's characteristic polynomial in δ, den_delta + num_delta [-].
     poles : ndarray, complex, shape (n, m - 1)
         The sampled closed loop's poles in z, 1 + Ts × the roots of ``char_delta`` [-].
     sample_time : float
@@ -641,7 +641,6 @@ class SampledPolynomials(Result):
     theta_deg: np.ndarray
     num: np.ndarray
     den: np.ndarray
-    char: np.ndarray
     num_delta: np.ndarray
     den_delta: np.ndarray
     char_delta: np.ndarray
@@ -664,12 +663,6 @@ class SampledPolynomials(Result):
             / self.sample_time
         return np.array([np.polyval(n, delta) / np.polyval(d, delta)
                          for n, d in zip(self.num_delta, self.den_delta)])
-
-    @property
-    def poles_s(self):
-        """The poles as continuous-time equivalents log(z)/Ts [1/s] (z = 0: -inf)."""
-        with np.errstate(divide="ignore"):
-            return np.log(self.poles.astype(complex)) / self.sample_time
 
 
 def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
@@ -719,11 +712,10 @@ def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
     p = params.vector()
     rows = [fn(t, k_i, p, [cols["inertia"][j], cols["payload_mass"][j]], ts, f, tau)
             for j, t in enumerate(theta)]
-    num_d, den_d, char_d, num, den, char = (np.array([np.asarray(r[i]).ravel() for r in rows])
-                                            for i in range(6))
+    num_d, den_d, char_d, num, den = (np.array([np.asarray(r[i]).ravel() for r in rows])
+                                      for i in range(5))
     poles = np.array([1.0 + ts * np.roots(c) for c in char_d])
-    return SampledPolynomials(np.degrees(theta), num, den, char, num_d, den_d, char_d, poles,
-                              ts)
+    return SampledPolynomials(np.degrees(theta), num, den, num_d, den_d, char_d, poles, ts)
 
 
 @dataclass(frozen=True)

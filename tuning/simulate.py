@@ -13,6 +13,8 @@ from ..symbolic.params import INTEGRATORS, check_parameter
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 from ..symbolic.statics import check_theta, reachable_range, tunable_range
 
+from .sampled import SampledLoop, split_delay
+
 __all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
            "SimulationRun", "simulate_closed_loop", "simulate_from_state", "step_metrics",
            "tracking_metrics",
@@ -357,10 +359,10 @@ def _flow(model, valve, n_sub, settings):
         x, t, P, xdot, *_ = _dynamics(model)
         y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
         start = y if valve else ca.vertcat(y[0], y[1], v)
-        wdot = (v - start[2]) / tau if valve else ca.SX(0)
         q = ca.vertcat(v, h, tau, P)
         yy = ca.SX.sym("yy", 3)
-        ode = h * ca.vertcat(ca.substitute(xdot[:2], x, yy), ca.substitute(wdot, y, yy))
+        ode = h * ca.vertcat(ca.substitute(xdot[:2], x, yy),
+                             (v - yy[2]) / tau if valve else ca.SX(0))
         if n_sub:
             rk = ca.simpleRK(ca.Function("plant", [yy, q], [ode]), n_sub, 4).expand()
             end = rk(x0=start, p=q, h=1.0)["xf"]
@@ -375,12 +377,19 @@ def _flow(model, valve, n_sub, settings):
     return model.memo(key, build)
 
 
+def _controller(model):
+    """(x, t, P) -> (the saturated control, the windup flag, the error), as a Function."""
+    def build():
+        x, t, P, xdot, u, ref, windup, err = _dynamics(model)
+        return ca.Function("ctrl", [x, t, P], [u, windup, err])
+    return model.memo("sim_ctrl", build)
+
+
 def _commands(model, S, tk, P, delay_steps, fractional):
     """From the sampled state S: the new command c[k] (the saturated integrator), the command
     acting after the switch at f Ts (c[k-d]) and before it (c[k-d-1]), the windup flag and the
     error at t_k."""
-    x, t, Ps, xdot, u, ref, windup, err = _dynamics(model)
-    ctrl = model.memo("sim_ctrl", lambda: ca.Function("ctrl", [x, t, Ps], [u, windup, err]))
+    ctrl = _controller(model)
     lags = delay_steps + int(fractional)
     buf = [S[4 + j] for j in range(lags)]                  # buf[j] = c[k-1-j]
     command, stop, e_k = ctrl(ca.vertcat(S[0], S[1], S[3]), tk, P)
@@ -417,10 +426,7 @@ def _sampled_functions(model, settings, delay_steps, fractional, n_sub):
         if settings.integrator == "euler":
             increment = ts * e_k                           # the error sampled at t_k
         else:
-            x, t, Ps, xdot, u, ref, windup, err = _dynamics(model)
-            ctrl = model.memo("sim_ctrl", lambda: ca.Function("ctrl", [x, t, Ps],
-                                                              [u, windup, err]))
-            e_next = ctrl(ca.vertcat(y_end[0], y_end[1], S[3]), tk + ts, P)[2]
+            e_next = _controller(model)(ca.vertcat(y_end[0], y_end[1], S[3]), tk + ts, P)[2]
             increment = ts * (e_k + e_next) / 2
         k_i = P[_N_P + _SIM.index("k_i")]
         z_next = S[3] + ca.if_else(stop, 0, k_i * increment)
@@ -552,12 +558,12 @@ def _warnings(model, params, run, metrics, payload_mass):
                    f"{k_lim:.4g} at {math.degrees(target):g} deg: the loop is unstable there, "
                    f"and the metrics describe a diverging run")
     elif run.settings.sample_time > 0:
-        from .margins import operating_loop
-        from .sampled import SampledLoop
         st = run.settings
-        op = operating_loop(model, params, target, run.k_i, payload_mass=payload_mass or None)
-        rho = SampledLoop(op.a2, op.a1, op.b0, run.k_i, st.sample_time, st.delay, st.valve_tau,
-                          st.integrator).spectral_radius()
+        c = model.evaluate(["a2", "a1", "b0"], target, params, k_i=run.k_i,
+                           vary={"payload_mass": payload_mass})
+        rho = SampledLoop(float(c["a2"]), float(c["a1"]), float(c["b0"]), run.k_i,
+                          st.sample_time, st.delay, st.valve_tau, st.integrator
+                          ).spectral_radius()
         if not rho < 1:
             out.append(f"k_I = {run.k_i:.4g} {unit} is stable continuous but not sampled at "
                        f"Ts = {st.sample_time:g} s (delay {st.delay:g} s, valve lag "
@@ -690,7 +696,6 @@ class _SampledPlant:
         for t0, t1, h in segments:
             if h:
                 self.held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
-        from .sampled import split_delay
         d, self.frac = split_delay(settings.delay, ts)
         self.tau = settings.valve_tau
         # the plant's fastest rate: damping f_v/I plus the natural frequency sqrt(S_eff/I) at

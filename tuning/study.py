@@ -19,7 +19,8 @@ from .simulate import run_scenario
 from .stability_map import theta_inertia_map, theta_k_map, theta_payload_map
 
 __all__ = ["Skipped", "Study", "compute_study", "CertificateStudy", "certificate_study",
-           "REPORT_CERTIFICATE_BOXES", "REPORT_REGION_BOXES", "SamplingStudy", "sampling_study"]
+           "REPORT_CERTIFICATE_BOXES", "REPORT_REGION_BOXES", "SamplingStudy", "sampling_study",
+           "SAMPLING_GRID"]
 
 
 @dataclass(frozen=True)

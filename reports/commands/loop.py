@@ -201,9 +201,8 @@ def _step_figure(loops, labels, closed, controller):
         ts = controller.sample_time
         count = int(math.ceil(end / ts)) + 1
         if count > _MAX_STEP_SAMPLES:
-            name = "--sample-time" if controller.sample_time else "controller.sample_time"
-            raise OptionError(f"the sampled step view would take {count} samples of "
-                              f"{ts:g} s ({name}) to show {end:.4g} s; at most "
+            raise OptionError(f"--plot step: the sampled step view would take {count} samples "
+                              f"of Ts = {ts:g} s to show {end:.4g} s; at most "
                               f"{_MAX_STEP_SAMPLES}: draw the continuous loop, or a longer "
                               f"sample time")
         t = np.arange(count) * ts

@@ -34,7 +34,7 @@ def add_arguments(sub):
     add_out(sub)
 
 
-def sampled_points(args, params, loops, margins=True):
+def sampled_points(args, params, loops):
     """The controller, and the sampled margins at each operating loop (None when continuous).
 
     Parameters
@@ -45,8 +45,6 @@ def sampled_points(args, params, loops, margins=True):
         The actuator (its ``[controller]``).
     loops : sequence of OperatingLoop
         The continuous loops.
-    margins : bool
-        Compute the margins; False only checks the controller.
 
     Returns
     -------
@@ -58,8 +56,6 @@ def sampled_points(args, params, loops, margins=True):
     if not controller.sampled:
         return controller, None
     check_sample_time(args, controller, slowest_time_constant(loops))
-    if not margins:
-        return controller, None
     return controller, [sampled_margins(SampledLoop.at(op, controller)) for op in loops]
 
 

@@ -4,7 +4,7 @@ import argparse
 
 from ..symbolic import InfeasibleError, OptionError
 from ..symbolic.errors import check_range
-from ..symbolic.params import check_parameter
+from ..symbolic.params import check_gain
 from ..symbolic.results import format_gain
 
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
@@ -263,9 +263,9 @@ def gain_from(args, params):
                           "give --k-i in 1/(rad s)")
     check_range("--k-i-bar", args.k_i_bar, 0.0, None, "bar/(rad s)", lo_open=True)
     if scale.unit == "bar/(rad s)":
-        return check_parameter("--k-i-bar", args.k_i_bar, "k_i")
-    return check_parameter(f"--k-i-bar={args.k_i_bar:g} bar/(rad s) / pressure.p_max_bar",
-                           args.k_i_bar / scale.bar, "k_i")
+        return check_gain("--k-i-bar", args.k_i_bar)
+    return check_gain(f"--k-i-bar={args.k_i_bar:g} bar/(rad s) / pressure.p_max_bar",
+                      args.k_i_bar / scale.bar)
 
 
 def gain_or_tuned(args, model, params, what):
@@ -320,7 +320,7 @@ def check_k_i(value, option="--k-i"):
     """
     if value is None:
         raise OptionError(f"{option} is required: the integral gain [1/(rad s)]")
-    return check_parameter(option, value, "k_i")
+    return check_gain(option, value)
 
 
 #: The sampling options and the ``[controller]`` keys they override.

@@ -15,7 +15,8 @@ from .joint import affine_split, control_bounds, gravity_torque, joint_torque, m
     stiffness, total_inertia, viscous_total
 from .kernels import compiled
 from .muscle import eps_biceps, eps_triceps
-from .params import PARAM_NAMES, TOML_PARAMS, ActuatorParams
+from .params import MUSCLE_LAWS, PARAM_NAMES, PARAMETERS, SCHEMA, TOML_PARAMS, ActuatorParams, \
+    mckibben_limits
 
 __all__ = ["ActuatorModel", "build_actuator_model", "POINT_QUANTITIES", "MATRIX_QUANTITIES",
            "FLAG_QUANTITIES", "CODED_QUANTITIES", "MAX_POINTS", "check_points", "param_matrix",
@@ -278,7 +279,7 @@ class ActuatorModel:
         """
         single = isinstance(names, str)
         names = (names,) if single else tuple(names)
-        vary = _vary_columns(vary or {})
+        vary = _vary_columns(vary or {}, params, check)
         if u is None:
             u = (params.pressure.control_range if isinstance(params, ActuatorParams)
                  else control_range(params))[1]
@@ -359,21 +360,45 @@ class ActuatorModel:
 _REACH = ("a", "b", "l0_b", "eps_max_b", "r", "l0_t", "eps_max_t")
 
 
-def _vary_columns(vary):
+def _vary_columns(vary, params, check):
     """``vary`` with TOML names (``"biceps.l0"``, ``"dynamics.mount_deg"`` in degrees) turned
-    into entries of ``PARAM_NAMES`` in SI units."""
+    into entries of ``PARAM_NAMES`` in SI units; with ``check``, each column checked against
+    its schema row's range (and, for a parameter set, against the parameters it uses)."""
     out = {}
     for key, values in vary.items():
-        if key in PARAM_NAMES:
-            out[key] = values
-        elif key in TOML_PARAMS:
-            name, scale = TOML_PARAMS[key]
-            out[name] = np.asarray(values, dtype=float) * scale
-        else:
+        row = PARAMETERS.get(key) if key in TOML_PARAMS else _BY_SLOT.get(key)
+        if row is None or not row.vary:
             raise UnknownQuantityError(
-                f"unknown parameter {key!r} in vary; known: {', '.join(PARAM_NAMES)}, or the "
+                f"unknown parameter {key!r} in vary (or one kitune cannot vary per point); "
+                f"known: the "
+                f"entries {', '.join(r.slot for r in _BY_SLOT.values() if r.vary)}, or the "
                 f"TOML names {', '.join(TOML_PARAMS)}")
+        si = key == row.slot
+        values = np.asarray(values, dtype=float)
+        if check:
+            row.check(values if not si else values / row.factor,
+                      f"vary {key}" + (f" [{row.key} in {row.unit}]" if si and row.factor != 1
+                                       else ""))
+            if isinstance(params, ActuatorParams):
+                _check_used(params, row)
+        out[row.slot] = values if si else values * row.factor
     return out
+
+
+def _check_used(params, row):
+    """Refuse a varied parameter this actuator does not use (its values would change nothing)."""
+    if row.used_by in MUSCLE_LAWS:
+        law = getattr(params, row.section).law
+        if law != row.used_by:
+            raise UnknownQuantityError(f"vary: {row.key} is not used by {row.section}.law = "
+                                       f"\"{law}\"")
+    elif row.used_by == "co-contraction" and not params.pressure.cocontraction:
+        raise UnknownQuantityError(f"vary: {row.key} is used by pressure.mode = "
+                                   f"\"co-contraction\" only")
+
+
+#: The schema rows by their vector entry.
+_BY_SLOT = {row.slot: row for row in SCHEMA if row.slot}
 
 
 def _check_inputs(theta, u, k_i, params, vary):
@@ -462,12 +487,27 @@ def _static_expressions(theta, u, named):
     return e
 
 
+def _with_derived(entries):
+    """The parameter symbols the expressions use: a McKibben muscle's ε_max and F_max derived
+    from its braid, end effect, radius and pressure (``mckibben_limits``) inside the graph, so
+    that varying α0, k, r0 or the pressure moves them; a linear muscle's as they are."""
+    named = dict(entries)
+    for side in "bt":
+        eps_max, f_max = mckibben_limits(entries[f"alpha0_{side}"], entries[f"k_end_{side}"],
+                                         entries[f"r0_{side}"], entries["p_max"])
+        mckibben = entries[f"law_{side}"] > 0.5
+        named[f"eps_max_{side}"] = ca.if_else(mckibben, eps_max, entries[f"eps_max_{side}"])
+        named[f"f_max_{side}"] = ca.if_else(mckibben, f_max, entries[f"f_max_{side}"])
+    return named
+
+
 def _build():
     theta = ca.SX.sym("theta")
     u = ca.SX.sym("u")
     k_i = ca.SX.sym("k_i")
     p = ca.SX.sym("p", len(PARAM_NAMES))
-    named = dict(zip(PARAM_NAMES, ca.vertsplit(p)))
+    entries = dict(zip(PARAM_NAMES, ca.vertsplit(p)))
+    named = _with_derived(entries)
     x = ca.SX.sym("x", 3)
     theta_ref = ca.SX.sym("theta_ref")
     tau_ext = ca.SX.sym("tau_ext")
@@ -494,7 +534,7 @@ def _build():
     e.update(gain_bounds(a2, a1, e["b0"], *ca.vertsplit(req)))
 
     symbols = {"theta": theta, "u": u, "k_i": k_i, "p": p, "req": req, "x": x,
-               "theta_ref": theta_ref, "tau_ext": tau_ext, **named}
+               "theta_ref": theta_ref, "tau_ext": tau_ext, **entries}
     point = [theta, u, k_i, p, req]
     functions = {name: ca.Function(name, point, [e[name]], list(_INPUTS), [name])
                  for name in e}

@@ -40,7 +40,7 @@ import numpy as np
 from ..symbolic import InfeasibleError, apply_overrides
 from ..symbolic.errors import format_value
 from ..symbolic.interval import BoxEnclosure, flint_arb, interval, lower, meet
-from ..symbolic.params import TOML_PARAMS
+from ..symbolic.params import PARAMETERS
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable
 
 __all__ = ["REQUIREMENTS", "RequirementCertificate", "Certificate", "certify",
@@ -118,16 +118,21 @@ class _Dim:
 
 
 def _dims(domain, uncertain):
+    """The box's dimensions: θ, the load, and each uncertain parameter. Over an inertia domain
+    the loop depends on the total inertia only, so an uncertain link inertia widens the load
+    dimension to its lowest value instead of adding one (the union of each sample's domain)."""
+    ranges = dict(uncertain.ranges) if uncertain else {}
     dims = [_Dim("theta_deg", "theta", domain.theta_lo, domain.theta_hi, 180 / math.pi, "deg")]
     if domain.kind == "inertia":
-        dims.append(_Dim("inertia", "inertia", domain.y_lo, domain.y_hi, 1.0, "kg m^2"))
+        link = ranges.pop("dynamics.inertia", (domain.y_lo, domain.y_hi))[0]
+        dims.append(_Dim("inertia", "inertia", min(domain.y_lo, link), domain.y_hi, 1.0,
+                         "kg m^2"))
     else:
         dims.append(_Dim("payload", "payload_mass", domain.y_lo, domain.y_hi, 1.0, "kg"))
-    from .identify import FREE_PARAMETERS
-    for key, (lo, hi) in (uncertain.ranges.items() if uncertain else ()):
-        entry, scale = TOML_PARAMS[key]
-        dims.append(_Dim(key, entry, lo * scale, hi * scale, 1 / scale,
-                         FREE_PARAMETERS[key][1]))
+    for key, (lo, hi) in ranges.items():
+        row = PARAMETERS[key]
+        dims.append(_Dim(key, row.slot, lo * row.factor, hi * row.factor, 1 / row.factor,
+                         row.unit))
     return dims
 
 

@@ -22,12 +22,12 @@ from scipy.stats import t as student_t
 
 from ..symbolic import DataError, FitError, OptionError, apply_overrides
 from ..symbolic.errors import check_range, did_you_mean, format_value
-from ..symbolic.params import LIMITS, NEUTRAL_BRAID_DEG, PARAM_NAMES, TOML_PARAMS
+from ..symbolic.params import PARAM_NAMES, PARAMETERS, TOML_PARAMS, parameter
 from ..symbolic.results import Result, jsonable
 from ..symbolic.kernels import compiled
 from .simulate import _N_P, _SIM, _dynamics
 
-__all__ = ["Log", "read_log", "FREE_PARAMETERS", "parameter_bounds", "Estimate", "FitResult",
+__all__ = ["Log", "read_log", "parameter_bounds", "Estimate", "FitResult",
            "fit_parameters",
            "MIN_SAMPLES_PER_PARAMETER", "MAX_SUBSTEPS"]
 
@@ -35,23 +35,6 @@ __all__ = ["Log", "read_log", "FREE_PARAMETERS", "parameter_bounds", "Estimate",
 MIN_SAMPLES_PER_PARAMETER = 10
 #: Integration steps per log interval at most (each one is compiled into the fit's kernel).
 MAX_SUBSTEPS = 64
-#: Parameters that can be fitted: TOML key -> (LIMITS entry or None, unit). Counts are whole
-#: numbers and are not fitted.
-FREE_PARAMETERS = {
-    key: (None if key.endswith(("eps_max", "k_end", "p0_bar", "alpha0_deg")) else
-          "muscle_viscous" if key in ("biceps.viscous", "triceps.viscous") else
-          key.rsplit(".", 1)[1], unit)
-    for key, unit in {
-        "dynamics.inertia": "kg m^2", "dynamics.viscous": "N m s/rad", "dynamics.mass": "kg",
-        "dynamics.l_g": "m", "dynamics.mount_deg": "deg", "dynamics.gravity": "m/s^2",
-        "geometry.a": "m", "geometry.b": "m", "geometry.r": "m", "geometry.h_a": "m",
-        "geometry.h_b": "m", "biceps.l0": "m", "triceps.l0": "m", "biceps.f_max": "N",
-        "triceps.f_max": "N", "biceps.eps_max": "-", "triceps.eps_max": "-",
-        "biceps.viscous": "N s/m", "triceps.viscous": "N s/m", "biceps.r0": "m",
-        "triceps.r0": "m", "biceps.k_end": "-", "triceps.k_end": "-",
-        "biceps.alpha0_deg": "deg", "triceps.alpha0_deg": "deg", "payload.distance": "m",
-        "pressure.p0_bar": "bar",
-    }.items()}
 _COLUMNS = ("t", "theta_deg", "u", "theta_ref_deg")
 _STATE_HINT = 0.05   # RK4 steps with h·rate <= this: errors far below any logged noise
 _COLLINEAR = 0.999   # |correlation| beyond which two estimates are not separately determined
@@ -292,32 +275,24 @@ class FitResult(Result):
 
 
 def parameter_bounds(params, key):
-    """(low, high) of a free parameter in its TOML unit, from the parameter validation.
+    """(low, high) of a free parameter in its TOML unit: the schema's range, inside its open
+    ends; co-contraction's p0_bar below the actuator's p_max_bar.
 
     Parameters
     ----------
     params : ActuatorParams
         The actuator (for co-contraction's p0_bar, bounded by p_max_bar).
     key : str
-        A key of ``FREE_PARAMETERS``.
+        A fittable TOML key (``kitune.symbolic.params.fittable_keys()``).
 
     Returns
     -------
     tuple of float
     """
-    section, name = key.split(".")
-    limit = FREE_PARAMETERS[key][0]
-    if limit is not None:
-        lo, hi, _, lo_open = LIMITS[limit]
-        return lo + (1e-12 if lo_open else 0.0), hi
-    if name == "eps_max":
-        return 1e-6, 1 - 1e-6
-    if name == "k_end":
-        return 1.0, 10.0
-    if name == "alpha0_deg":
-        return 1e-3, NEUTRAL_BRAID_DEG - 1e-3
-    p_max = params.pressure.p_max_bar
-    return 1e-6, p_max * (1 - 1e-9)
+    lo, hi = PARAMETERS[key].bounds()
+    if key == "pressure.p0_bar":
+        hi = min(hi, params.pressure.p_max_bar * (1 - 1e-9))
+    return lo, hi
 
 
 def _check_free(params, free, init):
@@ -328,10 +303,7 @@ def _check_free(params, free, init):
     if len(set(free)) < len(free):
         raise OptionError(f"--free lists a parameter twice: {', '.join(free)}")
     for key in list(free) + list(init):
-        if key not in FREE_PARAMETERS:
-            raise OptionError(f"--free/--init: {key!r} is not a parameter kitune can fit"
-                              f"{did_you_mean(key, FREE_PARAMETERS)}; these can: "
-                              f"{', '.join(FREE_PARAMETERS)}")
+        parameter(key, use="fit", option="--free/--init")
     for key in init:
         if key not in free:
             raise OptionError(f"--init {key}: not in --free ({', '.join(free)})")
@@ -344,7 +316,7 @@ def _check_free(params, free, init):
                               f"value of the McKibben law, or co-contraction's p0_bar in the "
                               f"antagonistic drive)")
         lo, hi = parameter_bounds(params, key)
-        unit = FREE_PARAMETERS[key][1]
+        unit = PARAMETERS[key].unit
         check_range(f"{key} (start)", value, lo if lo > 0 else 0.0, hi, unit)
         if value == 0 or value <= lo or value >= hi:
             raise OptionError(f"--free {key}: its start {format_value(value)} {unit} is at a "
@@ -400,12 +372,10 @@ def _interval_function(model, n_sub, sampled):
 def _kernel(model, params, keys, n_sub, sampled):
     """One interval and its derivatives, compiled: (x, t_k, h, q, p, start, cols) ->
     (x_next, ∂x_next/∂x, ∂x_next/∂q), with the free entries of the parameter vector p
-    replaced by q·start (q ~ 1) and a McKibben muscle's ε_max derived from its α0 and k. The
+    replaced by q·start (q ~ 1) (the graph derives a McKibben muscle's ε_max itself). The
     data (p's fixed entries, the starts, each interval's reference or control) are inputs, so
     the C source depends only on which parameters are free: the disk cache serves repeated
     fits."""
-    laws = tuple(m.law for m in (params.biceps, params.triceps))
-
     def build():
         names = list(PARAM_NAMES)
         m = len(keys)
@@ -415,10 +385,6 @@ def _kernel(model, params, keys, n_sub, sampled):
         for j, key in enumerate(keys):
             entry, factor = TOML_PARAMS[key]
             p[names.index(entry)] = q[j] * start[j] * factor
-        for side, law in zip("bt", laws):
-            if law == "mckibben":  # the derived ε_max follows α0 and k
-                a0, k = p[names.index(f"alpha0_{side}")], p[names.index(f"k_end_{side}")]
-                p[names.index(f"eps_max_{side}")] = (1 - ca.sqrt(1 / (3 * ca.cos(a0)**2))) / k
         p_of = ca.Function("p_of", [q, pfix, start], [p])
         x, t0, h = ca.MX.sym("x", 3), ca.MX.sym("t0"), ca.MX.sym("h")
         qm, sm = ca.MX.sym("q", m), ca.MX.sym("start", m)
@@ -428,7 +394,7 @@ def _kernel(model, params, keys, n_sub, sampled):
         fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, cols],
                          [xn, ca.jacobian(xn, x), ca.jacobian(xn, qm)])
         return compiled(fn) or fn
-    return model.memo(("fit_kernel", tuple(keys), laws, n_sub, sampled), build)
+    return model.memo(("fit_kernel", tuple(keys), n_sub, sampled), build)
 
 
 def _substeps(model, params, logs):
@@ -497,7 +463,7 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
     logs : sequence of Log
         The responses, fitted jointly.
     free : sequence of str
-        TOML names of the parameters to estimate (``FREE_PARAMETERS``).
+        TOML names of the parameters to estimate (``fittable_keys()``).
     init : dict of str to float, optional
         Starting values of some free parameters [TOML units].
     k_i : float, optional
@@ -574,7 +540,7 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
         if q[j] <= bounds[j, 0] + 1e-9 * span or q[j] >= bounds[j, 1] - 1e-9 * span:
             lo, hi = sorted(bounds[j] * s0[j])
             raise FitError(f"{key} ended at a bound of its valid range [{format_value(lo)}, "
-                           f"{format_value(hi)}] {FREE_PARAMETERS[key][1]} "
+                           f"{format_value(hi)}] {PARAMETERS[key].unit} "
                            f"({format_value(values[key])}): the data push it out of the valid "
                            f"set; the model may not describe this joint")
     fitted_params = _params_with(params, values)
@@ -595,7 +561,7 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
     tq = float(student_t.ppf(0.975, dof))
     estimates = {k: Estimate(k, values[k], float(se[j]),
                              (values[k] - tq * float(se[j]), values[k] + tq * float(se[j])),
-                             FREE_PARAMETERS[k][1], start[k]) for j, k in enumerate(keys)}
+                             PARAMETERS[k].unit, start[k]) for j, k in enumerate(keys)}
     rms, fitted, per_log, a = [], [], [], 0
     for sh in shots:
         b = a + sh.n

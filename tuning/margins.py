@@ -8,7 +8,7 @@ import numpy as np
 from ..symbolic import OptionError
 from ..symbolic.errors import check_choice, check_range
 from ..symbolic.model import check_points
-from ..symbolic.params import check_parameter
+from ..symbolic.params import check_gain
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 
 __all__ = ["OperatingLoop", "operating_loop", "LoopMargins", "loop_margins_all", "MarginSweep",
@@ -368,7 +368,7 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
     """
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     n = check_points(theta.size)
-    k_i = np.broadcast_to(check_parameter("k_i", k_i),
+    k_i = np.broadcast_to(check_gain("k_i", k_i),
                           (n,)).astype(float)
     check_choice("method", method, METHODS)
     if disk and method == "closed-form":

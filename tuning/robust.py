@@ -14,9 +14,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..symbolic import InfeasibleError, OptionError, apply_overrides
-from ..symbolic.errors import did_you_mean, format_value
+from ..symbolic.errors import format_value
+from ..symbolic.params import parameter
 from ..symbolic.results import GainScale, Result, format_gain, gain_dict
-from .identify import FREE_PARAMETERS
 from .optimise import choose_integral_gain, verify_gain
 
 __all__ = ["UncertainBox", "RobustTuning", "robust_gain", "parse_uncertain"]
@@ -147,14 +147,12 @@ def parse_uncertain(items, params):
         if not sep or not colon or not (math.isfinite(lo) and math.isfinite(hi)):
             raise OptionError(f"--uncertain {item!r}: expected KEY=LO:HI, e.g. --uncertain "
                               f"dynamics.viscous=0.4:0.6")
-        if key not in FREE_PARAMETERS:
-            raise OptionError(f"--uncertain {key!r} is not a parameter kitune can vary"
-                              f"{did_you_mean(key, FREE_PARAMETERS)}")
+        row = parameter(key, use="uncertain", option="--uncertain")
         if key in ranges:
             raise OptionError(f"--uncertain {key} is given twice")
         if not lo < hi:
             raise OptionError(f"--uncertain {item}: need LO < HI")
-        unit = FREE_PARAMETERS[key][1]
+        unit = row.unit
         for value in (lo, hi):  # each end must be a valid actuator, with its own message
             try:
                 apply_overrides(params, {key: value})

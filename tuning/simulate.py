@@ -9,7 +9,7 @@ import numpy as np
 
 from ..symbolic import PARAM_NAMES, OptionError, PhysicalRangeError
 from ..symbolic.errors import check_choice, check_interval, check_range, format_value
-from ..symbolic.params import INTEGRATORS, check_parameter
+from ..symbolic.params import INTEGRATORS, check_gain
 from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 from ..symbolic.statics import check_theta, reachable_range, tunable_range
 
@@ -627,7 +627,7 @@ def simulate_from_state(model, params, k_i, theta_ref, x0, t, *, payload_mass=0.
 def _check_run(model, params, k_i, reference, duration, output_rate, theta0, payload_mass,
                settings):
     """The run's inputs checked; returns k_i, duration, output_rate, payload_mass and u(0)."""
-    k_i = check_parameter("k_i", k_i)
+    k_i = check_gain("k_i", k_i)
     duration = check_range("duration", duration, 0.0, None, "s", lo_open=True)
     output_rate = check_range("output_rate", output_rate, 0.0, None, "Hz", lo_open=True)
     n_out = int(math.floor(duration * output_rate + 1e-9)) + 1

@@ -6,7 +6,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..symbolic.model import check_points
-from ..symbolic.params import check_parameter, check_requirements
+from ..symbolic.params import check_gain, check_requirements
 from ..symbolic.results import Result, jsonable, with_gain_unit
 
 from .margins import point_columns
@@ -209,7 +209,7 @@ def theta_k_map(model, params, theta, k_i, *, inertia=None, payload_mass=None, k
         Fields ``stable`` (1/0), ``gain_margin``, ``phase_margin_deg``, ``damping_min``,
         ``decay_rate``; lines ``k_lim_gravity`` (as configured) and ``k_lim`` (no gravity).
     """
-    check_parameter("k_i", k_i)
+    check_gain("k_i", k_i)
     theta, k_i, T, K = _grid(theta, k_i)
     vary = point_columns(params, T.size, inertia=inertia, payload_mass=payload_mass)
     names = ["stable", "gain_margin", "phase_margin_deg", "damping_min", "decay_rate"]

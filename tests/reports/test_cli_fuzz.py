@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 from kitune.reports.cli import main
 from kitune.symbolic import apply_overrides, preset
-from kitune.symbolic.params import LIMITS
+from kitune.symbolic.params import SCHEMA
 from tests.strategies import actuators
 
 COMMANDS = [
@@ -31,11 +31,8 @@ COMMANDS = [
     ["simulate", "--k-i", "1e-3", "--duration", "2", "--output-rate", "20", "--sample-time",
      "0.02", "--delay", "0.03", "--valve-tau", "0.02"],
 ]
-_KEYS = {"geometry": ("a", "b", "r"), "biceps": ("l0", "f_max", "eps_max"),
-         "triceps": ("l0", "f_max", "eps_max"),
-         "dynamics": ("inertia", "viscous", "mass", "l_g", "gravity", "mount_deg"),
-         "payload": ("mass_max", "distance"), "tuning": ("theta_min_deg", "theta_max_deg",
-                                                         "inertia_max", "gain_margin")}
+#: Every number a config can set, from the schema.
+_NUMBERS = [row for row in SCHEMA if row.toml and not row.choices]
 
 
 def _overrides_of(params):
@@ -46,12 +43,11 @@ def _overrides_of(params):
 
 @st.composite
 def _bad_override(draw):
-    section = draw(st.sampled_from(sorted(_KEYS)))
-    key = draw(st.sampled_from(_KEYS[section]))
-    lo, hi = LIMITS.get(key, (0.0, 1.0, "", False))[:2]
+    row = draw(st.sampled_from(_NUMBERS))
+    lo, hi = row.lo if row.lo is not None else 0.0, row.hi if row.hi is not None else 1.0
     value = draw(st.sampled_from([-1.0, 0.0, 1e-300, 1e300, float("inf"), lo, hi, hi * 10,
                                   lo / 10 if lo else -1e-9]))
-    return f"{section}.{key}={value!r}"
+    return f"{row.key}={value!r}"
 
 
 @settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 60)), deadline=None,

@@ -142,7 +142,6 @@ def test_the_linear_law_is_the_tangent_of_the_mckibben_law():
 def test_mckibben_derived_limits():
     params = apply_overrides(preset(), MCK)
     bi = params.biceps
-    alpha, beta = bi.braid
     assert _tondu_lopez(4e5, bi.contraction_max, bi.r0, bi.alpha0_deg, bi.k_end) == \
         pytest.approx(0.0, abs=1e-9)
     assert bi.force_max(4.0) == pytest.approx(_tondu_lopez(4e5, 0.0, 0.008, 23.0, 1.25))
@@ -153,7 +152,7 @@ def test_mckibben_derived_limits():
     ({"biceps.alpha0_deg": 54.8}, r"biceps\.alpha0_deg=54\.8 deg is outside .*neutral"),
     ({"biceps.alpha0_deg": NEUTRAL_BRAID_DEG}, r"outside the braid angles that contract"),
     ({"biceps.r0": 0.0}, r"biceps\.r0=0 m must be positive"),
-    ({"biceps.k_end": 0.9}, r"biceps\.k_end=0\.9 is outside the admissible range \[1, 10\]"),
+    ({"biceps.k_end": 0.9}, r"biceps\.k_end=0\.9 is outside the range kitune accepts \[1, 10\]"),
     ({"biceps.law": "mckibbon"}, r"did you mean 'mckibben'"),
     ({"pressure.p_max_bar": None}, r"needs pressure\.p_max_bar"),
     ({"biceps.f_max": 900.0}, r"biceps\.f_max is not used by law = \"mckibben\""),

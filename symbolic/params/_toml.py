@@ -1,0 +1,61 @@
+"""Writing parameters: the TOML document ``kitune show`` prints, commented from the schema."""
+
+from ._schema import PARAMETERS
+from ._sections import Muscle
+
+__all__ = ["to_toml", "toml_value"]
+
+
+def toml_value(value, key=""):
+    """One value as TOML: a quoted string, a whole number for a count, else a float.
+
+    Parameters
+    ----------
+    value : str or float
+        The value [its key's unit].
+    key : str
+        The key inside its section (``"count"`` is written as a whole number).
+
+    Returns
+    -------
+    str
+    """
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if key == "count":
+        return str(int(value))
+    return repr(float(value))
+
+
+def to_toml(params):
+    """The parameter set as a TOML document that ``load_config`` reads back unchanged, each
+    value commented with its unit and description from the schema.
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The parameter set.
+
+    Returns
+    -------
+    str
+    """
+    d = params.to_dict()
+    lines = [f"name = {toml_value(d.pop('name'))}"]
+    for section, values in d.items():
+        if not values:
+            continue
+        lines += ["", f"[{section}]"]
+        width = max(len(k) for k in values)
+        for key, value in values.items():
+            row = PARAMETERS[f"{section}.{key}"]
+            text = f"{key.ljust(width)} = {toml_value(value, key)}"
+            unit = "" if row.choices else f"{row.unit}: "
+            lines.append(f"{text.ljust(36)}  # {unit}{row.description}")
+        muscle = getattr(params, section)
+        if isinstance(muscle, Muscle) and muscle.law == "mckibben":
+            f_max = muscle.force_max(params.pressure.p_max_bar)
+            lines += [f"# eps_max = {muscle.contraction_max:.6g}  (derived: the force vanishes)",
+                      f"# f_max = {f_max:.6g} N  (derived: one muscle at p_max_bar, no "
+                      f"contraction)"]
+    return "\n".join(lines) + "\n"

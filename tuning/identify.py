@@ -369,32 +369,39 @@ def _interval_function(model, n_sub, sampled):
     return model.memo(("fit_interval", n_sub, sampled), build)
 
 
-def _kernel(model, params, keys, n_sub, sampled):
-    """One interval and its derivatives, compiled: (x, t_k, h, q, p, start, cols) ->
-    (x_next, ∂x_next/∂x, ∂x_next/∂q), with the free entries of the parameter vector p
-    replaced by q·start (q ~ 1) (the graph derives a McKibben muscle's ε_max itself). The
-    data (p's fixed entries, the starts, each interval's reference or control) are inputs, so
-    the C source depends only on which parameters are free: the disk cache serves repeated
-    fits."""
+def _kernel(model, m, n_sub, sampled):
+    """One interval and its derivatives, compiled: (x, t_k, h, q, p, start, sel, keep, cols) ->
+    (x_next, ∂x_next/∂x, ∂x_next/∂q), the parameter vector being p·keep + sel·(q·start): the
+    ``m`` free entries replaced by q·start (q ~ 1, start in TOML units, sel's columns the
+    one-hot slots times each TOML factor; see ``_selection``). Which parameters are free is
+    data, like p's fixed entries, the starts and each interval's reference or control, so the
+    C source depends only on how many are free: the disk cache serves every fit of as many."""
     def build():
-        names = list(PARAM_NAMES)
-        m = len(keys)
         q, start = ca.SX.sym("q", m), ca.SX.sym("start", m)
-        pfix = ca.SX.sym("p", _N_P)
-        p = ca.SX(pfix)
-        for j, key in enumerate(keys):
-            entry, factor = TOML_PARAMS[key]
-            p[names.index(entry)] = q[j] * start[j] * factor
-        p_of = ca.Function("p_of", [q, pfix, start], [p])
+        pfix, keep = ca.SX.sym("p", _N_P), ca.SX.sym("keep", _N_P)
+        sel = ca.SX.sym("sel", _N_P, m)
+        p_of = ca.Function("p_of", [q, pfix, start, sel, keep],
+                           [pfix * keep + ca.mtimes(sel, q * start)])
         x, t0, h = ca.MX.sym("x", 3), ca.MX.sym("t0"), ca.MX.sym("h")
         qm, sm = ca.MX.sym("q", m), ca.MX.sym("start", m)
-        pm, cols = ca.MX.sym("p", _N_P), ca.MX.sym("cols", len(_SIM))
-        xn = _interval_function(model, n_sub, sampled)(x, t0, h,
-                                                       ca.vertcat(p_of(qm, pm, sm), cols))
-        fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, cols],
+        pm, km, selm = ca.MX.sym("p", _N_P), ca.MX.sym("keep", _N_P), ca.MX.sym("sel", _N_P, m)
+        cols = ca.MX.sym("cols", len(_SIM))
+        xn = _interval_function(model, n_sub, sampled)(
+            x, t0, h, ca.vertcat(p_of(qm, pm, sm, selm, km), cols))
+        fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, selm, km, cols],
                          [xn, ca.jacobian(xn, x), ca.jacobian(xn, qm)])
         return compiled(fn) or fn
-    return model.memo(("fit_kernel", tuple(keys), n_sub, sampled), build)
+    return model.memo(("fit_kernel", m, n_sub, sampled), build)
+
+
+def _selection(keys):
+    """(sel, keep) of ``_kernel`` for the free TOML keys: sel[slot, j] = the factor of key j
+    from its TOML unit to SI, keep = 0 at the free slots and 1 elsewhere."""
+    sel = np.zeros((_N_P, len(keys)))
+    for j, key in enumerate(keys):
+        entry, factor = TOML_PARAMS[key]
+        sel[PARAM_NAMES.index(entry), j] = factor
+    return sel, (~sel.any(axis=1)).astype(float)
 
 
 def _substeps(model, params, logs):
@@ -499,8 +506,8 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
                      axis=1)
     first = _params_with(params, start)
     n_sub = _substeps(model, first, logs)
-    kernel = _kernel(model, params, keys, n_sub, sample_time > 0)
-    pfix = params.vector()
+    kernel = _kernel(model, m, n_sub, sample_time > 0)
+    pfix, (sel, keep) = params.vector(), _selection(keys)
     shots = [_Shots(lg, first, model, k_i, sample_time) for lg in logs]
     q = np.ones(m)
     # columns of the condensed system: q, then each log's initial state
@@ -509,13 +516,17 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
     for it in range(max_iter):
         rows, rhs = [], []
         for sh, off in zip(shots, offsets):
-            S, s = sh.linearise(kernel, q, pfix, s0, m)
+            S, s = sh.linearise(kernel, q, pfix, s0, sel, keep)
             block = np.zeros((sh.n, offsets[-1]))
             block[:, :m] = np.rad2deg(S[0][:, sh.nx:])
             block[:, off:off + sh.nx] = np.rad2deg(S[0][:, :sh.nx])
             rows.append(block)
             rhs.append(np.rad2deg(sh.log.theta - sh.X[0] - s[0]))
         J, r = np.vstack(rows), np.concatenate(rhs)
+        if not (np.isfinite(J).all() and np.isfinite(r).all()):
+            at = ", ".join(f"{k} = {format_value(v)}" for k, v in zip(keys, q * s0))
+            raise FitError(f"the model's response is not finite at {at} (iteration {it + 1}): "
+                           f"the logs cannot be integrated there; give other starts (--init)")
         if it == 10:  # slow: is a parameter the data hardly see drifting?
             _raise_if_vague(J, r, n_total, m, keys)
         z = np.linalg.lstsq(J, r, rcond=None)[0]
@@ -528,14 +539,8 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
         if np.max(np.abs(step_q)) < 1e-10 and gap < 1e-9 and step == 1.0:
             converged, message = True, f"converged in {it + 1} Gauss-Newton iterations"
             break
-    if not converged:
-        _raise_if_vague(J, r, n_total, m, keys)
-        raise FitError(f"the fit did not converge in {max_iter} Gauss-Newton iterations (last "
-                       f"step {float(np.max(np.abs(step_q))):.2g}, largest gap between "
-                       f"intervals {gap:.2g} rad); try other --init values, or fewer --free "
-                       f"parameters")
     values = dict(zip(keys, q * s0))
-    for j, key in enumerate(keys):
+    for j, key in enumerate(keys):  # at a bound: the data push it out (converged or not)
         span = bounds[j, 1] - bounds[j, 0]
         if q[j] <= bounds[j, 0] + 1e-9 * span or q[j] >= bounds[j, 1] - 1e-9 * span:
             lo, hi = sorted(bounds[j] * s0[j])
@@ -543,6 +548,12 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
                            f"{format_value(hi)}] {PARAMETERS[key].unit} "
                            f"({format_value(values[key])}): the data push it out of the valid "
                            f"set; the model may not describe this joint")
+    if not converged:
+        _raise_if_vague(J, r, n_total, m, keys)
+        raise FitError(f"the fit of {', '.join(keys)} did not converge in {max_iter} "
+                       f"Gauss-Newton iterations (last step {float(np.max(np.abs(step_q))):.2g}, "
+                       f"largest gap between intervals {gap:.2g} rad); try other --init values, "
+                       f"or fewer --free parameters")
     fitted_params = _params_with(params, values)
     res = np.concatenate([np.rad2deg(sh.log.theta - sh.X[0]) for sh in shots])
     n_par = m + sum(sh.nx for sh in shots)
@@ -620,12 +631,12 @@ class _Shots:
             return self.X[:, :-1]
         return np.vstack([self.X[:, :-1], self.log.u[:-1]])
 
-    def linearise(self, kernel, q, pfix, s0, m):
+    def linearise(self, kernel, q, pfix, s0, sel, keep):
         """The condensed linearisation: S_k = ∂ΔX_k/∂(ΔX_0, Δq) and the offsets s_k."""
-        n, nx = self.n, self.nx
+        n, nx, m = self.n, self.nx, q.size
         xn, A, B = (v.full() for v in kernel.map(n - 1)(self._inputs(), self.t0[None, :],
-                                                         self.h[None, :], q, pfix, s0,
-                                                         self.cols))
+                                                         self.h[None, :], q, pfix, s0, sel,
+                                                         keep, self.cols))
         A = A.reshape(3, n - 1, 3)[:nx, :, :nx]     # (row, k, col): call k's columns
         B = B.reshape(3, n - 1, m)[:nx]
         c = xn[:nx] - self.X[:, 1:]

@@ -1,7 +1,7 @@
 """``kitune tune``: the k_I safe over the joint range and the load range, with margins."""
 
 from ...symbolic import OptionError
-from ...symbolic.errors import check_range
+from ...symbolic.errors import check_count, check_range
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import GainScale, format_gain
 from ..options import add_requirements, add_sampling, check_sample_time, controller_from, \
@@ -30,6 +30,9 @@ def add_arguments(sub):
     sub.add_argument("--uncertain", action="append", default=[], metavar="KEY=LO:HI",
                      help="tune over this parameter's interval too, e.g. "
                      "dynamics.viscous=0.4:0.6 (TOML name and unit; repeatable)")
+    sub.add_argument("--uncertain-samples", type=int, metavar="N",
+                     help="with --uncertain: Latin-hypercube samples inside the box besides its "
+                     "corners and centre (default 16)")
     add_sampling(sub)
     sub.add_argument("--delay-margin-min", type=float, metavar="S",
                      help="with --sample-time: the sampled loop's delay margin must be at "
@@ -49,6 +52,10 @@ def run(args, params):
             raise OptionError("--delay-margin-min is a requirement of the sampled loop: give "
                               "--sample-time TS too (or controller.sample_time in the config)")
         check_range("--delay-margin-min", args.delay_margin_min, 0.0, None, "s")
+    if args.uncertain_samples is not None:
+        if not args.uncertain:
+            raise OptionError("--uncertain-samples is used with --uncertain only; leave it out")
+        check_count("--uncertain-samples", args.uncertain_samples, lo=0, hi=10_000)
     if args.uncertain:
         from ...tuning.robust import parse_uncertain
         box = parse_uncertain(args.uncertain, params)
@@ -143,7 +150,9 @@ def robust_run(model, params, box, args, req):
         The JSON object and the text: the robust gain, then the binding sample's tuning.
     """
     from ...tuning.robust import robust_gain
-    res = robust_gain(model, params, box, _domain_of(args), req, objective=args.objective)
+    n = 16 if getattr(args, "uncertain_samples", None) is None else args.uncertain_samples
+    res = robust_gain(model, params, box, _domain_of(args), req, objective=args.objective,
+                      n_latin=n)
     return res.to_dict(), (res.text() + "\nat the binding sample:\n"
                            + tune_text(res.worst, params.name))
 

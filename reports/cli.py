@@ -20,6 +20,8 @@ class _Parser(argparse.ArgumentParser):
     """argparse with a two-line error message and exit code 2."""
 
     def error(self, message):
+        if message.endswith("required: COMMAND"):
+            message = f"name a command: {', '.join(COMMAND_NAMES)}"
         sys.stderr.write(f"{self.prog}: error: {message}\n"
                          f"Try '{self.prog} --help'.\n")
         raise SystemExit(2)
@@ -47,7 +49,9 @@ def _build_parser():
     subs = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
                                  parser_class=_Parser)
     for command in COMMANDS:
-        sub = subs.add_parser(command.NAME, help=command.HELP, description=command.HELP)
+        # argparse %-formats a help string (not a description): a plain "95 %" must be escaped
+        sub = subs.add_parser(command.NAME, help=command.HELP.replace("%", "%%"),
+                              description=command.HELP)
         add_common(sub)
         command.add_arguments(sub)
         sub.set_defaults(run=command.run)

@@ -54,8 +54,18 @@ def _build_parser():
                               description=command.HELP)
         add_common(sub)
         command.add_arguments(sub)
-        sub.set_defaults(run=command.run)
+        sub.set_defaults(run=command.run, loop=getattr(command, "LOOP", None))
     return parser
+
+
+def _with_loop(args, params, data, text):
+    """The command's output with the loop it analysed first: the configured one (the
+    ``[controller]`` section under the sampling options) or, for a command of the continuous
+    loop only, the continuous one."""
+    from ..symbolic import Controller
+    from .options import controller_from
+    controller = controller_from(args, params) if args.loop == "configured" else Controller()
+    return {"loop": controller.loop(), **data}, f"{controller.loop_line()}\n{text}"
 
 
 def main(argv=None):
@@ -81,6 +91,8 @@ def main(argv=None):
             warnings.simplefilter("always", ConvergenceWarning)
             params = resolve_params(args.preset, args.config, args.overrides)
             data, text = args.run(args, params)
+            if args.loop:  # say which loop was analysed, first
+                data, text = _with_loop(args, params, data, text)
         output = json.dumps(data, indent=2, allow_nan=False) if args.json else text
     except ActuatorError as err:
         sys.stderr.write(f"{prog}: error: {err}\n")

@@ -330,10 +330,10 @@ def plot_sampling_gain(study, *, axes=None):
     ax = axes[0]
     ts, ratio = study.sample_times, study.ratio_ts
     ax.semilogx(ts, ratio, color="k", lw=1.2)
-    for binding, marker in (("gain margin", "o"), ("phase margin", "s")):
+    for binding, marker in (("gain_margin", "o"), ("phase_margin", "s")):
         pick = [b == binding for b in study.binding_ts]
         ax.semilogx(ts[pick], ratio[pick], marker, ms=5, mfc="white", color="k",
-                    label=f"{binding} binds")
+                    label=f"{binding.replace('_', ' ')} binds")
     ax.axhline(1.0, color="0.5", lw=0.8)
     ax.axhspan(0.99, 1.01, color="#cfe8cf", alpha=0.6, label="within 1 % of continuous")
     if study.matters_at is not None:

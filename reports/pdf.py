@@ -343,7 +343,7 @@ def _sampling_page(study, part):
         conf = (f" The configured controller (Ts = {c.sampling['sample_time_s']:g} s, "
                 f"{c.sampling['integrator']}, delay {c.sampling['delay_s']:g} s, valve lag "
                 f"{c.sampling['valve_tau_s']:g} s) needs {format_gain(c.k_i, scale, 4)} "
-                f"({c.k_i / part.k_continuous:.4g} × the continuous gain; {c.binding} binds at "
+                f"({c.k_i / part.k_continuous:.4g} × the continuous gain; {c.binding.replace('_', ' ')} binds at "
                 f"θ = {c.worst_theta_deg:.3g}°; all met on {c.grid_points} points: "
                 f"{'yes' if c.all_met else 'NO'}); the simulated pages run that loop at that "
                 f"gain.")
@@ -394,7 +394,17 @@ def _summary_lines(study):
     if isinstance(tuned, Skipped):
         return lines + [f"No k_I meets these requirements: {tuned.reason}."]
     m, v = tuned.margins_at_worst, tuned.verified
-    lines.append(f"Safe integral gain: {format_gain(tuned.k_i, tuned.gain_scale)} (largest gain "
+    configured = getattr(study.sampling, "configured", None)
+    if configured is not None:  # the answer is the gain of the loop as it runs
+        c = configured.sampling
+        lines.append(f"Safe integral gain for the loop as configured (sampled at Ts = "
+                     f"{c['sample_time_s']:g} s, {c['integrator']}, delay {c['delay_s']:g} s, "
+                     f"valve lag {c['valve_tau_s']:g} s): "
+                     f"{format_gain(configured.k_i, tuned.gain_scale)} (GM and PM on "
+                     f"{configured.grid_points} points; the last page). The continuous loop's, "
+                     f"for comparison, below.")
+    lines.append(f"Safe integral gain{' of the continuous loop' if configured else ''}: "
+                 f"{format_gain(tuned.k_i, tuned.gain_scale)} (largest gain "
                  f"meeting every requirement everywhere; admissible range "
                  f"[{tuned.k_range[0]:.3g}, {tuned.k_range[1]:.4g}]).")
     lines.append(f"Worst case: theta = {tuned.worst_theta_deg:.1f} deg, inertia "

@@ -505,7 +505,8 @@ class SampledTuning(Result):
     k_i_continuous : float
         The continuous loop's tuned gain it started from [same unit].
     binding : str
-        ``"gain margin"``, ``"phase margin"`` or ``"delay margin"``.
+        ``"gain_margin"``, ``"phase_margin"`` or ``"delay_margin"`` (as the continuous
+        tuning names its binding requirement).
     worst_theta_deg : float
         Where it binds [deg].
     worst_load : float
@@ -596,9 +597,9 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     bounds = np.minimum(k_gm, k_req)
     j = int(np.argmin(bounds))
     k_i = float(bounds[j])
-    binding = "gain margin" if k_gm[j] <= k_req[j] else (
-        "phase margin" if delay_margin_min == 0 or sampled_margins(loop_at(ops[j], k_i))
-        .phase_margin_deg <= requirements.phase_margin_deg + 1e-6 else "delay margin")
+    binding = "gain_margin" if k_gm[j] <= k_req[j] else (
+        "phase_margin" if delay_margin_min == 0 or sampled_margins(loop_at(ops[j], k_i))
+        .phase_margin_deg <= requirements.phase_margin_deg + 1e-6 else "delay_margin")
     final = [sampled_margins(loop_at(op, k_i)) for op in ops]
     return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
                          float(where[j][1]), float(min(m.gain_margin for m in final)),

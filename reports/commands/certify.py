@@ -10,8 +10,9 @@ from ..export import FIGURE_SUFFIXES, check_output_path, write_figure, write_jso
 from ..options import add_gain, add_requirements, gain_or_tuned, requirements_from
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "certificate_text", "region_text", "add_budget", "budget_from"]
+__all__ = ["LOOP", "NAME", "HELP", "certificate_text", "region_text", "add_budget", "budget_from"]
 
+LOOP = "continuous"  # its certificates are of the continuous loop
 NAME = "certify"
 HELP = "prove the requirements over the whole joint and load range (or a region of attraction)"
 _NAMES = {"gain_margin": "gain margin", "decay_rate": "decay rate", "damping": "damping",

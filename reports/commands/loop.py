@@ -12,8 +12,9 @@ from ..options import add_angles, add_gain, add_load, add_sampling, angles_from,
     gain_or_tuned, load_columns
 from ..tables import format_number, format_table
 
-__all__ = ["NAME", "HELP", "PLOTS"]
+__all__ = ["LOOP", "NAME", "HELP", "PLOTS"]
 
+LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "loop"
 HELP = "the loop at given angles: Bode, Nyquist, Nichols or step plots, every crossover, export"
 #: The views ``--plot`` draws, with python-control's own plotting.

@@ -12,8 +12,9 @@ from ..options import add_gain, add_load, add_out, add_requirements, add_samplin
     requirements_from
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP"]
+__all__ = ["LOOP", "NAME", "HELP"]
 
+LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "map"
 HELP = "stability map over angle × gain, × inertia or × tip payload"
 

@@ -9,8 +9,9 @@ from ..options import add_angles, add_gain, add_load, add_out, add_sampling, ang
     check_sample_time, controller_from, gain_from, load_columns, out_path
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP"]
+__all__ = ["LOOP", "NAME", "HELP"]
 
+LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "margins"
 HELP = "gain, phase and delay margins, poles and damping across angles"
 #: What ``margins`` adds of ``loop_margins_all`` to each point.

@@ -13,8 +13,9 @@ from ..options import add_gain, add_out, add_sampling, controller_from, float_li
     gain_or_tuned, out_path, refuse_unused
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP"]
+__all__ = ["LOOP", "NAME", "HELP"]
 
+LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "simulate"
 HELP = "nonlinear closed-loop runs of the paper's experiments"
 

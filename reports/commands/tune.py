@@ -3,13 +3,14 @@
 from ...symbolic import OptionError
 from ...symbolic.errors import check_count, check_range
 from ...symbolic.model import build_actuator_model
-from ...symbolic.results import GainScale, format_gain
+from ...symbolic.results import GainScale, format_gain, gain_dict
 from ..options import add_requirements, add_sampling, check_sample_time, controller_from, \
     requirements_from
 from ..tables import format_table
 
-__all__ = ["NAME", "HELP", "tune_text", "robust_run"]
+__all__ = ["LOOP", "NAME", "HELP", "tune_text", "robust_run"]
 
+LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "tune"
 HELP = "the k_I safe over the joint range and load range, with margins"
 
@@ -67,9 +68,14 @@ def run(args, params):
                                    objective=args.objective)
         data, text = res.to_dict(), tune_text(res, params.name)
         k_i, k_floor = res.k_i, res.k_range[0]
-    if controller.sampled:
-        data["sampled"], more = _sampled(model, params, args, controller, req, k_i)
-        text += "\n" + more
+    if controller.sampled:  # the answer is the gain of the loop as it runs
+        sampled, more = _sampled(model, params, args, controller, req, k_i)
+        scale = params.pressure.gain_scale
+        data = {**gain_dict(sampled["k_i"], scale), "binding": sampled["binding"],
+                "sampled": sampled, "k_i_continuous": k_i, "continuous": data}
+        text = (f"{format_gain(sampled['k_i'], scale, 6)}   (the sampled loop, {params.name}; "
+                f"{format_gain(k_i, scale, 6)} for the continuous loop, below)\n{more}\n\n"
+                f"the continuous loop{' over the box' if args.uncertain else ''}:\n{text}")
     if args.certify:
         data["certified"], more = _certified(model, params, args, req, box, k_i, k_floor)
         text += "\n" + more
@@ -91,7 +97,7 @@ def _sampled(model, params, args, controller, req, k_i):
                        **loop_settings(controller))
     scale = params.pressure.gain_scale
     text = (f"sampled at {controller.describe()}: {format_gain(got.k_i, scale, 6)} "
-            f"({got.k_i / k_i:.4g} x the continuous loop's), {got.binding} binding at theta = "
+            f"({got.k_i / k_i:.4g} x the continuous loop's), {got.binding.replace('_', ' ')} binding at theta = "
             f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
             f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, min delay "
             f"margin {got.min_delay_margin_s:.4g} s"

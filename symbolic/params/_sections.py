@@ -445,4 +445,25 @@ class Controller:
         return (f"Ts = {d['sample_time_s']:g} s ({d['integrator']}), delay {d['delay_s']:g} s, "
                 f"valve lag {d['valve_tau_s']:g} s")
 
+    def loop(self):
+        """Which loop a command analyses: ``{"kind": "continuous"}``, or ``{"kind":
+        "sampled"}`` with ``summary()``'s fields.
+
+        Returns
+        -------
+        dict
+        """
+        return {"kind": "sampled", **self.summary()} if self.sampled else {"kind": "continuous"}
+
+    def loop_line(self):
+        """The first line of a command that analyses the loop: which loop it is.
+
+        Returns
+        -------
+        str
+        """
+        if not self.sampled:
+            return "loop: continuous (no sampling, delay or valve lag)"
+        return f"loop: sampled, {self.describe()}"
+
 

@@ -273,9 +273,11 @@ def test_tune_payload_reports_worst_payload(capsys):
     assert data["domain"]["kind"] == "payload" and 0 <= data["worst_payload"] <= 0.4
 
 
-def test_tune_human_output_starts_with_the_gain(capsys):
+def test_tune_human_output_starts_with_the_loop_then_the_gain(capsys):
     code, out, _ = run(capsys, "tune")
-    assert code == 0 and out.startswith("k_I = ") and "all requirements met" in out
+    first, second = out.splitlines()[:2]
+    assert code == 0 and first == "loop: continuous (no sampling, delay or valve lag)"
+    assert second.startswith("k_I = ") and "all requirements met" in out
 
 
 @pytest.mark.parametrize("argv, match", [

@@ -60,10 +60,16 @@ def test_tune_reports_the_sampled_gain(capsys):
     assert code == 0, err
     data = json.loads(out)
     s = data["sampled"]
+    # the answer is the gain of the loop as configured; the continuous one sits beside it
+    assert data["loop"] == {"kind": "sampled", "sample_time_s": 0.05, "delay_s": 0.1,
+                            "valve_tau_s": 0.0, "integrator": "euler"}
+    assert data["k_i"] == s["k_i"] and data["binding"] == s["binding"]
+    assert data["k_i_bar"] == pytest.approx(4.0 * s["k_i"], rel=1e-15)
+    assert data["k_i_continuous"] == s["k_i_continuous"] == data["continuous"]["k_i"]
     # a delay can raise the safe gain here: it moves the phase crossover off the lightly damped
     # resonance, where the continuous loop's GM is set (checked against python-control in
     # tests/tuning/test_sampled.py)
-    assert s["k_i_continuous"] == data["k_i"] and s["k_i"] > 0
+    assert s["k_i"] > 0
     assert s["stable"] and s["min_gain_margin"] >= 2 * (1 - 1e-9)
     assert s["min_phase_margin_deg"] >= 30 - 1e-4 and s["all_met"]
     assert s["sampling"]["delay_s"] == 0.1
@@ -102,7 +108,7 @@ def test_tune_delay_margin_requirement(capsys):
                          "--delay", "0.02", "--delay-margin-min", "3", "--json")
     assert code == 0, err
     s = json.loads(out)["sampled"]
-    assert s["binding"] == "delay margin" and s["all_met"]
+    assert s["binding"] == "delay_margin" and s["all_met"]
     assert s["min_delay_margin_s"] == pytest.approx(3.0, rel=1e-6)
     op = operating_loop(build_actuator_model(), preset("bonnaud2015-rig"),
                         math.radians(s["worst_theta_deg"]), s["k_i"],
@@ -271,3 +277,43 @@ def test_every_command_refuses_bad_sampling(capsys, tmp_path, command, argv, nee
     assert code == 2 and out == "" and needle in err and "Traceback" not in err
     assert len(err.strip().splitlines()) <= 2
     assert not out_file.exists()
+
+
+_LOOP_COMMANDS = [
+    ["margins", "--k-i", "0.1", "--theta-deg", "40"],
+    ["map", "--kind", "theta-k", "--n-theta", "6", "--n-y", "5"],
+    ["rootlocus", "--k-i", "0.1", "--theta-deg", "40"],
+    ["loop", "--k-i", "0.1", "--theta-deg", "40"],
+    ["tune"],
+    ["simulate", "--k-i", "0.1", "--duration", "1", "--output-rate", "20"],
+]
+
+
+@pytest.mark.parametrize("sampled", [False, True], ids=["continuous", "sampled"])
+@pytest.mark.parametrize("argv", _LOOP_COMMANDS, ids=lambda a: a[0])
+def test_every_loop_command_says_first_which_loop(capsys, argv, sampled):
+    """The first line of the text, and the JSON's ``loop``, name the loop analysed: the
+    continuous one, or the sampled one with its Ts, delay, valve lag and integrator."""
+    extra = ["--sample-time", "0.02", "--delay", "0.01", "--integrator", "tustin"] if sampled \
+        else []
+    common = [*argv, "--preset", "bonnaud2015-rig", *extra]
+    code, out, err = run(capsys, *common)
+    assert code == 0, err
+    first = out.splitlines()[0]
+    if sampled:
+        assert first == "loop: sampled, Ts = 0.02 s (tustin), delay 0.01 s, valve lag 0 s"
+    else:
+        assert first == "loop: continuous (no sampling, delay or valve lag)"
+    code, out, err = run(capsys, *common, "--json")
+    loop = json.loads(out)["loop"]
+    assert loop == ({"kind": "sampled", "sample_time_s": 0.02, "delay_s": 0.01,
+                     "valve_tau_s": 0.0, "integrator": "tustin"} if sampled
+                    else {"kind": "continuous"})
+
+
+def test_certify_says_its_loop_is_the_continuous_one(capsys, tmp_path):
+    cfg = _config(tmp_path, "sample_time = 0.01\n")
+    code, out, err = run(capsys, "certify", "--config", cfg, "--k-i", "0.05", "--max-boxes",
+                         "50")
+    assert code == 0, err
+    assert out.splitlines()[0] == "loop: continuous (no sampling, delay or valve lag)"

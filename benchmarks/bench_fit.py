@@ -41,7 +41,7 @@ def joint(params):
 def simulate(accel, t, u, x0, inertia, viscous, method, rtol):
     x, out = list(x0), [x0[0]]
     for k in range(t.size - 1):
-        sol = solve_ivp(lambda _, s: [s[1], accel(s[0], s[1], u[k], inertia, viscous)],
+        sol = solve_ivp(lambda _, s, k=k: [s[1], accel(s[0], s[1], u[k], inertia, viscous)],
                         (t[k], t[k + 1]), x, method=method, rtol=rtol, atol=rtol * 1e-3)
         x = sol.y[:, -1]
         out.append(x[0])

@@ -146,7 +146,8 @@ def _dimensioning_page(study):
              f"limited by the {rr.limited_by}, so the star lies off the curve)")
     fig, gs = _page(SECTIONS[2], (
         "How far the biceps must insert along the forearm (b/a) so that the full contraction "
-        f"ε_max = {params.biceps.contraction_max:.3g} is reached exactly at {where}, as a function of the "
+        f"ε_max = {params.biceps.contraction_max:.3g} is reached exactly at {where}, as a "
+        "function of the "
         "biceps length (the paper's Fig. 5), with the peak torque at u = 1 and the angle where "
         "it occurs. The star is this actuator."), nrows=3)
     F.plot_dimensioning(study.dimensioning, actual=actual,
@@ -343,7 +344,8 @@ def _sampling_page(study, part):
         conf = (f" The configured controller (Ts = {c.sampling['sample_time_s']:g} s, "
                 f"{c.sampling['integrator']}, delay {c.sampling['delay_s']:g} s, valve lag "
                 f"{c.sampling['valve_tau_s']:g} s) needs {format_gain(c.k_i, scale, 4)} "
-                f"({c.k_i / part.k_continuous:.4g} × the continuous gain; {c.binding.replace('_', ' ')} binds at "
+                f"({c.k_i / part.k_continuous:.4g} × the continuous gain; "
+                f"{c.binding.replace('_', ' ')} binds at "
                 f"θ = {c.worst_theta_deg:.3g}°; all met on {c.grid_points} points: "
                 f"{'yes' if c.all_met else 'NO'}); the simulated pages run that loop at that "
                 f"gain.")
@@ -427,7 +429,8 @@ def _summary_lines(study):
     routh = study.routh
     if not isinstance(routh, Skipped):
         lines += ["", f"Reading: the Routh bound alone would allow gains up to "
-                      f"{format_gain(routh.k_i, routh.gain_scale)} (at {routh.worst_theta_deg:.0f} deg), but there the slow pole "
+                      f"{format_gain(routh.k_i, routh.gain_scale)} (at "
+                      f"{routh.worst_theta_deg:.0f} deg), but there the slow pole "
                       f"pair sits on the imaginary axis and just below it is almost undamped. "
                       f"The requirements lower the gain by a factor of "
                       f"{routh.k_i / tuned.k_i:.3g}; the binding one is {tuned.binding}."]

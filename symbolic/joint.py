@@ -5,7 +5,8 @@ import casadi as ca
 from .geometry import moment_arm, shortening
 from .muscle import eps_biceps, eps_triceps, section_force
 
-__all__ = ["pressure_shares", "control_bounds", "muscle_forces", "joint_torque", "affine_split", "stiffness", "gravity_torque",
+__all__ = ["pressure_shares", "control_bounds", "muscle_forces", "joint_torque", "affine_split",
+           "stiffness", "gravity_torque",
            "total_inertia", "viscous_total"]
 
 

@@ -2,10 +2,13 @@
 
 import functools
 import math
+from collections.abc import Mapping, Sequence
 from types import MappingProxyType
+from typing import Any
 
 import casadi as ca
 import numpy as np
+from numpy.typing import ArrayLike
 
 from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_bounds, \
     loop_margins
@@ -217,8 +220,11 @@ class ActuatorModel:
             self._cache[key] = fm
         return self._cache[key]
 
-    def evaluate(self, names, theta, params, *, u=None, k_i=1.0, vary=None,
-                 requirements=(1.0, 0.0, 0.0, 0.0), jit=None, check=True):
+    def evaluate(self, names: str | Sequence[str], theta: ArrayLike,
+                 params: ActuatorParams | ArrayLike, *, u: ArrayLike | None = None,
+                 k_i: ArrayLike = 1.0, vary: Mapping[str, ArrayLike] | None = None,
+                 requirements: Sequence[float] = (1.0, 0.0, 0.0, 0.0), jit: bool | None = None,
+                 check: bool = True) -> Any:
         """Evaluate quantities at many points, numpy in and numpy out.
 
         Parameters
@@ -278,7 +284,7 @@ class ActuatorModel:
         parameter set is passed once per chunk, not per point.
         """
         single = isinstance(names, str)
-        names = (names,) if single else tuple(names)
+        keys: tuple[str, ...] = (names,) if isinstance(names, str) else tuple(names)
         vary = _vary_columns(vary or {}, params, check)
         if u is None:
             u = (params.pressure.control_range if isinstance(params, ActuatorParams)
@@ -301,14 +307,14 @@ class ActuatorModel:
         args = [cols["theta"], cols["u"], cols["k_i"], P, req]
         if vary:
             args.append(np.ascontiguousarray(np.stack([cols[k] for k in vary], axis=1)))
-        shapes = [MATRIX_QUANTITIES.get(name, (1, 1)) for name in names]
+        shapes = [MATRIX_QUANTITIES.get(name, (1, 1)) for name in keys]
         outs = [np.empty((n, c, r)) for r, c in shapes]
-        self._run(names, tuple(vary), args, outs, n, bool(jit))
+        self._run(keys, tuple(vary), args, outs, n, bool(jit))
         result = {}
-        for name, (r, c), out in zip(names, shapes, outs):
+        for name, (r, c), out in zip(keys, shapes, outs):
             value = _typed(name, out.reshape(n) if (r, c) == (1, 1) else out.transpose(0, 2, 1))
             result[name] = value[0] if scalar else value
-        return result[names[0]] if single else result
+        return result[keys[0]] if single else result
 
     @staticmethod
     def _column(name, v, n):
@@ -548,7 +554,7 @@ def _build():
 
 
 @functools.cache
-def build_actuator_model():
+def build_actuator_model() -> ActuatorModel:
     """The process-wide actuator model, built on first use (about 20 ms).
 
     Returns

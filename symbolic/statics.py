@@ -149,8 +149,8 @@ class TunableRange(Result):
     theta_lo, theta_hi : float
         The largest such interval of the reachable range, to 1e-6 rad [rad].
     below, above : str
-        What fails just outside it: ``"cannot be held"`` (u_eq outside the control range), ``"no gain
-        is stable"`` (f <= 0 or S_eff <= 0: gravity beats the muscles' stiffness), or
+        What fails just outside it: ``"cannot be held"`` (u_eq outside the control range),
+        ``"no gain is stable"`` (f <= 0 or S_eff <= 0: gravity beats the muscles' stiffness), or
         ``"reachable limit"``.
     payload_mass : float
         The tip payload it holds for [kg].

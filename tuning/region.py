@@ -363,7 +363,8 @@ class _VdotBound:
         self.mu = float(lam[0]) - self.e_norm - 2 * float(np.linalg.norm(jac_rad))
         rest = vdot - 2 * ca.dot(ca.DM(g), y) - ca.bilin(ca.DM(N), y, y)
         grad = ca.gradient(rest, y)
-        self.rest_point = IntervalFunction(ca.Function("region_rest_point", [y], ca.cse([rest, grad])))
+        self.rest_point = IntervalFunction(ca.Function("region_rest_point", [y],
+                                                       ca.cse([rest, grad])))
         self.rest_hessian = IntervalFunction(
             ca.Function("region_rest_hessian", [y], [ca.cse(ca.densify(ca.hessian(rest, y)[0]))]))
         self.point_fn = ca.Function("region_vdot", [y], [vdot])

@@ -27,7 +27,8 @@ from ..symbolic.params import INTEGRATORS
 from ..symbolic.results import Result
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
-           "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings", "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
+           "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
+           "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
            "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
 
 
@@ -419,7 +420,7 @@ def crossover_gain_bound(loop, phase_margin_deg=0.0, delay_margin_s=0.0, n_grid=
     values = np.minimum(np.pi + phase - p_rad, np.pi + phase - delay_margin_s * w)
     candidates = []
     for i in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
-        root = brentq(lambda x: psi(x, phase[i]), w[i], w[i + 1], xtol=1e-14 * w[i],
+        root = brentq(lambda x, i=i: psi(x, phase[i]), w[i], w[i + 1], xtol=1e-14 * w[i],
                       rtol=1e-14)
         candidates.append(math.exp(-logmag(root)))
     peaks = list(np.flatnonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])) + 1)
@@ -463,7 +464,8 @@ def sampled_margins(loop, n_grid=4000):
         target = -np.pi + 2 * np.pi * k
         s = phase - target
         for i in np.flatnonzero(np.sign(s[:-1]) * np.sign(s[1:]) < 0):
-            wp = brentq(lambda x: phase_at(x, phase[i]) - target, w[i], w[i + 1],
+            wp = brentq(lambda x, i=i, target=target: phase_at(x, phase[i]) - target, w[i],
+                        w[i + 1],
                         xtol=1e-14 * w[i], rtol=1e-14)
             phases.append(wp)
             gms.append(1.0 / abs(loop.frequency_response(wp)[0]))

@@ -1073,7 +1073,8 @@ def _fitted_target(params, notes):
 
 def default_start(model, params, k_i, *, payloads=(0.0,)):
     """The lowest angle from 5 deg up (in 0.5 deg steps) where the joint can be held at rest
-    (u_eq in the control range) and the loop is stable at ``k_i`` (k_i < k_lim) for every payload [rad].
+    (u_eq in the control range) and the loop is stable at ``k_i`` (k_i < k_lim) for every
+    payload [rad].
 
     Parameters
     ----------

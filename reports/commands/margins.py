@@ -128,5 +128,6 @@ def _write(out, sweep, data, every):
                     [[float(p[k]) for k in _CSV] + [m.stability_margin, m.ms]
                      + [float(p[k]) for k in disk] for p, m in zip(sweep.rows(), every)],
                     meta={"kitune": "margins", "actuator": data["actuator"]["name"],
-                          "digest": data["actuator"]["digest"], f"k_i [{data['k_i_unit']}]": data["k_i"],
+                          "digest": data["actuator"]["digest"],
+                          f"k_i [{data['k_i_unit']}]": data["k_i"],
                           "method": data["method"]})

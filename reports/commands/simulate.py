@@ -37,7 +37,8 @@ def add_arguments(sub):
     add_sampling(sub)
     sub.add_argument("--dry-friction", type=float, default=0.0,
                      help="Coulomb friction torque [N m]")
-    sub.add_argument("--no-saturation", action="store_true", help="do not clamp the control to its range ([0, 1] for u)")
+    sub.add_argument("--no-saturation", action="store_true",
+                     help="do not clamp the control to its range ([0, 1] for u)")
     sub.add_argument("--no-antiwindup", action="store_true",
                      help="keep integrating while u is saturated")
     sub.add_argument("--low-deg", type=float, help="sine low end [deg] (default 40)")

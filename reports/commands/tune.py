@@ -97,7 +97,8 @@ def _sampled(model, params, args, controller, req, k_i):
                        **loop_settings(controller))
     scale = params.pressure.gain_scale
     text = (f"sampled at {controller.describe()}: {format_gain(got.k_i, scale, 6)} "
-            f"({got.k_i / k_i:.4g} x the continuous loop's), {got.binding.replace('_', ' ')} binding at theta = "
+            f"({got.k_i / k_i:.4g} x the continuous loop's), "
+            f"{got.binding.replace('_', ' ')} binding at theta = "
             f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
             f"{got.min_gain_margin:.4g}, min PM {got.min_phase_margin_deg:.4g} deg, min delay "
             f"margin {got.min_delay_margin_s:.4g} s"

@@ -3,6 +3,7 @@
 import hashlib
 import json
 from dataclasses import dataclass, field, fields
+from typing import Any
 
 import numpy as np
 
@@ -87,7 +88,7 @@ class ActuatorParams:
                 raise ConfigError(f"{name}.law = \"mckibben\" needs pressure.p_max_bar (the "
                                   f"pressure at u = 1, bar): its force is proportional to it")
 
-    def check_inertia(self, value, name="inertia"):
+    def check_inertia(self, value: Any, name: str = "inertia") -> Any:
         """Check inertias against the link's own: a load can only add inertia.
 
         Parameters
@@ -117,7 +118,7 @@ class ActuatorParams:
                 f"dynamics.inertia={format_value(lo)} kg m^2 (a load can only add inertia)")
         return values
 
-    def inertia_max(self):
+    def inertia_max(self) -> tuple[float, str | None]:
         """The largest inertia to tune for, and a note when it is not ``tuning.inertia_max``.
 
         Without ``tuning.inertia_max``, or when a preset's value no longer fits because the
@@ -144,7 +145,7 @@ class ActuatorParams:
                              f"{format_value(default)} kg m^2")
         return given, None
 
-    def vector(self, *, payload_mass=0.0):
+    def vector(self, *, payload_mass: float = 0.0) -> np.ndarray:
         """The numeric parameter vector, ordered as ``PARAM_NAMES`` (the schema's slots).
 
         Parameters
@@ -181,14 +182,14 @@ class ActuatorParams:
         return 0.0 if value is None else value * row.factor
 
     @property
-    def digest(self):
+    def digest(self) -> str:
         """Twelve hex digits of SHA-256 over the parameters (the name left out): same digits,
         same actuator."""
         values = {section: {k: v if isinstance(v, str) else float(v) for k, v in d.items()}
                   for section, d in self.to_dict().items() if section != "name"}
         return hashlib.sha256(json.dumps(values, sort_keys=True).encode()).hexdigest()[:12]
 
-    def identity(self):
+    def identity(self) -> dict[str, str]:
         """``{"name", "digest"}``: what a saved result names its actuator by.
 
         Returns
@@ -197,10 +198,10 @@ class ActuatorParams:
         """
         return {"name": self.name, "digest": self.digest}
 
-    def to_dict(self):
+    def to_dict(self) -> dict[str, Any]:
         """The parameter set as nested plain dicts, in the TOML schema (``name`` included);
         unset values and empty sections are left out, as ``to_toml`` leaves them out."""
-        out = {"name": self.name}
+        out: dict[str, Any] = {"name": self.name}
         for section in SECTIONS:
             obj = getattr(self, section)
             values = {f.name: getattr(obj, f.name) for f in fields(obj)

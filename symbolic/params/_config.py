@@ -1,7 +1,10 @@
 """Reading parameters: dicts in the TOML schema, config files, presets and overrides."""
 
 import dataclasses
+import os
 import tomllib
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
 from dataclasses import fields
 
 from ..errors import ConfigError, did_you_mean
@@ -17,7 +20,7 @@ __all__ = ["preset", "params_from_dict", "load_config", "apply_overrides", "reso
 _TOP_KEYS = ("preset", "name")
 
 
-def preset(name=DEFAULT_PRESET):
+def preset(name: str = DEFAULT_PRESET) -> ActuatorParams:
     """The parameter set of a named preset.
 
     Parameters
@@ -64,7 +67,8 @@ def _as_number(name, value):
     return float(value)
 
 
-def params_from_dict(doc, *, name=None, origin="config", explicit=None):
+def params_from_dict(doc: dict, *, name: str | None = None, origin: str = "config",
+                     explicit: Iterable[str] | None = None) -> ActuatorParams:
     """Build validated parameters from a dict in the TOML schema.
 
     Parameters
@@ -144,7 +148,7 @@ def _drop_other_law(merged, explicit):
         del pressure["p0_bar"]
 
 
-def load_config(path, overrides=()):
+def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> ActuatorParams:
     """Read a TOML config file, apply ``section.key=value`` overrides and validate.
 
     Parameters
@@ -227,7 +231,8 @@ def _parse_override(item):
     return key, value
 
 
-def apply_overrides(params, overrides):
+def apply_overrides(params: ActuatorParams,
+                    overrides: Sequence[str] | Mapping[str, Any]) -> ActuatorParams:
     """A copy of ``params`` with ``section.key=value`` overrides applied and re-validated.
 
     Parameters
@@ -258,7 +263,8 @@ def _override_keys(overrides):
     return {key for _, key, _ in _override_items(overrides) if "." in key}
 
 
-def resolve_params(preset_name=None, config=None, overrides=()):
+def resolve_params(preset_name: str | None = None, config: str | os.PathLike | None = None,
+                   overrides: Sequence[str] = ()) -> ActuatorParams:
     """Parameters from a preset name or a config file (not both), with overrides.
 
     Parameters
@@ -285,7 +291,8 @@ def resolve_params(preset_name=None, config=None, overrides=()):
                             explicit=_override_keys(overrides))
 
 
-def fitted_toml(params, values, comments, header=()):
+def fitted_toml(params: ActuatorParams, values: Mapping[str, float],
+                comments: Mapping[str, str], header: Sequence[str] = ()) -> str:
     """A config that starts from the preset ``params`` came from (or, for a config file, all
     of ``params``) and sets the fitted ``values``, each with a comment.
 
@@ -310,7 +317,7 @@ def fitted_toml(params, values, comments, header=()):
     if params.name in PRESETS:
         keys = sorted(set(params.explicit) | set(values))
         lines.append(f"preset = {toml_value(params.name)}")
-        sections = {}
+        sections: dict[str, list[str]] = {}
         for key in keys:
             section, name = key.split(".")
             sections.setdefault(section, []).append(name)
@@ -324,11 +331,11 @@ def fitted_toml(params, values, comments, header=()):
                 lines.append(f"{text.ljust(36)}  # {unit}" + (f"; {note}" if note else ""))
         return "\n".join(lines) + "\n"
     body = to_toml(fitted).splitlines()
-    out, section = [], None
+    out, section = [], ""
     for line in body:
         if line.startswith("["):
             section = line.strip("[]")
         key = line.split("=", 1)[0].strip() if "=" in line and section else None
-        note = comments.get(f"{section}.{key}") if key else None
-        out.append(line + (f"; {note}" if note else ""))
+        said = comments.get(f"{section}.{key}") if key else None
+        out.append(line + (f"; {said}" if said else ""))
     return "\n".join(lines + out) + "\n"

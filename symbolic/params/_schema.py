@@ -14,6 +14,7 @@ The McKibben law's derived quantities, ε_max and F_max (docs/model.md), are com
 
 import math
 from dataclasses import dataclass
+from typing import Any
 from types import MappingProxyType
 
 import casadi as ca
@@ -121,7 +122,7 @@ class Parameter(Result):
         entry in the parameter vector."""
         return self.slot is not None and not self.choices
 
-    def check(self, value, name=None):
+    def check(self, value: Any, name: str | None = None) -> Any:
         """Check a value against the row's range (or choices).
 
         Parameters
@@ -158,7 +159,7 @@ class Parameter(Result):
                                          f"whole number, from {format_value(self.lo)}")
         return values
 
-    def bounds(self):
+    def bounds(self) -> tuple[float, float]:
         """(low, high) inside the range, for a fit's or a design's variable: an open end
         moved inwards by a relative 1e-9 [unit].
 
@@ -182,7 +183,7 @@ def _length(key, description, lo=1e-4, hi=10.0, **kw):
 _DEG = math.pi / 180
 _BRAID = "the braid angles that contract"
 _K_END = "the end-effect factor k >= 1; 1 is the Chou-Hannaford law"
-_FIT = {"fit": True, "uncertain": True}
+_FIT: dict[str, Any] = {"fit": True, "uncertain": True}
 
 #: Every parameter. The rows with a ``slot`` come first, in the order of the parameter vector.
 SCHEMA = (
@@ -299,7 +300,7 @@ if [i for i, row in enumerate(SCHEMA) if row.slot] != list(range(len(PARAM_NAMES
     raise RuntimeError("SCHEMA: the rows with a vector slot come first, in the vector's order")
 
 
-def parameter(key, *, use=None, option=None):
+def parameter(key: str, *, use: str | None = None, option: str | None = None) -> Parameter:
     """The schema row of a TOML key, checked for a use.
 
     Parameters
@@ -336,7 +337,7 @@ def parameter(key, *, use=None, option=None):
     return row
 
 
-def fittable_keys():
+def fittable_keys() -> tuple[str, ...]:
     """The TOML keys ``kitune fit --free`` accepts, in schema order.
 
     Returns
@@ -346,7 +347,7 @@ def fittable_keys():
     return tuple(r.key for r in SCHEMA if r.fit)
 
 
-def uncertain_keys():
+def uncertain_keys() -> tuple[str, ...]:
     """The TOML keys ``--uncertain`` accepts, in schema order.
 
     Returns
@@ -356,7 +357,7 @@ def uncertain_keys():
     return tuple(r.key for r in SCHEMA if r.uncertain)
 
 
-def check_gain(name, value):
+def check_gain(name: str, value: Any) -> Any:
     """Check integral gains against ``GAIN_RANGE``.
 
     Parameters
@@ -374,7 +375,7 @@ def check_gain(name, value):
                        positive=True)
 
 
-def mckibben_limits(alpha0, k_end, r0, pressure):
+def mckibben_limits(alpha0: Any, k_end: Any, r0: Any, pressure: Any) -> tuple[Any, Any]:
     """The McKibben law's derived ε_max and F_max (docs/model.md), for floats and CasADi SX.
 
     With α = 3/tan² α0 and β = 1/sin² α0, the force π r0² P [α (1 - k ε)² - β] vanishes at
@@ -411,7 +412,7 @@ def _range_text(row):
            f"{')' if row.hi_open or row.hi is None else ']'}"
 
 
-def schema_table():
+def schema_table() -> str:
     """The schema as a Markdown table (docs/parameters.md is this text).
 
     Returns

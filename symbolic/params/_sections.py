@@ -2,17 +2,17 @@
 
 import math
 from dataclasses import InitVar, dataclass
+from typing import Any
 
 from ..errors import ConfigError, PhysicalRangeError, check_range, format_value
 from ..results import GainScale
-from ._schema import INTEGRATORS, MUSCLE_LAWS, NEUTRAL_BRAID_DEG, PARAMETERS, PRESSURE_MODES, \
-    mckibben_limits
+from ._schema import INTEGRATORS, PARAMETERS, mckibben_limits
 
 __all__ = ["Geometry", "Muscle", "Dynamics", "Payload", "TuningDefaults", "Pressure",
            "Controller", "check_requirements", "check_field"]
 
 
-def check_field(section, name, value):
+def check_field(section: str, name: str, value: Any) -> Any:
     """Check one value of a section against its schema row.
 
     Parameters
@@ -113,14 +113,15 @@ class Muscle:
     section: InitVar[str] = "muscle"
 
     @property
-    def contraction_max(self):
+    def contraction_max(self) -> float:
         """ε where the force vanishes: ``eps_max``, or McKibben's derived one
         (``mckibben_limits``) [-]."""
         if self.law == "linear":
+            assert self.eps_max is not None  # __post_init__ requires it for this law
             return self.eps_max
-        return mckibben_limits(math.radians(self.alpha0_deg), self.k_end, self.r0, 0.0)[0]
+        return self._mckibben(0.0)[0]
 
-    def force_max(self, p_max_bar):
+    def force_max(self, p_max_bar: float | None) -> float:
         """One muscle's force at zero contraction and full pressure [N].
 
         Parameters
@@ -133,9 +134,16 @@ class Muscle:
         float
         """
         if self.law == "linear":
+            assert self.f_max is not None  # __post_init__ requires it for this law
             return self.f_max
-        return mckibben_limits(math.radians(self.alpha0_deg), self.k_end, self.r0,
-                               p_max_bar * 1e5)[1]
+        if p_max_bar is None:
+            raise ConfigError("the McKibben law needs pressure.p_max_bar (bar)")
+        return self._mckibben(p_max_bar * 1e5)[1]
+
+    def _mckibben(self, pressure):
+        """(ε_max, F_max) of the McKibben law at a pressure [Pa]."""
+        assert self.alpha0_deg is not None and self.r0 is not None  # required for this law
+        return mckibben_limits(math.radians(self.alpha0_deg), self.k_end, self.r0, pressure)
 
     def __post_init__(self, section):
         check_field(section, "law", self.law)
@@ -214,8 +222,8 @@ class Payload:
         check_field(section, "distance", self.distance)
 
 
-def check_requirements(gain_margin, phase_margin_deg, damping_min, decay_rate_min, *,
-                       prefix=""):
+def check_requirements(gain_margin: float, phase_margin_deg: float, damping_min: float,
+                       decay_rate_min: float, *, prefix: str = "") -> None:
     """The one check of the loop requirements, for ``[tuning]`` and ``Requirements`` alike.
 
     Parameters
@@ -422,7 +430,7 @@ class Controller:
         """True when the controller has a sample time."""
         return self.sample_time is not None
 
-    def summary(self):
+    def summary(self) -> dict[str, Any]:
         """``{"sample_time_s", "delay_s", "valve_tau_s", "integrator"}``, the unset ones as
         their defaults.
 
@@ -434,7 +442,7 @@ class Controller:
                 "valve_tau_s": self.valve_tau or 0.0,
                 "integrator": self.integrator or INTEGRATORS[0]}
 
-    def describe(self):
+    def describe(self) -> str:
         """One line: ``Ts = 0.01 s (euler), delay 0 s, valve lag 0 s``.
 
         Returns
@@ -445,7 +453,7 @@ class Controller:
         return (f"Ts = {d['sample_time_s']:g} s ({d['integrator']}), delay {d['delay_s']:g} s, "
                 f"valve lag {d['valve_tau_s']:g} s")
 
-    def loop(self):
+    def loop(self) -> dict[str, Any]:
         """Which loop a command analyses: ``{"kind": "continuous"}``, or ``{"kind":
         "sampled"}`` with ``summary()``'s fields.
 
@@ -455,7 +463,7 @@ class Controller:
         """
         return {"kind": "sampled", **self.summary()} if self.sampled else {"kind": "continuous"}
 
-    def loop_line(self):
+    def loop_line(self) -> str:
         """The first line of a command that analyses the loop: which loop it is.
 
         Returns

@@ -1,12 +1,17 @@
 """Writing parameters: the TOML document ``kitune show`` prints, commented from the schema."""
 
+from typing import TYPE_CHECKING
+
 from ._schema import PARAMETERS
 from ._sections import Muscle
+
+if TYPE_CHECKING:
+    from ._actuator import ActuatorParams
 
 __all__ = ["to_toml", "toml_value"]
 
 
-def toml_value(value, key=""):
+def toml_value(value: str | float, key: str = "") -> str:
     """One value as TOML: a quoted string, a whole number for a count, else a float.
 
     Parameters
@@ -27,7 +32,7 @@ def toml_value(value, key=""):
     return repr(float(value))
 
 
-def to_toml(params):
+def to_toml(params: "ActuatorParams") -> str:
     """The parameter set as a TOML document that ``load_config`` reads back unchanged, each
     value commented with its unit and description from the schema.
 

@@ -37,7 +37,8 @@ def test_model_json_has_the_contract_keys(capsys):
 
 def test_model_values_match_the_api(capsys, model):
     import numpy as np
-    code, out, _ = run(capsys, "model", "--theta-deg", "45", "--json", "--set", "dynamics.viscous=2")
+    code, out, _ = run(capsys, "model", "--theta-deg", "45", "--json", "--set",
+                       "dynamics.viscous=2")
     p = preset()
     from kitune.symbolic import apply_overrides
     p = apply_overrides(p, ["dynamics.viscous=2"])
@@ -54,7 +55,8 @@ def test_model_table_has_units(capsys):
 def test_range_json(capsys):
     code, out, _ = run(capsys, "range", "--u", "0.2,0.4", "--json")
     data = json.loads(out)
-    assert data["limited_by"] == "biceps" and data["theta_max_deg"] == pytest.approx(144.34, abs=0.01)
+    assert data["limited_by"] == "biceps"
+    assert data["theta_max_deg"] == pytest.approx(144.34, abs=0.01)
     assert [e["u"] for e in data["equilibria"]] == [0.2, 0.4]
 
 
@@ -80,9 +82,10 @@ BAD = [
                  id="negative-length"),
     pytest.param(["model", "--set", "biceps.eps_max=1"], r"biceps\.eps_max=1 is outside .*\(0, 1\)",
                  id="eps-max"),
-    pytest.param(["model", "--set", "dynamics.viscous=nan"], r"dynamics\.viscous=nan is not a finite",
-                 id="nan"),
-    pytest.param(["model", "--set", "dynamics.viscos=1"], r"did you mean 'viscous'", id="unknown-key"),
+    pytest.param(["model", "--set", "dynamics.viscous=nan"],
+                 r"dynamics\.viscous=nan is not a finite", id="nan"),
+    pytest.param(["model", "--set", "dynamics.viscos=1"], r"did you mean 'viscous'",
+                 id="unknown-key"),
     pytest.param(["model", "--preset", "bonnaud2015-fig5"], r"did you mean 'bonnaud2015-fig6'",
                  id="preset-typo"),
     pytest.param(["model", "--theta-deg", "150"],
@@ -117,7 +120,8 @@ def test_bad_config_file_exits_2(capsys, tmp_path):
 
 def test_console_script_entry_and_model_import_weight():
     # `kitune model` must not import python-control or matplotlib
-    code = ("import sys; from kitune.reports.cli import main; rc = main(['model', '--theta-deg', '20']);"
+    code = ("import sys; from kitune.reports.cli import main; "
+            "rc = main(['model', '--theta-deg', '20']);"
             "heavy = [m for m in ('control', 'matplotlib', 'scipy') if m in sys.modules];"
             "print(rc, heavy, file=sys.stderr)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
@@ -177,7 +181,8 @@ def test_map_writes_every_format(capsys, tmp_path, suffix):
 
 def test_map_kinds_and_rootlocus(capsys, tmp_path):
     for kind in ("theta-k", "theta-payload"):
-        code, out, err = run(capsys, "map", "--kind", kind, "--n-theta", "8", "--n-y", "5", "--json")
+        code, out, err = run(capsys, "map", "--kind", kind, "--n-theta", "8", "--n-y", "5",
+                             "--json")
         assert code == 0, err
         assert json.loads(out)["kind"] == kind
     code, out, err = run(capsys, "rootlocus", "--theta-deg", "40,120", "--k-i", "3", "--json",
@@ -351,7 +356,8 @@ def test_json_names_its_actuator_and_inputs(capsys, argv, producer):
     params = load_config_like("dynamics.viscous=50")
     assert data["actuator"] == {"name": "bonnaud2015-fig6", "digest": params.digest}, producer
     assert data["actuator"]["digest"] != preset().digest  # the override changes the digest
-    assert "units" in data or "units" in data.get("points", [{}])[0] or producer == "reachable_range"
+    assert ("units" in data or "units" in data.get("points", [{}])[0]
+            or producer == "reachable_range")
 
 
 def load_config_like(override):

@@ -5,7 +5,6 @@ never an internal error (the KeyError ``certify --uncertain biceps.alpha0_deg`` 
 
 import contextlib
 import io
-import math
 
 import numpy as np
 import pytest

@@ -222,8 +222,8 @@ def test_vectorised_equals_pointwise_calls(model, n):
     fk = model.functions["k_lim_gravity"]
     fj = model.functions["jacobian"]
     for k in sorted({0, n // 2, n - 1}):
-        assert got["k_lim_gravity"][k] == pytest.approx(float(fk(theta[k], 1.0, 2.0, P[k], [1.0, 0.0, 0.0, 0.0])),
-                                                        rel=1e-13)
+        expected = float(fk(theta[k], 1.0, 2.0, P[k], [1.0, 0.0, 0.0, 0.0]))
+        assert got["k_lim_gravity"][k] == pytest.approx(expected, rel=1e-13)
         np.testing.assert_allclose(got["jacobian"][k], fj(theta[k], 2.0, P[k]).full(),
                                    rtol=1e-13, atol=1e-13)
 
@@ -275,7 +275,8 @@ def test_compiled_kernels_are_cached_on_disk(tmp_path):
             "a = m.evaluate(['k_lim'], th, p, jit=True)['k_lim']\n"
             "b = m.evaluate(['k_lim'], th, p, jit=False)['k_lim']\n"
             "assert np.array_equal(a, b)\n"
-            "print(kernels.compiler_available(), sorted(f.name for f in kernels.cache_dir().iterdir()))\n")
+            "print(kernels.compiler_available(),\n"
+            "      sorted(f.name for f in kernels.cache_dir().iterdir()))\n")
     env = {**os.environ, "KITUNE_CACHE_DIR": str(tmp_path)}
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
                            timeout=120, check=True).stdout.strip()

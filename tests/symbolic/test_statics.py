@@ -55,7 +55,7 @@ def test_equilibria_match_brentq(params):
     lo = theta_max / 512
     for uk, th, where in zip(u, eq.theta_eq, eq.where):
         if where == "interior":
-            ref = brentq(lambda t: torque(t, uk), lo, theta_max, xtol=1e-14, rtol=1e-15)
+            ref = brentq(lambda t, uk=uk: torque(t, uk), lo, theta_max, xtol=1e-14, rtol=1e-15)
             assert th == pytest.approx(ref, abs=1e-10)
         elif where == "full-extension":
             assert th == 0.0 and torque(lo, uk) <= 0
@@ -76,7 +76,8 @@ def test_small_u_rests_at_full_extension():
 
 
 def test_u_outside_range_is_refused():
-    with pytest.raises(PhysicalRangeError, match=r"u=1\.5 is outside the activation range \[0, 1\]"):
+    with pytest.raises(PhysicalRangeError,
+                       match=r"u=1\.5 is outside the activation range \[0, 1\]"):
         open_loop_equilibria(preset(), 1.5)
 
 

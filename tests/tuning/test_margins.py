@@ -68,7 +68,8 @@ def test_python_control_poles_are_the_jacobian_eigenvalues(model, params, theta_
 
 
 def test_hand_solved_third_order_loop(model):
-    # A hand-solved loop (python-control 0.10.2 gives the same): I=0.02, fv=0.1, S=1.5, k f = 4 -> gm 1.875, pm 77.49 deg at 2.943 rad/s.
+    # A hand-solved loop (python-control 0.10.2 gives the same): I=0.02, fv=0.1, S=1.5,
+    # k f = 4 -> gm 1.875, pm 77.49 deg at 2.943 rad/s.
     # the closed form only sees (a2, a1, b0) = (fv/I, S/I, f/I)
     import casadi as ca
 

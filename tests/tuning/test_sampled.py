@@ -249,7 +249,7 @@ def test_the_crossover_bound_is_where_a_requirement_becomes_equality(rig_loops, 
                                             tau))
         assert above.phase_margin_deg < pm or above.delay_margin_s < dm
 
-        def ok(g):
+        def ok(g, op=op):
             m = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, g, ts, delay, tau),
                                 n_grid=40000)
             return m.phase_margin_deg >= pm and m.delay_margin_s >= dm

@@ -204,10 +204,11 @@ def test_sampled_output_is_the_plant_under_the_held_input(model):
         inside = np.flatnonzero(k == j)
         t0 = min(j * ts, run.t[inside[0]])  # j T_s and j/rate may differ in the last bit
         u = run.u[inside[0]]
-        sol = solve_ivp(lambda t, y: rhs(t, [y[0], y[1], u])[:2], (t0, t0 + ts), x,
+        sol = solve_ivp(lambda t, y, u=u: rhs(t, [y[0], y[1], u])[:2], (t0, t0 + ts), x,
                         t_eval=run.t[inside], rtol=1e-11, atol=1e-13, method="LSODA")
         worst = max(worst, float(np.max(np.abs(sol.y[0] - run.theta[inside]))))
-        x = solve_ivp(lambda t, y: rhs(t, [y[0], y[1], u])[:2], (t0, t0 + ts), x, rtol=1e-11,
+        x = solve_ivp(lambda t, y, u=u: rhs(t, [y[0], y[1], u])[:2], (t0, t0 + ts), x,
+                      rtol=1e-11,
                       atol=1e-13, method="LSODA").y[:, -1]
     assert worst < 1e-4  # RK4 substeps in kitune, LSODA here: 1.2 deg off once
 

@@ -63,7 +63,8 @@ def test_unstable_region_shows_in_maps(model):
     params = apply_overrides(preset(), ["dynamics.mount_deg=90", "dynamics.mass=3"])
     theta = np.deg2rad([5.0, 15.0, 120.0])
     smap = theta_payload_map(model, params, theta, np.linspace(0, 0.4, 3))
-    assert smap.fields["unstable_for_all"][:2].all() and not smap.fields["unstable_for_all"][2].any()
+    unstable = smap.fields["unstable_for_all"]
+    assert unstable[:2].all() and not unstable[2].any()
     assert np.all(smap.fields["k_max"][:2] == 0)
     kmap = theta_k_map(model, params, theta, np.geomspace(1e-4, 1e3, 8))
     assert not kmap.fields["stable"][:2].any()

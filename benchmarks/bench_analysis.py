@@ -19,7 +19,7 @@ import numpy as np
 import sympy as sp
 
 from kitune.symbolic import PARAM_NAMES, build_actuator_model, preset
-from kitune.tuning.margins import margin_sweep
+from kitune.tuning.analysis import margin_sweep
 
 
 def best_of(fn, repeat):

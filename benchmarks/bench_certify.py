@@ -15,8 +15,8 @@ import numpy as np
 
 from kitune.symbolic import build_actuator_model, preset
 from kitune.tuning.certify import certify
-from kitune.tuning.optimise import choose_integral_gain, tuning_domain
-from kitune.tuning.settings import Requirements
+from kitune.tuning.design import choose_integral_gain, tuning_domain
+from kitune.tuning.design import Requirements
 
 
 def main():

@@ -17,10 +17,10 @@ import control as ct
 import numpy as np
 
 from kitune.symbolic import build_actuator_model, preset
-from kitune.tuning.margins import operating_loop
-from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+from kitune.tuning.analysis import operating_loop
+from kitune.tuning.design import choose_integral_gain, tuning_domain
 from kitune.tuning.sampled import SampledLoop, sampled_gain, sampled_margins
-from kitune.tuning.settings import Requirements
+from kitune.tuning.design import Requirements
 
 
 def main():

@@ -17,8 +17,8 @@ import control as ct
 import numpy as np
 
 from kitune.symbolic import build_actuator_model, preset
-from kitune.tuning.optimise import choose_integral_gain, tuning_domain
-from kitune.tuning.settings import Requirements
+from kitune.tuning.design import choose_integral_gain, tuning_domain
+from kitune.tuning.design import Requirements
 
 
 def brute_force(model, params, domain, G, P, n_theta, n_y):

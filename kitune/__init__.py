@@ -36,18 +36,18 @@ except PackageNotFoundError:  # running from a source tree that was never instal
 
 #: Names loaded from ``kitune.tuning`` on first use: name -> module.
 _LAZY = {
-    "Requirements": "tuning.settings", "TuningDomain": "tuning.settings",
-    "OptimiserSettings": "tuning.settings",
-    "choose_integral_gain": "tuning.optimise", "tuning_domain": "tuning.optimise",
-    "verify_gain": "tuning.optimise", "TuningResult": "tuning.optimise",
-    "margin_sweep": "tuning.margins", "operating_loop": "tuning.margins",
-    "root_locus_sweep": "tuning.rlocus",
-    "theta_k_map": "tuning.stability_map", "theta_inertia_map": "tuning.stability_map",
-    "theta_payload_map": "tuning.stability_map",
+    "Requirements": "tuning.design", "TuningDomain": "tuning.design",
+    "OptimiserSettings": "tuning.design",
+    "choose_integral_gain": "tuning.design", "tuning_domain": "tuning.design",
+    "verify_gain": "tuning.design", "TuningResult": "tuning.design",
+    "margin_sweep": "tuning.analysis", "operating_loop": "tuning.analysis",
+    "root_locus_sweep": "tuning.analysis",
+    "theta_k_map": "tuning.maps", "theta_inertia_map": "tuning.maps",
+    "theta_payload_map": "tuning.maps",
     "simulate_closed_loop": "tuning.simulate", "run_scenario": "tuning.simulate",
     "SimulationSettings": "tuning.simulate", "Reference": "tuning.simulate",
-    "Study": "tuning.study", "compute_study": "tuning.study",
-    "paper_comparison": "tuning.paper", "PaperComparison": "tuning.paper",
+    "Study": "tuning.studies", "compute_study": "tuning.studies",
+    "paper_comparison": "tuning.studies", "PaperComparison": "tuning.studies",
 }
 
 __all__ = [

@@ -8,9 +8,10 @@ import warnings
 from ..symbolic import ActuatorError, ConvergenceWarning, resolve_params
 
 from .commands import COMMANDS
+from .export import version
 from .options import add_common
 
-__all__ = ["main", "version", "COMMAND_NAMES"]
+__all__ = ["main", "COMMAND_NAMES"]
 
 #: Every command's name, in help order.
 COMMAND_NAMES = tuple(c.NAME for c in COMMANDS)
@@ -25,21 +26,6 @@ class _Parser(argparse.ArgumentParser):
         sys.stderr.write(f"{self.prog}: error: {message}\n"
                          f"Try '{self.prog} --help'.\n")
         raise SystemExit(2)
-
-
-def version():
-    """The installed kitune version, or ``"unknown"`` in a tree never installed.
-
-    Returns
-    -------
-    str
-    """
-    from importlib.metadata import PackageNotFoundError
-    from importlib.metadata import version as dist_version
-    try:
-        return dist_version("kitune")
-    except PackageNotFoundError:
-        return "unknown"
 
 
 def _build_parser():

@@ -9,11 +9,27 @@ import numpy as np
 
 from ..symbolic import OptionError, OutputError
 
-__all__ = ["FIGURE_SUFFIXES", "DATA_SUFFIXES", "check_output_path", "write_atomic",
+__all__ = ["version", "FIGURE_SUFFIXES", "DATA_SUFFIXES", "check_output_path", "write_atomic",
            "write_figure", "write_table", "write_json"]
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 DATA_SUFFIXES = (".csv", ".json")
+
+
+def version():
+    """The installed kitune version, or ``"unknown"`` in a tree never installed (what the
+    outputs and ``--version`` name).
+
+    Returns
+    -------
+    str
+    """
+    from importlib.metadata import PackageNotFoundError
+    from importlib.metadata import version as dist_version
+    try:
+        return dist_version("kitune")
+    except PackageNotFoundError:
+        return "unknown"
 
 
 def check_output_path(path, allowed, option="--out"):

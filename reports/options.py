@@ -88,7 +88,7 @@ def requirements_from(args, params):
     -------
     Requirements
     """
-    from ..tuning.settings import Requirements
+    from ..tuning.design import Requirements
     return Requirements.from_params(params, **{key: getattr(args, key, None)
                                                for *_, key in _REQUIREMENTS})
 
@@ -292,8 +292,8 @@ def gain_or_tuned(args, model, params, what):
     k_i = gain_from(args, params)
     if k_i is not None:
         return k_i, []
-    from ..tuning.optimise import choose_integral_gain, tuning_domain
-    from ..tuning.settings import Requirements
+    from ..tuning.design import choose_integral_gain, tuning_domain
+    from ..tuning.design import Requirements
     try:
         res = choose_integral_gain(model, params, tuning_domain(params),
                                    Requirements.from_params(params), verify=False)

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 from ..symbolic import to_toml
 from ..symbolic.results import format_gain
-from ..tuning.study import Skipped
+from ..tuning.studies import Skipped
 
 from .export import write_atomic
 
@@ -73,7 +73,7 @@ def build_report(study, *, version, progress=None):
     Parameters
     ----------
     study : Study
-        From ``kitune.tuning.study.compute_study``.
+        From ``kitune.tuning.studies.compute_study``.
     version : str
         kitune version printed on the title page.
     progress : callable, optional

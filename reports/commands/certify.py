@@ -97,8 +97,8 @@ def run(args, params):
         return _region(args, params)
     _refuse(args, _REGION_ONLY, "only with --region")
     from ...tuning.certify import certify, requirement_levels
-    from ...tuning.optimise import tuning_domain
-    from ...tuning.robust import parse_uncertain
+    from ...tuning.design import tuning_domain
+    from ...tuning.design import parse_uncertain
     out = None if args.out is None else check_output_path(args.out, (".json",))
     budget = budget_from(args)
     model = build_actuator_model()
@@ -176,7 +176,7 @@ def _refuse(args, flags, where):
 
 
 def _region(args, params):
-    from ...tuning.region import region_of_attraction
+    from ...tuning.certify import region_of_attraction
     if args.theta_d_deg is None:
         raise OptionError("--region needs --theta-d-deg T: the target angle [deg]")
     _refuse(args, ("--theta-range-deg", "--inertia-max", "--payload-max", "--uncertain"),
@@ -200,7 +200,7 @@ def _region(args, params):
         if out.suffix.lower() == ".json":
             write_json(out, data)
         else:
-            from ...tuning.region import boundary_trajectories
+            from ...tuning.certify import boundary_trajectories
             from ..figures import plot_region
             write_figure(plot_region(region, boundary_trajectories(model, params, region))
                          .figure, out)

@@ -131,9 +131,9 @@ def run(args, params):
 
 def _robust(result):
     """The robust gain over the 95 % intervals, each clipped to its valid range."""
-    from ...tuning.optimise import tuning_domain
-    from ...tuning.robust import UncertainBox, robust_gain
-    from ...tuning.settings import Requirements
+    from ...tuning.design import tuning_domain
+    from ...tuning.design import UncertainBox, robust_gain
+    from ...tuning.design import Requirements
     params = result.params
     res = robust_gain(build_actuator_model(), params, UncertainBox(result.intervals()),
                       tuning_domain, Requirements.from_params(params))

@@ -53,7 +53,7 @@ def _check(args):
 
 def run(args, params):
     """Every crossover and the stability margin at each angle; the plot and the export."""
-    from ...tuning.margins import loop_margins_all, operating_loop
+    from ...tuning.analysis import loop_margins_all, operating_loop
     from .margins import sampled_points
     out, export = _check(args)
     model = build_actuator_model()
@@ -118,7 +118,7 @@ def run(args, params):
 
 
 def _export(path, model, op, params, k_i, loads, controller):
-    from ...tuning import _lti
+    from ...tuning.analysis import lti as _lti
     content = {"actuator": params.identity(), "theta_deg": math.degrees(op.theta), "k_i": k_i,
                "k_i_unit": params.pressure.gain_scale.unit, **{k: v for k, v in loads.items()}}
     if controller.sampled:
@@ -145,7 +145,7 @@ def _export(path, model, op, params, k_i, loads, controller):
 
 
 def _plot(view, loops, margins, params, controller, sampled):
-    from ...tuning import _lti
+    from ...tuning.analysis import lti as _lti
     labels = [f"θ = {math.degrees(op.theta):g}°" for op in loops]
     every = sampled if sampled is not None else margins
     # the frequencies around every crossover, so that the margins python-control marks are
@@ -195,7 +195,7 @@ def _mark_sampled(fig, sampled):
 
 def _step_figure(loops, labels, closed, controller):
     import matplotlib.pyplot as plt
-    from ...tuning import _lti
+    from ...tuning.analysis import lti as _lti
     decays = [-max(p.real for p in _lti.closed_loop_poles(op.loop)) for op in loops]
     end = max(10.0 / d if d > 0 else 100.0 for d in decays)
     if controller.sampled:

@@ -21,7 +21,7 @@ HELP = "stability map over angle × gain, × inertia or × tip payload"
 
 def add_arguments(sub):
     """``--kind``, the grid, the gain or load range, requirements, load and ``--out``."""
-    from ...tuning.stability_map import MAP_KINDS
+    from ...tuning.maps import MAP_KINDS
     sub.add_argument("--kind", required=True, choices=MAP_KINDS)
     sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
                      help="joint angles [deg] (default 5 to the reachable limit)")
@@ -82,8 +82,8 @@ def run(args, params):
 
 def _tuned_gain(model, params):
     """The gain kitune tune gives with the [tuning] defaults, or None when there is none."""
-    from ...tuning.optimise import choose_integral_gain, tuning_domain
-    from ...tuning.settings import Requirements
+    from ...tuning.design import choose_integral_gain, tuning_domain
+    from ...tuning.design import Requirements
     try:
         return choose_integral_gain(model, params, tuning_domain(params),
                                     Requirements.from_params(params), verify=False).k_i
@@ -95,7 +95,7 @@ def _sampled(args, params, controller, theta):
     """The sampled controller, its Ts checked against the loop at the tuned gain; or None."""
     if not controller.sampled:
         return None
-    from ...tuning.margins import operating_loop
+    from ...tuning.analysis import operating_loop
     from ...tuning.sampled import slowest_time_constant
     model = build_actuator_model()
     k = gain_from(args, params) or _tuned_gain(model, params)
@@ -106,7 +106,7 @@ def _sampled(args, params, controller, theta):
 
 
 def _theta_k(args, params, theta, n_y, controller):
-    from ...tuning.stability_map import theta_k_map
+    from ...tuning.maps import theta_k_map
     model = build_actuator_model()
     mark = gain_from(args, params)
     if mark is None:
@@ -128,7 +128,7 @@ def _theta_k(args, params, theta, n_y, controller):
 
 
 def _theta_inertia(args, params, theta, n_y, controller):
-    from ...tuning.stability_map import theta_inertia_map
+    from ...tuning.maps import theta_inertia_map
     i_link = params.dynamics.inertia
     if args.inertia_max is None:
         i_max = params.inertia_max()[0]
@@ -145,7 +145,7 @@ def _theta_inertia(args, params, theta, n_y, controller):
 
 
 def _theta_payload(args, params, theta, n_y, controller):
-    from ...tuning.stability_map import theta_payload_map
+    from ...tuning.maps import theta_payload_map
     m_max = params.payload.mass_max if args.payload_max is None else args.payload_max
     if not m_max > 0:
         raise OptionError(f"payload mass range [0, {format_value(m_max)}] kg is empty: set "

@@ -22,7 +22,7 @@ _CSV = ("theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s", "cross
 
 def add_arguments(sub):
     """``--k-i``, ``--theta-deg``, the load, ``--method``, ``--disk`` and ``--out``."""
-    from ...tuning.margins import METHODS
+    from ...tuning.analysis import METHODS
     add_gain(sub, required=True)
     add_angles(sub, tunable=True)
     add_load(sub)
@@ -62,7 +62,7 @@ def sampled_points(args, params, loops):
 
 def run(args, params):
     """The margin sweep at the given angles, printed, and written to ``--out``."""
-    from ...tuning.margins import loop_margins_all, margin_sweep, operating_loop
+    from ...tuning.analysis import loop_margins_all, margin_sweep, operating_loop
     k_i = gain_from(args, params)
     out = out_path(args)
     theta = angles_from(args, params, tunable=True)

@@ -19,7 +19,7 @@ def add_arguments(sub):
 
 def run(args, params):
     """The table of claims, kitune's findings and the sensitivities of each disagreement."""
-    from ...tuning.paper import paper_comparison
+    from ...tuning.studies import paper_comparison
     out = None if args.out is None else check_output_path(args.out,
                                                           FIGURE_SUFFIXES + (".json",))
     result = paper_comparison(build_actuator_model(), params)

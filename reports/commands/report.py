@@ -4,7 +4,7 @@ import sys
 import time
 
 from ...symbolic.model import build_actuator_model
-from ..export import check_output_path
+from ..export import check_output_path, version
 from ..options import add_sampling, controller_from
 
 __all__ = ["NAME", "HELP"]
@@ -25,9 +25,8 @@ def add_arguments(sub):
 
 def run(args, params):
     """Compute the study, draw its pages, write the PDF; the study's summary as data."""
-    from ...tuning.optimise import tuning_domain
-    from ...tuning.study import compute_study
-    from ..cli import version
+    from ...tuning.design import tuning_domain
+    from ...tuning.studies import compute_study
     from ..pdf import build_report, write_report
     out = check_output_path(args.output, (".pdf",), option="-o")
     tuning_domain(params)  # refuse a bad [tuning] section before any work

@@ -24,7 +24,7 @@ def add_arguments(sub):
 
 def run(args, params):
     """The loci at each angle, their axis crossing, and the file."""
-    from ...tuning.rlocus import root_locus_sweep
+    from ...tuning.analysis import root_locus_sweep
     k_i = gain_from(args, params)
     out = out_path(args)
     theta = angles_from(args, params, tunable=True)
@@ -85,7 +85,7 @@ def sampled_text(sweep):
 
 def _sampled(args, params, model, theta, k_i):
     """The sampled loci, or None for the continuous controller."""
-    from ...tuning.margins import operating_loop
+    from ...tuning.analysis import operating_loop
     from ...tuning.sampled import sampled_root_locus, slowest_time_constant
     controller = controller_from(args, params)
     if not controller.sampled:

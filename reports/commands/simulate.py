@@ -141,8 +141,8 @@ def _linear_step(model, params, run, controller):
     """python-control's step_info of the loop linearised at the run's target (with its
     payload), continuous or sampled as the run: 10-90 % rise, 2 % settling, overshoot, peak;
     over the run, or over ten of the linear loop's time constants if that is longer."""
-    from ...tuning import _lti
-    from ...tuning.margins import operating_loop
+    from ...tuning.analysis import lti as _lti
+    from ...tuning.analysis import operating_loop
     op = operating_loop(model, params, run.reference.target, run.k_i,
                         payload_mass=run.payload_mass or None)
     if controller.sampled:

@@ -17,7 +17,7 @@ HELP = "the k_I safe over the joint range and load range, with margins"
 
 def add_arguments(sub):
     """The domain, the requirements and ``--objective``."""
-    from ...tuning.settings import OBJECTIVES
+    from ...tuning.design import OBJECTIVES
     sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
                      help="joint range [deg] (default tuning.theta_min_deg, "
                      "tuning.theta_max_deg)")
@@ -45,7 +45,7 @@ def add_arguments(sub):
 
 def run(args, params):
     """The tuned gain, where it binds, and its verification."""
-    from ...tuning.optimise import choose_integral_gain
+    from ...tuning.design import choose_integral_gain
     model, req = build_actuator_model(), requirements_from(args, params)
     controller = controller_from(args, params)
     if args.delay_margin_min is not None:
@@ -58,7 +58,7 @@ def run(args, params):
             raise OptionError("--uncertain-samples is used with --uncertain only; leave it out")
         check_count("--uncertain-samples", args.uncertain_samples, lo=0, hi=10_000)
     if args.uncertain:
-        from ...tuning.robust import parse_uncertain
+        from ...tuning.design import parse_uncertain
         box = parse_uncertain(args.uncertain, params)
         data, text = robust_run(model, params, box, args, req)
         k_i, k_floor = data["k_i"], data["tuning_at_binding"]["k_range"][0]
@@ -84,7 +84,7 @@ def run(args, params):
 
 def _sampled(model, params, args, controller, req, k_i):
     """``--sample-time``: the largest gain meeting GM and PM on the sampled loop."""
-    from ...tuning.margins import operating_loop
+    from ...tuning.analysis import operating_loop
     from ...tuning.sampled import loop_settings, sampled_gain, slowest_time_constant
     domain = _domain_of(args)(params)
     ends = [operating_loop(model, params, t, k_i, **({"inertia": domain.y_hi}
@@ -130,7 +130,7 @@ def _certified(model, params, args, req, box, k_i, k_floor):
 
 
 def _domain_of(args):
-    from ...tuning.optimise import tuning_domain
+    from ...tuning.design import tuning_domain
     return lambda p: tuning_domain(p, theta_range_deg=args.theta_range_deg,
                                    inertia_max=args.inertia_max, payload_max=args.payload_max)
 
@@ -156,7 +156,7 @@ def robust_run(model, params, box, args, req):
     data, text
         The JSON object and the text: the robust gain, then the binding sample's tuning.
     """
-    from ...tuning.robust import robust_gain
+    from ...tuning.design import robust_gain
     n = 16 if getattr(args, "uncertain_samples", None) is None else args.uncertain_samples
     res = robust_gain(model, params, box, _domain_of(args), req, objective=args.objective,
                       n_latin=n)

@@ -10,7 +10,7 @@ import pytest
 
 from kitune.reports.cli import main
 from kitune.symbolic import build_actuator_model, preset
-from kitune.tuning.margins import operating_loop
+from kitune.tuning.analysis import operating_loop
 from kitune.tuning.sampled import SampledLoop, sampled_margins
 
 
@@ -205,7 +205,7 @@ def test_map_theta_k_sampled_limit(capsys):
                          "3", "--n-theta", "5", "--n-y", "4", "--json")
     assert code == 0, err
     from kitune.symbolic import Controller
-    from kitune.tuning.stability_map import sampled_k_cross
+    from kitune.tuning.maps import sampled_k_cross
     model, params = build_actuator_model(), preset()
     theta = np.radians([30.0, 90.0])
     k_cross = sampled_k_cross(model, params, theta, Controller(10.0, 3.0))

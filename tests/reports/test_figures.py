@@ -7,9 +7,9 @@ from kitune.reports.export import write_figure
 from kitune.reports.figures import map_figure, plot_margin_sweep, plot_root_loci, plot_theta_k_map
 from kitune.symbolic import preset
 from kitune.symbolic.statics import reachable_range
-from kitune.tuning.margins import margin_sweep
-from kitune.tuning.rlocus import root_locus_sweep
-from kitune.tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+from kitune.tuning.analysis import margin_sweep
+from kitune.tuning.analysis import root_locus_sweep
+from kitune.tuning.maps import theta_inertia_map, theta_k_map, theta_payload_map
 
 PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
 

@@ -84,7 +84,7 @@ def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model):
     """With a pressure scale the report ends with the claims table (over two pages) and the
     experiments replayed at the paper's gains; the table says what paper_comparison says."""
     from kitune.symbolic import preset
-    from kitune.tuning.paper import paper_comparison
+    from kitune.tuning.studies import paper_comparison
     path = tmp_path / "rig.pdf"
     assert main(["report", "-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"]) == 0
     _, pages = _text(path)
@@ -162,10 +162,10 @@ def test_sampling_page_follows_the_sampled_tuning(model):
     default preset (its slow poles near 0.002 1/s: sampling costs gain); a configured controller
     gets its own gain on the full grid."""
     from kitune.symbolic import Controller, preset
-    from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+    from kitune.tuning.design import choose_integral_gain, tuning_domain
     from kitune.tuning.sampled import sampled_gain
-    from kitune.tuning.settings import Requirements
-    from kitune.tuning.study import SAMPLING_GRID, sampling_study
+    from kitune.tuning.design import Requirements
+    from kitune.tuning.studies import SAMPLING_GRID, sampling_study
     params = preset()
     domain, req = tuning_domain(params), Requirements.from_params(params)
     tuned = choose_integral_gain(model, params, domain, req)

@@ -11,9 +11,9 @@ from hypothesis import strategies as st
 from kitune.symbolic import apply_overrides, preset
 from kitune.symbolic.statics import tunable_range
 from kitune.tuning.certify import certified_gain, certify, point_margins, requirement_levels
-from kitune.tuning.optimise import choose_integral_gain, tuning_domain
-from kitune.tuning.robust import parse_uncertain
-from kitune.tuning.settings import Requirements, TuningDomain
+from kitune.tuning.design import choose_integral_gain, tuning_domain
+from kitune.tuning.design import parse_uncertain
+from kitune.tuning.design import Requirements, TuningDomain
 from tests.strategies import actuators
 
 

@@ -239,8 +239,8 @@ def test_fit_then_tune_over_the_intervals(model, tmp_path, capsys):
     for key, est in data["estimates"].items():
         assert box[key] == pytest.approx(est["ci95"])
     fitted = apply_overrides(params, {k: e["value"] for k, e in data["estimates"].items()})
-    from kitune.tuning.optimise import choose_integral_gain, tuning_domain
-    from kitune.tuning.settings import Requirements
+    from kitune.tuning.design import choose_integral_gain, tuning_domain
+    from kitune.tuning.design import Requirements
     alone = choose_integral_gain(model, fitted, tuning_domain(fitted),
                                  Requirements.from_params(fitted), verify=False).k_i
     assert data["tuning"]["k_i"] <= alone * (1 + 1e-9) and data["tuning"]["all_met"]

@@ -11,7 +11,7 @@ from scipy.io import loadmat
 
 from kitune.reports.cli import main
 from kitune.symbolic import Controller, apply_overrides, preset
-from kitune.tuning.margins import OperatingLoop, loop_margins_all, operating_loop
+from kitune.tuning.analysis import OperatingLoop, loop_margins_all, operating_loop
 
 
 def _op(a2, a1, b0, k_i=1.0):

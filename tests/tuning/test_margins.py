@@ -9,7 +9,7 @@ import pytest
 from kitune.symbolic import PhysicalRangeError, apply_overrides, preset
 from kitune.symbolic.statics import reachable_range
 from tests.strategies import angle_grid, random_actuators
-from kitune.tuning.margins import margin_sweep, operating_loop
+from kitune.tuning.analysis import margin_sweep, operating_loop
 
 PRESETS = ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"]
 

@@ -11,9 +11,9 @@ from hypothesis import HealthCheck, assume, given, settings
 from kitune.symbolic import InfeasibleError, OptionError, PhysicalRangeError, apply_overrides, \
     preset
 from kitune.symbolic.statics import reachable_range, tunable_range
-from kitune.tuning.margins import margin_sweep
-from kitune.tuning.optimise import choose_integral_gain, tuning_domain
-from kitune.tuning.settings import OptimiserSettings, Requirements
+from kitune.tuning.analysis import margin_sweep
+from kitune.tuning.design import choose_integral_gain, tuning_domain
+from kitune.tuning.design import OptimiserSettings, Requirements
 from tests.strategies import actuators
 
 FAST = OptimiserSettings(verify_points=1000, cross_check_points=50)

@@ -11,7 +11,7 @@ import pytest
 
 from kitune.symbolic import ActuatorError, apply_overrides, preset
 from kitune.symbolic.statics import tunable_range
-from kitune.tuning.paper import PAPER_GAINS_BAR, paper_comparison
+from kitune.tuning.studies import PAPER_GAINS_BAR, paper_comparison
 
 
 @pytest.fixture(scope="module")

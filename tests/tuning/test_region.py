@@ -8,9 +8,9 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from kitune.symbolic import preset
-from kitune.tuning.optimise import choose_integral_gain, tuning_domain
-from kitune.tuning.region import boundary_trajectories, region_of_attraction
-from kitune.tuning.settings import Requirements
+from kitune.tuning.design import choose_integral_gain, tuning_domain
+from kitune.tuning.certify import boundary_trajectories, region_of_attraction
+from kitune.tuning.design import Requirements
 from kitune.tuning.simulate import Reference, simulate_closed_loop, simulate_from_state
 
 CASES = {"bonnaud2015-fig6": 80.0, "bonnaud2015-rig": 60.0}

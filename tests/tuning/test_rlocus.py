@@ -7,7 +7,7 @@ import pytest
 
 from kitune.symbolic import apply_overrides, preset
 from tests.strategies import angle_grid
-from kitune.tuning.rlocus import root_locus_sweep
+from kitune.tuning.analysis import root_locus_sweep
 
 
 @pytest.mark.parametrize("name", ["bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig"])

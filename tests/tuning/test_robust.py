@@ -8,9 +8,9 @@ import pytest
 
 from kitune.reports.cli import main
 from kitune.symbolic import apply_overrides, preset
-from kitune.tuning.optimise import choose_integral_gain, tuning_domain, verify_gain
-from kitune.tuning.robust import parse_uncertain, robust_gain
-from kitune.tuning.settings import Requirements
+from kitune.tuning.design import choose_integral_gain, tuning_domain, verify_gain
+from kitune.tuning.design import parse_uncertain, robust_gain
+from kitune.tuning.design import Requirements
 
 
 def test_the_robust_gain_is_the_worst_corner_and_holds_inside(model):

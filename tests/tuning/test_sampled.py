@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from kitune.symbolic import Controller, preset
-from kitune.tuning.margins import loop_margins_all, operating_loop
+from kitune.tuning.analysis import loop_margins_all, operating_loop
 from kitune.tuning.sampled import SampledLoop, sampled_margins, sampled_polynomials
 
 
@@ -151,9 +151,9 @@ def test_tune_finds_the_gain_that_sampling_makes_unsafe(model):
     (20 deg, the largest inertia); the sampled tuning's gain is stable there and everywhere on
     its grid, with GM >= 2 and PM >= 30 deg met."""
     from kitune.symbolic import apply_overrides
-    from kitune.tuning.optimise import choose_integral_gain, tuning_domain
+    from kitune.tuning.design import choose_integral_gain, tuning_domain
     from kitune.tuning.sampled import sampled_gain
-    from kitune.tuning.settings import Requirements
+    from kitune.tuning.design import Requirements
     params = preset("bonnaud2015-fig6")
     domain, req = tuning_domain(params), Requirements.from_params(params)
     k_c = choose_integral_gain(model, params, domain, req, verify=False).k_i
@@ -170,9 +170,9 @@ def test_tune_finds_the_gain_that_sampling_makes_unsafe(model):
 def test_a_long_delay_keeps_the_phase_margin_everywhere(model):
     """With 0.3 s of delay the phase wraps near the rig's resonance and the PM is smallest at
     points other than where it started smallest: every grid point still meets it."""
-    from kitune.tuning.optimise import tuning_domain
+    from kitune.tuning.design import tuning_domain
     from kitune.tuning.sampled import sampled_gain
-    from kitune.tuning.settings import Requirements
+    from kitune.tuning.design import Requirements
     params = preset("bonnaud2015-rig")
     domain, req = tuning_domain(params), Requirements.from_params(params)
     got = sampled_gain(model, params, domain, req, 0.1255, sample_time=0.01, delay=0.3,

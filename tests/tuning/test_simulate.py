@@ -258,7 +258,7 @@ def test_sampled_simulation_has_the_discrete_linear_models_poles(model, integrat
     python-control's step response of the discrete closed loop to 1 % of the step."""
     import control as ct
 
-    from kitune.tuning.margins import operating_loop
+    from kitune.tuning.analysis import operating_loop
     from kitune.tuning.sampled import SampledLoop
     params, k_i = preset("bonnaud2015-rig"), 0.12
     settings = SimulationSettings(saturation=False, antiwindup=False, integrator=integrator,
@@ -291,7 +291,7 @@ def _controller(**kw):
 def test_rk4_periods_and_cvodes_periods_agree(model, monkeypatch):
     """The sampled loop's periods by RK4 substeps (short periods) and by cvodes (the path of
     long periods, forced here) give the same run to 1e-6 rad."""
-    import kitune.tuning.simulate as sim
+    import kitune.tuning.simulate._simulate as sim  # the path switch is private
     params, k_i = preset("bonnaud2015-rig"), 0.12
     settings = SimulationSettings(**_RIG_LOOP)
     _, rk = _small_step(model, params, k_i, settings, step_deg=20.0)
@@ -306,7 +306,7 @@ def test_the_gain_sampling_makes_unsafe_diverges_in_simulation(model):
     sampled loop has spectral radius 1.10 (tune reports it, test_sampled) and its simulated
     step grows period by period as that radius says, with a warning; the sampled tuning's gain
     (2.888e-1 of it) settles."""
-    from kitune.tuning.margins import operating_loop
+    from kitune.tuning.analysis import operating_loop
     from kitune.tuning.sampled import SampledLoop
     params = apply_overrides(preset("bonnaud2015-fig6"), {"dynamics.inertia": 0.225})
     settings = SimulationSettings(saturation=False, antiwindup=False, sample_time=100.0)

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 
 from kitune.symbolic import PhysicalRangeError, apply_overrides, preset
-from kitune.tuning.stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+from kitune.tuning.maps import theta_inertia_map, theta_k_map, theta_payload_map
 
 
 def test_theta_k_boundary_is_k_lim(model, params):

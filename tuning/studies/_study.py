@@ -5,18 +5,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..symbolic import ActuatorError, InfeasibleError
-from ..symbolic.dimensioning import dimensioning_chart
-from ..symbolic.results import Result
-from ..symbolic.statics import reachable_range, stiffness_sweep, torque_family
+from ...symbolic import ActuatorError, InfeasibleError
+from ...symbolic.dimensioning import dimensioning_chart
+from ...symbolic.results import Result
+from ...symbolic.statics import reachable_range, stiffness_sweep, torque_family
 
-from .margins import margin_sweep
-from .optimise import choose_integral_gain, tuning_domain
-from .paper import paper_comparison
-from .rlocus import root_locus_sweep
-from .settings import Requirements
-from .simulate import run_scenario
-from .stability_map import theta_inertia_map, theta_k_map, theta_payload_map
+from ..analysis import margin_sweep, root_locus_sweep
+from ..design import Requirements, choose_integral_gain, tuning_domain
+from ..maps import theta_inertia_map, theta_k_map, theta_payload_map
+from ..simulate import run_scenario
+from ._paper import paper_comparison
 
 __all__ = ["Skipped", "Study", "compute_study", "CertificateStudy", "certificate_study",
            "REPORT_CERTIFICATE_BOXES", "REPORT_REGION_BOXES", "SamplingStudy", "sampling_study",
@@ -229,7 +227,7 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
     -------
     SamplingStudy
     """
-    from .sampled import loop_settings, sampled_gain
+    from ..sampled import loop_settings, sampled_gain
     controller = params.controller if controller is None else controller
     k_c, worst = tuned.k_i, tuned.margins_at_worst
     slow = (tuned.verified.slowest_settling_time_s / 4 if tuned.verified is not None
@@ -294,8 +292,8 @@ def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
     -------
     CertificateStudy
     """
-    from .certify import certify, requirement_levels
-    from .region import region_of_attraction
+    from ..certify import certify, requirement_levels
+    from ..certify import region_of_attraction
     cert = certify(model, params, k_i, domain, requirement_levels(requirements),
                    max_boxes=REPORT_CERTIFICATE_BOXES, time_limit=math.inf)
     regions = []
@@ -429,8 +427,8 @@ def _simulations(say, model, params, rr, k_i, simulate, controller=None):
         return (Skipped("no k_I meets the requirements (see the summary page)"),) * 3
     settings = {}
     if controller is not None and controller.sampled:
-        from .sampled import loop_settings
-        from .simulate import SimulationSettings
+        from ..sampled import loop_settings
+        from ..simulate import SimulationSettings
         settings = {"settings": SimulationSettings(**loop_settings(controller))}
         say(f"simulating the paper's experiments, sampled at {controller.describe()}")
     else:

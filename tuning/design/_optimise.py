@@ -8,17 +8,15 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
-from scipy.ndimage import minimum_filter
-from scipy.optimize import minimize_scalar
 
-from ..symbolic import PARAM_NAMES, ConvergenceWarning, InfeasibleError
-from ..symbolic import OptionError
-from ..symbolic.errors import check_choice, check_range, format_value
-from ..symbolic.results import GainScale, Result, gain_dict, jsonable
-from ..symbolic.statics import check_theta, check_theta_range, tunable_range
+from ...symbolic import PARAM_NAMES, ConvergenceWarning, InfeasibleError
+from ...symbolic import OptionError
+from ...symbolic.errors import check_choice, check_range, format_value
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable
+from ...symbolic.statics import check_theta, check_theta_range, tunable_range
 
-from .margins import margin_sweep
-from .settings import OBJECTIVES, OptimiserSettings, Requirements, TuningDomain
+from ..analysis import margin_sweep
+from ._settings import OBJECTIVES, OptimiserSettings, Requirements, TuningDomain
 
 __all__ = ["PointMargins", "Verification", "TuningResult", "choose_integral_gain",
            "tuning_domain", "verify_gain"]
@@ -343,6 +341,7 @@ def _solver(model, name, vary_name, sign, tol):
 
 def _local_minima(values, shape, count):
     """Indices of the ``count`` lowest grid local minima (8-neighbourhood, edges included)."""
+    from scipy.ndimage import minimum_filter  # scipy loads when a tuning runs, not with kitune
     v = values.reshape(shape)
     is_min = v <= minimum_filter(v, size=3, mode="constant", cval=np.inf)
     idx = np.flatnonzero(is_min.ravel())
@@ -526,6 +525,8 @@ def _max_decay(prob, T, Y, shape, k_lo, k_hi, settings):
     point."""
     lo = math.log(max(k_lo, k_hi * 1e-9))
     hi = math.log(k_hi)
+
+    from scipy.optimize import minimize_scalar
 
     def worst(logk):
         return prob.evaluate(["decay_rate"], T, Y, k_i=math.exp(logk))["decay_rate"].min()

@@ -13,11 +13,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic import InfeasibleError, OptionError, apply_overrides
-from ..symbolic.errors import format_value
-from ..symbolic.params import parameter
-from ..symbolic.results import GainScale, Result, format_gain, gain_dict
-from .optimise import choose_integral_gain, verify_gain
+from ...symbolic import InfeasibleError, OptionError, apply_overrides
+from ...symbolic.errors import format_value
+from ...symbolic.params import parameter
+from ...symbolic.results import GainScale, Result, format_gain, gain_dict
+from ._optimise import choose_integral_gain, verify_gain
 
 __all__ = ["UncertainBox", "RobustTuning", "robust_gain", "parse_uncertain"]
 

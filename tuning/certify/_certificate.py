@@ -37,11 +37,11 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from ..symbolic import InfeasibleError, apply_overrides
-from ..symbolic.errors import format_value
-from ..symbolic.interval import BoxEnclosure, flint_arb, interval, lower, meet
-from ..symbolic.params import PARAMETERS
-from ..symbolic.results import GainScale, Result, gain_dict, jsonable
+from ...symbolic import InfeasibleError, apply_overrides
+from ...symbolic.errors import format_value
+from ...symbolic.interval import BoxEnclosure, flint_arb, interval, lower, meet
+from ...symbolic.params import PARAMETERS
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable
 
 __all__ = ["REQUIREMENTS", "RequirementCertificate", "Certificate", "certify",
            "requirement_levels", "point_margins", "certified_gain", "CertifiedGain"]
@@ -508,8 +508,8 @@ def _split(node, row):
 
 def _counterexample(model, params, k_i, dims, x, name):
     """The margin at x from python-control, with the coordinates in user units."""
-    from . import _lti
-    from .margins import operating_loop
+    from ..analysis import lti as _lti
+    from ..analysis import operating_loop
     values = {d.key: float(v * d.to_user) for d, v in zip(dims[2:], x[2:])}
     sample = apply_overrides(params, values) if values else params
     load = {"inertia": x[1]} if dims[1].entry == "inertia" else {"payload_mass": x[1]}

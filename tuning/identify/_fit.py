@@ -20,12 +20,15 @@ import casadi as ca
 import numpy as np
 from scipy.stats import t as student_t
 
-from ..symbolic import DataError, FitError, OptionError, apply_overrides
-from ..symbolic.errors import check_range, did_you_mean, format_value
-from ..symbolic.params import PARAM_NAMES, PARAMETERS, TOML_PARAMS, parameter
-from ..symbolic.results import Result, jsonable
-from ..symbolic.kernels import compiled
-from .simulate import _N_P, _SIM, _dynamics
+from ...symbolic import DataError, FitError, OptionError, apply_overrides
+from ...symbolic.errors import check_range, did_you_mean, format_value
+from ...symbolic.params import PARAM_NAMES, PARAMETERS, TOML_PARAMS, parameter
+from ...symbolic.results import Result, jsonable
+from ...symbolic.kernels import compiled
+from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics
+
+#: Entries of the model's parameter vector (the simulator's settings follow them).
+_N_P = len(PARAM_NAMES)
 
 __all__ = ["Log", "read_log", "parameter_bounds", "Estimate", "FitResult",
            "fit_parameters",
@@ -334,7 +337,7 @@ def _params_with(params, values):
 def _sim_flags(k_i, kind, sample_time):
     """The simulator's settings column: gain, reference (set per interval), no friction,
     saturation and anti-windup on for the controller, off (and the gain 0) for logged u."""
-    q = dict.fromkeys(_SIM, 0.0)
+    q = dict.fromkeys(SETTINGS_COLUMNS, 0.0)
     q.update(ref_period=1.0, friction_speed=1e-3)
     if kind == "reference":
         q.update(k_i=float(k_i), saturation=1.0, antiwindup=1.0)
@@ -347,8 +350,8 @@ def _interval_function(model, n_sub, sampled):
     control), or, for a sampled controller, the plant under the held u followed by the
     controller's update u += h k_I (θ_ref - θ) at t_k, as ``kitune simulate`` steps it."""
     def build():
-        x, t, P, xdot, _, _, windup, err = _dynamics(model)
-        q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
+        x, t, P, xdot, _, _, windup, err = closed_loop_dynamics(model)
+        q = dict(zip(SETTINGS_COLUMNS, ca.vertsplit(P[_N_P:])))
         rate = ca.vertcat(xdot[0], xdot[1], 0) if sampled else xdot
         f = ca.Function("rhs", [x, t, P], [rate])
         x0, t0, dt = ca.SX.sym("x0", 3), ca.SX.sym("t0"), ca.SX.sym("dt")
@@ -385,7 +388,7 @@ def _kernel(model, m, n_sub, sampled):
         x, t0, h = ca.MX.sym("x", 3), ca.MX.sym("t0"), ca.MX.sym("h")
         qm, sm = ca.MX.sym("q", m), ca.MX.sym("start", m)
         pm, km, selm = ca.MX.sym("p", _N_P), ca.MX.sym("keep", _N_P), ca.MX.sym("sel", _N_P, m)
-        cols = ca.MX.sym("cols", len(_SIM))
+        cols = ca.MX.sym("cols", len(SETTINGS_COLUMNS))
         xn = _interval_function(model, n_sub, sampled)(
             x, t0, h, ca.vertcat(p_of(qm, pm, sm, selm, km), cols))
         fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, selm, km, cols],
@@ -612,16 +615,17 @@ class _Shots:
             u = model.evaluate("u_eq_gravity", log.theta, params, check=False)
             self.X = np.vstack([log.theta, omega, np.clip(u, lo, hi)])
         flags = _sim_flags(k_i, log.kind, sample_time)
-        cols = np.tile(np.array([flags[k] for k in _SIM]).reshape(-1, 1), (1, self.n - 1))
+        cols = np.tile(np.array([flags[k] for k in SETTINGS_COLUMNS]).reshape(-1, 1),
+                       (1, self.n - 1))
         if log.kind == "reference":
             ref = log.theta_ref
             if sample_time > 0:
-                cols[_SIM.index("ref_a")] = ref[:-1]
+                cols[SETTINGS_COLUMNS.index("ref_a")] = ref[:-1]
             else:  # the logged reference between its samples: a cubic Hermite curve
-                cols[_SIM.index("ref_kind")] = 2.0
+                cols[SETTINGS_COLUMNS.index("ref_kind")] = 2.0
                 for name, coef in zip(("ref_period", "ref_a", "ref_b", "ref_c", "ref_d"),
                                       _hermite(log.t, ref)):
-                    cols[_SIM.index(name)] = coef
+                    cols[SETTINGS_COLUMNS.index(name)] = coef
         self.cols = cols
         self.t0 = log.t[:-1]
         self.h = np.diff(log.t)

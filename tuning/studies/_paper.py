@@ -14,11 +14,11 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.optimize import brentq, minimize_scalar
 
-from ..symbolic import ActuatorError, apply_overrides, preset
-from ..symbolic.dimensioning import dimension_insertion
-from ..symbolic.results import GainScale, Result, format_gain
-from ..symbolic.statics import reachable_range, tunable_range
-from .simulate import PAPER_PAYLOADS, PAPER_SINES_DEG, PAPER_TARGETS_DEG, run_scenario
+from ...symbolic import ActuatorError, apply_overrides, preset
+from ...symbolic.dimensioning import dimension_insertion
+from ...symbolic.results import GainScale, Result, format_gain
+from ...symbolic.statics import reachable_range, tunable_range
+from ..simulate import PAPER_PAYLOADS, PAPER_SINES_DEG, PAPER_TARGETS_DEG, run_scenario
 
 __all__ = ["PAPER_GAINS_BAR", "Sensitivity", "PaperClaim", "PaperComparison", "paper_comparison"]
 

@@ -3,9 +3,9 @@
 import math
 from dataclasses import dataclass
 
-from ..symbolic.errors import check_choice, check_count, check_interval, check_range
-from ..symbolic.params import check_requirements
-from ..symbolic.results import Result
+from ...symbolic.errors import check_choice, check_count, check_interval, check_range
+from ...symbolic.params import check_requirements
+from ...symbolic.results import Result
 
 __all__ = ["Requirements", "TuningDomain", "OptimiserSettings", "OBJECTIVES", "DOMAIN_KINDS"]
 

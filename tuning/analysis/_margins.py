@@ -5,11 +5,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic import OptionError
-from ..symbolic.errors import check_choice, check_range
-from ..symbolic.model import check_points
-from ..symbolic.params import check_gain
-from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
+from ...symbolic import OptionError
+from ...symbolic.errors import check_choice, check_range
+from ...symbolic.model import check_points
+from ...symbolic.params import check_gain
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 
 __all__ = ["OperatingLoop", "operating_loop", "LoopMargins", "loop_margins_all", "MarginSweep",
            "margin_sweep", "point_columns",
@@ -113,7 +113,7 @@ def operating_loop(model, params, theta, k_i, *, inertia=None, payload_mass=None
     -------
     OperatingLoop
     """
-    from . import _lti
+    from . import lti as _lti
     vary = point_columns(params, 1, inertia=inertia, payload_mass=payload_mass)
     v = model.evaluate(["coeffs", "b0"], np.atleast_1d(theta), params, k_i=k_i, vary=vary)
     a2, a1, a0 = (float(c) for c in v["coeffs"][0, :, 0])
@@ -404,7 +404,7 @@ def _companion_poles(coeffs, k_i, b0):
 
 
 def _python_control_sweep(common, v, disk, omega):
-    from . import _lti
+    from . import lti as _lti
     n = common["theta"].size
     out = {k: np.empty(n) for k in _MARGIN_FIELDS}
     poles = _companion_poles(v["coeffs"][:, :, 0], common["k_i"], v["b0"])

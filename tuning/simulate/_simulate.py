@@ -7,15 +7,16 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ..symbolic import PARAM_NAMES, OptionError, PhysicalRangeError
-from ..symbolic.errors import check_choice, check_interval, check_range, format_value
-from ..symbolic.params import INTEGRATORS, check_gain
-from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
-from ..symbolic.statics import check_theta, reachable_range, tunable_range
+from ...symbolic import PARAM_NAMES, OptionError, PhysicalRangeError
+from ...symbolic.errors import check_choice, check_interval, check_range, format_value
+from ...symbolic.params import INTEGRATORS, check_gain
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
+from ...symbolic.statics import check_theta, reachable_range, tunable_range
 
-from .sampled import SampledLoop, split_delay
+from ..sampled import SampledLoop, split_delay
 
-__all__ = ["SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics",
+__all__ = ["closed_loop_dynamics", "SETTINGS_COLUMNS", "SimulationSettings", "Reference",
+           "StepMetrics", "TrackingMetrics",
            "SimulationRun", "simulate_closed_loop", "simulate_from_state", "step_metrics",
            "tracking_metrics",
            "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration",
@@ -30,7 +31,7 @@ _REFINE_POINTS = 201    # points between two of its points where a crossing is l
 _ACC_CHUNK = 4096
 _N_P = len(PARAM_NAMES)
 # simulation parameter vector: p, then these
-_SIM = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "ref_c", "ref_d", "friction",
+SETTINGS_COLUMNS = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "ref_c", "ref_d", "friction",
         "friction_speed", "saturation", "antiwindup", "hold")
 
 
@@ -284,8 +285,20 @@ class SimulationRun(Result):
         return jsonable(out)
 
 
-def _dynamics(model):
-    """(x, t, P) -> (xdot, u, windup flag) from the model's own expressions."""
+def closed_loop_dynamics(model):
+    """(x, t, P) -> (xdot, u, windup flag, ...) from the model's own expressions: the
+    plant's one right-hand side, for the simulator and the fits.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model (the result is built once per model).
+
+    Returns
+    -------
+    tuple
+        The symbols and expressions of the closed loop's dynamics.
+    """
     return model.memo("sim_dynamics", lambda: _build_dynamics(model))
 
 
@@ -293,8 +306,8 @@ def _build_dynamics(model):
     s = model.symbols
     x = ca.SX.sym("x", 3)
     t = ca.SX.sym("t")
-    P = ca.SX.sym("P", _N_P + len(_SIM))
-    q = dict(zip(_SIM, ca.vertsplit(P[_N_P:])))
+    P = ca.SX.sym("P", _N_P + len(SETTINGS_COLUMNS))
+    q = dict(zip(SETTINGS_COLUMNS, ca.vertsplit(P[_N_P:])))
     theta, omega, z = ca.vertsplit(x)
     pieces = [model.expressions[n] for n in ("f", "g", "tau_gravity", "inertia_total",
                                              "viscous_total", "u_min", "u_max")]
@@ -323,13 +336,13 @@ def _build_dynamics(model):
 
 def _outputs_fn(model):
     def build():
-        x, t, P, _, u, ref, _, _ = _dynamics(model)
+        x, t, P, _, u, ref, _, _ = closed_loop_dynamics(model)
         return ca.Function("sim_out", [x, t, P], [u, ref])
     return model.memo("sim_outputs", build)
 
 
 def _integrate(model, x0, grid, P, settings):
-    x, t, Ps, xdot, *_ = _dynamics(model)
+    x, t, Ps, xdot, *_ = closed_loop_dynamics(model)
     opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
     F = ca.integrator("sim", "cvodes", {"x": x, "t": t, "p": Ps, "ode": xdot}, float(grid[0]),
                       [float(v) for v in grid[1:]], opts)
@@ -356,7 +369,7 @@ def _flow(model, valve, n_sub, settings):
     key = ("sim_flow", valve, n_sub, *((settings.rtol, settings.atol) if n_sub == 0 else ()))
 
     def build():
-        x, t, P, xdot, *_ = _dynamics(model)
+        x, t, P, xdot, *_ = closed_loop_dynamics(model)
         y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
         start = y if valve else ca.vertcat(y[0], y[1], v)
         q = ca.vertcat(v, h, tau, P)
@@ -380,7 +393,7 @@ def _flow(model, valve, n_sub, settings):
 def _controller(model):
     """(x, t, P) -> (the saturated control, the windup flag, the error), as a Function."""
     def build():
-        x, t, P, xdot, u, ref, windup, err = _dynamics(model)
+        x, t, P, xdot, u, ref, windup, err = closed_loop_dynamics(model)
         return ca.Function("ctrl", [x, t, P], [u, windup, err])
     return model.memo("sim_ctrl", build)
 
@@ -415,7 +428,7 @@ def _sampled_functions(model, settings, delay_steps, fractional, n_sub):
         lags = delay_steps + int(fractional)
         S, tk = ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
         ts, frac, tau = ca.MX.sym("ts"), ca.MX.sym("frac"), ca.MX.sym("tau")
-        P = ca.MX.sym("P", _N_P + len(_SIM))
+        P = ca.MX.sym("P", _N_P + len(SETTINGS_COLUMNS))
         command, now, before, stop, e_k, buf = _commands(model, S, tk, P, delay_steps,
                                                          fractional)
         y0 = S[:3]
@@ -428,7 +441,7 @@ def _sampled_functions(model, settings, delay_steps, fractional, n_sub):
         else:
             e_next = _controller(model)(ca.vertcat(y_end[0], y_end[1], S[3]), tk + ts, P)[2]
             increment = ts * (e_k + e_next) / 2
-        k_i = P[_N_P + _SIM.index("k_i")]
+        k_i = P[_N_P + SETTINGS_COLUMNS.index("k_i")]
         z_next = S[3] + ca.if_else(stop, 0, k_i * increment)
         S_next = ca.vertcat(y_end, z_next, *([command] + buf[:lags - 1] if lags else []))
         return ca.Function("ctrl_step", [S, tk, ts, frac, tau, P], [S_next])
@@ -450,7 +463,7 @@ def _dense_function(model, settings, delay_steps, fractional, n_sub):
         y, S, tk = ca.MX.sym("y", 3), ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
         h_prev, h, restart = ca.MX.sym("h_prev"), ca.MX.sym("h"), ca.MX.sym("restart")
         ts, frac, tau = ca.MX.sym("ts"), ca.MX.sym("frac"), ca.MX.sym("tau")
-        P = ca.MX.sym("P", _N_P + len(_SIM))
+        P = ca.MX.sym("P", _N_P + len(SETTINGS_COLUMNS))
         _, now, before, *_ = _commands(model, S, tk, P, delay_steps, fractional)
         y0 = ca.if_else(restart > 0.5, S[:3], y)
         if fractional:

@@ -5,9 +5,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 
-from .margins import point_columns
+from ._margins import point_columns
 
 __all__ = ["RootLocusSweep", "root_locus_sweep", "breakaway_points"]
 
@@ -198,7 +198,7 @@ def root_locus_sweep(model, params, theta, *, k_i=None, n_gains=240, inertia=Non
     -------
     RootLocusSweep
     """
-    from . import _lti
+    from . import lti as _lti
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     n = theta.size
     vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)

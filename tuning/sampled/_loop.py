@@ -22,9 +22,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..symbolic.errors import check_choice, check_range
-from ..symbolic.params import INTEGRATORS
-from ..symbolic.results import Result
+from ...symbolic.errors import check_choice, check_range
+from ...symbolic.params import INTEGRATORS
+from ...symbolic.results import Result
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
            "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
@@ -253,7 +253,7 @@ class SampledLoop(Result):
         loop, closed_loop : control.StateSpace
             dt = Ts; the delay line and the valve are states.
         """
-        from . import _lti
+        from ..analysis import lti as _lti
         Phi, G0, G1, C, d, _ = self.discrete()
         loop = _lti.sampled_loop(Phi, G0, G1, C, d, self.sample_time, self.k_i, self.integrator)
         return loop, _lti.closed_loop(loop)
@@ -582,7 +582,7 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     -------
     SampledTuning
     """
-    from .margins import operating_loop
+    from ..analysis import operating_loop
     th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
     loads = np.linspace(domain.y_lo, domain.y_hi, n_load if domain.y_hi > domain.y_lo else 1)
     key = "inertia" if domain.kind == "inertia" else "payload_mass"
@@ -696,14 +696,14 @@ def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
     -------
     SampledPolynomials
     """
-    from ..symbolic.sampled import sampled_kernel, squarings_for
+    from ...symbolic.sampled import sampled_kernel, squarings_for
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     cfg = loop_settings(controller)
     ts, tau = cfg["sample_time"], cfg["valve_tau"]
     d, f = split_delay(cfg["delay"], ts)
     vary = {"inertia": params.dynamics.inertia if inertia is None else inertia,
             "payload_mass": 0.0 if payload_mass is None else payload_mass}
-    from .margins import point_columns
+    from ..analysis import point_columns
     cols = point_columns(params, theta.size, **vary)
     v = model.evaluate(["a2", "a1", "b0"], theta, params, k_i=k_i, vary=cols)
     a2, a1, b0 = (np.asarray(v[q], dtype=float) for q in ("a2", "a1", "b0"))
@@ -787,7 +787,7 @@ class SampledRootLocus(Result):
         -------
         dict
         """
-        from ..symbolic.results import jsonable
+        from ...symbolic.results import jsonable
         return jsonable({"sampling": self.sampling, "k_i": self.k_i, "angles": self.angles()})
 
     def locus_rows(self):

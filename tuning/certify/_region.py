@@ -29,14 +29,14 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from ..symbolic import InfeasibleError
-from ..symbolic.errors import format_value
-from ..symbolic.interval import BoxEnclosure, IntervalFunction, flint_arb, interval, upper
-from ..symbolic.params import PARAM_NAMES
-from ..symbolic.results import GainScale, Result, gain_dict, jsonable
-from ..symbolic.statics import reachable_range
+from ...symbolic import InfeasibleError
+from ...symbolic.errors import format_value
+from ...symbolic.interval import BoxEnclosure, IntervalFunction, flint_arb, interval, upper
+from ...symbolic.params import PARAM_NAMES
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable
+from ...symbolic.statics import reachable_range
 
-__all__ = ["RegionOfAttraction", "region_of_attraction", "Q_CANDIDATES"]
+__all__ = ["RegionOfAttraction", "region_of_attraction", "boundary_trajectories", "Q_CANDIDATES"]
 
 #: Weights (θ, ω, u) of Q = diag(w / s²) in Aᵀ P + P A = -Q, s the state scales (1 rad, the
 #: natural frequency sqrt(a1), the control's range), tried in turn; the one whose certified
@@ -508,7 +508,7 @@ def boundary_trajectories(model, params, region, *, n=8, periods=12.0):
         ``t`` [s] and ``x`` (3, m) per start, and ``converged`` (V at the end below 1e-6 of
         the level).
     """
-    from .simulate import simulate_from_state
+    from ..simulate import simulate_from_state
     p = _parameters(params, region.load["inertia"], region.load["payload"])
     A = np.asarray(model.functions["jacobian"](region.theta_d, region.k_i, p), dtype=float)
     lam = np.linalg.eigvals(A)
@@ -527,5 +527,5 @@ def boundary_trajectories(model, params, region, *, n=8, periods=12.0):
 
 
 def _with_load(params, load):
-    from ..symbolic import apply_overrides
+    from ...symbolic import apply_overrides
     return apply_overrides(params, {"dynamics.inertia": load["inertia"]})

@@ -5,11 +5,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..symbolic.model import check_points
-from ..symbolic.params import check_gain, check_requirements
-from ..symbolic.results import Result, jsonable, with_gain_unit
+from ...symbolic.model import check_points
+from ...symbolic.params import check_gain, check_requirements
+from ...symbolic.results import Result, jsonable, with_gain_unit
 
-from .margins import point_columns
+from ..analysis import point_columns
 
 __all__ = ["MapAxis", "StabilityMap", "theta_k_map", "theta_inertia_map", "theta_payload_map",
            "sampled_k_cross", "SAMPLED_LOADS",
@@ -161,7 +161,7 @@ def sampled_k_cross(model, params, theta, controller, *, inertia=None, payload_m
     ndarray, shape (n,)
         [1/(rad s)]; 0 where no gain stabilises the continuous loop.
     """
-    from .sampled import SampledLoop, loop_settings, sampled_margins
+    from ..sampled import SampledLoop, loop_settings, sampled_margins
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
     vary = point_columns(params, theta.size, inertia=inertia, payload_mass=payload_mass)
     v = model.evaluate(["a2", "a1", "b0"], theta, params, vary=vary)

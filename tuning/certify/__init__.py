@@ -1,0 +1,9 @@
+"""Proofs: certificates of the requirements over continuous boxes, and regions of attraction."""
+
+from ._certificate import REQUIREMENTS, RequirementCertificate, Certificate, certify, \
+    requirement_levels, point_margins, certified_gain, CertifiedGain
+from ._region import RegionOfAttraction, region_of_attraction, boundary_trajectories, Q_CANDIDATES
+
+__all__ = ["REQUIREMENTS", "RequirementCertificate", "Certificate", "certify",
+           "requirement_levels", "point_margins", "certified_gain", "CertifiedGain",
+           "RegionOfAttraction", "region_of_attraction", "boundary_trajectories", "Q_CANDIDATES"]

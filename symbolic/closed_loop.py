@@ -79,8 +79,9 @@ def loop_margins(a2, a1, b0, k_i):
         ``gain_margin`` (ratio; a2·a1/(k_i b0), inf where no k_i > 0 is stable: there the
         phase never crosses -180°, as python-control reports it),
         ``phase_margin_deg`` (at the gain crossover closest to -180°, as python-control
-        picks it), ``crossover`` [rad/s], ``delay_margin`` (smallest PM_i/ω_i over the
-        crossovers, 0 if the loop is already unstable) [s], ``poles_re``, ``poles_im``
+        picks it), ``crossover`` [rad/s], ``delay_margin`` (0 where the closed loop is
+        unstable, else the smallest PM_i/ω_i over the crossovers, each PM_i in (0, 360] deg:
+        docs/model.md, "Margin conventions") [s], ``poles_re``, ``poles_im``
         (3×1) [1/s], ``damping_min`` [-], ``decay_rate`` (-max Re) [1/s], ``stable``
         (1 or 0) and ``unstable_for_all`` (1 where k_lim <= 0).
 
@@ -109,12 +110,14 @@ def loop_margins(a2, a1, b0, k_i):
         best_abs = ca.if_else(better, ca.fabs(pm), best_abs)
         best_pm = ca.if_else(better, pm, best_pm)
         best_w = ca.if_else(better, w, best_w)
-        d_i = ca.if_else(ca.logic_and(valid, w > 0), pm * math.pi / 180 / ca.if_else(w > 0, w, 1),
+        lag = ca.if_else(pm > 0, pm, pm + 360)  # the further lag that reaches -180° there
+        d_i = ca.if_else(ca.logic_and(valid, w > 0), lag * math.pi / 180 / ca.if_else(w > 0, w, 1),
                          big)
         delay = ca.fmin(delay, d_i)
     out["phase_margin_deg"] = best_pm
     out["crossover"] = best_w
-    out["delay_margin"] = ca.if_else(best_pm > 0, ca.fmax(delay, 0), 0)
+    stable = ca.logic_and(ca.logic_and(a2 > 0, a1 > 0), ca.logic_and(gain > 0, a2 * a1 > gain))
+    out["delay_margin"] = ca.if_else(stable, delay, 0)
 
     re, im = cubic_roots(a2, a1, gain)
     out["poles_re"] = ca.vertcat(*re)

@@ -6,10 +6,9 @@ import numpy as np
 
 from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
-from ...symbolic.results import format_gain
+from ...symbolic.results import format_gain, gain_dict
 from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
-from ..options import add_angles, add_gain, add_load, add_sampling, angles_from, \
-    gain_or_tuned, load_columns
+from ..options import add_angles, add_gain, add_load, add_sampling, gain_or_tuned, load_columns
 from ..tables import format_number, format_table
 
 __all__ = ["LOOP", "NAME", "HELP", "PLOTS"]
@@ -24,10 +23,13 @@ _MAX_STEP_SAMPLES = 1_000_000
 
 
 def add_arguments(sub):
-    """``--theta-deg``, the gain, the load, ``--plot`` with ``--out``, ``--export``."""
+    """``--theta-deg``, the gain, the load, ``--method``, ``--plot`` with ``--out``,
+    ``--export``."""
+    from .margins import add_method
     add_angles(sub, tunable=True)
     add_gain(sub, what="integral gain (default: what kitune tune gives)")
     add_load(sub)
+    add_method(sub)
     add_sampling(sub)
     sub.add_argument("--plot", metavar="VIEW",
                      help=f"draw the loop: {' | '.join(PLOTS)} (with --out; angles overlaid)")
@@ -53,28 +55,23 @@ def _check(args):
 
 def run(args, params):
     """Every crossover and the stability margin at each angle; the plot and the export."""
-    from ...tuning.analysis import loop_margins_all, operating_loop
-    from .margins import sampled_points
+    from .margins import analysed
     out, export = _check(args)
     model = build_actuator_model()
     k_i, notes = gain_or_tuned(args, model, params, "draw the loop")
     loads = load_columns(args)
-    loops = [operating_loop(model, params, th, k_i, **loads)
-             for th in angles_from(args, params, tunable=True)]
-    margins = [loop_margins_all(op) for op in loops]
-    controller, sampled = sampled_points(args, params, loops)
-    points = [{**op.to_dict(), **m.to_dict(), "theta_deg": round(math.degrees(op.theta), 10)}
-              for op, m in zip(loops, margins)]
-    data = {"actuator": params.identity(), "k_i": k_i,
-            "k_i_unit": params.pressure.gain_scale.unit, "points": points, "notes": notes,
+    res = analysed(args, params, k_i, method=args.method)
+    loops, margins, controller, sampled = res.loops, res.every, res.controller, res.sampled
+    # the headline margins are the sweep's, as `kitune margins` gives them
+    points = [{**op.to_dict(), **point} for op, point in zip(loops, res.points())]
+    data = {"actuator": params.identity(), **gain_dict(k_i, params.pressure.gain_scale),
+            "points": points, "notes": notes,
             "units": {"gain_crossovers_rad_s": "rad/s", "phase_crossovers_rad_s": "rad/s",
                       "phase_margin_deg": "deg", "delay_margin_s": "s",
                       "stability_margin": "-", "ms": "-", "num": "rad/(s^3) per rad",
                       "den": "descending powers of s"}}
     if sampled is not None:
         data["sampling"] = controller.summary()
-        for point, sm in zip(points, sampled):
-            point["sampled"] = sm.to_dict()
     if export is not None:
         _export(export, model, loops[0], params, k_i, loads, controller)
         data["export"] = str(export)
@@ -84,9 +81,9 @@ def run(args, params):
     rows = [[format_number(p["theta_deg"]),
              ", ".join(format_number(w) for w in m.gain_crossovers_rad_s) or "-",
              ", ".join(format_number(w) for w in m.phase_crossovers_rad_s) or "-",
-             format_number(m.gain_margin), format_number(m.phase_margin_deg),
-             format_number(m.delay_margin_s), format_number(m.stability_margin),
-             format_number(m.ms), "yes" if m.stable else "NO"]
+             format_number(p["gain_margin"]), format_number(p["phase_margin_deg"]),
+             format_number(p["delay_margin_s"]), format_number(m.stability_margin),
+             format_number(m.ms), "yes" if p["stable"] else "NO"]
             for p, m in zip(points, margins)]
     text = (f"{params.name}: the loop L(s) = k_I f/(I s^3 + f_v s^2 + S_eff s) at "
             f"{format_gain(k_i, params.pressure.gain_scale, 6)}\n"

@@ -9,77 +9,84 @@ from ..options import add_angles, add_gain, add_load, add_out, add_sampling, ang
     check_sample_time, controller_from, gain_from, load_columns, out_path
 from ..tables import format_table
 
-__all__ = ["LOOP", "NAME", "HELP"]
+__all__ = ["LOOP", "NAME", "HELP", "add_method", "analysed"]
 
 LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "margins"
 HELP = "gain, phase and delay margins, poles and damping across angles"
 #: What ``margins`` adds of ``loop_margins_all`` to each point.
-_ALL = ("gain_crossovers_rad_s", "phase_crossovers_rad_s", "stability_margin", "ms")
 _CSV = ("theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s", "crossover_rad_s",
         "damping_min", "decay_rate", "stable", "unstable_for_all")
 
 
 def add_arguments(sub):
     """``--k-i``, ``--theta-deg``, the load, ``--method``, ``--disk`` and ``--out``."""
-    from ...tuning.analysis import METHODS
     add_gain(sub, required=True)
     add_angles(sub, tunable=True)
     add_load(sub)
-    sub.add_argument("--method", choices=METHODS, default=METHODS[0],
-                     help="python-control's stability_margins (default) or the vectorised "
-                     "closed form")
+    add_method(sub)
     sub.add_argument("--disk", action="store_true",
                      help="also the disk margin (python-control, slower)")
     add_sampling(sub)
     add_out(sub)
 
 
-def sampled_points(args, params, loops):
-    """The controller, and the sampled margins at each operating loop (None when continuous).
+def add_method(sub):
+    """``--method``: how the headline margins are computed (``margins`` and ``loop`` alike).
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    """
+    from ...tuning.analysis import METHODS
+    sub.add_argument("--method", choices=METHODS, default=METHODS[0],
+                     help="python-control's stability_margins (default) or the vectorised "
+                     "closed form")
+
+
+def analysed(args, params, k_i, **options):
+    """The loop as configured at the command's angles and load (``loop_analysis``), the
+    sample time checked against the loop's slowest time constant.
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed options (those of ``add_sampling``).
+        Parsed options (angles, load, those of ``add_sampling``).
     params : ActuatorParams
         The actuator (its ``[controller]``).
-    loops : sequence of OperatingLoop
-        The continuous loops.
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s)].
+    **options
+        ``method`` and ``disk`` of ``loop_analysis``.
 
     Returns
     -------
-    controller : Controller
-    margins : list of SampledMargins or None
+    LoopAnalysis
     """
-    from ...tuning.sampled import SampledLoop, sampled_margins, slowest_time_constant
+    from ...tuning.analysis import operating_loop
+    from ...tuning.loop import loop_analysis
+    from ...tuning.sampled import slowest_time_constant
+    model = build_actuator_model()
+    theta = angles_from(args, params, tunable=True)
     controller = controller_from(args, params)
-    if not controller.sampled:
-        return controller, None
-    check_sample_time(args, controller, slowest_time_constant(loops))
-    return controller, [sampled_margins(SampledLoop.at(op, controller)) for op in loops]
+    if controller.sampled:
+        loops = [operating_loop(model, params, th, k_i, **load_columns(args)) for th in theta]
+        check_sample_time(args, controller, slowest_time_constant(loops))
+    return loop_analysis(model, params, theta, k_i, controller, **options, **load_columns(args))
 
 
 def run(args, params):
     """The margin sweep at the given angles, printed, and written to ``--out``."""
-    from ...tuning.analysis import loop_margins_all, margin_sweep, operating_loop
     k_i = gain_from(args, params)
     out = out_path(args)
-    theta = angles_from(args, params, tunable=True)
-    model = build_actuator_model()
-    sweep = margin_sweep(model, params, theta, k_i, method=args.method,
-                         disk=args.disk, **load_columns(args))
+    res = analysed(args, params, k_i, method=args.method, disk=args.disk)
+    sweep, every, controller, sampled = res.sweep, res.every, res.controller, res.sampled
     data = sweep.to_dict()
     # allmargin: every crossover, python-control's stability margin sm and Ms = 1/sm
-    loops = [operating_loop(model, params, th, k_i, **load_columns(args)) for th in theta]
-    every = [loop_margins_all(op) for op in loops]
-    controller, sampled = sampled_points(args, params, loops)
-    for point, m in zip(data["points"], every):
-        point.update({k: v for k, v in m.to_dict().items() if k in _ALL})
+    data["points"] = res.points()
     if sampled is not None:
         data["sampling"] = controller.summary()
-        for point, sm in zip(data["points"], sampled):
-            point["sampled"] = sm.to_dict()
     data["units"].update(gain_crossovers_rad_s="rad/s", phase_crossovers_rad_s="rad/s",
                          stability_margin="-", ms="-")
     if out is not None:

@@ -301,7 +301,7 @@ class Pressure:
 
     ``mode = "antagonistic"`` (the paper's): P_b = u P_max, P_t = (1 - u) P_max with the
     normalised control u in [0, 1]. ``mode = "co-contraction"``: P_b = P0 + ΔP,
-    P_t = P0 - ΔP with the control ΔP in bar, |ΔP| <= min(P0, P_max - P0).
+    P_t = P0 - ΔP with the control ΔP in bar, abs(ΔP) <= min(P0, P_max - P0).
 
     Attributes
     ----------

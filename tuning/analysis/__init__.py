@@ -1,13 +1,13 @@
 """The loop's linear analysis: margins and root loci at operating points, and the
 python-control adapter (``lti``, the only module that calls python-control)."""
 
-from ._margins import OperatingLoop, operating_loop, LoopMargins, loop_margins_all, MarginSweep, \
-    margin_sweep, point_columns, METHODS
+from ._margins import reported_phase_margin, delay_margin, OperatingLoop, operating_loop, \
+    LoopMargins, loop_margins_all, MarginSweep, margin_sweep, point_columns, METHODS
 from ._rlocus import RootLocusSweep, root_locus_sweep, breakaway_points
 
-__all__ = ["lti", "OperatingLoop", "operating_loop", "LoopMargins", "loop_margins_all",
-           "MarginSweep", "margin_sweep", "point_columns", "METHODS", "RootLocusSweep",
-           "root_locus_sweep", "breakaway_points"]
+__all__ = ["lti", "reported_phase_margin", "delay_margin", "OperatingLoop", "operating_loop",
+           "LoopMargins", "loop_margins_all", "MarginSweep", "margin_sweep", "point_columns",
+           "METHODS", "RootLocusSweep", "root_locus_sweep", "breakaway_points"]
 
 
 def __getattr__(name):

@@ -11,8 +11,8 @@ from ...symbolic.model import check_points
 from ...symbolic.params import check_gain
 from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 
-__all__ = ["OperatingLoop", "operating_loop", "LoopMargins", "loop_margins_all", "MarginSweep",
-           "margin_sweep", "point_columns",
+__all__ = ["reported_phase_margin", "delay_margin", "OperatingLoop", "operating_loop",
+           "LoopMargins", "loop_margins_all", "MarginSweep", "margin_sweep", "point_columns",
            "METHODS"]
 
 #: How ``margin_sweep`` computes: vectorised closed form, or python-control point by point.
@@ -129,19 +129,21 @@ class LoopMargins(Result):
     Attributes
     ----------
     gain_crossovers_rad_s : list of float
-        Every ω with |L(jω)| = 1, ascending [rad/s].
+        Every ω with abs(L(jω)) = 1, ascending [rad/s].
     phase_crossovers_rad_s : list of float
         Every ω > 0 with ∠L(jω) = -180° [rad/s].
     gain_margin : float
-        1/|L| at the phase crossover; inf without one [-].
+        1/abs(L) at the phase crossover; inf without one [-].
     phase_margin_deg : float
-        The smallest 180° + ∠L over the gain crossovers [deg].
+        180° + ∠L at the gain crossover where it is smallest in magnitude
+        (``reported_phase_margin``) [deg].
     phase_margins_deg : list of float
         180° + ∠L at each gain crossover [deg].
     delay_margin_s : float
-        The smallest PM/ω over the gain crossovers with PM > 0 [s].
+        0 for an unstable closed loop, else the smallest PM/ω over the gain crossovers, each PM
+        in (0, 360] deg (``delay_margin``) [s].
     stability_margin : float
-        min over ω of |1 + L(jω)|, python-control's ``sm`` [-].
+        min over ω of abs(1 + L(jω)), python-control's ``sm`` [-].
     stability_margin_rad_s : float
         Where it is reached [rad/s].
     ms : float
@@ -162,13 +164,59 @@ class LoopMargins(Result):
     stable: bool
 
 
+def reported_phase_margin(phase_margins_deg):
+    """The phase margin a loop reports when it has several gain crossovers: the one of
+    smallest magnitude, as python-control's ``stability_margins`` picks it (the same rule for
+    the continuous and the sampled loop; docs/model.md, "Margin conventions").
+
+    Parameters
+    ----------
+    phase_margins_deg : sequence of float
+        The phase margin at each gain crossover [deg].
+
+    Returns
+    -------
+    float
+        [deg]; inf without a gain crossover.
+    """
+    pms = [float(p) for p in phase_margins_deg]
+    return min(pms, key=abs) if pms else math.inf
+
+
+def delay_margin(phase_margins_deg, crossovers, stable):
+    """The delay margin of a loop by kitune's one convention: 0 where the closed loop is
+    already unstable; otherwise the smallest extra delay that puts a gain crossover on -180°,
+    min PM_i/ω_i with each PM_i taken in (0, 360] deg (a negative margin at a crossover of a
+    stable loop is reached after a further lag of PM_i + 360°); inf without a gain crossover.
+
+    Parameters
+    ----------
+    phase_margins_deg : sequence of float
+        The phase margin at each gain crossover [deg].
+    crossovers : sequence of float
+        The gain-crossover frequencies, in the same order [rad/s].
+    stable : bool
+        Whether the closed loop is stable.
+
+    Returns
+    -------
+    float
+        [s].
+    """
+    if not stable:
+        return 0.0
+    delays = [math.radians(p if p > 0 else p + 360.0) / w
+              for p, w in zip(phase_margins_deg, crossovers) if w > 0]
+    return float(min(delays)) if delays else math.inf
+
+
 def loop_margins_all(op):
     """All crossovers of L(s) = K/(s³ + a2 s² + a1 s) in closed form, and its stability margin.
 
     With s = jω the denominator is D = -a2 ω² + j ω (a1 - ω²): the phase crosses -180° where
-    D is real and negative, at ω = sqrt(a1) (a1 > 0); |L| = 1 where |D|² = K², i.e.
+    D is real and negative, at ω = sqrt(a1) (a1 > 0); abs(L) = 1 where abs(D)² = K², i.e.
     x³ + (a2² - 2 a1) x² + a1² x - K² = 0 in x = ω² (up to three crossovers), roots refined
-    by Newton's method. sm = min |1 + L(jω)| is located on a log grid and refined by a
+    by Newton's method. sm = min abs(1 + L(jω)) is located on a log grid and refined by a
     bounded search.
 
     Parameters
@@ -196,7 +244,6 @@ def loop_margins_all(op):
     pm = [p - 360.0 if p > 180.0 else p for p in pm]
     w_pc = [math.sqrt(a1)] if a1 > 0 else []
     gm = float(a2 * a1 / gain) if w_pc else math.inf
-    delays = [math.radians(p) / w for p, w in zip(pm, w_gc) if p > 0]
     scales = list(w_gc) + [math.sqrt(abs(a1)), a2]
     scales = [v for v in scales if v > 0] or [1.0]
     grid = np.geomspace(1e-3 * min(scales), 1e3 * max(scales), 8001)
@@ -208,8 +255,8 @@ def loop_margins_all(op):
     sm, w_sm = (float(best.fun), float(best.x)) if best.fun <= dist[j] else (
         float(dist[j]), float(grid[j]))
     stable = bool(a2 > 0 and a1 > 0 and gain > 0 and a2 * a1 > gain)
-    return LoopMargins([float(w) for w in w_gc], w_pc, gm, float(min(pm)) if pm else math.inf,
-                       pm, float(min(delays)) if delays else math.inf, sm, w_sm,
+    return LoopMargins([float(w) for w in w_gc], w_pc, gm, reported_phase_margin(pm), pm,
+                       delay_margin(pm, w_gc, stable), sm, w_sm,
                        1.0 / sm if sm > 0 else math.inf, stable)
 
 
@@ -418,9 +465,9 @@ def _python_control_sweep(common, v, disk, omega):
         out["gain_margin"][j] = gm
         out["phase_margin_deg"][j] = pm
         out["crossover"][j] = wgc
-        out["delay_margin"][j] = np.deg2rad(pm) / wgc if pm > 0 and wgc > 0 else 0.0
         out["damping_min"][j] = np.min(-p.real / np.maximum(np.abs(p), 1e-300))
         out["decay_rate"][j] = -p.real.max()
+        out["delay_margin"][j] = delay_margin([pm], [wgc], out["decay_rate"][j] > 0)
         if disk:
             dm[j] = _lti.disk_margin(loop, omega)[0]
     stable = out["decay_rate"] > 0

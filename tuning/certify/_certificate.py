@@ -14,7 +14,7 @@ Each requirement is a polynomial condition on the coefficients:
   directly from the graph of k_lim/k_I;
 - decay rate ≥ α: Routh–Hurwitz of the cubic shifted by s → s - α;
 - damping ≥ ζ: the cubic rotated by e^{-jγ}, γ = asin ζ, has its roots in the left half-plane
-  exactly when the roots of the original lie in the sector |arg(-s)| < acos ζ; the rotated
+  exactly when the roots of the original lie in the sector abs(arg(-s)) < acos ζ; the rotated
   cubic q has complex coefficients, so q·q̄ (real, degree 6) is tested by Liénard–Chipart;
 - phase margin ≥ P: with an extra lag e^{-jφ} the loop has a root at s = jω, ω > 0, only
   where a0 cos φ = a2 ω² and a0 sin φ = ω (a1 - ω²), i.e. where
@@ -164,7 +164,7 @@ class RequirementCertificate(Result):
     sampled_min : float
         The smallest margin at the boxes' centres [its unit].
     gap : float
-        (sampled_min - lower_bound) / |sampled_min| [-].
+        (sampled_min - lower_bound) / abs(sampled_min) [-].
     at : dict
         The box where the lower bound is reached, per coordinate [low, high] [user units].
     counterexample : dict or None
@@ -392,8 +392,8 @@ def _decay_bound(node, level):
 
 
 def _root_damping(root, offsets):
-    """Lower bound of ζ = -u/|λ| (λ = u + jv) over the box: direct ∩ mean-value form, with
-    ∂ζ/∂u = -v²/|λ|³ and ∂ζ/∂v = u v/|λ|³ over the root's enclosure."""
+    """Lower bound of ζ = -u/abs(λ) (λ = u + jv) over the box: direct ∩ mean-value form, with
+    ∂ζ/∂u = -v²/abs(λ)³ and ∂ζ/∂v = u v/abs(λ)³ over the root's enclosure."""
     u, v = root.ball.real, root.ball.imag
     if root.real:
         return 1.0 if u < 0 else -math.inf

@@ -25,6 +25,7 @@ import numpy as np
 from ...symbolic.errors import check_choice, check_range
 from ...symbolic.params import INTEGRATORS
 from ...symbolic.results import Result
+from ..analysis import delay_margin, reported_phase_margin
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
            "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
@@ -300,7 +301,7 @@ class SampledLoop(Result):
         return M
 
     def spectral_radius(self, gain=None):
-        """max |eigenvalue| of the closed loop's state matrix (< 1: stable).
+        """max abs(eigenvalue) of the closed loop's state matrix (< 1: stable).
 
         Parameters
         ----------
@@ -321,26 +322,30 @@ class SampledMargins(Result):
     Attributes
     ----------
     gain_margin : float
-        The smallest 1/|L| over the phase crossovers, where a pole reaches the unit circle
+        The smallest 1/abs(L) over the phase crossovers, where a pole reaches the unit circle
         first as k_I grows; inf without one [-].
     phase_crossover_rad_s : float
         Where that is [rad/s].
     phase_margin_deg : float
-        The smallest 180° + ∠L over the gain crossovers [deg].
+        180° + ∠L at the gain crossover where it is smallest in magnitude, as python-control
+        reports it (``reported_phase_margin``); inf without a crossover [deg].
     gain_crossovers_rad_s : list of float
-        Every ω < π/Ts with |L| = 1 [rad/s].
+        Every ω < π/Ts with abs(L) = 1 [rad/s].
+    phase_margins_deg : list of float
+        180° + ∠L at each gain crossover, in (-180, 180] [deg].
     phase_crossovers_rad_s : list of float
         Every ω < π/Ts with ∠L = -180° (mod 360°) [rad/s].
     gain_margins : list of float
-        1/|L| at each phase crossover [-].
+        1/abs(L) at each phase crossover [-].
     delay_margin_s : float
-        The smallest extra delay PM/ω over the gain crossovers [s].
+        0 where the closed loop is unstable, else the smallest extra delay that puts a gain
+        crossover on -180° (``delay_margin``) [s].
     spectral_radius : float
         Of the closed loop at k_I [-].
     stable : bool
         spectral radius < 1.
     stability_margin : float
-        sm = min |1 + L(e^{jωTs})| over 0 < ω < π/Ts, the distance of the Nyquist curve to -1
+        sm = min abs(1 + L(e^{jωTs})) over 0 < ω < π/Ts, the distance of the Nyquist curve to -1
         [-].
     ms : float
         The sensitivity peak 1/sm [-].
@@ -350,6 +355,7 @@ class SampledMargins(Result):
     phase_crossover_rad_s: float
     phase_margin_deg: float
     gain_crossovers_rad_s: list
+    phase_margins_deg: list
     phase_crossovers_rad_s: list
     gain_margins: list
     delay_margin_s: float
@@ -360,8 +366,8 @@ class SampledMargins(Result):
 
 
 def _sweep(loop, n_grid):
-    """The loop on a logarithmic grid up to the Nyquist frequency: ω, L, log|L|, the phase
-    unwrapped from -90° at low frequency, and pointwise log|L| and phase near a reference."""
+    """The loop on a logarithmic grid up to the Nyquist frequency: ω, L, logabs(L), the phase
+    unwrapped from -90° at low frequency, and pointwise logabs(L) and phase near a reference."""
     nyquist = math.pi / loop.sample_time
     scale = [v for v in (math.sqrt(abs(loop.a1)), abs(loop.a2), abs(loop.k_i * loop.b0)
                          ** (1 / 3)) if v > 0] or [1.0]
@@ -384,12 +390,12 @@ def _sweep(loop, n_grid):
 def crossover_gain_bound(loop, phase_margin_deg=0.0, delay_margin_s=0.0, n_grid=4000):
     """The largest k_I at which every gain crossover keeps PM >= P and the delay margin
     >= S, in closed form: L is linear in k_I, so the crossovers of k L1 are where
-    |L1| = 1/k.
+    abs(L1) = 1/k.
 
     With ψ(ω) = min(π + ∠L1 - P, π + ∠L1 - S ω), a crossover first violates a requirement
-    either by moving onto a root of ψ (at k = 1/|L1(ω_root)|) or by being born where ψ < 0,
-    at a local maximum of |L1| or at the Nyquist frequency when |L1| rises into it
-    (k = 1/|L1(ω_peak)|): the bound is the smallest of these.
+    either by moving onto a root of ψ (at k = 1/abs(L1(ω_root))) or by being born where ψ < 0,
+    at a local maximum of abs(L1) or at the Nyquist frequency when abs(L1) rises into it
+    (k = 1/abs(L1(ω_peak))): the bound is the smallest of these.
 
     Parameters
     ----------
@@ -472,19 +478,19 @@ def sampled_margins(loop, n_grid=4000):
     order = np.argsort(phases)
     phases = [float(phases[j]) for j in order]
     gms = [float(gms[j]) for j in order]
-    delays = [math.radians(p) / wc for p, wc in zip(pms, gains) if p > 0]
     rho = loop.spectral_radius()
     first = int(np.argmin(gms)) if gms else None
     sm = _stability_margin(loop, w, L)
     return SampledMargins(gms[first] if gms else math.inf,
                           phases[first] if gms else math.nan,
-                          float(min(pms)) if pms else math.inf, [float(g) for g in gains],
-                          phases, gms, float(min(delays)) if delays else math.inf, rho, rho < 1,
+                          reported_phase_margin(pms), [float(g) for g in gains],
+                          [float(p) for p in pms], phases, gms, delay_margin(pms, gains, rho < 1),
+                          rho, rho < 1,
                           sm, 1.0 / sm if sm > 0 else math.inf)
 
 
 def _stability_margin(loop, w, L):
-    """min |1 + L| on the grid, refined between the neighbours of its smallest point."""
+    """min abs(1 + L) on the grid, refined between the neighbours of its smallest point."""
     from scipy.optimize import minimize_scalar
     i = int(np.argmin(np.abs(1 + L)))
     best = float(np.abs(1 + L[i]))
@@ -600,18 +606,20 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     j = int(np.argmin(bounds))
     k_i = float(bounds[j])
     binding = "gain_margin" if k_gm[j] <= k_req[j] else (
-        "phase_margin" if delay_margin_min == 0 or sampled_margins(loop_at(ops[j], k_i))
-        .phase_margin_deg <= requirements.phase_margin_deg + 1e-6 else "delay_margin")
+        "phase_margin" if delay_margin_min == 0 or min(sampled_margins(loop_at(ops[j], k_i))
+                                                       .phase_margins_deg, default=math.inf)
+        <= requirements.phase_margin_deg + 1e-6 else "delay_margin")
     final = [sampled_margins(loop_at(op, k_i)) for op in ops]
     return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
                          float(where[j][1]), float(min(m.gain_margin for m in final)),
-                         float(min(m.phase_margin_deg for m in final)),
+                         float(min(min(m.phase_margins_deg, default=math.inf)
+                                   for m in final)),
                          float(min(m.gain_margin for m in at_start)),
                          float(max(m.spectral_radius for m in at_start)),
                          float(min(m.delay_margin_s for m in final)),
                          bool(all(m.stable for m in final)),
                          bool(all(m.stable and m.gain_margin >= requirements.gain_margin
-                                  * (1 - 1e-9) and m.phase_margin_deg
+                                  * (1 - 1e-9) and min(m.phase_margins_deg, default=math.inf)
                                   >= requirements.phase_margin_deg - 1e-6
                                   and m.delay_margin_s >= delay_margin_min * (1 - 1e-6)
                                   for m in final)),
@@ -739,7 +747,7 @@ class SampledRootLocus(Result):
         [1/(rad s)].
     crossings : list of list of tuple
         Per angle, (k, ω) where the loci cross the unit circle at z = e^{jωTs}: the sampled
-        loop's phase crossovers, at k = k_I × 1/|L| [1/(rad s), rad/s].
+        loop's phase crossovers, at k = k_I × 1/abs(L) [1/(rad s), rad/s].
     breakaway : list of list of tuple
         Per angle, (k, z) where two real poles meet and leave the real axis, or meet on it
         again (break-in), located by bisection on the number of real poles [1/(rad s), -].

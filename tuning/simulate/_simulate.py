@@ -190,7 +190,7 @@ class TrackingMetrics(Result):
     iae_deg_s : float
         Integral of the absolute error [deg s].
     return_time_s : float or None
-        Hold runs: from the release until |error| < 2 deg again; None if never [s].
+        Hold runs: from the release until abs(error) < 2 deg again; None if never [s].
     max_error_after_release_deg : float or None
         Hold runs: the largest error after the release [deg].
     left_range_at_s : float or None
@@ -864,7 +864,7 @@ def tracking_metrics(run):
     -------
     TrackingMetrics
         Errors after the first period; for a hold run, the return time from the release
-        until |error| < 2 deg again after its largest excursion.
+        until abs(error) < 2 deg again after its largest excursion.
     """
     t = run.t
     err = np.rad2deg(run.theta_ref - run.theta)

@@ -1,0 +1,226 @@
+"""Write the command pages (docs/commands/NAME.md) and the parameter table (docs/parameters.md).
+
+Each command page has what the command is for, an example, what its output means, its options
+as ``kitune NAME --help`` prints them, and the fields of its JSON output with their units, read
+off a run of the example. ``tests/test_docs.py`` regenerates the pages and requires them to be
+what is committed, so a page can never disagree with the command's ``--help``.
+
+Run from the repository root after changing a command: ``python docs/generate.py``.
+"""
+
+import contextlib
+import io
+import json
+import pathlib
+import sys
+
+DOCS = pathlib.Path(__file__).resolve().parent
+
+#: name -> (what it is for, the example's arguments, what the output means). The examples run
+#: on the presets, so every page's JSON fields come from a real run.
+COMMANDS = {
+    "presets": (
+        "Lists the named parameter presets and what each assumes.",
+        [],
+        "One line per preset: its name and the assumptions behind its numbers."),
+    "show": (
+        "Prints the resolved parameter set (preset or config, with every `--set`) as TOML, each "
+        "value commented with its unit and description from the parameter schema. Save it, edit "
+        "it and read it back with `--config`.",
+        ["--preset", "bonnaud2015-rig"],
+        "A TOML document that `--config` reads back to the same parameters. The JSON form is the "
+        "same nested sections."),
+    "model": (
+        "The static model at given angles: geometry, muscle forces, the torque's affine split "
+        "T = f u + g and its AD derivatives, stiffness, the equilibrium control with and without "
+        "gravity, and the Routh bound k_lim.",
+        ["--theta-deg", "20,60,100"],
+        "One column per angle. `k_lim` is the Routh bound without gravity, `k_lim_gravity` with "
+        "it; a value <= 0 means no positive k_I stabilises the loop there."),
+    "range": (
+        "The reachable joint range, which muscle limits it, and the open-loop equilibria "
+        "theta_eq(u) with and without gravity (the paper's Fig. 4).",
+        ["--u", "0.2,0.4"],
+        "`theta_max_deg` and `limited_by` give the reach; each equilibrium says where it lies "
+        "(interior, or at a limit of the range)."),
+    "dimension": (
+        "The biceps insertion ratio b/a that puts the muscle's full contraction at a wanted "
+        "angle, and the peak torque's size and angle (the paper's Fig. 5).",
+        ["--l0a", "0.8,1.0"],
+        "One row per l0/a: the insertion b/a, the angle of the peak torque and its normalised "
+        "size."),
+    "margins": (
+        "Gain, phase and delay margins, crossover, poles, damping and decay rate of the loop "
+        "across angles, and every gain and phase crossover with the stability margin sm and Ms "
+        "(allmargin). With a sampled controller, the sampled loop's exact margins too.",
+        ["--preset", "bonnaud2015-rig", "--k-i", "0.1", "--theta-deg", "40,80"],
+        "The first line names the loop analysed. The margins follow one convention (docs/model.md, "
+        "\"Margin conventions\"): GM as a ratio (infinite, JSON null, without a phase "
+        "crossover), the PM of smallest magnitude, the delay margin 0 for an unstable loop. "
+        "`kitune loop` prints the same numbers."),
+    "map": (
+        "Stability maps: the stable region, margins and damping over theta x k_I; the largest "
+        "k_I meeting the margin requirements over theta x inertia or theta x tip payload; with "
+        "a sampled controller, the sampled loop's stability limit.",
+        ["--kind", "theta-k", "--n-theta", "8", "--n-y", "6"],
+        "A summary of the map on stdout; the map itself with `--out` (a figure, or the grid as "
+        "CSV or JSON)."),
+    "rootlocus": (
+        "Root loci in k_I across angles, where each crosses the imaginary axis, and the "
+        "break-away points; with a sampled controller the loci in z and their unit-circle "
+        "crossings.",
+        ["--preset", "bonnaud2015-rig", "--theta-deg", "40,80"],
+        "Per angle the gain where the locus crosses into the right half plane (k_lim) and the "
+        "break-away gains; the figure with `--out`."),
+    "loop": (
+        "The loop L(s) at given angles as a control engineer reads it: every crossover, GM, PM, "
+        "delay margin, sm and Ms; python-control's Bode, Nyquist and Nichols plots and the "
+        "linearised step responses (`--plot`); the loop exported as a transfer function and "
+        "state-space model (`--export`).",
+        ["--preset", "bonnaud2015-rig", "--k-i", "0.1", "--theta-deg", "40,80"],
+        "The same margins as `kitune margins` (one result, `tuning.loop.loop_analysis`), with the "
+        "loop's coefficients and every crossover."),
+    "tune": (
+        "The robust integral gain: the largest k_I meeting every requirement (GM, PM, damping, "
+        "decay) over the joint range and the load range, verified on 10^4 points in closed "
+        "form and on the tightest with python-control. With a sampled controller the answer "
+        "is the sampled loop's gain.",
+        ["--preset", "bonnaud2015-rig"],
+        "The first line names the loop; the top-level `k_i` is the gain of the loop as "
+        "configured (with a sampled controller the continuous one is beside it as "
+        "`k_i_continuous`), then where it binds and the verification."),
+    "certify": (
+        "Proves the requirements over the continuous box theta x load x uncertain parameters "
+        "(branch and bound in ball arithmetic on the CasADi graph), or finds a point where one "
+        "fails; with `--region`, a Lyapunov region of attraction. Needs `kitune[certify]`.",
+        ["--preset", "bonnaud2015-rig", "--k-i", "0.1", "--max-boxes", "400"],
+        "Per requirement: certified, violated (with a counterexample checked by python-control) "
+        "or undecided, the proven lower bound and the sampled minimum."),
+    "simulate": (
+        "Nonlinear closed-loop runs of the paper's experiments (step, steps, payload, sine, "
+        "hold), continuous or with the sampled controller, its delay and valve lag, with rise "
+        "and settling time, overshoot and tracking errors.",
+        ["--preset", "bonnaud2015-rig", "--k-i", "0.1", "--duration", "2"],
+        "Per run the metrics; the time series with `--out` (CSV or a figure)."),
+    "fit": (
+        "Fits named parameters of the model to logged responses (CSV with `t`, `theta_deg` and "
+        "`u` or `theta_ref_deg`): estimates, standard errors, 95 % intervals, correlations and "
+        "residuals; `--save` writes a config with the fitted values.",
+        None,
+        "One row per parameter and one per log; a parameter the logs do not determine is "
+        "refused by name."),
+    "paper": (
+        "The paper's claims (Fig. 4-6, the reach, the rig's steps, loads, sine tracking, the "
+        "manual stop at the paper's gains in bar/(rad s)) against this actuator's model; needs "
+        "`pressure.p_max_bar`.",
+        ["--preset", "bonnaud2015-rig"],
+        "One row per claim: what kitune finds, whether it agrees, and for each disagreement the "
+        "factor on one parameter that would make it agree."),
+    "report": (
+        "The whole study as an A4 PDF: summary and parameters, torque family, dimensioning, "
+        "stiffness and k_lim, stability maps, root loci, margins, simulated responses, the "
+        "certificate page and the loop on a digital controller.",
+        None,
+        "The path of the PDF written (never over a file it did not write)."),
+}
+
+
+def _run(argv):
+    from kitune.reports.cli import main
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main(argv)
+        except SystemExit as exc:  # --help
+            code = int(exc.code or 0)
+    return code, out.getvalue()
+
+
+def help_text(name):
+    """``kitune NAME --help`` as the command prints it (80 columns)."""
+    import os
+    before = os.environ.get("COLUMNS")
+    os.environ["COLUMNS"] = "80"
+    try:
+        return _run([name, "--help"])[1].rstrip()
+    finally:
+        if before is None:
+            del os.environ["COLUMNS"]
+        else:
+            os.environ["COLUMNS"] = before
+
+
+def json_fields(name, argv):
+    """The JSON output's fields of the example, ``(path, unit)``, points' fields as
+    ``points[].x``."""
+    code, out = _run([name, *argv, "--json"])
+    if code != 0:
+        raise RuntimeError(f"kitune {name} {' '.join(argv)} --json exited {code}")
+    data = json.loads(out)
+    units = data.get("units", {}) if isinstance(data.get("units"), dict) else {}
+    rows = []
+
+    def walk(prefix, obj, depth):
+        for key, value in obj.items():
+            path = f"{prefix}{key}"
+            unit = units.get(key) or (obj.get("k_i_unit", "") if key == "k_i" else "")
+            rows.append((path, unit or _unit_from_name(key)))
+            if isinstance(value, dict) and depth < 1 and key not in ("units",):
+                walk(f"{path}.", value, depth + 1)
+            elif (isinstance(value, list) and value and isinstance(value[0], dict)
+                  and depth < 1):
+                walk(f"{path}[].", value[0], depth + 1)
+    walk("", data, 0)
+    return rows
+
+
+def _unit_from_name(key):
+    """The unit a field's name carries (STYLE: a non-SI value names its unit)."""
+    if key.startswith("k_i"):
+        return "bar/(rad s)" if key.endswith("_bar") else ""
+    for suffix, unit in (("_rad_s", "rad/s"), ("_deg", "deg"), ("_s", "s"), ("_bar", "bar"),
+                         ("_db", "dB")):
+        if key.endswith(suffix):
+            return unit
+    return ""
+
+
+def page(name):
+    """The Markdown page of one command."""
+    what, example, meaning = COMMANDS[name]
+    lines = [f"# kitune {name}", "", what, "", "## Example", ""]
+    if example is None:
+        example_text = {"fit": "kitune fit step.csv --preset bonnaud2015-rig --free "
+                               "dynamics.viscous,biceps.viscous --save fitted.toml",
+                        "report": "kitune report -o report.pdf"}[name]
+    else:
+        example_text = " ".join(["kitune", name, *example])
+    lines += ["```sh", example_text, "```", "", "## Output", "", meaning, ""]
+    if example is not None:
+        lines += ["Fields of `--json` (from the example above; units where the output gives "
+                  "them):", "", "| field | unit |", "|---|---|"]
+        lines += [f"| `{path}` | {unit} |" for path, unit in json_fields(name, example)]
+        lines.append("")
+    lines += ["## Options", "", "```text", help_text(name), "```", ""]
+    return "\n".join(lines)
+
+
+def parameters_page():
+    """docs/parameters.md: the schema's table."""
+    from kitune.symbolic.params import schema_table
+    return ("# Parameters\n\nEvery parameter a config or `--set` can give, from the one schema "
+            "(`kitune.symbolic.params.SCHEMA`): its TOML key, unit, the range kitune accepts, "
+            "whether it can be varied per point (`vary=`), fitted (`fit --free`) or made "
+            "uncertain (`--uncertain`), and which actuators use it.\n\n" + schema_table())
+
+
+def main():
+    """Write every page."""
+    (DOCS / "commands").mkdir(exist_ok=True)
+    for name in COMMANDS:
+        (DOCS / "commands" / f"{name}.md").write_text(page(name))
+    (DOCS / "parameters.md").write_text(parameters_page())
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -2,16 +2,16 @@
 
 V(x) = (x - x_d)ᵀ P (x - x_d), x = (θ, ω, u), with P from the Lyapunov equation
 Aᵀ P + P A = -Q of the AD Jacobian A at the equilibrium x_d = (θ_d, 0, u_eq(θ_d)). In the
-coordinates y = Lᵀ (x - x_d) (P = L Lᵀ) the level sets are balls, V = abs(y)², and
+coordinates y = Lᵀ (x - x_d) (P = L Lᵀ) the level sets are balls, V = |y|², and
 V̇ = 2 yᵀ G(y) with G = Lᵀ F, F the nonlinear right-hand side from the CasADi graph.
 
 The largest certified level c is found by a best-first branch and bound over the cube
-abs(y_i) <= sqrt(c_cap): a box is settled when V̇'s enclosure (ball arithmetic, direct ∩
+|y_i| <= sqrt(c_cap): a box is settled when V̇'s enclosure (ball arithmetic, direct ∩
 mean-value form) is negative on it, or when it lies in the inner ball where
-V̇ <= 2abs(y)abs(G(0)) - μabs(y)² + Mabs(y)³ < 0 — μ from the linear part's symmetric eigenvalues
+V̇ <= 2|y||G(0)| - μ|y|² + M|y|³ < 0 — μ from the linear part's symmetric eigenvalues
 (Weyl's bound over its balls), M from the Hessians of G enclosed over the inner cube, G(0)
 the equilibrium's rounding — since intervals cannot prove V̇ < 0 arbitrarily close to 0.
-The unsettled box with the smallest min abs(y)² bounds c. c_cap keeps the set inside the
+The unsettled box with the smallest min |y|² bounds c. c_cap keeps the set inside the
 control's range (so the saturation never acts in it) and the reachable joint range.
 
 Every trajectory that starts in {V <= c} stays there and converges to the equilibrium (to
@@ -336,9 +336,9 @@ class _VdotBound:
     """Upper bounds of V̇ = 2 yᵀ G(y) over boxes, with its quadratic part kept exact.
 
     V̇ = 2 gᵀ y + yᵀ N y + R(y) holds identically for the doubles g ≈ G(0) and
-    N ≈ J + Jᵀ (J = ∂G/∂y at 0), R being the rest (O(abs(y)³), enclosed direct ∩ mean-value).
+    N ≈ J + Jᵀ (J = ∂G/∂y at 0), R being the rest (O(|y|³), enclosed direct ∩ mean-value).
     With N = -U Λ Uᵀ + E (E enclosed in ball arithmetic), yᵀ N y <= -Σ λ_i min (u_iᵀ y)²
-    + |abs(E)| abs(y)²: over a box the stiff modes' terms are bounded one by one, which an
+    + ||E|| |y|²: over a box the stiff modes' terms are bounded one by one, which an
     interval evaluation of V̇ as a whole cannot do when the time scales spread widely."""
 
     def __init__(self, y, G):
@@ -402,7 +402,7 @@ class _VdotBound:
 
     def _rest_taylor(self, box, X, H):
         """R(m) + ∇R(m)·d + ½ dᵀ H_R(X) d over d ∈ X - m: R's second-order Taylor form,
-        whose overestimate is O(width³) where R itself is O(abs(y)³)."""
+        whose overestimate is O(width³) where R itself is O(|y|³)."""
         arb = self.arb
         mid = [(lo + hi) / 2 for lo, hi in box]
         value, grad = self.rest_point([[arb(m) for m in mid]])
@@ -416,8 +416,8 @@ class _VdotBound:
         return total
 
     def inner_ball(self, radius):
-        """(ρ_in, ρ_eq): V̇ < 0 proven for ρ_eq < abs(y) < ρ_in by
-        V̇ <= 2abs(y)abs(G(0)) - μabs(y)² + Mabs(y)³, M bounding G's Hessians over the cube abs(y_i) <= ρ."""
+        """(ρ_in, ρ_eq): V̇ < 0 proven for ρ_eq < |y| < ρ_in by
+        V̇ <= 2|y||G(0)| - μ|y|² + M|y|³, M bounding G's Hessians over the cube |y_i| <= ρ."""
         if self.mu <= 0:
             return 0.0, math.inf
         y, G = self.y, self.G

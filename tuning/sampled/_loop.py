@@ -366,8 +366,8 @@ class SampledMargins(Result):
 
 
 def _sweep(loop, n_grid):
-    """The loop on a logarithmic grid up to the Nyquist frequency: ω, L, logabs(L), the phase
-    unwrapped from -90° at low frequency, and pointwise logabs(L) and phase near a reference."""
+    """The loop on a logarithmic grid up to the Nyquist frequency: ω, L, log abs(L), the phase
+    unwrapped from -90° at low frequency, and pointwise log abs(L) and phase near a reference."""
     nyquist = math.pi / loop.sample_time
     scale = [v for v in (math.sqrt(abs(loop.a1)), abs(loop.a2), abs(loop.k_i * loop.b0)
                          ** (1 / 3)) if v > 0] or [1.0]

@@ -6,11 +6,12 @@ from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
 from ...symbolic.params import fitted_toml
 from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
-from ..options import add_gain, gain_from
+from ..options import add_gain, add_sampling, controller_from, gain_from
 from ..tables import format_number, format_table
 
-__all__ = ["NAME", "HELP"]
+__all__ = ["LOOP", "NAME", "HELP"]
 
+LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "fit"
 HELP = "fit model parameters to logged responses (CSV): estimates, 95 % intervals, residuals"
 
@@ -27,9 +28,7 @@ def add_arguments(sub):
                      help="start a free parameter here instead of its current value "
                      "(repeatable)")
     add_gain(sub, what="the controller's gain, for logs with theta_ref_deg")
-    sub.add_argument("--sample-time", type=float, metavar="TS",
-                     help="the controller's period for theta_ref_deg logs [s] (default "
-                     "controller.sample_time, else 0: continuous)")
+    add_sampling(sub)
     sub.add_argument("--save", metavar="FILE.toml",
                      help="write a config with the fitted values (intervals as comments) "
                      "that reads back with --config; an existing file is not overwritten")
@@ -75,18 +74,10 @@ def run(args, params):
     save = _save_path(args)
     out = None if args.out is None else check_output_path(args.out, FIGURE_SUFFIXES + (".json",))
     logs = [read_log(path) for path in args.logs]
-    controller = params.controller
-    sample_time = (args.sample_time if args.sample_time is not None else
-                   controller.sample_time or 0.0)
     result = fit_parameters(build_actuator_model(), params, logs, free, init=init,
-                            k_i=gain_from(args, params), sample_time=sample_time)
+                            k_i=gain_from(args, params),
+                            controller=controller_from(args, params))
     data = result.to_dict()
-    notes = []
-    if sample_time > 0 and (controller.delay or controller.valve_tau) and any(
-            lg.kind == "reference" for lg in logs):
-        notes.append("the reference logs' controller is simulated sampled without the "
-                     "[controller] delay and valve lag")
-        data["notes"] = notes
     if save is not None:
         comments = {k: f"fitted ± {e.stderr:.3g} (1 s.e.), 95 % [{e.ci95[0]:.6g}, "
                        f"{e.ci95[1]:.6g}]" for k, e in result.estimates.items()}
@@ -122,7 +113,6 @@ def run(args, params):
             + "\n\n" + format_table(["log", "kind", "samples", "duration [s]",
                                      "residual RMS [deg]"], logs_rows)
             + "".join(f"\nnote: {lg['name']}: {n}" for lg in result.logs for n in lg["notes"])
-            + "".join(f"\nnote: {n}" for n in notes)
             + (f"\n\n{tuned_text}" if tuned_text else "")
             + (f"\nwrote {save}" if save is not None else "")
             + (f"\nwrote {out}" if out is not None else ""))

@@ -180,12 +180,17 @@ def _write(out, result):
     elif suffix == ".json":
         write_json(out, result.to_dict())
     else:
+        sampled = result.runs[0].command is not None
         rows = np.vstack([np.column_stack([np.full(r.t.size, j), r.t, r.theta_deg,
-                                           r.theta_ref_deg, r.u])
+                                           r.theta_ref_deg, r.u]
+                                          + ([r.command] if sampled else []))
                           for j, r in enumerate(result.runs)])
         units = result.to_dict(series=False)["units"]
+        # sampled: u acts on the muscles (after the delay and the valve), the command is what
+        # the controller sent at the last sample, what a rig logs and `kitune fit` reads as u
         write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]",
-                          f"u [{units['u']}]"],
+                          f"u [{units['u']}]"] + ([f"command [{units['u']}]"] if sampled
+                                                  else []),
                     rows, meta={"kitune": f"simulate --scenario {result.scenario}",
                                 "actuator": result.actuator["name"],
                                 "digest": result.actuator["digest"],

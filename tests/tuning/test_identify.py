@@ -9,8 +9,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from kitune.reports.cli import main
-from kitune.symbolic import DataError, FitError, OptionError, apply_overrides, load_config, \
-    preset
+from kitune.symbolic import Controller, DataError, FitError, OptionError, apply_overrides, \
+    load_config, preset
 from kitune.tuning.identify import Log, fit_parameters, read_log
 from kitune.tuning.simulate import Reference, SimulationSettings, simulate_closed_loop
 
@@ -51,7 +51,7 @@ def test_noise_free_logs_give_the_true_values(model, sample_time, kind, gravity)
     params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=sample_time,
                          gravity=gravity)
     res = fit_parameters(model, params, _logs(runs, kind), list(TRUTH), init=START, k_i=K_I,
-                         sample_time=sample_time)
+                         controller=Controller(sample_time=sample_time or None))
     for key, value in TRUTH.items():
         assert res.estimates[key].value == pytest.approx(value, rel=1e-6)
     assert res.converged and max(res.rms_deg) < 1e-6
@@ -244,3 +244,31 @@ def test_fit_then_tune_over_the_intervals(model, tmp_path, capsys):
     alone = choose_integral_gain(model, fitted, tuning_domain(fitted),
                                  Requirements.from_params(fitted), verify=False).k_i
     assert data["tuning"]["k_i"] <= alone * (1 + 1e-9) and data["tuning"]["all_met"]
+
+
+@pytest.mark.parametrize("integrator", ["euler", "tustin"])
+def test_round_trip_of_a_sampled_loop_with_delay_and_valve_lag(model, integrator):
+    """Logs of the commands a sampled controller sent (Ts 10 ms, a delay of 1.5 periods, a
+    20 ms valve lag), as kitune simulate runs the loop: the fit, which applies the commands
+    through the same delay and lag with the simulator's own plant, returns the truth to 1e-6
+    relative, noise-free."""
+    loop = {"sample_time": 0.01, "delay": 0.015, "valve_tau": 0.02, "integrator": integrator}
+    params = preset("bonnaud2015-rig")
+    settings = SimulationSettings(**loop, rtol=1e-11, atol=1e-13)
+    refs = [Reference("step", math.radians(80)),
+            Reference("sine", low=math.radians(30), high=math.radians(90), period=5.0)]
+    runs = [simulate_closed_loop(model, params, K_I, ref, duration=9.99, output_rate=100.0,
+                                 theta0=math.radians(30), settings=settings) for ref in refs]
+    assert all(run.command is not None and not np.allclose(run.command, run.u) for run in runs)
+    logs = [Log(f"run{j}", run.t, run.theta, u=run.command) for j, run in enumerate(runs)]
+    res = fit_parameters(model, params, logs, list(TRUTH), init=START,
+                         controller=Controller(**loop))
+    for key, value in TRUTH.items():
+        assert res.estimates[key].value == pytest.approx(value, rel=1e-6)
+    assert res.converged and max(res.rms_deg) < 1e-5
+    assert res.to_dict()["loop"] == {"kind": "sampled", "sample_time_s": 0.01, "delay_s": 0.015,
+                                     "valve_tau_s": 0.02, "integrator": integrator}
+    # without the delay and the lag the same logs are not fitted as well: they matter
+    plain = fit_parameters(model, params, logs, list(TRUTH), init=START,
+                           controller=Controller(sample_time=0.01))
+    assert max(plain.rms_deg) > 100 * max(res.rms_deg)

@@ -20,12 +20,13 @@ import casadi as ca
 import numpy as np
 from scipy.stats import t as student_t
 
-from ...symbolic import DataError, FitError, OptionError, apply_overrides
+from ...symbolic import Controller, DataError, FitError, OptionError, apply_overrides
 from ...symbolic.errors import check_range, did_you_mean, format_value
 from ...symbolic.params import PARAM_NAMES, PARAMETERS, TOML_PARAMS, parameter
 from ...symbolic.results import Result, jsonable
 from ...symbolic.kernels import compiled
-from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics
+from ..sampled import split_delay
+from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, plant_flow
 
 #: Entries of the model's parameter vector (the simulator's settings follow them).
 _N_P = len(PARAM_NAMES)
@@ -235,8 +236,9 @@ class FitResult(Result):
         ``identity()`` of the actuator the fit started from.
     k_i : float or None
         The controller gain of reference logs [1/(rad s), or bar/(rad s)].
-    sample_time : float
-        The controller period of reference logs; 0: continuous [s].
+    controller : Controller
+        The controller the logs came from (continuous, or sampled with its delay, valve lag
+        and integrator).
     """
 
     estimates: dict
@@ -250,7 +252,7 @@ class FitResult(Result):
     fitted: list = field(repr=False)
     actuator: dict = field(default_factory=dict)
     k_i: float | None = None
-    sample_time: float = 0.0
+    controller: Controller = field(default_factory=Controller)
 
     def to_dict(self):
         """The estimates as ``kitune fit --json`` prints them.
@@ -265,7 +267,7 @@ class FitResult(Result):
                          "rms_deg": self.rms_deg, "n_samples": self.n_samples,
                          "converged": self.converged, "message": self.message,
                          "logs": self.logs, "k_i": self.k_i,
-                         "sample_time_s": self.sample_time})
+                         "loop": self.controller.loop()})
 
     def intervals(self):
         """``{key: (lo, hi)}``: the 95 % intervals, each clipped to the parameter's valid
@@ -334,7 +336,7 @@ def _params_with(params, values):
     return apply_overrides(params, {k: float(v) for k, v in values.items()})
 
 
-def _sim_flags(k_i, kind, sample_time):
+def _sim_flags(k_i, kind):
     """The simulator's settings column: gain, reference (set per interval), no friction,
     saturation and anti-windup on for the controller, off (and the gain 0) for logged u."""
     q = dict.fromkeys(SETTINGS_COLUMNS, 0.0)
@@ -344,13 +346,36 @@ def _sim_flags(k_i, kind, sample_time):
     return q
 
 
-def _interval_function(model, n_sub, sampled):
-    """One interval [t_k, t_k + h]: (x, t_k, h, P) -> x, the simulator's own dynamics by RK4
-    in ``n_sub`` substeps: the loop with the continuous controller (or a plant under a held
-    control), or, for a sampled controller, the plant under the held u followed by the
-    controller's update u += h k_I (θ_ref - θ) at t_k, as ``kitune simulate`` steps it."""
+#: How a log's intervals are integrated: a reference log with the continuous or the sampled
+#: controller inside, or a log of the controller's commands (through a valve lag or not, the
+#: delay's switch inside the period or not).
+_MODES = ("reference", "reference-sampled", "command", "command-valve", "command-split",
+          "command-valve-split")
+
+
+def _interval_function(model, n_sub, mode):
+    """One interval [t_k, t_k + h]: (x, t_k, h, P, drive) -> x, by RK4 in ``n_sub`` substeps.
+
+    ``reference``: the loop with the continuous controller (the simulator's right-hand side);
+    ``reference-sampled``: the plant under the held u, then the controller's update
+    u += h k_I (θ_ref - θ) at t_k, as ``kitune simulate`` steps it; ``command`` and
+    ``command-valve``: the simulator's plant (``plant_flow``) under the logged commands as the
+    rig applies them, drive = (c[k-d-1], c[k-d], f, τ): the command before the delay's switch
+    for f h (``-split`` modes: a delay of a fraction of Ts), then the one after it, through the
+    valve's lag τ (``-valve``: x[2] its output) or not."""
     def build():
+        xs, ts, h = ca.MX.sym("x", 3), ca.MX.sym("t"), ca.MX.sym("h")
         x, t, P, xdot, _, _, windup, err = closed_loop_dynamics(model)
+        Ps, drive = ca.MX.sym("P", P.shape[0]), ca.MX.sym("drive", 4)
+        if mode.startswith("command"):
+            flow = plant_flow(model, "-valve" in mode, n_sub, accumulate=True)
+            before, now, frac, tau = ca.vertsplit(drive)
+            if mode.endswith("-split"):
+                xn = flow(flow(xs, before, frac * h, tau, Ps), now, (1 - frac) * h, tau, Ps)
+            else:
+                xn = flow(xs, now, h, tau, Ps)
+            return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
+        sampled = mode == "reference-sampled"
         q = dict(zip(SETTINGS_COLUMNS, ca.vertsplit(P[_N_P:])))
         rate = ca.vertcat(xdot[0], xdot[1], 0) if sampled else xdot
         f = ca.Function("rhs", [x, t, P], [rate])
@@ -360,20 +385,19 @@ def _interval_function(model, n_sub, sampled):
         k3 = f(x0 + dt / 2 * k2, t0 + dt / 2, P)
         k4 = f(x0 + dt * k3, t0 + dt, P)
         rk4 = ca.Function("rk4", [x0, t0, dt, P], [x0 + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-        xs, ts, h = ca.MX.sym("x", 3), ca.MX.sym("t"), ca.MX.sym("h")
-        Ps = ca.MX.sym("P", P.shape[0])
         times = ts + h / n_sub * ca.DM(np.arange(n_sub)).T
         # the substeps as one loop (a mapaccum), so the compiled code does not grow with them
         xn = rk4.expand().mapaccum(n_sub)(xs, times, h / n_sub, Ps)[:, -1]
         if sampled:
             update = ca.Function("update", [x, t, P], [ca.if_else(windup, 0, q["k_i"] * err)])
             xn = ca.vertcat(xn[0], xn[1], xs[2] + h * update(xs, ts, Ps))
-        return ca.Function("interval", [xs, ts, h, Ps], [xn])
-    return model.memo(("fit_interval", n_sub, sampled), build)
+        return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
+    return model.memo(("fit_interval", n_sub, mode), build)
 
 
-def _kernel(model, m, n_sub, sampled):
-    """One interval and its derivatives, compiled: (x, t_k, h, q, p, start, sel, keep, cols) ->
+def _kernel(model, m, n_sub, mode):
+    """One interval and its derivatives, compiled: (x, t_k, h, q, p, start, sel, keep, cols,
+    drive) ->
     (x_next, ∂x_next/∂x, ∂x_next/∂q), the parameter vector being p·keep + sel·(q·start): the
     ``m`` free entries replaced by q·start (q ~ 1, start in TOML units, sel's columns the
     one-hot slots times each TOML factor; see ``_selection``). Which parameters are free is
@@ -389,12 +413,13 @@ def _kernel(model, m, n_sub, sampled):
         qm, sm = ca.MX.sym("q", m), ca.MX.sym("start", m)
         pm, km, selm = ca.MX.sym("p", _N_P), ca.MX.sym("keep", _N_P), ca.MX.sym("sel", _N_P, m)
         cols = ca.MX.sym("cols", len(SETTINGS_COLUMNS))
-        xn = _interval_function(model, n_sub, sampled)(
-            x, t0, h, ca.vertcat(p_of(qm, pm, sm, selm, km), cols))
-        fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, selm, km, cols],
+        drive = ca.MX.sym("drive", 4)
+        xn = _interval_function(model, n_sub, mode)(
+            x, t0, h, ca.vertcat(p_of(qm, pm, sm, selm, km), cols), drive)
+        fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, selm, km, cols, drive],
                          [xn, ca.jacobian(xn, x), ca.jacobian(xn, qm)])
         return compiled(fn) or fn
-    return model.memo(("fit_kernel", m, n_sub, sampled), build)
+    return model.memo(("fit_kernel", m, n_sub, mode), build)
 
 
 def _selection(keys):
@@ -407,15 +432,16 @@ def _selection(keys):
     return sel, (~sel.any(axis=1)).astype(float)
 
 
-def _substeps(model, params, logs):
+def _substeps(model, params, logs, valve_tau=0.0):
     """RK4 substeps per interval: h·f_v,tot/I <= 1 (RK4 stays stable and accurate on the
-    damped mode) and h·sqrt(S_eff/I) <= _STATE_HINT (the oscillatory mode to ~1e-6)."""
+    damped mode), h·sqrt(S_eff/I) <= _STATE_HINT (the oscillatory mode to ~1e-6) and, with a
+    valve lag, h/τ <= _STATE_HINT."""
     theta = np.concatenate([lg.theta for lg in logs])
     grid = np.linspace(max(theta.min(), 1e-3), max(theta.max(), 2e-3), 9)
     c = model.evaluate("coeffs", grid, params, check=False)[:, :2, 0]
     h = max(float(np.max(np.diff(lg.t))) for lg in logs)
     n = max(h * float(np.max(c[:, 0])), h * float(np.sqrt(np.max(np.maximum(c[:, 1], 0.0))))
-            / _STATE_HINT)
+            / _STATE_HINT, h / valve_tau / _STATE_HINT if valve_tau else 0.0)
     n_sub = max(1, int(math.ceil(n)))
     if n_sub > MAX_SUBSTEPS:
         raise DataError(f"the logs' longest interval, {format_value(h)} s, is too long for "
@@ -426,7 +452,7 @@ def _substeps(model, params, logs):
     return n_sub
 
 
-def _check_logs(logs, n_free, k_i, sample_time):
+def _check_logs(logs, n_free, k_i, controller):
     if not logs:
         raise DataError("give at least one log (a CSV file)")
     n = sum(lg.t.size for lg in logs)
@@ -443,17 +469,23 @@ def _check_logs(logs, n_free, k_i, sample_time):
         if lg.kind == "reference" and k_i is None:
             raise OptionError(f"{lg.name} logs theta_ref_deg: the controller is simulated, give "
                               f"its gain with --k-i (or --k-i-bar)")
-        if lg.kind == "reference" and sample_time > 0:
-            dt = np.diff(lg.t)
-            if np.max(np.abs(dt - sample_time)) > 1e-6 * sample_time:
-                raise DataError(f"{lg.name}: with --sample-time {format_value(sample_time)} s "
-                                f"the samples must be the controller's, one every "
-                                f"{format_value(sample_time)} s (found {format_value(dt.min())}"
+        if lg.kind == "reference" and controller.sampled and (
+                controller.delay or controller.valve_tau or controller.integrator == "tustin"):
+            raise OptionError(f"{lg.name} logs theta_ref_deg: kitune fit simulates a sampled "
+                              f"controller with the Euler integrator and without delay or valve "
+                              f"lag only; log the commands u instead (then the delay and valve "
+                              f"lag are part of the fitted loop)")
+        if controller.sampled:
+            ts, dt = controller.sample_time, np.diff(lg.t)
+            if np.max(np.abs(dt - ts)) > 1e-6 * ts:
+                raise DataError(f"{lg.name}: with the sample time {format_value(ts)} s the "
+                                f"samples must be the controller's, one every "
+                                f"{format_value(ts)} s (found {format_value(dt.min())}"
                                 f" to {format_value(dt.max())} s)")
     return n
 
 
-def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_time=0.0,
+def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller=None,
                    max_iter=100):
     """Fit parameters of the model to logged responses.
 
@@ -479,8 +511,12 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
     k_i : float, optional
         The controller's gain, for logs with a reference [1/(rad s), or bar/(rad s) in
         co-contraction].
-    sample_time : float
-        The controller's period for reference logs; 0: continuous [s].
+    controller : Controller, optional
+        The controller the logs come from; default continuous. Sampled: every log has one
+        sample per period; a log of ``u`` holds the commands the controller sent, which the
+        fitted loop applies through the controller's delay (any fraction of Ts) and valve lag,
+        as ``kitune simulate`` runs it (the joint at rest under the first command before the
+        log starts); a reference log is simulated with the Euler integrator, no delay or lag.
     max_iter : int
         Gauss-Newton iterations at most.
 
@@ -497,21 +533,21 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
         data do not determine the free parameters (the message names the correlated ones).
     """
     free, init = list(free), dict(init or {})
-    sample_time = check_range("sample_time", sample_time, 0.0, None, "s")
+    controller = controller or Controller()
     if k_i is not None:
         k_i = check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
     start = _check_free(params, free, init)
-    n_total = _check_logs(logs, len(free), k_i, sample_time)
+    n_total = _check_logs(logs, len(free), k_i, controller)
     keys = list(start)
     s0 = np.array([start[k] for k in keys])
     m = len(keys)
     bounds = np.sort(np.array([parameter_bounds(params, k) for k in keys]) / s0[:, None],
                      axis=1)
     first = _params_with(params, start)
-    n_sub = _substeps(model, first, logs)
-    kernel = _kernel(model, m, n_sub, sample_time > 0)
+    n_sub = _substeps(model, first, logs, controller.valve_tau or 0.0)
     pfix, (sel, keep) = params.vector(), _selection(keys)
-    shots = [_Shots(lg, first, model, k_i, sample_time) for lg in logs]
+    shots = [_Shots(lg, first, model, k_i, controller) for lg in logs]
+    kernels = {mode: _kernel(model, m, n_sub, mode) for mode in {sh.mode for sh in shots}}
     q = np.ones(m)
     # columns of the condensed system: q, then each log's initial state
     offsets = m + np.cumsum([0] + [sh.nx for sh in shots])
@@ -519,7 +555,7 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
     for it in range(max_iter):
         rows, rhs = [], []
         for sh, off in zip(shots, offsets):
-            S, s = sh.linearise(kernel, q, pfix, s0, sel, keep)
+            S, s = sh.linearise(kernels[sh.mode], q, pfix, s0, sel, keep)
             block = np.zeros((sh.n, offsets[-1]))
             block[:, :m] = np.rad2deg(S[0][:, sh.nx:])
             block[:, off:off + sh.nx] = np.rad2deg(S[0][:, :sh.nx])
@@ -586,7 +622,7 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, sample_tim
                         "omega0_deg_s": math.degrees(sh.X[1, 0])})
         a = b
     return FitResult(estimates, corr, rms, n_total, converged, message, per_log, fitted_params,
-                     fitted, params.identity(), k_i, sample_time)
+                     fitted, params.identity(), k_i, controller)
 
 
 def _hermite(t, y):
@@ -604,22 +640,36 @@ def _hermite(t, y):
 class _Shots:
     """One log's shooting nodes: the states at every sample, initialised from the data."""
 
-    def __init__(self, log, params, model, k_i, sample_time):
+    def __init__(self, log, params, model, k_i, controller):
         self.log, self.n = log, log.t.size
-        self.nx = 2 if log.kind == "u" else 3
+        valve = bool(controller.sampled and controller.valve_tau)
+        split = bool(controller.sampled and split_delay(controller.delay or 0.0,
+                                                        controller.sample_time)[1] > 0)
+        if log.kind == "u":
+            self.mode = "command" + ("-valve" if valve else "") + ("-split" if split else "")
+        else:
+            self.mode = "reference-sampled" if controller.sampled else "reference"
+        self.nx = 2 if self.mode.startswith("command") and not valve else 3
         omega = np.gradient(log.theta, log.t)
-        if self.nx == 2:
-            self.X = np.vstack([log.theta, omega])
+        self.drive = np.zeros((4, self.n - 1))
+        if log.kind == "u":
+            self.drive[:2], self.drive[2] = self._commands(controller), 0.0
+            if controller.sampled:
+                self.drive[2] = split_delay(controller.delay or 0.0, controller.sample_time)[1]
+            self.drive[3] = controller.valve_tau or 0.0
+            # the valve's output starts from the command acting at each sample
+            self.X = np.vstack([log.theta, omega, np.r_[self.drive[1], self.drive[1, -1]]]
+                               [:self.nx])
         else:
             lo, hi = params.pressure.control_range
             u = model.evaluate("u_eq_gravity", log.theta, params, check=False)
             self.X = np.vstack([log.theta, omega, np.clip(u, lo, hi)])
-        flags = _sim_flags(k_i, log.kind, sample_time)
+        flags = _sim_flags(k_i, log.kind)
         cols = np.tile(np.array([flags[k] for k in SETTINGS_COLUMNS]).reshape(-1, 1),
                        (1, self.n - 1))
         if log.kind == "reference":
             ref = log.theta_ref
-            if sample_time > 0:
+            if controller.sampled:
                 cols[SETTINGS_COLUMNS.index("ref_a")] = ref[:-1]
             else:  # the logged reference between its samples: a cubic Hermite curve
                 cols[SETTINGS_COLUMNS.index("ref_kind")] = 2.0
@@ -630,17 +680,28 @@ class _Shots:
         self.t0 = log.t[:-1]
         self.h = np.diff(log.t)
 
+    def _commands(self, controller):
+        """(before, after) the delay's switch in each interval: the commands c[k-d-1] and
+        c[k-d] of a delay d Ts + f Ts, the first one repeated before the log's start (the
+        joint at rest under it); without a sample time, u as held."""
+        u = self.log.u[:-1]
+        if not controller.sampled:
+            return u, u
+        d, _ = split_delay(controller.delay or 0.0, controller.sample_time)
+        k = np.arange(u.size)
+        return u[np.clip(k - d - 1, 0, None)], u[np.clip(k - d, 0, None)]
+
     def _inputs(self):
         if self.nx == 3:
             return self.X[:, :-1]
-        return np.vstack([self.X[:, :-1], self.log.u[:-1]])
+        return np.vstack([self.X[:, :-1], self.drive[1]])
 
     def linearise(self, kernel, q, pfix, s0, sel, keep):
         """The condensed linearisation: S_k = ∂ΔX_k/∂(ΔX_0, Δq) and the offsets s_k."""
         n, nx, m = self.n, self.nx, q.size
         xn, A, B = (v.full() for v in kernel.map(n - 1)(self._inputs(), self.t0[None, :],
                                                          self.h[None, :], q, pfix, s0, sel,
-                                                         keep, self.cols))
+                                                         keep, self.cols, self.drive))
         A = A.reshape(3, n - 1, 3)[:nx, :, :nx]     # (row, k, col): call k's columns
         B = B.reshape(3, n - 1, m)[:nx]
         c = xn[:nx] - self.X[:, 1:]

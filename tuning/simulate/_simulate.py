@@ -15,8 +15,8 @@ from ...symbolic.statics import check_theta, reachable_range, tunable_range
 
 from ..sampled import SampledLoop, split_delay
 
-__all__ = ["closed_loop_dynamics", "SETTINGS_COLUMNS", "SimulationSettings", "Reference",
-           "StepMetrics", "TrackingMetrics",
+__all__ = ["closed_loop_dynamics", "plant_flow", "SETTINGS_COLUMNS", "SimulationSettings",
+           "Reference", "StepMetrics", "TrackingMetrics",
            "SimulationRun", "simulate_closed_loop", "simulate_from_state", "step_metrics",
            "tracking_metrics",
            "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration",
@@ -235,6 +235,10 @@ class SimulationRun(Result):
         ``ActuatorParams.identity()`` of the actuator simulated.
     warnings : tuple of str
         What makes the metrics untrustworthy (an unstable loop, a run that left the range).
+    command : ndarray, shape (n,), or None
+        With a sampled controller: the command it sent at the last sample (held until the
+        next; the delay and the valve lag act after it), what a rig logs as ``u``; None for a
+        continuous controller [-, or bar in co-contraction].
     """
 
     label: str
@@ -252,6 +256,7 @@ class SimulationRun(Result):
     hold: tuple | None = None
     actuator: dict = dataclasses.field(default_factory=dict)
     warnings: tuple = ()
+    command: np.ndarray | None = None
 
     @property
     def theta_deg(self):
@@ -269,7 +274,7 @@ class SimulationRun(Result):
         Parameters
         ----------
         series : bool
-            Include t, theta_deg, theta_ref_deg and u.
+            Include t, theta_deg, theta_ref_deg, u and (sampled) command.
 
         Returns
         -------
@@ -282,6 +287,8 @@ class SimulationRun(Result):
         if series:
             out.update(t=self.t, theta_deg=self.theta_deg, theta_ref_deg=self.theta_ref_deg,
                        u=self.u)
+            if self.command is not None:
+                out["command"] = self.command
         return jsonable(out)
 
 
@@ -362,11 +369,33 @@ def _substeps(length, rate):
     return n if n <= _MAX_RK_SUBSTEPS else 0
 
 
-def _flow(model, valve, n_sub, settings):
-    """The plant under a held input v over a length h, in the time scaled to [0, 1]:
-    (y, v, h, τ, P) -> y, y = (θ, ω, w) with w the control acting on the muscles (the valve's
-    output; without a valve, v itself). RK4 in ``n_sub`` substeps, or cvodes for 0."""
-    key = ("sim_flow", valve, n_sub, *((settings.rtol, settings.atol) if n_sub == 0 else ()))
+def plant_flow(model, valve, n_sub, settings=None, *, accumulate=False):
+    """The plant, the one right-hand side (``closed_loop_dynamics``) under a held input v over
+    a length h, in the time scaled to [0, 1]: (y, v, h, τ, P) -> y, y = (θ, ω, w) with w the
+    control acting on the muscles (the valve's output; without a valve, v itself). RK4 in
+    ``n_sub`` substeps, or cvodes for 0. The simulator and the fits step the plant with it.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    valve : bool
+        Whether the valve's first-order lag τ is a state.
+    n_sub : int
+        RK4 substeps over h; 0: cvodes with the tolerances of ``settings``.
+    settings : SimulationSettings, optional
+        For cvodes (``n_sub == 0``): ``rtol`` and ``atol``.
+    accumulate : bool
+        The RK4 substeps as one loop (a mapaccum) rather than unrolled: the same steps, in
+        code that does not grow with ``n_sub`` (for kernels compiled to C, such as the fits').
+
+    Returns
+    -------
+    casadi.Function
+    """
+    settings = settings or SimulationSettings()
+    key = ("sim_flow", valve, n_sub, accumulate,
+           *((settings.rtol, settings.atol) if n_sub == 0 else ()))
 
     def build():
         x, t, P, xdot, *_ = closed_loop_dynamics(model)
@@ -376,6 +405,14 @@ def _flow(model, valve, n_sub, settings):
         yy = ca.SX.sym("yy", 3)
         ode = h * ca.vertcat(ca.substitute(xdot[:2], x, yy),
                              (v - yy[2]) / tau if valve else ca.SX(0))
+        if n_sub and accumulate:
+            step = ca.simpleRK(ca.Function("plant", [yy, q], [ode]), 1, 4).expand()
+            ym, vm, hm, taum, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
+                                    (("y", y), ("v", v), ("h", h), ("tau", tau), ("P", P)))
+            startm = ym if valve else ca.vertcat(ym[0], ym[1], vm)
+            qm = ca.vertcat(vm, hm, taum, Pm)
+            end = step.mapaccum(n_sub)(startm, qm, 1.0 / n_sub)[:, -1]
+            return ca.Function("flow", [ym, vm, hm, taum, Pm], [end])
         if n_sub:
             rk = ca.simpleRK(ca.Function("plant", [yy, q], [ode]), n_sub, 4).expand()
             end = rk(x0=start, p=q, h=1.0)["xf"]
@@ -424,7 +461,7 @@ def _sampled_functions(model, settings, delay_steps, fractional, n_sub):
            *((settings.rtol, settings.atol) if n_sub == 0 else ()))
 
     def build():
-        flow = _flow(model, valve, n_sub, settings)
+        flow = plant_flow(model, valve, n_sub, settings)
         lags = delay_steps + int(fractional)
         S, tk = ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
         ts, frac, tau = ca.MX.sym("ts"), ca.MX.sym("frac"), ca.MX.sym("tau")
@@ -458,7 +495,7 @@ def _dense_function(model, settings, delay_steps, fractional, n_sub):
            *((settings.rtol, settings.atol) if n_sub == 0 else ()))
 
     def build():
-        flow = _flow(model, valve, n_sub, settings)
+        flow = plant_flow(model, valve, n_sub, settings)
         lags = delay_steps + int(fractional)
         y, S, tk = ca.MX.sym("y", 3), ca.MX.sym("S", 4 + lags), ca.MX.sym("t")
         h_prev, h, restart = ca.MX.sym("h_prev"), ca.MX.sym("h"), ca.MX.sym("restart")
@@ -537,8 +574,14 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     out = _outputs_fn(model)
     P_all = np.r_[p, flags, 0.0]
     u, ref = (np.asarray(v).ravel() for v in out(X, t_out[None, :], P_all))  # column-wise
+    command = None
+    if settings.sample_time > 0:  # the command sent at each output's last sample
+        k = plant.sample_index(t_out)
+        S = plant.X[:, k]
+        command = np.asarray(_controller(model)(S[[0, 1, 3]], k[None, :] * plant.ts,
+                                                 P_all)[0]).ravel()
     run = SimulationRun(label, t_out, X[0], ref, X[1], u, None, k_i, theta0, payload_mass,
-                        reference, settings, hold, params.identity())
+                        reference, settings, hold, params.identity(), command=command)
     theta_max = reachable_range(params).theta_max
     outside = np.flatnonzero((X_all[0] < 0) | (X_all[0] > theta_max + 1e-9))
     left = None if outside.size == 0 else float(t_all[outside[0]])

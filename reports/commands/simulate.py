@@ -65,13 +65,9 @@ def run(args, params):
     model = build_actuator_model()
     controller = controller_from(args, params)
     k_i, notes = gain_or_tuned(args, model, params, "simulate")
-    sampling = {}
-    if controller.sampled:
-        from ...tuning.sampled import loop_settings
-        sampling = loop_settings(controller)
-    settings = SimulationSettings(saturation=not args.no_saturation,
-                                  antiwindup=not args.no_antiwindup,
-                                  dry_friction=args.dry_friction, **sampling)
+    settings = SimulationSettings.for_controller(controller, saturation=not args.no_saturation,
+                                                 antiwindup=not args.no_antiwindup,
+                                                 dry_friction=args.dry_friction)
     result = run_scenario(model, params, args.scenario, k_i, settings=settings,
                           **_scenario_options(args))
     notes += result.notes

@@ -234,7 +234,7 @@ def test_simulate_with_delay_and_valve(capsys):
 def test_fit_takes_the_controllers_sample_time(capsys, tmp_path, model):
     """A reference log of the rig run by a controller sampled at 10 ms: with [controller]
     sample_time = 0.01 in the config, fit simulates that controller without --sample-time and
-    recovers the inertia; --sample-time 0 (continuous) over the same config fits it worse."""
+    recovers the inertia; the preset's continuous controller fits the same log worse."""
     from kitune.tuning.simulate import Reference, SimulationSettings, simulate_closed_loop
     params = preset("bonnaud2015-rig")
     run_ = simulate_closed_loop(model, params, 0.125, Reference("step", math.radians(80)),
@@ -252,7 +252,9 @@ def test_fit_takes_the_controllers_sample_time(capsys, tmp_path, model):
     assert code == 0, err
     got = json.loads(out)
     assert got["estimates"]["dynamics.inertia"]["value"] == pytest.approx(0.045, rel=1e-5)
-    code, out, err = run(capsys, *argv, "--sample-time", "0")
+    continuous = [a if a != cfg else "bonnaud2015-rig" for a in argv]
+    continuous[continuous.index("--config")] = "--preset"
+    code, out, err = run(capsys, *continuous)
     assert code == 0, err
     assert max(json.loads(out)["rms_deg"]) > 10 * max(got["rms_deg"])
 

@@ -7,13 +7,13 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from ...symbolic import PARAM_NAMES, OptionError, PhysicalRangeError
+from ...symbolic import PARAM_NAMES, Controller, OptionError, PhysicalRangeError
 from ...symbolic.errors import check_choice, check_interval, check_range, format_value
 from ...symbolic.params import INTEGRATORS, check_gain
 from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 from ...symbolic.statics import check_theta, reachable_range, tunable_range
 
-from ..sampled import SampledLoop, split_delay
+from ..sampled import SampledLoop, loop_settings, split_delay
 
 __all__ = ["closed_loop_dynamics", "plant_flow", "SETTINGS_COLUMNS", "SimulationSettings",
            "Reference", "StepMetrics", "TrackingMetrics",
@@ -75,17 +75,42 @@ class SimulationSettings(Result):
     rtol: float = 1e-9
     atol: float = 1e-11
 
+    @classmethod
+    def for_controller(cls, controller, **rig):
+        """The simulated rig under a controller as configured.
+
+        Parameters
+        ----------
+        controller : Controller
+            The controller (continuous, or sampled with its delay, valve lag, integrator).
+        **rig
+            The other fields (saturation, antiwindup, friction, tolerances).
+
+        Returns
+        -------
+        SimulationSettings
+        """
+        return cls(**rig, **(loop_settings(controller) if controller.sampled else {}))
+
+    @property
+    def controller(self):
+        """The controller these settings simulate, as ``[controller]`` describes it.
+
+        Returns
+        -------
+        Controller
+        """
+        sampled = self.sample_time > 0
+        return Controller(self.sample_time if sampled else None, self.delay or None,
+                          self.valve_tau or None,
+                          self.integrator if sampled or self.integrator != INTEGRATORS[0]
+                          else None)
+
     def __post_init__(self):
         check_range("dry_friction", self.dry_friction, 0.0, None, "N m")
         check_range("friction_speed", self.friction_speed, 0.0, None, "rad/s", lo_open=True)
         check_range("sample_time", self.sample_time, 0.0, None, "s")
-        check_range("delay", self.delay, 0.0, None, "s")
-        check_range("valve_tau", self.valve_tau, 0.0, None, "s")
-        check_choice("integrator", self.integrator, INTEGRATORS)
-        if self.sample_time == 0 and (self.delay or self.valve_tau
-                                      or self.integrator != INTEGRATORS[0]):
-            raise OptionError("delay, valve_tau and integrator belong to the sampled "
-                              "controller: give sample_time too")
+        _ = self.controller  # the controller's own checks: one rule for every description
         check_range("rtol", self.rtol, 0.0, 1e-2, "", lo_open=True)
         check_range("atol", self.atol, 0.0, 1e-2, "", lo_open=True)
 

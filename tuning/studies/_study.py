@@ -427,9 +427,8 @@ def _simulations(say, model, params, rr, k_i, simulate, controller=None):
         return (Skipped("no k_I meets the requirements (see the summary page)"),) * 3
     settings = {}
     if controller is not None and controller.sampled:
-        from ..sampled import loop_settings
         from ..simulate import SimulationSettings
-        settings = {"settings": SimulationSettings(**loop_settings(controller))}
+        settings = {"settings": SimulationSettings.for_controller(controller)}
         say(f"simulating the paper's experiments, sampled at {controller.describe()}")
     else:
         say("simulating the paper's experiments")

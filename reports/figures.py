@@ -667,7 +667,7 @@ def plot_region(region, trajectories=(), *, ax=None):
         ax.plot(np.rad2deg(x[0]), np.rad2deg(x[1]), color="C3", lw=0.8,
                 label="trajectories from the edge" if j == 0 else None)
         ax.plot(np.rad2deg(x[0, 0]), np.rad2deg(x[1, 0]), "o", color="C3", ms=3)
-    ax.plot([th_d - region.step_down_deg, th_d + region.step_up_deg], [0, 0], color="k",
+    ax.plot([th_d - region.start_below_deg, th_d + region.start_above_deg], [0, 0], color="k",
             lw=3, solid_capstyle="butt",
             label=f"certified steps from rest: {region.max_step_deg:.3g} deg")
     ax.plot([th_d], [0], "+", color="k", ms=10)
@@ -697,8 +697,8 @@ def plot_certified_steps(regions, *, ax=None):
     ax = _axes(ax)
     done = [r for r in regions if hasattr(r, "theta_d")]
     th = np.array([r.theta_d_deg for r in done])
-    up = np.array([r.step_up_deg for r in done])
-    down = np.array([r.step_down_deg for r in done])
+    up = np.array([r.start_above_deg for r in done])
+    down = np.array([r.start_below_deg for r in done])
     width = 0.5 * (np.min(np.diff(th)) if th.size > 1 else 10.0)
     ax.bar(th, up, width, color="C0", label="step up (θ0 > θ_d)")
     ax.bar(th, -down, width, color="C1", label="step down (θ0 < θ_d)")

@@ -236,7 +236,7 @@ def region_text(region, name):
         f"{region.level_cap:.6g}; smallest sampled level with dV/dt >= 0: "
         f"{region.sampled_level:.6g})",
         f"largest step that provably converges, from rest: {region.max_step_deg:.4g} deg "
-        f"({region.step_up_deg:.4g} up, {region.step_down_deg:.4g} down)",
+        f"(starts {region.start_above_deg:.4g} above, {region.start_below_deg:.4g} below)",
         format_table(["Q weights (theta, omega, u)", "level", "step [deg]", "limited by",
                       "boxes"], rows),
         f"{region.boxes} boxes, {region.seconds:.2f} s; inside a ball of radius "

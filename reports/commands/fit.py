@@ -121,10 +121,9 @@ def run(args, params):
 
 def _robust(result):
     """The robust gain over the 95 % intervals, each clipped to its valid range."""
-    from ...tuning.design import tuning_domain
-    from ...tuning.design import UncertainBox, robust_gain
-    from ...tuning.design import Requirements
+    from ...tuning.design import Requirements, UncertainBox, robust_gain, tuning_domain
+    from .tune import robust_text
     params = result.params
     res = robust_gain(build_actuator_model(), params, UncertainBox(result.intervals()),
                       tuning_domain, Requirements.from_params(params))
-    return res.to_dict(), res.text()
+    return res.to_dict(), robust_text(res)

@@ -8,7 +8,7 @@ from ..options import add_requirements, add_sampling, check_sample_time, control
     requirements_from
 from ..tables import format_table
 
-__all__ = ["LOOP", "NAME", "HELP", "tune_text", "robust_run"]
+__all__ = ["LOOP", "NAME", "HELP", "tune_text", "robust_text", "robust_run"]
 
 LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "tune"
@@ -160,8 +160,31 @@ def robust_run(model, params, box, args, req):
     n = 16 if getattr(args, "uncertain_samples", None) is None else args.uncertain_samples
     res = robust_gain(model, params, box, _domain_of(args), req, objective=args.objective,
                       n_latin=n)
-    return res.to_dict(), (res.text() + "\nat the binding sample:\n"
+    return res.to_dict(), (robust_text(res) + "\nat the binding sample:\n"
                            + tune_text(res.worst, params.name))
+
+
+def robust_text(res):
+    """A few lines for ``kitune tune --uncertain`` (and ``fit --tune``) from a RobustTuning.
+
+    Parameters
+    ----------
+    res : RobustTuning
+        The result.
+
+    Returns
+    -------
+    str
+    """
+    from ...symbolic.errors import format_value
+    box = ", ".join(f"{k} in [{format_value(lo)}, {format_value(hi)}]"
+                    for k, (lo, hi) in res.box.ranges.items())
+    where = ", ".join(f"{k} = {format_value(v)}" for k, v in res.binding.items()
+                      if k in res.box.ranges)
+    return (f"robust over {box}: {format_gain(res.k_i, res.gain_scale, 6)}, the smallest of "
+            f"{len(res.samples)} samples (corners, centre, Latin hypercube), binding at "
+            f"{where}; every sample meets every requirement at it: "
+            f"{'yes' if res.all_met else 'NO'}")
 
 
 def tune_text(res, name):

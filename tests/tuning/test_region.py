@@ -103,7 +103,7 @@ def test_boundary_runs_converge_and_the_figure_draws_them(case, model, tmp_path)
 def test_certified_steps_converge_from_rest(case, model):
     """The certified step's rest starts are in the set, and the simulated step converges."""
     params, k, region = case
-    for sign, step in ((1, region.step_up_deg), (-1, region.step_down_deg)):
+    for sign, step in ((1, region.start_above_deg), (-1, region.start_below_deg)):
         theta0 = region.theta_d + sign * math.radians(step) * 0.999
         u0 = float(model.evaluate("u_eq_gravity", theta0, params))
         assert region.value([theta0, 0.0, u0]) <= region.level

@@ -65,8 +65,9 @@ class RegionOfAttraction(Result):
         The smallest V at which a sampled point has V̇ >= 0 (inf if none was found) [-].
     max_step_deg : float
         The largest abs(θ0 - θ_d) such that every rest start within it is in the set [deg].
-    step_up_deg, step_down_deg : float
-        The same above and below θ_d [deg].
+    start_above_deg, start_below_deg : float
+        The largest distance above (below) θ_d of a rest start that provably converges: a
+        start θ0 = θ_d + start_above_deg steps *down* to θ_d [deg].
     x_eq : tuple of float
         (θ_d [rad], 0, u_eq [its unit]).
     P, Q : ndarray, shape (3, 3)
@@ -98,8 +99,8 @@ class RegionOfAttraction(Result):
     limited_by: str
     sampled_level: float
     max_step_deg: float
-    step_up_deg: float
-    step_down_deg: float
+    start_above_deg: float
+    start_below_deg: float
     x_eq: tuple
     P: np.ndarray = field(repr=False)
     Q: np.ndarray = field(repr=False)
@@ -159,8 +160,8 @@ class RegionOfAttraction(Result):
         return jsonable({"region": {"level": self.level, "max_step_deg": self.max_step_deg,
                            "theta_d_deg": round(self.theta_d_deg, 10), "k_i": self.k_i,
                            "boxes": self.boxes, "seconds": self.seconds,
-                           "step_up_deg": self.step_up_deg,
-                           "step_down_deg": self.step_down_deg,
+                           "start_above_deg": self.start_above_deg,
+                           "start_below_deg": self.start_below_deg,
                            "level_cap": self.level_cap, "limited_by": self.limited_by,
                            "sampled_level": self.sampled_level,
                            "inner_radius": self.inner_radius,

@@ -16,7 +16,7 @@ import numpy as np
 from ...symbolic import InfeasibleError, OptionError, apply_overrides
 from ...symbolic.errors import format_value
 from ...symbolic.params import parameter
-from ...symbolic.results import GainScale, Result, format_gain, gain_dict
+from ...symbolic.results import GainScale, Result, gain_dict
 from ._optimise import choose_integral_gain, verify_gain
 
 __all__ = ["UncertainBox", "RobustTuning", "robust_gain", "parse_uncertain"]
@@ -108,17 +108,6 @@ class RobustTuning(Result):
                 "tuning_at_binding": self.worst.to_dict(),
                 "method": "box corners, centre and Latin-hypercube samples; the smallest "
                           "tuned gain, verified at every sample (sampling, not a proof)"}
-
-    def text(self):
-        """A few lines for ``kitune tune --uncertain``."""
-        box = ", ".join(f"{k} in [{format_value(lo)}, {format_value(hi)}]"
-                        for k, (lo, hi) in self.box.ranges.items())
-        where = ", ".join(f"{k} = {format_value(v)}" for k, v in self.binding.items()
-                          if k in self.box.ranges)
-        return (f"robust over {box}: {format_gain(self.k_i, self.gain_scale, 6)}, the "
-                f"smallest of {len(self.samples)} samples (corners, centre, Latin hypercube), "
-                f"binding at {where}; every sample meets every requirement at it: "
-                f"{'yes' if self.all_met else 'NO'}")
 
 
 def parse_uncertain(items, params):

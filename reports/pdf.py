@@ -374,10 +374,23 @@ def _title_page(study, version):
              fontsize=9, va="top")
     text = "\n".join(textwrap.fill(line, 92) if line else "" for line in _summary_lines(study))
     fig.text(0.08, 0.89, text, fontsize=9.5, va="top", family="serif", linespacing=1.4)
-    fig.text(0.08, 0.55, "Parameters (SI units; reads back with kitune --config)", fontsize=11,
+    # the listing starts below the summary, whatever its length, and shrinks to end above
+    # the footer (heights in figure fractions: points / the page's height in points)
+    page_pt = A4_IN[1] * 72
+    top = 0.89 - (text.count("\n") + 1) * 9.5 * 1.4 / page_pt - 0.02
+    fig.text(0.08, top, "Parameters (SI units; reads back with kitune --config)", fontsize=11,
              weight="bold", va="top")
-    toml = "\n".join(line for line in to_toml(params).splitlines() if line.strip())
-    fig.text(0.08, 0.525, toml, fontsize=7.2, va="top", family="monospace", linespacing=1.25)
+    lines = [line for line in to_toml(params, describe=False).splitlines() if line.strip()]
+    room = top - 0.03 - 0.06
+    columns = [lines]
+    if room * page_pt / (len(lines) * 1.25) < 6.0:  # two columns, split at a section
+        starts = [j for j, line in enumerate(lines) if line.startswith("[")] or [0]
+        cut = min(starts, key=lambda j: abs(j - len(lines) / 2)) or len(lines) // 2
+        columns = [lines[:cut], lines[cut:]]
+    size = min(7.2, room * page_pt / (max(len(c) for c in columns) * 1.25))
+    for x, column in zip((0.08, 0.51), columns):
+        fig.text(x, top - 0.03, "\n".join(column), fontsize=size, va="top",
+                 family="monospace", linespacing=1.25)
     return ReportPage(SECTIONS[0], fig)
 
 

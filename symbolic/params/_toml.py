@@ -32,7 +32,7 @@ def toml_value(value: str | float, key: str = "") -> str:
     return repr(float(value))
 
 
-def to_toml(params: "ActuatorParams") -> str:
+def to_toml(params: "ActuatorParams", *, describe: bool = True) -> str:
     """The parameter set as a TOML document that ``load_config`` reads back unchanged, each
     value commented with its unit and description from the schema.
 
@@ -40,6 +40,9 @@ def to_toml(params: "ActuatorParams") -> str:
     ----------
     params : ActuatorParams
         The parameter set.
+    describe : bool
+        Comment each value with its description too; ``False``: its unit only, none for a
+        choice (a compact listing, as the report prints it).
 
     Returns
     -------
@@ -55,12 +58,14 @@ def to_toml(params: "ActuatorParams") -> str:
         for key, value in values.items():
             row = PARAMETERS[f"{section}.{key}"]
             text = f"{key.ljust(width)} = {toml_value(value, key)}"
-            unit = "" if row.choices else f"{row.unit}: "
-            lines.append(f"{text.ljust(36)}  # {unit}{row.description}")
+            if describe:
+                comment = ("" if row.choices else f"{row.unit}: ") + row.description
+            else:  # the unit; a choice's value says what it is
+                comment = "" if row.choices else row.unit
+            lines.append(f"{text.ljust(36)}  # {comment}" if comment else text)
         muscle = getattr(params, section)
         if isinstance(muscle, Muscle) and muscle.law == "mckibben":
             f_max = muscle.force_max(params.pressure.p_max_bar)
             lines += [f"# eps_max = {muscle.contraction_max:.6g}  (derived: the force vanishes)",
-                      f"# f_max = {f_max:.6g} N  (derived: one muscle at p_max_bar, no "
-                      f"contraction)"]
+                      f"# f_max = {f_max:.6g} N  (derived: at p_max_bar, no contraction)"]
     return "\n".join(lines) + "\n"

@@ -3,10 +3,11 @@
 import datetime
 import math
 import os
+import pathlib
 import textwrap
 from dataclasses import dataclass
 
-from ..symbolic import to_toml
+from ..symbolic import PRESETS, to_toml
 from ..symbolic.results import format_gain
 from ..tuning.studies import Skipped
 
@@ -368,9 +369,12 @@ def _title_page(study, version):
     from matplotlib.figure import Figure
     params = study.params
     fig = Figure(figsize=A4_IN)
-    fig.text(0.08, 0.955, f"kitune report: {params.name}", fontsize=17, weight="bold", va="top")
+    # a config's name is its path: the title names the file, the path may be long
+    name = pathlib.Path(params.name).name if params.name not in PRESETS else params.name
+    name = name if len(name) <= 48 else name[:45] + "..."
+    fig.text(0.08, 0.955, f"kitune report: {name}", fontsize=17, weight="bold", va="top")
     fig.text(0.08, 0.925, f"kitune {version} · {_report_date().isoformat()} · single integral "
-             "action on an antagonistic artificial-muscle joint (Bonnaud et al. 2015 model)",
+             "action on an antagonistic artificial-muscle joint (Bonnaud et al. 2015)",
              fontsize=9, va="top")
     text = "\n".join(textwrap.fill(line, 92) if line else "" for line in _summary_lines(study))
     fig.text(0.08, 0.89, text, fontsize=9.5, va="top", family="serif", linespacing=1.4)

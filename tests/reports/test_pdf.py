@@ -196,3 +196,36 @@ def test_report_with_a_sampled_controller(tmp_path):
         assert main(["tune", "--json", *argv]) == 0
     k = json.loads(out.getvalue())["sampled"]["k_i"]
     assert f"needs k_I = {k:.4g} 1/(rad s)" in last
+
+
+@pytest.mark.parametrize("config", [
+    "preset = \"bonnaud2015-rig\"\n\n[controller]\nsample_time = 0.05\ndelay = 0.02\n"
+    "valve_tau = 0.02\n",
+    "preset = \"bonnaud2015-fig6\"\n"], ids=["rig-sampled", "fig6"])
+def test_the_first_page_fits(tmp_path, config):
+    """The summary, the heading and the parameter listing of page 1 do not overlap and stay on
+    the page above the footer (matplotlib's rendered text extents), and the listing names every
+    section of the config (the [controller] one included) — the rig with a sampled controller
+    has the longest summary and listing."""
+    from kitune.reports.pdf import _title_page
+    from kitune.symbolic import build_actuator_model, load_config
+    from kitune.tuning.studies import compute_study
+    path = tmp_path / "joint.toml"
+    path.write_text(config)
+    params = load_config(path)
+    study = compute_study(build_actuator_model(), params, simulate=False,
+                          controller=params.controller if params.controller.sampled else None)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    fig = _title_page(study, version="test").figure
+    renderer = FigureCanvasAgg(fig).get_renderer()
+    boxes = [t.get_window_extent(renderer) for t in fig.texts]
+    width, height = fig.bbox.width, fig.bbox.height
+    for b in boxes:
+        assert 0 <= b.x0 and b.x1 <= width and b.y0 >= 0.05 * height and b.y1 <= height, b
+    body = boxes[2:]  # the summary, the heading, the listing's column(s)
+    for upper, lower in zip(body[:2], body[1:3]):
+        assert upper.y0 >= lower.y1, (upper, lower)
+    listing = "\n".join(t.get_text() for t in fig.texts[4:])
+    for section in params.to_dict():
+        if section != "name":
+            assert f"[{section}]" in listing, section

@@ -362,8 +362,10 @@ class ActuatorModel:
                     o[start:stop] = r[:m]
 
 
-#: The geometry and muscle entries that set the reachable range.
-_REACH = ("a", "b", "l0_b", "eps_max_b", "r", "l0_t", "eps_max_t")
+#: The geometry and muscle entries that set the reachable range (a McKibben muscle's ε_max
+#: follows its braid and end effect; the hooks' offsets move the biceps line).
+_REACH = ("a", "b", "l0_b", "eps_max_b", "r", "l0_t", "eps_max_t", "h_a", "h_b", "alpha0_b",
+          "k_end_b", "alpha0_t", "k_end_t")
 
 
 def _vary_columns(vary, params, check):

@@ -14,7 +14,7 @@ __all__ = ["LOOP", "NAME", "HELP", "add_method", "analysed"]
 LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "margins"
 HELP = "gain, phase and delay margins, poles and damping across angles"
-#: What ``margins`` adds of ``loop_margins_all`` to each point.
+#: The columns of ``--out F.csv``.
 _CSV = ("theta_deg", "gain_margin", "phase_margin_deg", "delay_margin_s", "crossover_rad_s",
         "damping_min", "decay_rate", "stable", "unstable_for_all")
 
@@ -64,16 +64,13 @@ def analysed(args, params, k_i, **options):
     -------
     LoopAnalysis
     """
-    from ...tuning.analysis import operating_loop
     from ...tuning.loop import loop_analysis
     from ...tuning.sampled import slowest_time_constant
-    model = build_actuator_model()
-    theta = angles_from(args, params, tunable=True)
     controller = controller_from(args, params)
-    if controller.sampled:
-        loops = [operating_loop(model, params, th, k_i, **load_columns(args)) for th in theta]
-        check_sample_time(args, controller, slowest_time_constant(loops))
-    return loop_analysis(model, params, theta, k_i, controller, **options, **load_columns(args))
+    return loop_analysis(build_actuator_model(), params, angles_from(args, params, tunable=True),
+                         k_i, controller, **options, **load_columns(args),
+                         check=lambda loops: check_sample_time(args, controller,
+                                                               slowest_time_constant(loops)))
 
 
 def run(args, params):

@@ -1,7 +1,8 @@
 """Identification: fit parameters of kitune's own CasADi model to logged responses.
 
-A log is a CSV of the joint's angle over time with either the control actually applied (``u``,
-held from one sample to the next, as a digital controller applies it) or the reference the
+A log is a CSV of the joint's angle over time with either the control (``u``: held from one
+sample to the next; with a sampled controller, the command sent at each sample, applied through
+the controller's delay and valve lag by the simulator's plant) or the reference the
 integral controller followed (``theta_ref_deg``; the controller is then part of the fitted
 model, continuous or sampled, as ``kitune simulate`` runs it). The free parameters are named by
 their TOML keys and scaled by their starting values; the fit is a multiple-shooting least
@@ -363,6 +364,9 @@ def _interval_function(model, n_sub, mode):
     rig applies them, drive = (c[k-d-1], c[k-d], f, τ): the command before the delay's switch
     for f h (``-split`` modes: a delay of a fraction of Ts), then the one after it, through the
     valve's lag τ (``-valve``: x[2] its output) or not."""
+    if mode not in _MODES:
+        raise ValueError(f"unknown interval mode {mode!r}; one of {', '.join(_MODES)}")
+
     def build():
         xs, ts, h = ca.MX.sym("x", 3), ca.MX.sym("t"), ca.MX.sym("h")
         x, t, P, xdot, _, _, windup, err = closed_loop_dynamics(model)

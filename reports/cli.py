@@ -2,6 +2,7 @@
 
 import argparse
 import json
+import re
 import sys
 import warnings
 
@@ -40,8 +41,27 @@ def _build_parser():
                               description=command.HELP)
         add_common(sub)
         command.add_arguments(sub)
-        sub.set_defaults(run=command.run, loop=getattr(command, "LOOP", None))
+        sub.set_defaults(run=command.run, loop=getattr(command, "LOOP", None),
+                         flags=_flags(sub))
     return parser
+
+
+def _flags(sub):
+    """The command's options by the Python argument each sets: ``{"theta0_deg":
+    "--theta0-deg", "overrides": "--set", ...}`` (the longest spelling of each)."""
+    return {a.dest: max(a.option_strings, key=len) for a in sub._actions if a.option_strings}
+
+
+def _as_typed(err, args):
+    """A library error as the user typed the command: each Python argument the message names
+    (``err.arguments``) said as its option (``free`` as ``--free``), and a parameter an option
+    set said as that option (``controller.sample_time`` as ``--sample-time``)."""
+    from .options import typed_keys
+    text = str(err)
+    names = {n: args.flags[n] for n in getattr(err, "arguments", ()) if n in args.flags}
+    for name, option in {**names, **typed_keys(args)}.items():
+        text = re.sub(rf"(?<![\w.-]){re.escape(name)}(?![\w-])", option, text)
+    return text
 
 
 def _with_loop(args, params, data, text):
@@ -75,13 +95,13 @@ def main(argv=None):
     try:
         with warnings.catch_warnings(record=True) as caught:  # said as one line each, below
             warnings.simplefilter("always", ConvergenceWarning)
-            params = resolve_params(args.preset, args.config, args.overrides)
+            params = resolve_params(args.preset_name, args.config, args.overrides)
             data, text = args.run(args, params)
             if args.loop:  # say which loop was analysed, first
                 data, text = _with_loop(args, params, data, text)
         output = json.dumps(data, indent=2, allow_nan=False) if args.json else text
     except ActuatorError as err:
-        sys.stderr.write(f"{prog}: error: {err}\n")
+        sys.stderr.write(f"{prog}: error: {_as_typed(err, args)}\n")
         return 2
     except Exception as err:  # an internal error: say so, without a traceback
         sys.stderr.write(f"{prog}: internal error: {type(err).__name__}: {err}\n"

@@ -13,7 +13,7 @@ __all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out"
            "add_angles", "angles_from",
            "gain_from", "gain_or_tuned", "check_k_i",
            "load_columns", "out_path", "requirements_from", "refuse_unused", "add_sampling",
-           "controller_from", "check_sample_time"]
+           "controller_from", "typed_keys"]
 
 
 def float_list(text):
@@ -43,7 +43,7 @@ def add_common(sub):
     sub : argparse.ArgumentParser
         The command's parser.
     """
-    sub.add_argument("--preset", metavar="NAME",
+    sub.add_argument("--preset", dest="preset_name", metavar="NAME",
                      help="start from a named preset (default bonnaud2015-fig6; see 'kitune "
                      "presets')")
     sub.add_argument("--config", metavar="FILE", help="TOML parameter file (see 'kitune show')")
@@ -388,18 +388,18 @@ def controller_from(args, params):
     return controller
 
 
-def check_sample_time(args, controller, slowest):
-    """Refuse a sample time longer than 100 times the loop's slowest time constant.
+def typed_keys(args):
+    """The parameters the sampling options set, as the user typed them:
+    ``{"controller.sample_time": "--sample-time"}`` when ``--sample-time`` was given.
 
     Parameters
     ----------
     args : argparse.Namespace
-        Parsed options, to name ``--sample-time`` or ``controller.sample_time``.
-    controller : Controller
-        The sampled controller.
-    slowest : float
-        The slowest time constant of the continuous loop over the points analysed [s].
+        Parsed options.
+
+    Returns
+    -------
+    dict of str to str
     """
-    name = "--sample-time" if args.sample_time is not None else "controller.sample_time"
-    check_range(name, controller.sample_time, 0.0, 100 * slowest, "s", lo_open=True,
-                what="100 times the slowest time constant of the loop")
+    return {f"controller.{key}": option for option, key in _SAMPLING
+            if getattr(args, key, None) is not None}

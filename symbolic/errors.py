@@ -25,7 +25,21 @@ __all__ = [
 
 
 class ActuatorError(Exception):
-    """Base class for toolkit errors."""
+    """Base class for toolkit errors.
+
+    Parameters
+    ----------
+    *args
+        The message, which names each offending Python argument (``free``, ``theta0_deg``) or
+        parameter (its TOML name, ``dynamics.viscous``) and the allowed range.
+    arguments : tuple of str, optional
+        The Python argument names the message uses, so that a front end can say them as the
+        user wrote them (the command line says ``--free`` for ``free``).
+    """
+
+    def __init__(self, *args, arguments=()):
+        super().__init__(*args)
+        self.arguments = tuple(arguments)
 
 
 class PhysicalRangeError(ActuatorError, ValueError):
@@ -57,6 +71,12 @@ class UnknownQuantityError(ActuatorError, KeyError):
 
     def __str__(self):  # KeyError would print the message quoted
         return str(self.args[0]) if self.args else ""
+
+
+def _named(name):
+    """The Python argument a check's message names, for a front end to say its own way
+    (``("theta0_deg",)``); none for a TOML key or an option already spelled as typed."""
+    return (name,) if name.isidentifier() else ()
 
 
 def format_value(value):
@@ -127,7 +147,8 @@ def check_choice(name, value, choices):
     """
     if value not in choices:
         raise OptionError(f"{name}={value!r} is not one of {', '.join(map(repr, choices))}"
-                          f"{did_you_mean(value, choices) if isinstance(value, str) else ''}")
+                          f"{did_you_mean(value, choices) if isinstance(value, str) else ''}",
+                          arguments=_named(name))
     return value
 
 
@@ -153,10 +174,10 @@ def check_count(name, value, lo=1, hi=None):
         Not a whole number, or outside ``lo .. hi``.
     """
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
-        raise OptionError(f"{name}={value!r} must be a whole number")
+        raise OptionError(f"{name}={value!r} must be a whole number", arguments=_named(name))
     if value < lo or (hi is not None and value > hi):
         limit = f"at least {lo}" if hi is None else f"between {lo} and {hi:.3g}"
-        raise OptionError(f"{name}={value} must be {limit}")
+        raise OptionError(f"{name}={value} must be {limit}", arguments=_named(name))
     return int(value)
 
 
@@ -185,7 +206,8 @@ def check_interval(name, lo, hi, unit=""):
     if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
         unit_txt = f" {unit}" if unit else ""
         raise PhysicalRangeError(f"{name} [{format_value(lo)}, {format_value(hi)}]{unit_txt} is "
-                                 f"empty or inverted (or not finite); give LO < HI")
+                                 f"empty or inverted (or not finite); give LO < HI",
+                                 arguments=_named(name))
     return lo, hi
 
 
@@ -247,7 +269,7 @@ def check_range(name, value, lo=None, hi=None, unit="", *, lo_open=False, hi_ope
                   f"{_interval(lo, hi, lo_open, hi_open)}{unit_txt}"
         if hint:
             msg += f" ({hint})"
-        raise PhysicalRangeError(msg)
+        raise PhysicalRangeError(msg, arguments=_named(name))
     return float(arr) if arr.ndim == 0 else arr
 
 

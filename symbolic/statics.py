@@ -281,7 +281,8 @@ def default_angles(params, *, tunable=False, payload_mass=0.0):
     if rr.theta_max_deg < 1.0:
         raise PhysicalRangeError(f"this actuator reaches only {format_value(rr.theta_max_deg)} "
                                  f"deg ({rr.limited_by} limit): too little to choose angles "
-                                 f"for it; give them (--theta-deg)")
+                                 f"for it; give them (theta_deg)",
+                                 arguments=("theta_deg",))
     if tunable:
         tr = tunable_range(params, payload_mass=payload_mass)
         lo, hi = tr.theta_lo_deg, tr.theta_hi_deg

@@ -8,7 +8,7 @@ from ...symbolic.model import build_actuator_model, check_points
 from ...symbolic.statics import check_theta_range, reachable_range
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_gain, add_load, add_out, add_requirements, add_sampling, \
-    check_sample_time, controller_from, gain_from, load_columns, out_path, refuse_unused, \
+    controller_from, gain_from, load_columns, out_path, refuse_unused, \
     requirements_from
 from ..tables import format_table
 
@@ -96,12 +96,12 @@ def _sampled(args, params, controller, theta):
     if not controller.sampled:
         return None
     from ...tuning.analysis import operating_loop
-    from ...tuning.sampled import slowest_time_constant
+    from ...tuning.sampled import check_sample_time
     model = build_actuator_model()
     k = gain_from(args, params) or _tuned_gain(model, params)
     if k is not None:
-        check_sample_time(args, controller, slowest_time_constant(
-            [operating_loop(model, params, t, k) for t in (theta[0], theta[-1])]))
+        check_sample_time(controller, [operating_loop(model, params, t, k)
+                                       for t in (theta[0], theta[-1])])
     return controller
 
 

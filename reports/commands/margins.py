@@ -6,7 +6,7 @@ from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_angles, add_gain, add_load, add_out, add_sampling, angles_from, \
-    check_sample_time, controller_from, gain_from, load_columns, out_path
+    controller_from, gain_from, load_columns, out_path
 from ..tables import format_table
 
 __all__ = ["LOOP", "NAME", "HELP", "add_method", "analysed"]
@@ -65,12 +65,8 @@ def analysed(args, params, k_i, **options):
     LoopAnalysis
     """
     from ...tuning.loop import loop_analysis
-    from ...tuning.sampled import slowest_time_constant
-    controller = controller_from(args, params)
     return loop_analysis(build_actuator_model(), params, angles_from(args, params, tunable=True),
-                         k_i, controller, **options, **load_columns(args),
-                         check=lambda loops: check_sample_time(args, controller,
-                                                               slowest_time_constant(loops)))
+                         k_i, controller_from(args, params), **options, **load_columns(args))
 
 
 def run(args, params):

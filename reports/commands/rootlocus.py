@@ -3,7 +3,7 @@
 from ...symbolic.model import build_actuator_model
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_angles, add_gain, add_load, add_out, add_sampling, angles_from, \
-    check_sample_time, controller_from, gain_from, load_columns, out_path
+    controller_from, gain_from, load_columns, out_path
 from ..tables import format_number, format_table
 
 __all__ = ["LOOP", "NAME", "HELP"]
@@ -86,13 +86,13 @@ def sampled_text(sweep):
 def _sampled(args, params, model, theta, k_i):
     """The sampled loci, or None for the continuous controller."""
     from ...tuning.analysis import operating_loop
-    from ...tuning.sampled import sampled_root_locus, slowest_time_constant
+    from ...tuning.sampled import check_sample_time, sampled_root_locus
     controller = controller_from(args, params)
     if not controller.sampled:
         return None
     loops = [operating_loop(model, params, th, k_i or 1.0, **load_columns(args))
              for th in theta]
-    check_sample_time(args, controller, slowest_time_constant(loops))
+    check_sample_time(controller, loops)
     return sampled_root_locus(loops, controller, k_i=k_i)
 
 

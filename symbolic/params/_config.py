@@ -174,11 +174,17 @@ def load_config(path: str | os.PathLike, overrides: Sequence[str] = ()) -> Actua
             raw = fh.read()
         doc = tomllib.loads(raw.decode("utf-8").removeprefix("\ufeff"))  # a BOM is no TOML
     except OSError as err:
-        raise ConfigError(f"--config {path}: cannot read the file ({err.strerror})") from err
+        raise ConfigError(f"config {path}: cannot read the file ({err.strerror})",
+                          arguments=("config",)) from err
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as err:
-        raise ConfigError(f"--config {path}: not valid TOML ({err})") from err
+        raise ConfigError(f"config {path}: not valid TOML ({err})",
+                          arguments=("config",)) from err
     doc = _overridden(doc, overrides)
     return params_from_dict(doc, name=doc.get("name") or str(path), origin=str(path))
+
+
+#: The argument an override error names (the command line says ``--set``).
+_SET = ("overrides",)
 
 
 def _override_items(overrides):
@@ -195,35 +201,37 @@ def _overridden(doc, overrides):
         if "." in key:
             section, sub = key.split(".", 1)
             if section not in SECTIONS:
-                raise ConfigError(f"--set {item}: unknown section '{section}'"
-                                  f"{did_you_mean(section, SECTIONS)}")
+                raise ConfigError(f"overrides {item}: unknown section '{section}'"
+                                  f"{did_you_mean(section, SECTIONS)}", arguments=_SET)
             allowed = SECTION_KEYS[section]
             if sub not in allowed:
-                raise ConfigError(f"--set {item}: unknown key {section}.{sub}"
-                                  f"{did_you_mean(sub, allowed)}")
+                raise ConfigError(f"overrides {item}: unknown key {section}.{sub}"
+                                  f"{did_you_mean(sub, allowed)}", arguments=_SET)
             target = doc.setdefault(section, {})
             if not isinstance(target, dict):
-                raise ConfigError(f"--set {item}: '{section}' is not a section")
+                raise ConfigError(f"overrides {item}: '{section}' is not a section",
+                                  arguments=_SET)
             target[sub] = value
         elif key == "preset":
-            raise ConfigError(f"--set {item}: the preset is chosen with --preset NAME, or with "
-                              f"preset = \"NAME\" at the top of a config, not with --set")
+            raise ConfigError(f"overrides {item}: the preset is chosen with preset_name, or "
+                              f"with preset = \"NAME\" at the top of a config, not with "
+                              f"overrides", arguments=(*_SET, "preset_name"))
         elif key in _TOP_KEYS:
             doc[key] = value
         else:
-            raise ConfigError(f"--set {item}: expected section.key=value"
-                              f"{did_you_mean(key, list(_TOP_KEYS))}")
+            raise ConfigError(f"overrides {item}: expected section.key=value"
+                              f"{did_you_mean(key, list(_TOP_KEYS))}", arguments=_SET)
     return doc
 
 
 def _parse_override(item):
     if "=" not in item:
-        raise ConfigError(f"--set {item!r}: expected section.key=value, "
-                          f"e.g. --set dynamics.viscous=0.5")
+        raise ConfigError(f"overrides {item!r}: expected section.key=value, e.g. "
+                          f"dynamics.viscous=0.5", arguments=_SET)
     key, text = (s.strip() for s in item.split("=", 1))
     if not key or not text:
-        raise ConfigError(f"--set {item!r}: expected section.key=value, "
-                          f"e.g. --set dynamics.viscous=0.5")
+        raise ConfigError(f"overrides {item!r}: expected section.key=value, e.g. "
+                          f"dynamics.viscous=0.5", arguments=_SET)
     try:
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
@@ -255,7 +263,7 @@ def apply_overrides(params: ActuatorParams,
     if not overrides:
         return params
     doc = _overridden(params.to_dict(), overrides)
-    return params_from_dict(doc, origin="--set",
+    return params_from_dict(doc, origin="overrides",
                             explicit=params.explicit | _override_keys(overrides))
 
 
@@ -281,8 +289,9 @@ def resolve_params(preset_name: str | None = None, config: str | os.PathLike | N
     ActuatorParams
     """
     if preset_name is not None and config is not None:
-        raise ConfigError("give either --preset or --config, not both "
-                          "(a config may start from a preset with preset = \"...\")")
+        raise ConfigError("give either preset_name or config, not both (a TOML file may "
+                          "start from a preset with preset = \"...\")",
+                          arguments=("preset_name", "config"))
     if config is not None:
         return load_config(config, overrides)
     name = DEFAULT_PRESET if preset_name is None else preset_name

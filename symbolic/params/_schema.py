@@ -41,8 +41,8 @@ INTEGRATORS = ("euler", "tustin")
 GAIN_RANGE = (1e-12, 1e12)
 
 #: What a parameter can be used for: use -> (the verb of a message, the option that asks).
-_USES = {"vary": ("vary per point", "vary="), "fit": ("fit", "fit --free"),
-         "uncertain": ("make uncertain", "--uncertain")}
+_USES = {"vary": ("vary per point", "vary"), "fit": ("fit", "free"),
+         "uncertain": ("make uncertain", "uncertain")}
 
 
 @dataclass(frozen=True)
@@ -310,7 +310,8 @@ def parameter(key: str, *, use: str | None = None, option: str | None = None) ->
     use : str, optional
         ``"vary"``, ``"fit"`` or ``"uncertain"``: refuse a row that cannot be used so.
     option : str, optional
-        How the caller spells the request in messages (``"--free"``); default the use's own.
+        The argument that asks, named in messages (``"free"``; ``"free/init"`` for either);
+        default the use's own. A front end says it its own way (the command line: ``--free``).
 
     Returns
     -------
@@ -327,13 +328,14 @@ def parameter(key: str, *, use: str | None = None, option: str | None = None) ->
     row = PARAMETERS.get(key)
     if row is None or not row.toml:
         raise OptionError(f"{where} {key!r} is not a parameter kitune can {verb}"
-                          f"{did_you_mean(key, pool)}; these can: {', '.join(pool)}")
+                          f"{did_you_mean(key, pool)}; these can: {', '.join(pool)}",
+                          arguments=tuple(where.split("/")))
     if use is not None and not getattr(row, use):
         why = ("a choice, not a number" if row.choices else "a whole number" if row.whole
                else "a setting, not part of the model" if row.slot is None
                else "not estimable from the model")
         raise OptionError(f"{where} {key}: kitune cannot {verb} it ({why}); these can: "
-                          f"{', '.join(pool)}")
+                          f"{', '.join(pool)}", arguments=tuple(where.split("/")))
     return row
 
 

@@ -69,7 +69,8 @@ def test_disk_margin_in_table_and_csv_and_refused_in_closed_form(capsys, tmp_pat
     rows = np.loadtxt(path, delimiter=",", skiprows=meta + 1)
     assert np.all((rows[:, -1] > 0) & np.isfinite(rows[:, -1]))
     code, out, err = run(capsys, "margins", "--k-i", "1e-3", "--disk", "--method", "closed-form")
-    assert code == 2 and "disk margin is computed by python-control only" in err
+    assert code == 2 and ("python-control alone computes the disk-based margins: give --method "
+                          "python-control with --disk") in err
 
 
 @pytest.mark.parametrize("method", ["python-control", "closed-form"])

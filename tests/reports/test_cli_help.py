@@ -40,3 +40,34 @@ def test_missing_or_unknown_command(argv):
     assert "presets" in lines[0] and "report" in lines[0]
     assert lines[1] == "Try 'kitune --help'."
     assert _run(["--help"])[0] == 0  # and the help it points to works
+
+
+@pytest.mark.parametrize("call, argv, python, typed", [
+    (lambda: __import__("kitune").resolve_params(None, None, ["dynamics.nosuch=1"]),
+     ["show", "--set", "dynamics.nosuch=1"], "overrides dynamics.nosuch=1: unknown key",
+     "--set dynamics.nosuch=1: unknown key"),
+    (lambda: __import__("kitune").resolve_params("bonnaud2015-rig", "x.toml"),
+     ["show", "--preset", "bonnaud2015-rig", "--config", "x.toml"],
+     "give either preset_name or config, not both", "give either --preset or --config, not both"),
+    (lambda: _tuning().parse_uncertain(["dynamics.viscous=1"], __import__("kitune").preset()),
+     ["tune", "--uncertain", "dynamics.viscous=1"], "uncertain 'dynamics.viscous=1': expected",
+     "--uncertain 'dynamics.viscous=1': expected"),
+    (lambda: _tuning().tuning_domain(__import__("kitune").preset(), inertia_max=0.2,
+                                     payload_max=0.1),
+     ["tune", "--inertia-max", "0.2", "--payload-max", "0.1"],
+     "give inertia_max or payload_max, not both", "give --inertia-max or --payload-max, not both"),
+], ids=["set", "preset-config", "uncertain", "load"])
+def test_library_names_its_arguments_the_cli_its_options(call, argv, python, typed):
+    """A library error names the Python argument (a Python caller has no --flags); the
+    command line says the same message with the option the user typed."""
+    from kitune import ActuatorError
+    with pytest.raises(ActuatorError) as caught:
+        call()
+    assert str(caught.value).startswith(python) and "--" not in str(caught.value)
+    code, out, err = _run(argv)
+    assert code == 2 and out == "" and err.startswith(f"kitune {argv[0]}: error: {typed}"), err
+
+
+def _tuning():
+    from kitune.tuning import design
+    return design

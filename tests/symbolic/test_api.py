@@ -62,7 +62,7 @@ def test_a_config_with_a_byte_order_mark_is_read(tmp_path):
 
 
 def test_set_preset_is_refused():
-    with pytest.raises(ConfigError, match=r"--set preset=.*--preset NAME"):
+    with pytest.raises(ConfigError, match=r"overrides preset=.*preset_name"):
         resolve_params(None, None, ["preset=bonnaud2015-fig4"])
 
 

@@ -179,10 +179,10 @@ def test_bad_fits(model, tmp_path):
     with pytest.raises(OptionError, match=r"dynamics\.mass: its start 0 kg is at a bound"):
         fit_parameters(model, apply_overrides(params, {"dynamics.mass": 0.0}), [moving],
                        ["dynamics.mass"])
-    with pytest.raises(OptionError, match=r"--free biceps\.f_max: this actuator does not use"):
+    with pytest.raises(OptionError, match=r"free biceps\.f_max: this actuator does not use"):
         fit_parameters(model, params, [moving], ["biceps.f_max"])
     ref = Log("ref", t, 0.5 + 0.1 * np.sin(t), theta_ref=np.full(t.size, 0.6))
-    with pytest.raises(OptionError, match=r"give its gain with --k-i"):
+    with pytest.raises(OptionError, match=r"give its gain with k_i"):
         fit_parameters(model, params, [ref], ["dynamics.inertia"])
     with pytest.raises(DataError, match=r"log at least every"):
         fit_parameters(model, preset("bonnaud2015-fig6"),

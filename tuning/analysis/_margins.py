@@ -419,9 +419,8 @@ def margin_sweep(model, params, theta, k_i, *, inertia=None, payload_mass=None,
                           (n,)).astype(float)
     check_choice("method", method, METHODS)
     if disk and method == "closed-form":
-        raise OptionError("the disk margin is computed by python-control only: use "
-                          "method='python-control' (--method python-control) with disk=True "
-                          "(--disk)")
+        raise OptionError("python-control alone computes the disk-based margins: give "
+                          "method python-control with disk", arguments=("method", "disk"))
     vary = point_columns(params, n, inertia=inertia, payload_mass=payload_mass)
     names = ("inertia_total", "k_lim_gravity", "unstable_for_all") + _MARGIN_FIELDS + (
         "poles_re", "poles_im", "stable")

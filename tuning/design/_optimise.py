@@ -236,8 +236,9 @@ def tuning_domain(params, *, theta_range_deg=None, inertia_max=None, payload_max
     TuningDomain
     """
     if inertia_max is not None and payload_max is not None:
-        raise OptionError("give inertia_max (--inertia-max) or payload_max (--payload-max), not "
-                          "both: a payload adds its own inertia m l_p^2 and gravity torque")
+        raise OptionError("give inertia_max or payload_max, not both: a payload adds its own "
+                          "inertia m l_p^2 and gravity torque",
+                          arguments=("inertia_max", "payload_max"))
     notes = []
     if theta_range_deg is None:
         th_lo, th_hi = _default_theta_range(params, payload_max or 0.0, notes)

@@ -134,20 +134,21 @@ def parse_uncertain(items, params):
         except ValueError:
             lo = hi = math.nan
         if not sep or not colon or not (math.isfinite(lo) and math.isfinite(hi)):
-            raise OptionError(f"--uncertain {item!r}: expected KEY=LO:HI, e.g. --uncertain "
-                              f"dynamics.viscous=0.4:0.6")
-        row = parameter(key, use="uncertain", option="--uncertain")
+            raise OptionError(f"uncertain {item!r}: expected KEY=LO:HI, e.g. "
+                              f"dynamics.viscous=0.4:0.6", arguments=("uncertain",))
+        row = parameter(key, use="uncertain", option="uncertain")
         if key in ranges:
-            raise OptionError(f"--uncertain {key} is given twice")
+            raise OptionError(f"uncertain {key} is given twice", arguments=("uncertain",))
         if not lo < hi:
-            raise OptionError(f"--uncertain {item}: need LO < HI")
+            raise OptionError(f"uncertain {item}: need LO < HI", arguments=("uncertain",))
         unit = row.unit
         for value in (lo, hi):  # each end must be a valid actuator, with its own message
             try:
                 apply_overrides(params, {key: value})
             except Exception as err:
-                raise OptionError(f"--uncertain {key}={format_value(lo)}:{format_value(hi)} "
-                                  f"{unit}: at {format_value(value)}: {err}") from err
+                raise OptionError(f"uncertain {key}={format_value(lo)}:{format_value(hi)} "
+                                  f"{unit}: at {format_value(value)}: {err}",
+                                  arguments=("uncertain",)) from err
         ranges[key] = (lo, hi)
     return UncertainBox(ranges)
 

@@ -304,30 +304,32 @@ def parameter_bounds(params, key):
 def _check_free(params, free, init):
     """The free keys, checked, and their starting values [TOML units]."""
     if not free:
-        raise OptionError("--free: name at least one parameter to fit, e.g. --free "
-                          "dynamics.viscous,dynamics.inertia")
+        raise OptionError("free: name at least one parameter to fit, e.g. free = "
+                          "dynamics.viscous,dynamics.inertia", arguments=("free",))
     if len(set(free)) < len(free):
-        raise OptionError(f"--free lists a parameter twice: {', '.join(free)}")
+        raise OptionError(f"free lists a parameter twice: {', '.join(free)}",
+                          arguments=("free",))
     for key in list(free) + list(init):
-        parameter(key, use="fit", option="--free/--init")
+        parameter(key, use="fit", option="free/init")
     for key in init:
         if key not in free:
-            raise OptionError(f"--init {key}: not in --free ({', '.join(free)})")
+            raise OptionError(f"init {key}: not in free ({', '.join(free)})",
+                              arguments=("init", "free"))
     start = {}
     for key in free:
         section, name = key.split(".")
         value = init.get(key, getattr(getattr(params, section), name))
         if value is None:
-            raise OptionError(f"--free {key}: this actuator does not use it (e.g. a derived "
+            raise OptionError(f"free {key}: this actuator does not use it (e.g. a derived "
                               f"value of the McKibben law, or co-contraction's p0_bar in the "
-                              f"antagonistic drive)")
+                              f"antagonistic drive)", arguments=("free",))
         lo, hi = parameter_bounds(params, key)
         unit = PARAMETERS[key].unit
         check_range(f"{key} (start)", value, lo if lo > 0 else 0.0, hi, unit)
         if value == 0 or value <= lo or value >= hi:
-            raise OptionError(f"--free {key}: its start {format_value(value)} {unit} is at a "
+            raise OptionError(f"free {key}: its start {format_value(value)} {unit} is at a "
                               f"bound of [{format_value(lo)}, {format_value(hi)}] {unit}; give "
-                              f"--init {key}=VALUE inside it")
+                              f"init {key}=VALUE inside it", arguments=("free", "init"))
         start[key] = float(value)
     apply_overrides(params, start)  # the start must be a valid actuator
     return start
@@ -472,7 +474,7 @@ def _check_logs(logs, n_free, k_i, controller):
                             f"so the log says nothing about the dynamics")
         if lg.kind == "reference" and k_i is None:
             raise OptionError(f"{lg.name} logs theta_ref_deg: the controller is simulated, give "
-                              f"its gain with --k-i (or --k-i-bar)")
+                              f"its gain with k_i", arguments=("k_i",))
         if lg.kind == "reference" and controller.sampled and (
                 controller.delay or controller.valve_tau or controller.integrator == "tustin"):
             raise OptionError(f"{lg.name} logs theta_ref_deg: kitune fit simulates a sampled "
@@ -569,7 +571,8 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
         if not (np.isfinite(J).all() and np.isfinite(r).all()):
             at = ", ".join(f"{k} = {format_value(v)}" for k, v in zip(keys, q * s0))
             raise FitError(f"the model's response is not finite at {at} (iteration {it + 1}): "
-                           f"the logs cannot be integrated there; give other starts (--init)")
+                           f"the logs cannot be integrated there; give other starts (init)",
+                           arguments=("init",))
         if it == 10:  # slow: is a parameter the data hardly see drifting?
             _raise_if_vague(J, r, n_total, m, keys)
         z = np.linalg.lstsq(J, r, rcond=None)[0]
@@ -595,8 +598,8 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
         _raise_if_vague(J, r, n_total, m, keys)
         raise FitError(f"the fit of {', '.join(keys)} did not converge in {max_iter} "
                        f"Gauss-Newton iterations (last step {float(np.max(np.abs(step_q))):.2g}, "
-                       f"largest gap between intervals {gap:.2g} rad); try other --init values, "
-                       f"or fewer --free parameters")
+                       f"largest gap between intervals {gap:.2g} rad); try other init values, "
+                       f"or fewer free parameters", arguments=("init", "free"))
     fitted_params = _params_with(params, values)
     res = np.concatenate([np.rad2deg(sh.log.theta - sh.X[0]) for sh in shots])
     n_par = m + sum(sh.nx for sh in shots)
@@ -607,8 +610,8 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
     s2 = float(res @ res) / dof
     vague = _undetermined(J, s2, m, keys)
     if vague:
-        raise FitError(f"the logs do not determine {vague}: fix it (leave it out of --free), "
-                       f"or log a response that excites it")
+        raise FitError(f"the logs do not determine {vague}: fix it (leave it out of free), "
+                       f"or log a response that excites it", arguments=("free",))
     cov_q = _covariance(J, s2, m, keys)
     se = np.sqrt(np.diag(cov_q)) * np.abs(s0)
     corr = cov_q / np.sqrt(np.outer(np.diag(cov_q), np.diag(cov_q)))
@@ -681,6 +684,7 @@ class _Shots:
                                       _hermite(log.t, ref)):
                     cols[SETTINGS_COLUMNS.index(name)] = coef
         self.cols = cols
+        self._mapped = None
         self.t0 = log.t[:-1]
         self.h = np.diff(log.t)
 
@@ -703,7 +707,9 @@ class _Shots:
     def linearise(self, kernel, q, pfix, s0, sel, keep):
         """The condensed linearisation: S_k = ∂ΔX_k/∂(ΔX_0, Δq) and the offsets s_k."""
         n, nx, m = self.n, self.nx, q.size
-        xn, A, B = (v.full() for v in kernel.map(n - 1)(self._inputs(), self.t0[None, :],
+        if self._mapped is None or self._mapped[0] is not kernel:  # one map per fit
+            self._mapped = (kernel, kernel.map(n - 1))
+        xn, A, B = (v.full() for v in self._mapped[1](self._inputs(), self.t0[None, :],
                                                          self.h[None, :], q, pfix, s0, sel,
                                                          keep, self.cols, self.drive))
         A = A.reshape(3, n - 1, 3)[:nx, :, :nx]     # (row, k, col): call k's columns
@@ -745,8 +751,8 @@ def _raise_if_vague(J, r, n_total, m, keys):
     vague = _undetermined(J, float(r @ r) / max(n_total - J.shape[1], 1), m, keys)
     if vague:
         raise FitError(f"the logs hardly depend on {vague}: the fit wanders instead of "
-                       f"converging; fix it (leave it out of --free), or log a response that "
-                       f"excites it")
+                       f"converging; fix it (leave it out of free), or log a response that "
+                       f"excites it", arguments=("free",))
 
 
 def _covariance(jac, s2, m, keys):

@@ -4,7 +4,7 @@ from dataclasses import dataclass
 
 from ...symbolic.results import Result
 from ..analysis import MarginSweep, loop_margins_all, margin_sweep, operating_loop
-from ..sampled import SampledLoop, sampled_margins
+from ..sampled import SampledLoop, check_sample_time, sampled_margins
 
 __all__ = ["LoopAnalysis", "loop_analysis", "HEADLINE"]
 
@@ -55,7 +55,7 @@ class LoopAnalysis(Result):
 
 
 def loop_analysis(model, params, theta, k_i, controller, *, method="closed-form", disk=False,
-                  inertia=None, payload_mass=None, check=None):
+                  inertia=None, payload_mass=None):
     """The loop as configured at each angle: continuous margins in one vectorised pass, every
     crossover, and the sampled loop's exact margins when the controller is sampled.
 
@@ -79,20 +79,23 @@ def loop_analysis(model, params, theta, k_i, controller, *, method="closed-form"
         Link inertia instead of ``dynamics.inertia`` [kg m^2].
     payload_mass : float, optional
         Tip payload [kg].
-    check : callable, optional
-        ``check(loops)`` before the sampled margins, with the continuous loops (e.g. the
-        sample time against their slowest time constant); it raises to refuse.
 
     Returns
     -------
     LoopAnalysis
+
+    Raises
+    ------
+    PhysicalRangeError
+        A sample time longer than 100 times the loops' slowest time constant
+        (``check_sample_time``).
     """
     loads = {"inertia": inertia, "payload_mass": payload_mass}
     sweep = margin_sweep(model, params, theta, k_i, method=method, disk=disk, **loads)
     loops = [operating_loop(model, params, th, k_i, **loads) for th in sweep.theta]
     every = [loop_margins_all(op) for op in loops]
-    if check is not None and controller.sampled:
-        check(loops)
+    if controller.sampled:
+        check_sample_time(controller, loops)
     sampled = ([sampled_margins(SampledLoop.at(op, controller)) for op in loops]
                if controller.sampled else None)
     return LoopAnalysis(sweep, loops, every, controller, sampled)

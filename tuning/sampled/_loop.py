@@ -29,8 +29,8 @@ from ..analysis import delay_margin, reported_phase_margin
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
            "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
-           "crossover_gain_bound", "slowest_time_constant", "SampledPolynomials",
-           "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
+           "crossover_gain_bound", "slowest_time_constant", "check_sample_time",
+           "SampledPolynomials", "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
 
 
 #: The longest delay, in sample times, that the sampled loop takes.
@@ -92,6 +92,26 @@ def slowest_time_constant(loops):
     """
     rates = [-np.max(np.roots([1.0, op.a2, op.a1, op.a0]).real) for op in loops]
     return math.inf if min(rates) <= 0 else 1.0 / min(rates)
+
+
+def check_sample_time(controller, loops):
+    """Refuse a sample time longer than 100 times the slowest time constant of ``loops``.
+
+    Parameters
+    ----------
+    controller : Controller
+        The sampled controller.
+    loops : sequence of OperatingLoop
+        The continuous loops at the points analysed.
+
+    Raises
+    ------
+    PhysicalRangeError
+        Naming ``controller.sample_time``, its value and the bound.
+    """
+    check_range("controller.sample_time", controller.sample_time, 0.0,
+                100 * slowest_time_constant(loops), "s", lo_open=True,
+                what="100 times the slowest time constant of the loop")
 
 
 def _integral_blocks(A, B, h):
@@ -535,6 +555,9 @@ class SampledTuning(Result):
         θ × load points checked.
     sampling : dict
         ``sample_time_s``, ``delay_s``, ``valve_tau_s``, ``integrator``.
+    required : dict
+        The levels applied: ``gain_margin`` [-], ``phase_margin_deg`` [deg],
+        ``delay_margin_min_s`` [s] (0: none).
     """
 
     k_i: float
@@ -551,6 +574,7 @@ class SampledTuning(Result):
     all_met: bool
     grid_points: int
     sampling: dict
+    required: dict
 
 
 def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, delay=0.0,
@@ -625,7 +649,10 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
                                   for m in final)),
                          len(ops),
                          {"sample_time_s": sample_time, "delay_s": delay,
-                          "valve_tau_s": valve_tau, "integrator": integrator})
+                          "valve_tau_s": valve_tau, "integrator": integrator},
+                         {"gain_margin": requirements.gain_margin,
+                          "phase_margin_deg": requirements.phase_margin_deg,
+                          "delay_margin_min_s": float(delay_margin_min)})
 
 
 @dataclass(frozen=True)

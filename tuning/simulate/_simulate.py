@@ -716,7 +716,7 @@ def _check_run(model, params, k_i, reference, duration, output_rate, theta0, pay
         raise PhysicalRangeError(f"duration {format_value(duration)} s at "
                                  f"{format_value(output_rate)} Hz gives {n_out:.3g} output "
                                  f"samples, more than the limit of {MAX_SAMPLES:.0e}; lower "
-                                 f"--output-rate")
+                                 f"output_rate", arguments=("output_rate",))
     if settings.sample_time > duration:
         raise PhysicalRangeError(f"sample_time={format_value(settings.sample_time)} s is longer "
                                  f"than the run (duration={format_value(duration)} s)")
@@ -1136,7 +1136,8 @@ def _fitted_targets(params, targets, notes):
     if not kept:
         raise PhysicalRangeError(f"none of the paper's step targets lies where this actuator "
                                  f"can be tuned ({tr.theta_lo_deg:.1f} to "
-                                 f"{tr.theta_hi_deg:.1f} deg); give --target-deg")
+                                 f"{tr.theta_hi_deg:.1f} deg); give target_deg",
+                                 arguments=("target_deg",))
     return kept
 
 
@@ -1182,7 +1183,7 @@ def default_start(model, params, k_i, *, payloads=(0.0,)):
     if not ok.any():
         raise PhysicalRangeError(f"no angle from 5 deg up can be held at rest with the loop "
                                  f"stable at k_i={format_value(k_i)} 1/(rad s); give "
-                                 f"--theta0-deg")
+                                 f"theta0_deg", arguments=("theta0_deg",))
     return float(grid[np.argmax(ok)])
 
 

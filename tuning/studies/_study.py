@@ -379,7 +379,7 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     else:
         sims = _simulations(say, model, params, rr, k_i, simulate)
     if not simulate:
-        paper = Skipped("left out (--no-simulation)")
+        paper = Skipped("left out (simulate=False)")
     elif params.pressure.gain_scale.bar is None:
         paper = Skipped("left out: no pressure scale (pressure.p_max_bar) for the paper's gains "
                         "in bar/(rad s)")
@@ -422,7 +422,7 @@ def _maps(say, model, params, rr, req, sweep, k_i, controller):
 
 def _simulations(say, model, params, rr, k_i, simulate, controller=None):
     if not simulate:
-        return (Skipped("left out (--no-simulation)"),) * 3
+        return (Skipped("left out (simulate=False)"),) * 3
     if k_i is None:
         return (Skipped("no k_I meets the requirements (see the summary page)"),) * 3
     settings = {}

@@ -1,14 +1,14 @@
 """``kitune tune``: the k_I safe over the joint range and the load range, with margins."""
 
 from ...symbolic import OptionError
-from ...symbolic.errors import check_count, check_range
+from ...symbolic.errors import check_count
 from ...symbolic.model import build_actuator_model
-from ...symbolic.results import GainScale, format_gain, gain_dict
-from ..options import add_requirements, add_sampling, check_sample_time, controller_from, \
-    requirements_from
+from ...symbolic.results import GainScale, format_gain
+from ..options import add_requirements, add_sampling, controller_from, requirements_from
 from ..tables import format_table
 
-__all__ = ["LOOP", "NAME", "HELP", "tune_text", "robust_text", "robust_run"]
+__all__ = ["LOOP", "NAME", "HELP", "loop_tuning_text", "tune_text", "robust_text",
+           "sampled_text", "certified_text"]
 
 LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "tune"
@@ -44,59 +44,74 @@ def add_arguments(sub):
 
 
 def run(args, params):
-    """The tuned gain, where it binds, and its verification."""
-    from ...tuning.design import choose_integral_gain
-    model, req = build_actuator_model(), requirements_from(args, params)
+    """The gain for the loop as configured, where it binds, and its verification."""
+    from ...tuning.design import parse_uncertain, tune_loop
     controller = controller_from(args, params)
-    if args.delay_margin_min is not None:
-        if not controller.sampled:
-            raise OptionError("--delay-margin-min is a requirement of the sampled loop: give "
-                              "--sample-time TS too (or controller.sample_time in the config)")
-        check_range("--delay-margin-min", args.delay_margin_min, 0.0, None, "s")
+    if args.delay_margin_min is not None and not controller.sampled:
+        raise OptionError("--delay-margin-min is a requirement of the sampled loop: give "
+                          "--sample-time TS too (or controller.sample_time in the config)")
     if args.uncertain_samples is not None:
         if not args.uncertain:
             raise OptionError("--uncertain-samples is used with --uncertain only; leave it out")
         check_count("--uncertain-samples", args.uncertain_samples, lo=0, hi=10_000)
-    if args.uncertain:
-        from ...tuning.design import parse_uncertain
-        box = parse_uncertain(args.uncertain, params)
-        data, text = robust_run(model, params, box, args, req)
-        k_i, k_floor = data["k_i"], data["tuning_at_binding"]["k_range"][0]
-    else:
-        box = None
-        res = choose_integral_gain(model, params, _domain_of(args)(params), req,
-                                   objective=args.objective)
-        data, text = res.to_dict(), tune_text(res, params.name)
-        k_i, k_floor = res.k_i, res.k_range[0]
-    if controller.sampled:  # the answer is the gain of the loop as it runs
-        sampled, more = _sampled(model, params, args, controller, req, k_i)
-        scale = params.pressure.gain_scale
-        data = {**gain_dict(sampled["k_i"], scale), "binding": sampled["binding"],
-                "sampled": sampled, "k_i_continuous": k_i, "continuous": data}
-        text = (f"{format_gain(sampled['k_i'], scale, 6)}   (the sampled loop, {params.name}; "
-                f"{format_gain(k_i, scale, 6)} for the continuous loop, below)\n{more}\n\n"
-                f"the continuous loop{' over the box' if args.uncertain else ''}:\n{text}")
-    if args.certify:
-        data["certified"], more = _certified(model, params, args, req, box, k_i, k_floor)
-        text += "\n" + more
-    return data, text
+    box = parse_uncertain(args.uncertain, params) if args.uncertain else None
+    res = tune_loop(build_actuator_model(), params, _domain_of(args),
+                    requirements_from(args, params), objective=args.objective,
+                    controller=controller, uncertain=box,
+                    n_latin=16 if args.uncertain_samples is None else args.uncertain_samples,
+                    delay_margin_min=args.delay_margin_min or 0.0, certify=args.certify)
+    return res.to_dict(), loop_tuning_text(res, params.name)
 
 
-def _sampled(model, params, args, controller, req, k_i):
-    """``--sample-time``: the largest gain meeting GM and PM on the sampled loop."""
-    from ...tuning.analysis import operating_loop
-    from ...tuning.sampled import loop_settings, sampled_gain, slowest_time_constant
-    domain = _domain_of(args)(params)
-    ends = [operating_loop(model, params, t, k_i, **({"inertia": domain.y_hi}
-                                                      if domain.kind == "inertia" else
-                                                      {"payload_mass": domain.y_hi}))
-            for t in (domain.theta_lo, domain.theta_hi)]
-    check_sample_time(args, controller, slowest_time_constant(ends))
-    dm = args.delay_margin_min or 0.0
-    got = sampled_gain(model, params, domain, req, k_i, delay_margin_min=dm,
-                       **loop_settings(controller))
-    scale = params.pressure.gain_scale
-    text = (f"sampled at {controller.describe()}: {format_gain(got.k_i, scale, 6)} "
+def loop_tuning_text(res, name):
+    """The text of ``kitune tune`` from a LoopTuning: the configured loop's gain first.
+
+    Parameters
+    ----------
+    res : LoopTuning
+        The result.
+    name : str
+        The actuator's name.
+
+    Returns
+    -------
+    str
+    """
+    cont = res.continuous
+    text = (robust_text(cont) + "\nat the binding sample:\n" + tune_text(cont.worst, name)
+            if hasattr(cont, "box") else tune_text(cont, name))
+    if res.sampled is not None:
+        scale = res.gain_scale
+        text = (f"{format_gain(res.k_i, scale, 6)}   (the sampled loop, {name}; "
+                f"{format_gain(cont.k_i, scale, 6)} for the continuous loop, below)\n"
+                f"{sampled_text(res.sampled, res.controller, cont.k_i, scale)}\n\n"
+                f"the continuous loop{' over the box' if hasattr(cont, 'box') else ''}:\n"
+                f"{text}")
+    if res.certified is not None:
+        text += "\n" + certified_text(res.certified, res.gain_scale, name)
+    return text
+
+
+def sampled_text(got, controller, k_i, scale):
+    """The sampled loop's tuning against the continuous gain.
+
+    Parameters
+    ----------
+    got : SampledTuning
+        The sampled loop's gain.
+    controller : Controller
+        The controller it is for.
+    k_i : float
+        The continuous loop's gain [1/(rad s), or bar/(rad s) in co-contraction].
+    scale : GainScale or None
+        The gain's unit and pressure scale.
+
+    Returns
+    -------
+    str
+    """
+    dm, gm = got.required["delay_margin_min_s"], got.required["gain_margin"]
+    return (f"sampled at {controller.describe()}: {format_gain(got.k_i, scale, 6)} "
             f"({got.k_i / k_i:.4g} x the continuous loop's), "
             f"{got.binding.replace('_', ' ')} binding at theta = "
             f"{got.worst_theta_deg:.4g} deg; on the {got.grid_points}-point grid: min GM "
@@ -110,58 +125,36 @@ def _sampled(model, params, args, controller, req, k_i):
             f"{got.continuous_min_gain_margin:.4g}, largest spectral radius "
             f"{got.continuous_max_spectral_radius:.4g} ("
             + ("UNSTABLE on the rig: use the sampled gain" if got.continuous_max_spectral_radius
-               >= 1 else "stable" if got.continuous_min_gain_margin >= req.gain_margin else
+               >= 1 else "stable" if got.continuous_min_gain_margin >= gm else
                "stable, but below the required GM") + ")")
-    return got.to_dict(), text
 
 
-def _certified(model, params, args, req, box, k_i, k_floor):
-    """``--certify``: the largest certified gain below the tuned one, as JSON and text."""
-    from ...tuning.certify import certified_gain, requirement_levels
+def certified_text(got, scale, name):
+    """``--certify``'s lines.
+
+    Parameters
+    ----------
+    got : CertifiedGain
+        The certified gain and its certificate.
+    scale : GainScale or None
+        The gain's unit and pressure scale.
+    name : str
+        The actuator's name.
+
+    Returns
+    -------
+    str
+    """
     from .certify import certificate_text
-    got = certified_gain(model, params, k_i, _domain_of(args)(params), requirement_levels(req),
-                         uncertain=box, k_floor=k_floor)
-    scale = params.pressure.gain_scale
-    text = (f"certified: {format_gain(got.k_i, scale, 6)}, {got.below_percent:.3g} % below the "
-            f"tuned {format_gain(got.k_i_tuned, scale, 6)} ({got.steps} certificates, "
-            f"bisection to 1e-4)\n" + certificate_text(got.certificate, params.name))
-    return {**got.certificate.to_dict(), "k_i_tuned": got.k_i_tuned,
-            "below_percent": got.below_percent, "steps": got.steps}, text
+    return (f"certified: {format_gain(got.k_i, scale, 6)}, {got.below_percent:.3g} % below "
+            f"the tuned {format_gain(got.k_i_tuned, scale, 6)} ({got.steps} certificates, "
+            f"bisection to 1e-4)\n" + certificate_text(got.certificate, name))
 
 
 def _domain_of(args):
     from ...tuning.design import tuning_domain
     return lambda p: tuning_domain(p, theta_range_deg=args.theta_range_deg,
                                    inertia_max=args.inertia_max, payload_max=args.payload_max)
-
-
-def robust_run(model, params, box, args, req):
-    """The gain over a parameter box, as ``kitune tune --uncertain`` prints it.
-
-    Parameters
-    ----------
-    model : ActuatorModel
-        The CasADi model.
-    params : ActuatorParams
-        The nominal actuator.
-    box : UncertainBox
-        The uncertain parameters.
-    args : argparse.Namespace
-        The domain options and ``--objective``.
-    req : Requirements
-        What the gain must meet.
-
-    Returns
-    -------
-    data, text
-        The JSON object and the text: the robust gain, then the binding sample's tuning.
-    """
-    from ...tuning.design import robust_gain
-    n = 16 if getattr(args, "uncertain_samples", None) is None else args.uncertain_samples
-    res = robust_gain(model, params, box, _domain_of(args), req, objective=args.objective,
-                      n_latin=n)
-    return res.to_dict(), (robust_text(res) + "\nat the binding sample:\n"
-                           + tune_text(res.worst, params.name))
 
 
 def robust_text(res):

@@ -75,6 +75,36 @@ def test_tune_reports_the_sampled_gain(capsys):
     assert s["sampling"]["delay_s"] == 0.1
 
 
+def test_tune_loop_is_the_library_answer_the_command_prints(capsys):
+    """``tune_loop`` is what ``kitune tune`` prints: its ``k_i`` is the sampled loop's (the
+    one ``sampled_gain`` gives from the continuous tuning, which is ``choose_integral_gain``'s)
+    and its ``to_dict()`` the JSON, key for key."""
+    from kitune.symbolic import Controller
+    from kitune.tuning.design import Requirements, choose_integral_gain, tune_loop, \
+        tuning_domain
+    from kitune.tuning.sampled import sampled_gain
+    model, rig = build_actuator_model(), preset("bonnaud2015-rig")
+    req = Requirements.from_params(rig)
+    controller = Controller(sample_time=0.05, delay=0.1)
+    res = tune_loop(model, rig, tuning_domain, req, controller=controller)
+    cont = choose_integral_gain(model, rig, tuning_domain(rig), req)
+    direct = sampled_gain(model, rig, tuning_domain(rig), req, cont.k_i, sample_time=0.05,
+                          delay=0.1)
+    assert res.continuous.k_i == cont.k_i and res.k_i == direct.k_i < cont.k_i * 1.5
+    assert res.binding == direct.binding
+    code, out, err = run(capsys, "tune", "--preset", "bonnaud2015-rig", "--sample-time", "0.05",
+                         "--delay", "0.1", "--json")
+    assert code == 0, err
+    untimed = {**json.loads(json.dumps(res.to_dict()))}
+    untimed["continuous"].pop("search_time_s")  # the one field that differs between runs
+    data = json.loads(out)
+    data["continuous"].pop("search_time_s")
+    assert {"loop": controller.loop(), **untimed} == data
+    continuous = tune_loop(model, rig, tuning_domain, req)
+    assert continuous.k_i == cont.k_i and continuous.sampled is None
+    assert continuous.to_dict().keys() == cont.to_dict().keys()
+
+
 def _config(tmp_path, text):
     path = tmp_path / "rig.toml"
     path.write_text('preset = "bonnaud2015-rig"\n\n[controller]\n' + text)

@@ -1,0 +1,155 @@
+"""The gain for the loop as configured: the continuous tuning (robust over a parameter box when
+one is given), the sampled loop's gain when the controller is sampled, and the largest gain
+whose requirements are proven when asked."""
+
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+from ...symbolic import OptionError
+from ...symbolic.errors import check_range
+from ...symbolic.params import Controller
+from ...symbolic.results import GainScale, Result, gain_dict
+
+from ._optimise import TuningResult, choose_integral_gain
+from ._robust import RobustTuning, robust_gain
+from ._settings import Requirements
+
+if TYPE_CHECKING:  # loaded when used: the sampled loop and certificates are not always asked for
+    from ..certify import CertifiedGain
+    from ..sampled import SampledTuning
+
+__all__ = ["LoopTuning", "tune_loop"]
+
+
+@dataclass(frozen=True)
+class LoopTuning(Result):
+    """The answer to "which gain do I use": the gain of the loop as configured, with the
+    continuous loop's beside it.
+
+    Attributes
+    ----------
+    controller : Controller
+        The controller the gain is for (``Controller()``: continuous).
+    continuous : TuningResult or RobustTuning
+        The continuous loop's tuning (over the parameter box when one was given).
+    sampled : SampledTuning or None
+        The sampled loop's gain, for a sampled controller.
+    certified : CertifiedGain or None
+        The largest gain at or below the continuous one whose requirements are proven over
+        the continuous domain, when asked for.
+    gain_scale : GainScale or None
+        The gain's unit and pressure scale.
+    """
+
+    controller: Controller
+    continuous: TuningResult | RobustTuning
+    sampled: "SampledTuning | None" = None
+    certified: "CertifiedGain | None" = None
+    gain_scale: GainScale | None = None
+
+    @property
+    def k_i(self) -> float:
+        """The gain for the loop as configured [1/(rad s), or bar/(rad s) in co-contraction]:
+        the sampled loop's for a sampled controller, else the continuous loop's."""
+        return float((self.sampled or self.continuous).k_i)
+
+    @property
+    def binding(self):
+        """What limits ``k_i``: the sampled loop's binding requirement, or the continuous
+        tuning's (a requirement's name, or the binding sample of a box)."""
+        return (self.sampled or self.continuous).binding
+
+    def to_dict(self):
+        """``kitune tune --json``: the continuous tuning's fields; for a sampled controller the
+        sampled gain at the top (``k_i``, ``binding``, ``sampled``) and the continuous tuning
+        as ``continuous`` with its gain as ``k_i_continuous``; and ``certified``."""
+        data = self.continuous.to_dict()
+        if self.sampled is not None:
+            data = {**gain_dict(self.k_i, self.gain_scale), "binding": self.sampled.binding,
+                    "sampled": self.sampled.to_dict(),
+                    "k_i_continuous": float(self.continuous.k_i), "continuous": data}
+        if self.certified is not None:
+            c = self.certified
+            data["certified"] = {**c.certificate.to_dict(), "k_i_tuned": c.k_i_tuned,
+                                 "below_percent": c.below_percent, "steps": c.steps}
+        return data
+
+
+def tune_loop(model, params, domain_of, requirements=Requirements(), *, objective="max-gain",
+              controller=None, uncertain=None, n_latin=16, delay_margin_min=0.0,
+              certify=False):
+    """The k_I for the loop as configured: safe over the domain (and a parameter box), for
+    the continuous loop and, with a sampled controller, for the loop as it runs.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    domain_of : callable
+        ``domain_of(params) -> TuningDomain``: θ × load for an actuator (each sample of a box
+        has its own reach).
+    requirements : Requirements
+        What the gain must meet.
+    objective : str
+        ``"max-gain"`` or ``"max-decay"``.
+    controller : Controller, optional
+        The controller as it runs; default the continuous one.
+    uncertain : UncertainBox, optional
+        Parameter intervals to be robust over (``robust_gain``: sampled, not proven).
+    n_latin : int
+        With ``uncertain``: Latin-hypercube samples besides the corners and the centre.
+    delay_margin_min : float
+        With a sampled controller: the smallest delay margin of the sampled loop [s].
+    certify : bool
+        Also find the largest gain at or below the continuous one whose requirements are
+        proven over the continuous domain (``certified_gain``; needs python-flint).
+
+    Returns
+    -------
+    LoopTuning
+
+    Raises
+    ------
+    InfeasibleError
+        No gain meets the requirements.
+    OptionError, PhysicalRangeError
+        ``delay_margin_min`` without a sampled controller, a sample time too long for the
+        loop.
+    """
+    controller = controller or Controller()
+    delay_margin_min = check_range("delay_margin_min", delay_margin_min, 0.0, None, "s")
+    if delay_margin_min and not controller.sampled:
+        raise OptionError("delay_margin_min is a requirement of the sampled loop: it needs "
+                          "controller.sample_time", arguments=("delay_margin_min",))
+    if uncertain is not None:
+        continuous = robust_gain(model, params, uncertain, domain_of, requirements,
+                                 objective=objective, n_latin=n_latin)
+        k_floor = continuous.worst.k_range[0]
+    else:
+        continuous = choose_integral_gain(model, params, domain_of(params), requirements,
+                                          objective=objective)
+        k_floor = continuous.k_range[0]
+    sampled = certified = None
+    if controller.sampled:
+        sampled = _sampled(model, params, domain_of(params), requirements, continuous.k_i,
+                           controller, delay_margin_min)
+    if certify:
+        from ..certify import certified_gain, requirement_levels
+        certified = certified_gain(model, params, continuous.k_i, domain_of(params),
+                                   requirement_levels(requirements), uncertain=uncertain,
+                                   k_floor=k_floor)
+    return LoopTuning(controller, continuous, sampled, certified, params.pressure.gain_scale)
+
+
+def _sampled(model, params, domain, requirements, k_i, controller, delay_margin_min):
+    """The sampled loop's largest gain meeting GM, PM (and the delay margin), its sample time
+    first checked against the continuous loop at the domain's ends."""
+    from ..analysis import operating_loop
+    from ..sampled import check_sample_time, loop_settings, sampled_gain
+    load = {"inertia" if domain.kind == "inertia" else "payload_mass": domain.y_hi}
+    check_sample_time(controller, [operating_loop(model, params, t, k_i, **load)
+                                   for t in (domain.theta_lo, domain.theta_hi)])
+    return sampled_gain(model, params, domain, requirements, k_i,
+                        delay_margin_min=delay_margin_min, **loop_settings(controller))

@@ -151,20 +151,26 @@ def help_text(name):
 
 
 def json_fields(name, argv):
-    """The JSON output's fields of the example, ``(path, unit)``, points' fields as
-    ``points[].x``."""
+    """The JSON output's fields of the example, ``(path, kind, unit)``, points' fields as
+    ``points[].x``; every number has a unit (``-`` for a ratio, ``count`` for a count)."""
     code, out = _run([name, *argv, "--json"])
     if code != 0:
         raise RuntimeError(f"kitune {name} {' '.join(argv)} --json exited {code}")
     data = json.loads(out)
     units = data.get("units", {}) if isinstance(data.get("units"), dict) else {}
+    gain = data.get("k_i_unit") or "1/(rad s)"
     rows = []
 
     def walk(prefix, obj, depth):
         for key, value in obj.items():
             path = f"{prefix}{key}"
-            unit = units.get(key) or (obj.get("k_i_unit", "") if key == "k_i" else "")
-            rows.append((path, unit or _unit_from_name(key)))
+            kind = _kind(value)
+            unit = ((units.get(key) or (obj.get("k_i_unit", "") if key == "k_i" else "")
+                     or _unit_of(path, key, gain)) if "number" in kind else "")
+            if kind.startswith("number") and not unit:
+                raise RuntimeError(f"kitune {name} --json: the field {path} is a number "
+                                   f"without a unit; add it to _UNITS in docs/generate.py")
+            rows.append((path, kind, unit))
             if isinstance(value, dict) and depth < 1 and key not in ("units",):
                 walk(f"{path}.", value, depth + 1)
             elif (isinstance(value, list) and value and isinstance(value[0], dict)
@@ -174,15 +180,59 @@ def json_fields(name, argv):
     return rows
 
 
-def _unit_from_name(key):
-    """The unit a field's name carries (STYLE: a non-SI value names its unit)."""
-    if key.startswith("k_i"):
-        return "bar/(rad s)" if key.endswith("_bar") else ""
+def _kind(value):
+    """What a JSON value is, in a word or two."""
+    if isinstance(value, bool):
+        return "yes/no"
+    if isinstance(value, (int, float)):
+        return "number"
+    if isinstance(value, str):
+        return "text"
+    if isinstance(value, dict):
+        return "object"
+    if isinstance(value, list):
+        inner = {_kind(v) for v in value}
+        return f"list of {inner.pop()}s" if len(inner) == 1 else "list"
+    return "number or null"
+
+
+#: The unit of a JSON field that its name does not carry, by its name (STYLE: a non-SI value
+#: names its unit in its name; these are SI or dimensionless).
+_UNITS = {
+    **dict.fromkeys(["a2"], "1/s"), "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
+    **dict.fromkeys(["agreeing", "of", "boxes", "count", "grid_points", "n_evaluations",
+                     "n_gains", "python_control_points", "n_samples", "steps"], "count"),
+    **dict.fromkeys(["atol", "rtol", "gain_margin", "min_gain_margin", "damping_min",
+                     "min_damping", "max_gain_margin_difference", "eps_max", "k_end",
+                     "spectral_radius", "sm", "ms"], "-"),
+    **dict.fromkeys(["decay_rate", "decay_rate_min", "min_decay_rate"], "1/s"),
+    **dict.fromkeys(["delay", "sample_time", "valve_tau", "seconds"], "s"),
+    **dict.fromkeys(["distance", "h_a", "h_b", "l0", "l_g", "r", "r0", "a", "b"], "m"),
+    **dict.fromkeys(["inertia", "inertia_max", "inertia_min", "worst_inertia"], "kg m^2"),
+    **dict.fromkeys(["mass", "mass_max", "payload_mass"], "kg"),
+    "dry_friction": "N m", "friction_speed": "rad/s", "gravity": "m/s^2",
+    "viscous": "N m s/rad", "bar": "bar per unit of control",
+    "u": "control: - (normalised), or bar in co-contraction",
+    "hold": "s (start, duration of the manual stop)",
+    **dict.fromkeys(["gap", "level", "lower_bound", "sampled_min", "tolerance",
+                     "counterexample"],
+                    "the requirement's (GM -, PM deg, damping -, decay 1/s)"),
+}
+
+
+def _unit_of(path, key, gain):
+    """The unit a field's path or name carries: a parameter's from the schema, a gain's the
+    output's gain unit, else by name."""
+    from kitune.symbolic.params import PARAMETERS
+    if path in PARAMETERS:  # `show`: section.key
+        return PARAMETERS[path].unit or "-"
+    if key.startswith(("k_i", "k_lim", "k_range")):
+        return "bar/(rad s)" if key.endswith("_bar") else gain
     for suffix, unit in (("_rad_s", "rad/s"), ("_deg", "deg"), ("_s", "s"), ("_bar", "bar"),
-                         ("_db", "dB")):
+                         ("_db", "dB"), ("_s_slowest", "s"), ("_s_worst", "s")):
         if key.endswith(suffix):
             return unit
-    return ""
+    return _UNITS.get(key, "")
 
 
 def page(name):
@@ -197,9 +247,10 @@ def page(name):
         example_text = " ".join(["kitune", name, *example])
     lines += ["```sh", example_text, "```", "", "## Output", "", meaning, ""]
     if example is not None:
-        lines += ["Fields of `--json` (from the example above; units where the output gives "
-                  "them):", "", "| field | unit |", "|---|---|"]
-        lines += [f"| `{path}` | {unit} |" for path, unit in json_fields(name, example)]
+        lines += ["Fields of `--json` (from the example above; `-` a ratio):", "",
+                  "| field | kind | unit |", "|---|---|---|"]
+        lines += [f"| `{path}` | {kind} | {unit} |"
+                  for path, kind, unit in json_fields(name, example)]
         lines.append("")
     lines += ["## Options", "", "```text", help_text(name), "```", ""]
     return "\n".join(lines)

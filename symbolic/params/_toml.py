@@ -3,12 +3,17 @@
 from typing import TYPE_CHECKING
 
 from ._schema import PARAMETERS
-from ._sections import Muscle
+from ._sections import Muscle, TuningDefaults
 
 if TYPE_CHECKING:
     from ._actuator import ActuatorParams
 
 __all__ = ["to_toml", "toml_value"]
+
+#: The keys kitune fits to the joint when they are not written (``tuning_domain``): a preset's
+#: joint range 20-140 deg on a joint that reaches 120 deg. Written out, they would be used as
+#: written and refused; so a default one is written as a comment, and reads back as not given.
+_FITTED_UNLESS_WRITTEN = ("theta_min_deg", "theta_max_deg")
 
 
 def toml_value(value: str | float, key: str = "") -> str:
@@ -34,7 +39,9 @@ def toml_value(value: str | float, key: str = "") -> str:
 
 def to_toml(params: "ActuatorParams", *, describe: bool = True) -> str:
     """The parameter set as a TOML document that ``load_config`` reads back unchanged, each
-    value commented with its unit and description from the schema.
+    value commented with its unit and description from the schema. The joint range's ends that
+    were not given and are kitune's defaults are written as comments, so that they are fitted
+    to the joint again when read back (a written value is used as written).
 
     Parameters
     ----------
@@ -62,6 +69,10 @@ def to_toml(params: "ActuatorParams", *, describe: bool = True) -> str:
                 comment = ("" if row.choices else f"{row.unit}: ") + row.description
             else:  # the unit; a choice's value says what it is
                 comment = "" if row.choices else row.unit
+            if (section == "tuning" and key in _FITTED_UNLESS_WRITTEN
+                    and f"tuning.{key}" not in params.explicit
+                    and value == getattr(TuningDefaults(), key)):
+                text, comment = f"# {text}", f"{comment}; fitted to the joint unless written"
             lines.append(f"{text.ljust(36)}  # {comment}" if comment else text)
         muscle = getattr(params, section)
         if isinstance(muscle, Muscle) and muscle.law == "mckibben":

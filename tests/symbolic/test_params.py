@@ -134,6 +134,24 @@ def test_toml_round_trip(tmp_path, name):
     assert load_config(path) == p
 
 
+def test_a_written_config_is_fitted_to_the_joint_again(tmp_path):
+    """The rig reaches 120 deg; its preset's joint range 20-140 deg is fitted to it. Written
+    by to_toml and read back, the range is fitted again (not refused as written), while an end
+    the user gave stays as given."""
+    from kitune.tuning.design import tuning_domain
+    rig = preset("bonnaud2015-rig")
+    path = tmp_path / "rig.toml"
+    path.write_text(to_toml(rig))
+    back = load_config(path)
+    assert back.tuning == rig.tuning and "tuning.theta_max_deg" not in back.explicit
+    assert tuning_domain(back) == tuning_domain(rig)
+    given = apply_overrides(rig, {"tuning.theta_max_deg": 100.0})
+    path.write_text(to_toml(given))
+    assert "\ntheta_max_deg" in path.read_text() and "\n# theta_min_deg" in path.read_text()
+    back = load_config(path)
+    assert back.tuning.theta_max_deg == 100.0 and "tuning.theta_max_deg" in back.explicit
+
+
 _VALUES = st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.integers(-10, 10),
                     st.text(max_size=5), st.booleans(), st.lists(st.integers(), max_size=2))
 _KEYS = st.sampled_from(["a", "b", "r", "l0", "f_max", "eps_max", "inertia", "viscous", "mass",

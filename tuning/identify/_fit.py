@@ -359,13 +359,14 @@ _MODES = ("reference", "reference-sampled", "command", "command-valve", "command
 def _interval_function(model, n_sub, mode):
     """One interval [t_k, t_k + h]: (x, t_k, h, P, drive) -> x, by RK4 in ``n_sub`` substeps.
 
-    ``reference``: the loop with the continuous controller (the simulator's right-hand side);
-    ``reference-sampled``: the plant under the held u, then the controller's update
-    u += h k_I (θ_ref - θ) at t_k, as ``kitune simulate`` steps it; ``command`` and
-    ``command-valve``: the simulator's plant (``plant_flow``) under the logged commands as the
-    rig applies them, drive = (c[k-d-1], c[k-d], f, τ): the command before the delay's switch
-    for f h (``-split`` modes: a delay of a fraction of Ts), then the one after it, through the
-    valve's lag τ (``-valve``: x[2] its output) or not."""
+    ``reference``: the loop with the continuous controller (the simulator's right-hand side,
+    whose runs cvodes integrates; here RK4, as the fit needs its derivatives in compiled code);
+    ``reference-sampled``: the simulator's plant (``plant_flow``) under the held u, then the
+    controller's update u += h k_I (θ_ref - θ) at t_k, as ``kitune simulate`` steps it;
+    ``command`` and ``command-valve``: the simulator's plant (``plant_flow``) under the logged
+    commands as the rig applies them, drive = (c[k-d-1], c[k-d], f, τ): the command before the
+    delay's switch for f h (``-split`` modes: a delay of a fraction of Ts), then the one after
+    it, through the valve's lag τ (``-valve``: x[2] its output) or not."""
     if mode not in _MODES:
         raise ValueError(f"unknown interval mode {mode!r}; one of {', '.join(_MODES)}")
 
@@ -381,10 +382,15 @@ def _interval_function(model, n_sub, mode):
             else:
                 xn = flow(xs, now, h, tau, Ps)
             return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
-        sampled = mode == "reference-sampled"
-        q = dict(zip(SETTINGS_COLUMNS, ca.vertsplit(P[_N_P:])))
-        rate = ca.vertcat(xdot[0], xdot[1], 0) if sampled else xdot
-        f = ca.Function("rhs", [x, t, P], [rate])
+        if mode == "reference-sampled":  # the simulator's plant under the held u, then
+            # the controller's update at t_k
+            q = dict(zip(SETTINGS_COLUMNS, ca.vertsplit(P[_N_P:])))
+            flow = plant_flow(model, False, n_sub, accumulate=True)
+            update = ca.Function("update", [x, t, P], [ca.if_else(windup, 0, q["k_i"] * err)])
+            plant = flow(xs, xs[2], h, 0.0, Ps)
+            xn = ca.vertcat(plant[0], plant[1], xs[2] + h * update(xs, ts, Ps))
+            return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
+        f = ca.Function("rhs", [x, t, P], [xdot])
         x0, t0, dt = ca.SX.sym("x0", 3), ca.SX.sym("t0"), ca.SX.sym("dt")
         k1 = f(x0, t0, P)
         k2 = f(x0 + dt / 2 * k1, t0 + dt / 2, P)
@@ -394,9 +400,6 @@ def _interval_function(model, n_sub, mode):
         times = ts + h / n_sub * ca.DM(np.arange(n_sub)).T
         # the substeps as one loop (a mapaccum), so the compiled code does not grow with them
         xn = rk4.expand().mapaccum(n_sub)(xs, times, h / n_sub, Ps)[:, -1]
-        if sampled:
-            update = ca.Function("update", [x, t, P], [ca.if_else(windup, 0, q["k_i"] * err)])
-            xn = ca.vertcat(xn[0], xn[1], xs[2] + h * update(xs, ts, Ps))
         return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
     return model.memo(("fit_interval", n_sub, mode), build)
 

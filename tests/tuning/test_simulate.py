@@ -332,3 +332,29 @@ def test_the_gain_sampling_makes_unsafe_diverges_in_simulation(model):
 def _fig6_controller():
     from kitune.symbolic import Controller
     return Controller(100.0)
+
+
+@pytest.mark.parametrize("sample_time", [0.0, 0.01])
+def test_the_last_sample_continues_the_run_and_runs_repeat(model, sample_time):
+    """A duration whose last output time n/rate rounds past the run's end (the co-contraction
+    rig's default duration at 20000/duration Hz, as run_scenario picks): the last sample
+    continues the trajectory (it once stayed unset, read as θ = 0 or anything), and two
+    identical runs give identical arrays."""
+    params = apply_overrides(preset("bonnaud2015-rig"),
+                             {"pressure.mode": "co-contraction", "pressure.p0_bar": 2.0})
+    duration = 30.940783969597184
+    rate = 20000.0 / duration
+    assert math.floor(duration * rate + 1e-9) / rate > duration  # the case of the bug
+    runs = [simulate_closed_loop(model, params, 0.5, Reference("step", target=math.radians(60)),
+                                 duration=duration, output_rate=rate,
+                                 theta0=math.radians(40),
+                                 settings=SimulationSettings(sample_time=sample_time))
+            for _ in range(2)]
+    a, b = runs
+    assert a.t[-1] == duration and np.all(np.diff(a.t) > 0)
+    for name in ("theta", "omega", "u"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name
+        assert np.isfinite(getattr(a, name)).all(), name
+    # the last step is as small as the one before it: the joint has settled at 60 deg
+    assert abs(a.theta[-1] - a.theta[-2]) <= 1e-6
+    assert math.degrees(a.theta[-1]) == pytest.approx(60.0, abs=0.01)

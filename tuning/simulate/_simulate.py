@@ -579,7 +579,9 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     p = params.vector(payload_mass=payload_mass)
     flags = [k_i, *reference.vector(), settings.dry_friction, settings.friction_speed,
              float(settings.saturation), float(settings.antiwindup)]
-    t_out = np.arange(int(math.floor(duration * output_rate + 1e-9)) + 1) / output_rate
+    # the last output at the run's end at most (n/rate can pass it by a rounding step)
+    t_out = np.minimum(np.arange(int(math.floor(duration * output_rate + 1e-9)) + 1)
+                       / output_rate, duration)
     # the metrics are read off a dense grid and refined between its points, whatever the
     # output rate; the output times are a subset of it
     t_all = np.union1d(t_out, np.linspace(0.0, duration, _DENSE_POINTS))
@@ -748,7 +750,7 @@ def _segments(duration, hold):
 
 
 def _continuous(model, x0, p, flags, segments, t_out, settings):
-    X = np.empty((3, t_out.size))
+    X = np.full((3, t_out.size), np.nan)
     x = x0.copy()
     for t0, t1, held in segments:
         last = t1 >= segments[-1][1]

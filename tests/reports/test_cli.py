@@ -331,6 +331,9 @@ def test_simulate_writes_files(capsys, tmp_path, suffix):
      r"--target-deg=170 deg is outside the reachable range"),
     (["--k-i", "1", "--duration", "100000", "--output-rate", "1000"], r"more than the limit"),
     (["--k-i", "1", "--duration", "1", "--sample-time", "2"], r"longer than the run"),
+    (["--k-i", "1", "--duration", "1e7", "--sample-time", "0.01"],
+     r"1e\+09 controller samples \(about 59\.6 GiB of states\).*shorten --duration or "
+     r"lengthen --sample-time"),
     (["--k-i", "1", "--scenario", "sine", "--low-deg", "80", "--high-deg", "40"], r"below"),
 ])
 def test_simulate_bad_input(capsys, tmp_path, argv, match):

@@ -720,8 +720,18 @@ def _check_run(model, params, k_i, reference, duration, output_rate, theta0, pay
                                  f"samples, more than the limit of {MAX_SAMPLES:.0e}; lower "
                                  f"output_rate", arguments=("output_rate",))
     if settings.sample_time > duration:
-        raise PhysicalRangeError(f"sample_time={format_value(settings.sample_time)} s is longer "
-                                 f"than the run (duration={format_value(duration)} s)")
+        raise PhysicalRangeError(f"controller.sample_time={format_value(settings.sample_time)} s "
+                                 f"is longer than the run (duration={format_value(duration)} s)",
+                                 arguments=("duration",))
+    if settings.sample_time > 0 and duration / settings.sample_time > MAX_SAMPLES:
+        n = duration / settings.sample_time
+        rows = 8 + math.ceil((settings.delay or 0.0) / settings.sample_time)  # states, indices
+        raise PhysicalRangeError(f"duration {format_value(duration)} s at "
+                                 f"controller.sample_time={format_value(settings.sample_time)} s "
+                                 f"is {n:.3g} controller samples (about "
+                                 f"{n * rows * 8 / 2**30:.3g} GiB of states), more than the "
+                                 f"limit of {MAX_SAMPLES:.0e}; shorten duration or lengthen "
+                                 f"controller.sample_time", arguments=("duration",))
     _check_angles(params, reference, theta0)
     payload_mass = check_range("payload_mass", payload_mass, 0.0, None, "kg")
     u0 = float(model.evaluate("u_eq_gravity", theta0, params,

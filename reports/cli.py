@@ -18,8 +18,18 @@ __all__ = ["main", "COMMAND_NAMES"]
 COMMAND_NAMES = tuple(c.NAME for c in COMMANDS)
 
 
+#: A number or a comma-separated list of numbers, negative first: ``-2,0,2``, ``-1e-3``.
+_NUMBERS = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,\s*-?(\d+\.?\d*|\.\d+)"
+                      r"([eE][-+]?\d+)?)*$")
+
+
 class _Parser(argparse.ArgumentParser):
-    """argparse with a two-line error message and exit code 2."""
+    """argparse with a two-line error message and exit code 2, taking a negative number (or a
+    list of numbers starting with one: ``--u -2,0,2``) as an option's value."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = _NUMBERS  # argparse's own matches one number only
 
     def error(self, message):
         if message.endswith("required: COMMAND"):

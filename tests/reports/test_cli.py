@@ -60,6 +60,21 @@ def test_range_json(capsys):
     assert [e["u"] for e in data["equilibria"]] == [0.2, 0.4]
 
 
+@pytest.mark.parametrize("value", ["-2,0,2", "-2, 0, 2", "-2e0,0,2"])
+def test_negative_numbers_after_an_option(capsys, value):
+    """``--u -2,0,2`` (co-contraction's ΔP in bar) is a value, not an unknown option; the
+    equilibria are the ones --u=-2,0,2 gives."""
+    rig = ["--preset", "bonnaud2015-rig", "--set", "pressure.mode=co-contraction",
+           "--set", "pressure.p0_bar=2"]
+    code, out, err = run(capsys, "range", *rig, "--u", value, "--json")
+    assert code == 0, err
+    code, same, err = run(capsys, "range", *rig, "--u=-2,0,2", "--json")
+    assert code == 0 and json.loads(out) == json.loads(same)
+    assert [e["u"] for e in json.loads(out)["equilibria"]] == [-2.0, 0.0, 2.0]
+    code, out, err = run(capsys, "margins", "--k-i", "-1e-3")
+    assert code == 2 and "--k-i=-0.001 1/(rad s) must be positive" in err, err
+
+
 def test_dimension_json(capsys):
     code, out, _ = run(capsys, "dimension", "--eps-max", "0.25", "--theta-max-deg", "145",
                        "--l0a", "0.8,1.0", "--json")

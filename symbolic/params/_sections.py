@@ -46,9 +46,10 @@ class Geometry:
     r : float
         Triceps tendon radius at the joint [m].
     h_a : float
-        Offset of the biceps origin A off the arm's line, towards flexion [m].
+        Offset of the biceps origin A off the arm's line, towards flexion, |h_a| < a [m].
     h_b : float
-        Offset of the biceps insertion B off the forearm's line, towards flexion [m].
+        Offset of the biceps insertion B off the forearm's line, towards flexion, |h_b| < b
+        [m].
     """
 
     a: float
@@ -61,6 +62,14 @@ class Geometry:
     def __post_init__(self, section):
         for name in ("a", "b", "r", "h_a", "h_b"):
             check_field(section, name, getattr(self, name))
+        for offset, length in (("h_a", "a"), ("h_b", "b")):
+            h, ell = getattr(self, offset), getattr(self, length)
+            if abs(h) >= ell:
+                raise PhysicalRangeError(
+                    f"{section}.{offset}={format_value(h)} m is outside (-{section}.{length}, "
+                    f"{section}.{length}) = ({format_value(-ell)}, {format_value(ell)}) m: the "
+                    f"offset of an attachment off its link must be shorter than the link's "
+                    f"length to it")
         lever = self.a * self.h_b + self.b * self.h_a
         if lever < 0:
             raise PhysicalRangeError(

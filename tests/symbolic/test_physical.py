@@ -93,6 +93,10 @@ def test_muscle_damping_adds_to_the_joint(model, theta, c_b, c_t):
     ({"triceps.count": 0}, r"triceps\.count=0"),
     ({"biceps.viscous": -1.0}, r"biceps\.viscous=-1 N s/m is outside"),
     ({"geometry.h_b": 0.9}, r"geometry\.h_b=0\.9 m is outside"),
+    # inside the schema's +-0.5 m, but longer than the link to the attachment
+    ({"geometry.a": 0.3, "geometry.h_a": 0.45},
+     r"geometry\.h_a=0\.45 m is outside \(-geometry\.a, geometry\.a\) = \(-0\.3, 0\.3\) m"),
+    ({"geometry.h_b": -0.2}, r"geometry\.h_b=-0\.2 m is outside \(-geometry\.b, geometry\.b\)"),
 ])
 def test_bad_physical_parameters(override, match):
     with pytest.raises(PhysicalRangeError, match=match):

@@ -72,7 +72,8 @@ def to_toml(params: "ActuatorParams", *, describe: bool = True) -> str:
             if (section == "tuning" and key in _FITTED_UNLESS_WRITTEN
                     and f"tuning.{key}" not in params.explicit
                     and value == getattr(TuningDefaults(), key)):
-                text, comment = f"# {text}", f"{comment}; fitted to the joint unless written"
+                text = f"# {text}"
+                comment += "; fitted to the joint unless written" if describe else ", fitted"
             lines.append(f"{text.ljust(36)}  # {comment}" if comment else text)
         muscle = getattr(params, section)
         if isinstance(muscle, Muscle) and muscle.law == "mckibben":

@@ -9,11 +9,16 @@ import numpy as np
 
 from ..symbolic import OptionError, OutputError
 
-__all__ = ["version", "FIGURE_SUFFIXES", "DATA_SUFFIXES", "check_output_path", "write_atomic",
-           "write_figure", "write_table", "write_json"]
+__all__ = ["version", "FIGURE_SUFFIXES", "DATA_SUFFIXES", "WRITER", "check_output_path",
+           "written_by_kitune", "write_atomic", "write_figure", "write_table", "write_json"]
 
 FIGURE_SUFFIXES = (".png", ".pdf", ".svg")
 DATA_SUFFIXES = (".csv", ".json")
+
+#: The writer every result file names in its format's own field (PNG ``Software``, PDF and SVG
+#: ``Creator``, the first ``# kitune:`` line of a CSV, ``written_by`` in JSON and MATLAB files):
+#: the rule for an existing file (``check_output_path``) reads it.
+WRITER = "kitune"
 
 
 def version():
@@ -32,8 +37,13 @@ def version():
         return "unknown"
 
 
-def check_output_path(path, allowed, option="--out"):
-    """Refuse, before any work, an output path that cannot be written.
+def check_output_path(path, allowed, option="--out", *, replace=True):
+    """Refuse, before any work, an output path that cannot be written, or that would replace a
+    file kitune did not write.
+
+    One rule for every output: a result file (``--out``, ``-o``, ``--export``) replaces an
+    existing file only when kitune wrote that file (``written_by_kitune``: a result of an
+    earlier run); a config (``--save``) never replaces one.
 
     Parameters
     ----------
@@ -43,6 +53,8 @@ def check_output_path(path, allowed, option="--out"):
         Allowed suffixes, e.g. ``(".png", ".csv")``.
     option : str
         Option name for the message.
+    replace : bool
+        Whether the output may replace an existing file kitune wrote (False: a config).
 
     Returns
     -------
@@ -64,9 +76,61 @@ def check_output_path(path, allowed, option="--out"):
     except OSError as err:
         raise OptionError(f"{option} {path}: folder {parent} is not writable "
                           f"({err.strerror})") from None
+    if p.exists() and not replace:
+        raise OptionError(f"{option} {path}: the file exists; kitune never writes over a "
+                          f"config (it may hold your edits): give a new name")
+    if p.exists() and not written_by_kitune(p):
+        raise OptionError(f"{option} {path}: the file exists and kitune did not write it; "
+                          f"kitune replaces only a result file it wrote itself: give a new "
+                          f"name, or remove the file")
     if p.exists() and not os.access(p, os.W_OK):
         raise OptionError(f"{option} {path}: file exists and is not writable")
     return p
+
+
+def written_by_kitune(path):
+    """Whether a file names kitune as its writer (``WRITER`` in its format's own field).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        An existing file.
+
+    Returns
+    -------
+    bool
+    """
+    p = pathlib.Path(path)
+    suffix, mark = p.suffix.lower(), WRITER.encode()
+    try:
+        with open(p, "rb") as fh:
+            head = fh.read(1 << 16)
+            fh.seek(max(p.stat().st_size - (1 << 16), 0))
+            tail = fh.read()
+    except OSError:
+        return False
+    if suffix == ".png":  # a tEXt chunk before the image data
+        return head.startswith(b"\x89PNG") and b"Software\x00" + mark in head
+    if suffix == ".pdf":  # the document information dictionary, at the end
+        return head.startswith(b"%PDF") and b"/Creator (" + mark in tail
+    if suffix == ".svg":  # <dc:creator><cc:Agent><dc:title>
+        return b"<dc:title>" + mark in head
+    if suffix == ".csv":
+        return head.startswith(b"# " + mark + b":")
+    if suffix == ".json":
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except (OSError, ValueError):
+            return False
+        return isinstance(data, dict) and str(data.get("written_by", "")).startswith(WRITER)
+    if suffix == ".mat":
+        from scipy.io import loadmat
+        try:
+            got = loadmat(p, variable_names=["written_by"]).get("written_by")
+        except (OSError, ValueError):
+            return False
+        return got is not None and str(got[0]).startswith(WRITER)
+    return False
 
 
 def write_atomic(path, write):
@@ -123,13 +187,14 @@ def write_figure(fig, path):
         Destination (.png, .pdf or .svg).
     """
     fmt = pathlib.Path(path).suffix.lower().lstrip(".")
-    meta = {"png": {"Software": None}, "pdf": {"CreationDate": None},
-            "svg": {"Date": None}}[fmt]
+    meta = {"png": {"Software": WRITER}, "pdf": {"CreationDate": None, "Creator": WRITER},
+            "svg": {"Date": None, "Creator": WRITER}}[fmt]
     write_atomic(path, lambda tmp: fig.savefig(tmp, format=fmt, dpi=150, metadata=meta))
 
 
-def write_table(path, header, rows, *, meta=None):
-    """Write rows as CSV with a header line, atomically.
+def write_table(path, header, rows, *, command, meta=None):
+    """Write rows as CSV with a header line, atomically; the first line names the command
+    (``# kitune: margins``), kitune's mark on the file.
 
     Parameters
     ----------
@@ -139,13 +204,15 @@ def write_table(path, header, rows, *, meta=None):
         Column names (with units).
     rows : ndarray, shape (n, len(header))
         Values.
+    command : str
+        The command that produced it, with the options that shape the table.
     meta : dict, optional
-        What produced the table (command, actuator and its digest, gain, method), written
-        first as ``# key: value`` comment lines, so that a saved file can be traced back.
+        What else produced it (actuator and its digest, gain, method), written after the
+        command as ``# key: value`` comment lines, so that a saved file can be traced back.
     """
     rows = np.asarray(rows, dtype=float)
     lines = [f"# {k}: {json.dumps(v) if not isinstance(v, str) else v}"
-             for k, v in (meta or {}).items()]
+             for k, v in {WRITER: command, **(meta or {})}.items()]
     text = "\n".join(lines + [",".join(header)])
     write_atomic(path, lambda tmp: np.savetxt(tmp, rows, delimiter=",", header=text,
                                               comments="", fmt="%.10g"))
@@ -158,11 +225,12 @@ def write_json(path, obj):
     ----------
     path : str or os.PathLike
         Destination.
-    obj : object
-        JSON-serialisable data.
+    obj : dict
+        JSON-serialisable data; the file has ``written_by`` first.
     """
     def write(tmp):
         with open(tmp, "w", encoding="utf-8") as fh:
-            json.dump(obj, fh, indent=1, allow_nan=False)
+            json.dump({"written_by": f"{WRITER} {version()}", **obj}, fh, indent=1,
+                      allow_nan=False)
             fh.write("\n")
     write_atomic(path, write)

@@ -55,12 +55,7 @@ def _init(items):
 def _save_path(args):
     if args.save is None:
         return None
-    path = pathlib.Path(args.save)
-    if path.suffix.lower() != ".toml":
-        raise OptionError(f"--save {args.save}: give a .toml file name")
-    if path.exists():
-        raise OptionError(f"--save {args.save}: the file exists; kitune does not overwrite it "
-                          f"(choose another name, or remove it first)")
+    path = check_output_path(args.save, (".toml",), option="--save", replace=False)
     if args.config is not None and path.resolve() == pathlib.Path(args.config).resolve():
         raise OptionError(f"--save {args.save} is the --config file itself")
     return path

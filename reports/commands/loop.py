@@ -7,7 +7,8 @@ import numpy as np
 from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain, gain_dict
-from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
+from ..export import FIGURE_SUFFIXES, WRITER, check_output_path, version, write_atomic, \
+    write_figure, write_json
 from ..options import add_angles, add_gain, add_load, add_sampling, gain_or_tuned, load_columns
 from ..tables import format_number, format_table
 
@@ -134,7 +135,7 @@ def _export(path, model, op, params, k_i, loads, controller):
     from scipy.io import savemat
     mat = {k: (np.array(v, dtype=float) if isinstance(v, list) else v) for k, v in content.items()
            if k not in ("actuator", "dt", "sampling") and v is not None}
-    mat.update(actuator=params.name, digest=params.digest,
+    mat.update(written_by=f"{WRITER} {version()}", actuator=params.name, digest=params.digest,
                dt=np.array([]) if content["dt"] is None else content["dt"])
     if controller.sampled:
         mat.update({k: v for k, v in controller.summary().items()})

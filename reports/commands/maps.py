@@ -168,7 +168,7 @@ def _write(out, smap):
         units = {smap.x.name: smap.x.unit, smap.y.name: smap.y.unit, **smap.units}
         s = smap.settings
         write_table(out, [f"{h} [{units[h]}]" for h in header], rows,
-                    meta={"kitune": f"map --kind {smap.kind}", "actuator": s["actuator"]["name"],
-                          "digest": s["actuator"]["digest"],
+                    command=f"map --kind {smap.kind}",
+                    meta={"actuator": s["actuator"]["name"], "digest": s["actuator"]["digest"],
                           **{k: v for k, v in s.items() if k != "actuator"},
                           "method": "closed-form"})

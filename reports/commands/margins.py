@@ -127,7 +127,8 @@ def _write(out, sweep, data, every):
         write_table(out, [f"{k} [{units[k]}]" for k in _CSV + ("stability_margin", "ms") + disk],
                     [[float(p[k]) for k in _CSV] + [m.stability_margin, m.ms]
                      + [float(p[k]) for k in disk] for p, m in zip(sweep.rows(), every)],
-                    meta={"kitune": "margins", "actuator": data["actuator"]["name"],
+                    command="margins",
+                    meta={"actuator": data["actuator"]["name"],
                           "digest": data["actuator"]["digest"],
                           f"k_i [{data['k_i_unit']}]": data["k_i"],
                           "method": data["method"]})

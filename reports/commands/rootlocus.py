@@ -116,14 +116,14 @@ def _write(out, sweep, sampled):
         unit = sweep.to_dict()["k_i_unit"]
         write_table(out, ["theta_deg [deg]", f"k_i [{unit}]", "branch [-]", "re(z) [-]",
                           "im(z) [-]"], sampled.locus_rows(),
-                    meta={"kitune": "rootlocus", "actuator": sweep.actuator["name"],
-                          "digest": sweep.actuator["digest"],
+                    command="rootlocus",
+                    meta={"actuator": sweep.actuator["name"], "digest": sweep.actuator["digest"],
                           f"k_i marked [{unit}]": sweep.k_i, "method": "sampled, eigenvalues",
                           "sampling": sampled_text(sampled)})
     else:
         unit = sweep.to_dict()["k_i_unit"]
         write_table(out, ["theta_deg [deg]", f"k_i [{unit}]", "branch [-]", "re [1/s]",
                           "im [rad/s]"], sweep.locus_rows(),
-                    meta={"kitune": "rootlocus", "actuator": sweep.actuator["name"],
-                          "digest": sweep.actuator["digest"],
+                    command="rootlocus",
+                    meta={"actuator": sweep.actuator["name"], "digest": sweep.actuator["digest"],
                           f"k_i marked [{unit}]": sweep.k_i, "method": "python-control"})

@@ -187,10 +187,10 @@ def _write(out, result):
         write_table(out, ["run [index]", "t [s]", "theta [deg]", "theta_ref [deg]",
                           f"u [{units['u']}]"] + ([f"command [{units['u']}]"] if sampled
                                                   else []),
-                    rows, meta={"kitune": f"simulate --scenario {result.scenario}",
-                                "actuator": result.actuator["name"],
-                                "digest": result.actuator["digest"],
-                                f"k_i [{units['k_i']}]": result.k_i, "method": "cvodes" if
-                                result.runs[0].settings.sample_time == 0 else
-                                "sampled (RK4, or cvodes for long periods)",
-                                "runs": [r.label for r in result.runs]})
+                    rows, command=f"simulate --scenario {result.scenario}",
+                    meta={"actuator": result.actuator["name"],
+                          "digest": result.actuator["digest"],
+                          f"k_i [{units['k_i']}]": result.k_i, "method": "cvodes" if
+                          result.runs[0].settings.sample_time == 0 else
+                          "sampled (RK4, or cvodes for long periods)",
+                          "runs": [r.label for r in result.runs]})

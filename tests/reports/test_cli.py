@@ -392,7 +392,9 @@ def test_a_full_disk_is_a_clear_message_and_touches_nothing(capsys, tmp_path, mo
 
     from kitune.reports import export
     target = tmp_path / ("m.csv" if argv[0] == "margins" else "r.pdf")
-    target.write_bytes(b"an older result")
+    older = (b"# kitune: margins\nan older result" if argv[0] == "margins" else
+             b"%PDF-1.4\n% an older result\n<< /Creator (kitune 0.1.0) >>\n")
+    target.write_bytes(older)  # a result kitune wrote: it may be replaced
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
@@ -401,5 +403,58 @@ def test_a_full_disk_is_a_clear_message_and_touches_nothing(capsys, tmp_path, mo
     assert code == 2 and out == ""
     assert f"cannot write {target}: No space left on device" in err
     assert "existing file is unchanged" in err and len(err.strip().splitlines()) == 1
-    assert target.read_bytes() == b"an older result"
+    assert target.read_bytes() == older
     assert sorted(p.name for p in tmp_path.iterdir()) == [target.name]
+
+
+def _foreign(path):
+    """A file of the suffix's format that another program wrote."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    suffix = path.suffix
+    if suffix in (".png", ".pdf", ".svg"):
+        fig = plt.figure()
+        fig.savefig(path)
+        plt.close(fig)
+    elif suffix == ".mat":
+        from scipy.io import savemat
+        savemat(path, {"x": np.ones(2)})
+    else:
+        path.write_text({".csv": "t,theta\n0,1\n", ".json": '{"k_i": 1}\n',
+                         ".toml": 'name = "mine"\n'}[suffix])
+
+
+@pytest.mark.parametrize("suffix", [".png", ".pdf", ".svg", ".csv", ".json", ".mat"])
+def test_one_rule_for_every_output(capsys, tmp_path, suffix):
+    """A result file replaces an existing one only when kitune wrote it: a second run over its
+    own file succeeds; a file another program wrote, of the same format, is refused before any
+    work, named, and left as it was."""
+    argv = (["loop", "--k-i", "1e-3", "--theta-deg", "40", "--export"] if suffix == ".mat" else
+            ["margins", "--k-i", "1e-3", "--theta-deg", "40", "--out"])
+    ours = tmp_path / f"ours{suffix}"
+    for _ in range(2):
+        code, _, err = run(capsys, *argv, str(ours))
+        assert code == 0, err
+    theirs = tmp_path / f"theirs{suffix}"
+    _foreign(theirs)
+    before = theirs.read_bytes()
+    code, out, err = run(capsys, *argv, str(theirs))
+    assert code == 2 and out == "", err
+    assert f"{theirs}: the file exists and kitune did not write it" in err
+    assert theirs.read_bytes() == before
+
+
+def test_a_config_is_never_written_over(capsys, tmp_path):
+    """--save writes a config only to a new file, even over a config kitune wrote (it may hold
+    the user's edits)."""
+    from kitune.symbolic import to_toml
+    path = tmp_path / "fitted.toml"
+    path.write_text(to_toml(preset()))
+    log = tmp_path / "log.csv"
+    log.write_text("t,theta_deg,u\n0,60,0.5\n0.1,60.1,0.5\n")
+    before = path.read_bytes()
+    code, out, err = run(capsys, "fit", str(log), "--free", "dynamics.viscous", "--save",
+                         str(path))
+    assert code == 2 and "kitune never writes over a config" in err and out == ""
+    assert path.read_bytes() == before

@@ -36,9 +36,9 @@ def add_arguments(sub):
                      help=f"draw the loop: {' | '.join(PLOTS)} (with --out; angles overlaid)")
     sub.add_argument("--out", metavar="FILE", help="the plot's file (.png .pdf .svg)")
     sub.add_argument("--export", metavar="FILE",
-                     help="the loop at the first angle as a transfer function and a state-space "
-                     "model (.json, or .mat for MATLAB); the sampled loop in z with "
-                     "--sample-time")
+                     help="the loop as a transfer function and a state-space model: .json "
+                     "(every angle; one angle: its fields at the top), or .mat for MATLAB (one "
+                     "angle); the sampled loop in z with --sample-time")
 
 
 def _check(args):
@@ -74,7 +74,7 @@ def run(args, params):
     if sampled is not None:
         data["sampling"] = controller.summary()
     if export is not None:
-        _export(export, model, loops[0], params, k_i, loads, controller)
+        _export(export, model, loops, params, k_i, loads, controller)
         data["export"] = str(export)
     if out is not None:
         write_figure(_plot(args.plot, loops, margins, params, controller, sampled), out)
@@ -115,10 +115,35 @@ def run(args, params):
     return data, text
 
 
-def _export(path, model, op, params, k_i, loads, controller):
+def _export(path, model, loops, params, k_i, loads, controller):
+    """The loops as models: a JSON file with every angle (one angle: its fields at the top),
+    or a MATLAB file with one."""
+    head = {"actuator": params.identity(), "k_i": k_i,
+            "k_i_unit": params.pressure.gain_scale.unit, **{k: v for k, v in loads.items()}}
+    if path.suffix.lower() == ".json":
+        every = [_models(model, op, params, k_i, loads, controller) for op in loops]
+        write_json(path, {**head, **every[0]} if len(every) == 1 else {**head, "loops": every})
+        return
+    if len(loops) > 1:
+        raise OptionError(f"--export {path}: a MATLAB file holds the loop at one angle; give "
+                          f"one with --theta-deg (got {len(loops)}), or export .json for "
+                          f"every angle")
+    from scipy.io import savemat
+    content = {**head, **_models(model, loops[0], params, k_i, loads, controller)}
+    mat = {k: (np.array(v, dtype=float) if isinstance(v, list) else v) for k, v in content.items()
+           if k not in ("actuator", "dt", "sampling") and v is not None}
+    mat.update(written_by=f"{WRITER} {version()}", actuator=params.name, digest=params.digest,
+               dt=np.array([]) if content["dt"] is None else content["dt"])
+    if controller.sampled:
+        mat.update({k: v for k, v in controller.summary().items()})
+    write_atomic(path, lambda tmp: savemat(tmp, mat))
+
+
+def _models(model, op, params, k_i, loads, controller):
+    """The loop at one angle: ``theta_deg``, ``num``, ``den``, ``dt``, ``A``-``D`` (and the
+    sampling)."""
     from ...tuning.analysis import lti as _lti
-    content = {"actuator": params.identity(), "theta_deg": math.degrees(op.theta), "k_i": k_i,
-               "k_i_unit": params.pressure.gain_scale.unit, **{k: v for k, v in loads.items()}}
+    content = {"theta_deg": math.degrees(op.theta)}
     if controller.sampled:
         from ...tuning.sampled import SampledLoop, sampled_polynomials
         models = _lti.loop_models(SampledLoop.at(op, controller).python_control()[0])
@@ -129,17 +154,7 @@ def _export(path, model, op, params, k_i, loads, controller):
         content.update(sampling=controller.summary(), **models)
     else:
         content.update(_lti.loop_models(op.loop))
-    if path.suffix.lower() == ".json":
-        write_json(path, content)
-        return
-    from scipy.io import savemat
-    mat = {k: (np.array(v, dtype=float) if isinstance(v, list) else v) for k, v in content.items()
-           if k not in ("actuator", "dt", "sampling") and v is not None}
-    mat.update(written_by=f"{WRITER} {version()}", actuator=params.name, digest=params.digest,
-               dt=np.array([]) if content["dt"] is None else content["dt"])
-    if controller.sampled:
-        mat.update({k: v for k, v in controller.summary().items()})
-    write_atomic(path, lambda tmp: savemat(tmp, mat))
+    return content
 
 
 def _plot(view, loops, margins, params, controller, sampled):

@@ -60,15 +60,27 @@ def test_the_loop_command(tmp_path, capsys):
     assert p["theta_deg"] == 20.0 and set(p) >= {"gain_crossovers_rad_s",
                                                 "phase_crossovers_rad_s", "stability_margin",
                                                 "ms", "num", "den"}
-    exported = json.loads((tmp_path / "l.json").read_text())
-    loop = ct.tf(exported["num"], exported["den"])
-    ss = ct.ss(np.array(exported["A"]), np.array(exported["B"]), np.array(exported["C"]),
-               np.array(exported["D"]))
-    w = p["gain_crossovers_rad_s"][0]
-    assert abs(ct.evalfr(loop, 1j * w)) == pytest.approx(1.0, abs=1e-8)
-    assert abs(ct.evalfr(ss, 1j * w)) == pytest.approx(1.0, abs=1e-8)
-    assert exported["dt"] is None and exported["theta_deg"] == pytest.approx(20.0)
-    assert main([*argv, "--export", str(tmp_path / "l.mat")]) == 0
+    # every angle is exported, each the loop whose crossover the command lists there
+    loops = json.loads((tmp_path / "l.json").read_text())["loops"]
+    assert [e["theta_deg"] for e in loops] == pytest.approx([20.0, 60.0])
+    for exported, p in zip(loops, data["points"]):
+        loop = ct.tf(exported["num"], exported["den"])
+        ss = ct.ss(np.array(exported["A"]), np.array(exported["B"]), np.array(exported["C"]),
+                   np.array(exported["D"]))
+        w = p["gain_crossovers_rad_s"][0]
+        assert abs(ct.evalfr(loop, 1j * w)) == pytest.approx(1.0, abs=1e-8)
+        assert abs(ct.evalfr(ss, 1j * w)) == pytest.approx(1.0, abs=1e-8)
+        assert exported["dt"] is None
+    # a MATLAB file holds one angle: refused for two, before anything is written
+    capsys.readouterr()
+    assert main([*argv, "--export", str(tmp_path / "l.mat")]) == 2
+    assert "give one with --theta-deg (got 2)" in capsys.readouterr().err
+    assert not (tmp_path / "l.mat").exists()
+    one = [a if a != "20,60" else "20" for a in argv]
+    assert main([*one, "--export", str(tmp_path / "one.json")]) == 0
+    assert main([*one, "--export", str(tmp_path / "l.mat")]) == 0
+    exported = json.loads((tmp_path / "one.json").read_text())
+    assert exported["num"] == loops[0]["num"] and exported["theta_deg"] == pytest.approx(20.0)
     mat = loadmat(tmp_path / "l.mat")
     np.testing.assert_allclose(mat["den"].ravel(), exported["den"], rtol=1e-15)
     capsys.readouterr()

@@ -129,7 +129,7 @@ def gain_dict(k_i, scale=None):
 
 
 def with_gain_unit(units, scale):
-    """A ``UNITS`` dict with the gain unit of ``scale``: "1/(rad s)" entries become
+    """A ``_UNITS`` dict with the gain unit of ``scale``: "1/(rad s)" entries become
     "bar/(rad s)", and the control ``u`` "bar", when the control is a pressure.
 
     Parameters
@@ -161,13 +161,24 @@ _PER_BAR = {"u": "bar", "u_eq": "bar", "u_eq_gravity": "bar", "f": "N m/bar",
 class Result:
     """Base of the frozen result dataclasses: ``to_dict()`` gives their fields as plain data.
 
-    A subclass lists the unit of each field in ``UNITS``; ``to_dict`` returns every field
-    (inputs and outputs) through ``jsonable``, plus ``"units"`` (in bar where the result's
-    ``gain_scale`` says the control is a pressure). Results whose command-line
+    A subclass lists the unit of each field in ``_UNITS`` (written for the normalised
+    control); ``units`` gives them for this result (in bar where its ``gain_scale`` says the
+    control is a pressure), and ``to_dict`` returns every field (inputs and outputs) through
+    ``jsonable``, plus those ``"units"``. Results whose command-line
     form differs (points per angle, degrees) override ``to_dict``.
     """
 
-    UNITS: ClassVar[dict] = {}
+    _UNITS: ClassVar[dict] = {}
+
+    @property
+    def units(self) -> dict:
+        """The unit of each field of this result: its gains in the result's own gain unit.
+
+        Returns
+        -------
+        dict of str to str
+        """
+        return with_gain_unit(self._UNITS, getattr(self, "gain_scale", None))
 
     def to_dict(self):
         """The result as plain JSON-ready data, with its inputs and units.
@@ -177,6 +188,6 @@ class Result:
         dict
         """
         out = {f.name: jsonable(getattr(self, f.name)) for f in dataclasses.fields(self)}
-        if self.UNITS:
-            out["units"] = with_gain_unit(self.UNITS, getattr(self, "gain_scale", None))
+        if self._UNITS:
+            out["units"] = self.units
         return out

@@ -441,7 +441,7 @@ class TorqueFamily(Result):
     equilibria: Equilibria
     gain_scale: GainScale | None = None
 
-    UNITS = {"theta": "rad", "u": "-", "torque": "N m"}
+    _UNITS = {"theta": "rad", "u": "-", "torque": "N m"}
 
 
 def torque_family(params, u=None, *, n=361):
@@ -500,7 +500,7 @@ class StiffnessSweep(Result):
     gravity: float
     gain_scale: GainScale | None = None
 
-    UNITS = {"theta": "rad", "stiffness": "N m/rad", "stiffness_eff": "N m/rad",
+    _UNITS = {"theta": "rad", "stiffness": "N m/rad", "stiffness_eff": "N m/rad",
              "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)", "gravity": "m/s^2"}
 
 

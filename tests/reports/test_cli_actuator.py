@@ -358,3 +358,25 @@ def test_the_paper_command(capsys, tmp_path):
     code, out, err = run(capsys, "paper", "--preset", "bonnaud2015-rig", "--out",
                          str(tmp_path / "paper.csv"))
     assert code == 2 and not (tmp_path / "paper.csv").exists()
+
+
+def test_every_gain_label_is_the_actuators_gain_unit(capsys, model):
+    """In co-contraction the control is ΔP in bar: a result's ``units`` (MarginSweep's once
+    said 1/(rad s) while its JSON said bar/(rad s)), the paper's k_lim claim and the messages
+    name bar/(rad s) for kitune's own gains."""
+    import numpy as np
+    from kitune.symbolic import apply_overrides, preset
+    from kitune.tuning.analysis import margin_sweep
+    rig = apply_overrides(preset("bonnaud2015-rig"),
+                          {"pressure.mode": "co-contraction", "pressure.p0_bar": 2.0})
+    sweep = margin_sweep(model, rig, np.deg2rad([60.0]), 0.5)
+    assert sweep.units["k_i"] == sweep.to_dict()["units"]["k_i"] == "bar/(rad s)"
+    assert sweep.units["k_lim"] == "bar/(rad s)"
+    co = ["--preset", "bonnaud2015-rig", "--set", "pressure.mode=co-contraction",
+          "--set", "pressure.p0_bar=2"]
+    code, out, err = run(capsys, "paper", *co, "--json")
+    assert code == 0, err
+    claim = next(c for c in json.loads(out)["claims"] if c["key"] == "k_lim")
+    assert "bar/(rad s) over" in claim["kitune"] and "1/(rad s) over" not in claim["kitune"]
+    code, out, err = run(capsys, "simulate", *co, "--k-i", "1e6")
+    assert code == 2 and "stable at k_i=1e+06 bar/(rad s); give --theta0-deg" in err, err

@@ -9,7 +9,7 @@ from ...symbolic import OptionError
 from ...symbolic.errors import check_choice, check_range
 from ...symbolic.model import check_points
 from ...symbolic.params import check_gain
-from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable
 
 __all__ = ["reported_phase_margin", "delay_margin", "OperatingLoop", "operating_loop",
            "LoopMargins", "loop_margins_all", "MarginSweep", "margin_sweep", "point_columns",
@@ -323,7 +323,7 @@ class MarginSweep(Result):
     actuator: dict = field(default_factory=dict)
     gain_scale: GainScale | None = None
 
-    UNITS = {"theta_deg": "deg", "k_i": "1/(rad s)", "inertia": "kg m^2", "payload_mass": "kg",
+    _UNITS = {"theta_deg": "deg", "k_i": "1/(rad s)", "inertia": "kg m^2", "payload_mass": "kg",
              "gain_margin": "-", "phase_margin_deg": "deg", "delay_margin_s": "s",
              "crossover_rad_s": "rad/s", "poles": "1/s, [re, im]", "damping_min": "-",
              "decay_rate": "1/s", "k_lim": "1/(rad s)", "disk_margin": "-"}
@@ -334,7 +334,7 @@ class MarginSweep(Result):
         return np.rad2deg(self.theta)
 
     def rows(self):
-        """One dict per operating point, in the units of ``UNITS`` (numbers, not JSON-ready).
+        """One dict per operating point, in the units of ``units`` (numbers, not JSON-ready).
 
         Returns
         -------
@@ -377,7 +377,7 @@ class MarginSweep(Result):
         gain = gain_dict(float(k[0]), scale) if k.size == 1 else {
             "k_i": k.tolist(), "k_i_unit": scale.unit}
         return {"actuator": self.actuator, **gain, "method": self.method,
-                "points": jsonable(self.rows()), "units": with_gain_unit(self.UNITS, scale),
+                "points": jsonable(self.rows()), "units": self.units,
                 "notes": notes}
 
 

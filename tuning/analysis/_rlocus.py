@@ -5,7 +5,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
+from ...symbolic.results import GainScale, Result, gain_dict, jsonable
 
 from ._margins import point_columns
 
@@ -60,7 +60,7 @@ class RootLocusSweep(Result):
     breakaway: list = field(default_factory=list)
     crossings: list = field(default_factory=list)
 
-    UNITS = {"theta_deg": "deg", "k_lim": "1/(rad s)", "k_cross": "1/(rad s)",
+    _UNITS = {"theta_deg": "deg", "k_lim": "1/(rad s)", "k_cross": "1/(rad s)",
              "poles_at_k_i": "1/s, [re, im]", "k_i": "1/(rad s)", "re": "1/s", "im": "rad/s"}
 
     @property
@@ -116,7 +116,7 @@ class RootLocusSweep(Result):
         """
         out = {"actuator": self.actuator, **gain_dict(self.k_i, self.gain_scale),
                "angles": jsonable(self.angles()),
-               "units": with_gain_unit(self.UNITS, self.gain_scale)}
+               "units": self.units}
         if loci:
             out["columns"] = ["theta_deg", "k_i", "branch", "re", "im"]
             out["rows"] = jsonable(self.locus_rows())

@@ -53,7 +53,7 @@ class PointMargins(Result):
     damping_min: float
     decay_rate: float
 
-    UNITS = {"gain_margin": "-", "phase_margin_deg": "deg", "delay_margin_s": "s",
+    _UNITS = {"gain_margin": "-", "phase_margin_deg": "deg", "delay_margin_s": "s",
              "damping_min": "-", "decay_rate": "1/s"}
 
     @property
@@ -103,7 +103,7 @@ class Verification(Result):
     max_phase_margin_difference_deg: float = 0.0
     at_worst: "Verification | None" = None
 
-    UNITS = {"min_gain_margin": "-", "min_phase_margin_deg": "deg", "min_damping": "-",
+    _UNITS = {"min_gain_margin": "-", "min_phase_margin_deg": "deg", "min_damping": "-",
              "min_decay_rate": "1/s", "max_gain_margin_difference": "-",
              "max_phase_margin_difference_deg": "deg"}
 
@@ -298,6 +298,7 @@ class _Problem:
 
     def __init__(self, model, params, domain, requirements):
         self.model, self.params, self.domain, self.req = model, params, domain, requirements
+        self.unit = params.pressure.gain_scale.unit  # of every gain in a message
         self.n_evaluations = 0
 
     def grid(self, n_theta, n_y):
@@ -467,11 +468,11 @@ def choose_integral_gain(model, params, domain, requirements=Requirements(), *,
     if k_hi <= 0:     # the refinement found a point beyond the grid's where no gain works
         raise InfeasibleError(
             f"no k_I > 0 meets {_UPPER[up_name]} at {_where(prob, hi_theta, hi_y)} (it needs "
-            f"k_I <= {k_hi:.4g} 1/(rad s)); narrow the domain or relax the requirement")
+            f"k_I <= {k_hi:.4g} {prob.unit}); narrow the domain or relax the requirement")
     if k_lo >= k_hi:
         name, wt, wy = lo_info
         raise InfeasibleError(
-            f"the requirements conflict: {_LOWER[name]} needs k_I >= {k_lo:.4g} 1/(rad s) at "
+            f"the requirements conflict: {_LOWER[name]} needs k_I >= {k_lo:.4g} {prob.unit} at "
             f"{_where(prob, wt, wy)}, but {_UPPER[up_name]} needs k_I <= {k_hi:.4g} at "
             f"{_where(prob, hi_theta, hi_y)}; relax one of them or narrow the domain")
     if objective == "max-gain":
@@ -594,7 +595,7 @@ def _check_feasible(prob, g, T, Y, shape):
         i = int(np.flatnonzero(bad)[0])
         raise InfeasibleError(
             f"at {_where(prob, T[i], Y[i])} the requirements leave no gain: they need "
-            f"{g['k_min'][i]:.4g} <= k_I <= {g['k_max'][i]:.4g} 1/(rad s)"
+            f"{g['k_min'][i]:.4g} <= k_I <= {g['k_max'][i]:.4g} {prob.unit}"
             f"{_tunable(prob, 'interval', T, Y, ~bad, shape)}")
 
 

@@ -73,7 +73,7 @@ class Log(Result):
     theta_ref: np.ndarray | None = None
     notes: tuple = ()
 
-    UNITS = {"t": "s", "theta": "rad", "u": "-", "theta_ref": "rad"}
+    _UNITS = {"t": "s", "theta": "rad", "u": "-", "theta_ref": "rad"}
 
     def __post_init__(self):
         t = np.asarray(self.t, dtype=float)

@@ -1194,7 +1194,8 @@ def default_start(model, params, k_i, *, payloads=(0.0,)):
         ok &= v["held"] & (v["k_lim_gravity"] > k_i)
     if not ok.any():
         raise PhysicalRangeError(f"no angle from 5 deg up can be held at rest with the loop "
-                                 f"stable at k_i={format_value(k_i)} 1/(rad s); give "
+                                 f"stable at k_i={format_value(k_i)} "
+                                 f"{params.pressure.gain_scale.unit}; give "
                                  f"theta0_deg", arguments=("theta0_deg",))
     return float(grid[np.argmax(ok)])
 

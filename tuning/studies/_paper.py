@@ -382,7 +382,8 @@ def _k_lim(ctx):
         "k_lim", f"Fig. 6 (the paper's model, f_v = 100): k_lim smallest at low angles, "
         f"{ref_lo:.3g} 1/(rad s) at {paper_theta[np.argmin(ref)]:g}° (kitune's "
         f"bonnaud2015-fig6)",
-        f"k_lim {k_lo:.3g} to {float(v.max()):.3g} 1/(rad s) over {theta[0]:.3g}-"
+        f"k_lim {k_lo:.3g} to {float(v.max()):.3g} {ctx.params.pressure.gain_scale.unit} over "
+        f"{theta[0]:.3g}-"
         f"{theta[-1]:.3g}°, smallest at {at:.3g}°", ok,
         "smallest k_lim within a factor 2 of the paper model's, in the lowest quarter of the "
         "range",

@@ -349,3 +349,15 @@ def test_certify_says_its_loop_is_the_continuous_one(capsys, tmp_path):
                          "50")
     assert code == 0, err
     assert out.splitlines()[0] == "loop: continuous (no sampling, delay or valve lag)"
+
+
+@pytest.mark.parametrize("command", ["tune", "margins", "loop"])
+def test_a_valve_lag_beyond_the_loop_is_refused(capsys, command):
+    """A valve lag of 1e6 s was tuned ("min PM 0.0079 deg ... all met NO"): a lag, like the
+    sample time, must stay within 100 times the loop's slowest time constant."""
+    extra = [] if command == "tune" else ["--k-i", "0.1"]
+    code, out, err = run(capsys, command, "--preset", "bonnaud2015-rig", "--sample-time", "0.01",
+                         "--valve-tau", "1e6", *extra)
+    assert code == 2 and out == "", err
+    assert ("--valve-tau=1e+06 s is outside 100 times the slowest time constant of the loop"
+            in err)

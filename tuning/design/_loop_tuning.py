@@ -5,8 +5,8 @@ whose requirements are proven when asked."""
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ...symbolic import OptionError
-from ...symbolic.errors import check_range
+from ...symbolic import InfeasibleError, OptionError
+from ...symbolic.errors import check_range, format_value
 from ...symbolic.params import Controller
 from ...symbolic.results import GainScale, Result, gain_dict
 
@@ -113,7 +113,7 @@ def tune_loop(model, params, domain_of, requirements=Requirements(), *, objectiv
     Raises
     ------
     InfeasibleError
-        No gain meets the requirements.
+        No gain meets the requirements (for a sampled controller: on its grid).
     OptionError, PhysicalRangeError
         ``delay_margin_min`` without a sampled controller, a sample time too long for the
         loop.
@@ -151,5 +151,17 @@ def _sampled(model, params, domain, requirements, k_i, controller, delay_margin_
     load = {"inertia" if domain.kind == "inertia" else "payload_mass": domain.y_hi}
     check_sample_time(controller, [operating_loop(model, params, t, k_i, **load)
                                    for t in (domain.theta_lo, domain.theta_hi)])
-    return sampled_gain(model, params, domain, requirements, k_i,
-                        delay_margin_min=delay_margin_min, **loop_settings(controller))
+    got = sampled_gain(model, params, domain, requirements, k_i,
+                       delay_margin_min=delay_margin_min, **loop_settings(controller))
+    if not got.all_met:  # never a gain that fails where it was checked
+        raise InfeasibleError(
+            f"no gain found for the sampled loop ({controller.describe()}) meets GM >= "
+            f"{format_value(requirements.gain_margin)} and PM >= "
+            f"{format_value(requirements.phase_margin_deg)} deg"
+            + (f" and a delay margin >= {format_value(delay_margin_min)} s"
+               if delay_margin_min else "")
+            + f" on the {got.grid_points}-point grid: at its best, {format_value(got.k_i)} "
+            f"{params.pressure.gain_scale.unit}, min GM {got.min_gain_margin:.4g}, min PM "
+            f"{got.min_phase_margin_deg:.4g} deg; shorten the sample time, the delay or the "
+            f"valve lag, or relax the requirements")
+    return got

@@ -95,7 +95,9 @@ def slowest_time_constant(loops):
 
 
 def check_sample_time(controller, loops):
-    """Refuse a sample time longer than 100 times the slowest time constant of ``loops``.
+    """Refuse a sample time, or a valve lag, longer than 100 times the slowest time constant
+    of ``loops`` (beyond, the sampled loop is another system, and its margins lose their
+    digits).
 
     Parameters
     ----------
@@ -107,10 +109,13 @@ def check_sample_time(controller, loops):
     Raises
     ------
     PhysicalRangeError
-        Naming ``controller.sample_time``, its value and the bound.
+        Naming ``controller.sample_time`` or ``controller.valve_tau``, its value and the
+        bound.
     """
-    check_range("controller.sample_time", controller.sample_time, 0.0,
-                100 * slowest_time_constant(loops), "s", lo_open=True,
+    slowest = slowest_time_constant(loops)
+    check_range("controller.sample_time", controller.sample_time, 0.0, 100 * slowest, "s",
+                lo_open=True, what="100 times the slowest time constant of the loop")
+    check_range("controller.valve_tau", controller.valve_tau or 0.0, 0.0, 100 * slowest, "s",
                 what="100 times the slowest time constant of the loop")
 
 

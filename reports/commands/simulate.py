@@ -71,11 +71,6 @@ def run(args, params):
     result = run_scenario(model, params, args.scenario, k_i, settings=settings,
                           **_scenario_options(args))
     notes += result.notes
-    notes.append("saturation " + ("on" if settings.saturation else "off") + ", anti-windup "
-                 + ("on" if settings.antiwindup and settings.saturation else "off")
-                 + f", dry friction {settings.dry_friction:g} N m, controller "
-                 + (f"sampled at {controller.describe()}" if controller.sampled
-                    else "continuous"))
     if out is not None:
         _write(out, result)
     data = {**result.to_dict(), "notes": notes}

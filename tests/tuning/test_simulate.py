@@ -358,3 +358,31 @@ def test_the_last_sample_continues_the_run_and_runs_repeat(model, sample_time):
     # the last step is as small as the one before it: the joint has settled at 60 deg
     assert abs(a.theta[-1] - a.theta[-2]) <= 1e-6
     assert math.degrees(a.theta[-1]) == pytest.approx(60.0, abs=0.01)
+
+
+def test_run_scenario_runs_the_configured_controller(model, tmp_path):
+    """A config's [controller] is the loop run_scenario simulates, as `kitune simulate` does
+    (it used to run the continuous loop without a word); its notes say which loop."""
+    import contextlib
+    import io
+    import json
+
+    from kitune.reports.cli import main
+    from kitune.symbolic import load_config
+    path = tmp_path / "rig.toml"
+    path.write_text('preset = "bonnaud2015-rig"\n\n[controller]\nsample_time = 0.05\n'
+                    'delay = 0.02\n')
+    params = load_config(path)
+    res = run_scenario(model, params, "step", 0.1, target_deg=60.0, duration=5.0)
+    assert res.runs[0].settings.sample_time == 0.05 and res.runs[0].settings.delay == 0.02
+    assert "controller sampled at Ts = 0.05 s (euler), delay 0.02 s" in res.notes[-1]
+    out = io.StringIO()
+    with contextlib.redirect_stdout(out):
+        assert main(["simulate", "--config", str(path), "--k-i", "0.1", "--target-deg", "60",
+                     "--duration", "5", "--json"]) == 0
+    run = json.loads(out.getvalue())["runs"][0]
+    np.testing.assert_allclose(run["metrics"]["iae_deg_s"], res.runs[0].metrics.iae_deg_s,
+                               rtol=1e-12)
+    continuous = run_scenario(model, params, "step", 0.1, target_deg=60.0, duration=5.0,
+                              settings=SimulationSettings())
+    assert continuous.notes[-1].endswith("controller continuous")

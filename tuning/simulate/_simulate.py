@@ -1057,8 +1057,8 @@ PAPER_SINES_DEG = ((40.0, 80.0), (20.0, 100.0))
 def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=None,
                  targets_deg=None, payloads=PAPER_PAYLOADS, payload_target_deg=None,
                  sines_deg=None, period=5.0, hold_start=None, hold_duration=2.0, duration=None,
-                 output_rate=None, settings=SimulationSettings()):
-    """Replay one of the paper's experiments on the model.
+                 output_rate=None, settings=None):
+    """Replay one of the paper's experiments on the model, with the loop as configured.
 
     What is not given is the paper's, fitted to the actuator: step targets and sine ranges
     outside the angles where this actuator can be tuned are left out (or moved inside), and
@@ -1100,14 +1100,18 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
         Run length; default ten linear time constants (steps) or three periods [s].
     output_rate : float, optional
         Output samples per second; default min(1000, 20000/duration) [Hz].
-    settings : SimulationSettings
-        Saturation, anti-windup, friction, sampling.
+    settings : SimulationSettings, optional
+        Saturation, anti-windup, friction, sampling; default the rig's defaults under the
+        actuator's own ``[controller]`` (``SimulationSettings.for_controller``), so that a
+        config with a sampled controller runs that loop. The result's notes say which.
 
     Returns
     -------
     ScenarioResult
     """
     check_choice("scenario", scenario, SCENARIOS)
+    if settings is None:
+        settings = SimulationSettings.for_controller(params.controller)
     check_range("period", period, 0.0, None, "s", lo_open=True)
     notes = []
     if scenario in ("step", "steps", "payload"):
@@ -1132,6 +1136,12 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
         notes.append(f"duration {runs[0].t[-1]:.4g} s"
                      + (" (ten linear time constants at the target, within 5..3600 s)"
                         if scenario in ("step", "steps", "payload") else " (three periods)"))
+    controller = settings.controller
+    notes.append("saturation " + ("on" if settings.saturation else "off") + ", anti-windup "
+                 + ("on" if settings.antiwindup and settings.saturation else "off")
+                 + f", dry friction {settings.dry_friction:g} N m, controller "
+                 + (f"sampled at {controller.describe()}" if controller.sampled
+                    else "continuous"))
     return ScenarioResult(scenario, float(k_i), runs, notes, params.identity(),
                           params.pressure.gain_scale)
 

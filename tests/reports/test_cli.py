@@ -259,7 +259,8 @@ def test_unwritable_folder(capsys, target):
 def test_existing_output_survives_a_failure(capsys, tmp_path, monkeypatch):
     from kitune.reports import figures
     path = tmp_path / "map.png"
-    path.write_bytes(b"precious")
+    precious = b"\x89PNG\r\n\x1a\n precious: a map kitune wrote, tEXt Software\x00kitune"
+    path.write_bytes(precious)
 
     def broken(*a, **k):
         raise RuntimeError("drawing failed")
@@ -267,7 +268,7 @@ def test_existing_output_survives_a_failure(capsys, tmp_path, monkeypatch):
     code, out, err = run(capsys, "map", "--kind", "theta-k", "--n-theta", "5", "--n-y", "5",
                          "--out", str(path))
     assert code == 1 and "internal error" in err
-    assert path.read_bytes() == b"precious" and [p.name for p in tmp_path.iterdir()] == ["map.png"]
+    assert path.read_bytes() == precious and [p.name for p in tmp_path.iterdir()] == ["map.png"]
 
 
 def test_tune_json_contract(capsys):

@@ -124,7 +124,8 @@ def test_source_date_epoch_makes_identical_files(epoch_reports):
 def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys):
     from kitune.reports import figures
     path = tmp_path / "report.pdf"
-    path.write_bytes(b"%PDF-1.4 an older report")
+    older = b"%PDF-1.4 an older report\n<< /Creator (kitune 0.1.0) >>\n"  # one kitune wrote
+    path.write_bytes(older)
     monkeypatch.chdir(tmp_path)
 
     def broken(*args, **kwargs):
@@ -132,7 +133,7 @@ def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys)
     monkeypatch.setattr(figures, "plot_root_loci", broken)
     assert main(["report", "--quiet", "--no-simulation"]) == 1
     assert "injected drawing failure" in capsys.readouterr().err
-    assert path.read_bytes() == b"%PDF-1.4 an older report"
+    assert path.read_bytes() == older
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.pdf"]
 
 

@@ -220,7 +220,8 @@ def test_the_fit_command(model, tmp_path, capsys):
     assert "fitted ± " in saved.read_text() and (tmp_path / "fit.png").stat().st_size > 0
     before = saved.read_text()
     assert main(argv[:-5] + ["--save", str(saved)]) == 2
-    assert "does not overwrite" in capsys.readouterr().err and saved.read_text() == before
+    assert "kitune never writes over a config" in capsys.readouterr().err
+    assert saved.read_text() == before
 
 
 def test_fit_then_tune_over_the_intervals(model, tmp_path, capsys):

@@ -57,8 +57,8 @@ class StabilityMap(Result):
         Gain, inertia or payload axis.
     fields : dict of str to ndarray, shape (n_x, n_y)
         Values at every grid point.
-    units : dict of str to str
-        Unit of each field and line.
+    field_units : dict of str to str
+        Unit of each field and line, in the actuator's gain unit (``units`` too).
     lines : dict of str to ndarray, shape (n_x,)
         Curves over θ drawn on the map (k_lim with and without gravity).
     settings : dict
@@ -69,9 +69,14 @@ class StabilityMap(Result):
     x: MapAxis
     y: MapAxis
     fields: dict
-    units: dict
+    field_units: dict
     lines: dict = field(default_factory=dict)
     settings: dict = field(default_factory=dict)
+
+    @property
+    def units(self) -> dict:
+        """Unit of each field and line (``field_units``)."""
+        return self.field_units
 
     @property
     def shape(self):

@@ -92,7 +92,7 @@ def run(args, params):
         data["file"] = str(out)
     tuned_text = ""
     if args.tune:
-        tuned, tuned_text = _robust(result)
+        tuned, tuned_text = _robust(result, controller_from(args, params))
         data["tuning"] = tuned
     rows = [[k, format_number(e.value), format_number(e.stderr),
              f"[{format_number(e.ci95[0])}, {format_number(e.ci95[1])}]", e.unit,
@@ -114,11 +114,17 @@ def run(args, params):
     return data, text
 
 
-def _robust(result):
-    """The robust gain over the 95 % intervals, each clipped to its valid range."""
-    from ...tuning.design import Requirements, UncertainBox, robust_gain, tuning_domain
-    from .tune import robust_text
+def _robust(result, controller):
+    """The gain robust over the 95 % intervals (each clipped to its valid range) for the loop
+    as configured: the sampled loop's too for a sampled controller."""
+    from ...tuning.design import Requirements, UncertainBox, tune_loop, tuning_domain
+    from .tune import box_text, robust_text, sampled_text
     params = result.params
-    res = robust_gain(build_actuator_model(), params, UncertainBox(result.intervals()),
-                      tuning_domain, Requirements.from_params(params))
-    return res.to_dict(), robust_text(res)
+    res = tune_loop(build_actuator_model(), params, tuning_domain,
+                    Requirements.from_params(params), controller=controller,
+                    uncertain=UncertainBox(result.intervals()))
+    text = robust_text(res.continuous)
+    if res.sampled is not None:
+        text = (f"{sampled_text(res.sampled, controller, res.continuous.k_i, res.gain_scale)}"
+                f"\n{box_text(res.sampled_box, res.continuous.box)}the continuous loop: {text}")
+    return res.to_dict(), text

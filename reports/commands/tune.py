@@ -8,7 +8,7 @@ from ..options import add_requirements, add_sampling, controller_from, requireme
 from ..tables import format_table
 
 __all__ = ["LOOP", "NAME", "HELP", "loop_tuning_text", "tune_text", "robust_text",
-           "sampled_text", "certified_text"]
+           "sampled_text", "box_text", "certified_text"]
 
 LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "tune"
@@ -84,12 +84,38 @@ def loop_tuning_text(res, name):
         scale = res.gain_scale
         text = (f"{format_gain(res.k_i, scale, 6)}   (the sampled loop, {name}; "
                 f"{format_gain(cont.k_i, scale, 6)} for the continuous loop, below)\n"
-                f"{sampled_text(res.sampled, res.controller, cont.k_i, scale)}\n\n"
+                f"{sampled_text(res.sampled, res.controller, cont.k_i, scale)}\n"
+                + (box_text(res.sampled_box, cont.box) if res.sampled_box else "") + "\n"
                 f"the continuous loop{' over the box' if hasattr(cont, 'box') else ''}:\n"
                 f"{text}")
     if res.certified is not None:
         text += "\n" + certified_text(res.certified, res.gain_scale, name)
     return text
+
+
+def box_text(samples, box):
+    """The sampled loop over a parameter box: how many samples, which binds, all met.
+
+    Parameters
+    ----------
+    samples : list of dict
+        ``LoopTuning.sampled_box``.
+    box : UncertainBox
+        The box.
+
+    Returns
+    -------
+    str
+    """
+    from ...symbolic.errors import format_value
+    j = min(range(len(samples)), key=lambda i: samples[i]["k_i"])
+    where = ", ".join(f"{k} = {format_value(samples[j][k])}" for k in box.ranges)
+    met = all(s["all_met"] for s in samples)
+    return (f"over the box: the smallest of the {len(samples)} samples' sampled gains, binding "
+            f"at {where}; every sample's sampled loop meets GM and PM at it: "
+            f"{'yes' if met else 'NO'} (smallest GM "
+            f"{min(s['min_gain_margin'] for s in samples):.4g}, smallest PM "
+            f"{min(s['min_phase_margin_deg'] for s in samples):.4g} deg)\n")
 
 
 def sampled_text(got, controller, k_i, scale):

@@ -51,3 +51,34 @@ def test_tune_uncertain_json(capsys):
     assert data["k_i_bar"] == pytest.approx(4 * data["k_i"]) and data["all_met"]
     assert set(data["binding"]) == {"dynamics.inertia"}
     assert min(s["k_i"] for s in data["samples"]) == pytest.approx(data["k_i"])
+
+
+def test_the_sampled_gain_over_a_box_holds_at_every_corner(model):
+    """With a sampled controller the answer over a box is the sampled loop's, robust too: the
+    smallest of each sample's own sampled gain (sampled_gain on that sample), at which every
+    corner's sampled loop keeps GM >= 2 and PM >= 30 deg (sampled_check) — the nominal
+    sampled gain does not (its GM at the low-damping corner is below 2)."""
+    from kitune.symbolic import Controller
+    from kitune.tuning.design import tune_loop
+    from kitune.tuning.sampled import sampled_check, sampled_gain
+    rig = preset("bonnaud2015-rig")
+    box = parse_uncertain(["dynamics.viscous=0.005:0.02"], rig)
+    req = Requirements.from_params(rig)
+    controller = Controller(sample_time=0.05)
+    res = tune_loop(model, rig, tuning_domain, req, controller=controller, uncertain=box,
+                    n_latin=2)
+    own = [sampled_gain(model, apply_overrides(rig, c), tuning_domain(apply_overrides(rig, c)),
+                        req, res.continuous.k_i, sample_time=0.05).k_i
+           for c in box.corners() + [box.centre()] + box.latin(2)]
+    assert res.k_i == pytest.approx(min(own), rel=1e-12)
+    for corner in box.corners():
+        p = apply_overrides(rig, corner)
+        check = sampled_check(model, p, tuning_domain(p), req, res.k_i, sample_time=0.05)
+        assert check["all_met"] and check["min_gain_margin"] >= 2 * (1 - 1e-9), corner
+    nominal = tune_loop(model, rig, tuning_domain, req, controller=controller).k_i
+    low = apply_overrides(rig, {"dynamics.viscous": 0.005})
+    at_nominal = sampled_check(model, low, tuning_domain(low), req, nominal, sample_time=0.05)
+    assert nominal > res.k_i and at_nominal["min_gain_margin"] < 2
+    data = res.to_dict()
+    assert data["k_i"] == res.k_i and data["sampled"]["box"]["all_met"]
+    assert len(data["sampled"]["box"]["samples"]) == 2 + 1 + 2

@@ -5,7 +5,7 @@ whose requirements are proven when asked."""
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
-from ...symbolic import InfeasibleError, OptionError
+from ...symbolic import InfeasibleError, OptionError, apply_overrides
 from ...symbolic.errors import check_range, format_value
 from ...symbolic.params import Controller
 from ...symbolic.results import GainScale, Result, gain_dict
@@ -39,6 +39,10 @@ class LoopTuning(Result):
         the continuous domain, when asked for.
     gain_scale : GainScale or None
         The gain's unit and pressure scale.
+    sampled_box : list of dict or None
+        With a parameter box and a sampled controller: per sample of the box its values, its
+        own sampled gain (``k_i``) and the sampled loop's margins at ``k_i`` (the smallest of
+        them, so that the answer holds at every sample); ``sampled`` is the binding sample's.
     """
 
     controller: Controller
@@ -46,6 +50,7 @@ class LoopTuning(Result):
     sampled: "SampledTuning | None" = None
     certified: "CertifiedGain | None" = None
     gain_scale: GainScale | None = None
+    sampled_box: list | None = None
 
     @property
     def k_i(self) -> float:
@@ -65,8 +70,12 @@ class LoopTuning(Result):
         as ``continuous`` with its gain as ``k_i_continuous``; and ``certified``."""
         data = self.continuous.to_dict()
         if self.sampled is not None:
+            sampled = self.sampled.to_dict()
+            if self.sampled_box is not None:
+                sampled["box"] = {"samples": self.sampled_box,
+                                  "all_met": all(s["all_met"] for s in self.sampled_box)}
             data = {**gain_dict(self.k_i, self.gain_scale), "binding": self.sampled.binding,
-                    "sampled": self.sampled.to_dict(),
+                    "sampled": sampled,
                     "k_i_continuous": float(self.continuous.k_i), "continuous": data}
         if self.certified is not None:
             c = self.certified
@@ -131,16 +140,45 @@ def tune_loop(model, params, domain_of, requirements=Requirements(), *, objectiv
         continuous = choose_integral_gain(model, params, domain_of(params), requirements,
                                           objective=objective)
         k_floor = continuous.k_range[0]
-    sampled = certified = None
-    if controller.sampled:
+    sampled = certified = box = None
+    if controller.sampled and uncertain is None:
         sampled = _sampled(model, params, domain_of(params), requirements, continuous.k_i,
                            controller, delay_margin_min)
+    elif controller.sampled:
+        sampled, box = _robust_sampled(model, params, continuous, domain_of, requirements,
+                                       controller, delay_margin_min)
     if certify:
         from ..certify import certified_gain, requirement_levels
         certified = certified_gain(model, params, continuous.k_i, domain_of(params),
                                    requirement_levels(requirements), uncertain=uncertain,
                                    k_floor=k_floor)
-    return LoopTuning(controller, continuous, sampled, certified, params.pressure.gain_scale)
+    return LoopTuning(controller, continuous, sampled, certified, params.pressure.gain_scale,
+                      box)
+
+
+def _robust_sampled(model, params, robust, domain_of, requirements, controller,
+                    delay_margin_min):
+    """The sampled loop's gain over the box: each sample of the continuous robust tuning tuned
+    for the sampled loop, the smallest gain taken and checked at every sample."""
+    from ..sampled import loop_settings, sampled_check
+    keys = list(robust.box.ranges)
+    samples = [(values, apply_overrides(params, values)) for values in
+               ({k: s[k] for k in keys} for s in robust.samples)]
+    tuned = []
+    for values, sample in samples:
+        try:
+            tuned.append(_sampled(model, sample, domain_of(sample), requirements, robust.k_i,
+                                  controller, delay_margin_min))
+        except InfeasibleError as err:
+            where = ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
+            raise InfeasibleError(f"at {where}: {err}") from err
+    j = min(range(len(tuned)), key=lambda i: tuned[i].k_i)
+    k_i = tuned[j].k_i
+    box = [{**values, "k_i": got.k_i,
+            **sampled_check(model, sample, domain_of(sample), requirements, k_i,
+                            delay_margin_min=delay_margin_min, **loop_settings(controller))}
+           for (values, sample), got in zip(samples, tuned)]
+    return tuned[j], box
 
 
 def _sampled(model, params, domain, requirements, k_i, controller, delay_margin_min):

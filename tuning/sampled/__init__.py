@@ -1,11 +1,11 @@
 """The sampled loop: the exact discrete model, its margins, root loci and tuning."""
 
 from ._loop import SampledLoop, SampledMargins, sampled_margins, SampledTuning, sampled_gain, \
-    INTEGRATORS, MAX_DELAY_STEPS, split_delay, loop_settings, crossover_gain_bound, \
-    slowest_time_constant, check_sample_time, SampledPolynomials, sampled_polynomials, \
-    SampledRootLocus, sampled_root_locus
+    sampled_check, INTEGRATORS, MAX_DELAY_STEPS, split_delay, loop_settings, \
+    crossover_gain_bound, slowest_time_constant, check_sample_time, SampledPolynomials, \
+    sampled_polynomials, SampledRootLocus, sampled_root_locus
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
-           "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
+           "sampled_check", "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
            "crossover_gain_bound", "slowest_time_constant", "check_sample_time",
            "SampledPolynomials", "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]

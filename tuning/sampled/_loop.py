@@ -28,7 +28,7 @@ from ...symbolic.results import Result
 from ..analysis import delay_margin, reported_phase_margin
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
-           "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
+           "sampled_check", "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
            "crossover_gain_bound", "slowest_time_constant", "check_sample_time",
            "SampledPolynomials", "sampled_polynomials", "SampledRootLocus", "sampled_root_locus"]
 
@@ -132,6 +132,45 @@ def _integral_blocks(A, B, h):
     return E[:n, :n], integral[:, 0] if B.shape[1] == 1 else integral
 
 
+def _plant(a2, a1, b0, valve_tau):
+    """(A, B, C) of the plant with the valve, state (θ, ω[, valve output])."""
+    if valve_tau > 0:
+        A = np.array([[0.0, 1.0, 0.0], [-a1, -a2, b0], [0.0, 0.0, -1.0 / valve_tau]])
+        B = np.array([0.0, 0.0, 1.0 / valve_tau])
+    else:
+        A = np.array([[0.0, 1.0], [-a1, -a2]])
+        B = np.array([0.0, b0])
+    C = np.zeros(A.shape[0])
+    C[0] = 1.0
+    return A, B, C
+
+
+@functools.lru_cache(maxsize=16384)
+def _discretised(a2, a1, b0, valve_tau, sample_time, delay):
+    """The sampled plant of ``SampledLoop.discrete`` and its δ-polynomials, which do not depend
+    on the gain: a gain search evaluates one plant at many gains."""
+    A, B, C = _plant(a2, a1, b0, valve_tau)
+    Ts = sample_time
+    d, f = split_delay(delay, sample_time)
+    # Φ and (Φ - I)/Ts = A ∫_0^Ts e^{As} ds / Ts, without the cancellation of Φ - I
+    Phi, S = _integral_blocks(A, np.eye(A.shape[0]), Ts)
+    E0, G0 = _integral_blocks(A, B, (1 - f) * Ts)
+    _, Gf = _integral_blocks(A, B, f * Ts)
+    G1 = E0 @ Gf
+    Adelta = A @ S / Ts
+    n = Adelta.shape[0]
+    M, det, n0, n1 = np.eye(n), [1.0], [], []
+    for k in range(1, n + 1):
+        n0.append(C @ M @ G0)
+        n1.append(C @ M @ G1)
+        P = Adelta @ M
+        det.append(-np.trace(P) / k)
+        M = P + det[-1] * np.eye(n)
+    for a in (Phi, G0, G1, C, Adelta):
+        a.flags.writeable = False  # shared by every loop of this plant
+    return (Phi, G0, G1, C, d, Adelta), (np.array(det), np.array(n0), np.array(n1), d)
+
+
 @dataclass(frozen=True)
 class SampledLoop(Result):
     """The sampled loop at one operating point.
@@ -191,19 +230,6 @@ class SampledLoop(Result):
         return cls(op.a2, op.a1, op.b0, op.k_i if k_i is None else k_i,
                    **loop_settings(controller))
 
-    def _plant(self):
-        """(A, B, C) of the plant with the valve, state (θ, ω[, valve output])."""
-        if self.valve_tau > 0:
-            A = np.array([[0.0, 1.0, 0.0], [-self.a1, -self.a2, self.b0],
-                          [0.0, 0.0, -1.0 / self.valve_tau]])
-            B = np.array([0.0, 0.0, 1.0 / self.valve_tau])
-        else:
-            A = np.array([[0.0, 1.0], [-self.a1, -self.a2]])
-            B = np.array([0.0, self.b0])
-        C = np.zeros(A.shape[0])
-        C[0] = 1.0
-        return A, B, C
-
     def split_delay(self):
         """(d, f): the delay as d whole sample times and a fraction f of one.
 
@@ -216,34 +242,16 @@ class SampledLoop(Result):
         return split_delay(self.delay, self.sample_time)
 
     def discrete(self):
-        """Φ, Γ0, Γ1, C, d and (Φ - I)/Ts of the sampled plant (see the module's notes)."""
-        return self._discrete
+        """Φ, Γ0, Γ1, C, d and (Φ - I)/Ts of the sampled plant (see the module's notes); the
+        plant's, so the same for every gain (computed once per plant and controller)."""
+        return _discretised(self.a2, self.a1, self.b0, self.valve_tau, self.sample_time,
+                            self.delay)[0]
 
-    @functools.cached_property
-    def _discrete(self):
-        A, B, C = self._plant()
-        Ts = self.sample_time
-        d, f = self.split_delay()
-        # Φ and (Φ - I)/Ts = A ∫_0^Ts e^{As} ds / Ts, without the cancellation of Φ - I
-        Phi, S = _integral_blocks(A, np.eye(A.shape[0]), Ts)
-        E0, G0 = _integral_blocks(A, B, (1 - f) * Ts)
-        _, Gf = _integral_blocks(A, B, f * Ts)
-        G1 = E0 @ Gf
-        return Phi, G0, G1, C, d, A @ S / Ts
-
-    @functools.cached_property
+    @property
     def _delta_polynomials(self):
         """det(δI - A_δ) and C adj(δI - A_δ) Γ0, Γ1 as polynomials in δ (Faddeev–LeVerrier)."""
-        Phi, G0, G1, C, d, Adelta = self.discrete()
-        n = Adelta.shape[0]
-        B, det, n0, n1 = np.eye(n), [1.0], [], []
-        for k in range(1, n + 1):
-            n0.append(C @ B @ G0)
-            n1.append(C @ B @ G1)
-            M = Adelta @ B
-            det.append(-np.trace(M) / k)
-            B = M + det[-1] * np.eye(n)
-        return np.array(det), np.array(n0), np.array(n1), d
+        return _discretised(self.a2, self.a1, self.b0, self.valve_tau, self.sample_time,
+                            self.delay)[1]
 
     def frequency_response(self, omega):
         """L(e^{jωTs}) of the loop broken at the controller's output.
@@ -582,6 +590,66 @@ class SampledTuning(Result):
     required: dict
 
 
+def _grid_loops(model, params, domain, k_i, n_theta, n_load):
+    """The continuous loops on the θ × load grid of a domain, and where each is."""
+    from ..analysis import operating_loop
+    th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
+    loads = np.linspace(domain.y_lo, domain.y_hi, n_load if domain.y_hi > domain.y_lo else 1)
+    key = "inertia" if domain.kind == "inertia" else "payload_mass"
+    ops = [operating_loop(model, params, t, k_i, **{key: y}) for t in th for y in loads]
+    return ops, [(t, y) for t in th for y in loads]
+
+
+def _all_met(margins, requirements, delay_margin_min):
+    """Every sampled loop stable with GM, PM (and the delay margin) met."""
+    return bool(all(m.stable and m.gain_margin >= requirements.gain_margin * (1 - 1e-9)
+                    and min(m.phase_margins_deg, default=math.inf)
+                    >= requirements.phase_margin_deg - 1e-6
+                    and m.delay_margin_s >= delay_margin_min * (1 - 1e-6) for m in margins))
+
+
+def sampled_check(model, params, domain, requirements, k_i, *, sample_time, delay=0.0,
+                  valve_tau=0.0, integrator="euler", delay_margin_min=0.0, n_theta=25,
+                  n_load=3):
+    """The sampled loop's margins at one gain over ``sampled_gain``'s θ × load grid.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    domain : TuningDomain
+        θ × load.
+    requirements : Requirements
+        GM [-] and PM [deg].
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s)].
+    sample_time, delay, valve_tau : float
+        Ts, T_D and the valve's time constant [s].
+    integrator : str
+        ``"euler"`` or ``"tustin"``.
+    delay_margin_min : float
+        The smallest delay margin allowed; 0: none [s].
+    n_theta, n_load : int
+        Grid size.
+
+    Returns
+    -------
+    dict
+        ``min_gain_margin`` [-], ``min_phase_margin_deg`` [deg], ``min_delay_margin_s`` [s],
+        ``all_met``.
+    """
+    ops, _ = _grid_loops(model, params, domain, k_i, n_theta, n_load)
+    margins = [sampled_margins(SampledLoop(op.a2, op.a1, op.b0, k_i, sample_time, delay,
+                                           valve_tau, integrator)) for op in ops]
+    return {"min_gain_margin": float(min(m.gain_margin for m in margins)),
+            "min_phase_margin_deg": float(min(min(m.phase_margins_deg, default=math.inf)
+                                              for m in margins)),
+            "min_delay_margin_s": float(min(m.delay_margin_s for m in margins)),
+            "all_met": _all_met(margins, requirements, delay_margin_min)}
+
+
 def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, delay=0.0,
                  valve_tau=0.0, integrator="euler", delay_margin_min=0.0, n_theta=25,
                  n_load=3):
@@ -617,12 +685,7 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     -------
     SampledTuning
     """
-    from ..analysis import operating_loop
-    th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
-    loads = np.linspace(domain.y_lo, domain.y_hi, n_load if domain.y_hi > domain.y_lo else 1)
-    key = "inertia" if domain.kind == "inertia" else "payload_mass"
-    ops = [operating_loop(model, params, t, k_start, **{key: y}) for t in th for y in loads]
-    where = [(t, y) for t in th for y in loads]
+    ops, where = _grid_loops(model, params, domain, k_start, n_theta, n_load)
 
     def loop_at(op, k):
         return SampledLoop(op.a2, op.a1, op.b0, k, sample_time, delay, valve_tau, integrator)
@@ -647,11 +710,7 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
                          float(max(m.spectral_radius for m in at_start)),
                          float(min(m.delay_margin_s for m in final)),
                          bool(all(m.stable for m in final)),
-                         bool(all(m.stable and m.gain_margin >= requirements.gain_margin
-                                  * (1 - 1e-9) and min(m.phase_margins_deg, default=math.inf)
-                                  >= requirements.phase_margin_deg - 1e-6
-                                  and m.delay_margin_s >= delay_margin_min * (1 - 1e-6)
-                                  for m in final)),
+                         _all_met(final, requirements, delay_margin_min),
                          len(ops),
                          {"sample_time_s": sample_time, "delay_s": delay,
                           "valve_tau_s": valve_tau, "integrator": integrator},

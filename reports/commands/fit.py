@@ -69,9 +69,14 @@ def run(args, params):
     save = _save_path(args)
     out = None if args.out is None else check_output_path(args.out, FIGURE_SUFFIXES + (".json",))
     logs = [read_log(path) for path in args.logs]
+    controller = controller_from(args, params)
+    if (args.sample_time is not None and all(lg.kind == "u" for lg in logs)
+            and not (controller.delay or controller.valve_tau)):
+        raise OptionError("--sample-time has no effect on logs of u without a delay or a valve "
+                          "lag (the commands are held between samples either way): leave it "
+                          "out, or give the rig's --delay and --valve-tau")
     result = fit_parameters(build_actuator_model(), params, logs, free, init=init,
-                            k_i=gain_from(args, params),
-                            controller=controller_from(args, params))
+                            k_i=gain_from(args, params), controller=controller)
     data = result.to_dict()
     if save is not None:
         comments = {k: f"fitted ± {e.stderr:.3g} (1 s.e.), 95 % [{e.ci95[0]:.6g}, "
@@ -92,7 +97,7 @@ def run(args, params):
         data["file"] = str(out)
     tuned_text = ""
     if args.tune:
-        tuned, tuned_text = _robust(result, controller_from(args, params))
+        tuned, tuned_text = _robust(result, controller)
         data["tuning"] = tuned
     rows = [[k, format_number(e.value), format_number(e.stderr),
              f"[{format_number(e.ci95[0])}, {format_number(e.ci95[1])}]", e.unit,
@@ -100,18 +105,39 @@ def run(args, params):
     keys = list(result.estimates)
     corr = [[k] + [f"{v:+.3f}" for v in row] for k, row in zip(keys, result.correlation)]
     logs_rows = [[lg["name"], lg["kind"], lg["n_samples"], format_number(lg["duration_s"]),
-                  format_number(lg["rms_deg"])] for lg in result.logs]
+                  format_number(lg["rms_deg"]), format_number(lg["residuals"]["noise_deg"]),
+                  format_number(lg["residuals"]["p_value"]),
+                  "yes" if lg["residuals"]["adequate"] else "NO"] for lg in result.logs]
     text = (f"{params.name}: {result.message}, {result.n_samples} samples\n"
             + format_table(["parameter", "estimate", "std. error", "95 % interval", "unit",
                             "start"], rows)
             + "\n\ncorrelation\n" + format_table([""] + keys, corr)
             + "\n\n" + format_table(["log", "kind", "samples", "duration [s]",
-                                     "residual RMS [deg]"], logs_rows)
+                                     "residual RMS [deg]", "noise [deg]", "whiteness p",
+                                     "model fits"], logs_rows)
+            + "".join(f"\nwarning: {_inadequate(lg)}" for lg in result.logs
+                      if not lg["residuals"]["adequate"])
             + "".join(f"\nnote: {lg['name']}: {n}" for lg in result.logs for n in lg["notes"])
             + (f"\n\n{tuned_text}" if tuned_text else "")
             + (f"\nwrote {save}" if save is not None else "")
             + (f"\nwrote {out}" if out is not None else ""))
     return data, text
+
+
+def _inadequate(log):
+    """What a log's residual check says when the model does not describe it."""
+    from ...tuning.identify import NOISE_RATIO, WHITENESS_LEVEL
+    r = log["residuals"]
+    why = []
+    if r["p_value"] < WHITENESS_LEVEL:
+        why.append(f"its residuals are not white (Ljung-Box Q = {r['ljung_box_q']:.4g} over "
+                   f"{r['lags']} lags, p = {r['p_value']:.2g} < {WHITENESS_LEVEL:g})")
+    if r["rms_over_noise"] > NOISE_RATIO:
+        why.append(f"their RMS is {r['rms_over_noise']:.3g} times the noise the log shows "
+                   f"({r['noise_deg']:.3g} deg; at most {NOISE_RATIO:g})")
+    return (f"{log['name']}: the model does not describe this log: {' and '.join(why)}; the "
+            f"intervals above assume white residuals of the log's noise and are too narrow: "
+            f"free the parameters that differ, or check the log")
 
 
 def _robust(result, controller):

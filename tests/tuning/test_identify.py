@@ -273,3 +273,75 @@ def test_round_trip_of_a_sampled_loop_with_delay_and_valve_lag(model, integrator
     plain = fit_parameters(model, params, logs, list(TRUTH), init=START,
                            controller=Controller(sample_time=0.01))
     assert max(plain.rms_deg) > 100 * max(res.rms_deg)
+
+
+def test_a_fit_knows_when_the_model_does_not_describe_the_logs(model, tmp_path, capsys):
+    """Freeing the inertia alone while the muscle damping is 40 % off: the residuals are far
+    from white (Ljung-Box) and the fit says so, in its result, its JSON and its text; with
+    both parameters free, on the same logs and on two more seeds, the residuals are white and
+    of the logs' own noise (estimated from θ alone, against the 0.2 deg added)."""
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01, duration=9.99)
+    logs = _logs(runs, "u", 0.2, np.random.default_rng(1))
+    wrong = fit_parameters(model, apply_overrides(params, {"biceps.viscous": 60.0}), logs,
+                           ["dynamics.inertia"])
+    assert not wrong.adequate and wrong.to_dict()["adequate"] is False
+    for lg in wrong.logs:
+        assert lg["residuals"]["p_value"] < 1e-10 and not lg["residuals"]["adequate"]
+    for seed in (1, 2, 3):
+        right = fit_parameters(model, params, _logs(runs, "u", 0.2, np.random.default_rng(seed)),
+                               list(TRUTH), init=START)
+        assert right.adequate, right.logs
+        for lg in right.logs:
+            assert lg["residuals"]["noise_deg"] == pytest.approx(0.2, rel=0.15)
+            assert lg["residuals"]["rms_over_noise"] == pytest.approx(1.0, abs=0.2)
+    path = _write(tmp_path / "log.csv", "t,theta_deg,u",
+                  zip(logs[0].t, np.rad2deg(logs[0].theta), logs[0].u))
+    argv = ["fit", str(path), "--preset", "bonnaud2015-rig", "--set", "biceps.viscous=60",
+            "--free", "dynamics.inertia"]
+    assert main([*argv, "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["adequate"] is False
+    assert main(argv) == 0
+    out = capsys.readouterr().out
+    assert f"warning: {path}: the model does not describe this log: its residuals are not " \
+        f"white" in out and "are too narrow" in out
+
+
+@pytest.mark.parametrize("column, values, match", [
+    ("theta_deg", lambda th, u: np.deg2rad(th), r"theta_deg stays within \+-pi .* in radians"),
+    ("theta_deg", lambda th, u: th + 200.0, r"theta_deg runs from .* outside the reachable range"),
+    ("u", lambda th, u: u * 4e5, r"u runs from .* outside the control's range \[0, 1\] - "
+     r"\(a pressure\? u is the normalised control"),
+])
+def test_logs_in_the_wrong_unit_are_refused_by_name(model, tmp_path, capsys, column, values,
+                                                    match):
+    """A log whose θ is in radians, or whose u is a pressure in Pa, is refused before any
+    fitting, naming the column (it ended in LinAlgError)."""
+    import re
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01, duration=2.0)
+    run = runs[0]
+    th, u = np.rad2deg(run.theta), run.u
+    cols = {"theta_deg": th, "u": u}
+    cols[column] = values(th, u)
+    path = _write(tmp_path / "log.csv", "t,theta_deg,u", zip(run.t, cols["theta_deg"],
+                                                              cols["u"]))
+    assert main(["fit", str(path), "--preset", "bonnaud2015-rig", "--free",
+                 "dynamics.inertia"]) == 2
+    err = capsys.readouterr().err
+    assert re.search(match, err), err
+    with pytest.raises(DataError, match=match):
+        fit_parameters(model, params, [read_log(path)], ["dynamics.inertia"])
+
+
+def test_options_a_log_of_u_does_not_use_are_refused(model, tmp_path, capsys):
+    """--k-i (the gain of a simulated controller) and --sample-time without a delay or valve
+    lag do nothing to a log of u: refused, not ignored."""
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01, duration=2.0)
+    run = runs[0]
+    path = _write(tmp_path / "log.csv", "t,theta_deg,u",
+                  zip(run.t, np.rad2deg(run.theta), run.u))
+    base = ["fit", str(path), "--preset", "bonnaud2015-rig", "--free", "dynamics.inertia"]
+    assert main([*base, "--k-i", "0.1"]) == 2
+    assert "--k-i is the gain of a simulated controller" in capsys.readouterr().err
+    assert main([*base, "--sample-time", "0.01"]) == 2
+    assert "--sample-time has no effect on logs of u" in capsys.readouterr().err
+    assert main([*base, "--sample-time", "0.01", "--delay", "0.01"]) == 0

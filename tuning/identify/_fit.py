@@ -19,12 +19,14 @@ from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
+from scipy.stats import chi2
 from scipy.stats import t as student_t
 
 from ...symbolic import Controller, DataError, FitError, OptionError, apply_overrides
 from ...symbolic.errors import check_range, did_you_mean, format_value
 from ...symbolic.params import PARAM_NAMES, PARAMETERS, TOML_PARAMS, parameter
 from ...symbolic.results import Result, jsonable
+from ...symbolic.statics import reachable_range
 from ...symbolic.kernels import compiled
 from ..sampled import split_delay
 from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, plant_flow
@@ -33,8 +35,8 @@ from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, plant_flow
 _N_P = len(PARAM_NAMES)
 
 __all__ = ["Log", "read_log", "parameter_bounds", "Estimate", "FitResult",
-           "fit_parameters",
-           "MIN_SAMPLES_PER_PARAMETER", "MAX_SUBSTEPS"]
+           "fit_parameters", "residual_check", "RESIDUAL_FLOOR_DEG", "WHITENESS_LEVEL",
+           "NOISE_RATIO", "MIN_SAMPLES_PER_PARAMETER", "MAX_SUBSTEPS"]
 
 #: A fit needs at least this many samples per free parameter.
 MIN_SAMPLES_PER_PARAMETER = 10
@@ -228,7 +230,8 @@ class FitResult(Result):
     message : str
         What the solver said.
     logs : list of dict
-        Per log: name, samples, duration, kind, notes, the fitted initial angle and speed.
+        Per log: name, samples, duration, kind, notes, the fitted initial angle and speed,
+        and ``residuals``: whether the model describes it (``residual_check``).
     params : ActuatorParams
         The actuator with the fitted values.
     fitted : list of tuple
@@ -255,6 +258,12 @@ class FitResult(Result):
     k_i: float | None = None
     controller: Controller = field(default_factory=Controller)
 
+    @property
+    def adequate(self) -> bool:
+        """Whether the model describes every log (``residual_check``): otherwise the
+        intervals, which assume white residuals of the logs' noise, are too narrow."""
+        return all(lg["residuals"]["adequate"] for lg in self.logs)
+
     def to_dict(self):
         """The estimates as ``kitune fit --json`` prints them.
 
@@ -266,6 +275,7 @@ class FitResult(Result):
                          "estimates": {k: e.to_dict() for k, e in self.estimates.items()},
                          "keys": list(self.estimates), "correlation": self.correlation,
                          "rms_deg": self.rms_deg, "n_samples": self.n_samples,
+                         "adequate": self.adequate,
                          "converged": self.converged, "message": self.message,
                          "logs": self.logs, "k_i": self.k_i,
                          "loop": self.controller.loop()})
@@ -461,15 +471,48 @@ def _substeps(model, params, logs, valve_tau=0.0):
     return n_sub
 
 
-def _check_logs(logs, n_free, k_i, controller):
+def _check_units(lg, params):
+    """Refuse a log in the wrong unit before any fitting: θ in radians, a control outside its
+    range (a pressure in Pa), an angle the joint cannot reach."""
+    theta_max = math.degrees(reachable_range(params).theta_max)
+    for column, values in (("theta_deg", lg.theta), ("theta_ref_deg", lg.theta_ref)):
+        if values is None:
+            continue
+        deg = np.rad2deg(values)
+        if np.ptp(deg) > 0 and np.max(np.abs(deg)) <= math.pi and theta_max > 10.0:
+            raise DataError(f"{lg.name}: {column} stays within +-pi ({format_value(deg.min())} "
+                            f"to {format_value(deg.max())}): is it in radians? kitune reads "
+                            f"degrees")
+        if deg.min() < 0 or deg.max() > theta_max + 1e-6:
+            raise DataError(f"{lg.name}: {column} runs from {format_value(deg.min())} to "
+                            f"{format_value(deg.max())} deg, outside the reachable range "
+                            f"(0, {format_value(theta_max)}] deg of this actuator")
+    if lg.u is not None:
+        lo, hi = params.pressure.control_range
+        unit = params.pressure.control_unit
+        if lg.u.min() < lo - 1e-9 or lg.u.max() > hi + 1e-9:
+            hint = (" (a pressure in Pa? u is in bar)" if unit == "bar" and lg.u.max() > 1e3
+                    else " (a pressure? u is the normalised control, 0 to 1)"
+                    if unit == "-" and lg.u.max() > 1 else "")
+            raise DataError(f"{lg.name}: u runs from {format_value(lg.u.min())} to "
+                            f"{format_value(lg.u.max())}, outside the control's range "
+                            f"[{format_value(lo)}, {format_value(hi)}] {unit}{hint}")
+
+
+def _check_logs(logs, n_free, k_i, controller, params):
     if not logs:
         raise DataError("give at least one log (a CSV file)")
+    if k_i is not None and all(lg.kind == "u" for lg in logs):
+        raise OptionError("k_i is the gain of a simulated controller, for logs of "
+                          "theta_ref_deg; these logs give u, the control applied: leave k_i "
+                          "out", arguments=("k_i",))
     n = sum(lg.t.size for lg in logs)
     if n < MIN_SAMPLES_PER_PARAMETER * n_free:
         raise DataError(f"{n} samples for {n_free} free parameters: a fit needs at least "
                         f"{MIN_SAMPLES_PER_PARAMETER} samples per parameter "
                         f"({MIN_SAMPLES_PER_PARAMETER * n_free})")
     for lg in logs:
+        _check_units(lg, params)
         drive = lg.u if lg.u is not None else lg.theta_ref
         if np.ptp(drive) == 0 and np.ptp(lg.theta) < 1e-9:
             column = "u" if lg.u is not None else "theta_ref_deg"
@@ -546,7 +589,7 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
     if k_i is not None:
         k_i = check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
     start = _check_free(params, free, init)
-    n_total = _check_logs(logs, len(free), k_i, controller)
+    n_total = _check_logs(logs, len(free), k_i, controller, params)
     keys = list(start)
     s0 = np.array([start[k] for k in keys])
     m = len(keys)
@@ -629,10 +672,56 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
         fitted.append((sh.log.t, sh.log.theta, sh.X[0].copy()))
         per_log.append({**sh.log.summary(), "rms_deg": rms[-1],
                         "theta0_deg": math.degrees(sh.X[0, 0]),
-                        "omega0_deg_s": math.degrees(sh.X[1, 0])})
+                        "omega0_deg_s": math.degrees(sh.X[1, 0]),
+                        "residuals": residual_check(res[a:b], np.rad2deg(sh.log.theta))})
         a = b
     return FitResult(estimates, corr, rms, n_total, converged, message, per_log, fitted_params,
                      fitted, params.identity(), k_i, controller)
+
+
+#: Residuals are judged only above this RMS [deg]: below it they are the integration's digits.
+RESIDUAL_FLOOR_DEG = 1e-4
+#: A log's residuals are white unless Ljung-Box rejects it at this level [-].
+WHITENESS_LEVEL = 1e-3
+#: ... and their RMS within this multiple of the noise the log shows [-].
+NOISE_RATIO = 3.0
+
+
+def residual_check(residuals_deg, theta_deg):
+    """Whether a fitted model describes a log, as system identification tests it: residuals
+    white (Ljung-Box over ``min(20, n/5)`` lags) and no larger than the log's own noise
+    (``NOISE_RATIO`` times the noise of θ, estimated from its third differences, robustly).
+
+    Parameters
+    ----------
+    residuals_deg : ndarray
+        Measured minus fitted θ at each sample [deg].
+    theta_deg : ndarray
+        The measured θ [deg].
+
+    Returns
+    -------
+    dict
+        ``ljung_box_q`` [-], ``lags`` [count], ``p_value`` [-], ``noise_deg`` [deg],
+        ``rms_over_noise`` [-] and ``adequate`` (always True below ``RESIDUAL_FLOOR_DEG``).
+    """
+    r = np.asarray(residuals_deg, dtype=float)
+    n = r.size
+    lags = int(min(20, max(1, n // 5)))
+    c = r - r.mean()
+    denom = float(c @ c)
+    k = np.arange(1, lags + 1)
+    rho = (np.array([c[:-j] @ c[j:] for j in k]) / denom if denom > 0 else np.zeros(lags))
+    q = float(n * (n + 2) * np.sum(rho**2 / (n - k)))
+    p = float(chi2.sf(q, lags))
+    d3 = np.diff(np.asarray(theta_deg, dtype=float), 3)
+    noise = float(1.4826 * np.median(np.abs(d3 - np.median(d3))) / math.sqrt(20.0))
+    rms = float(np.sqrt(np.mean(r**2)))
+    ratio = rms / noise if noise > 0 else math.inf
+    judged = rms > RESIDUAL_FLOOR_DEG
+    return {"ljung_box_q": q, "lags": lags, "p_value": p, "noise_deg": noise,
+            "rms_over_noise": ratio,
+            "adequate": bool(not judged or (p >= WHITENESS_LEVEL and ratio <= NOISE_RATIO))}
 
 
 def _hermite(t, y):

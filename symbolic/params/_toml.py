@@ -39,9 +39,10 @@ def toml_value(value: str | float, key: str = "") -> str:
 
 def to_toml(params: "ActuatorParams", *, describe: bool = True) -> str:
     """The parameter set as a TOML document that ``load_config`` reads back unchanged, each
-    value commented with its unit and description from the schema. The joint range's ends that
-    were not given and are kitune's defaults are written as comments, so that they are fitted
-    to the joint again when read back (a written value is used as written).
+    value commented with its unit and description from the schema. What kitune fits to the
+    joint when it is not given is written as it resolves: the joint range's ends that are
+    kitune's defaults as comments, so that they are fitted to the joint again when read back,
+    and ``tuning.inertia_max`` as the value used (a written value is used as written).
 
     Parameters
     ----------
@@ -56,6 +57,8 @@ def to_toml(params: "ActuatorParams", *, describe: bool = True) -> str:
     str
     """
     d = params.to_dict()
+    if "tuning.inertia_max" not in params.explicit:  # the value used, which then reads back
+        d["tuning"]["inertia_max"] = params.inertia_max()[0]
     lines = [f"name = {toml_value(d.pop('name'))}"]
     for section, values in d.items():
         if not values:

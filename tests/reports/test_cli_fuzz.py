@@ -118,3 +118,48 @@ def test_every_command_runs_with_its_defaults_on_random_actuators(command, param
         code = main(argv)
     message = err.getvalue()
     assert code == 0 or (code == 2 and any(s in message for s in _NO_GAIN)), (argv, message)
+
+
+def _comparable(data):
+    """A command's JSON without what names the source (the actuator's digest, the notes that
+    say where a value came from) or times the run."""
+    if isinstance(data, dict):
+        return {k: _comparable(v) for k, v in data.items()
+                if k not in ("actuator", "notes", "search_time_s", "seconds")}
+    if isinstance(data, list):
+        return [_comparable(v) for v in data]
+    return data
+
+
+def _json_of(argv):
+    import json
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([*argv, "--json"])
+    return code, (json.loads(out.getvalue()) if code == 0 else None), err.getvalue()
+
+
+@settings(max_examples=int(os.environ.get("KITUNE_FUZZ", 12)), deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(st.sampled_from(DEFAULT_COMMANDS), actuators())
+@example(["tune"], _SHORT)
+@example(["tune"], _COCONTRACTION)
+@example(["tune"], apply_overrides(preset("bonnaud2015-rig"), {"dynamics.inertia": 0.3}))
+@example(["range"], preset("bonnaud2015-rig"))
+def test_what_show_writes_reads_back_to_the_same_answers(tmp_path_factory, command, params):
+    """Round trip as a property: the config `kitune show` writes for a random valid actuator
+    (given as --set overrides) reads back with --config, and every command with its defaults
+    gives the same exit code and the same JSON from the file as from the overrides — never a
+    refusal of a value kitune wrote itself (the rig's 20-140 deg range was)."""
+    sets = [a for item in _overrides_of(params) for a in ("--set", item)]
+    code, shown, err = 0, io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(shown), contextlib.redirect_stderr(err):
+        code = main(["show", *sets])
+    assert code == 0, err.getvalue()
+    path = tmp_path_factory.mktemp("show") / "joint.toml"
+    path.write_text(shown.getvalue())
+    direct = _json_of([*command, *sets])
+    back = _json_of([*command, "--config", str(path)])
+    assert back[0] == direct[0], (command, direct[2], back[2])
+    if direct[0] == 0:
+        assert _comparable(back[1]) == _comparable(direct[1]), command

@@ -41,6 +41,42 @@ def _axes(ax):
     return ax
 
 
+def _label_apart(ax, families, ylim, log, *, gap=0.045):
+    """One label per contour level, all at one angle, chosen where most levels lie at least
+    ``gap`` of the axis apart and inside it (nearest the middle among equals); the levels too
+    close to another there are left unlabelled (matplotlib's own placement piles the labels up
+    where contours crowd, as they do along k_lim). ``families``: (contour set, format)."""
+    def scale(y):
+        return np.log10(y) if log else float(y)
+    lo, hi = scale(ylim[0]), scale(ylim[1])
+    segs = [(cs, level, np.vstack(sg)) for cs, _ in families
+            for level, sg in zip(cs.levels, cs.allsegs) if sum(len(p) for p in sg)]
+    if not segs:
+        return
+    xs = np.concatenate([s[:, 0] for *_, s in segs])
+    middle, best, best_score = 0.5 * (xs.min() + xs.max()), [], None
+    for x in np.linspace(np.quantile(xs, 0.05), np.quantile(xs, 0.95), 61):
+        spots = []
+        for cs, level, s in segs:
+            i = int(np.argmin(np.abs(s[:, 0] - x)))
+            y = scale(s[i, 1])
+            if abs(s[i, 0] - x) < 0.01 * np.ptp(xs) + 1e-12 and \
+                    lo + gap * (hi - lo) <= y <= hi - gap * (hi - lo):
+                spots.append((y, id(cs), level, (float(s[i, 0]), float(s[i, 1]))))
+        kept = []
+        for spot in sorted(spots):
+            if not kept or spot[0] - kept[-1][0] >= gap * (hi - lo):
+                kept.append(spot)
+        score = (len(kept), -abs(x - middle))
+        if best_score is None or score > best_score:
+            best, best_score = kept, score
+    for cs, fmt in families:
+        mine = [s for s in best if s[1] == id(cs)]
+        if mine:
+            ax.clabel(cs, levels=[s[2] for s in mine], manual=[s[3] for s in mine], fmt=fmt,
+                      fontsize=7, inline=False)
+
+
 def plot_theta_k_map(smap, *, ax=None):
     """θ × k_I map: stable region shaded, k_lim boundary, PM and damping contours, k_I line.
 
@@ -62,12 +98,18 @@ def plot_theta_k_map(smap, *, ax=None):
     ax.contourf(T, K, stable, levels=[0.5, 1.5], colors=["#cfe8cf"], antialiased=False)
     ax.contourf(T, K, stable, levels=[-0.5, 0.5], colors=["#f4d0d0"], antialiased=False)
     pm = np.where(stable > 0.5, smap.fields["phase_margin_deg"], np.nan)
-    cs = ax.contour(T, K, pm, levels=[5, 15, 30, 45, 60], colors="#1f4e9c", linewidths=0.9)
-    ax.clabel(cs, fmt=lambda v: f"PM {v:g}°", fontsize=7)
+    pm_levels, zeta_levels = [5, 15, 30, 45, 60], [0.05, 0.2, 0.5]
+    cs = ax.contour(T, K, pm, levels=pm_levels, colors="#1f4e9c", linewidths=0.9)
     zeta = np.where(stable > 0.5, smap.fields["damping_min"], np.nan)
-    cz = ax.contour(T, K, zeta, levels=[0.05, 0.2, 0.5], colors="#8a4f00", linewidths=0.9,
+    cz = ax.contour(T, K, zeta, levels=zeta_levels, colors="#8a4f00", linewidths=0.9,
                     linestyles="dashed")
-    ax.clabel(cz, fmt=lambda v: f"ζ {v:g}", fontsize=7)
+    _label_apart(ax, [(cs, lambda v: f"PM {v:g}°"), (cz, lambda v: f"ζ {v:g}")],
+                 (k.min(), k.max()), smap.y.log)
+    # the families in the legend: where contours crowd, not every one can carry its label
+    ax.plot([], [], color="#1f4e9c", lw=0.9,
+            label=f"PM {', '.join(f'{v:g}' for v in pm_levels)}° (from k_lim down)")
+    ax.plot([], [], color="#8a4f00", lw=0.9, ls="--",
+            label=f"damping ζ {', '.join(f'{v:g}' for v in zeta_levels)}")
     ax.plot(th, smap.lines["k_lim_gravity"], color="k", lw=1.6, label="k_lim (Routh bound)")
     if smap.settings.get("gravity", 0) > 0:
         ax.plot(th, smap.lines["k_lim"], color="k", lw=1.0, ls=":", label="k_lim without gravity")

@@ -742,8 +742,8 @@ def plot_certified_steps(regions, *, ax=None):
     up = np.array([r.start_above_deg for r in done])
     down = np.array([r.start_below_deg for r in done])
     width = 0.5 * (np.min(np.diff(th)) if th.size > 1 else 10.0)
-    ax.bar(th, up, width, color="C0", label="step up (θ0 > θ_d)")
-    ax.bar(th, -down, width, color="C1", label="step down (θ0 < θ_d)")
+    ax.bar(th, up, width, color="C0", label="start above θ_d (θ0 > θ_d)")
+    ax.bar(th, -down, width, color="C1", label="start below θ_d (θ0 < θ_d)")
     for t, u, d in zip(th, up, down):
         ax.annotate(f"+{u:.3g}°", (t, u), ha="center", va="bottom", fontsize=7)
         ax.annotate(f"-{d:.3g}°", (t, -d), ha="center", va="top", fontsize=7)

@@ -119,7 +119,8 @@ def _sections(study):
                 "same k_I: heavier loads slow the response and lower its damping."))),
             (SECTIONS[11], study.hold, lambda part: _simulation_page(SECTIONS[11], part, (
                 "Sine tracking between 40° and 80° (period 5 s); the grey band is a manual "
-                "stop of the link for 2 s at its lowest point, after which it is released. "
+                "stop of the link for 2 s, one period in (the reference at its lowest; the link "
+                "is held wherever it is then), after which it is released. "
                 "With a gain this small the joint may not follow a 5 s period at all."))),
             (SECTIONS[12], study.paper, _paper_table_pages),
             (SECTIONS[13], study.paper, _paper_runs_page),
@@ -320,11 +321,14 @@ def _certificate_page(part):
         height_ratios=[1, 2])
     ax = fig.add_subplot(gs[0])
     ax.axis("off")
-    rows = [[r.name.replace("_", " "), f"{r.level:.4g}", r.status, f"{r.lower_bound:.6g}",
-             f"{r.sampled_min:.6g}", f"{100 * r.gap:.2g} %" if math.isfinite(r.gap) else "-"]
+    from .tables import REQUIREMENT_NAMES
+    rows = [[f"{REQUIREMENT_NAMES[r.name]} [{r.unit}]", f"{r.level:.4g}", r.status,
+             f"{r.lower_bound:.6g}", f"{r.sampled_min:.6g}",
+             f"{100 * r.gap:.2g} %" if math.isfinite(r.gap) else "-"]
             for r in cert.requirements]
     table = ax.table(cellText=rows, colLabels=["requirement", "level", "status", "proven",
-                                               "sampled", "gap"], loc="center")
+                                               "sampled", "gap"], loc="center",
+                     colWidths=[0.28, 0.1, 0.14, 0.16, 0.16, 0.16])
     table.auto_set_font_size(False)
     table.set_fontsize(8.5)
     table.scale(1, 1.4)

@@ -2,7 +2,11 @@
 
 import math
 
-__all__ = ["format_table", "format_number"]
+__all__ = ["format_table", "format_number", "REQUIREMENT_NAMES"]
+
+#: A certified requirement's name in a table (its unit beside it, in brackets).
+REQUIREMENT_NAMES = {"gain_margin": "gain margin", "decay_rate": "decay rate",
+                     "damping": "damping", "phase_margin_deg": "phase margin"}
 
 
 def format_number(value, digits=6):

@@ -8,15 +8,13 @@ from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, check_output_path, write_figure, write_json
 from ..options import add_gain, add_requirements, gain_or_tuned, requirements_from
-from ..tables import format_table
+from ..tables import REQUIREMENT_NAMES, format_table
 
 __all__ = ["LOOP", "NAME", "HELP", "certificate_text", "region_text", "add_budget", "budget_from"]
 
 LOOP = "continuous"  # its certificates are of the continuous loop
 NAME = "certify"
 HELP = "prove the requirements over the whole joint and load range (or a region of attraction)"
-_NAMES = {"gain_margin": "gain margin", "decay_rate": "decay rate", "damping": "damping",
-          "phase_margin_deg": "phase margin"}
 _REGION_ONLY = ("--theta-d-deg", "--q-weights", "--inertia", "--payload")
 
 
@@ -144,8 +142,8 @@ def certificate_text(cert, name):
     """
     box = " x ".join(f"{k} in [{format_value(lo)}, {format_value(hi)}]"
                      for k, (lo, hi) in cert.box.items())
-    rows = [[f"{_NAMES[r.name]} [{r.unit}]", r.level, r.status, r.lower_bound, r.sampled_min,
-             f"{100 * r.gap:.3g} %" if math.isfinite(r.gap) else "-", r.boxes,
+    rows = [[f"{REQUIREMENT_NAMES[r.name]} [{r.unit}]", r.level, r.status, r.lower_bound,
+             r.sampled_min, f"{100 * r.gap:.3g} %" if math.isfinite(r.gap) else "-", r.boxes,
              f"{r.seconds:.2f}"] for r in cert.requirements]
     lines = [f"{name}: certificate at {format_gain(cert.k_i, cert.gain_scale, 6)} over {box}",
              format_table(["requirement", "level", "status", "proven lower bound",
@@ -157,11 +155,11 @@ def certificate_text(cert, name):
         if c is not None:
             where = ", ".join(f"{k} = {format_value(v)}" for k, v in c.items()
                               if k not in ("python_control", "stable", "value"))
-            lines.append(f"counterexample ({_NAMES[r.name]}): at {where}: "
+            lines.append(f"counterexample ({REQUIREMENT_NAMES[r.name]}): at {where}: "
                          f"{format_value(c['value'])} {r.unit} (python-control: "
                          f"{format_value(c['python_control'])}), below {format_value(r.level)}")
         elif r.status == "undecided":
-            lines.append(f"undecided ({_NAMES[r.name]}): the proven bound "
+            lines.append(f"undecided ({REQUIREMENT_NAMES[r.name]}): the proven bound "
                          f"{format_value(r.lower_bound)} is below {format_value(r.level)} and "
                          f"no point is (smallest sampled {format_value(r.sampled_min)}): the gain "
                          f"sits on the requirement's edge; kitune tune --certify gives the "

@@ -50,7 +50,8 @@ def test_noise_free_logs_give_the_true_values(model, sample_time, kind, gravity)
     simulator's own RK4 error, ~5e-7, for the sampled controller)."""
     params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=sample_time,
                          gravity=gravity)
-    res = fit_parameters(model, params, _logs(runs, kind), list(TRUTH), init=START, k_i=K_I,
+    res = fit_parameters(model, params, _logs(runs, kind), list(TRUTH), init=START,
+                         k_i=K_I if kind == "reference" else None,
                          controller=Controller(sample_time=sample_time or None))
     for key, value in TRUTH.items():
         assert res.estimates[key].value == pytest.approx(value, rel=1e-6)

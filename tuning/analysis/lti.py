@@ -206,8 +206,39 @@ def plot_loops(view, loops, labels, omega=None):
                             display_margins=not any(ct.isdtime(lp, strict=True)
                                                     for lp in loops)).figure
     if view == "nyquist":
-        return ct.nyquist_plot(named, label=labels, unit_circle=True, ms_circles=[2.0]).figure
-    return ct.nichols_plot(ct.frequency_response(named, omega), label=labels).figure
+        return _zoomed_nyquist(ct.nyquist_plot(named, label=labels, unit_circle=True,
+                                               ms_circles=[2.0]).figure)
+    fig = ct.nichols_plot(ct.frequency_response(named, omega), label=labels, grid=False).figure
+    # one grid, of the closed-loop magnitudes a margin is read against (python-control's own
+    # draws a dozen, whose labels overlap)
+    ct.nichols_grid(cl_mags=np.array([-20.0, -6.0, 0.0, 3.0, 6.0]), ax=fig.axes[0],
+                    label_cl_phases=False)
+    return fig
+
+
+#: The Nyquist plot's window around the critical point -1 (the whole plot in an inset).
+_NYQUIST_WINDOW = ((-3.0, 1.5), (-2.25, 2.25))
+
+
+def _zoomed_nyquist(fig):
+    """python-control's Nyquist plot zoomed to the region of -1, where the margins are read
+    (its own scale, set by the integrator's large arc, leaves that region a few pixels wide),
+    with the whole plot as an inset."""
+    ax = fig.axes[0]
+    ax.set_position([0.07, 0.1, 0.62, 0.8])  # room on the right for the inset
+    inset = ax.inset_axes([1.06, 0.0, 0.4, 0.4])
+    for line in ax.get_lines():
+        inset.plot(line.get_xdata(), line.get_ydata(), color=line.get_color(),
+                   ls=line.get_linestyle(), lw=0.6)
+    inset.plot([-1], [-0.0], "r+", ms=5)
+    inset.set_xticks([])
+    inset.set_yticks([])
+    inset.set_title("whole plot", fontsize=6, pad=2)
+    (x0, x1), (y0, y1) = _NYQUIST_WINDOW
+    ax.set_xlim(x0, x1)
+    ax.set_ylim(y0, y1)
+    ax.set_aspect("equal", adjustable="box")
+    return fig
 
 
 def step_with_info(system, t):

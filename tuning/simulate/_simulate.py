@@ -1093,7 +1093,8 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
     period : float
         Sine period [s].
     hold_start : float, optional
-        Start of the manual stop; default one period, the sine's lowest point [s].
+        Start of the manual stop; default one period, where the reference is at its lowest
+        (the link is held wherever it is then) [s].
     hold_duration : float
         Length of the manual stop [s].
     duration : float, optional

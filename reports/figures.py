@@ -133,6 +133,16 @@ def plot_theta_k_map(smap, *, ax=None):
     return ax
 
 
+def _log_colorbar_ticks(cb):
+    """Ticks at 1, 2 and 5 of each decade, plainly labelled, and no labels on the minor ones
+    (matplotlib labels those on a colour bar spanning less than a decade, and they collide)."""
+    from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
+    axis = cb.ax.yaxis
+    axis.set_major_locator(LogLocator(subs=(1.0, 2.0, 5.0)))
+    axis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:.3g}"))
+    axis.set_minor_formatter(NullFormatter())
+
+
 def plot_gain_map(smap, field="k_max", *, ax=None):
     """θ × inertia (or payload) map of a gain field, on a log colour scale.
 
@@ -163,6 +173,7 @@ def plot_gain_map(smap, field="k_max", *, ax=None):
                              rasterized=True)
         cb = ax.figure.colorbar(mesh, ax=ax)
         cb.set_label(f"{_FIELD_LABELS[field]} [{smap.units[field]}]")
+        _log_colorbar_ticks(cb)
         levels = np.geomspace(finite.min(), finite.max(), 6)[1:-1]
         cs = ax.contour(T, Y, shown, levels=levels, colors="w", linewidths=0.7)
         ax.clabel(cs, fmt=lambda v: f"{v:.3g}", fontsize=7)

@@ -51,14 +51,12 @@ def _page(title, caption, nrows=1, height=0.62, **grid):
     return fig, gs
 
 
-def _skipped_page(title, reason):
-    """A page that says why its content could not be computed."""
-    from matplotlib.figure import Figure
-    fig = Figure(figsize=A4_IN)
-    fig.text(0.08, 0.955, title, fontsize=14, weight="bold", va="top")
-    fig.text(0.08, 0.9, textwrap.fill(f"This page could not be made: {reason}", 92),
-             fontsize=10, va="top", family="serif")
-    return ReportPage(title, fig)
+def _not_drawn(page, titles_reasons):
+    """The sections that could not be made, said at the foot of the page before them (a page
+    of its own would be an empty one)."""
+    text = "\n".join(textwrap.fill(f"Not in this report: {title}. This page could not be made: "
+                                   f"{reason}", 110) for title, reason in titles_reasons)
+    page.figure.text(0.08, 0.05, text, fontsize=8, va="bottom", family="serif", color="0.25")
 
 
 def _report_date():
@@ -86,16 +84,19 @@ def build_report(study, *, version, progress=None):
     """
     say = progress or (lambda text: None)
     pages = [_title_page(study, version)]
+    missing: dict[int, list] = {}  # page index -> the sections after it that are not drawn
     for title, part, draw in _sections(study):
         if isinstance(part, Skipped):
             if part.reason.startswith("left out"):
                 continue  # asked for: --no-simulation
             say(f"page '{title}': {part.reason}")
-            pages.append(_skipped_page(title, part.reason))
+            missing.setdefault(len(pages) - 1, []).append((title, part.reason))
         else:
             drawn = draw(part)
             pages += [ReportPage(title, fig) for fig in
                       (drawn if isinstance(drawn, list) else [drawn])]
+    for index, sections in missing.items():
+        _not_drawn(pages[index], sections)
     return pages
 
 

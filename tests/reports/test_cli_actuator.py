@@ -252,14 +252,17 @@ def test_saved_json_names_gain_actuator_method_and_units(capsys, tmp_path):
 
 def test_a_page_that_cannot_be_made_says_why(capsys, tmp_path):
     """Tip loads the muscles cannot hold: the payload runs cannot start, and the report says
-    so on the page and on stderr instead of dropping it."""
+    so at the foot of the page before (not on an empty page of its own) and on stderr."""
     from pypdf import PdfReader
     path = tmp_path / "r.pdf"
     code, out, err = run(capsys, "report", "-o", str(path), "--set", "payload.mass_max=50",
                          "--set", "dynamics.mount_deg=90")
     assert code == 0, err
-    text = " ".join(p.extract_text() for p in PdfReader(str(path)).pages)
-    assert "Simulated payloads" in text and "This page could not be made" in text
+    pages = [p.extract_text() for p in PdfReader(str(path)).pages]
+    notes = [t for t in pages if "Not in this report: Simulated payloads. This page could not "
+             "be made" in t.replace("\n", " ")]
+    assert len(notes) == 1 and not notes[0].startswith("Simulated payloads")
+    assert all(len(t.split()) > 30 for t in pages)  # no page with a title and a sentence only
     assert "page 'Simulated payloads'" in err
 
 

@@ -18,7 +18,8 @@ from ...symbolic import ActuatorError, apply_overrides, preset
 from ...symbolic.dimensioning import dimension_insertion
 from ...symbolic.results import GainScale, Result, format_gain
 from ...symbolic.statics import reachable_range, tunable_range
-from ..simulate import PAPER_PAYLOADS, PAPER_SINES_DEG, PAPER_TARGETS_DEG, run_scenario
+from ..simulate import PAPER_PAYLOADS, PAPER_SINES_DEG, PAPER_TARGETS_DEG, \
+    SimulationSettings, run_scenario
 
 __all__ = ["PAPER_GAINS_BAR", "Sensitivity", "PaperClaim", "PaperComparison", "paper_comparison"]
 
@@ -203,12 +204,17 @@ class _Context:
     def __init__(self, model, params, gains):
         self.model, self.params, self.gains = model, params, gains
         self.runs, self.notes = {}, []
+        if params.controller.sampled:
+            self.notes.append(f"the runs use the continuous controller the paper analyses, not "
+                              f"the configured one ({params.controller.describe()})")
         tr = tunable_range(params)
         self.lo, self.hi = tr.theta_lo_deg, tr.theta_hi_deg
 
     def run(self, key, scenario, gain, **kwargs):
         if key not in self.runs:
-            result = run_scenario(self.model, self.params, scenario, self.gains[gain], **kwargs)
+            # the continuous controller the paper analyses, whatever [controller] says
+            result = run_scenario(self.model, self.params, scenario, self.gains[gain],
+                                  settings=SimulationSettings(), **kwargs)
             self.runs[key] = result
             self.notes += [f"{key}: {n}" for n in result.notes if "left out" in n or "moved" in n]
             starts = sorted({f"{math.degrees(r.theta0):.3g}°" for r in result.runs})

@@ -46,10 +46,11 @@ class Geometry:
     r : float
         Triceps tendon radius at the joint [m].
     h_a : float
-        Offset of the biceps origin A off the arm's line, towards flexion, |h_a| < a [m].
+        Offset of the biceps origin A off the arm's line, towards flexion;
+        ``abs(h_a) < a`` [m].
     h_b : float
-        Offset of the biceps insertion B off the forearm's line, towards flexion, |h_b| < b
-        [m].
+        Offset of the biceps insertion B off the forearm's line, towards flexion;
+        ``abs(h_b) < b`` [m].
     """
 
     a: float

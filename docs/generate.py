@@ -94,8 +94,11 @@ COMMANDS = {
         "(branch and bound in ball arithmetic on the CasADi graph), or finds a point where one "
         "fails; with `--region`, a Lyapunov region of attraction. Needs `kitune[certify]`.",
         ["--preset", "bonnaud2015-rig", "--k-i", "0.1", "--max-boxes", "400"],
-        "Per requirement: certified, violated (with a counterexample checked by python-control) "
-        "or undecided, the proven lower bound and the sampled minimum."),
+        "Per requirement: certified; violated (a counterexample, checked by python-control, below "
+        "the level by more than its evaluation's error bound); on the edge (the smallest "
+        "sampled margin within 1e-9 of the level, or below it within rounding, with the bound "
+        "within the tolerance: a gain tuned onto its requirement, where no proof can close); or "
+        "undecided (the budget ran out); the proven lower bound and the sampled minimum."),
     "simulate": (
         "Nonlinear closed-loop runs of the paper's experiments (step, steps, payload, sine, "
         "hold), continuous or with the sampled controller, its delay and valve lag, with rise "

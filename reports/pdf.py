@@ -84,7 +84,7 @@ def build_report(study, *, version, progress=None):
     """
     say = progress or (lambda text: None)
     pages = [_title_page(study, version)]
-    missing: dict[int, list] = {}  # page index -> the sections after it that are not drawn
+    missing = {}  # page index -> the sections after it that are not drawn
     for title, part, draw in _sections(study):
         if isinstance(part, Skipped):
             if part.reason.startswith("left out"):

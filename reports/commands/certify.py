@@ -140,6 +140,7 @@ def certificate_text(cert, name):
     -------
     str
     """
+    from ...tuning.certify import EDGE
     box = " x ".join(f"{k} in [{format_value(lo)}, {format_value(hi)}]"
                      for k, (lo, hi) in cert.box.items())
     rows = [[f"{REQUIREMENT_NAMES[r.name]} [{r.unit}]", r.level, r.status, r.lower_bound,
@@ -152,18 +153,32 @@ def certificate_text(cert, name):
              f"{cert.seconds:.2f} s)"]
     for r in cert.requirements:
         c = r.counterexample
-        if c is not None:
-            where = ", ".join(f"{k} = {format_value(v)}" for k, v in c.items()
-                              if k not in ("python_control", "stable", "value"))
+        where = "" if c is None else ", ".join(
+            f"{k} = {format_value(v)}" for k, v in c.items()
+            if k not in ("python_control", "stable", "value", "evaluation_error"))
+        if r.status == "edge":
+            point = (f"at {where} the margin is {format_value(c['value'])} {r.unit} "
+                     f"(python-control: {format_value(c['python_control'])}), below "
+                     f"{format_value(r.level)} by no more than its evaluation's error bound "
+                     f"{c['evaluation_error']:.2g}" if c is not None else
+                     f"the smallest sampled margin {format_value(r.sampled_min)} {r.unit} is "
+                     f"within {EDGE:g} of {format_value(r.level)}")
+            lines.append(f"on the edge ({REQUIREMENT_NAMES[r.name]}): {point}, and the proven "
+                         f"bound is {format_value(r.lower_bound)}: the gain sits on the "
+                         f"requirement's edge, where neither a proof nor a counterexample can "
+                         f"close; kitune tune --certify gives the largest certified gain")
+        elif c is not None:
             lines.append(f"counterexample ({REQUIREMENT_NAMES[r.name]}): at {where}: "
                          f"{format_value(c['value'])} {r.unit} (python-control: "
-                         f"{format_value(c['python_control'])}), below {format_value(r.level)}")
+                         f"{format_value(c['python_control'])}), below {format_value(r.level)} "
+                         f"by more than its evaluation's error bound "
+                         f"{c['evaluation_error']:.2g}")
         elif r.status == "undecided":
-            lines.append(f"undecided ({REQUIREMENT_NAMES[r.name]}): the proven bound "
-                         f"{format_value(r.lower_bound)} is below {format_value(r.level)} and "
-                         f"no point is (smallest sampled {format_value(r.sampled_min)}): the gain "
-                         f"sits on the requirement's edge; kitune tune --certify gives the "
-                         f"largest certified gain, or raise --max-boxes")
+            lines.append(f"undecided ({REQUIREMENT_NAMES[r.name]}): the budget ran out with the "
+                         f"proven bound {format_value(r.lower_bound)} below "
+                         f"{format_value(r.level)} and no point below or near it (smallest "
+                         f"sampled {format_value(r.sampled_min)}); raise --max-boxes or "
+                         f"--time-limit")
     return "\n".join(lines)
 
 

@@ -44,7 +44,7 @@ def test_certify_text_names_a_counterexample(capsys):
 def test_certify_defaults_to_the_tuned_gain_and_says_it_is_on_the_edge(capsys):
     code, out, _ = run(capsys, "certify", "--max-boxes", "400", "--time-limit", "5")
     assert code == 0
-    assert "from kitune tune" in out and "undecided (phase margin)" in out
+    assert "from kitune tune" in out and "on the edge (phase margin)" in out
 
 
 @pytest.mark.parametrize("argv, needle", [

@@ -10,7 +10,8 @@ from hypothesis import strategies as st
 
 from kitune.symbolic import apply_overrides, preset
 from kitune.symbolic.statics import tunable_range
-from kitune.tuning.certify import certified_gain, certify, point_margins, requirement_levels
+from kitune.tuning.certify import EDGE, certified_gain, certify, evaluation_error, point_margins, \
+    requirement_levels
 from kitune.tuning.design import choose_integral_gain, tuning_domain
 from kitune.tuning.design import parse_uncertain
 from kitune.tuning.design import Requirements, TuningDomain
@@ -152,16 +153,45 @@ def test_a_counterexample_fails_with_python_control(model, params):
         assert value < r.level
 
 
-def test_a_gain_on_the_edge_is_undecided_not_violated(model, params):
-    """The tuned gain meets PM = 30 deg exactly at its worst point: no proof, and no
-    counterexample either (python-control does not confirm one within rounding)."""
+def test_a_gain_on_the_edge_is_said_to_be_on_the_edge(model, params):
+    """The tuned gain meets PM = 30 deg exactly at its worst point (a corner of the box): no
+    proof, and no counterexample either; the search stops as soon as its bound is within the
+    tolerance of the level, saying "edge" (it used to spend its whole budget and say
+    "undecided")."""
     domain = tuning_domain(params)
     k = choose_integral_gain(model, params, domain, Requirements.from_params(params),
                              verify=False).k_i
-    cert = certify(model, params, k, domain, {"phase_margin_deg": 30.0}, max_boxes=3000)
+    cert = certify(model, params, k, domain, {"phase_margin_deg": 30.0}, max_boxes=20_000)
     r = cert.requirements[0]
-    assert r.status == "undecided" and r.counterexample is None
-    assert 30.0 - 0.05 < r.lower_bound < 30.0 <= r.sampled_min + 1e-9
+    assert r.status == "edge" and not r.certified and not cert.certified
+    assert abs(r.sampled_min - 30.0) <= EDGE * 30.0
+    assert 30.0 * (1 - 1e-3) <= r.lower_bound < 30.0 and r.boxes < 5000
+    # 0.1 % below, the same search proves it
+    below = certify(model, params, 0.999 * k, domain, {"phase_margin_deg": 30.0})
+    assert below.certified and below.requirements[0].lower_bound > 30.0
+
+
+def test_a_counterexample_violates_by_more_than_its_rounding(model):
+    """A level a few units in the last place above the rig's smallest GM (the issue's
+    1.9999999999999998 against 2) is on the edge, not violated; 1e-6 above it, the point is a
+    counterexample, both evaluations below the level by more than their error bound."""
+    rig = preset("bonnaud2015-rig")
+    domain = tuning_domain(rig)
+    k = choose_integral_gain(model, rig, domain, Requirements.from_params(rig),
+                             verify=False).k_i
+    low = certify(model, rig, k, domain, {"gain_margin": 2.0}).requirements[0].sampled_min
+    edge = certify(model, rig, k, domain, {"gain_margin": low * (1 + 4e-16)},
+                   max_boxes=3000).requirements[0]
+    assert edge.status == "edge" and edge.counterexample is not None
+    c = edge.counterexample
+    assert c["python_control"] < low * (1 + 4e-16) <= c["python_control"] + c["evaluation_error"]
+    bad = certify(model, rig, k, domain, {"gain_margin": low * (1 + 1e-6)},
+                  max_boxes=3000).requirements[0]
+    c = bad.counterexample
+    assert bad.status == "violated"
+    assert c["python_control"] < low * (1 + 1e-6) - c["evaluation_error"]
+    assert c["evaluation_error"] == evaluation_error(c["value"], c["python_control"],
+                                                     low * (1 + 1e-6))
 
 
 def test_certified_gain_is_just_below_the_tuned_one(model, params):

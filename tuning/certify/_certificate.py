@@ -44,7 +44,8 @@ from ...symbolic.params import PARAMETERS
 from ...symbolic.results import GainScale, Result, gain_dict, jsonable
 
 __all__ = ["REQUIREMENTS", "RequirementCertificate", "Certificate", "certify",
-           "requirement_levels", "point_margins", "certified_gain", "CertifiedGain"]
+           "requirement_levels", "point_margins", "certified_gain", "CertifiedGain",
+           "evaluation_error", "EVALUATION_ULPS", "EDGE"]
 
 #: The requirements a certificate can prove: name -> (unit, what it is).
 REQUIREMENTS = {
@@ -157,8 +158,12 @@ class RequirementCertificate(Result):
     certified : bool
         Proven to hold everywhere in the box.
     status : str
-        ``"certified"``, ``"violated"`` (a counterexample) or ``"undecided"`` (the budget ran
-        out with the lower bound below the level and no point below it).
+        ``"certified"``, ``"violated"`` (a counterexample, below the level by more than its
+        evaluation's error bound), ``"edge"`` (the smallest sampled margin within ``EDGE`` of
+        the level, or below it by no more than that bound, and the bound within the tolerance
+        below it: the gain sits on the requirement's edge, where no proof can close) or
+        ``"undecided"`` (the budget ran out with the lower bound below the level and no point
+        near it).
     lower_bound : float
         Proven lower bound of the margin over the box [its unit].
     sampled_min : float
@@ -168,7 +173,9 @@ class RequirementCertificate(Result):
     at : dict
         The box where the lower bound is reached, per coordinate [low, high] [user units].
     counterexample : dict or None
-        Where it fails: the coordinates, the margin in closed form and from python-control.
+        Where it fails, or (``"edge"``) where it is within rounding of the level: the
+        coordinates, the margin in closed form and from python-control, and the evaluation's
+        error bound.
     boxes : int
         Boxes evaluated.
     seconds : float
@@ -525,28 +532,74 @@ def _counterexample(model, params, k_i, dims, x, name):
             "stable": bool(np.max(poles.real) < 0)}
 
 
+#: A point's margin is below its level beyond doubt only by more than this many units in the
+#: last place of the larger of the two (and more than the closed form and python-control
+#: disagree there): within it, the gain is on the requirement's edge, not violated.
+EVALUATION_ULPS = 64
+#: A sampled minimum within this relative distance of the level (the accuracy to which a gain
+#: is tuned onto its binding requirement) puts the gain on the requirement's edge [-].
+EDGE = 1e-9
+
+
+def evaluation_error(closed_form, python_control, level):
+    """The error bound of a margin evaluated at one point: how far apart its two independent
+    evaluations are, and at least ``EVALUATION_ULPS`` units in the last place.
+
+    Parameters
+    ----------
+    closed_form, python_control : float
+        The margin from kitune's closed form and from python-control [its unit].
+    level : float
+        The requirement's level [its unit].
+
+    Returns
+    -------
+    float
+        [the margin's unit].
+    """
+    scale = max(abs(level), abs(closed_form), abs(python_control), 1e-300)
+    return max(abs(closed_form - python_control), EVALUATION_ULPS * np.spacing(scale))
+
+
 def _branch_and_bound(make, root_box, name, level, confirm, tolerance, max_boxes, deadline,
                       tight):
     """Best-first branch and bound: (status, lower bound, sampled min, its point, the tightest
     node, boxes, counterexample). A box centre below the level is a counterexample only when
-    python-control agrees (``confirm``); one within rounding of the level is not."""
+    python-control agrees (``confirm``) and both are below it by more than the evaluation's
+    error bound. A sampled minimum within ``EDGE`` of the level (or below it by no more than
+    that bound) is on the edge: once the bound is within ``tolerance`` of the level, or at the
+    end of the budget, the answer is "edge", not "undecided" (a proof cannot close there)."""
     bound, row = _BOUNDS[name]
     counter = itertools.count()
     root = make(root_box)
     heap = [(bound(root, level), next(counter), root)]
-    best, best_at, boxes, checked = root.margins[name], root.point, 1, None
+    best, best_at, boxes, checked, edge = root.margins[name], root.point, 1, None, None
+    # the box's corners too, where a tuned gain usually binds (box centres only approach them)
+    for corner in itertools.islice(itertools.product(*root_box), 2 ** 8):
+        node = make(tuple((v, v) for v in corner))
+        boxes += 1
+        if node.margins[name] < best:
+            best, best_at = node.margins[name], node.point
     while True:
         lb, _, node = heap[0]
         if best < level and checked is not best_at:
             checked, found = best_at, confirm(best_at)
-            if found["python_control"] < level:
+            value = found["python_control"]
+            err = evaluation_error(best, value, level)
+            found["evaluation_error"] = float(err)
+            if value < level - err and best < level - err:
                 return "violated", lb, best, best_at, node, boxes, found
+            if value < level:
+                edge = found
         done = lb >= level and (not tight or best - lb <= tolerance * abs(best))
         if done:
             return "certified", lb, best, best_at, node, boxes, None
+        on_edge = edge is not None or abs(best - level) <= EDGE * abs(level)
+        if on_edge and lb >= level - tolerance * abs(level):
+            return "edge", lb, best, best_at, node, boxes, edge
         if boxes >= max_boxes or time.perf_counter() > deadline:
-            status = "certified" if lb >= level else "undecided"
-            return status, lb, best, best_at, node, boxes, None
+            status = "certified" if lb >= level else "edge" if on_edge else "undecided"
+            return status, lb, best, best_at, node, boxes, edge if status == "edge" else None
         heapq.heappop(heap)
         for child_box in _split(node, row):
             child = make(child_box)

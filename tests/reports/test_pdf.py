@@ -17,9 +17,26 @@ def _text(path):
     return reader, [page.extract_text() for page in reader.pages]
 
 
+def _report(argv, mp):
+    """``kitune report ARGV`` run, and the study it computed (for the page-1 layout tests, which
+    would otherwise compute the same study again)."""
+    from kitune.tuning import studies
+    seen = []
+    real = studies.compute_study
+
+    def capture(*args, **kwargs):
+        seen.append(real(*args, **kwargs))
+        return seen[-1]
+    mp.setattr(studies, "compute_study", capture)
+    assert main(["report", *argv]) == 0
+    mp.setattr(studies, "compute_study", real)
+    return seen[0]
+
+
 @pytest.fixture(scope="module")
 def epoch_reports(tmp_path_factory):
-    """The default report built twice with SOURCE_DATE_EPOCH set: (a, b, stdout, stderr of a).
+    """The default report built twice with SOURCE_DATE_EPOCH set: (a, b, stdout, stderr of a,
+    the study of a).
 
     Every test of the default report reads these two builds, so the suite builds it twice."""
     folder = tmp_path_factory.mktemp("report")
@@ -28,9 +45,27 @@ def epoch_reports(tmp_path_factory):
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SOURCE_DATE_EPOCH", "1700000000")
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            assert main(["report", "-o", str(a)]) == 0  # with its progress lines
+            study = _report(["-o", str(a)], mp)  # with its progress lines
         assert main(["report", "-o", str(b), "--quiet"]) == 0
-    return a, b, out.getvalue(), err.getvalue()
+    return a, b, out.getvalue(), err.getvalue(), study
+
+
+#: The rig with the longest summary and listing: a sampled controller with delay and valve lag.
+RIG_SAMPLED = ('preset = "bonnaud2015-rig"\n\n[controller]\nsample_time = 0.05\ndelay = 0.02\n'
+               'valve_tau = 0.02\n')
+
+
+@pytest.fixture(scope="module")
+def rig_sampled_report(tmp_path_factory):
+    """The rig's report with a sampled controller configured (no simulations): (the PDF, the
+    config file, the study)."""
+    folder = tmp_path_factory.mktemp("rig")
+    config, path = folder / "joint.toml", folder / "sampled.pdf"
+    config.write_text(RIG_SAMPLED)
+    with pytest.MonkeyPatch.context() as mp:
+        study = _report(["--config", str(config), "-o", str(path), "--quiet",
+                         "--no-simulation"], mp)
+    return path, config, study
 
 
 @pytest.fixture(scope="module")
@@ -116,7 +151,7 @@ def test_report_mounted_at_90_deg_with_payload(tmp_path):
 
 
 def test_source_date_epoch_makes_identical_files(epoch_reports):
-    a, b, _, _ = epoch_reports
+    a, b, *_ = epoch_reports
     assert a.read_bytes() == b.read_bytes()
     assert "2023-11-14" in _text(a)[1][0]  # the date printed comes from the epoch too
 
@@ -150,7 +185,7 @@ def test_bad_config_writes_nothing(tmp_path, monkeypatch, capsys, extra, match):
 
 
 def test_progress_lines_go_to_stderr(epoch_reports):
-    path, _, out, err = epoch_reports
+    path, _, out, err, _ = epoch_reports
     assert out.strip() == str(path) and "tuning the integral gain" in err
     assert "simulating the paper's experiments" in err and "writing 14 pages" in err
     assert "certifying the gain" in err
@@ -183,39 +218,31 @@ def test_sampling_page_follows_the_sampled_tuning(model):
     assert got.configured.k_i / tuned.k_i == pytest.approx(0.9692, abs=1e-4)
 
 
-def test_report_with_a_sampled_controller(tmp_path):
-    """--sample-time on report: the last page gives the configured loop's safe gain, the one
-    kitune tune --sample-time gives on the same grid."""
-    path = tmp_path / "sampled.pdf"
-    argv = ["--preset", "bonnaud2015-rig", "--sample-time", "0.05", "--delay", "0.02"]
-    assert main(["report", "-o", str(path), "--quiet", "--no-simulation", *argv]) == 0
+def test_report_with_a_sampled_controller(rig_sampled_report):
+    """A [controller] section: the last page gives the configured loop's safe gain, the one
+    kitune tune gives for the same config on the same grid."""
+    path, config, _ = rig_sampled_report
     _, pages = _text(path)
     last = pages[-1].replace("\n", " ")
     assert "The configured controller (Ts = 0.05 s, euler, delay 0.02 s" in last
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
-        assert main(["tune", "--json", *argv]) == 0
+        assert main(["tune", "--json", "--config", str(config)]) == 0
     k = json.loads(out.getvalue())["sampled"]["k_i"]
     assert f"needs k_I = {k:.4g} 1/(rad s)" in last
 
 
-@pytest.mark.parametrize("config", [
-    "preset = \"bonnaud2015-rig\"\n\n[controller]\nsample_time = 0.05\ndelay = 0.02\n"
-    "valve_tau = 0.02\n",
-    "preset = \"bonnaud2015-fig6\"\n"], ids=["rig-sampled", "fig6"])
-def test_the_first_page_fits(tmp_path, config):
+@pytest.mark.parametrize("which", ["rig-sampled", "fig6"])
+def test_the_first_page_fits(request, which):
     """The summary, the heading and the parameter listing of page 1 do not overlap and stay on
     the page above the footer (matplotlib's rendered text extents), and the listing names every
     section of the config (the [controller] one included) — the rig with a sampled controller
-    has the longest summary and listing."""
+    has the longest summary and listing. The studies are the reports' own (the fixtures')."""
     from kitune.reports.pdf import _title_page
-    from kitune.symbolic import build_actuator_model, load_config
-    from kitune.tuning.studies import compute_study
-    path = tmp_path / "joint.toml"
-    path.write_text(config)
-    params = load_config(path)
-    study = compute_study(build_actuator_model(), params, simulate=False,
-                          controller=params.controller if params.controller.sampled else None)
+    study = (request.getfixturevalue("rig_sampled_report")[2] if which == "rig-sampled" else
+             request.getfixturevalue("epoch_reports")[4])
+    params = study.params
+    assert params.controller.sampled == (which == "rig-sampled")
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     fig = _title_page(study, version="test").figure
     renderer = FigureCanvasAgg(fig).get_renderer()

@@ -37,7 +37,8 @@ def add_arguments(sub):
                      "fit (.json)")
     sub.add_argument("--tune", action="store_true",
                      help="then tune k_I on the fitted model, robust over the estimates' 95 %% "
-                     "intervals (as kitune tune --uncertain; requirements of [tuning])")
+                     "intervals, for the loop as configured (as kitune tune --uncertain; "
+                     "requirements of [tuning])")
 
 
 def _init(items):

@@ -140,7 +140,8 @@ def test_report_mounted_at_90_deg_with_payload(tmp_path):
     cfg.write_text('preset = "bonnaud2015-fig6"\n[dynamics]\nmount_deg = 90.0\n'
                    '[payload]\nmass_max = 0.4\ndistance = 0.474\n')
     path = tmp_path / "r.pdf"
-    assert main(["report", "--config", str(cfg), "-o", str(path), "--quiet"]) == 0
+    assert main(["report", "--config", str(cfg), "-o", str(path), "--quiet",
+                 "--no-simulation"]) == 0  # the summary and the payload map are what it reads
     _, pages = _text(path)
     summary = pages[0].replace("\n", " ")
     # gravity beats the muscles below 74 deg: the preset's range is fitted, and the summary

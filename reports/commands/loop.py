@@ -6,7 +6,7 @@ import numpy as np
 
 from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
-from ...symbolic.results import format_gain, gain_dict
+from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, WRITER, check_output_path, version, write_atomic, \
     write_figure, write_json
 from ..options import add_angles, add_gain, add_load, add_sampling, gain_or_tuned, load_columns
@@ -64,15 +64,9 @@ def run(args, params):
     res = analysed(args, params, k_i, method=args.method)
     loops, margins, controller, sampled = res.loops, res.every, res.controller, res.sampled
     # the headline margins are the sweep's, as `kitune margins` gives them
-    points = [{**op.to_dict(), **point} for op, point in zip(loops, res.points())]
-    data = {"actuator": params.identity(), **gain_dict(k_i, params.pressure.gain_scale),
-            "points": points, "notes": notes,
-            "units": {"gain_crossovers_rad_s": "rad/s", "phase_crossovers_rad_s": "rad/s",
-                      "phase_margin_deg": "deg", "delay_margin_s": "s",
-                      "stability_margin": "-", "ms": "-", "num": "rad/(s^3) per rad",
-                      "den": "descending powers of s"}}
-    if sampled is not None:
-        data["sampling"] = controller.summary()
+    data = res.to_dict(models=True)
+    data["notes"] = notes + data["notes"]
+    points = data["points"]
     if export is not None:
         _export(export, model, loops, params, k_i, loads, controller)
         data["export"] = str(export)

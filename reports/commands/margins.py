@@ -75,13 +75,7 @@ def run(args, params):
     out = out_path(args)
     res = analysed(args, params, k_i, method=args.method, disk=args.disk)
     sweep, every, controller, sampled = res.sweep, res.every, res.controller, res.sampled
-    data = sweep.to_dict()
-    # allmargin: every crossover, python-control's stability margin sm and Ms = 1/sm
-    data["points"] = res.points()
-    if sampled is not None:
-        data["sampling"] = controller.summary()
-    data["units"].update(gain_crossovers_rad_s="rad/s", phase_crossovers_rad_s="rad/s",
-                         stability_margin="-", ms="-")
+    data = res.to_dict()  # with every crossover, python-control's sm and Ms = 1/sm
     if out is not None:
         _write(out, sweep, data, every)
         data["file"] = str(out)

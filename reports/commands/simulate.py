@@ -1,6 +1,5 @@
 """``kitune simulate``: nonlinear closed-loop runs of the paper's experiments."""
 
-import math
 
 import numpy as np
 
@@ -55,7 +54,7 @@ def add_arguments(sub):
 
 def run(args, params):
     """The scenario's runs, their metrics, and the file."""
-    from ...tuning.simulate import SimulationSettings, run_scenario
+    from ...tuning.simulate import SimulationSettings, linear_step_info, run_scenario
     tracking = ("sine", "hold")
     refuse_unused(args, {"--low-deg": tracking, "--high-deg": tracking, "--period": tracking,
                          "--payloads": ("payload",), "--hold-start": ("hold",),
@@ -80,7 +79,7 @@ def run(args, params):
     if result.runs and result.runs[0].reference.kind == "step":
         # the linearised closed loop's step information beside the nonlinear metrics
         for run, m, entry in zip(result.runs, metrics, data["runs"]):
-            linear = _linear_step(model, params, run, controller)
+            linear = linear_step_info(model, params, run)
             entry["linear"] = linear
             m.update({f"linear_{k}": v for k, v in linear.items() if k != "peak"})
     keys = [k for k in metrics[0] if any(m[k] is not None for m in metrics)]
@@ -126,34 +125,6 @@ def _targets(scenario, targets):
         raise OptionError(f"--target-deg takes one angle for --scenario {scenario}, got "
                           f"{len(targets)}; --scenario steps takes a list")
     return {"target_deg" if scenario == "step" else "payload_target_deg": targets[0]}
-
-
-def _linear_step(model, params, run, controller):
-    """python-control's step_info of the loop linearised at the run's target (with its
-    payload), continuous or sampled as the run: 10-90 % rise, 2 % settling, overshoot, peak;
-    over the run, or over ten of the linear loop's time constants if that is longer."""
-    from ...tuning.analysis import lti as _lti
-    from ...tuning.analysis import operating_loop
-    op = operating_loop(model, params, run.reference.target, run.k_i,
-                        payload_mass=run.payload_mass or None)
-    if controller.sampled:
-        from ...tuning.sampled import SampledLoop
-        loop = SampledLoop.at(op, controller)
-        ts = controller.sample_time
-        decay = -math.log(max(loop.spectral_radius(), 1e-300)) / ts
-        system = loop.python_control()[1]
-    else:
-        decay = -max(p.real for p in _lti.closed_loop_poles(op.loop))
-        system = op.closed_loop
-    if not decay > 0:
-        return dict.fromkeys(("rise_time_s", "settling_time_s", "overshoot_pct", "peak"))
-    end = max(run.t[-1], 10.0 / decay)
-    t = (np.arange(int(math.ceil(end / ts)) + 1) * ts if controller.sampled
-         else np.linspace(0.0, end, 4001))
-    _, info = _lti.step_with_info(system, t)
-    out = {"rise_time_s": info["RiseTime"], "settling_time_s": info["SettlingTime"],
-           "overshoot_pct": info["Overshoot"], "peak": info["Peak"]}
-    return {k: float(v) if np.isfinite(v) else None for k, v in out.items()}
 
 
 def _metric_header(key):

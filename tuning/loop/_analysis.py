@@ -53,6 +53,33 @@ class LoopAnalysis(Result):
                 row["sampled"] = self.sampled[j].to_dict()
         return rows
 
+    def to_dict(self, *, models=False):
+        """What ``kitune margins --json`` prints (``models``: and ``kitune loop --json``, each
+        point's loop as a transfer function too): the sweep's fields, every point with all its
+        crossovers (and the sampled margins), the units, the sampling.
+
+        Parameters
+        ----------
+        models : bool
+            Each point's L(s) as ``num``/``den`` and its coefficients (``OperatingLoop``).
+
+        Returns
+        -------
+        dict
+        """
+        data = self.sweep.to_dict()
+        points = self.points()
+        if models:
+            points = [{**op.to_dict(), **p} for op, p in zip(self.loops, points)]
+        data["points"] = points
+        data["units"].update(gain_crossovers_rad_s="rad/s", phase_crossovers_rad_s="rad/s",
+                             stability_margin="-", ms="-")
+        if models:
+            data["units"].update(num="rad/(s^3) per rad", den="descending powers of s")
+        if self.sampled is not None:
+            data["sampling"] = self.controller.summary()
+        return data
+
 
 def loop_analysis(model, params, theta, k_i, controller, *, method="closed-form", disk=False,
                   inertia=None, payload_mass=None):

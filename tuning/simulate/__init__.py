@@ -4,10 +4,11 @@ from ._simulate import closed_loop_dynamics, plant_flow, SETTINGS_COLUMNS, Simul
     Reference, StepMetrics, TrackingMetrics, SimulationRun, simulate_closed_loop, \
     simulate_from_state, step_metrics, tracking_metrics, MAX_SAMPLES, SCENARIOS, ScenarioResult, \
     run_scenario, default_duration, default_start, PAPER_TARGETS_DEG, PAPER_PAYLOADS, \
-    PAPER_PAYLOAD_TARGET_DEG, PAPER_SINES_DEG
+    PAPER_PAYLOAD_TARGET_DEG, PAPER_SINES_DEG, linear_step_info
 
 __all__ = ["closed_loop_dynamics", "plant_flow", "SETTINGS_COLUMNS", "SimulationSettings",
            "Reference", "StepMetrics", "TrackingMetrics", "SimulationRun", "simulate_closed_loop",
            "simulate_from_state", "step_metrics", "tracking_metrics", "MAX_SAMPLES", "SCENARIOS",
            "ScenarioResult", "run_scenario", "default_duration", "default_start",
-           "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG", "PAPER_SINES_DEG"]
+           "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG", "PAPER_SINES_DEG",
+           "linear_step_info"]

@@ -20,6 +20,7 @@ __all__ = ["closed_loop_dynamics", "plant_flow", "SETTINGS_COLUMNS", "Simulation
            "SimulationRun", "simulate_closed_loop", "simulate_from_state", "step_metrics",
            "tracking_metrics",
            "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration",
+           "linear_step_info",
            "default_start", "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG",
            "PAPER_SINES_DEG"]
 
@@ -1277,3 +1278,48 @@ def _sine_plans(params, scenario, theta0_deg, sines_deg, period, hold_start, hol
         h = plans[0][4]
         notes.append(f"the link is held still from t = {h[0]:g} s for {h[1]:g} s, then released")
     return plans
+
+
+def linear_step_info(model, params, run):
+    """python-control's step information of the loop linearised at a step run's target (with
+    its payload), continuous or sampled as the run was: 10-90 % rise, 2 % settling, overshoot,
+    peak; over the run, or over ten of the linear loop's time constants if that is longer.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator simulated.
+    run : SimulationRun
+        A step run.
+
+    Returns
+    -------
+    dict
+        ``rise_time_s``, ``settling_time_s`` [s], ``overshoot_pct`` [%], ``peak`` [-]; all
+        None when the linear loop does not decay.
+    """
+    from ..analysis import lti as _lti
+    from ..analysis import operating_loop
+    controller = run.settings.controller
+    op = operating_loop(model, params, run.reference.target, run.k_i,
+                        payload_mass=run.payload_mass or None)
+    if controller.sampled:
+        from ..sampled import SampledLoop
+        loop = SampledLoop.at(op, controller)
+        ts = controller.sample_time
+        decay = -math.log(max(loop.spectral_radius(), 1e-300)) / ts
+        system = loop.python_control()[1]
+    else:
+        decay = -max(p.real for p in _lti.closed_loop_poles(op.loop))
+        system = op.closed_loop
+    if not decay > 0:
+        return dict.fromkeys(("rise_time_s", "settling_time_s", "overshoot_pct", "peak"))
+    end = max(run.t[-1], 10.0 / decay)
+    t = (np.arange(int(math.ceil(end / ts)) + 1) * ts if controller.sampled
+         else np.linspace(0.0, end, 4001))
+    _, info = _lti.step_with_info(system, t)
+    out = {"rise_time_s": info["RiseTime"], "settling_time_s": info["SettlingTime"],
+           "overshoot_pct": info["Overshoot"], "peak": info["Peak"]}
+    return {k: float(v) if np.isfinite(v) else None for k, v in out.items()}

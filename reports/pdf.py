@@ -1,6 +1,7 @@
 """The PDF report: A4 pages of figures with captions, a title page, page numbers."""
 
 import datetime
+import json
 import math
 import os
 import pathlib
@@ -390,13 +391,17 @@ def _title_page(study, version):
     fig.text(0.08, top, "Parameters (SI units; reads back with kitune --config)", fontsize=11,
              weight="bold", va="top")
     lines = [line for line in to_toml(params, describe=False).splitlines() if line.strip()]
+    lines[0] = f"name = {json.dumps(name)}"  # the file's name, as the title says it
     room = top - 0.03 - 0.06
     columns = [lines]
     if room * page_pt / (len(lines) * 1.25) < 6.0:  # two columns, split at a section
         starts = [j for j, line in enumerate(lines) if line.startswith("[")] or [0]
         cut = min(starts, key=lambda j: abs(j - len(lines) / 2)) or len(lines) // 2
         columns = [lines[:cut], lines[cut:]]
-    size = min(7.2, room * page_pt / (max(len(c) for c in columns) * 1.25))
+    # as tall as the page allows, and no wider than a column (a monospace glyph is 0.6 em)
+    width_pt = (0.84 if len(columns) == 1 else 0.41) * A4_IN[0] * 72
+    size = min(7.2, room * page_pt / (max(len(c) for c in columns) * 1.25),
+               width_pt / (0.6 * max(len(line) for line in lines)))
     for x, column in zip((0.08, 0.51), columns):
         fig.text(x, top - 0.03, "\n".join(column), fontsize=size, va="top",
                  family="monospace", linespacing=1.25)

@@ -6,15 +6,52 @@ import json
 import os
 
 import pytest
+from hypothesis import HealthCheck, example, given, settings
 from pypdf import PdfReader
 
 from kitune.reports.cli import main
 from kitune.reports.pdf import SECTIONS
+from tests.strategies import actuators
 
 
 def _text(path):
     reader = PdfReader(str(path))
     return reader, [page.extract_text() for page in reader.pages]
+
+
+def _overlap(a, b, tol=1.0):
+    return a.x0 < b.x1 - tol and b.x0 < a.x1 - tol and a.y0 < b.y1 - tol and b.y0 < a.y1 - tol
+
+
+def assert_pages_fit(study):
+    """Every page of the report of ``study``: its page texts (title, caption, listing, notes,
+    footer) inside the page, apart from one another and off every plot (matplotlib's rendered
+    extents); no page without its content (at least a plot or a listing); every parameter of
+    the actuator named in the page-1 listing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from kitune.reports.pdf import build_report
+    pages = build_report(study, version="test")
+    for k, page in enumerate(pages, 1):
+        fig = page.figure
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        width, height = fig.bbox.width, fig.bbox.height
+        texts = [(t.get_text()[:40], t.get_window_extent(renderer)) for t in fig.texts
+                 if t.get_text().strip()]
+        plots = [ax.get_tightbbox(renderer) for ax in fig.axes if ax.get_visible() and ax.axison]
+        where = f"page {k} ({page.title})"
+        assert plots or len(texts) > 3, f"{where} has no content"
+        for i, (name, box) in enumerate(texts):
+            assert -1 <= box.x0 and box.x1 <= width + 1 and -1 <= box.y0 and \
+                box.y1 <= height + 1, (where, name, "off the page")
+            for other, box2 in texts[i + 1:]:
+                assert not _overlap(box, box2), (where, name, other)
+            for plot in plots:
+                assert not _overlap(box, plot), (where, name, "on a plot")
+    listing = "\n".join(t.get_text() for t in pages[0].figure.texts)
+    for section, values in study.params.to_dict().items():
+        if section != "name":
+            for key in values:
+                assert f"\n{key} " in listing or f"# {key} " in listing, (section, key)
 
 
 def _report(argv, mp):
@@ -108,20 +145,23 @@ def test_report_gain_equals_tune(default_report, capsys):
     ["--preset", "bonnaud2015-fig4", "--no-simulation"],
     ["--preset", "bonnaud2015-rig", "--no-simulation"],
 ])
-def test_report_for_other_presets(tmp_path, argv):
+def test_report_for_other_presets(tmp_path, monkeypatch, argv):
     path = tmp_path / "r.pdf"
-    assert main(["report", "-o", str(path), "--quiet", *argv]) == 0
+    study = _report(["-o", str(path), "--quiet", *argv], monkeypatch)
     _, pages = _text(path)
     assert len(pages) >= 9 and "Simulated" not in " ".join(pages)
+    assert_pages_fit(study)
 
 
-def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model):
+def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model, monkeypatch):
     """With a pressure scale the report ends with the claims table (over two pages) and the
-    experiments replayed at the paper's gains; the table says what paper_comparison says."""
+    experiments replayed at the paper's gains; the table says what paper_comparison says; every
+    page fits."""
     from kitune.symbolic import preset
     from kitune.tuning.studies import paper_comparison
     path = tmp_path / "rig.pdf"
-    assert main(["report", "-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"]) == 0
+    study = _report(["-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"], monkeypatch)
+    assert_pages_fit(study)
     _, pages = _text(path)
     assert pages[-5].startswith("The paper against the model\n")
     assert pages[-4].startswith("The paper against the model (continued)\n")
@@ -258,3 +298,37 @@ def test_the_first_page_fits(request, which):
     for section in params.to_dict():
         if section != "name":
             assert f"[{section}]" in listing, section
+
+
+@pytest.mark.parametrize("which", ["rig-sampled", "fig6"])
+def test_every_page_fits(request, which):
+    """The default report (with its simulations) and the rig's with a sampled controller:
+    every page's texts on the page, apart and off the plots; every parameter listed."""
+    study = (request.getfixturevalue("rig_sampled_report")[2] if which == "rig-sampled" else
+             request.getfixturevalue("epoch_reports")[4])
+    assert_pages_fit(study)
+
+
+_EVERYTHING = ('preset = "bonnaud2015-fig6"\n[geometry]\nh_a = 0.02\nh_b = 0.015\n'
+               '[biceps]\nlaw = "mckibben"\nr0 = 0.008\nalpha0_deg = 23.0\nviscous = 100.0\n'
+               '[triceps]\ncount = 2\n[pressure]\np_max_bar = 4.0\nmode = "co-contraction"\n'
+               'p0_bar = 1.5\n[dynamics]\nmount_deg = 45.0\n[payload]\nmass_max = 0.3\n'
+               '[controller]\nsample_time = 0.02\ndelay = 0.03\nvalve_tau = 0.02\n')
+
+
+@settings(max_examples=2, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(actuators())
+@example(None)
+def test_every_page_fits_for_any_joint(tmp_path_factory, params):
+    """Random valid joints, and one with every optional section (offsets, a McKibben muscle,
+    co-contraction, a mount, a payload, a sampled controller with delay and valve lag): every
+    page of the report fits (no simulations: their pages are figures like the others)."""
+    from kitune.symbolic import build_actuator_model, load_config
+    from kitune.tuning.studies import compute_study
+    if params is None:
+        path = tmp_path_factory.mktemp("joint") / "everything.toml"
+        path.write_text(_EVERYTHING)
+        params = load_config(path)
+    study = compute_study(build_actuator_model(), params, simulate=False,
+                          controller=params.controller if params.controller.sampled else None)
+    assert_pages_fit(study)

@@ -1,0 +1,63 @@
+"""Checks the report tests share: reading a PDF back, running `kitune report` and keeping the
+study it computed, and the layout of every page."""
+
+from pypdf import PdfReader
+
+from kitune.reports.cli import main
+
+
+def read_pdf(path):
+    reader = PdfReader(str(path))
+    return reader, [page.extract_text() for page in reader.pages]
+
+
+def overlap(a, b, tol=1.0):
+    """Whether two display boxes overlap by more than ``tol`` pixels."""
+    return a.x0 < b.x1 - tol and b.x0 < a.x1 - tol and a.y0 < b.y1 - tol and b.y0 < a.y1 - tol
+
+
+def assert_pages_fit(study):
+    """Every page of the report of ``study``: its page texts (title, caption, listing, notes,
+    footer) inside the page, apart from one another and off every plot (matplotlib's rendered
+    extents); no page without its content (at least a plot or a listing); every parameter of
+    the actuator named in the page-1 listing."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from kitune.reports.pdf import build_report
+    pages = build_report(study, version="test")
+    for k, page in enumerate(pages, 1):
+        fig = page.figure
+        renderer = FigureCanvasAgg(fig).get_renderer()
+        width, height = fig.bbox.width, fig.bbox.height
+        texts = [(t.get_text()[:40], t.get_window_extent(renderer)) for t in fig.texts
+                 if t.get_text().strip()]
+        plots = [ax.get_tightbbox(renderer) for ax in fig.axes if ax.get_visible() and ax.axison]
+        where = f"page {k} ({page.title})"
+        assert plots or len(texts) > 3, f"{where} has no content"
+        for i, (name, box) in enumerate(texts):
+            assert -1 <= box.x0 and box.x1 <= width + 1 and -1 <= box.y0 and \
+                box.y1 <= height + 1, (where, name, "off the page")
+            for other, box2 in texts[i + 1:]:
+                assert not overlap(box, box2), (where, name, other)
+            for plot in plots:
+                assert not overlap(box, plot), (where, name, "on a plot")
+    listing = "\n".join(t.get_text() for t in pages[0].figure.texts)
+    for section, values in study.params.to_dict().items():
+        if section != "name":
+            for key in values:
+                assert f"\n{key} " in listing or f"# {key} " in listing, (section, key)
+
+
+def report_and_study(argv, mp):
+    """``kitune report ARGV`` run, and the study it computed (for the page-1 layout tests, which
+    would otherwise compute the same study again)."""
+    from kitune.tuning import studies
+    seen = []
+    real = studies.compute_study
+
+    def capture(*args, **kwargs):
+        seen.append(real(*args, **kwargs))
+        return seen[-1]
+    mp.setattr(studies, "compute_study", capture)
+    assert main(["report", *argv]) == 0
+    mp.setattr(studies, "compute_study", real)
+    return seen[0]

@@ -81,14 +81,21 @@ COMMANDS = {
         "The same margins as `kitune margins` (one result, `tuning.loop.loop_analysis`), with the "
         "loop's coefficients and every crossover."),
     "tune": (
-        "The robust integral gain: the largest k_I meeting every requirement (GM, PM, damping, "
-        "decay) over the joint range and the load range, verified on 10^4 points in closed "
-        "form and on the tightest with python-control. With a sampled controller the answer "
-        "is the sampled loop's gain.",
+        "The robust integral gain, proven: the largest k_I meeting every requirement (GM, PM, "
+        "damping, decay) over the joint range and the load range on 10^4 points in closed "
+        "form (the tightest also with python-control), then a fixed step of 0.1 % below it "
+        "where one certificate proves every requirement over the continuous domain (a second "
+        "at the gain the first one's counterexample allows, when it fails). Without "
+        "python-flint, or with `--no-certify`, the gain is the sampled optimum, labelled "
+        "verified on samples, not proven. With a sampled controller the answer is the sampled "
+        "loop's gain, with the continuous loop's requirements certified at it.",
         ["--preset", "bonnaud2015-rig"],
         "The first line names the loop; the top-level `k_i` is the gain of the loop as "
-        "configured (with a sampled controller the continuous one is beside it as "
-        "`k_i_continuous`), then where it binds and the verification."),
+        "configured (the proven one, its sampled optimum beside it as `k_i_sampled_optimum`; "
+        "with a sampled controller the continuous one is beside it as `k_i_continuous`), "
+        "`proven` says whether its requirements are proven and `proof` holds the certificate "
+        "(its levels, proven bounds, boxes) and what it covers; then where the optimum binds "
+        "and its verification."),
     "certify": (
         "Proves the requirements over the continuous box theta x load x uncertain parameters "
         "(branch and bound in ball arithmetic on the CasADi graph), or finds a point where one "
@@ -98,7 +105,10 @@ COMMANDS = {
         "the level by more than its evaluation's error bound); on the edge (the smallest "
         "sampled margin within 1e-9 of the level, or below it within rounding, with the bound "
         "within the tolerance: a gain tuned onto its requirement, where no proof can close); or "
-        "undecided (the budget ran out); the proven lower bound and the sampled minimum."),
+        "undecided (the budget ran out); the proven lower bound and the sampled minimum. Each "
+        "requirement stops once proven or disproven; `--tolerance T` refines every proven "
+        "bound to within T of the sampled minimum (`refined`). Without `--k-i` the gain is "
+        "the one `kitune tune` recommends, and the answer is its proof."),
     "simulate": (
         "Nonlinear closed-loop runs of the paper's experiments (step, steps, payload, sine, "
         "hold), continuous or with the sampled controller, its delay and valve lag, with rise "
@@ -204,7 +214,8 @@ def _kind(value):
 _UNITS = {
     **dict.fromkeys(["a2"], "1/s"), "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
     **dict.fromkeys(["agreeing", "of", "boxes", "count", "grid_points", "n_evaluations",
-                     "n_gains", "python_control_points", "n_samples", "steps"], "count"),
+                     "n_gains", "python_control_points", "n_samples", "steps", "certificates"],
+                    "count"),
     **dict.fromkeys(["atol", "rtol", "gain_margin", "min_gain_margin", "damping_min",
                      "min_damping", "max_gain_margin_difference", "eps_max", "k_end",
                      "spectral_radius", "sm", "ms"], "-"),
@@ -217,8 +228,8 @@ _UNITS = {
     "viscous": "N m s/rad", "bar": "bar per unit of control",
     "u": "control: - (normalised), or bar in co-contraction",
     "hold": "s (start, duration of the manual stop)",
-    **dict.fromkeys(["gap", "level", "lower_bound", "sampled_min", "tolerance",
-                     "counterexample"],
+    **dict.fromkeys(["gap", "tolerance"], "- (relative)"),
+    **dict.fromkeys(["level", "lower_bound", "sampled_min", "counterexample"],
                     "the requirement's (GM -, PM deg, damping -, decay 1/s)"),
 }
 
@@ -232,7 +243,8 @@ def _unit_of(path, key, gain):
     if key.startswith(("k_i", "k_lim", "k_range")):
         return "bar/(rad s)" if key.endswith("_bar") else gain
     for suffix, unit in (("_rad_s", "rad/s"), ("_deg", "deg"), ("_s", "s"), ("_bar", "bar"),
-                         ("_db", "dB"), ("_s_slowest", "s"), ("_s_worst", "s")):
+                         ("_db", "dB"), ("_s_slowest", "s"), ("_s_worst", "s"),
+                         ("_percent", "%")):
         if key.endswith(suffix):
             return unit
     return _UNITS.get(key, "")

@@ -268,8 +268,9 @@ def gain_from(args, params):
                       args.k_i_bar / scale.bar)
 
 
-def gain_or_tuned(args, model, params, what):
-    """``--k-i`` (or ``--k-i-bar``), or else the gain ``kitune tune`` gives, with a note.
+def gain_or_tuned(args, model, params, what, controller=None):
+    """``--k-i`` (or ``--k-i-bar``), or else the gain ``kitune tune`` recommends for the loop
+    as configured (proven when python-flint is installed), with a note.
 
     Parameters
     ----------
@@ -281,6 +282,9 @@ def gain_or_tuned(args, model, params, what):
         The actuator.
     what : str
         What the command does with the gain, for the message when there is none.
+    controller : Controller, optional
+        The controller as it runs (default the continuous one): a sampled one's gain is the
+        sampled loop's.
 
     Returns
     -------
@@ -292,16 +296,17 @@ def gain_or_tuned(args, model, params, what):
     k_i = gain_from(args, params)
     if k_i is not None:
         return k_i, []
-    from ..tuning.design import choose_integral_gain, tuning_domain
-    from ..tuning.design import Requirements
+    from ..tuning.design import Requirements, tune_loop, tuning_domain
     try:
-        res = choose_integral_gain(model, params, tuning_domain(params),
-                                   Requirements.from_params(params), verify=False)
+        res = tune_loop(model, params, tuning_domain, Requirements.from_params(params),
+                        controller=controller, verify=False)
     except InfeasibleError as err:
         raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
                               f"give --k-i to {what} anyway") from err
+    how = ("the sampled loop's" if res.sampled is not None else
+           "proven" if res.proven else "verified on samples, not proven")
     return res.k_i, [f"{format_gain(res.k_i, params.pressure.gain_scale, 6)} from kitune tune "
-                     f"(max-gain, defaults of [tuning]); give --k-i to choose another"]
+                     f"({how}; max-gain, defaults of [tuning]); give --k-i to choose another"]
 
 
 def check_k_i(value, option="--k-i"):

@@ -313,9 +313,10 @@ def _certificate_page(part):
         f"Top: the requirements at the safe gain proven over the continuous box {box} by "
         f"branch and bound with rigorous ball arithmetic (python-flint) on kitune's CasADi "
         f"graph ({cert.boxes} boxes); 'proven' is a lower bound that "
-        f"holds everywhere in the box, 'sampled' the smallest value found at box centres. A "
-        f"gain tuned on a grid sits on its binding requirement's edge, where a certificate "
-        f"cannot decide (kitune tune --certify gives the largest certified gain). Bottom: "
+        f"holds everywhere in the box, 'sampled' the smallest value found at box centres. The "
+        f"gain is the one kitune tune recommends, a fixed step of 0.1 % below the sampled "
+        f"optimum (which sits on its binding requirement's edge, where no proof can close). "
+        f"Bottom: "
         f"around each target θ_d, the largest step from rest whose convergence is proven by a "
         f"Lyapunov level set V = (x - x_d)' P (x - x_d) <= c on which dV/dt < 0 is certified "
         f"for the nonlinear loop (kitune certify --region draws one; the set stays inside the "
@@ -432,10 +433,19 @@ def _summary_lines(study):
                      f"{format_gain(configured.k_i, tuned.gain_scale)} (GM and PM on "
                      f"{configured.grid_points} points; the last page). The continuous loop's, "
                      f"for comparison, below.")
-    lines.append(f"Safe integral gain{' of the continuous loop' if configured else ''}: "
-                 f"{format_gain(tuned.k_i, tuned.gain_scale)} (largest gain "
-                 f"meeting every requirement everywhere; admissible range "
-                 f"[{tuned.k_range[0]:.3g}, {tuned.k_range[1]:.4g}]).")
+    optimum = (f"the sampled optimum {format_gain(tuned.k_i, tuned.gain_scale)} (largest "
+               f"gain meeting every requirement on the grid; admissible range "
+               f"[{tuned.k_range[0]:.3g}, {tuned.k_range[1]:.4g}])")
+    if study.proven:
+        proof = study.proof
+        lines.append(f"Safe integral gain{' of the continuous loop' if configured else ''}: "
+                     f"{format_gain(proof.k_i, tuned.gain_scale)}, proven: every requirement "
+                     f"holds everywhere in the continuous domain (the certificate page), "
+                     f"{proof.below_percent:.2g} % below {optimum}.")
+    else:
+        lines.append(f"Safe integral gain{' of the continuous loop' if configured else ''}: "
+                     f"{optimum[len('the sampled optimum '):]}; verified on samples, not "
+                     f"proven ({study.proof.reason}).")
     lines.append(f"Worst case: theta = {tuned.worst_theta_deg:.1f} deg, inertia "
                  f"{tuned.worst_inertia:.4g} kg m^2; binding requirement: {tuned.binding}. "
                  f"There: GM {m.gain_margin:.4g}, PM {m.phase_margin_deg:.3g} deg, "

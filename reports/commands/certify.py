@@ -2,12 +2,12 @@
 
 import math
 
-from ...symbolic import OptionError
+from ...symbolic import InfeasibleError, OptionError
 from ...symbolic.errors import check_count, check_range, format_value
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, check_output_path, write_figure, write_json
-from ..options import add_gain, add_requirements, gain_or_tuned, requirements_from
+from ..options import add_gain, add_requirements, gain_from, gain_or_tuned, requirements_from
 from ..tables import REQUIREMENT_NAMES, format_table
 
 __all__ = ["LOOP", "NAME", "HELP", "certificate_text", "region_text", "add_budget", "budget_from"]
@@ -26,9 +26,10 @@ def add_budget(sub):
     sub : argparse.ArgumentParser
         The command's parser.
     """
-    sub.add_argument("--tolerance", type=float, default=1e-3, metavar="T",
-                     help="refine until the proven bound is within this fraction of the "
-                     "sampled minimum (default 0.001)")
+    sub.add_argument("--tolerance", type=float, metavar="T",
+                     help="refine each proven bound until it is within this fraction of the "
+                     "sampled minimum (e.g. 0.001); by default a requirement stops as soon as "
+                     "it is proven or disproven")
     sub.add_argument("--max-boxes", type=int, metavar="N",
                      help="boxes per requirement at most (default 20000; with --region, per "
                      "Q weighting, default 8000)")
@@ -49,10 +50,14 @@ def budget_from(args, max_boxes=20_000):
     Returns
     -------
     dict
+        ``tolerance``, ``tight`` (refine to it: ``--tolerance`` was given), ``max_boxes``,
+        ``time_limit``.
     """
-    check_range("--tolerance", args.tolerance, 0.0, 0.5, "", lo_open=True)
+    if args.tolerance is not None:
+        check_range("--tolerance", args.tolerance, 0.0, 0.5, "", lo_open=True)
     boxes = max_boxes if args.max_boxes is None else args.max_boxes
-    return {"tolerance": args.tolerance,
+    return {"tolerance": 1e-3 if args.tolerance is None else args.tolerance,
+            "tight": args.tolerance is not None,
             "max_boxes": check_count("--max-boxes", boxes, 10, 10_000_000),
             "time_limit": check_range("--time-limit", args.time_limit, 0.0, 86_400.0, "s",
                                       lo_open=True)}
@@ -103,9 +108,13 @@ def run(args, params):
     box = parse_uncertain(args.uncertain, params) if args.uncertain else None
     domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
                            inertia_max=args.inertia_max, payload_max=args.payload_max)
-    k_i, notes = gain_or_tuned(args, model, params, "certify it")
-    levels = requirement_levels(requirements_from(args, params))
-    cert = certify(model, params, k_i, domain, levels, uncertain=box, **budget)
+    requirements = requirements_from(args, params)
+    k_i = gain_from(args, params)
+    if k_i is None:   # the gain tune recommends: its proof is the answer
+        cert, notes = _recommended(args, model, params, requirements, box, budget)
+    else:
+        cert, notes = certify(model, params, k_i, domain, requirement_levels(requirements),
+                              uncertain=box, **budget), []
     data = cert.to_dict()
     data["notes"] = notes + list(domain.notes) + _continuous_only(params)
     if out is not None:
@@ -115,6 +124,33 @@ def run(args, params):
     if out is not None:
         text += f"\nwrote {out}"
     return data, text
+
+
+def _recommended(args, model, params, requirements, box, budget):
+    """The certificate of the gain ``kitune tune`` recommends over this domain, box and
+    requirements (its proof; refined to ``--tolerance`` when given), and a note."""
+    from ...tuning.certify import certify, requirement_levels
+    from ...tuning.design import tune_loop, tuning_domain
+    options = {"max_boxes": budget["max_boxes"], "time_limit": budget["time_limit"]}
+    try:
+        res = tune_loop(model, params, lambda p: tuning_domain(
+            p, theta_range_deg=args.theta_range_deg, inertia_max=args.inertia_max,
+            payload_max=args.payload_max), requirements, uncertain=box, certify=True,
+            verify=False, **options)
+    except InfeasibleError as err:
+        raise InfeasibleError(f"no --k-i given, and kitune tune proves no gain: {err}; give "
+                              f"--k-i to certify one anyway") from err
+    proof = res.proof
+    cert = proof.certificate
+    if budget["tight"]:
+        cert = certify(model, params, proof.k_i, tuning_domain(
+            params, theta_range_deg=args.theta_range_deg, inertia_max=args.inertia_max,
+            payload_max=args.payload_max), requirement_levels(requirements), uncertain=box,
+            **budget)
+    return cert, [f"{format_gain(proof.k_i, params.pressure.gain_scale, 6)} from kitune tune: "
+                  f"{proof.below_percent:.3g} % below its sampled optimum "
+                  f"{format_gain(proof.k_i_optimum, params.pressure.gain_scale, 6)}, the gain "
+                  f"it recommends; give --k-i to certify another"]
 
 
 def _continuous_only(params):
@@ -166,7 +202,7 @@ def certificate_text(cert, name):
             lines.append(f"on the edge ({REQUIREMENT_NAMES[r.name]}): {point}, and the proven "
                          f"bound is {format_value(r.lower_bound)}: the gain sits on the "
                          f"requirement's edge, where neither a proof nor a counterexample can "
-                         f"close; kitune tune --certify gives the largest certified gain")
+                         f"close; kitune tune gives a proven gain a step below")
         elif c is not None:
             lines.append(f"counterexample ({REQUIREMENT_NAMES[r.name]}): at {where}: "
                          f"{format_value(c['value'])} {r.unit} (python-control: "

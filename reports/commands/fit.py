@@ -145,7 +145,7 @@ def _robust(result, controller):
     """The gain robust over the 95 % intervals (each clipped to its valid range) for the loop
     as configured: the sampled loop's too for a sampled controller."""
     from ...tuning.design import Requirements, UncertainBox, tune_loop, tuning_domain
-    from .tune import box_text, robust_text, sampled_text
+    from .tune import box_text, proof_text, robust_text, sampled_text
     params = result.params
     res = tune_loop(build_actuator_model(), params, tuning_domain,
                     Requirements.from_params(params), controller=controller,
@@ -154,4 +154,4 @@ def _robust(result, controller):
     if res.sampled is not None:
         text = (f"{sampled_text(res.sampled, controller, res.continuous.k_i, res.gain_scale)}"
                 f"\n{box_text(res.sampled_box, res.continuous.box)}the continuous loop: {text}")
-    return res.to_dict(), text
+    return res.to_dict(), text + "\n" + proof_text(res, params.name)

@@ -9,7 +9,8 @@ from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, WRITER, check_output_path, version, write_atomic, \
     write_figure, write_json
-from ..options import add_angles, add_gain, add_load, add_sampling, gain_or_tuned, load_columns
+from ..options import add_angles, add_gain, add_load, add_sampling, controller_from, \
+    gain_or_tuned, load_columns
 from ..tables import format_number, format_table
 
 __all__ = ["LOOP", "NAME", "HELP", "PLOTS"]
@@ -59,7 +60,8 @@ def run(args, params):
     from .margins import analysed
     out, export = _check(args)
     model = build_actuator_model()
-    k_i, notes = gain_or_tuned(args, model, params, "draw the loop")
+    k_i, notes = gain_or_tuned(args, model, params, "draw the loop",
+                               controller_from(args, params))
     loads = load_columns(args)
     res = analysed(args, params, k_i, method=args.method)
     loops, margins, controller, sampled = res.loops, res.every, res.controller, res.sampled

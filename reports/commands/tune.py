@@ -5,10 +5,10 @@ from ...symbolic.errors import check_count
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import GainScale, format_gain
 from ..options import add_requirements, add_sampling, controller_from, requirements_from
-from ..tables import format_table
+from ..tables import REQUIREMENT_NAMES, format_table
 
-__all__ = ["LOOP", "NAME", "HELP", "loop_tuning_text", "tune_text", "robust_text",
-           "sampled_text", "box_text", "certified_text"]
+__all__ = ["LOOP", "NAME", "HELP", "loop_tuning_text", "proof_text", "tune_text",
+           "robust_text", "sampled_text", "box_text"]
 
 LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "tune"
@@ -38,9 +38,14 @@ def add_arguments(sub):
     sub.add_argument("--delay-margin-min", type=float, metavar="S",
                      help="with --sample-time: the sampled loop's delay margin must be at "
                      "least S [s] everywhere")
-    sub.add_argument("--certify", action="store_true",
-                     help="then the largest gain whose requirements are proven over the "
-                     "continuous box (kitune certify), by bisection from the tuned one")
+    proof = sub.add_mutually_exclusive_group()
+    proof.add_argument("--no-certify", dest="certify", action="store_false", default=None,
+                       help="skip the proof: the gain is the sampled optimum, verified on "
+                       "samples, not proven")
+    proof.add_argument("--certify", dest="certify", action="store_true",
+                       help="require the proof (the default when python-flint is installed): "
+                       "an error instead of a gain verified on samples when it is missing or "
+                       "no gain is proven")
 
 
 def run(args, params):
@@ -64,7 +69,8 @@ def run(args, params):
 
 
 def loop_tuning_text(res, name):
-    """The text of ``kitune tune`` from a LoopTuning: the configured loop's gain first.
+    """The text of ``kitune tune`` from a LoopTuning: the configured loop's gain first, then
+    its proof (or why there is none).
 
     Parameters
     ----------
@@ -80,17 +86,59 @@ def loop_tuning_text(res, name):
     cont = res.continuous
     text = (robust_text(cont) + "\nat the binding sample:\n" + tune_text(cont.worst, name)
             if hasattr(cont, "box") else tune_text(cont, name))
+    scale = res.gain_scale
     if res.sampled is not None:
-        scale = res.gain_scale
         text = (f"{format_gain(res.k_i, scale, 6)}   (the sampled loop, {name}; "
                 f"{format_gain(cont.k_i, scale, 6)} for the continuous loop, below)\n"
                 f"{sampled_text(res.sampled, res.controller, cont.k_i, scale)}\n"
-                + (box_text(res.sampled_box, cont.box) if res.sampled_box else "") + "\n"
+                + (box_text(res.sampled_box, cont.box) if res.sampled_box else "")
+                + proof_text(res, name) + "\n"
                 f"the continuous loop{' over the box' if hasattr(cont, 'box') else ''}:\n"
                 f"{text}")
-    if res.certified is not None:
-        text += "\n" + certified_text(res.certified, res.gain_scale, name)
+    elif res.proof is not None:
+        text = (f"{format_gain(res.k_i, scale, 6)}   (proven, {name}; the sampled optimum "
+                f"{format_gain(cont.k_i, scale, 6)} below)\n{proof_text(res, name)}\n"
+                f"the sampled optimum{' over the box' if hasattr(cont, 'box') else ''}:\n"
+                f"{text}")
+    else:
+        text += "\n" + proof_text(res, name)
     return text
+
+
+def proof_text(res, name):
+    """What the proof of a LoopTuning proves, with its certificate; or why there is none.
+
+    Parameters
+    ----------
+    res : LoopTuning
+        The result.
+    name : str
+        The actuator's name.
+
+    Returns
+    -------
+    str
+    """
+    from .certify import certificate_text
+    proof = res.proof
+    if proof is None:
+        return f"note: {res.proof_note}"
+    cert = proof.certificate
+    levels = ", ".join(f"{REQUIREMENT_NAMES[r.name]} >= {r.level:g}"
+                       + ("" if r.unit == "-" else f" {r.unit}") for r in cert.requirements)
+    if res.sampled is not None:
+        head = (f"{'proven' if cert.certified else 'NOT proven'} at the sampled gain: the "
+                f"continuous loop's {levels}; the sampled loop's GM and PM are verified on "
+                f"its {res.sampled.grid_points}-point grid, not proven")
+    else:
+        head = (f"proven: {levels} everywhere in the continuous domain at "
+                f"{format_gain(proof.k_i, res.gain_scale, 6)}, {proof.below_percent:.3g} % "
+                f"below the sampled optimum (a fixed step of {100 * proof.step:g} %"
+                + ("" if proof.how == "step" else
+                   ", then the gain the first certificate's counterexample allows"
+                   if proof.how == "bound" else ", then larger steps")
+                + f"; {proof.certificates} certificate{'s' * (proof.certificates > 1)})")
+    return head + "\n" + certificate_text(cert, name)
 
 
 def box_text(samples, box):
@@ -153,28 +201,6 @@ def sampled_text(got, controller, k_i, scale):
             + ("UNSTABLE on the rig: use the sampled gain" if got.continuous_max_spectral_radius
                >= 1 else "stable" if got.continuous_min_gain_margin >= gm else
                "stable, but below the required GM") + ")")
-
-
-def certified_text(got, scale, name):
-    """``--certify``'s lines.
-
-    Parameters
-    ----------
-    got : CertifiedGain
-        The certified gain and its certificate.
-    scale : GainScale or None
-        The gain's unit and pressure scale.
-    name : str
-        The actuator's name.
-
-    Returns
-    -------
-    str
-    """
-    from .certify import certificate_text
-    return (f"certified: {format_gain(got.k_i, scale, 6)}, {got.below_percent:.3g} % below "
-            f"the tuned {format_gain(got.k_i_tuned, scale, 6)} ({got.steps} certificates, "
-            f"bisection to 1e-4)\n" + certificate_text(got.certificate, name))
 
 
 def _domain_of(args):

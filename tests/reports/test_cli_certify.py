@@ -1,8 +1,7 @@
-"""kitune certify, certify --region and tune --certify as a user runs them: JSON, text, bad
+"""kitune certify, certify --region and tune's proof as a user runs them: JSON, text, bad
 input (exit 2, the option named, no file written)."""
 
 import json
-import math
 import sys
 
 import pytest
@@ -41,10 +40,31 @@ def test_certify_text_names_a_counterexample(capsys):
     assert "python-control" in out
 
 
-def test_certify_defaults_to_the_tuned_gain_and_says_it_is_on_the_edge(capsys):
-    code, out, _ = run(capsys, "certify", "--max-boxes", "400", "--time-limit", "5")
-    assert code == 0
-    assert "from kitune tune" in out and "on the edge (phase margin)" in out
+def test_certify_defaults_to_the_recommended_gain_and_proves_it(capsys):
+    code, out, err = run(capsys, "certify", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    code, out, err = run(capsys, "tune", "--json")
+    tuned = json.loads(out)
+    # the gain tune recommends, its proof the answer: certified, each requirement stopped once
+    # proven (not refined)
+    assert data["k_i"] == tuned["k_i"] == tuned["proof"]["k_i"] and tuned["proven"] is True
+    assert data["certified"] is True and data["refined"] is False
+    assert all(r["status"] == "certified" for r in data["requirements"])
+    assert any("from kitune tune" in n for n in data["notes"])
+
+
+def test_certify_refines_only_when_asked(capsys):
+    argv = ["certify", "--k-i", "2e-4", "--theta-range-deg", "40", "100", "--json"]
+    code, out, _ = run(capsys, *argv)
+    quick = json.loads(out)
+    code, out, _ = run(capsys, *argv, "--tolerance", "0.001")
+    tight = json.loads(out)
+    assert quick["refined"] is False and tight["refined"] is True
+    for q, t in zip(quick["requirements"], tight["requirements"]):
+        assert q["status"] == t["status"] == "certified"
+        assert t["gap"] <= 1e-3 and t["boxes"] >= q["boxes"]
+        assert q["lower_bound"] >= q["level"] and t["lower_bound"] >= q["level"]
 
 
 @pytest.mark.parametrize("argv, needle", [
@@ -88,12 +108,43 @@ def test_region_json_and_figure(capsys, tmp_path):
     assert "largest step that provably converges" in out
 
 
-def test_tune_certify_reports_how_far_below(capsys):
-    code, out, err = run(capsys, "tune", "--theta-range-deg", "60", "100", "--certify",
+def test_tune_proves_its_gain_by_default(capsys):
+    code, out, err = run(capsys, "tune", "--theta-range-deg", "60", "100", "--json")
+    assert code == 0, err
+    data = json.loads(out)
+    proof = data["proof"]
+    assert data["proven"] is True and proof["certified"] is True
+    assert data["k_i"] == proof["k_i"] == pytest.approx(
+        data["k_i_sampled_optimum"] * (1 - proof["step_percent"] / 100), rel=1e-12)
+    assert proof["step_percent"] <= 0.1 and proof["certificates"] == 1
+    assert {r["name"] for r in proof["requirements"]} == {"gain_margin", "phase_margin_deg"}
+    for r in proof["requirements"]:
+        assert r["status"] == "certified" and r["lower_bound"] >= r["level"]
+    code, out, _ = run(capsys, "tune", "--theta-range-deg", "60", "100")
+    assert "(proven, bonnaud2015-fig6" in out.splitlines()[1]
+    assert "proven: gain margin >= 2, phase margin >= 30 deg everywhere" in out
+
+
+def test_tune_without_the_proof_says_so(capsys, monkeypatch):
+    code, out, err = run(capsys, "tune", "--theta-range-deg", "60", "100", "--no-certify",
+                         "--json")
+    data = json.loads(out)
+    assert code == 0 and data["proven"] is False and "not asked for" in data["proof"]["note"]
+    code, out, err = run(capsys, "tune", "--theta-range-deg", "60", "100", "--json")
+    assert data["k_i"] == json.loads(out)["k_i_sampled_optimum"]    # the sampled optimum
+    monkeypatch.setitem(sys.modules, "flint", None)     # python-flint missing
+    code, out, err = run(capsys, "tune", "--theta-range-deg", "60", "100")
+    assert code == 0 and "verified on samples, not proven" in out and "kitune[certify]" in out
+    code, out, err = run(capsys, "tune", "--certify")   # required: an error, exit 2
+    assert code == 2 and "kitune[certify]" in err and out == ""
+
+
+def test_tune_with_a_sampled_controller_says_what_is_proven(capsys):
+    code, out, err = run(capsys, "tune", "--preset", "bonnaud2015-rig", "--sample-time", "0.01",
                          "--json")
     assert code == 0, err
     data = json.loads(out)
-    cert = data["certified"]
-    assert cert["certified"] is True and cert["k_i"] <= data["k_i"]
-    assert cert["below_percent"] == pytest.approx(100 * (1 - cert["k_i"] / data["k_i"]))
-    assert 0 <= cert["below_percent"] < 1 and math.isfinite(cert["steps"])
+    assert data["proof"]["k_i"] == data["k_i"] == data["sampled"]["k_i"]
+    assert data["proven"] is data["proof"]["certified"] is True
+    assert "sampled loop's GM and PM are verified on its grid, not proven" in \
+        data["proof"]["covers"]

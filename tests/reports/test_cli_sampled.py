@@ -82,6 +82,7 @@ def test_tune_loop_is_the_library_answer_the_command_prints(capsys):
     from kitune.symbolic import Controller
     from kitune.tuning.design import Requirements, choose_integral_gain, tune_loop, \
         tuning_domain
+    from kitune.tuning.certify import PROOF_STEP
     from kitune.tuning.sampled import sampled_gain
     model, rig = build_actuator_model(), preset("bonnaud2015-rig")
     req = Requirements.from_params(rig)
@@ -95,14 +96,19 @@ def test_tune_loop_is_the_library_answer_the_command_prints(capsys):
     code, out, err = run(capsys, "tune", "--preset", "bonnaud2015-rig", "--sample-time", "0.05",
                          "--delay", "0.1", "--json")
     assert code == 0, err
-    untimed = {**json.loads(json.dumps(res.to_dict()))}
-    untimed["continuous"].pop("search_time_s")  # the one field that differs between runs
-    data = json.loads(out)
-    data["continuous"].pop("search_time_s")
+    untimed, data = json.loads(json.dumps(res.to_dict())), json.loads(out)
+    for d in (untimed, data):    # the fields that differ between runs: the times
+        d["continuous"].pop("search_time_s")
+        d["proof"].pop("seconds")
+        for r in d["proof"]["requirements"]:
+            r.pop("seconds")
     assert {"loop": controller.loop(), **untimed} == data
+    # the continuous loop's gain: the optimum a step below, proven
     continuous = tune_loop(model, rig, tuning_domain, req)
-    assert continuous.k_i == cont.k_i and continuous.sampled is None
-    assert continuous.to_dict().keys() == cont.to_dict().keys()
+    assert continuous.sampled is None and continuous.proven
+    assert continuous.k_i == continuous.proof.k_i == cont.k_i * (1 - PROOF_STEP)
+    assert continuous.to_dict().keys() == cont.to_dict().keys() | {
+        "k_i_sampled_optimum", "proven", "proof"}
 
 
 def _config(tmp_path, text):

@@ -10,8 +10,8 @@ from hypothesis import strategies as st
 
 from kitune.symbolic import apply_overrides, preset
 from kitune.symbolic.statics import tunable_range
-from kitune.tuning.certify import EDGE, certified_gain, certify, evaluation_error, point_margins, \
-    requirement_levels
+from kitune.tuning.certify import EDGE, PROOF_STEP, certify, evaluation_error, point_margins, \
+    proven_gain, requirement_levels
 from kitune.tuning.design import choose_integral_gain, tuning_domain
 from kitune.tuning.design import parse_uncertain
 from kitune.tuning.design import Requirements, TuningDomain
@@ -194,18 +194,74 @@ def test_a_counterexample_violates_by_more_than_its_rounding(model):
                                                      low * (1 + 1e-6))
 
 
-def test_certified_gain_is_just_below_the_tuned_one(model, params):
+def _dense_margins(model, params, k_i, domain, n_theta=1000, n_y=100):
+    """GM and PM on a θ × load grid of n_theta × n_y points, by a route independent of the
+    certificate's: GM = a2 a1 / a0 from the coefficients, PM from the frequency response
+    L(jω) = a0 / (jω (a1 - ω² + j a2 ω)) with the crossover bracketed on a grid and bisected
+    on log abs(L), vectorised; each point's place."""
+    th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
+    a2, a1, a0 = [], [], []
+    for y in np.linspace(domain.y_lo, domain.y_hi, n_y):
+        c = model.evaluate(["a2", "a1", "a0"], th, params, k_i=k_i,
+                           vary={"inertia": np.full(th.size, y)})
+        a2.append(c["a2"]), a1.append(c["a1"]), a0.append(c["a0"])
+    a2, a1, a0 = (np.concatenate(v) for v in (a2, a1, a0))
+    where = np.array([(t, y) for y in np.linspace(domain.y_lo, domain.y_hi, n_y) for t in th])
+
+    def logmag(w):
+        jw = 1j * w
+        return np.log(np.abs(a0 / (jw * (a1 - w * w + a2 * jw))))
+    grid = np.geomspace(1e-8, 1e4, 400)[:, None] * np.ones(a2.size)
+    mag = logmag(grid)
+    first = np.argmax(mag < 0, axis=0)                 # the first crossover from below
+    lo = grid[np.maximum(first - 1, 0), np.arange(a2.size)]
+    hi = grid[first, np.arange(a2.size)]
+    for _ in range(60):
+        mid = np.sqrt(lo * hi)
+        up = logmag(mid) > 0
+        lo, hi = np.where(up, mid, lo), np.where(up, hi, mid)
+    wc = np.sqrt(lo * hi)
+    pm = 180.0 + np.degrees(np.angle(a0 / (1j * wc * (a1 - wc * wc + a2 * 1j * wc))))
+    return a2 * a1 / a0, pm, (a2, a1, a0), where
+
+
+@pytest.mark.parametrize("name", ["bonnaud2015-fig6", "bonnaud2015-rig"])
+def test_the_proven_gain_holds_on_a_dense_grid_and_is_not_vacuous(model, name):
+    params = preset(name)
+    domain = tuning_domain(params)
+    req = Requirements.from_params(params)
+    tuned = choose_integral_gain(model, params, domain, req, verify=False)
+    levels = requirement_levels(req)
+    got = proven_gain(model, params, tuned.k_i, domain, levels, k_floor=tuned.k_range[0])
+    assert got.certificate.certified and got.how == "step" and got.certificates == 1
+    assert got.k_i == pytest.approx(tuned.k_i * (1 - PROOF_STEP), rel=1e-15)
+    bounds = {r.name: r.lower_bound for r in got.certificate.requirements}
+    assert bounds["gain_margin"] >= 2 and bounds["phase_margin_deg"] >= 30
+    # 10^5 points by another route never go below the proven bounds; python-control agrees on
+    # the 200 tightest
+    gm, pm, (a2, a1, a0), _ = _dense_margins(model, params, got.k_i, domain)
+    assert gm.size >= 100_000
+    assert gm.min() >= bounds["gain_margin"] * (1 - 1e-12)
+    assert pm.min() >= bounds["phase_margin_deg"] - 1e-9
+    for i in np.argsort(pm)[:100].tolist() + np.argsort(gm)[:100].tolist():
+        g, p, *_ = ct.stability_margins(_loop(a2[i], a1[i], a0[i]))
+        assert g == pytest.approx(gm[i], rel=1e-9)
+        assert p >= bounds["phase_margin_deg"] - 1e-7
+    # not vacuous: 1 % above, a requirement fails somewhere on the grid
+    gm, pm, *_ = _dense_margins(model, params, got.k_i * 1.01, domain, 200, 20)
+    assert gm.min() < levels["gain_margin"] or pm.min() < levels["phase_margin_deg"]
+
+
+def test_a_first_certificate_that_fails_gives_the_second_gain(model, params):
     domain = tuning_domain(params, theta_range_deg=(60, 100))
     req = Requirements.from_params(params)
     tuned = choose_integral_gain(model, params, domain, req, verify=False)
     levels = requirement_levels(req)
-    got = certified_gain(model, params, tuned.k_i, domain, levels, k_floor=tuned.k_range[0])
-    assert got.certificate.certified and got.k_i <= tuned.k_i
-    assert 0 <= got.below_percent < 1.0
-    # the bracket: a gain 2e-4 above the certified one is not certified
-    above = certify(model, params, got.k_i * (1 + 2e-4), domain, levels, tight=False,
-                    max_boxes=20_000)
-    assert not above.certified or got.k_i == tuned.k_i
+    got = proven_gain(model, params, 1.05 * tuned.k_i, domain, levels,
+                      k_floor=tuned.k_range[0])
+    # the counterexample's own gain, a step below, and no search
+    assert got.certificate.certified and got.how == "bound" and got.certificates == 2
+    assert tuned.k_i * (1 - 2 * PROOF_STEP) <= got.k_i < tuned.k_i
 
 
 def test_requirement_levels_keep_the_positive_ones():

@@ -50,7 +50,10 @@ def test_tune_uncertain_json(capsys):
     assert data["uncertain"] == {"dynamics.inertia": [0.04, 0.05]}
     assert data["k_i_bar"] == pytest.approx(4 * data["k_i"]) and data["all_met"]
     assert set(data["binding"]) == {"dynamics.inertia"}
-    assert min(s["k_i"] for s in data["samples"]) == pytest.approx(data["k_i"])
+    # the gain is proven over the box too, a step below the smallest sample's gain
+    assert min(s["k_i"] for s in data["samples"]) == pytest.approx(data["k_i_sampled_optimum"])
+    assert data["proven"] and data["proof"]["box"]["inertia"][0] == pytest.approx(0.04)
+    assert data["k_i"] == pytest.approx(data["k_i_sampled_optimum"] * (1 - 1e-3), rel=1e-12)
 
 
 def test_the_sampled_gain_over_a_box_holds_at_every_corner(model):

@@ -37,15 +37,14 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from ...symbolic import InfeasibleError, apply_overrides
-from ...symbolic.errors import format_value
+from ...symbolic import apply_overrides
 from ...symbolic.interval import BoxEnclosure, flint_arb, interval, lower, meet
 from ...symbolic.params import PARAMETERS
 from ...symbolic.results import GainScale, Result, gain_dict, jsonable
 
 __all__ = ["REQUIREMENTS", "RequirementCertificate", "Certificate", "certify",
-           "requirement_levels", "point_margins", "certified_gain", "CertifiedGain",
-           "evaluation_error", "EVALUATION_ULPS", "EDGE"]
+           "requirement_levels", "point_margins", "point_margin", "evaluation_error",
+           "EVALUATION_ULPS", "EDGE"]
 
 #: The requirements a certificate can prove: name -> (unit, what it is).
 REQUIREMENTS = {
@@ -93,19 +92,51 @@ def point_margins(a2, a1, a0):
         ``damping`` [-], ``phase_margin_deg`` (the smallest atan2(a1 - ω², a2 ω) over the
         gain crossovers; -90 without positive coefficients) [deg].
     """
+    return {name: point_margin(a2, a1, a0, name) for name in REQUIREMENTS}
+
+
+def point_margin(a2, a1, a0, name):
+    """One of ``point_margins`` (a key of ``REQUIREMENTS``), computing only what it needs.
+
+    Parameters
+    ----------
+    a2, a1, a0 : float
+        Monic coefficients [1/s, 1/s², 1/s³].
+    name : str
+        The margin.
+
+    Returns
+    -------
+    float
+        [its unit].
+    """
     positive = a2 > 0 and a1 > 0 and a0 > 0
-    roots = np.roots([1.0, a2, a1, a0])
-    mag = np.abs(roots)
-    damping = np.where(mag > 0, -roots.real / np.where(mag > 0, mag, 1.0), 1.0)
-    pm = -90.0
-    if positive:
+    if name == "gain_margin":
+        return a2 * a1 / a0 if positive else 0.0
+    if name == "phase_margin_deg":
+        if not positive:
+            return -90.0
         w = np.roots([1.0, a2**2 - 2 * a1, a1**2, -a0**2])
         w = np.real(w[(np.abs(w.imag) <= 1e-9 * np.abs(w)) & (w.real > 0)])
-        if w.size:
-            pm = float(np.degrees(np.min(np.arctan2(a1 - w, a2 * np.sqrt(w)))))
-    return {"gain_margin": a2 * a1 / a0 if positive else 0.0,
-            "decay_rate": float(-np.max(roots.real)), "damping": float(np.min(damping)),
-            "phase_margin_deg": pm}
+        return float(np.degrees(np.min(np.arctan2(a1 - w, a2 * np.sqrt(w))))) if w.size \
+            else -90.0
+    roots = np.roots([1.0, a2, a1, a0])
+    if name == "decay_rate":
+        return float(-np.max(roots.real))
+    mag = np.abs(roots)
+    return float(np.min(np.where(mag > 0, -roots.real / np.where(mag > 0, mag, 1.0), 1.0)))
+
+
+class _Margins(dict):
+    """A point's margins, each computed when first read."""
+
+    def __init__(self, coefficients):
+        super().__init__()
+        self.coefficients = coefficients
+
+    def __missing__(self, name):
+        value = self[name] = point_margin(*self.coefficients, name)
+        return value
 
 
 @dataclass(frozen=True)
@@ -222,6 +253,9 @@ class Certificate(Result):
         The gain's unit and pressure scale.
     actuator : dict
         ``identity()`` of the actuator.
+    refined : bool
+        Each certified bound was refined to ``tolerance``; False: each requirement stopped
+        once proven or disproven.
     """
 
     certified: bool
@@ -233,11 +267,13 @@ class Certificate(Result):
     tolerance: float
     gain_scale: GainScale | None = None
     actuator: dict = field(default_factory=dict)
+    refined: bool = True
 
     def to_dict(self):
         """The JSON object of ``kitune certify``."""
         return jsonable({"actuator": self.actuator, **gain_dict(self.k_i, self.gain_scale),
                 "certified": self.certified, "box": self.box, "tolerance": self.tolerance,
+                "refined": self.refined,
                 "requirements": [r.to_dict() for r in self.requirements],
                 "boxes": self.boxes, "seconds": self.seconds,
                 "method": "branch and bound over the box; python-flint ball arithmetic on the "
@@ -246,54 +282,93 @@ class Certificate(Result):
 
 
 def _coefficient_graph(model, params, k_i, dims):
+    """The box's quantities: the monic a2, a1, a0, the gain margin k_lim/k_I, and the
+    loop's own coefficients I, f_v, S_eff, k_I f (I s³ + f_v s² + S_eff s + k_I f, of which
+    the monic ones are the ratios to I: each depends on the inertia alone where the monic
+    ones all do)."""
     x = ca.SX.sym("x", len(dims))
     vary = [d.entry for d in dims[1:]]
-    fn = model.function(["a2", "a1", "a0", "k_lim_gravity"], vary)
-    a2, a1, a0, k_lim = fn(x[0], 0.0, k_i, params.vector(), np.ones(4), x[1:])
-    return BoxEnclosure(x, ca.vertcat(a2, a1, a0, k_lim / k_i), "certify_coefficients")
+    fn = model.function(["a2", "a1", "a0", "k_lim_gravity", "inertia_total", "viscous_total",
+                         "stiffness_eff", "f"], vary)
+    a2, a1, a0, k_lim, inertia, f_v, stiffness, f = fn(x[0], 0.0, k_i, params.vector(),
+                                                      np.ones(4), x[1:])
+    return BoxEnclosure(x, ca.vertcat(a2, a1, a0, k_lim / k_i, inertia, f_v, stiffness,
+                                      k_i * f), "certify_coefficients")
 
 
 class _Node:
-    __slots__ = ("box", "enclosed", "values", "jac", "point", "margins")
+    __slots__ = ("box", "enclosed", "values", "jac", "point", "margins", "flat", "moves")
 
     def __init__(self, box, enclosure):
         self.box = box
+        self.flat = {}   # requirement -> coordinates its bound is monotone in: not split
+        self.moves = {}  # requirement -> how much each coordinate moves its margin
         self.enclosed = enclosure(box)
         self.values, self.jac, self.point = (self.enclosed.values, self.enclosed.jacobian,
                                              self.enclosed.mid)
         y = np.asarray(enclosure.point(self.point), dtype=float).ravel()
-        self.margins = point_margins(*y[:3])
+        self.margins = _Margins(tuple(float(v) for v in y[:3]))
 
 
 def _positive(*balls):
     return all(b.is_finite() and b > 0 for b in balls)
 
 
-def _gain_margin_bound(node, level):
-    a2, a1, a0, gm = node.values
-    return lower(gm) if _positive(a2, a1, a0) else -math.inf
+def _signs(gradients):
+    """Coordinate -> -1 or +1 where every ball of its gradients is of one sign (the quantity
+    is monotone in it over the box), from per-quantity lists of gradient balls."""
+    signs = {}
+    for j, balls in enumerate(zip(*gradients)):
+        if all(b < 0 for b in balls):
+            signs[j] = -1
+        elif all(b > 0 for b in balls):
+            signs[j] = 1
+    return signs
+
+
+def _on_face(node, signs, make, name):
+    """The node of the face where a requirement's margin, monotone in the coordinates
+    ``signs`` over the node's box, is smallest, or None when the box is already flat in them;
+    the coordinates are marked not to be split for it (their width no longer matters)."""
+    signs = {j: s for j, s in signs.items() if node.box[j][1] > node.box[j][0]}
+    if not signs:
+        return None
+    node.flat[name] = frozenset(signs)
+    return make(tuple(((hi, hi) if signs[j] < 0 else (lo, lo)) if j in signs else (lo, hi)
+                      for j, (lo, hi) in enumerate(node.box)))
+
+
+def _gain_margin_bound(node, level, make):
+    """lower(a2 a1 / a0) with the coefficients positive; over the face where it is smallest
+    when monotone in a coordinate (the sign of its gradient's enclosure)."""
+    a2, a1, a0, gm = node.values[:4]
+    if not _positive(a2, a1, a0):
+        return -math.inf
+    face = _on_face(node, _signs([node.jac[3]]), make, "gain_margin")
+    return lower(gm) if face is None else max(lower(gm), _gain_margin_bound(face, level, make))
 
 
 def _krawczyk(coeffs, z, real):
-    """A ball holding exactly one root of s³ + a2 s² + a1 s + a0 for every coefficient in the
-    balls ``coeffs``, near the approximate root z; None when the test fails.
+    """A ball holding exactly one root of c3 s³ + c2 s² + c1 s + c0 for every coefficient
+    in the balls ``coeffs`` (c3, c2, c1, c0), near the approximate root z; None when the test
+    fails.
 
     For a box Z about z and Y = 1/p'(z), K = z - Y p(z) + (1 - Y p'(Z)) (Z - z) ⊂ int Z proves
     one root in Z (p' over the convex Z holds every slope). A real root's box is symmetric
     about the real axis, so its one root is real; a complex root's must stay off the axis."""
     from flint import acb
-    a2, a1, a0 = coeffs
-    arb = type(a2)
+    c3, c2, c1, c0 = coeffs
+    arb = type(c2)
     zb = acb(z.real, z.imag)
-    dp = 3 * z * z + 2 * float(a2.mid()) * z + float(a1.mid())
+    dp = (3 * float(c3.mid()) * z + 2 * float(c2.mid())) * z + float(c1.mid())
     if dp == 0:
         return None
     y = acb(1 / dp)
-    shift = y * (((zb + a2) * zb + a1) * zb + a0)
+    shift = y * (((c3 * zb + c2) * zb + c1) * zb + c0)
     r = 2 * float(abs(shift).abs_upper()) + 1e-15 * abs(z) + 1e-300
     for _ in range(6):
         box = acb(arb(z.real, r), arb(z.imag, r))
-        k = zb - shift + (1 - y * ((3 * box + 2 * a2) * box + a1)) * (box - zb)
+        k = zb - shift + (1 - y * ((3 * c3 * box + 2 * c2) * box + c1)) * (box - zb)
         if box.contains_interior(k):
             return k if real or k.imag > 0 else None
         r *= 4
@@ -301,33 +376,23 @@ def _krawczyk(coeffs, z, real):
 
 
 def _cubic_roots(coeffs, centre, jacobian, offsets):
-    """Each root of the monic cubics s³ + c2 s² + c1 s + c0 over a box enclosed, a complex
-    pair once (Im > 0); None when they cannot be separated (a double root, too wide a box).
+    """Each root of the cubics c3 s³ + c2 s² + c1 s + c0 over a box enclosed, a complex pair
+    once (Im > 0); None when they cannot be separated (a double root, too wide a box).
 
-    ``coeffs`` hold (c2, c1, c0) over the box, ``centre`` at its midpoint, ``jacobian`` their
-    derivatives per coordinate over it, ``offsets`` X_j - m_j. Two enclosures are met:
-    Krawczyk's over the coefficients' balls, and the mean-value form
-    λ(X) ⊂ λ(m) + Σ_j ∂λ/∂x_j(X)·(X_j - m_j) with ∂λ/∂x_j = -(λ² ∂c2 + λ ∂c1 + ∂c0)/p'(λ)
-    over that enclosure, which keeps the coefficients' joint dependence on the box."""
-    if not all(v.is_finite() for v in coeffs):
+    ``coeffs`` hold (c3, c2, c1, c0) over the box, ``centre`` at its midpoint, ``jacobian``
+    their derivatives per coordinate over it, ``offsets`` X_j - m_j (see ``_root``)."""
+    if not all(v.is_finite() for v in coeffs) or not coeffs[0] > 0:
         return None
     found = []
-    for z in np.roots([1.0] + [float(v.mid()) for v in centre]):
+    for z in np.roots([float(v.mid()) for v in centre]):
         if z.imag < 0:
             continue
         real = abs(z.imag) <= 1e-12 * abs(z)
-        z = complex(z.real, 0.0) if real else complex(z)
-        k, k_centre = _krawczyk(coeffs, z, real), _krawczyk(centre, z, real)
-        if k is None or k_centre is None:
+        root = _root(coeffs, centre, jacobian, offsets,
+                     complex(z.real, 0.0) if real else complex(z), real)
+        if root is None:
             return None
-        slope = (3 * k + 2 * coeffs[0]) * k + coeffs[1]
-        mv, grads = k_centre, []
-        for j, d in enumerate(offsets):
-            grad = -((k * jacobian[0][j] + jacobian[1][j]) * k + jacobian[2][j])
-            grads.append(grad / slope)
-            mv += grads[-1] * d
-        found.append(_Root(type(k)(meet(k.real, mv.real), meet(k.imag, mv.imag)), real,
-                           k_centre, grads))
+        found.append(root)
     if sum(1 if r.real else 2 for r in found) != 3:
         return None
     for p, q in itertools.combinations(found, 2):
@@ -336,10 +401,52 @@ def _cubic_roots(coeffs, centre, jacobian, offsets):
     return found
 
 
+def _root(coeffs, centre, jacobian, offsets, z, real):
+    """The one root near z of the cubics over a box, or None. Two enclosures are met:
+    Krawczyk's over the coefficients' balls, and the mean-value form
+    λ(X) ⊂ λ(m) + Σ_j ∂λ/∂x_j(X)·(X_j - m_j) with
+    ∂λ/∂x_j = -(λ³ ∂c3 + λ² ∂c2 + λ ∂c1 + ∂c0)/p'(λ) over that enclosure, which keeps the
+    coefficients' joint dependence on the box."""
+    k, k_centre = _krawczyk(coeffs, z, real), _krawczyk(centre, z, real)
+    if k is None or k_centre is None:
+        return None
+    slope = (3 * coeffs[0] * k + 2 * coeffs[1]) * k + coeffs[2]
+    mv, grads = k_centre, []
+    for j, d in enumerate(offsets):
+        grad = -(((k * jacobian[0][j] + jacobian[1][j]) * k + jacobian[2][j]) * k
+                 + jacobian[3][j])
+        grads.append(grad / slope)
+        mv += grads[-1] * d
+    return _Root(type(k)(meet(k.real, mv.real), meet(k.imag, mv.imag)), real, k_centre, grads)
+
+
+def _positive_roots(coeffs, centre, jacobian, offsets):
+    """The positive real roots of the cubics over a box, enclosed; None when they cannot be.
+
+    With c3, c2, c1 > 0 > c0 over the box the signs change once, so by Descartes' rule there
+    is exactly one: only it is enclosed. Otherwise every root is (``_cubic_roots``)."""
+    c3, c2, c1, c0 = coeffs
+    if _positive(c3, c2, c1) and _positive(-c0):
+        z = [r.real for r in np.roots([float(v.mid()) for v in centre])
+             if abs(r.imag) <= 1e-12 * abs(r) and r.real > 0]
+        root = _root(coeffs, centre, jacobian, offsets, complex(max(z), 0.0), True) \
+            if z else None
+        return None if root is None else [root]
+    roots = _cubic_roots(coeffs, centre, jacobian, offsets)
+    return None if roots is None else [r for r in roots if r.real and not r.ball.real < 0]
+
+
+def _monic(values):
+    """(1, c2, c1, c0): a monic cubic's coefficients as ``_cubic_roots`` takes them."""
+    return [type(values[0])(1), *values]
+
+
 def _root_enclosures(node):
     """The closed-loop poles over the node's box (see ``_cubic_roots``)."""
     enc = node.enclosed
-    return _cubic_roots(enc.values[:3], enc.centre[:3], enc.jacobian[:3], enc.offsets)
+    constant = [type(enc.values[0])(0)] * len(enc.offsets)     # the leading 1's gradient
+    return _cubic_roots(_monic(enc.values[:3]), _monic(enc.centre[:3]),
+                        [constant, *enc.jacobian[:3]], enc.offsets)
 
 
 class _Root(NamedTuple):
@@ -362,7 +469,7 @@ def _pair_factor(node):
     far = z[int(np.argmax(gaps))]
     if abs(far.imag) > 1e-12 * abs(far):
         return None
-    k = _krawczyk(coeffs, complex(far.real, 0.0), True)
+    k = _krawczyk(_monic(coeffs), complex(far.real, 0.0), True)
     if k is None:
         return None
     r = k.real
@@ -372,13 +479,13 @@ def _pair_factor(node):
     return r, b, meet(d, a1 + r * b)
 
 
-def _decay_bound(node, level):
+def _decay_bound(node, level, make):
     roots = _root_enclosures(node)
     if roots is not None:
         return min(lower(-r.ball.real) for r in roots)
     # near a double root: the Routh test of the cubic shifted by s -> s - α, smooth there,
     # bisected on α
-    a2, a1, a0, _ = node.values
+    a2, a1, a0, _ = node.values[:4]
     arb = type(a2)
 
     def holds(alpha):
@@ -415,7 +522,7 @@ def _root_damping(root, offsets):
     return lower(meet(direct, mv))
 
 
-def _damping_bound(node, level):
+def _damping_bound(node, level, make):
     roots = _root_enclosures(node)
     if roots is not None:
         return min(_root_damping(r, node.enclosed.offsets) for r in roots)
@@ -429,49 +536,63 @@ def _damping_bound(node, level):
 
 
 def _crossover_phase(node):
-    """Lower bound of the phase margin from every gain crossover, or None.
+    """Lower bound of the phase margin from every gain crossover, and the gradients' balls of
+    each crossover's phase per coordinate; None when the crossovers cannot be enclosed.
 
-    The crossovers are the positive roots w = ω² of the cubic
-    h(w) = w³ + (a2² - 2 a1) w² + a1² w - a0² (enclosed as ``_cubic_roots`` does, with
-    ∂h's coefficients by the chain rule); at each, 180° + ∠L = atan2(a1 - w, a2 √w), enclosed
-    directly and in the mean-value form."""
+    In the loop's own coefficients (I s³ + f_v s² + S s + k_I f) the crossovers are the
+    positive roots w = ω² of the cubic h(w) = I² w³ + (f_v² - 2 S I) w² + S² w - (k_I f)²
+    (enclosed as ``_cubic_roots`` does, with ∂h's coefficients by the chain rule); at each,
+    180° + ∠L = atan2(S - I w, f_v √w), enclosed directly and in the mean-value form. The
+    inertia enters only the terms in I, small where the loop is slow against its
+    mechanics, so a box wide in the load stays tight (the monic coefficients all scale as
+    1/I)."""
     enc = node.enclosed
-    (a2, a1, a0), (m2, m1, m0) = enc.values[:3], enc.centre[:3]
-    J = enc.jacobian
-    coeffs = [a2 * a2 - 2 * a1, a1 * a1, -(a0 * a0)]
-    centre = [m2 * m2 - 2 * m1, m1 * m1, -(m0 * m0)]
-    jac = [[2 * a2 * g2 - 2 * g1 for g2, g1 in zip(J[0], J[1])],
-           [2 * a1 * g1 for g1 in J[1]], [-2 * a0 * g0 for g0 in J[2]]]
-    roots = _cubic_roots(coeffs, centre, jac, enc.offsets)
+    (n3, n2, n1, n0), (m3, m2, m1, m0) = enc.values[4:], enc.centre[4:]
+    J3, J2, J1, J0 = enc.jacobian[4:]
+    coeffs = [n3 * n3, n2 * n2 - 2 * n1 * n3, n1 * n1, -(n0 * n0)]
+    centre = [m3 * m3, m2 * m2 - 2 * m1 * m3, m1 * m1, -(m0 * m0)]
+    jac = [[2 * n3 * g3 for g3 in J3],
+           [2 * n2 * g2 - 2 * (n1 * g3 + n3 * g1) for g3, g2, g1 in zip(J3, J2, J1)],
+           [2 * n1 * g1 for g1 in J1], [-2 * n0 * g0 for g0 in J0]]
+    roots = _positive_roots(coeffs, centre, jac, enc.offsets)
     if roots is None:
         return None
-    bounds = []
+    bounds, gradients = [], []
     for r in roots:
-        if not r.real or r.ball.real < 0:
-            continue
         w, wc = r.ball.real, r.centre.real
         if not w > 0 or not wc > 0:
             return None
-        y, x = a1 - w, a2 * w.sqrt()
+        y, x = n1 - n3 * w, n2 * w.sqrt()
         direct = type(w).atan2(y, x)
-        mv = type(w).atan2(m1 - wc, m2 * wc.sqrt())
+        mv = type(w).atan2(m1 - m3 * wc, m2 * wc.sqrt())
         den = x * x + y * y
+        grads = []
         for j, d in enumerate(enc.offsets):
             dw = r.grads[j].real
-            dy = J[1][j] - dw
-            dx = w.sqrt() * J[0][j] + a2 * dw / (2 * w.sqrt())
-            mv += (x * dy - y * dx) / den * d
+            dy = J1[j] - J3[j] * w - n3 * dw
+            dx = w.sqrt() * J2[j] + n2 * dw / (2 * w.sqrt())
+            grads.append((x * dy - y * dx) / den)
+            mv += grads[-1] * d
         bounds.append(math.degrees(lower(meet(direct, mv))) * (1 - 1e-15))
-    return min(bounds) if bounds else None
+        gradients.append(grads)
+    return (min(bounds), gradients) if bounds else None
 
 
-def _phase_bound(node, level):
-    a2, a1, a0, _ = node.values
+def _phase_bound(node, level, make):
+    """The phase margin's lower bound over the node's box (see ``_crossover_phase``): over
+    the face where every crossover's phase is smallest when they are all monotone in a
+    coordinate, since the crossovers are the same smooth branches over the whole box."""
+    a2, a1, a0, _ = node.values[:4]
     if not (_positive(a2, a1, a0) and _positive(a2 * a1 - a0)):
         return -math.inf
-    bound = _crossover_phase(node)
-    if bound is not None:
-        return bound
+    found = _crossover_phase(node)
+    if found is not None:
+        bound, gradients = found
+        node.moves["phase_margin_deg"] = [
+            max(float(g[j].abs_upper()) for g in gradients) * (hi - lo)
+            for j, (lo, hi) in enumerate(node.box)]
+        face = _on_face(node, _signs(gradients), make, "phase_margin_deg")
+        return bound if face is None else max(bound, _phase_bound(face, level, make))
     # a crossover about to split in two (h has a double root): march over the lag φ instead,
     # proving Φ(φ) > 0 piece by piece
     top = math.radians(node.margins["phase_margin_deg"])
@@ -494,16 +615,25 @@ _BOUNDS = {"gain_margin": (_gain_margin_bound, 3), "decay_rate": (_decay_bound, 
            "damping": (_damping_bound, None), "phase_margin_deg": (_phase_bound, None)}
 
 
-def _split(node, row):
-    """Halve the box across the coordinate that moves the quantities most."""
+def _split(node, row, name):
+    """Halve the box across the coordinate that moves the margin most (its gradient's bound
+    times the width where the bound has one, else the coefficients' relative change), of those
+    the requirement's bound is not monotone in (all of them when it is monotone in every
+    one)."""
+    flat = node.flat.get(name, frozenset())
+    if all(j in flat or hi == lo for j, (lo, hi) in enumerate(node.box)):
+        flat = frozenset()
+    moves = node.moves.get(name)
     scores = []
     for j, (lo, hi) in enumerate(node.box):
-        width = hi - lo
-        rows = [row] if row is not None else range(3)
-        s = 0.0
-        for i in rows:
-            mid = abs(float(node.values[i].mid())) or 1.0
-            s += float(node.jac[i][j].abs_upper()) * width / mid
+        width = 0.0 if j in flat else hi - lo
+        if moves is not None:
+            s = moves[j]
+        else:
+            s = 0.0
+            for i in ([row] if row is not None else range(3)):
+                mid = abs(float(node.values[i].mid())) or 1.0
+                s += float(node.jac[i][j].abs_upper()) * width / mid
         scores.append(s if width > 0 else -1.0)
     j = int(np.argmax(scores))
     lo, hi = node.box[j]
@@ -572,7 +702,7 @@ def _branch_and_bound(make, root_box, name, level, confirm, tolerance, max_boxes
     bound, row = _BOUNDS[name]
     counter = itertools.count()
     root = make(root_box)
-    heap = [(bound(root, level), next(counter), root)]
+    heap = [(bound(root, level, make), next(counter), root)]
     best, best_at, boxes, checked, edge = root.margins[name], root.point, 1, None, None
     # the box's corners too, where a tuned gain usually binds (box centres only approach them)
     for corner in itertools.islice(itertools.product(*root_box), 2 ** 8):
@@ -601,13 +731,13 @@ def _branch_and_bound(make, root_box, name, level, confirm, tolerance, max_boxes
             status = "certified" if lb >= level else "edge" if on_edge else "undecided"
             return status, lb, best, best_at, node, boxes, edge if status == "edge" else None
         heapq.heappop(heap)
-        for child_box in _split(node, row):
+        for child_box in _split(node, row, name):
             child = make(child_box)
             boxes += 1
             value = child.margins[name]
             if value < best:
                 best, best_at = value, child.point
-            heapq.heappush(heap, (bound(child, level), next(counter), child))
+            heapq.heappush(heap, (bound(child, level, make), next(counter), child))
 
 
 class _Cache:
@@ -685,103 +815,4 @@ def certify(model, params, k_i, domain, levels, *, uncertain=None, tolerance=1e-
             time.perf_counter() - t0, REQUIREMENTS[name][0]))
     return Certificate(all(r.certified for r in results), results, total,
                        time.perf_counter() - start, float(k_i), _user_box(dims, root),
-                       float(tolerance), params.pressure.gain_scale, params.identity())
-
-
-@dataclass(frozen=True)
-class CertifiedGain(Result):
-    """The largest gain whose requirements are certified, below the grid-tuned one.
-
-    Attributes
-    ----------
-    k_i : float
-        The certified gain [1/(rad s), or bar/(rad s)].
-    k_i_tuned : float
-        The grid-tuned gain it started from [same unit].
-    below_percent : float
-        How far below the tuned gain it is [%].
-    certificate : Certificate
-        The certificate at ``k_i``.
-    steps : int
-        Certificates computed.
-    """
-
-    k_i: float
-    k_i_tuned: float
-    below_percent: float
-    certificate: Certificate
-    steps: int
-
-
-def certified_gain(model, params, k_tuned, domain, levels, *, uncertain=None, k_floor=None,
-                   rel_tol=1e-4, **options):
-    """The largest gain at or below ``k_tuned`` whose requirements are certified.
-
-    Bisection between a certified gain (found by stepping down from ``k_tuned``: 0.1 %, 1 %,
-    10 %, ...) and an uncertified one, to ``rel_tol``.
-
-    Parameters
-    ----------
-    model : ActuatorModel
-        The CasADi model.
-    params : ActuatorParams
-        The actuator.
-    k_tuned : float
-        The grid-tuned gain [1/(rad s), or bar/(rad s)].
-    domain : TuningDomain
-        θ × load.
-    levels : mapping of str to float
-        The requirements [their units].
-    uncertain : UncertainBox, optional
-        Further parameter intervals [TOML units].
-    k_floor : float, optional
-        Do not go below this gain (the tuning's lower admissible gain) [same unit].
-    rel_tol : float
-        Relative width of the final bracket [-].
-    **options
-        Passed to ``certify`` (``max_boxes``, ``time_limit``).
-
-    Returns
-    -------
-    CertifiedGain
-
-    Raises
-    ------
-    InfeasibleError
-        No gain down to ``k_floor`` (or 10⁻⁴ of ``k_tuned``) is certified.
-    """
-    def run(k):
-        return certify(model, params, k, domain, levels, uncertain=uncertain, tight=False,
-                       **options)
-    steps = 1
-    cert = run(k_tuned)
-    if cert.certified:
-        return CertifiedGain(k_tuned, k_tuned, 0.0, cert, steps)
-    bad, good, good_cert = k_tuned, None, None
-    floor = k_floor if k_floor is not None else 1e-4 * k_tuned
-    for drop in (1e-3, 1e-2, 1e-1, 0.5, 0.9, 0.99, 0.999, 0.9999):
-        k = max(k_tuned * (1 - drop), floor)
-        cert = run(k)
-        steps += 1
-        if cert.certified:
-            good, good_cert = k, cert
-            break
-        bad = k
-        if k <= floor:
-            break
-    if good is None:
-        failing = [r for r in cert.requirements if not r.certified]
-        raise InfeasibleError(
-            f"no gain between {format_value(floor)} and {format_value(k_tuned)} is certified: "
-            f"at {format_value(bad)} {failing[0].name} is {failing[0].status} (proven lower "
-            f"bound {format_value(failing[0].lower_bound)}, required "
-            f"{format_value(failing[0].level)})")
-    while bad - good > rel_tol * good:
-        k = (good + bad) / 2
-        cert = run(k)
-        steps += 1
-        if cert.certified:
-            good, good_cert = k, cert
-        else:
-            bad = k
-    return CertifiedGain(good, k_tuned, 100 * (1 - good / k_tuned), good_cert, steps)
+                       float(tolerance), params.pressure.gain_scale, params.identity(), tight)

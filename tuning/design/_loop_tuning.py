@@ -1,12 +1,13 @@
 """The gain for the loop as configured: the continuous tuning (robust over a parameter box when
-one is given), the sampled loop's gain when the controller is sampled, and the largest gain
-whose requirements are proven when asked."""
+one is given), the sampled loop's gain when the controller is sampled, and its proof: the
+requirements proven over the continuous domain at the gain recommended."""
 
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from ...symbolic import InfeasibleError, OptionError, apply_overrides
 from ...symbolic.errors import check_range, format_value
+from ...symbolic.interval import MissingDependencyError
 from ...symbolic.params import Controller
 from ...symbolic.results import GainScale, Result, gain_dict
 
@@ -15,7 +16,7 @@ from ._robust import RobustTuning, robust_gain
 from ._settings import Requirements
 
 if TYPE_CHECKING:  # loaded when used: the sampled loop and certificates are not always asked for
-    from ..certify import CertifiedGain
+    from ..certify import ProvenGain
     from ..sampled import SampledTuning
 
 __all__ = ["LoopTuning", "tune_loop"]
@@ -34,9 +35,13 @@ class LoopTuning(Result):
         The continuous loop's tuning (over the parameter box when one was given).
     sampled : SampledTuning or None
         The sampled loop's gain, for a sampled controller.
-    certified : CertifiedGain or None
-        The largest gain at or below the continuous one whose requirements are proven over
-        the continuous domain, when asked for.
+    proof : ProvenGain or None
+        The proof: for the continuous loop the gain a fixed step below the sampled optimum
+        whose requirements are proven over the continuous domain (``proven_gain``), for a
+        sampled controller the continuous loop's requirements certified at the sampled gain;
+        None when not asked for or not found (``proof_note`` says why).
+    proof_note : str or None
+        Why there is no proof, or what it leaves out.
     gain_scale : GainScale or None
         The gain's unit and pressure scale.
     sampled_box : list of dict or None
@@ -48,15 +53,25 @@ class LoopTuning(Result):
     controller: Controller
     continuous: TuningResult | RobustTuning
     sampled: "SampledTuning | None" = None
-    certified: "CertifiedGain | None" = None
+    proof: "ProvenGain | None" = None
     gain_scale: GainScale | None = None
     sampled_box: list | None = None
+    proof_note: str | None = None
 
     @property
     def k_i(self) -> float:
         """The gain for the loop as configured [1/(rad s), or bar/(rad s) in co-contraction]:
-        the sampled loop's for a sampled controller, else the continuous loop's."""
-        return float((self.sampled or self.continuous).k_i)
+        the sampled loop's for a sampled controller, else the continuous loop's proven gain
+        (its sampled optimum when there is no proof)."""
+        if self.sampled is not None:
+            return float(self.sampled.k_i)
+        return float((self.proof or self.continuous).k_i)
+
+    @property
+    def proven(self) -> bool:
+        """The requirements are proven at ``k_i`` (for a sampled controller: the continuous
+        loop's)."""
+        return self.proof is not None and self.proof.certificate.certified
 
     @property
     def binding(self):
@@ -65,10 +80,15 @@ class LoopTuning(Result):
         return (self.sampled or self.continuous).binding
 
     def to_dict(self):
-        """``kitune tune --json``: the continuous tuning's fields; for a sampled controller the
+        """``kitune tune --json``: the continuous tuning's fields with the proven gain at the
+        top (``k_i``; the optimum as ``k_i_sampled_optimum``); for a sampled controller the
         sampled gain at the top (``k_i``, ``binding``, ``sampled``) and the continuous tuning
-        as ``continuous`` with its gain as ``k_i_continuous``; and ``certified``."""
+        as ``continuous`` with its gain as ``k_i_continuous``; and ``proven`` with ``proof``
+        (the certificate, what it covers, or why there is none)."""
         data = self.continuous.to_dict()
+        if self.sampled is None and self.proof is not None:
+            data = {**data, **gain_dict(self.k_i, self.gain_scale),
+                    "k_i_sampled_optimum": float(self.continuous.k_i)}
         if self.sampled is not None:
             sampled = self.sampled.to_dict()
             if self.sampled_box is not None:
@@ -77,16 +97,28 @@ class LoopTuning(Result):
             data = {**gain_dict(self.k_i, self.gain_scale), "binding": self.sampled.binding,
                     "sampled": sampled,
                     "k_i_continuous": float(self.continuous.k_i), "continuous": data}
-        if self.certified is not None:
-            c = self.certified
-            data["certified"] = {**c.certificate.to_dict(), "k_i_tuned": c.k_i_tuned,
-                                 "below_percent": c.below_percent, "steps": c.steps}
+        data["proven"] = self.proven
+        data["proof"] = {**(self.proof.to_dict() if self.proof is not None else {}),
+                         "covers": self.proof_covers}
+        if self.proof_note is not None:
+            data["proof"]["note"] = self.proof_note
         return data
+
+    @property
+    def proof_covers(self) -> str:
+        """What the proof is of, in words."""
+        if self.proof is None:
+            return "nothing: the gain is verified on samples, not proven"
+        where = "at the sampled loop's gain" if self.sampled is not None else \
+            f"{100 * self.proof.step:g} % below the sampled optimum"
+        return (f"the continuous loop's requirements over the continuous domain {where}"
+                + ("; the sampled loop's GM and PM are verified on its grid, not proven"
+                   if self.sampled is not None else ""))
 
 
 def tune_loop(model, params, domain_of, requirements=Requirements(), *, objective="max-gain",
               controller=None, uncertain=None, n_latin=16, delay_margin_min=0.0,
-              certify=False):
+              certify=None, verify=True, **budget):
     """The k_I for the loop as configured: safe over the domain (and a parameter box), for
     the continuous loop and, with a sampled controller, for the loop as it runs.
 
@@ -111,9 +143,16 @@ def tune_loop(model, params, domain_of, requirements=Requirements(), *, objectiv
         With ``uncertain``: Latin-hypercube samples besides the corners and the centre.
     delay_margin_min : float
         With a sampled controller: the smallest delay margin of the sampled loop [s].
-    certify : bool
-        Also find the largest gain at or below the continuous one whose requirements are
-        proven over the continuous domain (``certified_gain``; needs python-flint).
+    certify : bool, optional
+        Prove the gain over the continuous domain (``proven_gain``; for a sampled controller
+        the continuous loop's requirements at the sampled gain): None (default) when
+        python-flint is installed, noting it when not or when no gain is proven; True to
+        require the proof (its errors raised); False to skip it.
+    verify : bool
+        Verify the continuous gain on a dense grid and with python-control
+        (``choose_integral_gain``; the gain is the same without).
+    **budget
+        ``max_boxes`` and ``time_limit`` of each certificate.
 
     Returns
     -------
@@ -122,7 +161,10 @@ def tune_loop(model, params, domain_of, requirements=Requirements(), *, objectiv
     Raises
     ------
     InfeasibleError
-        No gain meets the requirements (for a sampled controller: on its grid).
+        No gain meets the requirements (for a sampled controller: on its grid); with
+        ``certify=True``, no gain is proven.
+    MissingDependencyError
+        ``certify=True`` without python-flint.
     OptionError, PhysicalRangeError
         ``delay_margin_min`` without a sampled controller, a sample time too long for the
         loop.
@@ -138,22 +180,41 @@ def tune_loop(model, params, domain_of, requirements=Requirements(), *, objectiv
         k_floor = continuous.worst.k_range[0]
     else:
         continuous = choose_integral_gain(model, params, domain_of(params), requirements,
-                                          objective=objective)
+                                          objective=objective, verify=verify)
         k_floor = continuous.k_range[0]
-    sampled = certified = box = None
+    sampled = box = None
     if controller.sampled and uncertain is None:
         sampled = _sampled(model, params, domain_of(params), requirements, continuous.k_i,
                            controller, delay_margin_min)
     elif controller.sampled:
         sampled, box = _robust_sampled(model, params, continuous, domain_of, requirements,
                                        controller, delay_margin_min)
-    if certify:
-        from ..certify import certified_gain, requirement_levels
-        certified = certified_gain(model, params, continuous.k_i, domain_of(params),
-                                   requirement_levels(requirements), uncertain=uncertain,
-                                   k_floor=k_floor)
-    return LoopTuning(controller, continuous, sampled, certified, params.pressure.gain_scale,
-                      box)
+    proof, note = None, None
+    if certify is not False:
+        try:
+            proof = _proof(model, params, domain_of(params), requirements, continuous.k_i,
+                           sampled, uncertain, k_floor, budget)
+        except (InfeasibleError, MissingDependencyError) as err:
+            if certify:
+                raise
+            note = f"verified on samples, not proven: {err}"
+    else:
+        note = "verified on samples, not proven: the proof was not asked for"
+    return LoopTuning(controller, continuous, sampled, proof, params.pressure.gain_scale,
+                      box, note)
+
+
+def _proof(model, params, domain, requirements, k_optimum, sampled, uncertain, k_floor,
+           budget):
+    """The continuous loop's proof: a step below its optimum, or at the sampled gain."""
+    from ..certify import ProvenGain, certify, proven_gain, requirement_levels
+    levels = requirement_levels(requirements)
+    if sampled is None:
+        return proven_gain(model, params, k_optimum, domain, levels, uncertain=uncertain,
+                           k_floor=k_floor, **budget)
+    cert = certify(model, params, sampled.k_i, domain, levels, uncertain=uncertain,
+                   tight=False, **budget)
+    return ProvenGain(sampled.k_i, sampled.k_i, 0.0, 0.0, cert, 1, "configured")
 
 
 def _robust_sampled(model, params, robust, domain_of, requirements, controller,

@@ -79,6 +79,10 @@ class Study(Result):
     sampling : SamplingStudy or Skipped
         The safe gain of the loop run by a sampled controller, against Ts and against the
         delay.
+    proof : ProvenGain or Skipped
+        The recommended gain, a fixed step below the sampled optimum, with its requirements
+        proven over the continuous domain (``proven_gain``); the safe gain of every other
+        part.
     """
 
     params: object
@@ -102,11 +106,21 @@ class Study(Result):
     paper: object = None
     certificate: object = None
     sampling: object = None
+    proof: object = None
 
     @property
     def k_i(self):
-        """The safe gain, or None when there is none [1/(rad s)]."""
-        return None if isinstance(self.tuned, Skipped) else self.tuned.k_i
+        """The safe gain: the proven one, else the sampled optimum; None when there is none
+        [1/(rad s)]."""
+        if isinstance(self.tuned, Skipped):
+            return None
+        return self.tuned.k_i if self.proof is None or isinstance(self.proof, Skipped) \
+            else self.proof.k_i
+
+    @property
+    def proven(self):
+        """``k_i``'s requirements are proven over the continuous domain."""
+        return self.proof is not None and not isinstance(self.proof, Skipped)
 
     def to_dict(self):
         """The summary a report prints: actuator, range, gain, verification, what was skipped.
@@ -116,12 +130,13 @@ class Study(Result):
         dict
         """
         tuned = self.tuned
-        out = {"actuator": self.params.identity(), "k_i": self.k_i,
+        out = {"actuator": self.params.identity(), "k_i": self.k_i, "proven": self.proven,
                "infeasible": tuned.reason if isinstance(tuned, Skipped) else None,
                "theta_max_deg": self.reach.theta_max_deg, "limited_by": self.reach.limited_by,
                "requirements": self.requirements.to_dict(), "domain": self.domain.to_dict()}
         if not isinstance(tuned, Skipped):
             out["tuning"] = tuned.to_dict()
+            out["k_i_sampled_optimum"] = float(tuned.k_i)
         out["skipped"] = {name: part.reason for name, part in self._parts().items()
                           if isinstance(part, Skipped)}
         return out
@@ -129,7 +144,7 @@ class Study(Result):
     def _parts(self):
         return {name: getattr(self, name) for name in (
             "tuned", "routh", "theta_k", "theta_inertia", "theta_payload", "margins", "steps",
-            "payloads", "hold", "paper", "certificate", "sampling")}
+            "payloads", "hold", "paper", "certificate", "sampling", "proof")}
 
 
 @dataclass(frozen=True)
@@ -270,7 +285,7 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
                          (n_theta, n_load))
 
 
-def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
+def certificate_study(model, params, domain, requirements, k_i, n_angles=4, proof=None):
     """The certificate at ``k_i`` and the certified step from rest at a few target angles.
 
     Parameters
@@ -287,6 +302,8 @@ def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
         The gain [1/(rad s), or bar/(rad s)].
     n_angles : int
         Target angles across the domain for the region of attraction.
+    proof : ProvenGain, optional
+        The proof of ``k_i``: its certificate is the page's (none is computed).
 
     Returns
     -------
@@ -294,8 +311,9 @@ def certificate_study(model, params, domain, requirements, k_i, n_angles=4):
     """
     from ..certify import certify, requirement_levels
     from ..certify import region_of_attraction
-    cert = certify(model, params, k_i, domain, requirement_levels(requirements),
-                   max_boxes=REPORT_CERTIFICATE_BOXES, time_limit=math.inf)
+    cert = proof.certificate if proof is not None else certify(
+        model, params, k_i, domain, requirement_levels(requirements),
+        max_boxes=REPORT_CERTIFICATE_BOXES, time_limit=math.inf)
     regions = []
     for theta in np.linspace(domain.theta_lo, domain.theta_hi, n_angles):
         try:
@@ -349,7 +367,12 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     rr = reachable_range(params)
     say("tuning the integral gain and verifying it with python-control")
     tuned = _attempt(say, "tuning", lambda: choose_integral_gain(model, params, domain, req))
-    k_i = None if isinstance(tuned, Skipped) else tuned.k_i
+    if isinstance(tuned, Skipped):
+        proof, k_i = Skipped("no k_I meets the requirements (see the summary page)"), None
+    else:
+        say("proving the gain over the continuous domain")
+        proof = _attempt(say, "the proof", lambda: _proof(model, params, domain, req, tuned))
+        k_i = tuned.k_i if isinstance(proof, Skipped) else proof.k_i
     routh = Skipped("no safe gain to compare with") if k_i is None else _attempt(
         say, "Routh-only gain", lambda: choose_integral_gain(
             model, params, domain, Requirements(1.0, 0.0), verify=False))
@@ -392,10 +415,19 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     else:
         say("certifying the gain over the continuous domain, and regions of attraction")
         certificate = _attempt(say, "the certificate", lambda: certificate_study(
-            model, params, domain, req, k_i))
+            model, params, domain, req, k_i,
+            proof=None if isinstance(proof, Skipped) else proof))
     return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
                  dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep, *maps, loci,
-                 margins, *sims, paper, certificate, sampling)
+                 margins, *sims, paper, certificate, sampling, proof)
+
+
+def _proof(model, params, domain, requirements, tuned):
+    """``proven_gain`` a step below the sampled optimum, with the report's box budget."""
+    from ..certify import proven_gain, requirement_levels
+    return proven_gain(model, params, tuned.k_i, domain, requirement_levels(requirements),
+                       k_floor=tuned.k_range[0], max_boxes=REPORT_CERTIFICATE_BOXES,
+                       time_limit=math.inf)
 
 
 def _maps(say, model, params, rr, req, sweep, k_i, controller):

@@ -105,6 +105,17 @@ def loop_tuning_text(res, name):
     return text
 
 
+def _dense_text(v):
+    """The dense verification of a sampled gain, one line."""
+    return (f"verified on {v.grid_points} points (the CasADi closed form, vectorised): min GM "
+            f"{v.min_gain_margin:.4g}, min PM {v.min_phase_margin_deg:.4g} deg, min delay "
+            f"margin {v.min_delay_margin_s:.4g} s, largest spectral radius "
+            f"{v.max_spectral_radius:.4g}, all met {'yes' if v.all_met else 'NO'}; the "
+            f"{v.cross_checked} tightest recomputed by scipy's matrix exponential and "
+            f"root-finding: GM within {v.max_gain_margin_difference:.1g} relative, PM within "
+            f"{v.max_phase_margin_difference_deg:.1g} deg\n")
+
+
 def proof_text(res, name):
     """What the proof of a LoopTuning proves, with its certificate; or why there is none.
 
@@ -129,7 +140,7 @@ def proof_text(res, name):
     if res.sampled is not None:
         head = (f"{'proven' if cert.certified else 'NOT proven'} at the sampled gain: the "
                 f"continuous loop's {levels}; the sampled loop's GM and PM are verified on "
-                f"its {res.sampled.grid_points}-point grid, not proven")
+                f"{(res.sampled.verified or res.sampled).grid_points} points, not proven")
     else:
         head = (f"proven: {levels} everywhere in the continuous domain at "
                 f"{format_gain(proof.k_i, res.gain_scale, 6)}, {proof.below_percent:.3g} % "
@@ -195,7 +206,8 @@ def sampled_text(got, controller, k_i, scale):
             f"{'yes' if got.stable else 'NO'}, all met {'yes' if got.all_met else 'NO'} ("
             f"{'GM, PM and delay margin' if dm else 'GM and PM'} only: damping and decay are "
             f"not applied to the sampled loop)\n"
-            f"the continuous loop's gain {format_gain(k_i, scale, 6)} sampled: min GM "
+            + (_dense_text(got.verified) if got.verified is not None else "")
+            + f"the continuous loop's gain {format_gain(k_i, scale, 6)} sampled: min GM "
             f"{got.continuous_min_gain_margin:.4g}, largest spectral radius "
             f"{got.continuous_max_spectral_radius:.4g} ("
             + ("UNSTABLE on the rig: use the sampled gain" if got.continuous_max_spectral_radius

@@ -258,3 +258,55 @@ def test_the_crossover_bound_is_where_a_requirement_becomes_equality(rig_loops, 
             mid = (lo + hi) / 2
             lo, hi = (mid, hi) if ok(mid) else (lo, mid)
         assert lo == pytest.approx(k, rel=2e-6)
+
+
+@pytest.mark.parametrize("name, settings", [
+    ("bonnaud2015-rig", {"sample_time": 0.01, "delay": 0.01, "valve_tau": 0.02}),
+    ("bonnaud2015-rig", {"sample_time": 0.05, "delay": 0.3, "valve_tau": 0.05}),
+    ("bonnaud2015-rig", {"sample_time": 0.05, "delay": 0.1, "integrator": "tustin"}),
+    ("bonnaud2015-fig6", {"sample_time": 100.0})])
+def test_the_sampled_gain_holds_on_an_independent_grid_and_is_the_largest(model, name,
+                                                                          settings):
+    """The densely verified sampled gain meets GM >= 2 and PM >= 30 deg at every point of a
+    481 x 17 grid (other points than the 1001 x 10 of its verification), the 20 tightest
+    recomputed one by one by sampled_margins (scipy's expm and root-finding); 1e-4 above it,
+    a point of that grid fails: it is within 1e-4 of the largest gain that meets them."""
+    from kitune.tuning.design import Requirements, choose_integral_gain, tuning_domain
+    from kitune.tuning.sampled import sampled_gain, verify_sampled_gain
+    params = preset(name)
+    domain, req = tuning_domain(params), Requirements.from_params(params)
+    k_c = choose_integral_gain(model, params, domain, req, verify=False).k_i
+    got = sampled_gain(model, params, domain, req, k_c, verify=True, **settings)
+    v = got.verified
+    assert got.all_met and v.all_met and v.grid_points >= 10_000
+    assert v.max_gain_margin_difference < 1e-9 and v.max_phase_margin_difference_deg < 1e-6
+    check, m = verify_sampled_gain(model, params, domain, req, got.k_i, grid=(481, 17),
+                                   n_cross_check=20, **settings)
+    assert check.all_met and check.grid_points == 481 * 17
+    assert np.all(m["spectral_radius"] < 1)
+    assert m["gain_margin"].min() >= 2 * (1 - 1e-9)
+    assert m["phase_margin_deg"].min() >= 30 - 1e-6
+    assert check.max_gain_margin_difference < 1e-9
+    assert check.max_phase_margin_difference_deg < 1e-6
+    above, _ = verify_sampled_gain(model, params, domain, req, got.k_i * (1 + 1e-4),
+                                   grid=(481, 17), n_cross_check=2, **settings)
+    assert not above.all_met
+
+
+def test_the_dense_margins_match_sampled_margins_point_by_point(model):
+    """The vectorised dense margins against sampled_margins at 60 points of the rig with
+    delay and valve lag, every point (not only the tightest)."""
+    from kitune.tuning.design import Requirements, tuning_domain
+    from kitune.tuning.sampled import verify_sampled_gain
+    params = preset("bonnaud2015-rig")
+    domain, req = tuning_domain(params), Requirements.from_params(params)
+    settings = {"sample_time": 0.02, "delay": 0.05, "valve_tau": 0.03}
+    _, m = verify_sampled_gain(model, params, domain, req, 0.11, grid=(20, 3),
+                               n_cross_check=2, **settings)
+    for i in range(m["theta"].size):
+        op = operating_loop(model, params, m["theta"][i], 0.11, inertia=m["load"][i])
+        exact = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, 0.11, **settings))
+        assert m["gain_margin"][i] == pytest.approx(exact.gain_margin, rel=1e-9)
+        assert m["phase_margin_deg"][i] == pytest.approx(min(exact.phase_margins_deg), abs=1e-7)
+        assert m["delay_margin_s"][i] == pytest.approx(exact.delay_margin_s, rel=1e-7)
+        assert m["spectral_radius"][i] == pytest.approx(exact.spectral_radius, rel=1e-9)

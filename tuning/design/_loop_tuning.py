@@ -229,7 +229,7 @@ def _robust_sampled(model, params, robust, domain_of, requirements, controller,
     for values, sample in samples:
         try:
             tuned.append(_sampled(model, sample, domain_of(sample), requirements, robust.k_i,
-                                  controller, delay_margin_min))
+                                  controller, delay_margin_min, verify=False))
         except InfeasibleError as err:
             where = ", ".join(f"{k} = {format_value(v)}" for k, v in values.items())
             raise InfeasibleError(f"at {where}: {err}") from err
@@ -242,15 +242,17 @@ def _robust_sampled(model, params, robust, domain_of, requirements, controller,
     return tuned[j], box
 
 
-def _sampled(model, params, domain, requirements, k_i, controller, delay_margin_min):
+def _sampled(model, params, domain, requirements, k_i, controller, delay_margin_min,
+             verify=True):
     """The sampled loop's largest gain meeting GM, PM (and the delay margin), its sample time
-    first checked against the continuous loop at the domain's ends."""
+    first checked against the continuous loop at the domain's ends; verified on the dense
+    grid unless ``verify`` is False (each sample of a box, checked together after)."""
     from ..analysis import operating_loop
     from ..sampled import check_sample_time, loop_settings, sampled_gain
     load = {"inertia" if domain.kind == "inertia" else "payload_mass": domain.y_hi}
     check_sample_time(controller, [operating_loop(model, params, t, k_i, **load)
                                    for t in (domain.theta_lo, domain.theta_hi)])
-    got = sampled_gain(model, params, domain, requirements, k_i,
+    got = sampled_gain(model, params, domain, requirements, k_i, verify=verify,
                        delay_margin_min=delay_margin_min, **loop_settings(controller))
     if not got.all_met:  # never a gain that fails where it was checked
         raise InfeasibleError(
@@ -259,7 +261,8 @@ def _sampled(model, params, domain, requirements, k_i, controller, delay_margin_
             f"{format_value(requirements.phase_margin_deg)} deg"
             + (f" and a delay margin >= {format_value(delay_margin_min)} s"
                if delay_margin_min else "")
-            + f" on the {got.grid_points}-point grid: at its best, {format_value(got.k_i)} "
+            + f" on the {got.verified.grid_points if got.verified else got.grid_points}-point "
+            f"grid: at its best, {format_value(got.k_i)} "
             f"{params.pressure.gain_scale.unit}, min GM {got.min_gain_margin:.4g}, min PM "
             f"{got.min_phase_margin_deg:.4g} deg; shorten the sample time, the delay or the "
             f"valve lag, or relax the requirements")

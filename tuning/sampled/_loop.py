@@ -571,6 +571,10 @@ class SampledTuning(Result):
     required : dict
         The levels applied: ``gain_margin`` [-], ``phase_margin_deg`` [deg],
         ``delay_margin_min_s`` [s] (0: none).
+    verified : SampledVerification or None
+        The dense verification at ``k_i`` (``verify_sampled_gain``: 10⁴ points, the tightest
+        cross-checked); ``all_met`` is then its answer, and ``k_i`` was lowered to where the
+        dense grid's points bind when the tuning grid missed them.
     """
 
     k_i: float
@@ -588,6 +592,7 @@ class SampledTuning(Result):
     grid_points: int
     sampling: dict
     required: dict
+    verified: object = None
 
 
 def _grid_loops(model, params, domain, k_i, n_theta, n_load):
@@ -652,7 +657,7 @@ def sampled_check(model, params, domain, requirements, k_i, *, sample_time, dela
 
 def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, delay=0.0,
                  valve_tau=0.0, integrator="euler", delay_margin_min=0.0, n_theta=25,
-                 n_load=3):
+                 n_load=3, verify=False):
     """The largest k_I whose sampled loop meets GM, PM (and a delay margin) at every point of
     a θ × load grid.
 
@@ -680,6 +685,10 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
         The smallest delay margin allowed; 0: none [s].
     n_theta, n_load : int
         Grid size.
+    verify : bool
+        Verify the gain on the dense grid (``verify_sampled_gain``), lowering it to the
+        dense grid's binding points (the same closed-form bounds) where the tuning grid
+        missed them.
 
     Returns
     -------
@@ -701,6 +710,12 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
         "phase_margin" if delay_margin_min == 0 or min(sampled_margins(loop_at(ops[j], k_i))
                                                        .phase_margins_deg, default=math.inf)
         <= requirements.phase_margin_deg + 1e-6 else "delay_margin")
+    verified = None
+    if verify:
+        k_i, verified = _densely_verified(model, params, domain, requirements, k_i,
+                                          delay_margin_min, loop_at,
+                                          {"sample_time": sample_time, "delay": delay,
+                                           "valve_tau": valve_tau, "integrator": integrator})
     final = [sampled_margins(loop_at(op, k_i)) for op in ops]
     return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
                          float(where[j][1]), float(min(m.gain_margin for m in final)),
@@ -710,13 +725,44 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
                          float(max(m.spectral_radius for m in at_start)),
                          float(min(m.delay_margin_s for m in final)),
                          bool(all(m.stable for m in final)),
-                         _all_met(final, requirements, delay_margin_min),
+                         _all_met(final, requirements, delay_margin_min)
+                         and (verified is None or verified.all_met),
                          len(ops),
                          {"sample_time_s": sample_time, "delay_s": delay,
                           "valve_tau_s": valve_tau, "integrator": integrator},
                          {"gain_margin": requirements.gain_margin,
                           "phase_margin_deg": requirements.phase_margin_deg,
-                          "delay_margin_min_s": float(delay_margin_min)})
+                          "delay_margin_min_s": float(delay_margin_min)}, verified)
+
+
+def _densely_verified(model, params, domain, requirements, k_i, delay_margin_min, loop_at,
+                      settings, rounds=3):
+    """The gain checked on the dense grid, lowered where its points bind: GM scales as 1/k_I
+    (k GM/G), the crossovers' requirements by ``crossover_gain_bound`` at the worst failing
+    points; checked again, at most ``rounds`` times."""
+    from ._dense import verify_sampled_gain
+    G = requirements.gain_margin
+
+    def check(k):
+        return verify_sampled_gain(model, params, domain, requirements, k,
+                                   delay_margin_min=delay_margin_min, **settings)
+    for _ in range(rounds):
+        verified, m = check(k_i)
+        if verified.all_met:
+            return float(k_i), verified
+        bounds = [k_i * verified.min_gain_margin / G]
+        failing = np.flatnonzero((m["phase_margin_deg"] < requirements.phase_margin_deg - 1e-6)
+                                 | (m["delay_margin_s"] < delay_margin_min * (1 - 1e-6)))
+        if failing.size:
+            key = "inertia" if domain.kind == "inertia" else "payload_mass"
+            from ..analysis import operating_loop
+            for i in failing[np.argsort(m["phase_margin_deg"][failing])][:10]:
+                op = operating_loop(model, params, m["theta"][i], k_i, **{key: m["load"][i]})
+                bounds.append(crossover_gain_bound(loop_at(op, k_i),
+                                                   requirements.phase_margin_deg,
+                                                   delay_margin_min))
+        k_i = min(k_i, *bounds) * (1 - 1e-12)
+    return float(k_i), check(k_i)[0]
 
 
 @dataclass(frozen=True)

@@ -277,7 +277,7 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
     ratio_td = np.array([gain(sample_time=ts_d, delay=td).k_i / k_c for td in delays])
     configured = None
     if controller.sampled:
-        configured = sampled_gain(model, params, domain, requirements, k_c,
+        configured = sampled_gain(model, params, domain, requirements, k_c, verify=True,
                                   **loop_settings(controller))
     return SamplingStudy(k_c, sample_times, ratio_ts, [r.binding for r in runs],
                          matters, ts_d, delays,

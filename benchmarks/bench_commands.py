@@ -1,0 +1,76 @@
+"""Benchmark: every command's speed target of issue 22, end to end as a user runs it.
+
+Each command runs in a fresh interpreter (best of ``--repeat``, default 2) and is set against
+the imports it cannot avoid, measured in the same run the same way
+(``python -c "import kitune.reports.cli, casadi, control, numpy"``, with matplotlib for the
+report): printed are the command's time, the imports', the difference ("beyond imports")
+against the target, and their ratio. Targets: ``tune`` with its proof <= 2 s beyond imports on
+every preset, and with ``--sample-time`` <= 2 s; ``certify`` (defaults) <= 3 s on every preset;
+``simulate`` (default step) <= 1 s; ``report`` <= 5 s on the default preset and <= 8 s on the
+rig with ``--sample-time 0.01 --delay 0.01 --valve-tau 0.02``, with the report's progress
+lines, which say where its time goes (each line's time is when that step starts). The fit's
+target is ``bench_fit.py``'s. Run: ``python benchmarks/bench_commands.py [--repeat N]``.
+"""
+
+import argparse
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+PRESETS = ("bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig")
+IMPORTS = "import kitune.reports.cli, casadi, control, numpy"
+
+
+def wall(argv, repeat):
+    """Best wall time of a command over ``repeat`` runs, and its last stderr [s]."""
+    best, err = float("inf"), ""
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        res = subprocess.run(argv, check=True, capture_output=True, text=True)
+        best, err = min(best, time.perf_counter() - t0), res.stderr
+    return best, err
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--repeat", type=int, default=2)
+    repeat = parser.parse_args().repeat
+    kitune = [sys.executable, "-m", "kitune"]
+    base, _ = wall([sys.executable, "-c", IMPORTS], repeat)
+    base_mpl, _ = wall([sys.executable, "-c", IMPORTS + ", matplotlib.pyplot"], repeat)
+    print(f"imports: {base:.2f} s ({IMPORTS}); with matplotlib.pyplot {base_mpl:.2f} s")
+    rows = []
+    with tempfile.TemporaryDirectory() as tmp:
+        cases = [(f"tune --preset {p}", ["tune", "--preset", p], 2.0, base) for p in PRESETS]
+        cases.append(("tune --preset bonnaud2015-rig --sample-time 0.01",
+                      ["tune", "--preset", "bonnaud2015-rig", "--sample-time", "0.01"], 2.0,
+                      base))
+        cases += [(f"certify --preset {p}", ["certify", "--preset", p], 3.0, base)
+                  for p in PRESETS]
+        cases.append(("simulate", ["simulate"], 1.0, base))
+        rig = ["--preset", "bonnaud2015-rig", "--sample-time", "0.01", "--delay", "0.01",
+               "--valve-tau", "0.02"]
+        cases += [("report", ["report", "-o", str(Path(tmp) / "a.pdf")], 5.0, base_mpl),
+                  ("report " + " ".join(rig), ["report", *rig, "-o", str(Path(tmp) / "b.pdf")],
+                   8.0, base_mpl)]
+        for name, argv, target, imports in cases:
+            if argv[0] == "report":
+                for f in Path(tmp).glob("*.pdf"):
+                    f.unlink()
+            seconds, err = wall(kitune + argv, 1 if argv[0] == "report" else repeat)
+            beyond = seconds - imports
+            rows.append((name, seconds, beyond, target, seconds / imports))
+            print(f"kitune {name}: {seconds:.2f} s, beyond imports {beyond:.2f} s (target "
+                  f"<= {target:g} s: {'met' if beyond <= target else 'NOT met'}), ratio to "
+                  f"imports {seconds / imports:.2f}")
+            if argv[0] == "report":
+                print("  " + err.strip().replace("\n", "\n  "))
+    missed = [r[0] for r in rows if r[2] > r[3]]
+    print(f"{len(rows) - len(missed)} of {len(rows)} targets met"
+          + (f"; not met: {', '.join(missed)}" if missed else ""))
+
+
+if __name__ == "__main__":
+    main()

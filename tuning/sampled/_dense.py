@@ -1,0 +1,287 @@
+"""The sampled loop verified densely: GM, PM, the delay margin and stability at 10⁴ points of
+θ × load in one vectorised pass over the CasADi closed form, the tightest cross-checked."""
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...symbolic.results import Result
+
+__all__ = ["SampledVerification", "dense_sampled_margins", "verify_sampled_gain"]
+
+#: θ × load points of the dense verification (10 010).
+DENSE_GRID = (1001, 10)
+#: Frequencies of the bracketing grid, logarithmic up to the Nyquist frequency.
+_N_OMEGA = 500
+#: Bisection steps of each crossover's bracket (2^-50 of its width, in log ω).
+_BISECTIONS = 50
+#: Phase crossovers whose 1/abs(L) at the grid is more than this factor above a point's
+#: smallest are not refined: they cannot hold its GM (abs(L) changes by a few per cent across
+#: one step of the grid, 3 % in ω) [-].
+_GM_SPAN = 4.0
+
+
+@dataclass(frozen=True)
+class SampledVerification(Result):
+    """The sampled loop's margins at one gain over a dense θ × load grid.
+
+    Attributes
+    ----------
+    grid_points : int
+        θ × load points.
+    min_gain_margin : float
+        The smallest GM (the smallest 1/abs(L) over each point's phase crossovers) [-].
+    min_phase_margin_deg : float
+        The smallest 180° + ∠L over every point's gain crossovers [deg].
+    min_delay_margin_s : float
+        The smallest delay margin (0 where unstable) [s].
+    max_spectral_radius : float
+        Of the closed loop, over the grid [-].
+    all_met : bool
+        Stable, with GM, PM and the delay margin met, at every point.
+    worst_theta_deg : float
+        Where the requirement closest to failing is (of GM and PM, relative to its level)
+        [deg].
+    worst_load : float
+        The inertia [kg m^2] or payload [kg] there.
+    cross_checked : int
+        The tightest points recomputed by ``sampled_margins`` (scipy's matrix exponential and
+        root-finding on the frequency response): an independent route.
+    max_gain_margin_difference : float
+        The largest relative GM difference between the two routes there [-].
+    max_phase_margin_difference_deg : float
+        The largest PM difference there [deg].
+    """
+
+    grid_points: int
+    min_gain_margin: float
+    min_phase_margin_deg: float
+    min_delay_margin_s: float
+    max_spectral_radius: float
+    all_met: bool
+    worst_theta_deg: float
+    worst_load: float
+    cross_checked: int
+    max_gain_margin_difference: float
+    max_phase_margin_difference_deg: float
+
+
+def _horner(coeffs, x, grid):
+    """Each row's polynomial (descending coefficients, (n, m)) at x: one value per row
+    (x (n,) -> (n,)), or with ``grid`` every value for every row (x (k,) -> (n, k))."""
+    c = coeffs[:, :, None] if grid else coeffs
+    out = np.zeros((coeffs.shape[0], x.size) if grid else x.shape, dtype=complex)
+    for j in range(coeffs.shape[1]):
+        out *= x
+        out += c[:, j]
+    return out
+
+
+def _response(num, den, omega, ts, grid=False):
+    """L(e^{jωTs}) = num(δ)/den(δ), δ = expm1(jωTs)/Ts: each row at its own ω, or with
+    ``grid`` every row on the same frequencies."""
+    delta = np.expm1(1j * omega * ts) / ts
+    return _horner(num, delta, grid) / _horner(den, delta, grid)
+
+
+def _refine(num, den, rows, lo, hi, ts, f):
+    """Bisection in log ω of f(L, ω) (sign change between lo and hi) for each bracket."""
+    n_, d_ = num[rows], den[rows]
+    f_lo = f(_response(n_, d_, lo, ts), lo)
+    for _ in range(_BISECTIONS):
+        mid = np.sqrt(lo * hi)
+        f_mid = f(_response(n_, d_, mid, ts), mid)
+        left = np.sign(f_mid) == np.sign(f_lo)
+        lo, hi, f_lo = np.where(left, mid, lo), np.where(left, hi, mid), \
+            np.where(left, f_mid, f_lo)
+    return np.sqrt(lo * hi)
+
+
+def _peak(num, den, lo, hi, ts):
+    """The largest log abs(L) in each (lo, hi) and where, by golden-section search in log ω."""
+    g = (math.sqrt(5) - 1) / 2
+    a, b = np.log(lo), np.log(hi)
+
+    def f(x):
+        return np.log(np.abs(_response(num, den, np.exp(x), ts)))
+    c, d = b - g * (b - a), a + g * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(_BISECTIONS):
+        left = fc > fd              # the maximum lies in (a, d)
+        a, b = np.where(left, a, c), np.where(left, d, b)
+        c, d = b - g * (b - a), a + g * (b - a)
+        fc, fd = f(c), f(d)
+    x = np.where(fc > fd, c, d)
+    return np.maximum(fc, fd), np.exp(x)
+
+
+def dense_sampled_margins(polynomials, sample_time, omega_min):
+    """GM, PM, the delay margin and the spectral radius of sampled loops given in δ.
+
+    Parameters
+    ----------
+    polynomials : tuple of ndarray
+        ``num_delta``, ``den_delta``, ``char_delta`` per point (rows, descending), as the
+        CasADi closed form gives them (``symbolic.sampled``).
+    sample_time : float
+        Ts [s].
+    omega_min : float
+        The bracketing grid's lowest frequency, below every crossover [rad/s].
+
+    Returns
+    -------
+    dict of ndarray
+        ``gain_margin`` [-], ``phase_margin_deg`` (the smallest over each point's gain
+        crossovers; inf without one) [deg], ``delay_margin_s`` [s], ``spectral_radius`` [-].
+    """
+    num, den, char = (np.asarray(p, dtype=float) for p in polynomials)
+    n, ts = num.shape[0], sample_time
+    nyquist = math.pi / ts
+    w = np.geomspace(min(omega_min, 1e-3 * nyquist), nyquist * (1 - 1e-9), _N_OMEGA)
+    L = _response(num, den, w, ts, grid=True)
+    mag = np.log(np.abs(L))
+    phase = np.unwrap(np.angle(L), axis=1)
+    phase -= 2 * np.pi * np.round((phase[:, :1] + np.pi / 2) / (2 * np.pi))
+    # gain crossovers: log abs(L) changes sign between grid points, or twice about a peak
+    # of abs(L) that only its refinement shows above 1 (a crossover pair being born)
+    rows, cols = np.nonzero(np.sign(mag[:, :-1]) * np.sign(mag[:, 1:]) < 0)
+    lo, hi = w[cols], w[cols + 1]
+    prow, pcol = np.nonzero((mag[:, 1:-1] > mag[:, :-2]) & (mag[:, 1:-1] >= mag[:, 2:])
+                            & (mag[:, 1:-1] < 0))
+    if prow.size:
+        top, peak = _peak(num[prow], den[prow], w[pcol], w[pcol + 2], ts)
+        born = top > 0
+        rows = np.concatenate([rows, prow[born], prow[born]])
+        lo = np.concatenate([lo, w[pcol][born], peak[born]])
+        hi = np.concatenate([hi, peak[born], w[pcol + 2][born]])
+    wc = _refine(num, den, rows, lo, hi, ts, lambda L_, _: np.log(np.abs(L_)))
+    pm = np.degrees(np.angle(-_response(num[rows], den[rows], wc, ts)))
+    pm_min = np.full(n, math.inf)
+    np.minimum.at(pm_min, rows, pm)
+    delay = np.full(n, math.inf)
+    np.minimum.at(delay, rows, np.radians(np.where(pm > 0, pm, pm + 360.0)) / wc)
+    # phase crossovers: the unwrapped phase passes an odd multiple of π
+    level = np.floor((phase + np.pi) / (2 * np.pi))
+    rows, cols = np.nonzero(level[:, :-1] != level[:, 1:])
+    # only the crossings that can hold a point's smallest GM are refined: 1/abs(L) at the
+    # bracket's ends within a factor _GM_SPAN of that point's smallest (a long delay wraps
+    # the phase many times where abs(L) is already small)
+    coarse = -np.maximum(mag[rows, cols], mag[rows, cols + 1])
+    best = np.full(n, math.inf)
+    np.minimum.at(best, rows, coarse)
+    keep = coarse <= best[rows] + math.log(_GM_SPAN)
+    rows, cols = rows[keep], cols[keep]
+    target = 2 * np.pi * np.maximum(level[rows, cols], level[rows, cols + 1]) - np.pi
+    ref = phase[rows, cols]
+
+    def above(L_, _):
+        p = np.angle(L_)
+        return p + 2 * np.pi * np.round((ref - p) / (2 * np.pi)) - target
+    wp = _refine(num, den, rows, w[cols], w[cols + 1], ts, above)
+    gm = np.full(n, math.inf)
+    np.minimum.at(gm, rows, 1.0 / np.abs(_response(num[rows], den[rows], wp, ts)))
+    # stability: the closed loop's poles z = 1 + Ts λ, λ the roots of char(δ)
+    c = char[:, 1:] / char[:, :1]
+    m = c.shape[1]
+    companion = np.zeros((n, m, m))
+    companion[:, 0, :] = -c
+    companion[:, np.arange(1, m), np.arange(m - 1)] = 1.0
+    rho = np.max(np.abs(1.0 + ts * np.linalg.eigvals(companion)), axis=1)
+    delay = np.where(rho < 1, delay, 0.0)
+    return {"gain_margin": gm, "phase_margin_deg": pm_min, "delay_margin_s": delay,
+            "spectral_radius": rho}
+
+
+def _grid(domain, n_theta, n_load):
+    th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
+    loads = np.linspace(domain.y_lo, domain.y_hi, n_load if domain.y_hi > domain.y_lo else 1)
+    return np.tile(th, loads.size), np.repeat(loads, th.size)
+
+
+def _polynomials(model, params, theta, loads, key, k_i, settings):
+    """The CasADi closed form's δ polynomials at every point, in one mapped call."""
+    from ...symbolic.sampled import sampled_kernel, squarings_for
+    from ..analysis import point_columns
+    from ._loop import split_delay
+    ts, tau = settings["sample_time"], settings["valve_tau"]
+    d, f = split_delay(settings["delay"], ts)
+    cols = point_columns(params, theta.size, **{key: loads})
+    v = model.evaluate(["a2", "a1", "b0"], theta, params, k_i=k_i, vary=cols)
+    a2, a1, b0 = (np.asarray(v[q], dtype=float).ravel() for q in ("a2", "a1", "b0"))
+    norm = ts * np.max(np.maximum(1.0 + np.abs(a2) + (1.0 if tau > 0 else 0.0),
+                                  np.abs(a1) + (2.0 / tau if tau > 0 else 0.0)))
+    fn = sampled_kernel(model, delay_steps=d, fractional=f > 0, valve=tau > 0,
+                        integrator=settings["integrator"], squarings=squarings_for(norm))
+    inertia = cols.get("inertia", np.full(theta.size, params.dynamics.inertia))
+    payload = cols.get("payload_mass", np.zeros(theta.size))
+    out = fn.map(theta.size)(theta, k_i, params.vector(), np.vstack([inertia, payload]), ts,
+                             f, tau)
+    return tuple(np.asarray(o).T for o in out[:3]), (a2, a1, b0)
+
+
+def verify_sampled_gain(model, params, domain, requirements, k_i, *, sample_time, delay=0.0,
+                        valve_tau=0.0, integrator="euler", delay_margin_min=0.0,
+                        grid=DENSE_GRID, n_cross_check=10):
+    """The sampled loop's GM, PM and delay margin at ``k_i`` on a dense θ × load grid, the
+    tightest points recomputed by an independent route.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    domain : TuningDomain
+        θ × load.
+    requirements : Requirements
+        GM [-] and PM [deg].
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s)].
+    sample_time, delay, valve_tau : float
+        Ts, T_D and the valve's time constant [s].
+    integrator : str
+        ``"euler"`` or ``"tustin"``.
+    delay_margin_min : float
+        The smallest delay margin allowed; 0: none [s].
+    grid : tuple of int
+        θ × load points.
+    n_cross_check : int
+        Tightest points (half by GM, half by PM) recomputed by ``sampled_margins``.
+
+    Returns
+    -------
+    verification : SampledVerification
+    margins : dict of ndarray
+        Per point: ``theta``, ``load`` and ``dense_sampled_margins``' arrays.
+    """
+    from ._loop import SampledLoop, sampled_margins
+    settings = {"sample_time": sample_time, "delay": delay, "valve_tau": valve_tau,
+                "integrator": integrator}
+    theta, loads = _grid(domain, *grid)
+    key = "inertia" if domain.kind == "inertia" else "payload_mass"
+    polys, (a2, a1, b0) = _polynomials(model, params, theta, loads, key, k_i, settings)
+    # as sampled_margins' sweep: four decades below the slowest of the loop's own scales
+    scales = np.concatenate([np.sqrt(np.abs(a1)), np.abs(a2), np.cbrt(np.abs(k_i * b0))])
+    m = dense_sampled_margins(polys, sample_time, 1e-4 * np.min(scales[scales > 0]))
+    gm, pm, dm, rho = (m[q] for q in ("gain_margin", "phase_margin_deg", "delay_margin_s",
+                                     "spectral_radius"))
+    G, P = requirements.gain_margin, requirements.phase_margin_deg
+    met = (rho < 1) & (gm >= G * (1 - 1e-9)) & (pm >= P - 1e-6) \
+        & (dm >= delay_margin_min * (1 - 1e-6))
+    closeness = np.minimum(gm / G, (pm + 180.0) / (P + 180.0))
+    worst = int(np.argmin(closeness))
+    half = max(n_cross_check // 2, 1)
+    picks = list(dict.fromkeys(np.argsort(gm)[:half].tolist() + np.argsort(pm)[:half].tolist()))
+    d_gm = d_pm = 0.0
+    for i in picks:
+        exact = sampled_margins(SampledLoop(a2[i], a1[i], b0[i], k_i, **settings))
+        if math.isfinite(gm[i]) or math.isfinite(exact.gain_margin):
+            d_gm = max(d_gm, abs(exact.gain_margin - gm[i]) / exact.gain_margin)
+        ref = min(exact.phase_margins_deg, default=math.inf)
+        if math.isfinite(pm[i]) or math.isfinite(ref):
+            d_pm = max(d_pm, abs(ref - pm[i]))
+    return SampledVerification(
+        int(theta.size), float(gm.min()), float(pm.min()), float(dm.min()), float(rho.max()),
+        bool(met.all()), math.degrees(theta[worst]), float(loads[worst]), len(picks),
+        float(d_gm), float(d_pm)), {"theta": theta, "load": loads, **m}

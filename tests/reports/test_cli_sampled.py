@@ -138,17 +138,20 @@ def test_the_controller_section_is_the_default_and_options_override_it(capsys, t
 
 
 def test_tune_delay_margin_requirement(capsys):
-    """--delay-margin-min 3 s binds on the rig: every grid point keeps 3 s, checked again by
-    margins at the worst angle."""
+    """--delay-margin-min 3 s binds on the rig: every point of the dense verification keeps
+    3 s (the tuning grid's points at least that), checked again by margins at the dense
+    grid's worst point."""
     code, out, err = run(capsys, "tune", "--preset", "bonnaud2015-rig", "--sample-time", "0.01",
                          "--delay", "0.02", "--delay-margin-min", "3", "--json")
     assert code == 0, err
     s = json.loads(out)["sampled"]
-    assert s["binding"] == "delay_margin" and s["all_met"]
-    assert s["min_delay_margin_s"] == pytest.approx(3.0, rel=1e-6)
+    v = s["verified"]
+    assert s["binding"] == "delay_margin" and s["all_met"] and v["all_met"]
+    assert v["min_delay_margin_s"] == pytest.approx(3.0, rel=1e-6)
+    assert s["min_delay_margin_s"] >= 3.0 * (1 - 1e-6)
     op = operating_loop(build_actuator_model(), preset("bonnaud2015-rig"),
-                        math.radians(s["worst_theta_deg"]), s["k_i"],
-                        inertia=s["worst_load"])
+                        math.radians(v["worst_theta_deg"]), s["k_i"],
+                        inertia=v["worst_load"])
     m = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, s["k_i"], 0.01, 0.02))
     assert m.delay_margin_s == pytest.approx(3.0, rel=1e-6)
     code, out, err = run(capsys, "tune", "--delay-margin-min", "3")

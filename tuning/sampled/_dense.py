@@ -8,7 +8,8 @@ import numpy as np
 
 from ...symbolic.results import Result
 
-__all__ = ["SampledVerification", "dense_sampled_margins", "verify_sampled_gain"]
+__all__ = ["SampledVerification", "dense_sampled_margins", "grid_sampled_margins",
+           "verify_sampled_gain"]
 
 #: θ × load points of the dense verification (10 010).
 DENSE_GRID = (1001, 10)
@@ -41,8 +42,8 @@ class SampledVerification(Result):
     all_met : bool
         Stable, with GM, PM and the delay margin met, at every point.
     worst_theta_deg : float
-        Where the requirement closest to failing is (of GM and PM, relative to its level)
-        [deg].
+        Where the requirement closest to failing is (of GM, PM and a required delay margin,
+        relative to its level) [deg].
     worst_load : float
         The inertia [kg m^2] or payload [kg] there.
     cross_checked : int
@@ -199,8 +200,32 @@ def _grid(domain, n_theta, n_load):
     return np.tile(th, loads.size), np.repeat(loads, th.size)
 
 
-def _polynomials(model, params, theta, loads, key, k_i, settings):
-    """The CasADi closed form's δ polynomials at every point, in one mapped call."""
+def grid_sampled_margins(model, params, theta, loads, key, k_i, settings):
+    """The sampled loop's margins at given points, in one vectorised pass: the CasADi closed
+    form's δ polynomials in one mapped call, then ``dense_sampled_margins``.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator.
+    theta, loads : ndarray
+        The points: angles [rad] and inertias [kg m^2] or payloads [kg].
+    key : str
+        ``"inertia"`` or ``"payload_mass"``: what ``loads`` are.
+    k_i : float
+        The gain [1/(rad s), or bar/(rad s)].
+    settings : dict
+        ``sample_time``, ``delay``, ``valve_tau``, ``integrator`` (``loop_settings``).
+
+    Returns
+    -------
+    margins : dict of ndarray
+        ``dense_sampled_margins``' arrays.
+    coefficients : tuple of ndarray
+        a2, a1, b0 at each point.
+    """
     from ...symbolic.sampled import sampled_kernel, squarings_for
     from ..analysis import point_columns
     from ._loop import split_delay
@@ -217,7 +242,11 @@ def _polynomials(model, params, theta, loads, key, k_i, settings):
     payload = cols.get("payload_mass", np.zeros(theta.size))
     out = fn.map(theta.size)(theta, k_i, params.vector(), np.vstack([inertia, payload]), ts,
                              f, tau)
-    return tuple(np.asarray(o).T for o in out[:3]), (a2, a1, b0)
+    # as sampled_margins' sweep: four decades below the slowest of the loop's own scales
+    scales = np.concatenate([np.sqrt(np.abs(a1)), np.abs(a2), np.cbrt(np.abs(k_i * b0))])
+    margins = dense_sampled_margins(tuple(np.asarray(o).T for o in out[:3]), ts,
+                                    1e-4 * np.min(scales[scales > 0]))
+    return margins, (a2, a1, b0)
 
 
 def verify_sampled_gain(model, params, domain, requirements, k_i, *, sample_time, delay=0.0,
@@ -255,21 +284,19 @@ def verify_sampled_gain(model, params, domain, requirements, k_i, *, sample_time
     margins : dict of ndarray
         Per point: ``theta``, ``load`` and ``dense_sampled_margins``' arrays.
     """
-    from ._loop import SampledLoop, sampled_margins
+    from ._loop import SampledLoop, _met, sampled_margins
     settings = {"sample_time": sample_time, "delay": delay, "valve_tau": valve_tau,
                 "integrator": integrator}
     theta, loads = _grid(domain, *grid)
     key = "inertia" if domain.kind == "inertia" else "payload_mass"
-    polys, (a2, a1, b0) = _polynomials(model, params, theta, loads, key, k_i, settings)
-    # as sampled_margins' sweep: four decades below the slowest of the loop's own scales
-    scales = np.concatenate([np.sqrt(np.abs(a1)), np.abs(a2), np.cbrt(np.abs(k_i * b0))])
-    m = dense_sampled_margins(polys, sample_time, 1e-4 * np.min(scales[scales > 0]))
+    m, (a2, a1, b0) = grid_sampled_margins(model, params, theta, loads, key, k_i, settings)
     gm, pm, dm, rho = (m[q] for q in ("gain_margin", "phase_margin_deg", "delay_margin_s",
                                      "spectral_radius"))
     G, P = requirements.gain_margin, requirements.phase_margin_deg
-    met = (rho < 1) & (gm >= G * (1 - 1e-9)) & (pm >= P - 1e-6) \
-        & (dm >= delay_margin_min * (1 - 1e-6))
+    met = _met(m, requirements, delay_margin_min)
     closeness = np.minimum(gm / G, (pm + 180.0) / (P + 180.0))
+    if delay_margin_min > 0:
+        closeness = np.minimum(closeness, dm / delay_margin_min)
     worst = int(np.argmin(closeness))
     half = max(n_cross_check // 2, 1)
     picks = list(dict.fromkeys(np.argsort(gm)[:half].tolist() + np.argsort(pm)[:half].tolist()))

@@ -595,22 +595,20 @@ class SampledTuning(Result):
     verified: object = None
 
 
-def _grid_loops(model, params, domain, k_i, n_theta, n_load):
-    """The continuous loops on the θ × load grid of a domain, and where each is."""
-    from ..analysis import operating_loop
+def _grid(domain, n_theta, n_load):
+    """The θ × load grid of a domain (θ the outer loop), and which load it is."""
     th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
     loads = np.linspace(domain.y_lo, domain.y_hi, n_load if domain.y_hi > domain.y_lo else 1)
     key = "inertia" if domain.kind == "inertia" else "payload_mass"
-    ops = [operating_loop(model, params, t, k_i, **{key: y}) for t in th for y in loads]
-    return ops, [(t, y) for t in th for y in loads]
+    return np.repeat(th, loads.size), np.tile(loads, th.size), key
 
 
-def _all_met(margins, requirements, delay_margin_min):
-    """Every sampled loop stable with GM, PM (and the delay margin) met."""
-    return bool(all(m.stable and m.gain_margin >= requirements.gain_margin * (1 - 1e-9)
-                    and min(m.phase_margins_deg, default=math.inf)
-                    >= requirements.phase_margin_deg - 1e-6
-                    and m.delay_margin_s >= delay_margin_min * (1 - 1e-6) for m in margins))
+def _met(m, requirements, delay_margin_min):
+    """Per point: stable with GM, PM (and the delay margin) met."""
+    return ((m["spectral_radius"] < 1)
+            & (m["gain_margin"] >= requirements.gain_margin * (1 - 1e-9))
+            & (m["phase_margin_deg"] >= requirements.phase_margin_deg - 1e-6)
+            & (m["delay_margin_s"] >= delay_margin_min * (1 - 1e-6)))
 
 
 def sampled_check(model, params, domain, requirements, k_i, *, sample_time, delay=0.0,
@@ -645,14 +643,15 @@ def sampled_check(model, params, domain, requirements, k_i, *, sample_time, dela
         ``min_gain_margin`` [-], ``min_phase_margin_deg`` [deg], ``min_delay_margin_s`` [s],
         ``all_met``.
     """
-    ops, _ = _grid_loops(model, params, domain, k_i, n_theta, n_load)
-    margins = [sampled_margins(SampledLoop(op.a2, op.a1, op.b0, k_i, sample_time, delay,
-                                           valve_tau, integrator)) for op in ops]
-    return {"min_gain_margin": float(min(m.gain_margin for m in margins)),
-            "min_phase_margin_deg": float(min(min(m.phase_margins_deg, default=math.inf)
-                                              for m in margins)),
-            "min_delay_margin_s": float(min(m.delay_margin_s for m in margins)),
-            "all_met": _all_met(margins, requirements, delay_margin_min)}
+    from ._dense import grid_sampled_margins
+    theta, loads, key = _grid(domain, n_theta, n_load)
+    m, _ = grid_sampled_margins(model, params, theta, loads, key, k_i,
+                                {"sample_time": sample_time, "delay": delay,
+                                 "valve_tau": valve_tau, "integrator": integrator})
+    return {"min_gain_margin": float(m["gain_margin"].min()),
+            "min_phase_margin_deg": float(m["phase_margin_deg"].min()),
+            "min_delay_margin_s": float(m["delay_margin_s"].min()),
+            "all_met": bool(_met(m, requirements, delay_margin_min).all())}
 
 
 def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, delay=0.0,
@@ -694,40 +693,43 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     -------
     SampledTuning
     """
-    ops, where = _grid_loops(model, params, domain, k_start, n_theta, n_load)
+    from ._dense import grid_sampled_margins
+    settings = {"sample_time": sample_time, "delay": delay, "valve_tau": valve_tau,
+                "integrator": integrator}
+    theta, loads, key = _grid(domain, n_theta, n_load)
+    at_start, (a2, a1, b0) = grid_sampled_margins(model, params, theta, loads, key, k_start,
+                                                  settings)
 
-    def loop_at(op, k):
-        return SampledLoop(op.a2, op.a1, op.b0, k, sample_time, delay, valve_tau, integrator)
-    at_start = [sampled_margins(loop_at(op, k_start)) for op in ops]
+    def loop_at(i, k):
+        return SampledLoop(a2[i], a1[i], b0[i], k, **settings)
     # the GM bound: k GM(k)/G; the PM and delay-margin bound from the crossovers
-    k_gm = [k_start * m.gain_margin / requirements.gain_margin for m in at_start]
-    k_req = [crossover_gain_bound(loop_at(op, k_start), requirements.phase_margin_deg,
-                                  delay_margin_min) for op in ops]
-    bounds = np.minimum(k_gm, k_req)
+    k_gm = k_start * at_start["gain_margin"] / requirements.gain_margin
+    k_req = np.array([crossover_gain_bound(loop_at(i, k_start), requirements.phase_margin_deg,
+                                           delay_margin_min) for i in range(theta.size)])
+    # a crossover requirement's bound is where a crossover reaches it, or where a pair of
+    # crossovers that violates it is born (abs(L) touching 1 at a peak): 1e-9 below it
+    bounds = np.minimum(k_gm, k_req * (1 - 1e-9))
     j = int(np.argmin(bounds))
     k_i = float(bounds[j])
     binding = "gain_margin" if k_gm[j] <= k_req[j] else (
-        "phase_margin" if delay_margin_min == 0 or min(sampled_margins(loop_at(ops[j], k_i))
+        "phase_margin" if delay_margin_min == 0 or min(sampled_margins(loop_at(j, k_i))
                                                        .phase_margins_deg, default=math.inf)
         <= requirements.phase_margin_deg + 1e-6 else "delay_margin")
     verified = None
     if verify:
         k_i, verified = _densely_verified(model, params, domain, requirements, k_i,
-                                          delay_margin_min, loop_at,
-                                          {"sample_time": sample_time, "delay": delay,
-                                           "valve_tau": valve_tau, "integrator": integrator})
-    final = [sampled_margins(loop_at(op, k_i)) for op in ops]
-    return SampledTuning(float(k_i), float(k_start), binding, math.degrees(where[j][0]),
-                         float(where[j][1]), float(min(m.gain_margin for m in final)),
-                         float(min(min(m.phase_margins_deg, default=math.inf)
-                                   for m in final)),
-                         float(min(m.gain_margin for m in at_start)),
-                         float(max(m.spectral_radius for m in at_start)),
-                         float(min(m.delay_margin_s for m in final)),
-                         bool(all(m.stable for m in final)),
-                         _all_met(final, requirements, delay_margin_min)
+                                          delay_margin_min, settings)
+    final, _ = grid_sampled_margins(model, params, theta, loads, key, k_i, settings)
+    return SampledTuning(float(k_i), float(k_start), binding, math.degrees(theta[j]),
+                         float(loads[j]), float(final["gain_margin"].min()),
+                         float(final["phase_margin_deg"].min()),
+                         float(at_start["gain_margin"].min()),
+                         float(at_start["spectral_radius"].max()),
+                         float(final["delay_margin_s"].min()),
+                         bool(np.all(final["spectral_radius"] < 1)),
+                         bool(_met(final, requirements, delay_margin_min).all())
                          and (verified is None or verified.all_met),
-                         len(ops),
+                         int(theta.size),
                          {"sample_time_s": sample_time, "delay_s": delay,
                           "valve_tau_s": valve_tau, "integrator": integrator},
                          {"gain_margin": requirements.gain_margin,
@@ -735,8 +737,8 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
                           "delay_margin_min_s": float(delay_margin_min)}, verified)
 
 
-def _densely_verified(model, params, domain, requirements, k_i, delay_margin_min, loop_at,
-                      settings, rounds=3):
+def _densely_verified(model, params, domain, requirements, k_i, delay_margin_min, settings,
+                      rounds=3):
     """The gain checked on the dense grid, lowered where its points bind: GM scales as 1/k_I
     (k GM/G), the crossovers' requirements by ``crossover_gain_bound`` at the worst failing
     points; checked again, at most ``rounds`` times."""
@@ -758,7 +760,8 @@ def _densely_verified(model, params, domain, requirements, k_i, delay_margin_min
             from ..analysis import operating_loop
             for i in failing[np.argsort(m["phase_margin_deg"][failing])][:10]:
                 op = operating_loop(model, params, m["theta"][i], k_i, **{key: m["load"][i]})
-                bounds.append(crossover_gain_bound(loop_at(op, k_i),
+                bounds.append(crossover_gain_bound(SampledLoop(op.a2, op.a1, op.b0, k_i,
+                                                               **settings),
                                                    requirements.phase_margin_deg,
                                                    delay_margin_min))
         k_i = min(k_i, *bounds) * (1 - 1e-12)

@@ -120,7 +120,7 @@ def _to_z(p, ts):
 
 
 def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fractional, valve,
-                        integrator, squarings):
+                        integrator, squarings, z_form=True):
     """The sampled loop's L = num/den and its closed loop's characteristic polynomial, in
     δ = (z - 1)/Ts and in z.
 
@@ -149,14 +149,16 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
         ``"euler"`` or ``"tustin"``.
     squarings : int
         Of the scaled exponential (``squarings_for`` of ‖A‖ Ts).
+    z_form : bool
+        Also L in z (its expansion costs O(d²) operations for a delay of d samples).
 
     Returns
     -------
     dict of list of casadi.SX
         ``num_delta``, ``den_delta``, ``char_delta`` (descending powers of δ; ``char_delta``
         is the denominator plus the numerator, not normalised, of degree n + d + 1, + 1 when
-        ``fractional``; n = 2, or 3 with the valve), and L's ``num``, ``den`` in z (``den``
-        monic).
+        ``fractional``; n = 2, or 3 with the valve), and with ``z_form`` L's ``num``, ``den``
+        in z (``den`` monic).
     """
     if valve:
         A = ca.SX.zeros(3, 3)
@@ -194,12 +196,15 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     num, den = _polymul(num_c, num_p), _polymul(den_c, den_p)
     char = _polyadd(den, num)
     num = [ca.SX(0)] * (len(den) - len(num)) + num
-    num_z, den_z = _to_z(num, ts), _to_z(den, ts)
-    return {"num_delta": num, "den_delta": den, "char_delta": char,
-            "num": [c / den_z[0] for c in num_z], "den": [c / den_z[0] for c in den_z]}
+    polys = {"num_delta": num, "den_delta": den, "char_delta": char}
+    if z_form:
+        num_z, den_z = _to_z(num, ts), _to_z(den, ts)
+        polys.update(num=[c / den_z[0] for c in num_z], den=[c / den_z[0] for c in den_z])
+    return polys
 
 
-def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarings):
+def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarings,
+                   z_form=True):
     """The model's sampled loop as one Function of the angle and the parameters.
 
     Parameters
@@ -214,15 +219,18 @@ def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarin
         ``"euler"`` or ``"tustin"``.
     squarings : int
         Of the scaled exponential.
+    z_form : bool
+        Also L in z (``num``, ``den``); without, the δ polynomials only, built in O(d).
 
     Returns
     -------
     casadi.Function
         (theta, k_i, p, v, ts, frac, tau) -> the polynomials of ``sampled_polynomials``
-        (``_OUTPUTS``), column vectors of descending coefficients; ``v`` the inertia and the
-        payload mass (PARAM_NAMES ``inertia``, ``payload_mass``).
+        (``_OUTPUTS``, or its first three), column vectors of descending coefficients; ``v``
+        the inertia and the payload mass (PARAM_NAMES ``inertia``, ``payload_mass``).
     """
-    key = ("sampled", delay_steps, fractional, valve, integrator, squarings)
+    key = ("sampled", delay_steps, fractional, valve, integrator, squarings, z_form)
+    outputs = _OUTPUTS if z_form else _OUTPUTS[:3]
 
     def build():
         s = model.symbols
@@ -232,8 +240,9 @@ def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarin
                                    [s["inertia"], s["payload_mass"]], ca.vertsplit(v))
         polys = sampled_polynomials(
             a2, a1, b0, s["k_i"], ts, frac, tau, delay_steps=delay_steps,
-            fractional=fractional, valve=valve, integrator=integrator, squarings=squarings)
+            fractional=fractional, valve=valve, integrator=integrator, squarings=squarings,
+            z_form=z_form)
         return ca.Function("sampled_loop", [s["theta"], s["k_i"], s["p"], v, ts, frac, tau],
-                           ca.cse([ca.vertcat(*polys[k]) for k in _OUTPUTS]),
-                           ["theta", "k_i", "p", "v", "ts", "frac", "tau"], list(_OUTPUTS))
+                           ca.cse([ca.vertcat(*polys[k]) for k in outputs]),
+                           ["theta", "k_i", "p", "v", "ts", "frac", "tau"], list(outputs))
     return model.memo(key, build)

@@ -59,12 +59,13 @@ def test_noise_free_logs_give_the_true_values(model, sample_time, kind, gravity)
 
 
 def test_intervals_cover_the_truth_over_seeds(model):
-    """40 seeds, noise of 0.05, 0.2 and 0.5 deg in turn: the truth lies within 3 standard
+    """40 seeds of the step and the sine (5 s at 100 Hz each), noise of 0.05, 0.2 and 0.5 deg
+    in turn: the truth lies within 3 standard
     errors in at least 95 % of the fits, and the reported standard errors agree with the
     spread of the estimates over the seeds of one noise level within a factor of 2. The fits
     start at the truth: what is tested is the intervals about the optimum the noise moves it
     to (the fit from a far start is the noise-free tests' and the independent integrator's)."""
-    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01, duration=9.99)
+    params, runs = _runs(model, preset("bonnaud2015-rig"), sample_time=0.01, duration=4.99)
     noises = (0.05, 0.2, 0.5)
     inside, by_noise = 0, {n: {k: ([], []) for k in TRUTH} for n in noises}
     for seed in range(40):

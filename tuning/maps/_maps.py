@@ -166,16 +166,18 @@ def sampled_k_cross(model, params, theta, controller, *, inertia=None, payload_m
     ndarray, shape (n,)
         [1/(rad s)]; 0 where no gain stabilises the continuous loop.
     """
-    from ..sampled import SampledLoop, loop_settings, sampled_margins
+    from ..sampled import grid_sampled_margins, loop_settings
     theta = np.atleast_1d(np.asarray(theta, dtype=float))
-    vary = point_columns(params, theta.size, inertia=inertia, payload_mass=payload_mass)
-    v = model.evaluate(["a2", "a1", "b0"], theta, params, vary=vary)
+    loads = {k: np.broadcast_to(np.asarray(v, dtype=float), theta.shape)
+             for k, v in (("inertia", inertia), ("payload_mass", payload_mass)) if v is not None}
+    v = model.evaluate(["a2", "a1", "b0"], theta, params,
+                       vary=point_columns(params, theta.size, **loads))
+    ok = (v["a2"] > 0) & (v["a1"] > 0) & (v["b0"] > 0)
     out = np.zeros(theta.size)
-    for j in range(theta.size):
-        a2, a1, b0 = (float(v[q][j]) for q in ("a2", "a1", "b0"))
-        if a2 > 0 and a1 > 0 and b0 > 0:
-            loop = SampledLoop(a2, a1, b0, 1.0, **loop_settings(controller))
-            out[j] = sampled_margins(loop, n_grid=1000).gain_margin
+    if ok.any():   # the sampled GM at k_I = 1 of every point at once
+        m, _ = grid_sampled_margins(model, params, theta[ok], 1.0, loop_settings(controller),
+                                    **{k: y[ok] for k, y in loads.items()})
+        out[ok] = m["gain_margin"]
     return out
 
 

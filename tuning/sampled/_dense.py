@@ -200,7 +200,8 @@ def _grid(domain, n_theta, n_load):
     return np.tile(th, loads.size), np.repeat(loads, th.size)
 
 
-def grid_sampled_margins(model, params, theta, loads, key, k_i, settings):
+def grid_sampled_margins(model, params, theta, k_i, settings, *, inertia=None,
+                         payload_mass=None):
     """The sampled loop's margins at given points, in one vectorised pass: the CasADi closed
     form's δ polynomials in one mapped call, then ``dense_sampled_margins``.
 
@@ -210,14 +211,14 @@ def grid_sampled_margins(model, params, theta, loads, key, k_i, settings):
         The CasADi model.
     params : ActuatorParams
         The actuator.
-    theta, loads : ndarray
-        The points: angles [rad] and inertias [kg m^2] or payloads [kg].
-    key : str
-        ``"inertia"`` or ``"payload_mass"``: what ``loads`` are.
+    theta : ndarray
+        The points' angles [rad].
     k_i : float
         The gain [1/(rad s), or bar/(rad s)].
     settings : dict
         ``sample_time``, ``delay``, ``valve_tau``, ``integrator`` (``loop_settings``).
+    inertia, payload_mass : ndarray, optional
+        The points' link inertias [kg m^2] and tip payloads [kg].
 
     Returns
     -------
@@ -231,13 +232,14 @@ def grid_sampled_margins(model, params, theta, loads, key, k_i, settings):
     from ._loop import split_delay
     ts, tau = settings["sample_time"], settings["valve_tau"]
     d, f = split_delay(settings["delay"], ts)
-    cols = point_columns(params, theta.size, **{key: loads})
+    cols = point_columns(params, theta.size, inertia=inertia, payload_mass=payload_mass)
     v = model.evaluate(["a2", "a1", "b0"], theta, params, k_i=k_i, vary=cols)
     a2, a1, b0 = (np.asarray(v[q], dtype=float).ravel() for q in ("a2", "a1", "b0"))
     norm = ts * np.max(np.maximum(1.0 + np.abs(a2) + (1.0 if tau > 0 else 0.0),
                                   np.abs(a1) + (2.0 / tau if tau > 0 else 0.0)))
     fn = sampled_kernel(model, delay_steps=d, fractional=f > 0, valve=tau > 0,
-                        integrator=settings["integrator"], squarings=squarings_for(norm))
+                        integrator=settings["integrator"], squarings=squarings_for(norm),
+                        z_form=False)
     inertia = cols.get("inertia", np.full(theta.size, params.dynamics.inertia))
     payload = cols.get("payload_mass", np.zeros(theta.size))
     out = fn.map(theta.size)(theta, k_i, params.vector(), np.vstack([inertia, payload]), ts,
@@ -289,7 +291,8 @@ def verify_sampled_gain(model, params, domain, requirements, k_i, *, sample_time
                 "integrator": integrator}
     theta, loads = _grid(domain, *grid)
     key = "inertia" if domain.kind == "inertia" else "payload_mass"
-    m, (a2, a1, b0) = grid_sampled_margins(model, params, theta, loads, key, k_i, settings)
+    m, (a2, a1, b0) = grid_sampled_margins(model, params, theta, k_i, settings,
+                                           **{key: loads})
     gm, pm, dm, rho = (m[q] for q in ("gain_margin", "phase_margin_deg", "delay_margin_s",
                                      "spectral_radius"))
     G, P = requirements.gain_margin, requirements.phase_margin_deg

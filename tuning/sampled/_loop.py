@@ -645,9 +645,10 @@ def sampled_check(model, params, domain, requirements, k_i, *, sample_time, dela
     """
     from ._dense import grid_sampled_margins
     theta, loads, key = _grid(domain, n_theta, n_load)
-    m, _ = grid_sampled_margins(model, params, theta, loads, key, k_i,
+    m, _ = grid_sampled_margins(model, params, theta, k_i,
                                 {"sample_time": sample_time, "delay": delay,
-                                 "valve_tau": valve_tau, "integrator": integrator})
+                                 "valve_tau": valve_tau, "integrator": integrator},
+                                **{key: loads})
     return {"min_gain_margin": float(m["gain_margin"].min()),
             "min_phase_margin_deg": float(m["phase_margin_deg"].min()),
             "min_delay_margin_s": float(m["delay_margin_s"].min()),
@@ -697,8 +698,8 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     settings = {"sample_time": sample_time, "delay": delay, "valve_tau": valve_tau,
                 "integrator": integrator}
     theta, loads, key = _grid(domain, n_theta, n_load)
-    at_start, (a2, a1, b0) = grid_sampled_margins(model, params, theta, loads, key, k_start,
-                                                  settings)
+    at_start, (a2, a1, b0) = grid_sampled_margins(model, params, theta, k_start, settings,
+                                                  **{key: loads})
 
     def loop_at(i, k):
         return SampledLoop(a2[i], a1[i], b0[i], k, **settings)
@@ -719,7 +720,7 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     if verify:
         k_i, verified = _densely_verified(model, params, domain, requirements, k_i,
                                           delay_margin_min, settings)
-    final, _ = grid_sampled_margins(model, params, theta, loads, key, k_i, settings)
+    final, _ = grid_sampled_margins(model, params, theta, k_i, settings, **{key: loads})
     return SampledTuning(float(k_i), float(k_start), binding, math.degrees(theta[j]),
                          float(loads[j]), float(final["gain_margin"].min()),
                          float(final["phase_margin_deg"].min()),

@@ -268,9 +268,9 @@ def gain_from(args, params):
                       args.k_i_bar / scale.bar)
 
 
-def gain_or_tuned(args, model, params, what, controller=None):
+def gain_or_tuned(args, model, params, what, controller=None, prove=True):
     """``--k-i`` (or ``--k-i-bar``), or else the gain ``kitune tune`` recommends for the loop
-    as configured (proven when python-flint is installed), with a note.
+    as configured, with a note.
 
     Parameters
     ----------
@@ -285,6 +285,11 @@ def gain_or_tuned(args, model, params, what, controller=None):
     controller : Controller, optional
         The controller as it runs (default the continuous one): a sampled one's gain is the
         sampled loop's.
+    prove : bool
+        Prove it as ``kitune tune`` does (when python-flint is installed); False takes the
+        continuous loop's gain ``PROOF_STEP`` below the sampled optimum without the
+        certificate, the gain tune proves when its first certificate succeeds (a command
+        that only runs the gain, fast).
 
     Returns
     -------
@@ -296,17 +301,24 @@ def gain_or_tuned(args, model, params, what, controller=None):
     k_i = gain_from(args, params)
     if k_i is not None:
         return k_i, []
+    from ..tuning.certify import PROOF_STEP
     from ..tuning.design import Requirements, tune_loop, tuning_domain
     try:
         res = tune_loop(model, params, tuning_domain, Requirements.from_params(params),
-                        controller=controller, verify=False)
+                        controller=controller, verify=False, certify=None if prove else False)
     except InfeasibleError as err:
         raise InfeasibleError(f"no --k-i given, and kitune tune finds no gain: {err}; "
                               f"give --k-i to {what} anyway") from err
-    how = ("the sampled loop's" if res.sampled is not None else
-           "proven" if res.proven else "verified on samples, not proven")
-    return res.k_i, [f"{format_gain(res.k_i, params.pressure.gain_scale, 6)} from kitune tune "
-                     f"({how}; max-gain, defaults of [tuning]); give --k-i to choose another"]
+    if res.sampled is not None:
+        k_i, how = res.k_i, "the sampled loop's"
+    elif prove:
+        k_i, how = res.k_i, ("proven" if res.proven else "verified on samples, not proven")
+    else:
+        k_i = res.continuous.k_i * (1 - PROOF_STEP)
+        how = (f"{100 * PROOF_STEP:g} % below its sampled optimum, where kitune tune proves "
+               f"it")
+    return k_i, [f"{format_gain(k_i, params.pressure.gain_scale, 6)} from kitune tune "
+                 f"({how}; max-gain, defaults of [tuning]); give --k-i to choose another"]
 
 
 def check_k_i(value, option="--k-i"):

@@ -61,7 +61,7 @@ def run(args, params):
     out, export = _check(args)
     model = build_actuator_model()
     k_i, notes = gain_or_tuned(args, model, params, "draw the loop",
-                               controller_from(args, params))
+                               controller_from(args, params), prove=False)
     loads = load_columns(args)
     res = analysed(args, params, k_i, method=args.method)
     loops, margins, controller, sampled = res.loops, res.every, res.controller, res.sampled

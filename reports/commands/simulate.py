@@ -63,7 +63,8 @@ def run(args, params):
     out = out_path(args)
     model = build_actuator_model()
     controller = controller_from(args, params)
-    k_i, notes = gain_or_tuned(args, model, params, "simulate", controller)
+    k_i, notes = gain_or_tuned(args, model, params, "simulate", controller,
+                               prove=False)
     settings = SimulationSettings.for_controller(controller, saturation=not args.no_saturation,
                                                  antiwindup=not args.no_antiwindup,
                                                  dry_friction=args.dry_friction)

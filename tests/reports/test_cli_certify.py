@@ -148,3 +148,17 @@ def test_tune_with_a_sampled_controller_says_what_is_proven(capsys):
     assert data["proven"] is data["proof"]["certified"] is True
     assert "sampled loop's GM and PM are verified on its grid, not proven" in \
         data["proof"]["covers"]
+
+
+def test_commands_without_a_gain_run_the_one_tune_recommends(capsys):
+    """simulate and loop without --k-i take the gain tune recommends and proves (0.1 % below
+    its sampled optimum), without proving it again."""
+    code, out, _ = run(capsys, "tune", "--preset", "bonnaud2015-rig", "--json")
+    tuned = json.loads(out)
+    assert code == 0 and tuned["proof"]["how"] == "step"
+    for argv in (["simulate", "--duration", "2"], ["loop", "--theta-deg", "60"]):
+        code, out, err = run(capsys, *argv, "--preset", "bonnaud2015-rig", "--json")
+        assert code == 0, err
+        data = json.loads(out)
+        assert data["k_i"] == tuned["k_i"]
+        assert any("from kitune tune" in n for n in data["notes"])

@@ -96,8 +96,10 @@ def loop_tuning_text(res, name):
                 f"the continuous loop{' over the box' if hasattr(cont, 'box') else ''}:\n"
                 f"{text}")
     elif res.proof is not None:
-        text = (f"{format_gain(res.k_i, scale, 6)}   (proven, {name}; the sampled optimum "
-                f"{format_gain(cont.k_i, scale, 6)} below)\n{proof_text(res, name)}\n"
+        text = (f"{format_gain(res.k_i, scale, 6)}   (proven, {name}; "
+                f"{res.proof.below_percent:.2g} % below the sampled optimum "
+                f"{format_gain(cont.k_i, scale, 6)}, whose tuning follows)\n"
+                f"{proof_text(res, name)}\n"
                 f"the sampled optimum{' over the box' if hasattr(cont, 'box') else ''}:\n"
                 f"{text}")
     else:

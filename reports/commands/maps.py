@@ -8,7 +8,7 @@ from ...symbolic.model import build_actuator_model, check_points
 from ...symbolic.statics import check_theta_range, reachable_range
 from ..export import FIGURE_SUFFIXES, write_figure, write_json, write_table
 from ..options import add_gain, add_load, add_out, add_requirements, add_sampling, \
-    controller_from, gain_from, load_columns, out_path, refuse_unused, \
+    controller_from, gain_or_tuned, load_columns, out_path, refuse_unused, \
     requirements_from
 from ..tables import format_table
 
@@ -80,13 +80,11 @@ def run(args, params):
     return summary, text
 
 
-def _tuned_gain(model, params):
-    """The gain kitune tune gives with the [tuning] defaults, or None when there is none."""
-    from ...tuning.design import choose_integral_gain, tuning_domain
-    from ...tuning.design import Requirements
+def _tuned_gain(args, model, params, controller=None):
+    """``--k-i``, or the gain kitune tune recommends with the [tuning] defaults for the loop
+    as configured (``gain_or_tuned``), or None when there is none."""
     try:
-        return choose_integral_gain(model, params, tuning_domain(params),
-                                    Requirements.from_params(params), verify=False).k_i
+        return gain_or_tuned(args, model, params, "draw the map", controller, prove=False)[0]
     except ActuatorError:  # no gain to draw: the map is still worth seeing
         return None
 
@@ -98,7 +96,7 @@ def _sampled(args, params, controller, theta):
     from ...tuning.analysis import operating_loop
     from ...tuning.sampled import check_sample_time
     model = build_actuator_model()
-    k = gain_from(args, params) or _tuned_gain(model, params)
+    k = _tuned_gain(args, model, params)
     if k is not None:
         check_sample_time(controller, [operating_loop(model, params, t, k)
                                        for t in (theta[0], theta[-1])])
@@ -108,9 +106,7 @@ def _sampled(args, params, controller, theta):
 def _theta_k(args, params, theta, n_y, controller):
     from ...tuning.maps import theta_k_map
     model = build_actuator_model()
-    mark = gain_from(args, params)
-    if mark is None:
-        mark = _tuned_gain(model, params)
+    mark = _tuned_gain(args, model, params, controller)
     if args.k_range is None:
         k_lim = model.evaluate("k_lim_gravity", theta, params)
         top = 3 * float(np.max(k_lim)) if np.max(k_lim) > 0 else 1.0

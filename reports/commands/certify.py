@@ -106,12 +106,15 @@ def run(args, params):
     budget = budget_from(args)
     model = build_actuator_model()
     box = parse_uncertain(args.uncertain, params) if args.uncertain else None
-    domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
-                           inertia_max=args.inertia_max, payload_max=args.payload_max)
+
+    def domain_of(p):
+        return tuning_domain(p, theta_range_deg=args.theta_range_deg,
+                             inertia_max=args.inertia_max, payload_max=args.payload_max)
+    domain = domain_of(params)
     requirements = requirements_from(args, params)
     k_i = gain_from(args, params)
     if k_i is None:   # the gain tune recommends: its proof is the answer
-        cert, notes = _recommended(args, model, params, requirements, box, budget)
+        cert, notes = _recommended(model, params, domain_of, requirements, box, budget)
     else:
         cert, notes = certify(model, params, k_i, domain, requirement_levels(requirements),
                               uncertain=box, **budget), []
@@ -126,27 +129,23 @@ def run(args, params):
     return data, text
 
 
-def _recommended(args, model, params, requirements, box, budget):
+def _recommended(model, params, domain_of, requirements, box, budget):
     """The certificate of the gain ``kitune tune`` recommends over this domain, box and
     requirements (its proof; refined to ``--tolerance`` when given), and a note."""
     from ...tuning.certify import certify, requirement_levels
-    from ...tuning.design import tune_loop, tuning_domain
+    from ...tuning.design import tune_loop
     options = {"max_boxes": budget["max_boxes"], "time_limit": budget["time_limit"]}
     try:
-        res = tune_loop(model, params, lambda p: tuning_domain(
-            p, theta_range_deg=args.theta_range_deg, inertia_max=args.inertia_max,
-            payload_max=args.payload_max), requirements, uncertain=box, certify=True,
-            verify=False, **options)
+        res = tune_loop(model, params, domain_of, requirements, uncertain=box, certify=True,
+                        verify=False, **options)
     except InfeasibleError as err:
         raise InfeasibleError(f"no --k-i given, and kitune tune proves no gain: {err}; give "
                               f"--k-i to certify one anyway") from err
     proof = res.proof
     cert = proof.certificate
     if budget["tight"]:
-        cert = certify(model, params, proof.k_i, tuning_domain(
-            params, theta_range_deg=args.theta_range_deg, inertia_max=args.inertia_max,
-            payload_max=args.payload_max), requirement_levels(requirements), uncertain=box,
-            **budget)
+        cert = certify(model, params, proof.k_i, domain_of(params),
+                       requirement_levels(requirements), uncertain=box, **budget)
     return cert, [f"{format_gain(proof.k_i, params.pressure.gain_scale, 6)} from kitune tune: "
                   f"{proof.below_percent:.3g} % below its sampled optimum "
                   f"{format_gain(proof.k_i_optimum, params.pressure.gain_scale, 6)}, the gain "

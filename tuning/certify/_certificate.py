@@ -281,17 +281,22 @@ class Certificate(Result):
                           "with python-control"})
 
 
+def _box_quantities(model, params, k_i, dims, x):
+    """a2, a1, a0, k_lim,grav, I, f_v, S_eff and f at x (the box's coordinates, SX or
+    numbers), from the model's cached Function."""
+    fn = model.function(["a2", "a1", "a0", "k_lim_gravity", "inertia_total", "viscous_total",
+                         "stiffness_eff", "f"], [d.entry for d in dims[1:]])
+    return fn(x[0], 0.0, k_i, params.vector(), np.ones(4), x[1:])
+
+
 def _coefficient_graph(model, params, k_i, dims):
     """The box's quantities: the monic a2, a1, a0, the gain margin k_lim/k_I, and the
     loop's own coefficients I, f_v, S_eff, k_I f (I s³ + f_v s² + S_eff s + k_I f, of which
     the monic ones are the ratios to I: each depends on the inertia alone where the monic
     ones all do)."""
     x = ca.SX.sym("x", len(dims))
-    vary = [d.entry for d in dims[1:]]
-    fn = model.function(["a2", "a1", "a0", "k_lim_gravity", "inertia_total", "viscous_total",
-                         "stiffness_eff", "f"], vary)
-    a2, a1, a0, k_lim, inertia, f_v, stiffness, f = fn(x[0], 0.0, k_i, params.vector(),
-                                                      np.ones(4), x[1:])
+    a2, a1, a0, k_lim, inertia, f_v, stiffness, f = _box_quantities(model, params, k_i, dims,
+                                                                    x)
     return BoxEnclosure(x, ca.vertcat(a2, a1, a0, k_lim / k_i, inertia, f_v, stiffness,
                                       k_i * f), "certify_coefficients")
 

@@ -10,7 +10,7 @@ from ...symbolic import InfeasibleError
 from ...symbolic.errors import check_range, format_value
 from ...symbolic.results import Result
 
-from ._certificate import Certificate, _coefficient_graph, _dims, certify, point_margins
+from ._certificate import Certificate, _box_quantities, _dims, certify, point_margins
 
 __all__ = ["PROOF_STEP", "ProvenGain", "proven_gain"]
 
@@ -155,9 +155,9 @@ def _allowed_gain(model, params, domain, uncertain, k1, req, step):
             return k1 * req.lower_bound / req.level * (1 - step)
         return math.inf
     dims = _dims(domain, uncertain)
-    x = [point[d.key] / d.to_user for d in dims]
-    y = np.asarray(_coefficient_graph(model, params, k1, dims).point(x), dtype=float).ravel()
-    return _point_limit(*y[:3], k1, req.name, req.level) * (1 - step)
+    x = np.array([point[d.key] / d.to_user for d in dims])
+    a2, a1, a0 = (float(v) for v in _box_quantities(model, params, k1, dims, x)[:3])
+    return _point_limit(a2, a1, a0, k1, req.name, req.level) * (1 - step)
 
 
 def _point_limit(a2, a1, a0, k1, name, level):

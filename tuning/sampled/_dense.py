@@ -194,12 +194,6 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
             "spectral_radius": rho}
 
 
-def _grid(domain, n_theta, n_load):
-    th = np.linspace(domain.theta_lo, domain.theta_hi, n_theta)
-    loads = np.linspace(domain.y_lo, domain.y_hi, n_load if domain.y_hi > domain.y_lo else 1)
-    return np.tile(th, loads.size), np.repeat(loads, th.size)
-
-
 def grid_sampled_margins(model, params, theta, k_i, settings, *, inertia=None,
                          payload_mass=None):
     """The sampled loop's margins at given points, in one vectorised pass: the CasADi closed
@@ -286,11 +280,10 @@ def verify_sampled_gain(model, params, domain, requirements, k_i, *, sample_time
     margins : dict of ndarray
         Per point: ``theta``, ``load`` and ``dense_sampled_margins``' arrays.
     """
-    from ._loop import SampledLoop, _met, sampled_margins
+    from ._loop import SampledLoop, _grid, _met, sampled_margins
     settings = {"sample_time": sample_time, "delay": delay, "valve_tau": valve_tau,
                 "integrator": integrator}
-    theta, loads = _grid(domain, *grid)
-    key = "inertia" if domain.kind == "inertia" else "payload_mass"
+    theta, loads, key = _grid(domain, *grid)
     m, (a2, a1, b0) = grid_sampled_margins(model, params, theta, k_i, settings,
                                            **{key: loads})
     gm, pm, dm, rho = (m[q] for q in ("gain_margin", "phase_margin_deg", "delay_margin_s",

@@ -43,6 +43,40 @@ def test_trajectory_matches_solve_ivp(model, gravity):
     assert np.max(np.abs(run.theta - sol.y[0])) < 1e-6
 
 
+def _stepped(model, params, k_i, reference, x0, t, n_sub):
+    """θ at the times t, ``loop_flow`` stepped from each time to the next."""
+    from kitune.tuning.simulate import loop_flow
+    P = np.r_[params.vector(), k_i, reference.vector(), 0.0, 1e-3, 0.0, 0.0, 0.0]
+    flow, x, theta = loop_flow(model, n_sub), np.asarray(x0, dtype=float), [x0[0]]
+    for t0, t1 in zip(t[:-1], t[1:]):
+        x = flow(x, t0, t1 - t0, P).full().ravel()
+        theta.append(x[0])
+    return np.array(theta)
+
+
+def test_the_fits_rk4_loop_matches_solve_ivp_and_cvodes(model):
+    """``loop_flow`` (the continuous loop by RK4, as the fits integrate it): a step against
+    solve_ivp on the loop typed again in numpy (1.6e-9 rad measured with 4 substeps of 2.5 ms,
+    2.6e-8 with 2: RK4's order), and a sine (the reference's time inside the RK4 stages)
+    against the simulator's cvodes run."""
+    params = apply_overrides(preset(), LIGHT)
+    k_i, target, th0 = 0.3, math.radians(70), math.radians(30)
+    step = Reference("step", target=target)
+    t = np.linspace(0.0, 5.0, 501)
+    u0 = simulate_closed_loop(model, params, k_i, step, duration=0.01, theta0=th0,
+                              settings=NO_LIMITS).u[0]
+    sol = solve_ivp(_reference_rhs(params, k_i, target), (0, 5), [th0, 0.0, u0],
+                    method="LSODA", t_eval=t, rtol=1e-11, atol=1e-13)
+    theta = _stepped(model, params, k_i, step, [th0, 0.0, u0], t, 4)
+    assert np.max(np.abs(theta - sol.y[0])) < 1e-8
+    sine = Reference("sine", low=math.radians(30), high=math.radians(90), period=2.0)
+    run = simulate_closed_loop(model, params, k_i, sine, duration=5, output_rate=100,
+                               theta0=th0, settings=SimulationSettings(
+                                   saturation=False, antiwindup=False, rtol=1e-12, atol=1e-14))
+    theta = _stepped(model, params, k_i, sine, [th0, 0.0, run.u[0]], run.t, 4)
+    assert np.max(np.abs(theta - run.theta)) < 1e-8
+
+
 def test_initial_state_is_at_rest_on_the_equilibrium(model):
     params = preset()
     th0 = math.radians(5)

@@ -29,7 +29,7 @@ from ...symbolic.results import Result, jsonable
 from ...symbolic.statics import reachable_range
 from ...symbolic.kernels import compiled
 from ..sampled import split_delay
-from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, plant_flow
+from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, loop_flow, plant_flow
 
 #: Entries of the model's parameter vector (the simulator's settings follow them).
 _N_P = len(PARAM_NAMES)
@@ -369,8 +369,7 @@ _MODES = ("reference", "reference-sampled", "command", "command-valve", "command
 def _interval_function(model, n_sub, mode):
     """One interval [t_k, t_k + h]: (x, t_k, h, P, drive) -> x, by RK4 in ``n_sub`` substeps.
 
-    ``reference``: the loop with the continuous controller (the simulator's right-hand side,
-    whose runs cvodes integrates; here RK4, as the fit needs its derivatives in compiled code);
+    ``reference``: the loop with the continuous controller (the simulator's ``loop_flow``);
     ``reference-sampled``: the simulator's plant (``plant_flow``) under the held u, then the
     controller's update u += h k_I (θ_ref - θ) at t_k, as ``kitune simulate`` steps it;
     ``command`` and ``command-valve``: the simulator's plant (``plant_flow``) under the logged
@@ -400,17 +399,8 @@ def _interval_function(model, n_sub, mode):
             plant = flow(xs, xs[2], h, 0.0, Ps)
             xn = ca.vertcat(plant[0], plant[1], xs[2] + h * update(xs, ts, Ps))
             return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
-        f = ca.Function("rhs", [x, t, P], [xdot])
-        x0, t0, dt = ca.SX.sym("x0", 3), ca.SX.sym("t0"), ca.SX.sym("dt")
-        k1 = f(x0, t0, P)
-        k2 = f(x0 + dt / 2 * k1, t0 + dt / 2, P)
-        k3 = f(x0 + dt / 2 * k2, t0 + dt / 2, P)
-        k4 = f(x0 + dt * k3, t0 + dt, P)
-        rk4 = ca.Function("rk4", [x0, t0, dt, P], [x0 + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)])
-        times = ts + h / n_sub * ca.DM(np.arange(n_sub)).T
-        # the substeps as one loop (a mapaccum), so the compiled code does not grow with them
-        xn = rk4.expand().mapaccum(n_sub)(xs, times, h / n_sub, Ps)[:, -1]
-        return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
+        return ca.Function("interval", [xs, ts, h, Ps, drive],
+                           [loop_flow(model, n_sub)(xs, ts, h, Ps)])
     return model.memo(("fit_interval", n_sub, mode), build)
 
 

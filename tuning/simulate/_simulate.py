@@ -453,6 +453,39 @@ def plant_flow(model, valve, n_sub, settings=None, *, accumulate=False):
     return model.memo(key, build)
 
 
+def loop_flow(model, n_sub):
+    """The loop with the continuous controller inside (the one right-hand side,
+    ``closed_loop_dynamics``) over [t, t + h]: (x, t, h, P) -> x, by RK4 in ``n_sub`` substeps
+    as one loop (a mapaccum), so compiled code does not grow with them.
+
+    The fits integrate the continuous loop with it, as they need its derivatives in compiled
+    code; the simulator's own runs of that loop use cvodes, at tolerances far below the RK4
+    error of the fits' substep rule (a cvodes run is fitted back to its truth to 1e-6).
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    n_sub : int
+        RK4 substeps over h.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    def build():
+        x, t, P, xdot, *_ = closed_loop_dynamics(model)
+        y = ca.SX.sym("y", 4)  # (θ, ω, z, t): the time a state of rate 1, as the reference
+        # depends on it
+        ode = ca.vertcat(ca.substitute(xdot, ca.vertcat(x, t), y), 1)
+        step = ca.simpleRK(ca.Function("loop", [y, P], [ode]), 1, 4).expand()
+        xm, tm, hm, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
+                          (("x", x), ("t", t), ("h", t), ("P", P)))
+        end = step.mapaccum(n_sub)(ca.vertcat(xm, tm), Pm, hm / n_sub)[:, -1]
+        return ca.Function("loop_flow", [xm, tm, hm, Pm], [end[:3]])
+    return model.memo(("loop_flow", n_sub), build)
+
+
 def _controller(model):
     """(x, t, P) -> (the saturated control, the windup flag, the error), as a Function."""
     def build():

@@ -157,6 +157,8 @@ def _rules(arb):
 
 
 _OP_NAMES = {getattr(ca, n): n[3:].lower() for n in dir(ca) if n.startswith("OP_")}
+#: Operations written as Python's own operators on balls (python-flint's arithmetic).
+_INFIX = {ca.OP_ADD: "+", ca.OP_SUB: "-", ca.OP_MUL: "*", ca.OP_DIV: "/"}
 
 
 def supported_ops():
@@ -198,29 +200,39 @@ class IntervalFunction:
             raise TypeError(f"{function.name()} is not an SX Function")
         arb = flint_arb()
         rules = _rules(arb)
-        self._sparsity = [function.sparsity_out(i) for i in range(function.n_out())]
-        self._zero = arb(0)
-        program = []
+        # the instructions as straight-line Python source (one local per work slot): the
+        # same operations on the same balls in the same order as a walk, without a walk's
+        # dispatch per instruction
+        names = {"zero": arb(0)}
+        lines = [f"    o{i} = [zero] * {function.sparsity_out(i).numel()}"
+                 for i in range(function.n_out())]
+        where = [function.sparsity_out(i).find() for i in range(function.n_out())]
         for k in range(function.n_instructions()):
             op = function.instruction_id(k)
             i, o = function.instruction_input(k), function.instruction_output(k)
             if op == ca.OP_INPUT:
-                program.append((0, o[0], (i[0], i[1])))
+                lines.append(f"    w{o[0]} = args[{i[0]}][{i[1]}]")
             elif op == ca.OP_OUTPUT:
-                program.append((1, i[0], (o[0], o[1])))
+                lines.append(f"    o{o[0]}[{where[o[0]][o[1]]}] = w{i[0]}")
             elif op == ca.OP_CONST:
-                program.append((2, o[0], arb(function.instruction_constant(k))))
-            elif op in rules:   # 3: one operand, 4: two
-                program.append((3, o[0], rules[op], i[0]) if len(i) == 1 else
-                               (4, o[0], rules[op], i[0], i[1]))
+                names[f"c{k}"] = arb(function.instruction_constant(k))
+                lines.append(f"    w{o[0]} = c{k}")
+            elif op in _INFIX:
+                lines.append(f"    w{o[0]} = w{i[0]} {_INFIX[op]} w{i[1]}")
+            elif op == ca.OP_NEG:
+                lines.append(f"    w{o[0]} = -w{i[0]}")
+            elif op in rules:
+                names[f"r{op}"] = rules[op]
+                lines.append(f"    w{o[0]} = r{op}({', '.join(f'w{j}' for j in i)})")
             else:
                 raise UnknownQuantityError(
                     f"the interval evaluator has no rule for CasADi's operation "
                     f"{_OP_NAMES.get(op, op)!r} in {function.name()}; it handles "
                     f"{', '.join(sorted(_OP_NAMES[c] for c in rules))}")
-        self._program = program
-        self._n_work = function.sz_w()
-        self.n_instructions = len(program)
+        lines.append(f"    return [{', '.join(f'o{i}' for i in range(function.n_out()))}]")
+        exec(compile("def enclose(args):\n" + "\n".join(lines), function.name(), "exec"),
+             names)
+        self._enclose = names["enclose"]
 
     def __call__(self, args):
         """Enclose the outputs.
@@ -236,27 +248,7 @@ class IntervalFunction:
         list of list of flint.arb
             Per output, its entries in column-major order (dense).
         """
-        w = [None] * self._n_work
-        nz = [[None] * s.nnz() for s in self._sparsity]
-        for ins in self._program:
-            kind = ins[0]
-            if kind == 4:
-                w[ins[1]] = ins[2](w[ins[3]], w[ins[4]])
-            elif kind == 3:
-                w[ins[1]] = ins[2](w[ins[3]])
-            elif kind == 0:
-                w[ins[1]] = args[ins[2][0]][ins[2][1]]
-            elif kind == 2:
-                w[ins[1]] = ins[2]
-            else:
-                nz[ins[2][0]][ins[2][1]] = w[ins[1]]
-        out = []
-        for s, values in zip(self._sparsity, nz):
-            dense = [self._zero] * s.numel()
-            for value, index in zip(values, s.find()):
-                dense[index] = value
-            out.append(dense)
-        return out
+        return self._enclose(args)
 
 
 class BoxEnclosure:

@@ -354,7 +354,6 @@ class _VdotBound:
         J = np.array([float(v.mid()) for v in J0]).reshape(3, 3, order="F")
         N = J + J.T
         lam, U = np.linalg.eigh(-N)
-        self.lam, self.U, self.g = lam, U, g
         residual = [[arb(N[i, j]) + sum((arb(U[i, k]) * arb(lam[k]) * arb(U[j, k])
                                          for k in range(3)), arb(0)) for j in range(3)]
                     for i in range(3)]
@@ -370,6 +369,11 @@ class _VdotBound:
             ca.Function("region_rest_hessian", [y], [ca.cse(ca.densify(ca.hessian(rest, y)[0]))]))
         self.point_fn = ca.Function("region_vdot", [y], [vdot])
         self.y, self.G = y, G
+        # the bound's constants as balls, once (each box's bound reuses them)
+        self._zero = arb(0)
+        self._g2 = [2 * arb(gi) for gi in g]
+        self._modes = [([arb(U[i, k]) for i in range(3)], arb(lam[k])) for k in range(3)]
+        self._e = arb(self.e_norm)
 
     def point(self, y):
         """V̇ at a point (a float; for the sampled upper bound of the level)."""
@@ -389,29 +393,29 @@ class _VdotBound:
         return self._bound(box, X, hessian), hessian
 
     def _bound(self, box, X, hessian):
-        arb = self.arb
         total = self._rest_taylor(box, X, hessian)
-        for gi, Xi in zip(self.g, X):
-            total += 2 * arb(gi) * Xi
-        for k in range(3):
-            t = sum((arb(self.U[i, k]) * X[i] for i in range(3)), arb(0))
-            if not (t.lower() <= 0 <= t.upper()):
-                m = min(abs(t.lower()), abs(t.upper()))
-                total -= arb(self.lam[k]) * m * m
-        total += arb(self.e_norm) * sum(max(lo * lo, hi * hi) for lo, hi in box)
+        for g2, Xi in zip(self._g2, X):
+            total += g2 * Xi
+        for u, lam in self._modes:
+            t = sum((ui * Xi for ui, Xi in zip(u, X)), self._zero)
+            lo, hi = t.lower(), t.upper()
+            if not (lo <= 0 <= hi):
+                m = min(abs(lo), abs(hi))
+                total -= lam * m * m
+        total += self._e * sum(max(lo * lo, hi * hi) for lo, hi in box)
         return upper(total)
 
     def _rest_taylor(self, box, X, H):
         """R(m) + ∇R(m)·d + ½ dᵀ H_R(X) d over d ∈ X - m: R's second-order Taylor form,
         whose overestimate is O(width³) where R itself is O(|y|³)."""
         arb = self.arb
-        mid = [(lo + hi) / 2 for lo, hi in box]
-        value, grad = self.rest_point([[arb(m) for m in mid]])
-        d = [Xi - arb(m) for Xi, m in zip(X, mid)]
+        mid = [arb((lo + hi) / 2) for lo, hi in box]
+        value, grad = self.rest_point([mid])
+        d = [Xi - m for Xi, m in zip(X, mid)]
         total = value[0]
         for i in range(3):
             total += grad[i] * d[i]
-            total += H[i + 3 * i] * (arb(0).union(d[i].abs_upper() ** 2)) / 2
+            total += H[i + 3 * i] * (self._zero.union(d[i].abs_upper() ** 2)) / 2
             for j in range(i + 1, 3):
                 total += H[i + 3 * j] * d[i] * d[j]
         return total

@@ -260,6 +260,26 @@ def test_the_crossover_bound_is_where_a_requirement_becomes_equality(rig_loops, 
         assert lo == pytest.approx(k, rel=2e-6)
 
 
+@pytest.mark.parametrize("settings, pm, dm", [
+    ({"sample_time": 0.01, "delay": 0.0, "valve_tau": 0.0, "integrator": "euler"}, 30.0, 0.0),
+    ({"sample_time": 0.05, "delay": 0.2, "valve_tau": 0.1, "integrator": "euler"}, 30.0, 0.0),
+    ({"sample_time": 0.02, "delay": 0.03, "valve_tau": 0.05, "integrator": "tustin"}, 45.0,
+     1.0)])
+def test_the_grid_crossover_bounds_are_the_pointwise_ones(model, settings, pm, dm):
+    """The crossover bounds of 40 points at once, from the CasADi closed form's δ
+    polynomials (grid_crossover_bounds), against crossover_gain_bound point by point (the
+    loop's frequency response through scipy's matrix exponential): within 1e-9."""
+    from kitune.tuning.sampled import crossover_gain_bound, grid_crossover_bounds, \
+        grid_polynomials
+    params, k = preset("bonnaud2015-rig"), 0.1
+    theta = np.radians(np.linspace(5.0, 115.0, 40))
+    polys, omega_min, (a2, a1, b0) = grid_polynomials(model, params, theta, k, settings)
+    got = grid_crossover_bounds(polys, k, settings["sample_time"], omega_min, pm, dm)
+    want = [crossover_gain_bound(SampledLoop(a2[i], a1[i], b0[i], k, **settings), pm, dm)
+            for i in range(theta.size)]
+    np.testing.assert_allclose(got, want, rtol=1e-9)
+
+
 @pytest.mark.parametrize("name, settings", [
     ("bonnaud2015-rig", {"sample_time": 0.01, "delay": 0.01, "valve_tau": 0.02}),
     ("bonnaud2015-rig", {"sample_time": 0.05, "delay": 0.3, "valve_tau": 0.05}),

@@ -8,8 +8,8 @@ import numpy as np
 
 from ...symbolic.results import Result
 
-__all__ = ["SampledVerification", "dense_sampled_margins", "grid_sampled_margins",
-           "verify_sampled_gain"]
+__all__ = ["SampledVerification", "dense_sampled_margins", "grid_polynomials",
+           "grid_sampled_margins", "grid_crossover_bounds", "verify_sampled_gain"]
 
 #: θ × load points of the dense verification (10 010).
 DENSE_GRID = (1001, 10)
@@ -86,26 +86,32 @@ def _response(num, den, omega, ts, grid=False):
     return _horner(num, delta, grid) / _horner(den, delta, grid)
 
 
-def _refine(num, den, rows, lo, hi, ts, f):
-    """Bisection in log ω of f(L, ω) (sign change between lo and hi) for each bracket."""
+def _at_rows(num, den, rows, ts):
+    """ω -> L(e^{jωTs}) of the rows ``rows``, each at its own frequency."""
     n_, d_ = num[rows], den[rows]
-    f_lo = f(_response(n_, d_, lo, ts), lo)
+    return lambda omega: _response(n_, d_, omega, ts)
+
+
+def _refine(respond, lo, hi, f):
+    """Bisection in log ω of f(L, ω) (sign change between lo and hi) for each bracket, L
+    given by ``respond`` (ω -> L, one frequency per bracket)."""
+    f_lo = f(respond(lo), lo)
     for _ in range(_BISECTIONS):
         mid = np.sqrt(lo * hi)
-        f_mid = f(_response(n_, d_, mid, ts), mid)
+        f_mid = f(respond(mid), mid)
         left = np.sign(f_mid) == np.sign(f_lo)
         lo, hi, f_lo = np.where(left, mid, lo), np.where(left, hi, mid), \
             np.where(left, f_mid, f_lo)
     return np.sqrt(lo * hi)
 
 
-def _peak(num, den, lo, hi, ts):
+def _peak(respond, lo, hi):
     """The largest log abs(L) in each (lo, hi) and where, by golden-section search in log ω."""
     g = (math.sqrt(5) - 1) / 2
     a, b = np.log(lo), np.log(hi)
 
     def f(x):
-        return np.log(np.abs(_response(num, den, np.exp(x), ts)))
+        return np.log(np.abs(respond(np.exp(x))))
     c, d = b - g * (b - a), a + g * (b - a)
     fc, fd = f(c), f(d)
     for _ in range(_BISECTIONS):
@@ -115,6 +121,68 @@ def _peak(num, den, lo, hi, ts):
         fc, fd = f(c), f(d)
     x = np.where(fc > fd, c, d)
     return np.maximum(fc, fd), np.exp(x)
+
+
+def unwrapped_phase(L):
+    """The phase of each row of L on an increasing frequency grid, unwrapped from the low
+    frequency end, where the integrator gives -90° [rad]."""
+    phase = np.unwrap(np.angle(L), axis=-1)
+    return phase - 2 * np.pi * np.round((phase[..., :1] + np.pi / 2) / (2 * np.pi))
+
+
+def crossover_bounds(w, L, at_rows, phase_margin_deg=0.0, delay_margin_s=0.0):
+    """The largest gain k at which every gain crossover of k L1 keeps PM >= P and the delay
+    margin >= S, for many loops at once (``crossover_gain_bound``'s closed form).
+
+    With ψ(ω) = min(π + ∠L1 - P, π + ∠L1 - S ω), a crossover first violates a requirement
+    either by moving onto a root of ψ (at k = 1/abs(L1(ω_root))) or by being born where ψ < 0,
+    at a local maximum of abs(L1) or at the Nyquist frequency when abs(L1) rises into it
+    (k = 1/abs(L1(ω_peak))): the bound is the smallest of these.
+
+    Parameters
+    ----------
+    w : ndarray, shape (m,)
+        The bracketing grid, increasing, below every crossover up to the Nyquist frequency
+        [rad/s].
+    L : ndarray, complex, shape (n, m)
+        L1, the loops at unit gain, on ``w`` [-].
+    at_rows : callable
+        ``at_rows(rows)`` -> (ω -> L1 of those rows, each at its own ω).
+    phase_margin_deg : float
+        P [deg].
+    delay_margin_s : float
+        S [s].
+
+    Returns
+    -------
+    ndarray, shape (n,)
+        The bounds [the gain's unit]; inf where no gain violates them below the Nyquist
+        frequency.
+    """
+    p_rad, s = math.radians(phase_margin_deg), delay_margin_s
+    mag, phase = np.log(np.abs(L)), unwrapped_phase(L)
+    values = np.minimum(np.pi + phase - p_rad, np.pi + phase - s * w)
+    log_k = np.full(L.shape[0], math.inf)
+    rows, cols = np.nonzero(np.sign(values[:, :-1]) * np.sign(values[:, 1:]) < 0)
+    if rows.size:
+        ref = phase[rows, cols]
+
+        def psi(L_, x):
+            p = np.angle(L_)
+            margin = np.pi + p + 2 * np.pi * np.round((ref - p) / (2 * np.pi))
+            return np.minimum(margin - p_rad, margin - s * x)
+        respond = at_rows(rows)
+        root = _refine(respond, w[cols], w[cols + 1], psi)
+        np.minimum.at(log_k, rows, -np.log(np.abs(respond(root))))
+    # crossover pairs born where ψ < 0: at a peak of abs(L1), or at the Nyquist frequency
+    prow, pcol = np.nonzero((mag[:, 1:-1] > mag[:, :-2]) & (mag[:, 1:-1] >= mag[:, 2:])
+                            & (values[:, 1:-1] < 0))
+    if prow.size:
+        top, _ = _peak(at_rows(prow), w[pcol], w[pcol + 2])
+        np.minimum.at(log_k, prow, -np.maximum(top, mag[prow, pcol + 1]))
+    end = (mag[:, -1] > mag[:, -2]) & (values[:, -1] < 0)
+    log_k[end] = np.minimum(log_k[end], -mag[end, -1])
+    return np.exp(log_k)
 
 
 def dense_sampled_margins(polynomials, sample_time, omega_min):
@@ -142,8 +210,7 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
     w = np.geomspace(min(omega_min, 1e-3 * nyquist), nyquist * (1 - 1e-9), _N_OMEGA)
     L = _response(num, den, w, ts, grid=True)
     mag = np.log(np.abs(L))
-    phase = np.unwrap(np.angle(L), axis=1)
-    phase -= 2 * np.pi * np.round((phase[:, :1] + np.pi / 2) / (2 * np.pi))
+    phase = unwrapped_phase(L)
     # gain crossovers: log abs(L) changes sign between grid points, or twice about a peak
     # of abs(L) that only its refinement shows above 1 (a crossover pair being born)
     rows, cols = np.nonzero(np.sign(mag[:, :-1]) * np.sign(mag[:, 1:]) < 0)
@@ -151,12 +218,12 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
     prow, pcol = np.nonzero((mag[:, 1:-1] > mag[:, :-2]) & (mag[:, 1:-1] >= mag[:, 2:])
                             & (mag[:, 1:-1] < 0))
     if prow.size:
-        top, peak = _peak(num[prow], den[prow], w[pcol], w[pcol + 2], ts)
+        top, peak = _peak(_at_rows(num, den, prow, ts), w[pcol], w[pcol + 2])
         born = top > 0
         rows = np.concatenate([rows, prow[born], prow[born]])
         lo = np.concatenate([lo, w[pcol][born], peak[born]])
         hi = np.concatenate([hi, peak[born], w[pcol + 2][born]])
-    wc = _refine(num, den, rows, lo, hi, ts, lambda L_, _: np.log(np.abs(L_)))
+    wc = _refine(_at_rows(num, den, rows, ts), lo, hi, lambda L_, _: np.log(np.abs(L_)))
     pm = np.degrees(np.angle(-_response(num[rows], den[rows], wc, ts)))
     pm_min = np.full(n, math.inf)
     np.minimum.at(pm_min, rows, pm)
@@ -179,7 +246,7 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
     def above(L_, _):
         p = np.angle(L_)
         return p + 2 * np.pi * np.round((ref - p) / (2 * np.pi)) - target
-    wp = _refine(num, den, rows, w[cols], w[cols + 1], ts, above)
+    wp = _refine(_at_rows(num, den, rows, ts), w[cols], w[cols + 1], above)
     gm = np.full(n, math.inf)
     np.minimum.at(gm, rows, 1.0 / np.abs(_response(num[rows], den[rows], wp, ts)))
     # stability: the closed loop's poles z = 1 + Ts λ, λ the roots of char(δ)
@@ -194,10 +261,9 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
             "spectral_radius": rho}
 
 
-def grid_sampled_margins(model, params, theta, k_i, settings, *, inertia=None,
-                         payload_mass=None):
-    """The sampled loop's margins at given points, in one vectorised pass: the CasADi closed
-    form's δ polynomials in one mapped call, then ``dense_sampled_margins``.
+def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, payload_mass=None):
+    """The sampled loop's δ polynomials at given points, in one mapped call of the CasADi
+    closed form (``symbolic.sampled``), and the lowest frequency of their bracketing grid.
 
     Parameters
     ----------
@@ -216,8 +282,12 @@ def grid_sampled_margins(model, params, theta, k_i, settings, *, inertia=None,
 
     Returns
     -------
-    margins : dict of ndarray
-        ``dense_sampled_margins``' arrays.
+    polynomials : tuple of ndarray
+        ``num_delta``, ``den_delta``, ``char_delta`` per point (rows, descending); num is
+        proportional to k_i, den does not depend on it.
+    omega_min : float
+        Four decades below the slowest of the loops' own scales, as ``sampled_margins``'
+        sweep [rad/s].
     coefficients : tuple of ndarray
         a2, a1, b0 at each point.
     """
@@ -238,11 +308,66 @@ def grid_sampled_margins(model, params, theta, k_i, settings, *, inertia=None,
     payload = cols.get("payload_mass", np.zeros(theta.size))
     out = fn.map(theta.size)(theta, k_i, params.vector(), np.vstack([inertia, payload]), ts,
                              f, tau)
-    # as sampled_margins' sweep: four decades below the slowest of the loop's own scales
     scales = np.concatenate([np.sqrt(np.abs(a1)), np.abs(a2), np.cbrt(np.abs(k_i * b0))])
-    margins = dense_sampled_margins(tuple(np.asarray(o).T for o in out[:3]), ts,
-                                    1e-4 * np.min(scales[scales > 0]))
-    return margins, (a2, a1, b0)
+    return (tuple(np.asarray(o).T for o in out[:3]), 1e-4 * float(np.min(scales[scales > 0])),
+            (a2, a1, b0))
+
+
+def grid_sampled_margins(model, params, theta, k_i, settings, *, inertia=None,
+                         payload_mass=None):
+    """The sampled loop's margins at given points, in one vectorised pass: the CasADi closed
+    form's δ polynomials in one mapped call (``grid_polynomials``), then
+    ``dense_sampled_margins``.
+
+    Parameters
+    ----------
+    model, params, theta, k_i, settings, inertia, payload_mass
+        As ``grid_polynomials``.
+
+    Returns
+    -------
+    margins : dict of ndarray
+        ``dense_sampled_margins``' arrays.
+    coefficients : tuple of ndarray
+        a2, a1, b0 at each point.
+    """
+    polys, omega_min, coefficients = grid_polynomials(
+        model, params, theta, k_i, settings, inertia=inertia, payload_mass=payload_mass)
+    return dense_sampled_margins(polys, settings["sample_time"], omega_min), coefficients
+
+
+def grid_crossover_bounds(polynomials, k_i, sample_time, omega_min, phase_margin_deg=0.0,
+                          delay_margin_s=0.0, n_omega=4000):
+    """``crossover_bounds`` of loops given by their δ polynomials at the gain ``k_i``.
+
+    Parameters
+    ----------
+    polynomials : tuple of ndarray
+        As ``grid_polynomials`` gives them at ``k_i``.
+    k_i : float
+        Their gain [1/(rad s), or bar/(rad s)].
+    sample_time : float
+        Ts [s].
+    omega_min : float
+        The bracketing grid's lowest frequency [rad/s].
+    phase_margin_deg, delay_margin_s : float
+        P [deg] and S [s].
+    n_omega : int
+        Points of the logarithmic bracketing grid up to the Nyquist frequency (as many as
+        ``crossover_gain_bound``'s).
+
+    Returns
+    -------
+    ndarray
+        The bounds [the gain's unit].
+    """
+    num, den = (np.asarray(p, dtype=float) for p in polynomials[:2])
+    num = num / k_i
+    nyquist = math.pi / sample_time
+    w = np.geomspace(min(omega_min, 1e-3 * nyquist), nyquist * (1 - 1e-9), n_omega)
+    return crossover_bounds(w, _response(num, den, w, sample_time, grid=True),
+                            lambda rows: _at_rows(num, den, rows, sample_time),
+                            phase_margin_deg, delay_margin_s)
 
 
 def verify_sampled_gain(model, params, domain, requirements, k_i, *, sample_time, delay=0.0,

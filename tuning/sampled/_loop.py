@@ -26,6 +26,7 @@ from ...symbolic.errors import check_choice, check_range
 from ...symbolic.params import INTEGRATORS
 from ...symbolic.results import Result
 from ..analysis import delay_margin, reported_phase_margin
+from ._dense import crossover_bounds, unwrapped_phase
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
            "sampled_check", "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
@@ -407,9 +408,7 @@ def _sweep(loop, n_grid):
     w = np.geomspace(min(1e-4 * min(scale), 1e-3 * nyquist), nyquist * (1 - 1e-9), n_grid)
     L = loop.frequency_response(w)
     mag = np.log(np.abs(L))
-    # the phase, unwrapped from low frequency, where the integrator gives -90°
-    phase = np.unwrap(np.angle(L))
-    phase += -2 * np.pi * np.round((phase[0] + np.pi / 2) / (2 * np.pi))
+    phase = unwrapped_phase(L)
 
     def logmag(x):
         return math.log(abs(loop.frequency_response(x)[0]))
@@ -447,33 +446,10 @@ def crossover_gain_bound(loop, phase_margin_deg=0.0, delay_margin_s=0.0, n_grid=
         [1/(rad s)]; inf when no gain violates them below the Nyquist frequency.
     """
     from dataclasses import replace
-
-    from scipy.optimize import brentq, minimize_scalar
     unit = replace(loop, k_i=1.0)
-    w, L, mag, phase, logmag, phase_at = _sweep(unit, n_grid)
-    p_rad = math.radians(phase_margin_deg)
-
-    def psi(x, ref):
-        margin = np.pi + phase_at(x, ref)
-        return min(margin - p_rad, margin - delay_margin_s * x)
-    values = np.minimum(np.pi + phase - p_rad, np.pi + phase - delay_margin_s * w)
-    candidates = []
-    for i in np.flatnonzero(np.sign(values[:-1]) * np.sign(values[1:]) < 0):
-        root = brentq(lambda x, i=i: psi(x, phase[i]), w[i], w[i + 1], xtol=1e-14 * w[i],
-                      rtol=1e-14)
-        candidates.append(math.exp(-logmag(root)))
-    peaks = list(np.flatnonzero((mag[1:-1] > mag[:-2]) & (mag[1:-1] >= mag[2:])) + 1)
-    if mag[-1] > mag[-2]:           # rising into the Nyquist frequency: born there
-        peaks.append(w.size - 1)
-    for i in peaks:
-        if values[i] < 0:
-            top = mag[i]
-            if i < w.size - 1:          # the maximum itself, between the neighbours
-                found = minimize_scalar(lambda x: -logmag(x), bounds=(w[i - 1], w[i + 1]),
-                                        method="bounded", options={"xatol": 1e-12 * w[i]})
-                top = max(top, -found.fun)
-            candidates.append(math.exp(-top))
-    return min(candidates) if candidates else math.inf
+    w, L, *_ = _sweep(unit, n_grid)
+    return float(crossover_bounds(w, L[None, :], lambda rows: unit.frequency_response,
+                                  phase_margin_deg, delay_margin_s)[0])
 
 
 def sampled_margins(loop, n_grid=4000):
@@ -663,7 +639,8 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
 
     The loop is linear in k_I, so at each point the sampled GM scales as 1/k_I: the gain-margin
     bound is k · GM(k)/G in closed form, and the phase- and delay-margin bound is
-    ``crossover_gain_bound``'s. The result is checked on the whole grid.
+    ``crossover_gain_bound``'s, for every point at once (``grid_crossover_bounds``). The
+    result is checked on the whole grid.
 
     Parameters
     ----------
@@ -694,19 +671,21 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
     -------
     SampledTuning
     """
-    from ._dense import grid_sampled_margins
+    from ._dense import dense_sampled_margins, grid_crossover_bounds, grid_polynomials, \
+        grid_sampled_margins
     settings = {"sample_time": sample_time, "delay": delay, "valve_tau": valve_tau,
                 "integrator": integrator}
     theta, loads, key = _grid(domain, n_theta, n_load)
-    at_start, (a2, a1, b0) = grid_sampled_margins(model, params, theta, k_start, settings,
-                                                  **{key: loads})
+    polys, omega_min, (a2, a1, b0) = grid_polynomials(model, params, theta, k_start, settings,
+                                                      **{key: loads})
+    at_start = dense_sampled_margins(polys, sample_time, omega_min)
 
     def loop_at(i, k):
         return SampledLoop(a2[i], a1[i], b0[i], k, **settings)
     # the GM bound: k GM(k)/G; the PM and delay-margin bound from the crossovers
     k_gm = k_start * at_start["gain_margin"] / requirements.gain_margin
-    k_req = np.array([crossover_gain_bound(loop_at(i, k_start), requirements.phase_margin_deg,
-                                           delay_margin_min) for i in range(theta.size)])
+    k_req = grid_crossover_bounds(polys, k_start, sample_time, omega_min,
+                                  requirements.phase_margin_deg, delay_margin_min)
     # a crossover requirement's bound is where a crossover reaches it, or where a pair of
     # crossovers that violates it is born (abs(L) touching 1 at a peak): 1e-9 below it
     bounds = np.minimum(k_gm, k_req * (1 - 1e-9))

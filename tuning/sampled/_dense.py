@@ -70,12 +70,17 @@ class SampledVerification(Result):
 
 def _horner(coeffs, x, grid):
     """Each row's polynomial (descending coefficients, (n, m)) at x: one value per row
-    (x (n,) -> (n,)), or with ``grid`` every value for every row (x (k,) -> (n, k))."""
-    c = coeffs[:, :, None] if grid else coeffs
-    out = np.zeros((coeffs.shape[0], x.size) if grid else x.shape, dtype=complex)
+    (x (n,) -> (n,)), or with ``grid`` every value for every row (x (k,) -> (n, k); as one
+    matrix product with the powers of x, whose rounding error is bounded as Horner's)."""
+    if grid:
+        powers = np.ones((coeffs.shape[1], x.size), dtype=complex)
+        for j in range(coeffs.shape[1] - 2, -1, -1):
+            powers[j] = powers[j + 1] * x
+        return coeffs.astype(complex) @ powers
+    out = np.zeros(x.shape, dtype=complex)
     for j in range(coeffs.shape[1]):
         out *= x
-        out += c[:, j]
+        out += coeffs[:, j]
     return out
 
 
@@ -126,8 +131,12 @@ def _peak(respond, lo, hi):
 def unwrapped_phase(L):
     """The phase of each row of L on an increasing frequency grid, unwrapped from the low
     frequency end, where the integrator gives -90° [rad]."""
-    phase = np.unwrap(np.angle(L), axis=-1)
-    return phase - 2 * np.pi * np.round((phase[..., :1] + np.pi / 2) / (2 * np.pi))
+    start = np.angle(L[..., :1])
+    # each step's increment, the angle of L's ratio between neighbours (in (-π, π], as
+    # numpy's unwrap takes it), summed
+    phase = np.concatenate([start, start + np.cumsum(np.angle(L[..., 1:] / L[..., :-1]),
+                                                     axis=-1)], axis=-1)
+    return phase - 2 * np.pi * np.round((start + np.pi / 2) / (2 * np.pi))
 
 
 def crossover_bounds(w, L, at_rows, phase_margin_deg=0.0, delay_margin_s=0.0):

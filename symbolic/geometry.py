@@ -4,7 +4,7 @@ import math
 
 import casadi as ca
 
-__all__ = ["reach_limits", "length_ab", "shortening", "moment_arm"]
+__all__ = ["reach_limits", "reach_expressions", "length_ab", "shortening", "moment_arm"]
 
 
 def length_ab(theta, a, b, h_a=0, h_b=0):
@@ -74,6 +74,43 @@ def moment_arm(theta, a, b, h_a=0, h_b=0):
     """
     offsets = (a * h_b + b * h_a) * ca.cos(theta) - h_a * h_b * ca.sin(theta)
     return (a * b * ca.sin(theta) + offsets) / length_ab(theta, a, b, h_a, h_b)
+
+
+def reach_expressions(a, b, h_a, h_b, l0_b, eps_max_b, r, l0_t, eps_max_t):
+    """``reach_limits`` in the CasADi graph (the general form with offsets, which without them
+    equals the paper's to rounding): the biceps' and the triceps' limiting angles and the
+    reachable range min(θ_b, θ_t, π), as expressions of the parameters (for the design
+    optimiser, whose variables move them).
+
+    Parameters
+    ----------
+    a, b, h_a, h_b : casadi.SX
+        The insertion geometry [m].
+    l0_b, eps_max_b : casadi.SX
+        The biceps' rest length [m] and its (derived, for a McKibben muscle) ε_max [-].
+    r : casadi.SX
+        The triceps' pulley radius [m].
+    l0_t, eps_max_t : casadi.SX
+        The triceps' rest length [m] and ε_max [-].
+
+    Returns
+    -------
+    theta_biceps, theta_triceps, theta_max : casadi.SX
+        [rad]; θ_b is π where the biceps never fully contracts before the links fold.
+    """
+    length = ca.sqrt((a + b)**2 + (h_b - h_a)**2) - l0_b * eps_max_b
+    c = a**2 + b**2 + h_a**2 + h_b**2
+    p, q = 2 * (a * b - h_a * h_b), 2 * (a * h_b + b * h_a)
+    cos_s = (length**2 - c) / ca.sqrt(p**2 + q**2)
+    psi = ca.atan2(q, p)
+    # as reach_limits, cos_s clipped to [-1, 1] (beyond -1 the biceps cannot fully contract:
+    # it is shortest at π - ψ); acos taken on [-1 + δ, 1 - δ] only, so that the derivatives
+    # stay finite in every branch
+    theta_b = ca.if_else(cos_s <= -1.0, math.pi - psi, ca.if_else(
+        cos_s >= 1.0, -psi, ca.acos(ca.fmax(-1.0 + 1e-15, ca.fmin(1.0 - 1e-15, cos_s))) - psi))
+    theta_b = ca.if_else(theta_b > 0, ca.fmin(theta_b, math.pi), math.pi)  # continuous at π
+    theta_t = eps_max_t * l0_t / r
+    return theta_b, theta_t, ca.fmin(ca.fmin(theta_b, theta_t), math.pi)
 
 
 def reach_limits(params):

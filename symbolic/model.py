@@ -13,7 +13,7 @@ from numpy.typing import ArrayLike
 from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_bounds, \
     loop_margins
 from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError, check_range
-from .geometry import length_ab, moment_arm, reach_limits, shortening
+from .geometry import length_ab, moment_arm, reach_expressions, reach_limits, shortening
 from .joint import affine_split, control_bounds, gravity_torque, joint_torque, muscle_forces, \
     stiffness, total_inertia, viscous_total
 from .kernels import compiled
@@ -35,6 +35,7 @@ POINT_QUANTITIES = {
     "tau_gravity": "N m", "dtau_gravity": "N m/rad", "stiffness_eff": "N m/rad",
     "u_eq_gravity": "-", "inertia_total": "kg m^2", "viscous_total": "N m s/rad",
     "u_min": "-", "u_max": "-", "held": "-",
+    "reach_biceps": "rad", "reach_triceps": "rad", "reach": "rad",
     "a2": "1/s", "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
     "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
@@ -491,6 +492,9 @@ def _static_expressions(theta, u, named):
     e["inertia_total"] = total_inertia(named)
     e["viscous_total"] = viscous_total(theta, named)
     e["u_min"], e["u_max"] = control_bounds(named)
+    e["reach_biceps"], e["reach_triceps"], e["reach"] = reach_expressions(
+        *(named[n] for n in ("a", "b", "h_a", "h_b", "l0_b", "eps_max_b", "r", "l0_t",
+                             "eps_max_t")))
     e["held"] = ca.logic_and(e["u_eq_gravity"] >= e["u_min"], e["u_eq_gravity"] <= e["u_max"])
     return e
 

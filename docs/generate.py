@@ -49,6 +49,22 @@ COMMANDS = {
         ["--l0a", "0.8,1.0"],
         "One row per l0/a: the insertion b/a, the angle of the peak torque and its normalised "
         "size."),
+    "design": (
+        "Designs the joint: the free geometry, muscle or pressure parameters (TOML names) that "
+        "maximise the reach, the peak torque (or the torque at an angle), the robust safe gain "
+        "over the required range and load, or the worst-case decay rate, subject to a minimum "
+        "reach, a torque at an angle, a payload held over the range and every rule of the "
+        "parameters. IPOPT on the model's CasADi graph with exact AD derivatives, from the "
+        "current design and a Latin hypercube of starts; the result verified by the independent "
+        "routes (the reach in closed form, a torque scan, `tune` on the design's dense grid). "
+        "`--save` writes the design as a config that reads back.",
+        ["--preset", "bonnaud2015-rig", "--free", "geometry.r", "--bound",
+         "geometry.r=0.01:0.04", "--objective", "gain", "--min-reach-deg", "118"],
+        "The free parameters before and after with their bounds; the objective and every "
+        "constraint before and after, by the independent routes (for the gain objectives the "
+        "optimiser's grid value beside the gain `tune` finds for the design); and what limits "
+        "the design: the bounds and constraints active at the optimum (for the Fig. 5 rule, "
+        "`--min-reach-deg 145`)."),
     "margins": (
         "Gain, phase and delay margins, crossover, poles, damping and decay rate of the loop "
         "across angles, and every gain and phase crossover with the stability margin sm and Ms "
@@ -229,6 +245,10 @@ _UNITS = {
     "u": "control: - (normalised), or bar in co-contraction",
     "hold": "s (start, duration of the manual stop)",
     **dict.fromkeys(["gap", "tolerance"], "- (relative)"),
+    **dict.fromkeys(["before", "after", "bound_lo", "bound_hi"], "the row's `unit`"),
+    **dict.fromkeys(["objective_before", "objective_after", "objective_nlp"],
+                    "`objective_unit`"),
+    **dict.fromkeys(["starts", "solved"], "count"),
     **dict.fromkeys(["level", "lower_bound", "sampled_min", "counterexample"],
                     "the requirement's (GM -, PM deg, damping -, decay 1/s)"),
 }

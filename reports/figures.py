@@ -574,6 +574,59 @@ def plot_fit(result, *, axes=None):
     return list(axes)
 
 
+def plot_design(model, design, before, domain=None, *, axes=None):
+    """A joint design before and after: the torque with the control at the top of its range,
+    and the Routh bound k_lim (with the robust safe gain, for the gain objectives) against θ.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    design : JointDesign
+        From ``tuning.joint.design_joint``; its ``params`` is the design after.
+    before : ActuatorParams
+        The design it started from.
+    domain : TuningDomain, optional
+        The required range, shaded.
+    axes : sequence of matplotlib.axes.Axes, optional
+        Two: torque, then gains.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    from ..symbolic.statics import reachable_range
+    if axes is None:
+        _, axes = new_figure(5.6, nrows=2)
+    top, bottom = axes
+    gains = {row["name"]: row for row in design.quantities}.get("robust safe gain")
+    for params, label, style in ((before, "before", "--"), (design.params, "after", "-")):
+        rr = reachable_range(params)
+        theta = np.linspace(1e-3, rr.theta_max, 600)
+        torque = np.asarray(model.evaluate("torque", theta, params,
+                                           u=params.pressure.control_range[1])).ravel()
+        top.plot(np.rad2deg(theta), torque, style, color="C0" if label == "after" else "0.45",
+                 label=f"{label}: reach {rr.theta_max_deg:.4g} deg")
+        k_lim = np.asarray(model.evaluate("k_lim", theta, params)).ravel()
+        bottom.semilogy(np.rad2deg(theta), k_lim, style,
+                        color="C1" if label == "after" else "0.45", label=f"k_lim, {label}")
+        if gains is not None:
+            bottom.axhline(gains[label], ls=style, color="C2" if label == "after" else "0.6",
+                           lw=1.0, label=f"robust safe gain, {label}: {gains[label]:.4g}")
+    for ax in axes:
+        if domain is not None:
+            ax.axvspan(np.rad2deg(domain.theta_lo), np.rad2deg(domain.theta_hi), color="0.93",
+                       zorder=0)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, loc="best")
+        ax.set_xlabel("θ [deg]")
+    top.set_ylabel("torque at the top of the control [N m]")
+    bottom.set_ylabel(f"gain [{before.pressure.gain_scale.unit}]")
+    top.set_title(f"design: maximise {design.objective_text} "
+                  f"({', '.join(design.free)})", fontsize=9)
+    return list(axes)
+
+
 def plot_torque_family(family, *, ax=None):
     """Static torque T(θ, u) for several activations, equilibria marked (paper Fig. 4).
 

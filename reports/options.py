@@ -1,6 +1,7 @@
 """Command-line options that several commands share, and their checks."""
 
 import argparse
+import pathlib
 
 from ..symbolic import InfeasibleError, OptionError
 from ..symbolic.errors import check_range
@@ -10,10 +11,9 @@ from ..symbolic.results import format_gain
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 
 __all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "add_gain",
-           "add_angles", "angles_from",
-           "gain_from", "gain_or_tuned", "check_k_i",
-           "load_columns", "out_path", "requirements_from", "refuse_unused", "add_sampling",
-           "controller_from", "typed_keys"]
+           "add_angles", "angles_from", "gain_from", "gain_or_tuned", "check_k_i",
+           "load_columns", "out_path", "save_path", "requirements_from", "refuse_unused",
+           "add_sampling", "controller_from", "typed_keys"]
 
 
 def float_list(text):
@@ -153,6 +153,27 @@ def out_path(args):
     if args.out is None:
         return None
     return check_output_path(args.out, FIGURE_SUFFIXES + DATA_SUFFIXES)
+
+
+def save_path(args):
+    """The checked ``--save`` path of a config (never over an existing file, nor the
+    ``--config`` read), or None when not given.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+
+    Returns
+    -------
+    pathlib.Path or None
+    """
+    if args.save is None:
+        return None
+    path = check_output_path(args.save, (".toml",), option="--save", replace=False)
+    if args.config is not None and path.resolve() == pathlib.Path(args.config).resolve():
+        raise OptionError(f"--save {args.save} is the --config file itself")
+    return path
 
 
 def refuse_unused(args, used_by, choice, option):

@@ -6,7 +6,7 @@ from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
 from ...symbolic.params import fitted_toml
 from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
-from ..options import add_gain, add_sampling, controller_from, gain_from
+from ..options import add_gain, add_sampling, controller_from, gain_from, save_path
 from ..tables import format_number, format_table
 
 __all__ = ["LOOP", "NAME", "HELP"]
@@ -53,21 +53,12 @@ def _init(items):
     return out
 
 
-def _save_path(args):
-    if args.save is None:
-        return None
-    path = check_output_path(args.save, (".toml",), option="--save", replace=False)
-    if args.config is not None and path.resolve() == pathlib.Path(args.config).resolve():
-        raise OptionError(f"--save {args.save} is the --config file itself")
-    return path
-
-
 def run(args, params):
     """Read the logs, fit, and print the estimates with their intervals and correlations."""
     from ...tuning.identify import fit_parameters, read_log
     free = [k.strip() for k in args.free.split(",") if k.strip()]
     init = _init(args.init)
-    save = _save_path(args)
+    save = save_path(args)
     out = None if args.out is None else check_output_path(args.out, FIGURE_SUFFIXES + (".json",))
     logs = [read_log(path) for path in args.logs]
     controller = controller_from(args, params)

@@ -2,8 +2,8 @@
 presets, config reading and overrides, and TOML writing."""
 
 from ._actuator import INERTIA_FACTOR, SECTIONS, ActuatorParams
-from ._config import apply_overrides, fitted_toml, load_config, params_from_dict, preset, \
-    resolve_params
+from ._config import apply_overrides, fitted_toml, load_config, params_from_dict, \
+    parse_key_range, preset, resolve_params
 from ._presets import DEFAULT_PRESET, PRESETS, RIG_MUSCLE, RIG_REACH_DEG, preset_descriptions
 from ._schema import GAIN_RANGE, INTEGRATORS, MUSCLE_LAWS, NEUTRAL_BRAID_DEG, PARAM_NAMES, \
     PARAMETERS, PRESSURE_MODES, SCHEMA, SECTION_KEYS, TOML_PARAMS, Parameter, check_gain, \
@@ -21,5 +21,5 @@ __all__ = [
     "ActuatorParams", "SECTIONS", "INERTIA_FACTOR",
     "PRESETS", "DEFAULT_PRESET", "RIG_MUSCLE", "RIG_REACH_DEG", "preset_descriptions",
     "preset", "params_from_dict", "load_config", "apply_overrides", "resolve_params",
-    "fitted_toml", "to_toml",
+    "fitted_toml", "parse_key_range", "to_toml",
 ]

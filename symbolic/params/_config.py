@@ -1,20 +1,21 @@
 """Reading parameters: dicts in the TOML schema, config files, presets and overrides."""
 
 import dataclasses
+import math
 import os
 import tomllib
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
 from dataclasses import fields
 
-from ..errors import ConfigError, did_you_mean
+from ..errors import ConfigError, OptionError, did_you_mean
 from ._actuator import OPTIONAL_SECTIONS, SECTIONS, ActuatorParams
 from ._presets import DEFAULT_PRESET, PRESETS, preset_dict
 from ._schema import PARAMETERS, SECTION_KEYS
 from ._toml import toml_value, to_toml
 
 __all__ = ["preset", "params_from_dict", "load_config", "apply_overrides", "resolve_params",
-           "fitted_toml"]
+           "fitted_toml", "parse_key_range"]
 
 #: The top-level keys of a config besides its sections.
 _TOP_KEYS = ("preset", "name")
@@ -237,6 +238,36 @@ def _parse_override(item):
     except tomllib.TOMLDecodeError:
         value = text
     return key, value
+
+
+def parse_key_range(item: str, option: str, example: str) -> tuple[str, float, float]:
+    """``KEY=LO:HI`` as (key, lo, hi), two finite numbers with lo < hi (the key unchecked).
+
+    Parameters
+    ----------
+    item : str
+        The text the user gave.
+    option : str
+        The option's name, for the message (``"uncertain"``, ``"bound"``).
+    example : str
+        A valid item, for the message.
+
+    Returns
+    -------
+    tuple
+    """
+    key, sep, span = item.partition("=")
+    lo_text, colon, hi_text = span.partition(":")
+    try:
+        lo, hi = float(lo_text), float(hi_text)
+    except ValueError:
+        lo = hi = math.nan
+    if not sep or not colon or not (math.isfinite(lo) and math.isfinite(hi)):
+        raise OptionError(f"{option} {item!r}: expected KEY=LO:HI, e.g. {example}",
+                          arguments=(option,))
+    if not lo < hi:
+        raise OptionError(f"{option} {item}: need LO < HI", arguments=(option,))
+    return key.strip(), lo, hi
 
 
 def apply_overrides(params: ActuatorParams,

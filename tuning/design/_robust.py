@@ -8,14 +8,13 @@ continuous box is the certification issue's (``kitune certify``).
 
 import dataclasses
 import itertools
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from ...symbolic import InfeasibleError, OptionError, apply_overrides
 from ...symbolic.errors import format_value
-from ...symbolic.params import parameter
+from ...symbolic.params import parameter, parse_key_range
 from ...symbolic.results import GainScale, Result, gain_dict
 from ._optimise import choose_integral_gain, verify_gain
 
@@ -126,21 +125,10 @@ def parse_uncertain(items, params):
     """
     ranges = {}
     for item in items:
-        key, sep, span = item.partition("=")
-        key = key.strip()
-        lo_text, colon, hi_text = span.partition(":")
-        try:
-            lo, hi = float(lo_text), float(hi_text)
-        except ValueError:
-            lo = hi = math.nan
-        if not sep or not colon or not (math.isfinite(lo) and math.isfinite(hi)):
-            raise OptionError(f"uncertain {item!r}: expected KEY=LO:HI, e.g. "
-                              f"dynamics.viscous=0.4:0.6", arguments=("uncertain",))
+        key, lo, hi = parse_key_range(item, "uncertain", "dynamics.viscous=0.4:0.6")
         row = parameter(key, use="uncertain", option="uncertain")
         if key in ranges:
             raise OptionError(f"uncertain {key} is given twice", arguments=("uncertain",))
-        if not lo < hi:
-            raise OptionError(f"uncertain {item}: need LO < HI", arguments=("uncertain",))
         unit = row.unit
         for value in (lo, hi):  # each end must be a valid actuator, with its own message
             try:

@@ -97,6 +97,10 @@ def reach_expressions(a, b, h_a, h_b, l0_b, eps_max_b, r, l0_t, eps_max_t):
     -------
     theta_biceps, theta_triceps, theta_max : casadi.SX
         [rad]; θ_b is π where the biceps never fully contracts before the links fold.
+    shortest : casadi.SX
+        π - ψ, where the biceps is shortest (its length falls from full extension up to there):
+        θ_b is the smaller of it and the angle of full contraction, so that a smooth problem
+        can state θ <= θ_b as θ <= π - ψ and ε_b(θ) <= ε_max,b [rad].
     """
     length = ca.sqrt((a + b)**2 + (h_b - h_a)**2) - l0_b * eps_max_b
     c = a**2 + b**2 + h_a**2 + h_b**2
@@ -110,7 +114,7 @@ def reach_expressions(a, b, h_a, h_b, l0_b, eps_max_b, r, l0_t, eps_max_t):
         cos_s >= 1.0, -psi, ca.acos(ca.fmax(-1.0 + 1e-15, ca.fmin(1.0 - 1e-15, cos_s))) - psi))
     theta_b = ca.if_else(theta_b > 0, ca.fmin(theta_b, math.pi), math.pi)  # continuous at π
     theta_t = eps_max_t * l0_t / r
-    return theta_b, theta_t, ca.fmin(ca.fmin(theta_b, theta_t), math.pi)
+    return theta_b, theta_t, ca.fmin(ca.fmin(theta_b, theta_t), math.pi), math.pi - psi
 
 
 def reach_limits(params):

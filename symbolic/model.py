@@ -35,7 +35,8 @@ POINT_QUANTITIES = {
     "tau_gravity": "N m", "dtau_gravity": "N m/rad", "stiffness_eff": "N m/rad",
     "u_eq_gravity": "-", "inertia_total": "kg m^2", "viscous_total": "N m s/rad",
     "u_min": "-", "u_max": "-", "held": "-",
-    "reach_biceps": "rad", "reach_triceps": "rad", "reach": "rad",
+    "reach_biceps": "rad", "reach_triceps": "rad", "reach": "rad", "biceps_shortest": "rad",
+    "eps_max_biceps": "-",
     "a2": "1/s", "a1": "1/s^2", "a0": "1/s^3", "b0": "N m/(kg m^2)",
     "k_lim": "1/(rad s)", "k_lim_gravity": "1/(rad s)",
     "gain_margin": "-", "phase_margin_deg": "deg", "crossover": "rad/s", "delay_margin": "s",
@@ -492,7 +493,8 @@ def _static_expressions(theta, u, named):
     e["inertia_total"] = total_inertia(named)
     e["viscous_total"] = viscous_total(theta, named)
     e["u_min"], e["u_max"] = control_bounds(named)
-    e["reach_biceps"], e["reach_triceps"], e["reach"] = reach_expressions(
+    e["eps_max_biceps"] = named["eps_max_b"]
+    e["reach_biceps"], e["reach_triceps"], e["reach"], e["biceps_shortest"] = reach_expressions(
         *(named[n] for n in ("a", "b", "h_a", "h_b", "l0_b", "eps_max_b", "r", "l0_t",
                              "eps_max_t")))
     e["held"] = ca.logic_and(e["u_eq_gravity"] >= e["u_min"], e["u_eq_gravity"] <= e["u_max"])

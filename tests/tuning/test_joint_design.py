@@ -92,6 +92,31 @@ def test_a_2d_design_beats_a_brute_force_grid(model):
     assert res.objective_after >= best * (1 - 1e-6)
 
 
+def test_the_largest_reach_holding_a_payload_and_what_limits_it(model):
+    """The rig's insertion b for the largest reach while holding 1 kg over 20-90 deg: no b of
+    a 601-point scan that holds the payload (u_eq within the control range at 2001 angles)
+    reaches further, and the design says what limits it (the biceps' full contraction meeting
+    its shortest length)."""
+    params = preset("bonnaud2015-rig")
+    domain = tuning_domain(params, theta_range_deg=(20, 90))
+    bounds = {"geometry.b": (0.03, 0.12)}
+    res = design_joint(model, params, ["geometry.b"], objective="reach", hold_payload=1.0,
+                       domain=domain, bounds=bounds)
+    theta = np.linspace(domain.theta_lo, domain.theta_hi, 2001)
+
+    def holds(p):
+        return reachable_range(p).theta_max >= domain.theta_hi and bool(
+            np.all(model.evaluate("held", theta, p, vary={"payload_mass": 1.0})))
+    assert holds(res.params)
+    best = max(reachable_range(p).theta_max_deg
+               for p in (apply_overrides(params, {"geometry.b": b})
+                         for b in np.linspace(*bounds["geometry.b"], 601)) if holds(p))
+    assert res.objective_after >= best - 1e-9
+    assert res.objective_after == pytest.approx(res.objective_nlp, abs=1e-7)
+    assert res.limited_by == ["reach <= the biceps' full contraction",
+                              "reach <= the biceps' shortest length, where its moment arm ends"]
+
+
 def test_the_gain_design_beats_tune_on_a_scan(model):
     """The rig's pulley radius r for the largest robust safe gain: the design's gain (tune on
     its dense grid) is at least the best of tune over the radii of 25 across the bounds that

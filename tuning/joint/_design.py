@@ -213,9 +213,10 @@ class _Graph:
             p[PARAM_NAMES.index(row.slot)] = (self.lo[j] + self.x[j] * (self.hi[j] - self.lo[j])) \
                 * row.factor
         self.p = p
-        self.f = model.function(["torque", "u_max", "u_min", "u_eq_gravity", "reach_biceps",
-                                 "reach_triceps", "a2", "a1", "b0", "k_gain", "k_phase",
-                                 "k_damping", "k_decay_hi", "k_min"])
+        self.f = model.function(["torque", "u_max", "u_min", "u_eq_gravity", "eps_biceps",
+                                 "eps_max_biceps", "biceps_shortest", "reach_triceps", "a2",
+                                 "a1", "b0", "k_gain", "k_phase", "k_damping", "k_decay_hi",
+                                 "k_min"])
 
     def at(self, theta, p=None, k_i=1.0, req=(1.0, 0.0, 0.0, 0.0)):
         """The quantities at an angle, as a dict of SX."""
@@ -393,8 +394,6 @@ def _formulate(graph, objective, at_deg, min_reach_deg, min_torque, hold_payload
     """The NLP of one design problem, and the objective's reference scale."""
     prob = _Problem()
     _validity_rows(graph, prob, params)
-    q0 = graph.at(0.0)
-    theta_b, theta_t = q0["reach_biceps"], q0["reach_triceps"]
     rr = reachable_range(params)
     theta_scan = np.linspace(1e-3, rr.theta_max, 400)
     torque0 = np.asarray(model.evaluate("torque", theta_scan, params,
@@ -402,10 +401,8 @@ def _formulate(graph, objective, at_deg, min_reach_deg, min_torque, hold_payload
     ref = 1.0
     if objective == "reach":
         rho = prob.var("reach", 0.0, math.pi, rr.theta_max)
-        prob.at_most("reach <= the biceps' full contraction", rho - theta_b, 0.0, 1.0)
-        prob.at_most("reach <= the triceps' full stretch", rho - theta_t, 0.0, 1.0)
+        _reachable(graph, prob, "reach", rho, at_most=True)
         prob.objective, ref = -rho / math.pi, math.pi
-        prob.rho = rho
     elif objective == "torque":
         ref = max(float(np.max(np.abs(torque0))), 1e-9)
         if at_deg is None:
@@ -413,30 +410,20 @@ def _formulate(graph, objective, at_deg, min_reach_deg, min_torque, hold_payload
             label = "the peak torque's angle"
         else:
             at, label = math.radians(at_deg), f"{format_value(at_deg)} deg"
-        prob.at_most(f"{label} <= the biceps' full contraction", at - theta_b, 0.0, 1.0)
-        prob.at_most(f"{label} <= the triceps' full stretch", at - theta_t, 0.0, 1.0)
+        _reachable(graph, prob, label, at)
         prob.objective = -graph.torque_top(at) / ref
     if min_reach_deg is not None:
-        level = math.radians(min_reach_deg)
-        prob.at_least(f"reach >= {format_value(min_reach_deg)} deg (the biceps' full "
-                      f"contraction)", theta_b, level, 1.0)
-        prob.at_least(f"reach >= {format_value(min_reach_deg)} deg (the triceps' full "
-                      f"stretch)", theta_t, level, 1.0)
+        _reachable(graph, prob, f"reach >= {format_value(min_reach_deg)} deg",
+                   math.radians(min_reach_deg))
     if min_torque is not None:
         level, deg = min_torque
         at = math.radians(deg)
         prob.at_least(f"torque at {format_value(deg)} deg >= {format_value(level)} N m",
                       graph.torque_top(at), level, max(abs(level), 1e-9))
-        prob.at_least(f"{format_value(deg)} deg reachable (the biceps' full contraction)",
-                      theta_b, at, 1.0)
-        prob.at_least(f"{format_value(deg)} deg reachable (the triceps' full stretch)",
-                      theta_t, at, 1.0)
+        _reachable(graph, prob, f"{format_value(deg)} deg reachable", at)
     if domain is not None and (objective in ("gain", "decay") or hold_payload is not None):
-        hi_deg = math.degrees(domain.theta_hi)
-        prob.at_least(f"the range's {format_value(hi_deg)} deg reachable (the biceps' full "
-                      f"contraction)", theta_b, domain.theta_hi, 1.0)
-        prob.at_least(f"the range's {format_value(hi_deg)} deg reachable (the triceps' full "
-                      f"stretch)", theta_t, domain.theta_hi, 1.0)
+        _reachable(graph, prob, f"the range's {format_value(math.degrees(domain.theta_hi))} "
+                   f"deg reachable", domain.theta_hi)
     if hold_payload is not None:
         p_m = graph.with_slot("payload_mass", float(hold_payload))
         for th in np.linspace(domain.theta_lo, domain.theta_hi, N_GRID):
@@ -450,6 +437,21 @@ def _formulate(graph, objective, at_deg, min_reach_deg, min_torque, hold_payload
         if objective == "decay":
             ref = prob.decay_ref
     return prob, ref
+
+
+def _reachable(graph, prob, label, angle, at_most=False):
+    """angle <= θ_b and angle <= θ_t as smooth constraints: the biceps not fully contracted
+    there (ε_b(angle) <= ε_max,b) and not past its shortest length (angle <= π - ψ), the
+    triceps not fully stretched (angle <= θ_t). ``at_most``: the labels say that the angle
+    (a variable) is limited, not required."""
+    q = graph.at(angle)
+    for limit, expression in (
+            ("the biceps' full contraction", q["eps_biceps"] - q["eps_max_biceps"]),
+            ("the biceps' shortest length, where its moment arm ends",
+             angle - q["biceps_shortest"]),
+            ("the triceps' full stretch", angle - q["reach_triceps"])):
+        prob.at_most(f"{label} <= {limit}" if at_most else f"{label} ({limit})", expression,
+                     0.0, 1.0)
 
 
 def _validity_rows(graph, prob, params):
@@ -520,8 +522,7 @@ def _solver(graph, prob):
     ubg = np.array([r[3] / r[4] for r in prob.rows])
     opts = {"ipopt.print_level": 0, "print_time": False, "ipopt.sb": "yes",
             "ipopt.tol": 1e-10, "ipopt.constr_viol_tol": 1e-11, "ipopt.max_iter": 500,
-            "ipopt.bound_relax_factor": 0.0,   # the constraints met, not relaxed by 1e-8
-            "ipopt.hessian_approximation": "limited-memory"}
+            "ipopt.bound_relax_factor": 0.0}   # the constraints met, not relaxed by 1e-8
     solver = ca.nlpsol("design", "ipopt", {"x": z, "f": prob.objective, "g": g}, opts)
     prob.g_function = ca.Function("g", [z], [g])
     return solver, lbg, ubg

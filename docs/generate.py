@@ -131,6 +131,24 @@ COMMANDS = {
         "and settling time, overshoot and tracking errors.",
         ["--preset", "bonnaud2015-rig", "--k-i", "0.1", "--duration", "2"],
         "Per run the metrics; the time series with `--out` (CSV or a figure)."),
+    "sweep": (
+        "Many joints drawn from distributions (uniform, normal, lognormal of the value, a "
+        "design grid, or a fit's estimates and covariance): per sample the reach, the robust "
+        "safe gain on a grid of the range and load (an upper bound of what `tune` refines), "
+        "the smallest GM, PM, damping and decay over the range at one gain and whether the "
+        "requirements are met (optionally proven by `certify`); the yield with Wilson's 95 % "
+        "interval, quantiles, rank correlations and first-order Sobol indices. Batches run "
+        "serially, on local processes (`--workers`) or on Dask (`--dask local:N` or a "
+        "scheduler's address; `kitune[scale]`), and are written one file per batch, so "
+        "`--resume` completes an interrupted run.",
+        ["--preset", "bonnaud2015-rig", "--vary", "geometry.b=normal(0.07,0.002)", "--vary",
+         "dynamics.viscous=uniform(0.3,0.8)", "--samples", "500", "--k-i", "0.12"],
+        "The first line says the loop, the gain and where it ran; then the yield, a row of "
+        "quantiles per quantity, and a row per quantity and varied parameter: the Spearman "
+        "rank correlation and the first-order Sobol index (exact over a grid's levels, else "
+        "the given-data estimate over 20 equal-count bins). The samples themselves are in "
+        "`--out` (`sample`, the varied parameters in their TOML units, `reach_deg`, `gain`, "
+        "`gain_margin_min`, `phase_margin_deg_min`, `damping_min`, `decay_rate_min`, `meets`)."),
     "fit": (
         "Fits named parameters of the model to logged responses (CSV with `t`, `theta_deg` and "
         "`u` or `theta_ref_deg`): estimates, standard errors, 95 % intervals, correlations and "
@@ -248,7 +266,11 @@ _UNITS = {
     **dict.fromkeys(["before", "after", "bound_lo", "bound_hi"], "the row's `unit`"),
     **dict.fromkeys(["objective_before", "objective_after", "objective_nlp"],
                     "`objective_unit`"),
-    **dict.fromkeys(["starts", "solved"], "count"),
+    **dict.fromkeys(["starts", "solved", "samples", "batches_computed", "batches_resumed"],
+                    "count"),
+    **dict.fromkeys(["yield", "certified_fraction"], "- (a fraction)"),
+    "seed": "-", "out": "a folder (null: not written)",
+    **dict.fromkeys(["rank_correlation", "sobol_first"], "-"),
     **dict.fromkeys(["level", "lower_bound", "sampled_min", "counterexample"],
                     "the requirement's (GM -, PM deg, damping -, decay 1/s)"),
 }

@@ -4,4 +4,5 @@ import sys
 
 from .reports.cli import main
 
-sys.exit(main())
+if __name__ == "__main__":   # not when a worker process (Dask's, spawned) imports it again
+    sys.exit(main())

@@ -627,6 +627,54 @@ def plot_design(model, design, before, domain=None, *, axes=None):
     return list(axes)
 
 
+def plot_sweep(result, *, axes=None):
+    """A sweep: per quantity its histogram, and the quantity against the varied parameter of
+    largest rank correlation with it (the samples that meet the requirements in colour).
+
+    Parameters
+    ----------
+    result : SweepResult
+        From ``tuning.sweep.run_sweep``.
+    axes : array of matplotlib.axes.Axes, optional
+        Two per quantity (histogram, scatter), one row each.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    names = list(result.summary["quantities"])
+    if axes is None:
+        _, grid = new_figure(2.0 * max(len(names), 1) + 0.4, ncols=2, nrows=max(len(names), 1),
+                             squeeze=False)
+        axes = np.ravel(grid)
+    cols = result.columns
+    meets = cols.get("meets")
+    for j, name in enumerate(names):
+        hist, scatter = axes[2 * j], axes[2 * j + 1]
+        y = np.asarray(cols[name], dtype=float)
+        hist.hist(y[np.isfinite(y)], bins=40, color="C0", alpha=0.8)
+        hist.set_xlabel(name, fontsize=8)
+        hist.set_ylabel("joints", fontsize=8)
+        rows = [r for r in result.summary["sensitivity"] if r["quantity"] == name]
+        if rows:
+            top = max(rows, key=lambda r: abs(r["rank_correlation"]))
+            x = np.asarray(cols[top["parameter"]], dtype=float)
+            colour = np.where(meets, "C2", "C3") if meets is not None else "C0"
+            scatter.scatter(x, y, s=3, c=colour, alpha=0.5, lw=0)
+            scatter.set_xlabel(f"{top['parameter']} (rank correlation "
+                               f"{top['rank_correlation']:.2f})", fontsize=8)
+            scatter.set_ylabel(name, fontsize=8)
+        for ax in (hist, scatter):
+            ax.grid(alpha=0.3)
+            ax.tick_params(labelsize=7)
+    title = f"{result.plan.n} joints"
+    if "yield" in result.summary:
+        title += (f": yield {100 * result.summary['yield']:.1f} % (green: meets every "
+                  f"requirement)")
+    axes[0].figure.suptitle(title, fontsize=9)
+    return list(axes)
+
+
 def plot_torque_family(family, *, ax=None):
     """Static torque T(θ, u) for several activations, equilibria marked (paper Fig. 4).
 

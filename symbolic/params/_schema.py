@@ -273,7 +273,8 @@ SCHEMA = (
               1.0, hi_open=True),
     Parameter("tuning.decay_rate_min", "1/s", "required decay rate -max Re(pole)", 0.0),
     Parameter("controller.sample_time", "s", "the controller's period Ts (zero-order hold); "
-              "unset: continuous", 0.0, lo_open=True),
+              "unset: continuous", 1e-9,
+              hint="a shorter period is the continuous loop to rounding: leave it unset"),
     Parameter("controller.delay", "s", "transport delay in the control path, any fraction of "
               "Ts", 0.0, used_by="sampled"),
     Parameter("controller.valve_tau", "s", "time constant of the pressure valve's first-order "

@@ -146,6 +146,40 @@ def test_a_design_grid_is_a_factorial_with_exact_sobol_indices(rig):
     assert row["sobol_first"] == pytest.approx(1.0, abs=1e-12)  # the reach is b's alone
 
 
+def test_the_distributions_have_the_moments_they_name(rig):
+    """20 000 draws: a lognormal(mean, sd) of the value itself and a fit's multivariate normal
+    (estimates, standard errors, correlation) have those moments, within 4 standard errors of
+    each estimate of them."""
+    params, _, _ = rig
+    n = 20_000
+    fit = {"keys": ["dynamics.viscous", "dynamics.inertia"],
+           "estimates": {"dynamics.viscous": {"value": 0.5, "stderr": 0.02},
+                         "dynamics.inertia": {"value": 0.05, "stderr": 0.002}},
+           "correlation": [[1.0, -0.6], [-0.6, 1.0]]}
+    plan = plan_sweep(params, {"geometry.b": "lognormal(0.07,0.003)"}, samples=n, seed=11,
+                      from_fit=fit, k_i=K_I, compute=("reach",))
+    assert plan.keys == ("dynamics.viscous", "dynamics.inertia", "geometry.b")
+    b = plan.table[:, 2]
+    assert abs(b.mean() - 0.07) < 4 * 0.003 / math.sqrt(n)
+    assert abs(b.std() - 0.003) < 4 * 0.003 / math.sqrt(2 * n) * 1.5   # lognormal kurtosis
+    v, i = plan.table[:, 0], plan.table[:, 1]
+    assert abs(v.mean() - 0.5) < 4 * 0.02 / math.sqrt(n)
+    assert abs(i.std() - 0.002) < 4 * 0.002 / math.sqrt(2 * n)
+    assert abs(np.corrcoef(v, i)[0, 1] + 0.6) < 4 * (1 - 0.36) / math.sqrt(n)
+
+
+def test_certified_is_certify_at_the_gain(model, rig):
+    """compute=certified proves each sample with certify: a small gain is proven for all
+    three joints; at 3.5 times the rig's tuned gain (GM 2 violated) none is."""
+    params, domain, req = rig
+    for k, expected in ((0.02, True), (0.45, False)):
+        plan = plan_sweep(params, {"geometry.b": "uniform(0.068,0.072)"}, samples=3, seed=1,
+                          k_i=k, compute=("reach", "certified"))
+        res = run_sweep(params, plan, domain, req)
+        assert list(res.columns["certified"]) == [expected] * 3
+        assert res.summary["certified_fraction"] == float(expected)
+
+
 def run(capsys, *argv):
     code = main(list(argv))
     out, err = capsys.readouterr()

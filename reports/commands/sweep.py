@@ -1,6 +1,7 @@
 """``kitune sweep``: thousands of joints drawn from distributions; yield and sensitivities."""
 
 import json
+import os
 import sys
 
 from ...symbolic import OptionError
@@ -37,8 +38,9 @@ def add_arguments(sub):
                      help="of " + ", ".join(SWEEP_QUANTITIES) + " (default reach,gain,margins; "
                      "certified proves each sample with certify, slowly)")
     where = sub.add_mutually_exclusive_group()
-    where.add_argument("--workers", type=int, default=1, metavar="N",
-                       help="local processes (default 1: serial)")
+    where.add_argument("--workers", type=int, metavar="N",
+                       help="local processes (default: one per core, at most one per batch; "
+                       "1: in this process)")
     where.add_argument("--dask", metavar="ADDRESS",
                        help="a Dask scheduler's address, or local[:N] for a LocalCluster of N "
                        "workers kitune starts and stops (needs kitune[scale])")
@@ -91,10 +93,10 @@ def _fit(path):
 def run(args, params):
     """Plan, evaluate and summarise the sweep."""
     from ...tuning.design import tuning_domain
-    from ...tuning.sweep import plan_sweep, run_sweep
+    from ...tuning.sweep import BATCH_SIZE, plan_sweep, run_sweep
     if args.resume and args.out is None:
         raise OptionError("--resume completes the sweep in --out: give --out")
-    if not 1 <= args.workers <= 256:
+    if args.workers is not None and not 1 <= args.workers <= 256:
         raise OptionError(f"--workers {args.workers}: allowed 1 to 256")
     figure = None if args.figure is None else check_output_path(args.figure, FIGURE_SUFFIXES,
                                                                 option="--figure")
@@ -111,7 +113,8 @@ def run(args, params):
     def progress(text):
         if not args.json:
             sys.stderr.write(f"{text}\n")
-    res = run_sweep(params, plan, domain, requirements, workers=args.workers, dask=args.dask,
+    workers = args.workers or min(os.cpu_count() or 1, -(-plan.n // BATCH_SIZE))
+    res = run_sweep(params, plan, domain, requirements, workers=workers, dask=args.dask,
                     out=args.out, resume=args.resume, progress=progress)
     data = res.to_dict()
     if figure is not None:

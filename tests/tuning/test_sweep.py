@@ -232,3 +232,17 @@ def test_an_existing_folder_is_not_written_over(capsys, tmp_path):
                        str(out))
     assert code == 2 and "--resume" in err
     assert [f.name for f in out.iterdir()] == ["notes.txt"]
+
+
+@pytest.mark.parametrize("module, argv", [("pyarrow", ["--out", "x.parquet"]),
+                                          ("distributed", ["--dask", "local:2"])])
+def test_a_missing_extra_is_named(capsys, tmp_path, monkeypatch, module, argv):
+    """Without pyarrow (Parquet) or distributed (--dask): one message naming kitune[scale]."""
+    import sys
+    monkeypatch.setitem(sys.modules, module, None)   # import now raises ImportError
+    monkeypatch.chdir(tmp_path)
+    code, _, err = run(capsys, "sweep", "--preset", "bonnaud2015-rig", "--samples", "10",
+                       "--k-i", "0.12", "--vary", "geometry.b=uniform(0.06,0.08)", *argv)
+    assert code == 2 and "pip install 'kitune[scale]'" in err, err
+    assert list(tmp_path.iterdir()) == []
+

@@ -496,7 +496,7 @@ class SweepResult(Result):
     columns : dict of ndarray
         ``sample``, the varied parameters [TOML units] and the quantities, in sample order.
     backend : str
-        ``serial``, ``processes (N)`` or ``dask (ADDRESS, N workers)``.
+        ``this process``, ``N local processes`` or ``dask (ADDRESS, N workers)``.
     computed, resumed : int
         Batches computed in this run, and found complete in the output folder.
     out : str or None
@@ -630,13 +630,13 @@ def _run(params, plan, domain, requirements, batches, workers, client, out, resu
             store(futures[fut], fut.result())
     elif workers > 1:
         from concurrent.futures import ProcessPoolExecutor, as_completed as done_first
-        backend = f"processes ({workers})"
+        backend = f"{workers} local processes"
         with ProcessPoolExecutor(max_workers=workers) as pool:
             futures = {pool.submit(evaluate_batch, *args, *batches[i]): i for i in todo}
             for fut in done_first(futures):
                 store(futures[fut], fut.result())
     else:
-        backend = "serial"
+        backend = "this process"
         for i in todo:
             store(i, evaluate_batch(*args, *batches[i]))
     columns = {k: np.concatenate([results[i][k] for i in range(len(batches))])

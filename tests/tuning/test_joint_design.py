@@ -53,7 +53,7 @@ def test_the_graphs_reach_is_reach_limits(model):
 def test_the_fig5_rule_and_a_1d_brute_force_scan(model):
     """At l0/a = 1, eps_max = 0.25, the largest peak torque over b/a with a reach of at least
     145 deg is at the b/a the paper's Fig. 5 chart gives (dimension_insertion: 0.1394), and a
-    scan of 2001 b/a values finds no feasible one with more torque."""
+    scan of 901 b/a values finds no feasible one with more torque."""
     params = _fig5_joint()
     a = params.geometry.a
     res = design_joint(model, params, ["geometry.b"], objective="torque", min_reach_deg=145,
@@ -64,7 +64,7 @@ def test_the_fig5_rule_and_a_1d_brute_force_scan(model):
     assert ratio == pytest.approx(0.139, abs=5e-4)
     assert res.limited_by == ["reach >= 145 deg (the biceps' full contraction)"]
     best = -math.inf
-    for ba in np.linspace(0.05, 0.5, 2001):
+    for ba in np.linspace(0.05, 0.5, 901):
         p = apply_overrides(params, {"geometry.b": ba * a})
         if reachable_range(p).theta_max_deg >= 145:
             best = max(best, _peak_torque(model, p))

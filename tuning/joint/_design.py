@@ -190,8 +190,7 @@ def _default_bounds(params, key):
     lo = row.lo if row.lo is not None else current - 10 * abs(current) - 1
     hi = row.hi if row.hi is not None else current + 10 * abs(current) + 1
     span = hi - lo
-    return (lo + 1e-9 * span if row.lo_open or lo == 0 and key.endswith("eps_max") else lo,
-            hi - 1e-9 * span if row.hi_open else hi)
+    return (lo + 1e-9 * span if row.lo_open else lo, hi - 1e-9 * span if row.hi_open else hi)
 
 
 def _value(params, key):

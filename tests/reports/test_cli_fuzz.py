@@ -30,6 +30,10 @@ COMMANDS = [
     ["rootlocus", "--k-i", "1e-3", "--sample-time", "0.05", "--integrator", "tustin"],
     ["simulate", "--k-i", "1e-3", "--duration", "2", "--output-rate", "20", "--sample-time",
      "0.02", "--delay", "0.03", "--valve-tau", "0.02"],
+    ["design", "--free", "geometry.b", "--objective", "torque", "--starts", "2"],
+    ["design", "--free", "geometry.r", "--objective", "gain", "--starts", "2"],
+    ["sweep", "--k-i", "1e-3", "--samples", "50", "--workers", "1", "--vary",
+     "dynamics.viscous=uniform(0.5,1.5)"],
 ]
 #: Every number a config can set, from the schema.
 _NUMBERS = [row for row in SCHEMA if row.toml and not row.choices]

@@ -1091,7 +1091,7 @@ PAPER_SINES_DEG = ((40.0, 80.0), (20.0, 100.0))
 def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=None,
                  targets_deg=None, payloads=PAPER_PAYLOADS, payload_target_deg=None,
                  sines_deg=None, period=5.0, hold_start=None, hold_duration=2.0, duration=None,
-                 output_rate=None, settings=None):
+                 output_rate=None, output_points=20000, settings=None):
     """Replay one of the paper's experiments on the model, with the loop as configured.
 
     What is not given is the paper's, fitted to the actuator: step targets and sine ranges
@@ -1134,7 +1134,10 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
     duration : float, optional
         Run length; default ten linear time constants (steps) or three periods [s].
     output_rate : float, optional
-        Output samples per second; default min(1000, 20000/duration) [Hz].
+        Output samples per second; default min(1000, output_points/duration) [Hz].
+    output_points : int
+        Output samples of each run when ``output_rate`` is not given (the metrics are read
+        off their own dense grid, whatever the output).
     settings : SimulationSettings, optional
         Saturation, anti-windup, friction, sampling; default the rig's defaults under the
         actuator's own ``[controller]`` (``SimulationSettings.for_controller``), so that a
@@ -1162,7 +1165,7 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
                   else 3 * period for _, ref, _, mass, _ in plans)
     else:
         dur = duration
-    rate = min(1000.0, 20000.0 / dur) if output_rate is None else output_rate
+    rate = min(1000.0, output_points / dur) if output_rate is None else output_rate
     runs = [simulate_closed_loop(model, params, k_i, ref, duration=dur, output_rate=rate,
                                  theta0=th0, payload_mass=mass, hold=hold, settings=settings,
                                  label=label)

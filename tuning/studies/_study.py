@@ -166,6 +166,9 @@ class CertificateStudy(Result):
 #: Branch-and-bound budget of the report's certificate page, in boxes (not seconds, so that a
 #: report is the same every run): per requirement, and per target angle of the region.
 REPORT_CERTIFICATE_BOXES = 2000
+#: Output samples of each simulated run on the report's pages (a curve across an A4 figure;
+#: the metrics come from each run's own dense grid).
+REPORT_OUTPUT_POINTS = 2000
 REPORT_REGION_BOXES = 4000
 
 
@@ -464,6 +467,7 @@ def _simulations(say, model, params, rr, k_i, simulate, controller=None):
         say(f"simulating the paper's experiments, sampled at {controller.describe()}")
     else:
         say("simulating the paper's experiments")
+    settings["output_points"] = REPORT_OUTPUT_POINTS
     steps = _attempt(say, "simulated steps", lambda: run_scenario(model, params, "steps", k_i,
                                                                    **settings))
     if params.payload.mass_max > 0:

@@ -498,6 +498,11 @@ def _gain_rows(graph, prob, objective, domain, requirements, k_ref, model, param
         for th in theta:
             q = graph.at(th, p=p_y, req=req)
             where = f"at {math.degrees(th):.4g} deg, {domain.vary_name} {format_value(y)}"
+            # the loop's equilibrium exists: the load held there (as tune requires)
+            prob.at_least(f"held {where} (u_eq >= u_min)", q["u_eq_gravity"] - q["u_min"],
+                          0.0, 1.0)
+            prob.at_most(f"held {where} (u_eq <= u_max)", q["u_eq_gravity"] - q["u_max"],
+                         0.0, 1.0)
             for name, bound in uppers:
                 prob.at_least(f"{name} {where}", q[bound] - k, 0.0, k_ref)
             if requirements.damping_min > 0 or requirements.decay_rate_min > 0:
@@ -582,8 +587,8 @@ def _result(model, params, designed, graph, prob, objective, at_deg, min_reach_d
                      "after": a_val["decay"], "required": None, "met": True})
     key = {"reach": "reach", "torque": "at" if at_deg is not None else "peak torque",
            "gain": "gain", "decay": "decay"}[objective]
-    text = _OBJECTIVE_TEXT[objective] + (f" at {format_value(at_deg)} deg" if at_deg is not None
-                                         else "")
+    text = (f"the torque at {format_value(at_deg)} deg" if at_deg is not None
+            else _OBJECTIVE_TEXT[objective])
     if objective == "reach":
         nlp = math.degrees(nlp)
     return JointDesign(objective, text, free, bounds, before, after, rows, float(b_val[key]),

@@ -117,6 +117,27 @@ def test_the_largest_reach_holding_a_payload_and_what_limits_it(model):
                               "reach <= the biceps' shortest length, where its moment arm ends"]
 
 
+def test_cutting_planes_add_the_angles_a_coarse_grid_misses(model, monkeypatch):
+    """The rig's pulley radius for the best worst-case decay binds inside the range (near 83
+    deg). On a grid of 3 angles (20, 68, 116.5 deg) without cutting planes the optimiser
+    overrates the decay by 8 % and picks another radius; with them (the dense check's missed
+    angles added) it finds the 25-angle design's radius, and its decay is the one measured on
+    the dense grid to 2e-4."""
+    import kitune.tuning.joint._design as design   # the grid and the rounds are private
+    params = preset("bonnaud2015-rig")
+    kwargs = {"objective": "decay", "domain": tuning_domain(params),
+              "bounds": {"geometry.r": (0.005, 0.05)}}
+    fine = design_joint(model, params, ["geometry.r"], **kwargs)
+    monkeypatch.setattr(design, "N_GRID", 3)
+    coarse = design_joint(model, params, ["geometry.r"], **kwargs)
+    assert coarse.after["geometry.r"] == pytest.approx(fine.after["geometry.r"], rel=1e-6)
+    assert coarse.objective_nlp == pytest.approx(coarse.objective_after, rel=2e-4)
+    monkeypatch.setattr(design, "_ROUNDS", 1)
+    blind = design_joint(model, params, ["geometry.r"], **kwargs)
+    assert blind.objective_nlp > 1.05 * blind.objective_after
+    assert blind.objective_after < coarse.objective_after
+
+
 def test_the_gain_design_beats_tune_on_a_scan(model):
     """The rig's pulley radius r for the largest robust safe gain: the design's gain (tune on
     its dense grid) is at least the best of tune over the radii of 25 across the bounds that

@@ -50,6 +50,11 @@ DESIGN_OBJECTIVES = ("reach", "torque", "gain", "decay")
 N_STARTS = 8
 #: Angles of the grid over the required range (the gain, decay and payload constraints).
 N_GRID = 25
+#: Cutting-plane rounds: the grid, then the dense grid's missed angles added to it.
+_ROUNDS = 4
+#: Angles of the dense check of each round, and how many missed angles a round adds.
+_DENSE = 801
+_MISSED = 4
 #: A constraint is active (it limits the design) within this relative slack.
 _ACTIVE = 1e-5
 #: IPOPT statuses that end a start at an optimum.
@@ -242,14 +247,17 @@ class _Problem:
 
     def __init__(self):
         self.extra, self.extra_lo, self.extra_hi, self.extra_start = [], [], [], []
+        self.extra_scale = []
         self.rows = []   # (label, expression, lower, upper, scale)
 
-    def var(self, name, lo, hi, start):
+    def var(self, name, lo, hi, start, scale=1.0):
+        """A variable besides the free parameters, in units of ``scale``."""
         v = ca.SX.sym(name)
         self.extra.append(v)
         self.extra_lo.append(lo)
         self.extra_hi.append(hi)
         self.extra_start.append(start)
+        self.extra_scale.append(scale)
         return v
 
     def at_least(self, label, expression, level, scale):
@@ -338,16 +346,38 @@ def design_joint(model, params, free, *, objective, bounds=None, at_deg=None,
         raise OptionError("domain: the gain objectives need the required range and load",
                           arguments=("domain",))
     graph = _Graph(model, params, free, bounds)
-    prob, ref = _formulate(graph, objective, at_deg, min_reach_deg, min_torque, hold_payload,
-                           domain, requirements, model, params)
     x0 = np.clip([(_value(params, k) - bounds[k][0]) / (bounds[k][1] - bounds[k][0])
                   for k in free], 0.0, 1.0)
     starts = [x0] + list(_latin(len(free), n_starts - 1, seed))
-    best, solved = None, 0
-    worst_violation = None
+    n_starts = len(starts)
+    angles = None if domain is None else np.linspace(domain.theta_lo, domain.theta_hi, N_GRID)
+    for _ in range(_ROUNDS):   # cutting planes: the grid's angles, then where it missed
+        prob, ref = _formulate(graph, objective, at_deg, min_reach_deg, min_torque,
+                               hold_payload, domain, requirements, model, params, angles)
+        best, solved, worst_violation, lbg, ubg = _solve(graph, prob, starts, params)
+        if best is None:
+            _infeasible(prob, worst_violation, free)
+        missed = _missed_angles(model, best[4], objective, hold_payload, domain, requirements,
+                                best[1][len(free):] * np.array(prob.extra_scale))
+        if angles is None or not missed.size:
+            break
+        angles = np.union1d(angles, missed)
+        starts = [best[1][:len(free)], x0]
+    f, z, g, values, designed = best
+    return _result(model, params, designed, graph, prob, objective, at_deg, min_reach_deg,
+                   min_torque, hold_payload, domain, requirements, bounds, values, z, g, lbg,
+                   ubg, -f * ref, n_starts, solved)
+
+
+def _solve(graph, prob, starts, params):
+    """IPOPT from every start: the best start that meets every constraint and is a valid
+    actuator (objective, z, g, values, params), how many did, and the least violated of
+    the others."""
+    n = len(graph.free)
+    best, solved, worst_violation = None, 0, None
     solver, lbg, ubg = _solver(graph, prob)
-    lbx = np.r_[np.zeros(len(free)), prob.extra_lo]
-    ubx = np.r_[np.ones(len(free)), prob.extra_hi]
+    lbx = np.r_[np.zeros(n), prob.extra_lo]
+    ubx = np.r_[np.ones(n), prob.extra_hi]
     for xs in starts:
         z0 = np.r_[xs, prob.extra_start]
         res = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
@@ -361,7 +391,7 @@ def design_joint(model, params, free, *, objective, bounds=None, at_deg=None,
             continue
         if solver.stats()["return_status"] not in _CONVERGED:
             continue
-        values = graph.values_of(z[:len(free)])
+        values = graph.values_of(z[:n])
         try:
             designed = apply_overrides(params, values)
         except ActuatorError:
@@ -370,12 +400,33 @@ def design_joint(model, params, free, *, objective, bounds=None, at_deg=None,
         f = float(res["f"])
         if best is None or f < best[0]:
             best = (f, z, g, values, designed)
-    if best is None:
-        _infeasible(prob, worst_violation, free)
-    f, z, g, values, designed = best
-    return _result(model, params, designed, graph, prob, objective, at_deg, min_reach_deg,
-                   min_torque, hold_payload, domain, requirements, bounds, values, z, g, lbg,
-                   ubg, -f * ref, len(starts), solved)
+    return best, solved, worst_violation, lbg, ubg
+
+
+def _missed_angles(model, designed, objective, hold_payload, domain, requirements, extra):
+    """Angles of a dense grid where the design breaks a grid constraint between the grid's
+    own angles (the load not held, the gain above a bound, the decay below its level): the
+    worst few, to add to the grid."""
+    if domain is None:
+        return np.array([])
+    theta = np.linspace(domain.theta_lo, domain.theta_hi, _DENSE)
+    loads = _grid(domain)[1]
+    slack = np.full(theta.size, np.inf)
+    if hold_payload is not None:
+        held = model.evaluate("held", theta, designed, vary={"payload_mass": hold_payload},
+                              check=False)
+        slack = np.minimum(slack, np.where(held, np.inf, -1.0))
+    if objective in ("gain", "decay"):
+        k = float(extra[0])
+        for y in loads:
+            v = model.evaluate(["held", "k_max", "decay_rate"], theta, designed, k_i=k,
+                               vary={domain.vary_name: y},
+                               requirements=requirements.vector(), check=False)
+            slack = np.minimum(slack, np.where(v["held"], v["k_max"] / k - 1, -1.0))
+            if objective == "decay":
+                slack = np.minimum(slack, v["decay_rate"] / max(float(extra[1]), 1e-300) - 1)
+    bad = np.flatnonzero(slack < -1e-9)
+    return theta[bad[np.argsort(slack[bad])][:_MISSED]]
 
 
 def _latin(n, count, seed):
@@ -389,7 +440,7 @@ def _latin(n, count, seed):
 
 
 def _formulate(graph, objective, at_deg, min_reach_deg, min_torque, hold_payload, domain,
-               requirements, model, params):
+               requirements, model, params, angles):
     """The NLP of one design problem, and the objective's reference scale."""
     prob = _Problem()
     _validity_rows(graph, prob, params)
@@ -425,14 +476,14 @@ def _formulate(graph, objective, at_deg, min_reach_deg, min_torque, hold_payload
                    f"deg reachable", domain.theta_hi)
     if hold_payload is not None:
         p_m = graph.with_slot("payload_mass", float(hold_payload))
-        for th in np.linspace(domain.theta_lo, domain.theta_hi, N_GRID):
+        for th in angles:
             q = graph.at(th, p=p_m)
             where = f"{format_value(hold_payload)} kg held at {math.degrees(th):.4g} deg"
             prob.at_least(f"{where} (u_eq >= u_min)", q["u_eq_gravity"] - q["u_min"], 0.0, 1.0)
             prob.at_most(f"{where} (u_eq <= u_max)", q["u_eq_gravity"] - q["u_max"], 0.0, 1.0)
     if objective in ("gain", "decay"):
         ref = _reference_gain(model, params, domain, requirements)
-        _gain_rows(graph, prob, objective, domain, requirements, ref, model, params)
+        _gain_rows(graph, prob, objective, domain, requirements, ref, model, params, angles)
         if objective == "decay":
             ref = prob.decay_ref
     return prob, ref
@@ -475,18 +526,18 @@ def _validity_rows(graph, prob, params):
                       0.0, 1.0)
 
 
-def _gain_rows(graph, prob, objective, domain, requirements, k_ref, model, params):
+def _gain_rows(graph, prob, objective, domain, requirements, k_ref, model, params, angles):
     """The robust gain's epigraph (t below every grid point's bounds), or the decay's."""
     req = requirements.vector()
-    theta, loads = _grid(domain)
-    k = prob.var("gain", 0.0, 1e6, 0.5) * k_ref
+    theta, loads = angles, _grid(domain)[1]
+    k = prob.var("gain", 0.0, 1e6, 0.5, k_ref) * k_ref
     if objective == "gain":
         prob.objective = -k / k_ref
     else:
         a20 = float(np.min(model.evaluate("a2", theta, params,
                                           vary={domain.vary_name: loads[-1]})))
         alpha_ref = max(a20 / 3, 1e-9)
-        alpha = prob.var("decay", 0.0, 1e6, 0.0) * alpha_ref
+        alpha = prob.var("decay", 0.0, 1e6, 0.0, alpha_ref) * alpha_ref
         prob.objective, prob.decay_ref = -alpha / alpha_ref, alpha_ref
     uppers = [("GM", "k_gain"), ("PM", "k_phase")]
     if requirements.damping_min > 0:

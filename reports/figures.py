@@ -575,8 +575,9 @@ def plot_fit(result, *, axes=None):
 
 
 def plot_design(model, design, before, domain=None, *, axes=None):
-    """A joint design before and after: the torque with the control at the top of its range,
-    and the Routh bound k_lim (with the robust safe gain, for the gain objectives) against θ.
+    """A joint design before and after: the torque family (the control at 100, 75, 50 and 25 %
+    of its range, the top thick), and the Routh bound k_lim (with the robust safe gain, for
+    the gain objectives) against θ.
 
     Parameters
     ----------
@@ -603,10 +604,13 @@ def plot_design(model, design, before, domain=None, *, axes=None):
     for params, label, style in ((before, "before", "--"), (design.params, "after", "-")):
         rr = reachable_range(params)
         theta = np.linspace(1e-3, rr.theta_max, 600)
-        torque = np.asarray(model.evaluate("torque", theta, params,
-                                           u=params.pressure.control_range[1])).ravel()
-        top.plot(np.rad2deg(theta), torque, style, color="C0" if label == "after" else "0.45",
-                 label=f"{label}: reach {rr.theta_max_deg:.4g} deg")
+        lo, hi = params.pressure.control_range
+        for j, frac in enumerate((1.0, 0.75, 0.5, 0.25)):   # the family, the top first
+            torque = np.asarray(model.evaluate("torque", theta, params,
+                                               u=lo + frac * (hi - lo))).ravel()
+            top.plot(np.rad2deg(theta), torque, style,
+                     color="C0" if label == "after" else "0.45", lw=1.5 if j == 0 else 0.7,
+                     label=(f"{label}: reach {rr.theta_max_deg:.4g} deg" if j == 0 else None))
         k_lim = np.asarray(model.evaluate("k_lim", theta, params)).ravel()
         bottom.semilogy(np.rad2deg(theta), k_lim, style,
                         color="C1" if label == "after" else "0.45", label=f"k_lim, {label}")
@@ -620,10 +624,10 @@ def plot_design(model, design, before, domain=None, *, axes=None):
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, loc="best")
         ax.set_xlabel("θ [deg]")
-    top.set_ylabel("torque at the top of the control [N m]")
+    top.set_ylabel("torque [N m]")
     bottom.set_ylabel(f"gain [{before.pressure.gain_scale.unit}]")
-    top.set_title(f"design: maximise {design.objective_text} "
-                  f"({', '.join(design.free)})", fontsize=9)
+    top.set_title(f"design: maximise {design.objective_text} ({', '.join(design.free)}); "
+                  f"torque at 100, 75, 50, 25 % of the control", fontsize=9)
     return list(axes)
 
 

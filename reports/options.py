@@ -10,7 +10,8 @@ from ..symbolic.results import format_gain
 
 from .export import DATA_SUFFIXES, FIGURE_SUFFIXES, check_output_path
 
-__all__ = ["float_list", "add_common", "add_requirements", "add_load", "add_out", "add_gain",
+__all__ = ["float_list", "add_common", "add_requirements", "add_domain", "domain_from",
+           "add_load", "add_out", "add_gain",
            "add_angles", "angles_from", "gain_from", "gain_or_tuned", "check_k_i",
            "load_columns", "out_path", "save_path", "requirements_from", "refuse_unused",
            "add_sampling", "controller_from", "typed_keys"]
@@ -91,6 +92,46 @@ def requirements_from(args, params):
     from ..tuning.design import Requirements
     return Requirements.from_params(params, **{key: getattr(args, key, None)
                                                for *_, key in _REQUIREMENTS})
+
+
+def add_domain(sub, what):
+    """``--theta-range-deg`` and ``--inertia-max`` or ``--payload-max``: the required range and
+    load of a command that designs or sweeps joints.
+
+    Parameters
+    ----------
+    sub : argparse.ArgumentParser
+        The command's parser.
+    what : str
+        What the command does over the domain, for the help.
+    """
+    sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
+                     help=f"the required range [deg] (default tuning.theta_min_deg, "
+                     f"tuning.theta_max_deg): {what}")
+    load = sub.add_mutually_exclusive_group()
+    load.add_argument("--inertia-max", type=float, metavar="I",
+                      help="largest inertia [kg m^2] (default tuning.inertia_max)")
+    load.add_argument("--payload-max", type=float, metavar="M",
+                      help="over tip payloads 0..M kg at payload.distance instead")
+
+
+def domain_from(args, params):
+    """The ``TuningDomain`` of ``add_domain``'s options.
+
+    Parameters
+    ----------
+    args : argparse.Namespace
+        Parsed options.
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    TuningDomain
+    """
+    from ..tuning.design import tuning_domain
+    return tuning_domain(params, theta_range_deg=args.theta_range_deg,
+                         inertia_max=args.inertia_max, payload_max=args.payload_max)
 
 
 def add_load(sub, payload=True):

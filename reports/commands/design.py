@@ -7,7 +7,7 @@ from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
 from ...symbolic.params import PARAMETERS, fitted_toml
 from ..export import FIGURE_SUFFIXES, check_output_path, write_atomic, write_figure, write_json
-from ..options import add_requirements, requirements_from, save_path
+from ..options import add_domain, add_requirements, domain_from, requirements_from, save_path
 from ..tables import format_number, format_table
 
 __all__ = ["NAME", "HELP", "design_text"]
@@ -38,16 +38,8 @@ def add_arguments(sub):
                      "least NM, e.g. 43@60")
     sub.add_argument("--hold-payload", type=float, metavar="M",
                      help="the joint must hold a tip payload of M kg over the range")
-    sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
-                     help="the required range [deg] (default tuning.theta_min_deg, "
-                     "tuning.theta_max_deg): it must stay reachable, and the gain objectives "
-                     "are robust over it")
-    load = sub.add_mutually_exclusive_group()
-    load.add_argument("--inertia-max", type=float, metavar="I",
-                      help="largest inertia of the gain objectives [kg m^2] (default "
-                      "tuning.inertia_max)")
-    load.add_argument("--payload-max", type=float, metavar="M",
-                      help="the gain objectives over tip payloads 0..M kg instead")
+    add_domain(sub, "it must stay reachable, and the gain objectives are robust over it and "
+               "the load")
     add_requirements(sub, extended=True)
     sub.add_argument("--starts", type=int, default=N_STARTS, metavar="N",
                      help=f"IPOPT starts: the current design and a Latin hypercube (default "
@@ -76,7 +68,6 @@ def _min_torque(text):
 
 def run(args, params):
     """Design, verify, and print the before/after table and what limits the design."""
-    from ...tuning.design import tuning_domain
     from ...tuning.joint import design_joint, parse_bounds
     free = [k.strip() for k in args.free.split(",") if k.strip()]
     bounds = parse_bounds(args.bound, free)
@@ -85,8 +76,7 @@ def run(args, params):
                                                           FIGURE_SUFFIXES + (".json",))
     if args.starts < 1 or args.starts > 200:
         raise OptionError(f"--starts {args.starts}: allowed 1 to 200")
-    domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
-                           inertia_max=args.inertia_max, payload_max=args.payload_max)
+    domain = domain_from(args, params)
     model = build_actuator_model()
     res = design_joint(model, params, free, objective=args.objective, bounds=bounds,
                        at_deg=args.at_deg, min_reach_deg=args.min_reach_deg,

@@ -8,7 +8,8 @@ from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, check_output_path, write_figure
-from ..options import add_gain, add_requirements, gain_or_tuned, requirements_from
+from ..options import add_domain, add_gain, add_requirements, domain_from, gain_or_tuned, \
+    requirements_from
 from ..tables import format_number, format_table
 
 __all__ = ["NAME", "HELP", "sweep_text"]
@@ -53,14 +54,7 @@ def add_arguments(sub):
     sub.add_argument("--figure", metavar="FILE",
                      help="histograms and the quantities against their most influential "
                      "parameter (.png .pdf .svg)")
-    sub.add_argument("--theta-range-deg", type=float, nargs=2, metavar=("LO", "HI"),
-                     help="the required range [deg] (default tuning.theta_min_deg, "
-                     "tuning.theta_max_deg)")
-    load = sub.add_mutually_exclusive_group()
-    load.add_argument("--inertia-max", type=float, metavar="I",
-                      help="largest inertia [kg m^2] (default tuning.inertia_max)")
-    load.add_argument("--payload-max", type=float, metavar="M",
-                      help="over tip payloads 0..M kg instead")
+    add_domain(sub, "where the margins are the smallest and the gain robust")
     add_requirements(sub, extended=True)
 
 
@@ -92,7 +86,6 @@ def _fit(path):
 
 def run(args, params):
     """Plan, evaluate and summarise the sweep."""
-    from ...tuning.design import tuning_domain
     from ...tuning.sweep import BATCH_SIZE, plan_sweep, run_sweep
     if args.resume and args.out is None:
         raise OptionError("--resume completes the sweep in --out: give --out")
@@ -101,8 +94,7 @@ def run(args, params):
     figure = None if args.figure is None else check_output_path(args.figure, FIGURE_SUFFIXES,
                                                                 option="--figure")
     compute = tuple(c.strip() for c in args.compute.split(",") if c.strip())
-    domain = tuning_domain(params, theta_range_deg=args.theta_range_deg,
-                           inertia_max=args.inertia_max, payload_max=args.payload_max)
+    domain = domain_from(args, params)
     requirements = requirements_from(args, params)
     vary, fit = _vary(args.vary), _fit(args.from_fit)
     model = build_actuator_model()

@@ -207,7 +207,7 @@ class _Graph:
     """The quantities as expressions of the scaled free variables x."""
 
     def __init__(self, model, params, free, bounds):
-        self.model, self.params, self.free = model, params, free
+        self.free = free
         self.x = ca.SX.sym("x", len(free))
         self.lo = np.array([bounds[k][0] for k in free])
         self.hi = np.array([bounds[k][1] for k in free])

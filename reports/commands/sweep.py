@@ -8,12 +8,13 @@ from ...symbolic import OptionError
 from ...symbolic.model import build_actuator_model
 from ...symbolic.results import format_gain
 from ..export import FIGURE_SUFFIXES, check_output_path, write_figure
-from ..options import add_domain, add_gain, add_requirements, domain_from, gain_or_tuned, \
-    requirements_from
+from ..options import add_domain, add_gain, add_requirements, add_sampling, controller_from, \
+    domain_from, gain_or_tuned, requirements_from
 from ..tables import format_number, format_table
 
-__all__ = ["NAME", "HELP", "sweep_text"]
+__all__ = ["LOOP", "NAME", "HELP", "sweep_text"]
 
+LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "sweep"
 HELP = "many joints drawn from distributions: the yield, quantiles and sensitivities"
 
@@ -56,6 +57,7 @@ def add_arguments(sub):
                      "parameter (.png .pdf .svg)")
     add_domain(sub, "where the margins are the smallest and the gain robust")
     add_requirements(sub, extended=True)
+    add_sampling(sub)
 
 
 def _vary(items):
@@ -98,9 +100,11 @@ def run(args, params):
     requirements = requirements_from(args, params)
     vary, fit = _vary(args.vary), _fit(args.from_fit)
     model = build_actuator_model()
-    k_i, notes = gain_or_tuned(args, model, params, "sweep the margins", prove=False)
+    controller = controller_from(args, params)
+    k_i, notes = gain_or_tuned(args, model, params, "sweep the margins", controller=controller,
+                               prove=False)
     plan = plan_sweep(params, vary, samples=args.samples, seed=args.seed, from_fit=fit,
-                      k_i=k_i, compute=compute)
+                      k_i=k_i, compute=compute, controller=controller)
 
     def progress(text):
         if not args.json:
@@ -136,14 +140,17 @@ def sweep_text(res, params, notes=()):
     str
     """
     plan, s = res.plan, res.summary
-    lines = [f"sweep of {params.name}: {plan.n} joints of the continuous loop, margins at "
+    loop = "the continuous loop" if plan.sampling is None else "the sampled loop"
+    lines = [f"sweep of {params.name}: {plan.n} joints of {loop}, margins at "
              f"{format_gain(plan.k_i, params.pressure.gain_scale)}, on {res.backend} "
              f"({res.computed} batches computed, {res.resumed} resumed)", *notes,
              "varied: " + ", ".join(f"{k} ~ {d}" for k, d in zip(plan.keys,
                                                                plan.distributions))]
     if "yield" in s:
         lo, hi = s["yield_ci95"]
-        lines.append(f"yield (meets every requirement over the range): {100 * s['yield']:.2f} "
+        what = ("meets every requirement" if plan.sampling is None
+                else "stable, GM and PM met, as the sampled tuning requires")
+        lines.append(f"yield ({what} over the range): {100 * s['yield']:.2f} "
                      f"% (95 % interval {100 * lo:.2f} to {100 * hi:.2f} %)")
     if "certified_fraction" in s:
         lines.append(f"certified: {100 * s['certified_fraction']:.2f} %")

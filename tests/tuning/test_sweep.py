@@ -68,6 +68,36 @@ def test_the_batches_are_a_direct_loop_over_kitune_calls(model, rig, serial):
                 r["parameter"] == "dynamics.viscous")["sobol_first"] < 0.05
 
 
+def test_a_sampled_controller_sweeps_the_sampled_loop(model, rig):
+    """With a sampled controller (Ts 10 ms, delay 10 ms, valve 20 ms) two samples recomputed
+    one by one: the smallest GM and PM over the 41 x 2 points by sampled_margins (scipy's
+    matrix exponential and root-finding, point by point) within 1e-7, and the gain equal to
+    sampled_gain's on the same grid to 1e-12."""
+    from kitune.symbolic import Controller
+    from kitune.tuning.analysis import operating_loop
+    from kitune.tuning.sampled import SampledLoop, loop_settings, sampled_gain, sampled_margins
+    params, domain, req = rig
+    controller = Controller(0.01, 0.01, 0.02)
+    settings = loop_settings(controller)
+    plan = plan_sweep(params, {"geometry.b": "uniform(0.066,0.07)"}, samples=2, seed=2,
+                      k_i=K_I, controller=controller)
+    res = run_sweep(params, plan, domain, req)
+    theta = np.linspace(domain.theta_lo, domain.theta_hi, N_THETA)
+    for i in range(plan.n):
+        p = apply_overrides(params, {"geometry.b": float(plan.table[i, 0])})
+        gm = pm = math.inf
+        for y in (domain.y_lo, domain.y_hi):
+            for th in theta:
+                op = operating_loop(model, p, th, K_I, inertia=y)
+                m = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, K_I, **settings))
+                gm = min(gm, m.gain_margin)
+                pm = min(pm, min(m.phase_margins_deg, default=math.inf))
+        assert res.columns["gain_margin_min"][i] == pytest.approx(gm, rel=1e-7)
+        assert res.columns["phase_margin_deg_min"][i] == pytest.approx(pm, abs=1e-7)
+        tuned = sampled_gain(model, p, domain, req, K_I, n_theta=N_THETA, n_load=2, **settings)
+        assert res.columns["gain"][i] == pytest.approx(tuned.k_i, rel=1e-12)
+
+
 def test_the_same_seed_gives_the_same_results_on_processes_and_dask(rig, serial):
     """Two local processes and a two-worker Dask LocalCluster return the serial run's every
     number, exactly."""

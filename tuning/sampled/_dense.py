@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ...symbolic.params import PARAM_NAMES, PARAMETERS
 from ...symbolic.results import Result
 
 __all__ = ["SampledVerification", "dense_sampled_margins", "grid_polynomials",
@@ -270,7 +271,8 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
             "spectral_radius": rho}
 
 
-def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, payload_mass=None):
+def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, payload_mass=None,
+                     vary=None):
     """The sampled loop's δ polynomials at given points, in one mapped call of the CasADi
     closed form (``symbolic.sampled``), and the lowest frequency of their bracketing grid.
 
@@ -288,6 +290,8 @@ def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, paylo
         ``sample_time``, ``delay``, ``valve_tau``, ``integrator`` (``loop_settings``).
     inertia, payload_mass : ndarray, optional
         The points' link inertias [kg m^2] and tip payloads [kg].
+    vary : dict of str to ndarray, optional
+        Other parameters per point, by their TOML names [TOML units] (a sweep's samples).
 
     Returns
     -------
@@ -306,7 +310,9 @@ def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, paylo
     ts, tau = settings["sample_time"], settings["valve_tau"]
     d, f = split_delay(settings["delay"], ts)
     cols = point_columns(params, theta.size, inertia=inertia, payload_mass=payload_mass)
-    v = model.evaluate(["a2", "a1", "b0"], theta, params, k_i=k_i, vary=cols)
+    vary = dict(vary or {})
+    v = model.evaluate(["a2", "a1", "b0"], theta, params, k_i=k_i, vary={**cols, **vary},
+                       check=not vary)
     a2, a1, b0 = (np.asarray(v[q], dtype=float).ravel() for q in ("a2", "a1", "b0"))
     norm = ts * np.max(np.maximum(1.0 + np.abs(a2) + (1.0 if tau > 0 else 0.0),
                                   np.abs(a1) + (2.0 / tau if tau > 0 else 0.0)))
@@ -315,8 +321,13 @@ def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, paylo
                         z_form=False)
     inertia = cols.get("inertia", np.full(theta.size, params.dynamics.inertia))
     payload = cols.get("payload_mass", np.zeros(theta.size))
-    out = fn.map(theta.size)(theta, k_i, params.vector(), np.vstack([inertia, payload]), ts,
-                             f, tau)
+    p = params.vector()
+    if vary:   # one parameter vector per point
+        p = np.tile(p[:, None], (1, theta.size))
+        for key, values in vary.items():
+            row = PARAMETERS[key]
+            p[PARAM_NAMES.index(row.slot)] = np.asarray(values, dtype=float) * row.factor
+    out = fn.map(theta.size)(theta, k_i, p, np.vstack([inertia, payload]), ts, f, tau)
     scales = np.concatenate([np.sqrt(np.abs(a1)), np.abs(a2), np.cbrt(np.abs(k_i * b0))])
     return (tuple(np.asarray(o).T for o in out[:3]), 1e-4 * float(np.min(scales[scales > 0])),
             (a2, a1, b0))

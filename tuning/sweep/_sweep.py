@@ -154,6 +154,9 @@ class SweepPlan(Result):
     grid_keys : tuple of str
         The varied parameters on a design grid (a full factorial, crossed with the random
         draws).
+    sampling : dict or None
+        The sampled controller the loop runs on (``loop_settings``: sample time, delay, valve
+        lag, integrator); None: the continuous loop.
     """
 
     keys: tuple
@@ -163,6 +166,7 @@ class SweepPlan(Result):
     compute: tuple
     k_i: float
     grid_keys: tuple = ()
+    sampling: dict | None = None
 
     @property
     def n(self):
@@ -185,6 +189,7 @@ class SweepPlan(Result):
         return jsonable({"actuator": params.to_dict(), "keys": list(self.keys),
                          "distributions": list(self.distributions), "seed": self.seed,
                          "samples": self.n, "compute": list(self.compute), "k_i": self.k_i,
+                         "sampling": self.sampling,
                          "batch_size": BATCH_SIZE,
                          "table_digest": _digest(self.table)})
 
@@ -256,7 +261,7 @@ def _rejections(params, keys, table):
 
 
 def plan_sweep(params, vary, *, samples, seed=0, from_fit=None, k_i, compute=("reach",
-               "gain", "margins")):
+               "gain", "margins"), controller=None):
     """The samples of a sweep, drawn once, checked against every parameter's range.
 
     Parameters
@@ -276,6 +281,9 @@ def plan_sweep(params, vary, *, samples, seed=0, from_fit=None, k_i, compute=("r
         The gain of the margins [the actuator's gain unit].
     compute : sequence of str
         Of ``SWEEP_QUANTITIES``.
+    controller : Controller, optional
+        The controller the loop runs on (default ``params.controller``): a sampled one makes
+        the margins and the gain the sampled loop's.
 
     Returns
     -------
@@ -336,8 +344,14 @@ def plan_sweep(params, vary, *, samples, seed=0, from_fit=None, k_i, compute=("r
             "vary: " + "; ".join(f"{n} of {total} samples have {why}" for n, why in rejected)
             + ": they are not valid joints (kitune never clips a draw); narrow the "
             "distribution, or use uniform(lo,hi) inside the range", arguments=("vary",))
+    controller = params.controller if controller is None else controller
+    if controller.sampled and "certified" in compute:
+        raise OptionError("compute certified proves the continuous loop; with a sampled "
+                          "controller leave it out", arguments=("compute",))
+    from ..sampled import loop_settings
     return SweepPlan(tuple(keys), tuple(texts), table, int(seed), tuple(compute), float(k_i),
-                     tuple(d.key for d in grids))
+                     tuple(d.key for d in grids),
+                     loop_settings(controller) if controller.sampled else None)
 
 
 def _fit_normal(fit):
@@ -390,7 +404,9 @@ def evaluate_batch(params, plan, domain, requirements, start, stop):
     if "reach" in plan.compute:
         out["reach_deg"] = np.degrees(reach)
     reachable = reach >= domain.theta_hi * (1 - 1e-12)
-    if "gain" in plan.compute or "margins" in plan.compute:
+    if plan.sampling is not None and ("gain" in plan.compute or "margins" in plan.compute):
+        out.update(_sampled(model, params, plan, domain, requirements, vary, reachable))
+    elif "gain" in plan.compute or "margins" in plan.compute:
         theta = np.linspace(domain.theta_lo, domain.theta_hi, N_THETA)
         loads = np.array([domain.y_lo, domain.y_hi] if domain.y_hi > domain.y_lo
                          else [domain.y_lo])
@@ -421,6 +437,52 @@ def evaluate_batch(params, plan, domain, requirements, start, stop):
     if "certified" in plan.compute:
         out["certified"] = _certified(model, params, plan, domain, requirements, table,
                                       reachable)
+    return out
+
+
+#: Samples per pass of the sampled loop's margins and gain bounds (41 × 2 points each, and 4000
+#: frequencies for the bounds: about 60 MB per array of complex responses).
+_SAMPLED_CHUNK = 12
+
+
+def _sampled(model, params, plan, domain, requirements, vary, reachable):
+    """The sampled loop's quantities on the same grid: the smallest GM, PM and delay margin,
+    the largest spectral radius, ``meets`` (stable, GM and PM; damping and decay are not
+    applied to the sampled loop, as ``sampled_gain`` does), and the gain bound of
+    ``sampled_gain`` (k GM/G and the crossovers' closed form) at every point."""
+    from ..sampled import dense_sampled_margins, grid_crossover_bounds, grid_polynomials
+    theta = np.linspace(domain.theta_lo, domain.theta_hi, N_THETA)
+    loads = np.array([domain.y_lo, domain.y_hi] if domain.y_hi > domain.y_lo
+                     else [domain.y_lo])
+    m, n = theta.size * loads.size, reachable.size
+    names = ("gain_margin", "phase_margin_deg", "delay_margin_s", "spectral_radius", "gain")
+    per = {name: np.empty((n, m)) for name in names}
+    key = "inertia" if domain.kind == "inertia" else "payload_mass"
+    G, P = requirements.gain_margin, requirements.phase_margin_deg
+    for a in range(0, n, _SAMPLED_CHUNK):
+        b = min(a + _SAMPLED_CHUNK, n)
+        cols = {k: np.repeat(v[a:b], m) for k, v in vary.items()}
+        th = np.tile(np.tile(theta, loads.size), b - a)
+        y = np.tile(np.repeat(loads, theta.size), b - a)
+        polys, omega_min, _ = grid_polynomials(model, params, th, plan.k_i, plan.sampling,
+                                               **{key: y}, vary=cols)
+        mg = dense_sampled_margins(polys, plan.sampling["sample_time"], omega_min)
+        for name in names[:4]:
+            per[name][a:b] = np.asarray(mg[name]).reshape(b - a, m)
+        k_req = grid_crossover_bounds(polys, plan.k_i, plan.sampling["sample_time"], omega_min,
+                                      P)
+        k_gm = plan.k_i * np.asarray(mg["gain_margin"]) / G
+        per["gain"][a:b] = np.minimum(k_gm, k_req * (1 - 1e-9)).reshape(b - a, m)
+    gm, pm = per["gain_margin"].min(axis=1), per["phase_margin_deg"].min(axis=1)
+    rho = per["spectral_radius"].max(axis=1)
+    out = {}
+    if "gain" in plan.compute:
+        out["gain"] = np.where(reachable, np.maximum(per["gain"].min(axis=1), 0.0), 0.0)
+    if "margins" in plan.compute:
+        out["gain_margin_min"], out["phase_margin_deg_min"] = gm, pm
+        out["delay_margin_s_min"] = per["delay_margin_s"].min(axis=1)
+        out["spectral_radius_max"] = rho
+        out["meets"] = reachable & (rho < 1) & (gm >= G) & (pm >= P)
     return out
 
 

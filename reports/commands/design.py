@@ -123,6 +123,9 @@ def design_text(res, name):
     head = (f"design of {name}: maximise {res.objective_text} over {', '.join(res.free)} "
             f"(IPOPT on the model's CasADi graph, {res.starts} starts, {res.solved} ended at a "
             f"feasible design)")
+    if not res.optimum:
+        head += ("\nno IPOPT run improved on a start that meets every constraint: that start "
+                 "is the design (its feasible set may be a single point)")
     params = format_table(
         ["parameter", "unit", "before", "after", "bounds"],
         [[k, PARAMETERS[k].unit, res.before[k], res.after[k],

@@ -63,6 +63,7 @@ def test_the_fig5_rule_and_a_1d_brute_force_scan(model):
                                   rel=1e-6)
     assert ratio == pytest.approx(0.139, abs=5e-4)
     assert res.limited_by == ["reach >= 145 deg (the biceps' full contraction)"]
+    assert res.optimum and res.solved == 8
     best = -math.inf
     for ba in np.linspace(0.05, 0.5, 901):
         p = apply_overrides(params, {"geometry.b": ba * a})
@@ -136,6 +137,19 @@ def test_cutting_planes_add_the_angles_a_coarse_grid_misses(model, monkeypatch):
     blind = design_joint(model, params, ["geometry.r"], **kwargs)
     assert blind.objective_nlp > 1.05 * blind.objective_after
     assert blind.objective_after < coarse.objective_after
+
+
+def test_a_feasible_start_is_kept_when_no_run_improves_on_it(model):
+    """Co-contraction at p0 = 2 bar of a 4 bar range: the widest control range, which the rig
+    needs to hold its link at the range's top (116.5 deg), so p0 = 2 is the only feasible rest
+    pressure. The design is the current one, not "infeasible"."""
+    params = apply_overrides(preset("bonnaud2015-rig"), {"pressure.mode": "co-contraction",
+                                                          "pressure.p0_bar": 2.0})
+    res = design_joint(model, params, ["pressure.p0_bar"], objective="gain",
+                       bounds={"pressure.p0_bar": (1.0, 3.5)}, domain=tuning_domain(params))
+    assert res.after["pressure.p0_bar"] == pytest.approx(2.0, abs=1e-6)
+    assert res.objective_after == pytest.approx(res.objective_before, rel=1e-9)
+    assert not res.optimum and res.solved == 0
 
 
 def test_the_gain_design_beats_tune_on_a_scan(model):

@@ -98,7 +98,10 @@ class JointDesign(Result):
     starts : int
         IPOPT starts.
     solved : int
-        Starts that ended at a feasible, valid design.
+        IPOPT runs that ended at a feasible, valid design.
+    optimum : bool
+        Whether the design is where an IPOPT run converged; False: a start that meets every
+        constraint and that no run improved on (a feasible set of one point, say).
     params : ActuatorParams
         The designed actuator (not in ``to_dict``).
     """
@@ -117,6 +120,7 @@ class JointDesign(Result):
     limited_by: list
     starts: int
     solved: int
+    optimum: bool
     params: object = field(repr=False, default=None)
 
     def to_dict(self):
@@ -135,7 +139,7 @@ class JointDesign(Result):
                 "objective_before": self.objective_before,
                 "objective_after": self.objective_after, "objective_nlp": self.objective_nlp,
                 "objective_unit": self.objective_unit, "limited_by": list(self.limited_by),
-                "starts": self.starts, "solved": self.solved}
+                "starts": self.starts, "solved": self.solved, "optimum": self.optimum}
 
 
 def parse_bounds(items, free):
@@ -363,10 +367,10 @@ def design_joint(model, params, free, *, objective, bounds=None, at_deg=None,
             break
         angles = np.union1d(angles, missed)
         starts = [best[1][:len(free)], x0]
-    f, z, g, values, designed = best
+    f, z, g, values, designed, optimum = best
     return _result(model, params, designed, graph, prob, objective, at_deg, min_reach_deg,
                    min_torque, hold_payload, domain, requirements, bounds, values, z, g, lbg,
-                   ubg, -f * ref, n_starts, solved)
+                   ubg, -f * ref, n_starts, solved, optimum)
 
 
 def _solve(graph, prob, starts, params):
@@ -381,25 +385,28 @@ def _solve(graph, prob, starts, params):
     for xs in starts:
         z0 = np.r_[xs, prob.extra_start]
         res = solver(x0=z0, lbx=lbx, ubx=ubx, lbg=lbg, ubg=ubg)
-        z = np.clip(res["x"].full().ravel(), lbx, ubx)
-        g = prob.g_function(z).full().ravel()
-        violation = np.maximum(lbg - g, 0) + np.maximum(g - ubg, 0)
-        worst = int(np.argmax(violation)) if violation.size else None
-        if worst is not None and violation[worst] > _FEASIBLE:
-            if worst_violation is None or violation[worst] < worst_violation[0]:
-                worst_violation = (violation[worst], worst, g[worst])
-            continue
-        if solver.stats()["return_status"] not in _CONVERGED:
-            continue
-        values = graph.values_of(z[:n])
-        try:
-            designed = apply_overrides(params, values)
-        except ActuatorError:
-            continue
-        solved += 1
-        f = float(res["f"])
-        if best is None or f < best[0]:
-            best = (f, z, g, values, designed)
+        converged = solver.stats()["return_status"] in _CONVERGED
+        # the start itself is a candidate too: a feasible start is never lost to a run
+        # that did not converge (a feasible set of one point, say)
+        for z, from_ipopt in ((np.clip(res["x"].full().ravel(), lbx, ubx), True), (z0, False)):
+            g = prob.g_function(z).full().ravel()
+            violation = np.maximum(lbg - g, 0) + np.maximum(g - ubg, 0)
+            worst = int(np.argmax(violation)) if violation.size else None
+            if worst is not None and violation[worst] > _FEASIBLE:
+                if worst_violation is None or violation[worst] < worst_violation[0]:
+                    worst_violation = (violation[worst], worst, g[worst])
+                continue
+            if from_ipopt and not converged:
+                continue
+            values = graph.values_of(z[:n])
+            try:
+                designed = apply_overrides(params, values)
+            except ActuatorError:
+                continue
+            solved += from_ipopt
+            f = float(prob.f_function(z))
+            if best is None or f < best[0] - 1e-12 * abs(best[0]):
+                best = (f, z, g, values, designed, from_ipopt)
     return best, solved, worst_violation, lbg, ubg
 
 
@@ -530,7 +537,7 @@ def _gain_rows(graph, prob, objective, domain, requirements, k_ref, model, param
     """The robust gain's epigraph (t below every grid point's bounds), or the decay's."""
     req = requirements.vector()
     theta, loads = angles, _grid(domain)[1]
-    k = prob.var("gain", 0.0, 1e6, 0.5, k_ref) * k_ref
+    k = prob.var("gain", 0.0, 1e6, 1.0, k_ref) * k_ref   # the start's own grid gain
     if objective == "gain":
         prob.objective = -k / k_ref
     else:
@@ -580,6 +587,7 @@ def _solver(graph, prob):
             "ipopt.bound_relax_factor": 0.0}   # the constraints met, not relaxed by 1e-8
     solver = ca.nlpsol("design", "ipopt", {"x": z, "f": prob.objective, "g": g}, opts)
     prob.g_function = ca.Function("g", [z], [g])
+    prob.f_function = ca.Function("f", [z], [prob.objective])
     return solver, lbg, ubg
 
 
@@ -599,7 +607,7 @@ def _infeasible(prob, worst, free):
 
 def _result(model, params, designed, graph, prob, objective, at_deg, min_reach_deg, min_torque,
             hold_payload, domain, requirements, bounds, values, z, g, lbg, ubg, nlp, n_starts,
-            solved):
+            solved, optimum):
     free = graph.free
     before = {k: _value(params, k) for k in free}
     after = {k: values[k] for k in free}
@@ -645,7 +653,7 @@ def _result(model, params, designed, graph, prob, objective, at_deg, min_reach_d
     return JointDesign(objective, text, free, bounds, before, after, rows, float(b_val[key]),
                        float(a_val[key]), float(nlp), units[objective],
                        _limits(prob, graph, z, g, lbg, ubg, bounds), n_starts, solved,
-                       designed)
+                       optimum, designed)
 
 
 def _measures(model, objective, at_deg, domain, requirements):

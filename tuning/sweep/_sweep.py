@@ -9,6 +9,7 @@ per batch, atomically), beside a manifest of the sweep, so an interrupted run lo
 ``resume`` computes only the missing batches.
 """
 
+import dataclasses
 import json
 import math
 import os
@@ -372,7 +373,7 @@ def _fit_normal(fit):
     return keys, mean, corr * np.outer(sd, sd)
 
 
-def evaluate_batch(params, plan, domain, requirements, start, stop):
+def evaluate_batch(params, plan, domain, requirements, start, stop, offset=0):
     """The quantities of samples start..stop, by the vectorised closed-form path.
 
     Parameters
@@ -386,7 +387,9 @@ def evaluate_batch(params, plan, domain, requirements, start, stop):
     requirements : Requirements
         GM, PM, damping and decay.
     start, stop : int
-        The batch's samples.
+        The batch's rows of ``plan.table``.
+    offset : int
+        The sample number of the table's first row (a plan holding one batch's rows).
 
     Returns
     -------
@@ -397,7 +400,7 @@ def evaluate_batch(params, plan, domain, requirements, start, stop):
     model = build_actuator_model()
     table = plan.table[start:stop]
     n = table.shape[0]
-    out = {"sample": np.arange(start, stop)}
+    out = {"sample": np.arange(start, stop) + offset}
     vary = {key: table[:, j] for j, key in enumerate(plan.keys)}
     out.update({key: table[:, j].copy() for j, key in enumerate(plan.keys)})
     reach = np.asarray(model.evaluate("reach", np.zeros(n), params, vary=vary)).ravel()
@@ -407,13 +410,9 @@ def evaluate_batch(params, plan, domain, requirements, start, stop):
     if plan.sampling is not None and ("gain" in plan.compute or "margins" in plan.compute):
         out.update(_sampled(model, params, plan, domain, requirements, vary, reachable))
     elif "gain" in plan.compute or "margins" in plan.compute:
-        theta = np.linspace(domain.theta_lo, domain.theta_hi, N_THETA)
-        loads = np.array([domain.y_lo, domain.y_hi] if domain.y_hi > domain.y_lo
-                         else [domain.y_lo])
-        m = theta.size * loads.size
+        th, y, m = _points(domain, n)
         points = {k: np.repeat(v, m) for k, v in vary.items()}
-        points[domain.vary_name] = np.tile(np.repeat(loads, theta.size), n)
-        th = np.tile(np.tile(theta, loads.size), n)
+        points[domain.vary_name] = y
         names = (["k_max", "k_min"] if "gain" in plan.compute else []) + (
             ["gain_margin", "phase_margin_deg", "damping_min", "decay_rate"]
             if "margins" in plan.compute else [])
@@ -440,6 +439,16 @@ def evaluate_batch(params, plan, domain, requirements, start, stop):
     return out
 
 
+def _points(domain, n):
+    """Each sample's grid, for n samples: (θ, load) of every point, sample after sample, and
+    the points per sample (N_THETA angles × the load's ends)."""
+    theta = np.linspace(domain.theta_lo, domain.theta_hi, N_THETA)
+    loads = np.array([domain.y_lo, domain.y_hi] if domain.y_hi > domain.y_lo
+                     else [domain.y_lo])
+    return (np.tile(np.tile(theta, loads.size), n), np.tile(np.repeat(loads, theta.size), n),
+            theta.size * loads.size)
+
+
 #: Samples per pass of the sampled loop's margins and gain bounds (41 × 2 points each, and 4000
 #: frequencies for the bounds: about 60 MB per array of complex responses).
 _SAMPLED_CHUNK = 12
@@ -451,21 +460,17 @@ def _sampled(model, params, plan, domain, requirements, vary, reachable):
     applied to the sampled loop, as ``sampled_gain`` does), and the gain bound of
     ``sampled_gain`` (k GM/G and the crossovers' closed form) at every point."""
     from ..sampled import dense_sampled_margins, grid_crossover_bounds, grid_polynomials
-    theta = np.linspace(domain.theta_lo, domain.theta_hi, N_THETA)
-    loads = np.array([domain.y_lo, domain.y_hi] if domain.y_hi > domain.y_lo
-                     else [domain.y_lo])
-    m, n = theta.size * loads.size, reachable.size
+    n = reachable.size
+    m = _points(domain, 1)[2]
     names = ("gain_margin", "phase_margin_deg", "delay_margin_s", "spectral_radius", "gain")
     per = {name: np.empty((n, m)) for name in names}
-    key = "inertia" if domain.kind == "inertia" else "payload_mass"
     G, P = requirements.gain_margin, requirements.phase_margin_deg
     for a in range(0, n, _SAMPLED_CHUNK):
         b = min(a + _SAMPLED_CHUNK, n)
         cols = {k: np.repeat(v[a:b], m) for k, v in vary.items()}
-        th = np.tile(np.tile(theta, loads.size), b - a)
-        y = np.tile(np.repeat(loads, theta.size), b - a)
+        th, y, _ = _points(domain, b - a)
         polys, omega_min, _ = grid_polynomials(model, params, th, plan.k_i, plan.sampling,
-                                               **{key: y}, vary=cols)
+                                               **{domain.vary_name: y}, vary=cols)
         mg = dense_sampled_margins(polys, plan.sampling["sample_time"], omega_min)
         for name in names[:4]:
             per[name][a:b] = np.asarray(mg[name]).reshape(b - a, m)
@@ -683,24 +688,26 @@ def _run(params, plan, domain, requirements, batches, workers, client, out, resu
         if progress:
             progress(f"batch {i + 1} of {len(batches)} done (samples {batches[i][0]} to "
                      f"{batches[i][1] - 1})")
-    args = (params, plan, domain, requirements)
+    def task(i):   # a batch's own rows only, not the whole table, go to its worker
+        a, b = batches[i]
+        return (params, dataclasses.replace(plan, table=plan.table[a:b]), domain,
+                requirements, 0, b - a, a)
     if client is not None:
         from distributed import as_completed
-        futures = {client.submit(evaluate_batch, *args, *batches[i], pure=False): i
-                   for i in todo}
+        futures = {client.submit(evaluate_batch, *task(i), pure=False): i for i in todo}
         for fut in as_completed(futures):
             store(futures[fut], fut.result())
     elif workers > 1:
         from concurrent.futures import ProcessPoolExecutor, as_completed as done_first
         backend = f"{workers} local processes"
         with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = {pool.submit(evaluate_batch, *args, *batches[i]): i for i in todo}
+            futures = {pool.submit(evaluate_batch, *task(i)): i for i in todo}
             for fut in done_first(futures):
                 store(futures[fut], fut.result())
     else:
         backend = "this process"
         for i in todo:
-            store(i, evaluate_batch(*args, *batches[i]))
+            store(i, evaluate_batch(*task(i)))
     columns = {k: np.concatenate([results[i][k] for i in range(len(batches))])
                for k in results[0]} if results else {}
     return SweepResult(plan, columns, backend, len(todo), len(done),

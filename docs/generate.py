@@ -260,7 +260,7 @@ _UNITS = {
     **dict.fromkeys(["distance", "h_a", "h_b", "l0", "l_g", "r", "r0", "a", "b"], "m"),
     **dict.fromkeys(["inertia", "inertia_max", "inertia_min", "worst_inertia"], "kg m^2"),
     **dict.fromkeys(["mass", "mass_max", "payload_mass"], "kg"),
-    "dry_friction": "N m", "friction_speed": "rad/s", "gravity": "m/s^2",
+    "gravity": "m/s^2", "error_band_deg": "deg", "stick_time_s": "s", "stuck_intervals_s": "s",
     "viscous": "N m s/rad", "bar": "bar per unit of control",
     "u": "control: - (normalised), or bar in co-contraction",
     "hold": "s (start, duration of the manual stop)",

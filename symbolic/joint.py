@@ -7,7 +7,7 @@ from .muscle import eps_biceps, eps_triceps, section_force
 
 __all__ = ["pressure_shares", "control_bounds", "muscle_forces", "joint_torque", "affine_split",
            "stiffness", "gravity_torque",
-           "total_inertia", "viscous_total"]
+           "total_inertia", "viscous_total", "friction_levels"]
 
 
 def pressure_shares(u, p):
@@ -189,3 +189,30 @@ def gravity_torque(theta, p):
     """
     moment = p["mass"] * p["l_g"] + p["payload_mass"] * p["payload_distance"]
     return -moment * p["gravity"] * ca.sin(theta + p["mount"])
+
+
+def friction_levels(theta, u, p):
+    """The dry friction's Coulomb and static levels (docs/model.md, "Dry friction"):
+    τ_C = τ_C0 + |d(θ)| n_b φ_b P_b/P_max + r n_t φ_t P_t/P_max and τ_S = σ τ_C, with σ the
+    joint's stiction/coulomb ratio (1 without a stiction peak).
+
+    Parameters
+    ----------
+    theta : casadi.SX
+        Joint angle [rad].
+    u : casadi.SX
+        The control [-, or bar in co-contraction].
+    p : dict of casadi.SX
+        Named parameter symbols.
+
+    Returns
+    -------
+    tau_c, tau_s : casadi.SX
+        Coulomb and stiction torques [N m].
+    """
+    share_b, share_t = pressure_shares(u, p)
+    d = moment_arm(theta, p["a"], p["b"], p["h_a"], p["h_b"])
+    tau_c = (p["coulomb"] + ca.fabs(d) * p["count_b"] * p["dry_friction_b"] * share_b
+             + p["r"] * p["count_t"] * p["dry_friction_t"] * share_t)
+    ratio = ca.if_else(p["coulomb"] > 0, p["stiction"] / p["coulomb"], 1)
+    return tau_c, ratio * tau_c

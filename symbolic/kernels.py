@@ -5,6 +5,7 @@ flags and CasADi's version, so a changed graph or compiler gives a new file and 
 command loads the old one without compiling (and without gcc on the PATH).
 """
 
+import ctypes
 import functools
 import hashlib
 import os
@@ -15,7 +16,7 @@ import tempfile
 
 import casadi as ca
 
-__all__ = ["cache_dir", "compiled", "compiler_available"]
+__all__ = ["cache_dir", "compiled", "compiler_available", "native"]
 
 _FLAGS = ("-O3", "-fPIC", "-shared")
 
@@ -77,6 +78,13 @@ def compiled(function):
         The compiled Function; None when it is not cached and gcc is not available or fails
         (the caller then keeps the interpreted one).
     """
+    path = _build(function)
+    return None if path is None else ca.external(function.name(), str(path))
+
+
+def _build(function):
+    """The path of ``function``'s shared library, compiled into the cache if it is not there;
+    None without a compiler (or when it fails)."""
     path, source = _path(function)
     if not path.exists():
         if not compiler_available():
@@ -92,4 +100,77 @@ def compiled(function):
                 os.replace(so, path)  # atomic: a concurrent process sees all of it or none
         except (OSError, subprocess.CalledProcessError):
             return None
-    return ca.external(function.name(), str(path))
+    return path
+
+
+class NativeFunction:
+    """A compiled Function called straight through ctypes: a few microseconds a call where
+    CasADi's Python call takes tens, for the small functions an ODE solver calls one point at
+    a time. Inputs and outputs are dense; a scalar output comes back as a float, others as
+    lists. An input given as None keeps its value from the last call.
+
+    Parameters
+    ----------
+    function : casadi.Function
+        The Function (dense inputs and outputs).
+    path : pathlib.Path
+        Its compiled library (``kernels._build``).
+    """
+
+    def __init__(self, function, path):
+        self._function, self._path = function, path
+        self._lib = ctypes.CDLL(str(path))
+        name = function.name()
+        self._call = getattr(self._lib, name)
+        sizes = [ctypes.c_longlong() for _ in range(4)]
+        getattr(self._lib, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
+        n_arg, n_res, n_iw, n_w = (v.value for v in sizes)
+        self._in = [function.nnz_in(i) for i in range(function.n_in())]
+        self._out = [function.nnz_out(i) for i in range(function.n_out())]
+        self._inputs = [(ctypes.c_double * n)() for n in self._in]
+        self._outputs = [(ctypes.c_double * n)() for n in self._out]
+        self._arg = (ctypes.POINTER(ctypes.c_double) * max(n_arg, len(self._in)))(
+            *(ctypes.cast(a, ctypes.POINTER(ctypes.c_double)) for a in self._inputs))
+        self._res = (ctypes.POINTER(ctypes.c_double) * max(n_res, len(self._out)))(
+            *(ctypes.cast(r, ctypes.POINTER(ctypes.c_double)) for r in self._outputs))
+        self._iw = (ctypes.c_longlong * max(n_iw, 1))()
+        self._w = (ctypes.c_double * max(n_w, 1))()
+
+    def copy(self):
+        """The same kernel with buffers of its own (its inputs held apart from this one's).
+
+        Returns
+        -------
+        NativeFunction
+        """
+        return NativeFunction(self._function, self._path)
+
+    def __call__(self, *args):
+        for buf, n, value in zip(self._inputs, self._in, args):
+            if value is None:  # as at the last call
+                continue
+            if n == 1:
+                buf[0] = float(value)
+            else:
+                buf[:] = value
+        if self._call(self._arg, self._res, self._iw, self._w, 0):
+            raise RuntimeError("a compiled kernel failed")
+        return [buf[0] if n == 1 else list(buf) for buf, n in zip(self._outputs, self._out)]
+
+
+def native(function):
+    """``function`` compiled and called through ctypes (``NativeFunction``); None when it
+    cannot be compiled or has sparse inputs or outputs (the caller keeps CasADi's call).
+
+    Parameters
+    ----------
+    function : casadi.Function
+
+    Returns
+    -------
+    NativeFunction or None
+    """
+    dense = all(function.sparsity_in(i).is_dense() for i in range(function.n_in())) and all(
+        function.sparsity_out(i).is_dense() for i in range(function.n_out()))
+    path = _build(function) if dense else None
+    return None if path is None else NativeFunction(function, path)

@@ -15,7 +15,7 @@ from .closed_loop import characteristic_coefficients, closed_loop_rhs, gain_boun
 from .errors import ModelFrozenError, PhysicalRangeError, UnknownQuantityError, check_range
 from .geometry import length_ab, moment_arm, reach_expressions, reach_limits, shortening
 from .joint import affine_split, control_bounds, gravity_torque, joint_torque, muscle_forces, \
-    stiffness, total_inertia, viscous_total
+    stiffness, total_inertia, viscous_total, friction_levels
 from .kernels import compiled
 from .muscle import eps_biceps, eps_triceps
 from .params import MUSCLE_LAWS, PARAM_NAMES, PARAMETERS, SCHEMA, TOML_PARAMS, ActuatorParams, \
@@ -493,6 +493,7 @@ def _static_expressions(theta, u, named):
     e["inertia_total"] = total_inertia(named)
     e["viscous_total"] = viscous_total(theta, named)
     e["u_min"], e["u_max"] = control_bounds(named)
+    e["coulomb_torque"], e["stiction_torque"] = friction_levels(theta, u, named)
     e["eps_max_biceps"] = named["eps_max_b"]
     e["reach_biceps"], e["reach_triceps"], e["reach"], e["biceps_shortest"] = reach_expressions(
         *(named[n] for n in ("a", "b", "h_a", "h_b", "l0_b", "eps_max_b", "r", "l0_t",

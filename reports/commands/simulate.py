@@ -34,8 +34,6 @@ def add_arguments(sub):
     sub.add_argument("--output-rate", type=float,
                      help="output samples per second [Hz] (default min(1000, 20000/duration))")
     add_sampling(sub)
-    sub.add_argument("--dry-friction", type=float, default=0.0,
-                     help="Coulomb friction torque [N m]")
     sub.add_argument("--no-saturation", action="store_true",
                      help="do not clamp the control to its range ([0, 1] for u)")
     sub.add_argument("--no-antiwindup", action="store_true",
@@ -66,8 +64,7 @@ def run(args, params):
     k_i, notes = gain_or_tuned(args, model, params, "simulate", controller,
                                prove=False)
     settings = SimulationSettings.for_controller(controller, saturation=not args.no_saturation,
-                                                 antiwindup=not args.no_antiwindup,
-                                                 dry_friction=args.dry_friction)
+                                                 antiwindup=not args.no_antiwindup)
     result = run_scenario(model, params, args.scenario, k_i, settings=settings,
                           **_scenario_options(args))
     notes += result.notes

@@ -88,6 +88,13 @@ class ActuatorParams:
                 raise ConfigError(f"{name}.law = \"mckibben\" needs pressure.p_max_bar (the "
                                   f"pressure at u = 1, bar): its force is proportional to it")
 
+    @property
+    def dry_friction(self) -> bool:
+        """Whether the joint has dry friction: ``dynamics.coulomb`` or a muscle's
+        ``dry_friction`` above zero (the simulator then sticks and slips)."""
+        return bool(self.dynamics.coulomb or self.biceps.dry_friction
+                    or self.triceps.dry_friction)
+
     def check_inertia(self, value: Any, name: str = "inertia") -> Any:
         """Check inertias against the link's own: a load can only add inertia.
 
@@ -178,6 +185,10 @@ class ActuatorParams:
                 return _LINEAR_STAND_INS[row.name]
         if row.key == "pressure.mode":
             return float(obj.cocontraction)
+        if row.key == "dynamics.stiction" and obj.stiction is None:
+            return obj.coulomb or 0.0  # no stiction peak
+        if row.key == "dynamics.stribeck_speed" and obj.stribeck_speed is None:
+            return 1.0  # any: without a stiction peak the Stribeck curve is flat
         value = getattr(obj, row.name)
         return 0.0 if value is None else value * row.factor
 

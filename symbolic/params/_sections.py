@@ -109,6 +109,9 @@ class Muscle:
         McKibben law: initial braid angle, below the neutral 54.74 deg [deg].
     k_end : float
         McKibben law: end-effect factor, >= 1 [-].
+    dry_friction : float or None
+        Dry friction force of one muscle at P_max, proportional to its pressure (the braid's
+        friction); it acts through the muscle's moment arm against the motion. None: none [N].
     """
 
     l0: float
@@ -120,6 +123,7 @@ class Muscle:
     r0: float | None = None
     alpha0_deg: float | None = None
     k_end: float = 1.0
+    dry_friction: float | None = None
     section: InitVar[str] = "muscle"
 
     @property
@@ -160,6 +164,8 @@ class Muscle:
         self._check_law(section)
         for name in ("count", "viscous", "l0"):
             check_field(section, name, getattr(self, name))
+        if self.dry_friction is not None:
+            check_field(section, "dry_friction", self.dry_friction)
 
     def _check_law(self, section):
         given = {k: getattr(self, k) is not None for k in ("f_max", "eps_max", "r0", "alpha0_deg")}
@@ -196,6 +202,14 @@ class Dynamics:
         Gravitational acceleration; 0 turns gravity off [m/s^2].
     mount_deg : float
         Mounting angle φ: 0 = the forearm hangs down at θ = 0, 90 = horizontal [deg].
+    coulomb : float or None
+        The joint's own Coulomb friction torque τ_C0; None: none [N m].
+    stiction : float or None
+        The joint's static friction torque, >= ``coulomb``; the ratio stiction/coulomb scales
+        the muscles' dry friction too. None: ``coulomb`` (no stiction peak) [N m].
+    stribeck_speed : float or None
+        ω_s of the Stribeck curve exp(-(ω/ω_s)²); needed when ``stiction`` > ``coulomb``
+        [rad/s].
     """
 
     inertia: float
@@ -204,11 +218,38 @@ class Dynamics:
     l_g: float
     gravity: float = 9.81
     mount_deg: float = 0.0
+    coulomb: float | None = None
+    stiction: float | None = None
+    stribeck_speed: float | None = None
     section: InitVar[str] = "dynamics"
 
     def __post_init__(self, section):
-        for name in ("inertia", "viscous", "mass", "l_g", "gravity", "mount_deg"):
-            check_field(section, name, getattr(self, name))
+        for name in ("inertia", "viscous", "mass", "l_g", "gravity", "mount_deg", "coulomb",
+                     "stiction", "stribeck_speed"):
+            if getattr(self, name) is not None:
+                check_field(section, name, getattr(self, name))
+        coulomb = self.coulomb or 0.0
+        if self.stiction is not None and self.stiction < coulomb:
+            raise PhysicalRangeError(
+                f"{section}.stiction={format_value(self.stiction)} N m is below "
+                f"{section}.coulomb={format_value(coulomb)} N m: the static friction is at "
+                f"least the Coulomb level", arguments=(f"{section}.stiction",))
+        if self.stiction and not coulomb:
+            raise PhysicalRangeError(
+                f"{section}.stiction={format_value(self.stiction)} N m needs {section}.coulomb "
+                f"> 0 N m: the stiction is the ratio stiction/coulomb of the Coulomb level, for "
+                f"the joint's and the muscles' friction alike", arguments=(f"{section}.coulomb",))
+        if self.stiction_ratio > 1 and self.stribeck_speed is None:
+            raise ConfigError(f"key {section}.stribeck_speed is missing ({section}.stiction > "
+                              f"{section}.coulomb needs it: the speed over which the friction "
+                              f"falls from the one to the other, rad/s)")
+
+    @property
+    def stiction_ratio(self) -> float:
+        """σ = stiction/coulomb, >= 1; 1 without a stiction peak [-]."""
+        if not self.coulomb or self.stiction is None:
+            return 1.0
+        return self.stiction / self.coulomb
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,7 @@ def test_trajectory_matches_solve_ivp(model, gravity):
 def _stepped(model, params, k_i, reference, x0, t, n_sub):
     """θ at the times t, ``loop_flow`` stepped from each time to the next."""
     from kitune.tuning.simulate import loop_flow
-    P = np.r_[params.vector(), k_i, reference.vector(), 0.0, 1e-3, 0.0, 0.0, 0.0]
+    P = np.r_[params.vector(), k_i, reference.vector(), 0.0, 0.0, 0.0]
     flow, x, theta = loop_flow(model, n_sub), np.asarray(x0, dtype=float), [x0[0]]
     for t0, t1 in zip(t[:-1], t[1:]):
         x = flow(x, t0, t1 - t0, P).full().ravel()
@@ -148,19 +148,6 @@ def test_antiwindup_reduces_the_overshoot_after_a_hold(model):
         antiwindup=False), **kw).runs[0]
     assert (with_aw.metrics.max_error_after_release_deg
             < without.metrics.max_error_after_release_deg)
-
-
-def test_dry_friction_leaves_a_bounded_steady_error(model):
-    params = apply_overrides(preset(), LIGHT)
-    target = math.radians(60)
-    f_c = 0.5
-    run = simulate_closed_loop(model, params, 0.2, Reference("step", target=target), duration=60,
-                               output_rate=50, theta0=math.radians(30),
-                               settings=SimulationSettings(dry_friction=f_c))
-    s_eff = model.evaluate("stiffness_eff", target, params)
-    err = np.abs(run.theta - target)
-    assert 1e-4 < err[-1] <= f_c / s_eff  # a steady error, within F_c / S
-    assert err[-1] <= err[-len(err) // 4] + 1e-9  # the integral keeps it from drifting away
 
 
 def test_sampled_controller_converges_to_continuous(model):

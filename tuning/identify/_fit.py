@@ -29,7 +29,8 @@ from ...symbolic.results import Result, jsonable
 from ...symbolic.statics import reachable_range
 from ...symbolic.kernels import compiled
 from ..sampled import split_delay
-from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, loop_flow, plant_flow
+from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, friction_description, \
+    loop_flow, plant_flow
 
 #: Entries of the model's parameter vector (the simulator's settings follow them).
 _N_P = len(PARAM_NAMES)
@@ -353,7 +354,7 @@ def _sim_flags(k_i, kind):
     """The simulator's settings column: gain, reference (set per interval), no friction,
     saturation and anti-windup on for the controller, off (and the gain 0) for logged u."""
     q = dict.fromkeys(SETTINGS_COLUMNS, 0.0)
-    q.update(ref_period=1.0, friction_speed=1e-3)
+    q.update(ref_period=1.0)
     if kind == "reference":
         q.update(k_i=float(k_i), saturation=1.0, antiwindup=1.0)
     return q
@@ -381,7 +382,7 @@ def _interval_function(model, n_sub, mode):
 
     def build():
         xs, ts, h = ca.MX.sym("x", 3), ca.MX.sym("t"), ca.MX.sym("h")
-        x, t, P, xdot, _, _, windup, err = closed_loop_dynamics(model)
+        x, t, P, xdot, _, _, windup, err, _ = closed_loop_dynamics(model)
         Ps, drive = ca.MX.sym("P", P.shape[0]), ca.MX.sym("drive", 4)
         if mode.startswith("command"):
             flow = plant_flow(model, "-valve" in mode, n_sub, accumulate=True)
@@ -578,6 +579,11 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
     controller = controller or Controller()
     if k_i is not None:
         k_i = check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
+    if params.dry_friction:
+        raise OptionError(f"the fit's model has no dry friction yet, and this actuator has "
+                          f"({friction_description(params)}): fit a config without "
+                          f"dynamics.coulomb and the muscles' dry_friction",
+                          arguments=("dynamics.coulomb",))
     start = _check_free(params, free, init)
     n_total = _check_logs(logs, len(free), k_i, controller, params)
     keys = list(start)

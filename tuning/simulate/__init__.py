@@ -5,11 +5,15 @@ from ._simulate import closed_loop_dynamics, plant_flow, loop_flow, SETTINGS_COL
     simulate_closed_loop, simulate_from_state, step_metrics, tracking_metrics, MAX_SAMPLES, \
     SCENARIOS, ScenarioResult, run_scenario, default_duration, default_start, \
     PAPER_TARGETS_DEG, PAPER_PAYLOADS, PAPER_PAYLOAD_TARGET_DEG, PAPER_SINES_DEG, \
-    linear_step_info
+    linear_step_info, stick_slip_function, stick_slip_callables, FRICTION_METRICS, \
+    friction_description
+from ._stickslip import StickSlipTrajectory, integrate_stick_slip, FORWARD, BACKWARD, STUCK
 
 __all__ = ["closed_loop_dynamics", "plant_flow", "loop_flow", "SETTINGS_COLUMNS",
            "SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics", "SimulationRun",
            "simulate_closed_loop", "simulate_from_state", "step_metrics", "tracking_metrics",
            "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration",
            "default_start", "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG",
-           "PAPER_SINES_DEG", "linear_step_info"]
+           "PAPER_SINES_DEG", "linear_step_info", "stick_slip_function", "stick_slip_callables",
+           "FRICTION_METRICS", "friction_description", "StickSlipTrajectory",
+           "integrate_stick_slip", "FORWARD", "BACKWARD", "STUCK"]

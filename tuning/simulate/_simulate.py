@@ -8,14 +8,17 @@ import casadi as ca
 import numpy as np
 
 from ...symbolic import PARAM_NAMES, Controller, OptionError, PhysicalRangeError
+from ...symbolic.kernels import native
 from ...symbolic.errors import check_choice, check_interval, check_range, format_value
 from ...symbolic.params import INTEGRATORS, check_gain
 from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
 from ...symbolic.statics import check_theta, reachable_range, tunable_range
 
 from ..sampled import SampledLoop, loop_settings, split_delay
+from ._stickslip import StickSlipTrajectory, integrate_stick_slip
 
-__all__ = ["closed_loop_dynamics", "plant_flow", "SETTINGS_COLUMNS", "SimulationSettings",
+__all__ = ["closed_loop_dynamics", "plant_flow", "stick_slip_function", "stick_slip_callables",
+           "FRICTION_METRICS", "friction_description", "SETTINGS_COLUMNS", "SimulationSettings",
            "Reference", "StepMetrics", "TrackingMetrics",
            "SimulationRun", "simulate_closed_loop", "simulate_from_state", "step_metrics",
            "tracking_metrics",
@@ -32,8 +35,8 @@ _REFINE_POINTS = 201    # points between two of its points where a crossing is l
 _ACC_CHUNK = 4096
 _N_P = len(PARAM_NAMES)
 # simulation parameter vector: p, then these
-SETTINGS_COLUMNS = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "ref_c", "ref_d", "friction",
-        "friction_speed", "saturation", "antiwindup", "hold")
+SETTINGS_COLUMNS = ("k_i", "ref_kind", "ref_a", "ref_b", "ref_period", "ref_c", "ref_d",
+                    "saturation", "antiwindup", "hold")
 
 
 @dataclass(frozen=True)
@@ -47,10 +50,6 @@ class SimulationSettings(Result):
         in co-contraction): the pressure limits.
     antiwindup : bool
         Stop integrating while u is saturated and the error pushes further.
-    dry_friction : float
-        Coulomb friction torque, smoothed as F_c tanh(ω/ω_s) [N m].
-    friction_speed : float
-        ω_s of the smooth sign [rad/s].
     sample_time : float
         Controller period with zero-order hold; 0 for a continuous controller [s].
     delay : float
@@ -67,8 +66,6 @@ class SimulationSettings(Result):
 
     saturation: bool = True
     antiwindup: bool = True
-    dry_friction: float = 0.0
-    friction_speed: float = 1e-3
     sample_time: float = 0.0
     delay: float = 0.0
     valve_tau: float = 0.0
@@ -85,7 +82,7 @@ class SimulationSettings(Result):
         controller : Controller
             The controller (continuous, or sampled with its delay, valve lag, integrator).
         **rig
-            The other fields (saturation, antiwindup, friction, tolerances).
+            The other fields (saturation, antiwindup, tolerances).
 
         Returns
         -------
@@ -108,8 +105,6 @@ class SimulationSettings(Result):
                           else None)
 
     def __post_init__(self):
-        check_range("dry_friction", self.dry_friction, 0.0, None, "N m")
-        check_range("friction_speed", self.friction_speed, 0.0, None, "rad/s", lo_open=True)
         check_range("sample_time", self.sample_time, 0.0, None, "s")
         _ = self.controller  # the controller's own checks: one rule for every description
         check_range("rtol", self.rtol, 0.0, 1e-2, "", lo_open=True)
@@ -195,6 +190,8 @@ class StepMetrics(Result):
         Integral of the absolute error [deg s].
     left_range_at_s : float or None
         When the angle first left the reachable range; None if never [s].
+    error_band_deg, stick_time_s, stick_slip_cycles : float, float, int or None
+        With dry friction (``FRICTION_METRICS``); None without.
     """
 
     rise_time_s: float | None
@@ -203,6 +200,15 @@ class StepMetrics(Result):
     steady_state_error_deg: float
     iae_deg_s: float
     left_range_at_s: float | None = None
+    error_band_deg: float | None = None
+    stick_time_s: float | None = None
+    stick_slip_cycles: int | None = None
+
+
+#: The metrics a run with dry friction adds: the largest error over the last tenth of the run
+#: (the band the joint ends in: its stick positions, or its hunting) [deg], the time it spent
+#: stuck [s] (held stretches left out), and how many times it broke away from a stick.
+FRICTION_METRICS = ("error_band_deg", "stick_time_s", "stick_slip_cycles")
 
 
 @dataclass(frozen=True)
@@ -221,6 +227,8 @@ class TrackingMetrics(Result):
         Hold runs: the largest error after the release [deg].
     left_range_at_s : float or None
         When the angle first left the reachable range; None if never [s].
+    error_band_deg, stick_time_s, stick_slip_cycles : float, float, int or None
+        With dry friction (``FRICTION_METRICS``); None without.
     """
 
     max_error_deg: float
@@ -229,6 +237,9 @@ class TrackingMetrics(Result):
     return_time_s: float | None = None
     max_error_after_release_deg: float | None = None
     left_range_at_s: float | None = None
+    error_band_deg: float | None = None
+    stick_time_s: float | None = None
+    stick_slip_cycles: int | None = None
 
 
 @dataclass(frozen=True)
@@ -265,6 +276,9 @@ class SimulationRun(Result):
         With a sampled controller: the command it sent at the last sample (held until the
         next; the delay and the valve lag act after it), what a rig logs as ``u``; None for a
         continuous controller [-, or bar in co-contraction].
+    stick_slip : StickSlipTrajectory or None
+        With dry friction: the run's stick and slip phases, exact to the integrator's
+        tolerances (its stuck intervals and break-aways); None without.
     """
 
     label: str
@@ -283,6 +297,7 @@ class SimulationRun(Result):
     actuator: dict = dataclasses.field(default_factory=dict)
     warnings: tuple = ()
     command: np.ndarray | None = None
+    stick_slip: StickSlipTrajectory | None = None
 
     @property
     def theta_deg(self):
@@ -315,6 +330,8 @@ class SimulationRun(Result):
                        u=self.u)
             if self.command is not None:
                 out["command"] = self.command
+        if self.stick_slip is not None:
+            out.update(self.stick_slip.to_dict())
         return jsonable(out)
 
 
@@ -359,17 +376,48 @@ def _build_dynamics(model):
     err = ref - theta
     pushing = ca.logic_or(ca.logic_and(z >= u_hi, err > 0), ca.logic_and(z <= u_lo, err < 0))
     windup = ca.logic_and(ca.logic_and(sat, q["antiwindup"] > 0.5), pushing)
-    friction = -q["friction"] * ca.tanh(omega / q["friction_speed"])
-    accel = (f * u + g - viscous * omega + tau_g + friction) / inertia
+    tau_a = f * u + g + tau_g - viscous * omega  # the torque on the link but dry friction's
     held = q["hold"] > 0.5
-    xdot = ca.vertcat(ca.if_else(held, 0, omega), ca.if_else(held, 0, accel),
+    xdot = ca.vertcat(ca.if_else(held, 0, omega), ca.if_else(held, 0, tau_a / inertia),
                       ca.if_else(windup, 0, q["k_i"] * err))
-    return x, t, P, xdot, u, ref, windup, err
+    return x, t, P, xdot, u, ref, windup, err, tau_a
+
+
+def stick_slip_function(model):
+    """(x, t, P, mode) -> (ẋ, τ_a, τ_S): the loop of ``closed_loop_dynamics`` with the dry
+    friction of docs/model.md in one mode (1, -1: slipping forward, backward, with
+    I ω̇ = τ_a - mode [τ_C + (τ_S - τ_C) exp(-(ω/ω_s)²)]; 0, 2: stuck or held, θ̇ = ω̇ = 0),
+    the applied torque without dry friction and the stiction level at the state's control.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    def build():
+        x, t, P, xdot, u, _, _, _, tau_a = closed_loop_dynamics(model)
+        s = model.symbols
+        mode = ca.SX.sym("mode")
+        tau_c, tau_s = ca.substitute([model.expressions["coulomb_torque"],
+                                      model.expressions["stiction_torque"]],
+                                     [s["theta"], s["u"], s["p"]], [x[0], u, P[:_N_P]])
+        inertia = ca.substitute(model.expressions["inertia_total"], s["p"], P[:_N_P])
+        speed = P[PARAM_NAMES.index("stribeck_speed")]
+        level = tau_c + (tau_s - tau_c) * ca.exp(-(x[1] / speed)**2)
+        slipping = ca.fabs(ca.fabs(mode) - 1) < 0.5
+        accel = ca.if_else(slipping, (tau_a - mode * level) / inertia, 0)
+        xdot = ca.vertcat(ca.if_else(slipping, x[1], 0), accel, xdot[2])
+        return ca.Function("stick_slip", [x, t, P, mode], [xdot, tau_a, tau_s])
+    return model.memo("sim_stick_slip", build)
 
 
 def _outputs_fn(model):
     def build():
-        x, t, P, _, u, ref, _, _ = closed_loop_dynamics(model)
+        x, t, P, _, u, ref, *_ = closed_loop_dynamics(model)
         return ca.Function("sim_out", [x, t, P], [u, ref])
     return model.memo("sim_outputs", build)
 
@@ -489,7 +537,7 @@ def loop_flow(model, n_sub):
 def _controller(model):
     """(x, t, P) -> (the saturated control, the windup flag, the error), as a Function."""
     def build():
-        x, t, P, xdot, u, ref, windup, err = closed_loop_dynamics(model)
+        x, t, P, xdot, u, ref, windup, err, _ = closed_loop_dynamics(model)
         return ca.Function("ctrl", [x, t, P], [u, windup, err])
     return model.memo("sim_ctrl", build)
 
@@ -577,7 +625,8 @@ def _dense_function(model, settings, delay_steps, fractional, n_sub):
 def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate=1000.0,
                          theta0, payload_mass=0.0, hold=None, settings=SimulationSettings(),
                          label=""):
-    """Simulate I θ̈ = f u + g - f_v ω + τ_g + τ_friction, u̇ = k_i (θ_ref - θ).
+    """Simulate I θ̈ = f u + g - f_v ω + τ_g + τ_friction, u̇ = k_i (θ_ref - θ), with the dry
+    friction the parameters give (stick-slip, integrated with events) or without.
 
     Parameters
     ----------
@@ -600,7 +649,7 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     hold : tuple of float, optional
         (start, duration): the link is held still in that window and then released [s].
     settings : SimulationSettings
-        Saturation, anti-windup, friction, sampling, tolerances.
+        Saturation, anti-windup, sampling, tolerances.
     label : str
         Name of the run.
 
@@ -611,8 +660,7 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     k_i, duration, output_rate, payload_mass, u0 = _check_run(
         model, params, k_i, reference, duration, output_rate, theta0, payload_mass, settings)
     p = params.vector(payload_mass=payload_mass)
-    flags = [k_i, *reference.vector(), settings.dry_friction, settings.friction_speed,
-             float(settings.saturation), float(settings.antiwindup)]
+    flags = [k_i, *reference.vector(), float(settings.saturation), float(settings.antiwindup)]
     # the last output at the run's end at most (n/rate can pass it by a rounding step)
     t_out = np.minimum(np.arange(int(math.floor(duration * output_rate + 1e-9)) + 1)
                        / output_rate, duration)
@@ -621,7 +669,20 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     t_all = np.union1d(t_out, np.linspace(0.0, duration, _DENSE_POINTS))
     x0 = np.array([theta0, 0.0, u0])
     segments = _segments(duration, hold)
-    if settings.sample_time > 0:
+    stick_slip = None
+    if params.dry_friction:
+        if settings.sample_time > 0:
+            raise OptionError("dry friction (dynamics.coulomb, a muscle's dry_friction) is "
+                              "simulated with a continuous controller only: leave "
+                              "controller.sample_time unset, or the friction out",
+                              arguments=("sample_time",))
+        stick_slip = _stick_slip(model, x0, np.r_[p, flags, 0.0], segments, settings)
+        X_all = stick_slip.states(t_all)
+
+        def refine(t_a, t_b, x_a):
+            grid = np.linspace(t_a, t_b, _REFINE_POINTS)
+            return grid, stick_slip.states(grid)[0]
+    elif settings.sample_time > 0:
         plant = _SampledPlant(model, x0, p, flags, segments, settings, duration)
         X_all = plant.states(t_all)
         refine = plant.refine
@@ -651,6 +712,15 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     else:
         metrics = tracking_metrics(run)
     metrics = dataclasses.replace(metrics, left_range_at_s=left)
+    if stick_slip is not None:
+        last = t_all >= 0.9 * duration
+        stuck = stick_slip.stuck_intervals()
+        metrics = dataclasses.replace(
+            metrics, error_band_deg=float(np.rad2deg(np.max(np.abs(
+                X_all[0, last] - reference.values(t_all[last]))))),
+            stick_time_s=float(np.sum(stuck[:, 1] - stuck[:, 0])),
+            stick_slip_cycles=len(stick_slip.breakaways))
+        run = dataclasses.replace(run, stick_slip=stick_slip)
     return dataclasses.replace(run, metrics=metrics, warnings=_warnings(
         model, params, run, metrics, payload_mass))
 
@@ -725,7 +795,7 @@ def simulate_from_state(model, params, k_i, theta_ref, x0, t, *, payload_mass=0.
     payload_mass : float
         Tip payload [kg].
     settings : SimulationSettings
-        Saturation, anti-windup, friction and tolerances (``sample_time`` must be 0).
+        Saturation, anti-windup and tolerances (``sample_time`` must be 0).
 
     Returns
     -------
@@ -735,8 +805,8 @@ def simulate_from_state(model, params, k_i, theta_ref, x0, t, *, payload_mass=0.
     if settings.sample_time > 0:
         raise OptionError("simulate_from_state runs the continuous loop: sample_time must be 0")
     p = params.vector(payload_mass=payload_mass)
-    flags = [k_i, *Reference("step", target=theta_ref).vector(), settings.dry_friction,
-             settings.friction_speed, float(settings.saturation), float(settings.antiwindup)]
+    flags = [k_i, *Reference("step", target=theta_ref).vector(), float(settings.saturation),
+             float(settings.antiwindup)]
     return _integrate(model, np.asarray(x0, dtype=float), np.asarray(t, dtype=float),
                       np.r_[p, flags, 0.0], settings)
 
@@ -791,6 +861,54 @@ def _segments(duration, hold):
     if end < duration:
         segs.append((end, duration, False))
     return segs
+
+
+def _stick_slip(model, x0, P, segments, settings):
+    """The continuous loop with dry friction, through its stick and slip phases."""
+    rhs, torques = stick_slip_callables(model, P)
+    return integrate_stick_slip(rhs, torques, x0, segments, rtol=settings.rtol,
+                                atol=settings.atol)
+
+
+def stick_slip_callables(model, P):
+    """The stick-slip loop's right-hand side (t, y, mode) -> ẏ and torques (t, y) -> (τ_a,
+    τ_S) at one simulation parameter vector, compiled and called through ctypes where gcc
+    is there (4.7 µs a call against 60 µs for CasADi's call), else through CasADi.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    P : array_like
+        The simulation parameters: the parameter vector, then ``SETTINGS_COLUMNS`` [SI].
+
+    Returns
+    -------
+    rhs, torques : callable
+    """
+    F = stick_slip_function(model)
+    fast = model.memo("sim_stick_slip_native", lambda: native(F) or False)
+    P = np.asarray(P, dtype=float)
+    if fast:
+        fast = fast.copy()  # its own buffers, holding this run's parameters
+        fast(np.zeros(3), 0.0, P, 0.0)
+
+        def call(y, t, mode):
+            return fast(y, t, None, mode)
+    else:
+        Pd = ca.DM(P)
+
+        def call(y, t, mode):
+            xdot, tau_a, tau_s = F(y, t, Pd, mode)
+            return xdot.full().ravel(), float(tau_a), float(tau_s)
+
+    def rhs(t, y, mode):
+        return np.asarray(call(y, t, mode)[0])
+
+    def torques(t, y):
+        _, tau_a, tau_s = call(y, t, 0)
+        return tau_a, tau_s
+    return rhs, torques
 
 
 def _continuous(model, x0, p, flags, segments, t_out, settings):
@@ -1139,7 +1257,7 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
         Output samples of each run when ``output_rate`` is not given (the metrics are read
         off their own dense grid, whatever the output).
     settings : SimulationSettings, optional
-        Saturation, anti-windup, friction, sampling; default the rig's defaults under the
+        Saturation, anti-windup, sampling; default the rig's defaults under the
         actuator's own ``[controller]`` (``SimulationSettings.for_controller``), so that a
         config with a sampled controller runs that loop. The result's notes say which.
 
@@ -1177,11 +1295,37 @@ def run_scenario(model, params, scenario, k_i, *, theta0_deg=None, target_deg=No
     controller = settings.controller
     notes.append("saturation " + ("on" if settings.saturation else "off") + ", anti-windup "
                  + ("on" if settings.antiwindup and settings.saturation else "off")
-                 + f", dry friction {settings.dry_friction:g} N m, controller "
+                 + f", {friction_description(params)}, controller "
                  + (f"sampled at {controller.describe()}" if controller.sampled
                     else "continuous"))
     return ScenarioResult(scenario, float(k_i), runs, notes, params.identity(),
                           params.pressure.gain_scale)
+
+
+def friction_description(params):
+    """The dry friction as the parameters give it, in a phrase ("no dry friction", or its
+    levels).
+
+    Parameters
+    ----------
+    params : ActuatorParams
+        The actuator.
+
+    Returns
+    -------
+    str
+    """
+    if not params.dry_friction:
+        return "no dry friction"
+    dy = params.dynamics
+    parts = [f"joint Coulomb {dy.coulomb or 0:g} N m"]
+    if dy.stiction_ratio > 1:
+        parts.append(f"stiction {dy.stiction:g} N m (x{dy.stiction_ratio:.4g}), Stribeck speed "
+                     f"{dy.stribeck_speed:g} rad/s")
+    for side in ("biceps", "triceps"):
+        if getattr(params, side).dry_friction:
+            parts.append(f"{side} {getattr(params, side).dry_friction:g} N at P_max")
+    return "dry friction: " + ", ".join(parts) + " (stick-slip)"
 
 
 def _fitted_targets(params, targets, notes):

@@ -1,0 +1,137 @@
+"""Dry friction (docs/model.md, "Dry friction"): the stick-slip simulator against an event-driven
+integration typed again here, the stick conditions, and zero friction as no friction."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from kitune.symbolic import apply_overrides, preset
+from kitune.tuning.simulate import Reference, SimulationSettings, simulate_closed_loop, \
+    stick_slip_callables
+
+from .test_simulate import LIGHT, NO_LIMITS, _reference_rhs
+
+FRICTION = ["dynamics.coulomb=0.05", "dynamics.stiction=0.12", "dynamics.stribeck_speed=0.02",
+            "biceps.dry_friction=2", "triceps.dry_friction=1"]
+
+
+def _retyped_stick_slip(params, k_i, target, x0, t_end, t_eval):
+    """Karnopp's model with a Stribeck curve typed again in numpy over the retyped loop, and
+    integrated with LSODA's events: an independent route (another integrator, other code)."""
+    smooth = _reference_rhs(params, k_i, target)
+    g_, bi, tr, dy = params.geometry, params.biceps, params.triceps, params.dynamics
+    ratio, speed = dy.stiction / dy.coulomb, dy.stribeck_speed
+
+    def levels(th, u):
+        d = g_.a * g_.b * math.sin(th) / math.sqrt(g_.a**2 + g_.b**2
+                                                   + 2 * g_.a * g_.b * math.cos(th))
+        tau_c = dy.coulomb + abs(d) * bi.dry_friction * u + g_.r * tr.dry_friction * (1 - u)
+        return tau_c, ratio * tau_c
+
+    def applied(t, y):  # the torque without dry friction: I times the smooth acceleration
+        return smooth(t, y)[1] * dy.inertia
+
+    def rhs(t, y, mode):
+        th, om, u = y
+        if mode == 0:
+            return [0.0, 0.0, k_i * (target - th)]
+        tau_c, tau_s = levels(th, u)
+        level = tau_c + (tau_s - tau_c) * math.exp(-(om / speed)**2)
+        return [om, (applied(t, y) - mode * level) / dy.inertia, k_i * (target - th)]
+
+    def mode_at_rest(t, y):
+        tau_a, tau_s = applied(t, y), levels(y[0], y[2])[1]
+        return 0 if abs(tau_a) <= tau_s * (1 + 1e-10) else int(np.sign(tau_a))
+
+    t, y, mode = 0.0, np.array(x0, float), None
+    mode = mode_at_rest(t, y)
+    pieces, stuck = [], []
+    while t < t_end:
+        if mode == 0:
+            ev = [lambda s, v: applied(s, v) - levels(v[0], v[2])[1] * (1 + 1e-10),
+                  lambda s, v: applied(s, v) + levels(v[0], v[2])[1] * (1 + 1e-10)]
+            for e, d in zip(ev, (1, -1)):
+                e.terminal, e.direction = True, d
+        else:
+            ev = [lambda s, v: v[1]]
+            ev[0].terminal, ev[0].direction = True, -mode
+        sol = solve_ivp(lambda s, v, m=mode: rhs(s, v, m), (t, t_end), y, method="LSODA",
+                        rtol=1e-11, atol=1e-13, events=ev, dense_output=True)
+        pieces.append((t, sol.t[-1], sol.sol))
+        if mode == 0:
+            stuck.append((t, sol.t[-1]))
+        t, y = sol.t[-1], sol.y[:, -1].copy()
+        if sol.status == 1:
+            y[1] = 0.0
+            mode = (1 if sol.t_events[0].size else -1) if mode == 0 else mode_at_rest(t, y)
+    theta = np.empty(len(t_eval))
+    for i, s in enumerate(t_eval):
+        t0, t1, dense = next(p for p in pieces if p[0] <= s <= p[1])
+        theta[i] = dense(s)[0]
+    return theta, np.array(stuck)
+
+
+@pytest.mark.parametrize("k_i", [0.15, 0.6])
+def test_stick_slip_matches_an_event_driven_integration_typed_again(model, k_i):
+    """θ(t) within 1e-6 rad and the same stuck intervals to 1e-6 s (measured: 1.3e-9 rad and
+    5.9e-9 s); k_I 0.6 hunts (29 break-aways in 20 s), 0.15 breaks away 8 times."""
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    target, th0 = math.radians(60), math.radians(45)
+    run = simulate_closed_loop(model, params, k_i, Reference("step", target=target),
+                               duration=20, output_rate=100, theta0=th0, settings=NO_LIMITS)
+    theta, stuck = _retyped_stick_slip(params, k_i, target, [th0, 0.0, run.u[0]], 20.0, run.t)
+    assert np.max(np.abs(run.theta - theta)) < 1e-6
+    mine = run.stick_slip.stuck_intervals()
+    assert mine.shape == stuck.shape and mine.shape[0] >= 3
+    assert np.max(np.abs(mine - stuck)) < 1e-6
+    assert run.metrics.stick_slip_cycles == len(run.stick_slip.breakaways) >= 3
+
+
+def test_stuck_means_at_rest_inside_the_stiction_band(model):
+    """While stuck ω = 0 exactly and |τ_a| <= τ_S; at every break-away |τ_a| = τ_S (1e-9)."""
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    target = math.radians(60)
+    run = simulate_closed_loop(model, params, 0.6, Reference("step", target=target),
+                               duration=15, output_rate=200, theta0=math.radians(45))
+    k_i = 0.6
+    P = np.r_[params.vector(), k_i, *Reference("step", target=target).vector(), 1.0, 1.0, 0.0]
+    _, torques = stick_slip_callables(model, P)
+    stuck = run.stick_slip.stuck_intervals()
+    inside = np.zeros(run.t.size, bool)
+    for a, b in stuck:
+        inside |= (run.t > a) & (run.t < b)
+    assert inside.sum() > 100
+    assert np.all(run.omega[inside] == 0.0)
+    states = run.stick_slip.states(run.t[inside])
+    for t, y in zip(run.t[inside], states.T):
+        tau_a, tau_s = torques(t, y)
+        assert abs(tau_a) <= tau_s * (1 + 1e-9)
+    assert len(run.stick_slip.breakaways) >= 5
+    for _t, direction, tau_a, tau_s in run.stick_slip.breakaways:
+        assert tau_a == pytest.approx(direction * tau_s, rel=1e-9)
+
+
+def test_zero_friction_is_no_friction(model):
+    """Friction levels written as zero take the frictionless path: the same run, bit for bit."""
+    params = preset("bonnaud2015-fig4")
+    zero = apply_overrides(params, ["dynamics.coulomb=0", "biceps.dry_friction=0"])
+    runs = [simulate_closed_loop(model, p, 0.05, Reference("step", target=math.radians(60)),
+                                 duration=5, output_rate=100, theta0=math.radians(30))
+            for p in (params, zero)]
+    assert runs[1].stick_slip is None and runs[1].metrics.stick_slip_cycles is None
+    assert np.array_equal(runs[0].theta, runs[1].theta)
+    assert runs[0].metrics == runs[1].metrics
+
+
+@pytest.mark.parametrize("settings", [{}, {"antiwindup": False}])
+def test_friction_runs_every_scenario(model, settings):
+    from kitune.tuning.simulate import SCENARIOS, run_scenario
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    for scenario in SCENARIOS:
+        res = run_scenario(model, params, scenario, 0.3, duration=8.0,
+                           settings=SimulationSettings(**settings))
+        for run in res.runs:
+            assert run.metrics.stick_time_s > 0 and run.metrics.error_band_deg >= 0
+        assert any("stick-slip" in n for n in res.notes)

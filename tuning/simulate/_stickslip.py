@@ -1,0 +1,195 @@
+"""Karnopp's stick-slip with a Stribeck curve, integrated exactly: events where ω reaches 0
+and where the applied torque reaches the stiction level (docs/model.md, "Dry friction").
+
+The numerics only: the loop's right-hand side in each mode and its torques come from the
+simulator (``_simulate.stick_slip_function``), built from the model's own expressions.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+from ...symbolic.results import Result, jsonable
+
+__all__ = ["StickSlipTrajectory", "integrate_stick_slip", "FORWARD", "BACKWARD", "STUCK", "HELD"]
+
+#: The modes: slipping forward (ω > 0), backward (ω < 0), stuck (ω = 0 and |τ_a| <= τ_S),
+#: held still by hand (ω = 0 whatever the torque).
+FORWARD, BACKWARD, STUCK, HELD = 1, -1, 0, 2
+#: The rounding band of the stick condition, relative to the stiction level: a joint at rest
+#: with |τ_a| <= τ_S (1 + _BAND) is stuck, and breaks away at τ_S (1 + _BAND). Without it a
+#: torque equal to τ_S but for rounding would slip for no time, stop, and slip again.
+_BAND = 1e-10
+#: At most this many mode changes in a run: a friction model that chatters (slips of no
+#: length) stops there with a clear message rather than looping.
+_MAX_EVENTS = 200000
+
+
+@dataclass
+class StickSlipTrajectory(Result):
+    """One run of the stick-slip loop: its pieces between events, each with its dense output.
+
+    Attributes
+    ----------
+    pieces : list of (t0, t1, mode, OdeSolution)
+        The stretches between events, in order, with the integrator's interpolant.
+    breakaways : list of (t, direction, tau_a, tau_s)
+        Where a stuck joint started to slip: the time [s], the direction (±1), the applied
+        torque and the stiction level there [N m].
+    """
+
+    pieces: list = field(default_factory=list)
+    breakaways: list = field(default_factory=list)
+
+    def states(self, t):
+        """The state (θ, ω, z) at some times inside the run.
+
+        Parameters
+        ----------
+        t : array_like
+            Sorted times [s].
+
+        Returns
+        -------
+        ndarray, shape (3, n)
+        """
+        t = np.asarray(t, dtype=float)
+        out = np.empty((3, t.size))
+        ends = np.array([p[1] for p in self.pieces])
+        which = np.minimum(np.searchsorted(ends, t), len(self.pieces) - 1)
+        for i in np.unique(which):
+            at = which == i
+            t0, _, mode, sol = self.pieces[i]
+            x = sol(t[at])
+            if mode in (STUCK, HELD):
+                x[1] = 0.0  # exactly: the interpolant of a zero rate is zero to rounding
+            out[:, at] = x
+        return out
+
+    def to_dict(self):
+        """The stuck intervals [s] and the break-aways (time [s], direction, τ_a and τ_S
+        [N m]), without the interpolants.
+
+        Returns
+        -------
+        dict
+        """
+        return jsonable({"stuck_intervals_s": self.stuck_intervals(),
+                         "breakaways": [{"t": t, "direction": d, "tau_a": a, "tau_s": b}
+                                        for t, d, a, b in self.breakaways]})
+
+    def stuck_intervals(self):
+        """The intervals in which the joint was stuck (held stretches left out) [s].
+
+        Returns
+        -------
+        ndarray, shape (n, 2)
+        """
+        spans = [(p[0], p[1]) for p in self.pieces if p[2] == STUCK and p[1] > p[0]]
+        return np.array(spans, dtype=float).reshape(-1, 2)
+
+
+def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=None):
+    """Integrate the loop through its stick and slip phases.
+
+    Parameters
+    ----------
+    rhs : callable
+        (t, y, mode) -> ẏ: the loop in one mode (a stuck or held joint has θ̇ = ω̇ = 0).
+    torques : callable
+        (t, y) -> (τ_a, τ_S): the applied torque without dry friction at ω = 0 and the
+        stiction level [N m].
+    y0 : array_like
+        The state (θ, ω, z) at the start [rad, rad/s, the control's unit].
+    segments : list of (t0, t1, held)
+        Consecutive stretches; ``held``: the link is held still in it.
+    rtol, atol : float
+        The integrator's tolerances (DOP853, dense output of order 7: the events are located
+        on it to rounding) [-].
+    trajectory : StickSlipTrajectory, optional
+        Append to this one (a run continued).
+
+    Returns
+    -------
+    StickSlipTrajectory
+    """
+    traj = trajectory or StickSlipTrajectory()
+    y = np.array(y0, dtype=float)
+    mode = None
+    count = 0
+    for t0, t1, held in segments:
+        t = t0
+        if held:
+            y[1] = 0.0  # the hand stops the link
+            mode = HELD
+        elif mode in (None, HELD, STUCK) and y[1] == 0.0:
+            mode = _at_rest(torques, t, y)
+        elif mode is None:
+            mode = FORWARD if y[1] > 0 else BACKWARD
+        blocked = 0
+        while t < t1:
+            count += 1
+            if count > _MAX_EVENTS:
+                raise RuntimeError(f"more than {_MAX_EVENTS} stick-slip events by t = {t:.6g} s")
+            events = _events(torques, mode, blocked)
+            sol = solve_ivp(lambda s, v, m=mode: rhs(s, v, m), (t, t1), y, method="DOP853",
+                            rtol=rtol, atol=atol, events=events or None, dense_output=True)
+            if sol.status < 0:
+                raise RuntimeError(f"the stick-slip integration failed at t = {sol.t[-1]:.6g} s: "
+                                   f"{sol.message}")
+            t_end, y = float(sol.t[-1]), sol.y[:, -1].copy()
+            if t_end == t and mode in (FORWARD, BACKWARD) and traj.pieces and \
+                    traj.pieces[-1][2] == STUCK:
+                # a break-away whose slip stopped in its first step: the acceleration is below
+                # the integrator's resolution (a joint creeping onto its rest point). It stays
+                # stuck, and only the torque's reaching the other stiction level frees it.
+                traj.breakaways.pop()
+                blocked, mode = mode, STUCK
+                continue
+            blocked = 0
+            traj.pieces.append((t, t_end, mode, sol.sol))
+            if sol.status == 0:  # the segment's end
+                t = t1
+                break
+            t = t_end
+            y[1] = 0.0
+            if mode == STUCK:      # the torque reached the stiction level: it breaks away
+                mode = events[0].direction if sol.t_events[0].size else events[-1].direction
+                mode = FORWARD if mode > 0 else BACKWARD
+                tau_a, tau_s = torques(t, y)
+                traj.breakaways.append((t, mode, float(tau_a), float(tau_s)))
+            else:                  # ω reached 0: it sticks, or slips back
+                mode = _at_rest(torques, t, y)
+    return traj
+
+
+def _at_rest(torques, t, y):
+    """The mode of a joint at rest: stuck while |τ_a| <= τ_S, else slipping along τ_a."""
+    tau_a, tau_s = torques(t, y)
+    if abs(tau_a) <= tau_s * (1 + _BAND):
+        return STUCK
+    return FORWARD if tau_a > 0 else BACKWARD
+
+
+def _events(torques, mode, blocked=0):
+    """The events that end a phase: ω back to 0 (slipping); τ_a reaching ±τ_S (stuck), but
+    in the ``blocked`` direction."""
+    if mode == HELD:
+        return []
+    if mode == STUCK:
+        def forward(t, y):
+            tau_a, tau_s = torques(t, y)
+            return tau_a - tau_s * (1 + _BAND)
+
+        def backward(t, y):
+            tau_a, tau_s = torques(t, y)
+            return tau_a + tau_s * (1 + _BAND)
+        forward.terminal, forward.direction = True, 1.0
+        backward.terminal, backward.direction = True, -1.0
+        return [fn for fn, side in ((forward, FORWARD), (backward, BACKWARD)) if side != blocked]
+
+    def stops(t, y):
+        return y[1]
+    stops.terminal, stops.direction = True, -float(mode)
+    return [stops]

@@ -90,7 +90,8 @@ class StickSlipTrajectory(Result):
         return np.array(spans, dtype=float).reshape(-1, 2)
 
 
-def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=None):
+def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=None,
+                         sticks=None):
     """Integrate the loop through its stick and slip phases.
 
     Parameters
@@ -109,6 +110,9 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
         on it to rounding) [-].
     trajectory : StickSlipTrajectory, optional
         Append to this one (a run continued).
+    sticks : int, optional
+        Stop when a slip has ended stuck this many times (the stick-to-stick map); default
+        at the last segment's end.
 
     Returns
     -------
@@ -161,6 +165,11 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
                 traj.breakaways.append((t, mode, float(tau_a), float(tau_s)))
             else:                  # ω reached 0: it sticks, or slips back
                 mode = _at_rest(torques, t, y)
+                if mode == STUCK and sticks is not None:
+                    sticks -= 1
+                    if sticks == 0:
+                        traj.pieces.append((t, t, STUCK, _Constant(y)))
+                        return traj
     return traj
 
 
@@ -193,3 +202,13 @@ def _events(torques, mode, blocked=0):
         return y[1]
     stops.terminal, stops.direction = True, -float(mode)
     return [stops]
+
+
+class _Constant:
+    """The interpolant of a piece of no length: the state itself."""
+
+    def __init__(self, y):
+        self.y = np.array(y, dtype=float)
+
+    def __call__(self, t):
+        return np.repeat(self.y[:, None], np.size(t), axis=1)

@@ -1,0 +1,8 @@
+"""Hunting under integral action and stiction: the exact stick-to-stick return map's limit
+cycles, the describing-function estimate, maps over target angle and gain."""
+
+from ._hunting import LimitCycle, DescribingFunctionEstimate, HuntingPoint, HuntingMap, \
+    hunting_point, hunting_map, describing_function_estimate, SCAN_POINTS
+
+__all__ = ["LimitCycle", "DescribingFunctionEstimate", "HuntingPoint", "HuntingMap",
+           "hunting_point", "hunting_map", "describing_function_estimate", "SCAN_POINTS"]

@@ -130,7 +130,28 @@ COMMANDS = {
         "hold), continuous or with the sampled controller, its delay and valve lag, with rise "
         "and settling time, overshoot and tracking errors.",
         ["--preset", "bonnaud2015-rig", "--k-i", "0.1", "--duration", "2"],
-        "Per run the metrics; the time series with `--out` (CSV or a figure)."),
+        "Per run the metrics; the time series with `--out` (CSV or a figure). With dry "
+        "friction in the parameters (`[dynamics] coulomb`, `stiction`, `stribeck_speed`, a "
+        "muscle's `dry_friction`) the joint sticks and slips exactly, and each run adds "
+        "`error_band_deg`, `stick_time_s` and `stick_slip_cycles`; `--json` gives its stuck "
+        "intervals and break-aways."),
+    "hunt": (
+        "Whether integral action and the joint's stiction make it hunt, per target angle and "
+        "gain: the limit cycles of the exact stick-to-stick return map (fixed points of P², "
+        "attracting where |dP²/dθ| < 1), with the cycle's amplitude and period, the error "
+        "band of a step where it does not hunt, and the describing-function estimate beside "
+        "it. `--k-i-range` maps it over gains; `--out` draws the map (amplitude over "
+        "θ_d × k_I, the tuned gain and k_lim drawn).",
+        ["--preset", "bonnaud2015-fig6", "--set", "dynamics.viscous=0.5", "--set",
+         "dynamics.coulomb=0.05", "--set", "dynamics.stiction=0.12", "--set",
+         "dynamics.stribeck_speed=0.02", "--k-i", "0.6", "--theta-d-deg", "45,60"],
+        "A row per gain and angle: `hunts` (yes, no, or unstable above the Routh bound), the "
+        "attracting cycle's amplitude (half its peak-to-peak, deg) and period, the error "
+        "band without hunting, how many unstable cycles the map has (they bound the basin "
+        "that creeps onto θ_d), and the describing function's estimate. The describing "
+        "function of a velocity-dependent friction is real and positive, so below k_lim it "
+        "never balances the stable linear loop: it predicts no hunting, and the note says "
+        "where the exact map disagrees."),
     "sweep": (
         "Many joints drawn from distributions (uniform, normal, lognormal of the value, a "
         "design grid, or a fit's estimates and covariance): per sample the reach, the robust "

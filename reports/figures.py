@@ -1,5 +1,7 @@
 """Figures drawn from tuning results: maps, root loci and margin sweeps (matplotlib)."""
 
+import textwrap
+
 import numpy as np
 
 from ..symbolic.results import GainScale, format_gain
@@ -9,7 +11,7 @@ __all__ = ["plot_theta_k_map", "plot_gain_map", "plot_root_loci", "plot_sampled_
            "plot_simulation", "plot_paper_runs", "plot_fit", "plot_torque_family",
            "plot_dimensioning",
            "plot_stiffness_sweep", "plot_region", "plot_certified_steps", "map_figure",
-           "new_figure", "A4_WIDTH_IN"]
+           "new_figure", "A4_WIDTH_IN", "plot_design", "plot_sweep", "plot_hunting"]
 
 A4_WIDTH_IN = 7.5  # printable width of an A4 page with margins [in]
 
@@ -873,3 +875,61 @@ def plot_certified_steps(regions, *, ax=None):
     ax.grid(alpha=0.3)
     ax.margins(y=0.15)
     return ax
+
+
+def plot_hunting(model, params, result, *, axes=None):
+    """The hunting map: the attracting limit cycle's amplitude over target angle and gain
+    (blank where the loop does not hunt), with the Routh bound k_lim and the tuned gain.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator analysed.
+    result : HuntingMap
+        From ``tuning.hunting.hunting_map``.
+    axes : matplotlib.axes.Axes, optional
+        Where to draw.
+
+    Returns
+    -------
+    list of matplotlib.axes.Axes
+    """
+    if axes is None:
+        _, axes = new_figure(4.2)
+    ax = axes
+    th = np.asarray(result.theta_d_deg)
+    k = np.asarray(result.k_i)
+    amp = np.ma.masked_equal(result.amplitudes(), 0.0)
+
+    def edges(v, log):
+        v = np.log(v) if log else v
+        if v.size == 1:
+            mid = np.array([v[0] - 0.5, v[0] + 0.5]) if not log else v[0] + np.array([-0.2, 0.2])
+        else:
+            inner = (v[1:] + v[:-1]) / 2
+            mid = np.r_[2 * v[0] - inner[0], inner, 2 * v[-1] - inner[-1]]
+        return np.exp(mid) if log else mid
+    mesh = ax.pcolormesh(edges(th, False), edges(k, True), amp, cmap="magma_r", shading="flat")
+    ax.figure.colorbar(mesh, ax=ax, label="hunting amplitude [deg]")
+    for point in result.points:
+        if not point.hunts:
+            ax.plot(point.theta_d_deg, point.k_i, "o" if point.linear_stable else "x", ms=4,
+                    mfc="none", mec="C2" if point.linear_stable else "C3")
+    theta = np.linspace(th.min(), th.max(), 200)
+    ax.semilogy(theta, np.asarray(model.evaluate("k_lim_gravity", np.deg2rad(theta), params)
+                                  ).ravel(), "C0-", lw=1.2, label="Routh bound k_lim")
+    if result.tuned_k_i is not None:
+        ax.axhline(result.tuned_k_i, color="C3", ls="--", lw=1.2,
+                   label=f"tuned k_I = {result.tuned_k_i:.4g}")
+    ax.plot([], [], "o", ms=4, mfc="none", mec="C2", label="no hunting")
+    ax.plot([], [], "x", ms=4, mec="C3", label="unstable (above k_lim)")
+    ax.set_yscale("log")
+    ax.set_ylim(edges(k, True)[0], edges(k, True)[-1] * 1.5)
+    ax.set_xlabel("target θ_d [deg]")
+    ax.set_ylabel(f"k_I [{result.gain_scale.unit}]")
+    ax.set_title(f"{params.name}: stick-slip hunting (exact return map)\n"
+                 + "\n".join(textwrap.wrap(result.friction, 110)), fontsize=7)
+    ax.legend(fontsize=7, loc="lower right")
+    return [ax]

@@ -135,3 +135,35 @@ def test_friction_runs_every_scenario(model, settings):
         for run in res.runs:
             assert run.metrics.stick_time_s > 0 and run.metrics.error_band_deg >= 0
         assert any("stick-slip" in n for n in res.notes)
+
+
+def test_a_predicted_limit_cycle_is_the_one_a_long_run_settles_into(model):
+    """The fixed point of the return map against a 40 s step run: amplitude and period within
+    1 %; the describing function, which ignores sticking, predicts no cycle at all."""
+    from kitune.tuning.hunting import hunting_point
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    target = math.radians(60)
+    point = hunting_point(model, params, 0.6, target)
+    assert point.hunts and point.linear_stable
+    run = simulate_closed_loop(model, params, 0.6, Reference("step", target=target),
+                               duration=40, output_rate=2000, theta0=math.radians(50))
+    forward = [b[0] for b in run.stick_slip.breakaways if b[1] > 0]
+    period = np.mean(np.diff(forward[-4:]))
+    last = run.t >= forward[-3]
+    amplitude = np.rad2deg(np.ptp(run.theta[last])) / 2
+    assert point.period_s == pytest.approx(period, rel=1e-2)
+    assert point.amplitude_deg == pytest.approx(amplitude, rel=1e-2)
+    assert not point.describing_function.predicts_cycle
+
+
+def test_a_gain_predicted_not_to_hunt_settles_inside_its_band(model):
+    """k_I = 0.005 at 60 deg: no cycle; a run twice the horizon ends inside the band."""
+    from kitune.tuning.hunting import hunting_point
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    target = math.radians(60)
+    point = hunting_point(model, params, 0.005, target)
+    assert point.linear_stable and not point.hunts and point.cycles == ()
+    run = simulate_closed_loop(model, params, 0.005, Reference("step", target=target),
+                               duration=2 * point.horizon_s, output_rate=50,
+                               theta0=target - math.radians(point.step_deg))
+    assert 0 < run.metrics.error_band_deg <= point.error_band_deg + 1e-9

@@ -92,6 +92,9 @@ class HuntingPoint(Result):
         The target [deg].
     k_i : float
         Integral gain [1/(rad s), or bar/(rad s) in co-contraction].
+    linear_stable : bool
+        Whether the loop linearised at θ_d is stable (k_I below the Routh bound): above it the
+        joint does not hunt, it diverges, and ``hunts`` is False.
     hunts : bool
         Whether an attracting limit cycle exists within the scanned errors.
     cycles : tuple of LimitCycle
@@ -100,7 +103,8 @@ class HuntingPoint(Result):
         The attracting cycle's (the largest, if several); None without hunting [deg, s].
     error_band_deg : float or None
         Without hunting: the largest error over the last tenth of a step of ``step_deg``
-        onto θ_d lasting ``horizon_s`` (the band the joint settles into); None when it hunts.
+        onto θ_d lasting ``horizon_s`` (the band the joint settles into); None when it hunts
+        or the loop is unstable [deg].
     step_deg, horizon_s : float
         That step [deg] and its length [s].
     scan_deg : float
@@ -113,6 +117,7 @@ class HuntingPoint(Result):
 
     theta_d_deg: float
     k_i: float
+    linear_stable: bool
     hunts: bool
     cycles: tuple
     amplitude_deg: float | None
@@ -194,8 +199,11 @@ class HuntingMap(Result):
         dict
         """
         scale = self.gain_scale
-        return {"theta_d_deg": list(self.theta_d_deg), **gain_dict(list(self.k_i), scale),
-                "tuned": None if self.tuned_k_i is None else gain_dict(self.tuned_k_i, scale),
+        gains = {"k_i": list(self.k_i), "k_i_unit": scale.unit}
+        if scale.bar is not None:
+            gains["k_i_bar"] = [k * scale.bar for k in self.k_i]
+        return {"theta_d_deg": list(self.theta_d_deg), **gains,
+                "tuned": gain_dict(self.tuned_k_i, scale),
                 "friction": self.friction, "points": [p.to_dict() for p in self.points]}
 
 
@@ -270,20 +278,21 @@ def hunting_point(model, params, k_i, theta_d, *, settings=None, step_deg=10.0, 
     scan_deg = step_deg if scan_deg is None else float(
         check_range("scan_deg", scan_deg, 0.0, 90.0, "deg", lo_open=True))
     scan_deg = min(scan_deg, math.degrees(theta_d) * 0.999)  # the sticks stay above 0 deg
+    linear_stable = bool(k_i < float(model.evaluate("k_lim_gravity", theta_d, params)))
     pmap = _ReturnMap(model, params, k_i, theta_d, settings)
-    cycles = tuple(_cycles(pmap, theta_d, scan_deg))
+    cycles = tuple(_cycles(pmap, theta_d, scan_deg)) if linear_stable else ()
     stable = [c for c in cycles if c.stable]
     hunts = bool(stable)
     if horizon is None:
         horizon = default_duration(model, params, k_i, theta_d)
     band = None
-    if not hunts:
+    if linear_stable and not hunts:
         run = simulate_closed_loop(model, params, k_i, Reference("step", target=theta_d),
                                    duration=horizon, output_rate=max(10.0, 2000.0 / horizon),
                                    theta0=theta_d - math.radians(step_deg), settings=settings)
         band = run.metrics.error_band_deg
     best = max(stable, key=lambda c: c.amplitude_deg) if stable else None
-    return HuntingPoint(math.degrees(theta_d), float(k_i), hunts, cycles,
+    return HuntingPoint(math.degrees(theta_d), float(k_i), linear_stable, hunts, cycles,
                         best.amplitude_deg if best else None, best.period_s if best else None,
                         band, step_deg, float(horizon), float(scan_deg),
                         describing_function_estimate(model, params, k_i, theta_d),
@@ -311,12 +320,19 @@ def _cycles(pmap, theta_d, scan_deg):
             root = brentq(defined, a, b, xtol=1e-13, rtol=1e-12)
         except ValueError:  # the map left its domain inside the bracket
             continue
-        yield _cycle(pmap, root, theta_d)
+        if abs(defined(root)) > 1e-9:  # a jump of the map (a stick on θ_d), not a root
+            continue
+        cycle = _cycle(pmap, root, theta_d)
+        if cycle is not None:
+            yield cycle
 
 
 def _cycle(pmap, theta, theta_d):
-    """The cycle through a fixed point of P²: its sticks, period, amplitude and multiplier."""
+    """The cycle through a fixed point of P²: its sticks, period, amplitude and multiplier;
+    None when the joint comes to rest on the way round."""
     traj = pmap.run(theta, 3)
+    if traj is None or len(traj.breakaways) < 3:  # it comes to rest on the way round
+        return None
     breaks = [b[0] for b in traj.breakaways]
     t0 = breaks[0]
     t = np.linspace(t0, breaks[2], 4001)

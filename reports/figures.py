@@ -877,7 +877,7 @@ def plot_certified_steps(regions, *, ax=None):
     return ax
 
 
-def plot_hunting(model, params, result, *, axes=None):
+def plot_hunting(model, params, result, *, axes=None, k_lim=True, title=True):
     """The hunting map: the attracting limit cycle's amplitude over target angle and gain
     (blank where the loop does not hunt), with the Routh bound k_lim and the tuned gain.
 
@@ -891,6 +891,10 @@ def plot_hunting(model, params, result, *, axes=None):
         From ``tuning.hunting.hunting_map``.
     axes : matplotlib.axes.Axes, optional
         Where to draw.
+    k_lim : bool
+        Draw the Routh bound (needs ``model``).
+    title : bool
+        Title it with the actuator and its friction.
 
     Returns
     -------
@@ -917,9 +921,11 @@ def plot_hunting(model, params, result, *, axes=None):
         if not point.hunts:
             ax.plot(point.theta_d_deg, point.k_i, "o" if point.linear_stable else "x", ms=4,
                     mfc="none", mec="C2" if point.linear_stable else "C3")
-    theta = np.linspace(th.min(), th.max(), 200)
-    ax.semilogy(theta, np.asarray(model.evaluate("k_lim_gravity", np.deg2rad(theta), params)
-                                  ).ravel(), "C0-", lw=1.2, label="Routh bound k_lim")
+    if k_lim:
+        theta = np.linspace(th.min(), th.max(), 200)
+        ax.semilogy(theta, np.asarray(model.evaluate("k_lim_gravity", np.deg2rad(theta),
+                                                     params)).ravel(), "C0-", lw=1.2,
+                    label="Routh bound k_lim")
     if result.tuned_k_i is not None:
         ax.axhline(result.tuned_k_i, color="C3", ls="--", lw=1.2,
                    label=f"tuned k_I = {result.tuned_k_i:.4g}")
@@ -929,7 +935,8 @@ def plot_hunting(model, params, result, *, axes=None):
     ax.set_ylim(edges(k, True)[0], edges(k, True)[-1] * 1.5)
     ax.set_xlabel("target θ_d [deg]")
     ax.set_ylabel(f"k_I [{result.gain_scale.unit}]")
-    ax.set_title(f"{params.name}: stick-slip hunting (exact return map)\n"
-                 + "\n".join(textwrap.wrap(result.friction, 110)), fontsize=7)
+    if title:
+        ax.set_title(f"{params.name}: stick-slip hunting (exact return map)\n"
+                     + "\n".join(textwrap.wrap(result.friction, 110)), fontsize=7)
     ax.legend(fontsize=7, loc="lower right")
     return [ax]

@@ -22,7 +22,8 @@ SECTIONS = ("Summary", "Static torque", "Dimensioning", "Stiffness and stability
             "Stability map: angle and tip payload", "Root loci", "Loop margins",
             "Simulated steps", "Simulated payloads", "Simulated tracking with a manual stop",
             "The paper against the model", "The paper's experiments at its gains",
-            "Certificate", "The loop on a digital controller")
+            "Certificate", "The loop on a digital controller",
+            "Dry friction: stick-slip and hunting")
 
 
 @dataclass
@@ -127,7 +128,8 @@ def _sections(study):
             (SECTIONS[12], study.paper, _paper_table_pages),
             (SECTIONS[13], study.paper, _paper_runs_page),
             (SECTIONS[14], study.certificate, _certificate_page),
-            (SECTIONS[15], study.sampling, lambda part: _sampling_page(study, part))]
+            (SECTIONS[15], study.sampling, lambda part: _sampling_page(study, part)),
+            (SECTIONS[16], study.friction, lambda part: _friction_page(study, part))]
 
 
 def _torque_page(study):
@@ -248,7 +250,7 @@ def _paper_table_pages(comparison):
     from matplotlib.figure import Figure
     rows = []
     for c in comparison.claims:
-        fix = ([f"(solving: {c.proxy})"] + c.to_agree_text()) if not c.agrees else []
+        fix = ([f"(solving: {c.proxy})"] + c.to_agree_text()) if not c.agrees and c.proxy else []
         cells = [c.paper, f"{c.kitune}. Tolerance: {c.tolerance}.", "yes" if c.agrees else "NO",
                  fix]
         rows.append([sum((textwrap.wrap(t, width) for t in (cell if isinstance(cell, list)
@@ -369,6 +371,37 @@ def _sampling_page(study, part):
         f"where the loop crosses over, and can also move the phase crossover off a lightly "
         f"damped resonance.{conf}"), nrows=2, height=0.58)
     F.plot_sampling_gain(part, axes=[fig.add_subplot(gs[0]), fig.add_subplot(gs[1])])
+    return fig
+
+
+def _friction_page(study, part):
+    from . import figures as F
+    from ..symbolic.results import format_gain
+    scale = part.gain_scale
+    at_safe = [p for p in part.points if p.k_i == part.tuned_k_i]
+    hunting = [p for p in at_safe if p.hunts]
+    said = ("At the safe gain the joint hunts at "
+            + ", ".join(f"{p.theta_d_deg:g}° (amplitude {p.amplitude_deg:.3g}°, period "
+                        f"{p.period_s:.3g} s)" for p in hunting) + "."
+            if hunting else "At the safe gain the joint does not hunt at these angles; a "
+            f"{at_safe[0].step_deg:g}° step ends within "
+            + ", ".join(f"{p.error_band_deg:.3g}° at {p.theta_d_deg:g}°" for p in at_safe
+                        if p.error_band_deg is not None) + ".")
+    disagree = sum(p.linear_stable and p.hunts != p.describing_function.predicts_cycle
+                   for p in part.points)
+    fig, gs = _page(SECTIONS[16], (
+        f"{part.friction[0].upper() + part.friction[1:]}: Karnopp's model with a Stribeck "
+        f"curve, integrated exactly (events where ω reaches 0 and where the applied torque "
+        f"reaches the stiction level; the simulated pages stick and slip too). Whether integral "
+        f"action makes the joint hunt, at {format_gain(part.tuned_k_i, scale, 4)} (the safe "
+        f"gain), half and a quarter of it: the attracting limit cycles of the exact "
+        f"stick-to-stick return map (fixed points of P², stable where |dP²/dθ| < 1), their "
+        f"amplitude in colour; circles: no hunting. {said} The describing function of the "
+        f"friction, which ignores sticking, disagrees with the map at {disagree} of "
+        f"{len(part.points)} points: below the Routh bound it never predicts a cycle "
+        f"(kitune hunt)."), height=0.5)
+    F.plot_hunting(None, study.params, part, axes=fig.add_subplot(gs[0]), k_lim=False,
+                   title=False)
     return fig
 
 

@@ -34,7 +34,7 @@ def run(args, params):
     rows = []
     for c in result.claims:
         rows.append([c.key, "yes" if c.agrees else "NO", c.kitune])
-        if not c.agrees:
+        if not c.agrees and c.proxy:
             rows += [["", "", f"  to agree ({c.proxy}):"]]
             rows += [["", "", f"    {line}"] for line in c.to_agree_text()]
     text = (f"{params.name}: the paper's claims (Bonnaud et al. 2015) against the model, "

@@ -55,8 +55,8 @@ def default_report(epoch_reports):
 def test_default_report_pages_and_sections(default_report):
     reader, pages = read_pdf(default_report)
     # the default preset has a payload range: every page but the paper's two, which need a
-    # pressure scale
-    expected = [s for s in SECTIONS if not s.startswith("The paper")]
+    # pressure scale, and the friction page (it has no dry friction)
+    expected = [s for s in SECTIONS if not s.startswith(("The paper", "Dry friction"))]
     assert len(pages) == len(expected)
     assert "The paper against the model" not in " ".join(pages)
     for title, text in zip(expected, pages):
@@ -199,3 +199,29 @@ def test_every_page_fits(request, which):
     study = (request.getfixturevalue("rig_sampled_report")[2] if which == "rig-sampled" else
              request.getfixturevalue("epoch_reports")[4])
     assert_pages_fit(study)
+
+
+def test_the_friction_page_draws_the_hunting_map(model):
+    """With dry friction the report's study has the hunting map at the safe gain, half and a
+    quarter of it (each point as hunting_point gives it), and its page says where it hunts."""
+    import math
+    import types
+    from kitune.reports.pdf import _friction_page
+    from kitune.symbolic import apply_overrides, preset
+    from kitune.tuning.design import Requirements, choose_integral_gain, tuning_domain
+    from kitune.tuning.hunting import hunting_point
+    from kitune.tuning.studies._study import _hunting
+    params = apply_overrides(preset(), ["dynamics.viscous=0.5", "dynamics.coulomb=0.05",
+                                        "dynamics.stiction=0.12", "dynamics.stribeck_speed=0.02",
+                                        "biceps.dry_friction=2", "triceps.dry_friction=1"])
+    domain = tuning_domain(params)
+    k_i = choose_integral_gain(model, params, domain, Requirements.from_params(params)).k_i
+    part = _hunting(lambda text: None, model, params, domain, k_i, True)
+    assert part.k_i == (k_i / 4, k_i / 2, k_i) and len(part.points) == 9
+    point = part.points[-3]
+    again = hunting_point(model, params, k_i, math.radians(point.theta_d_deg),
+                          step_deg=point.step_deg)
+    assert point.hunts == again.hunts and point.amplitude_deg == again.amplitude_deg
+    fig = _friction_page(types.SimpleNamespace(params=params), part)
+    caption = " ".join(t.get_text() for t in fig.texts).replace("\n", " ")
+    assert "At the safe gain the joint hunts at" in caption and "Karnopp" in caption

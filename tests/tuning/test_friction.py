@@ -19,7 +19,7 @@ FRICTION = ["dynamics.coulomb=0.05", "dynamics.stiction=0.12", "dynamics.stribec
 
 def _retyped_stick_slip(params, k_i, target, x0, t_end, t_eval):
     """Karnopp's model with a Stribeck curve typed again in numpy over the retyped loop, and
-    integrated with LSODA's events: an independent route (another integrator, other code)."""
+    integrated with DOP853's events: an independent route (another integrator, other code)."""
     smooth = _reference_rhs(params, k_i, target)
     g_, bi, tr, dy = params.geometry, params.biceps, params.triceps, params.dynamics
     ratio, speed = dy.stiction / dy.coulomb, dy.stribeck_speed
@@ -57,7 +57,7 @@ def _retyped_stick_slip(params, k_i, target, x0, t_end, t_eval):
         else:
             ev = [lambda s, v: v[1]]
             ev[0].terminal, ev[0].direction = True, -mode
-        sol = solve_ivp(lambda s, v, m=mode: rhs(s, v, m), (t, t_end), y, method="LSODA",
+        sol = solve_ivp(lambda s, v, m=mode: rhs(s, v, m), (t, t_end), y, method="DOP853",
                         rtol=1e-11, atol=1e-13, events=ev, dense_output=True)
         pieces.append((t, sol.t[-1], sol.sol))
         if mode == 0:

@@ -139,3 +139,31 @@ def test_the_comparison_as_json(rig_comparison):
     assert data["agreeing"] == sum(c["agrees"] for c in data["claims"]) == 3
     assert {c["key"] for c in data["claims"]} >= {"torque", "reach", "steps_time", "sine"}
     assert data["gain_scale"] == {"unit": "1/(rad s)", "bar": 4.0}
+
+
+def test_the_paper_dry_friction_claims(model):
+    """The ±0.3° band and "a lower gain, a larger error on larger steps": with dry friction the
+    bands are the step runs' own (each checked against a run of its own), and the claims can
+    agree; without friction they cannot, and say why."""
+    import math
+    from kitune.symbolic import apply_overrides, preset
+    from kitune.tuning.simulate import Reference, SimulationSettings, simulate_closed_loop
+    from kitune.tuning.studies._paper import PAPER_GAINS_BAR, _Context, _friction
+    base = apply_overrides(preset(), ["dynamics.viscous=0.5", "pressure.p_max_bar=4"])
+    friction = apply_overrides(base, ["dynamics.coulomb=0.05", "dynamics.stiction=0.12",
+                                      "dynamics.stribeck_speed=0.02"])
+    gains = {k: v / 4 for k, v in PAPER_GAINS_BAR.items()}
+    ctx = _Context(model, friction, gains)
+    steady, larger = _friction(ctx)
+    assert steady.agrees and larger.agrees
+    bands = larger.values["error_band_lower_deg"]
+    assert bands[-1] > larger.values["error_band_deg"][-1] > 0
+    run = ctx.runs["steps_lower"].runs[-1]
+    again = simulate_closed_loop(model, friction, gains["lower"],
+                                 Reference("step", target=math.radians(100)),
+                                 duration=run.t[-1], output_rate=1.0, theta0=run.theta0,
+                                 settings=SimulationSettings())
+    assert again.metrics.error_band_deg == pytest.approx(bands[-1], rel=1e-6)
+    steady, larger = _friction(_Context(model, base, gains))
+    assert not steady.agrees and not larger.agrees
+    assert "without dry friction" in steady.kitune

@@ -376,7 +376,7 @@ def _build_dynamics(model):
     err = ref - theta
     pushing = ca.logic_or(ca.logic_and(z >= u_hi, err > 0), ca.logic_and(z <= u_lo, err < 0))
     windup = ca.logic_and(ca.logic_and(sat, q["antiwindup"] > 0.5), pushing)
-    tau_a = f * u + g + tau_g - viscous * omega  # the torque on the link but dry friction's
+    tau_a = f * u + g - viscous * omega + tau_g  # the torque on the link but dry friction's
     held = q["hold"] > 0.5
     xdot = ca.vertcat(ca.if_else(held, 0, omega), ca.if_else(held, 0, tau_a / inertia),
                       ca.if_else(windup, 0, q["k_i"] * err))
@@ -1060,9 +1060,13 @@ def step_metrics(run, *, dense=None):
         settling = None
     else:
         tt, ff = fine(int(outside[-1]))
-        last = np.flatnonzero(np.abs(ff - 1.0) > 0.02)[-1]
-        settling = float(tt[last] + (tt[last + 1] - tt[last]) * _fraction(
-            abs(ff[last] - 1.0) - 0.02, abs(ff[last + 1] - 1.0) - 0.02))
+        outs = np.flatnonzero(np.abs(ff - 1.0) > 0.02)
+        if outs.size == 0:  # outside at the grid point only, and within rounding of the band
+            settling = float(t[outside[-1]])
+        else:
+            last = outs[-1]
+            settling = float(tt[last] + (tt[last + 1] - tt[last]) * _fraction(
+                abs(ff[last] - 1.0) - 0.02, abs(ff[last + 1] - 1.0) - 0.02))
     return StepMetrics(None if t10 is None or t90 is None else float(t90 - t10), settling,
                        float(max(0.0, (peak - 1.0) * 100)), sse, iae)
 

@@ -8,7 +8,6 @@ simulator (``_simulate.stick_slip_function``), built from the model's own expres
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.integrate import solve_ivp
 
 from ...symbolic.results import Result, jsonable
 
@@ -21,6 +20,9 @@ FORWARD, BACKWARD, STUCK, HELD = 1, -1, 0, 2
 #: with |τ_a| <= τ_S (1 + _BAND) is stuck, and breaks away at τ_S (1 + _BAND). Without it a
 #: torque equal to τ_S but for rounding would slip for no time, stop, and slip again.
 _BAND = 1e-10
+#: The integrator of each phase (scipy's name): a stiff one, since a joint can creep at a
+#: speed set by its damping (a slow drift against a fast relaxation of ω) for minutes.
+_METHOD = "LSODA"
 #: At most this many mode changes in a run: a friction model that chatters (slips of no
 #: length) stops there with a clear message rather than looping.
 _MAX_EVENTS = 200000
@@ -118,6 +120,7 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
     -------
     StickSlipTrajectory
     """
+    from scipy.integrate import solve_ivp  # here: `kitune model` does not load scipy
     traj = trajectory or StickSlipTrajectory()
     y = np.array(y0, dtype=float)
     mode = None
@@ -137,7 +140,7 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
             if count > _MAX_EVENTS:
                 raise RuntimeError(f"more than {_MAX_EVENTS} stick-slip events by t = {t:.6g} s")
             events = _events(torques, mode, blocked)
-            sol = solve_ivp(lambda s, v, m=mode: rhs(s, v, m), (t, t1), y, method="DOP853",
+            sol = solve_ivp(lambda s, v, m=mode: rhs(s, v, m), (t, t1), y, method=_METHOD,
                             rtol=rtol, atol=atol, events=events or None, dense_output=True)
             if sol.status < 0:
                 raise RuntimeError(f"the stick-slip integration failed at t = {sol.t[-1]:.6g} s: "

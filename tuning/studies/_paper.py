@@ -188,7 +188,7 @@ def paper_comparison(model, params):
     ctx = _Context(model, params, gains)
     sine = _sine(ctx)
     claims = (_torque(ctx), _ratio(ctx), _reach(ctx), _k_lim(ctx), *_steps(ctx), *_loads(ctx),
-              _lower(ctx), sine, _stop(ctx, sine.agrees))
+              _lower(ctx), sine, _stop(ctx, sine.agrees), *_friction(ctx))
     notes = (f"the paper's gains {', '.join(f'{v:g}' for v in PAPER_GAINS_BAR.values())} "
              f"bar/(rad s) are {', '.join(f'{v:.4g}' for v in gains.values())} {scale.unit} "
              f"here", *ctx.notes,
@@ -463,6 +463,43 @@ def _steps(ctx):
                        [("k_I",), ("dynamics.inertia",), *_damping_keys(ctx.params)], "steps"),
         " %")
     return time, overshoot
+
+
+def _band(run):
+    """A step run's final error band: the friction metric, else the mean final error [deg]."""
+    m = run.metrics
+    return abs(m.steady_state_error_deg) if m.error_band_deg is None else m.error_band_deg
+
+
+def _friction(ctx):
+    """The paper's dry-friction claims: the ±0.3° steady-state band at the step gain, and the
+    larger steady-state error of a lower gain on larger steps."""
+    from ..simulate import friction_description
+    steps = ctx.run("steps", "steps", "steps")
+    lower = ctx.run("steps_lower", "steps", "lower")
+    deg = [round(math.degrees(float(r.theta_ref[-1])), 6) for r in steps.runs]
+    band, band_low = [_band(r) for r in steps.runs], [_band(r) for r in lower.runs]
+    friction = friction_description(ctx.params)
+    without = "" if ctx.params.dry_friction else (
+        "; without dry friction in the model (set [dynamics] coulomb, stiction, "
+        "stribeck_speed or a muscle's dry_friction) integral action takes every error to 0, "
+        "and these are transients not yet over")
+    largest = int(np.argmax(deg))
+    values = {"targets_deg": deg, "error_band_deg": band, "error_band_lower_deg": band_low}
+    steady = _claim(
+        "steady_band", f"§V: despite the muscles' dry friction, integral action keeps the "
+        f"steady-state error within ±0.3° at {PAPER_GAINS_BAR['steps']:g} bar/(rad s)",
+        f"final error band {_span(band)} deg over the steps to {_targets(deg)} ({friction})"
+        + without, bool(ctx.params.dry_friction) and max(band) <= 0.3,
+        "dry friction modelled, and every step's band within 0.3 deg", values)
+    larger = _claim(
+        "lower_gain_error", f"§V: a lower gain ({PAPER_GAINS_BAR['lower']:g} bar/(rad s)) "
+        f"can leave higher steady-state errors for larger steps, due to dry friction",
+        f"at the {deg[largest]:g}° step: band {band_low[largest]:.3g} deg at the lower gain, "
+        f"{band[largest]:.3g} deg at {PAPER_GAINS_BAR['steps']:g} bar/(rad s)" + without,
+        bool(ctx.params.dry_friction) and band_low[largest] > band[largest],
+        "dry friction modelled, and the largest step's band wider at the lower gain", values)
+    return steady, larger
 
 
 def _payload_target(ctx):

@@ -1,6 +1,7 @@
 """One study of an actuator: everything the report shows, computed once, before any drawing."""
 
 import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
@@ -83,6 +84,9 @@ class Study(Result):
         The recommended gain, a fixed step below the sampled optimum, with its requirements
         proven over the continuous domain (``proven_gain``); the safe gain of every other
         part.
+    friction : HuntingMap or Skipped
+        With dry friction: whether the joint hunts at the safe gain, half and a quarter of
+        it, at three angles across the range (``REPORT_HUNTING``).
     """
 
     params: object
@@ -107,6 +111,7 @@ class Study(Result):
     certificate: object = None
     sampling: object = None
     proof: object = None
+    friction: object = None
 
     @property
     def k_i(self):
@@ -144,7 +149,7 @@ class Study(Result):
     def _parts(self):
         return {name: getattr(self, name) for name in (
             "tuned", "routh", "theta_k", "theta_inertia", "theta_payload", "margins", "steps",
-            "payloads", "hold", "paper", "certificate", "sampling", "proof")}
+            "payloads", "hold", "paper", "certificate", "sampling", "proof", "friction")}
 
 
 @dataclass(frozen=True)
@@ -218,6 +223,10 @@ class SamplingStudy(Result):
     configured: object
     grid: tuple
 
+
+#: The report's hunting page: the safe gain times these factors, at this many angles across
+#: the tuned range.
+REPORT_HUNTING = ((0.25, 0.5, 1.0), 3)
 
 #: θ × load points of each tuning on the report's sampling page.
 SAMPLING_GRID = (7, 2)
@@ -420,9 +429,30 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
         certificate = _attempt(say, "the certificate", lambda: certificate_study(
             model, params, domain, req, k_i,
             proof=None if isinstance(proof, Skipped) else proof))
+    friction = _hunting(say, model, params, domain, k_i, simulate)
     return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
                  dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep, *maps, loci,
-                 margins, *sims, paper, certificate, sampling, proof)
+                 margins, *sims, paper, certificate, sampling, proof, friction)
+
+
+def _hunting(say, model, params, domain, k_i, simulate):
+    """The hunting map of the report's friction page (``REPORT_HUNTING``)."""
+    if not params.dry_friction:
+        return Skipped("left out: no dry friction")
+    if not simulate:
+        return Skipped("left out (simulate=False)")
+    if k_i is None:
+        return Skipped("no k_I meets the requirements (see the summary page)")
+    if params.controller.sampled:
+        return Skipped("hunting is analysed for the continuous controller only")
+    from ..hunting import hunting_map
+    factors, n = REPORT_HUNTING
+    lo, hi = math.degrees(domain.theta_lo), math.degrees(domain.theta_hi)
+    thetas = [round(lo + f * (hi - lo), 1) for f in np.linspace(0.2, 0.9, n)]
+    say("whether the joint hunts: the stick-slip return map at three gains and angles")
+    return _attempt(say, "hunting", lambda: hunting_map(
+        model, params, [k_i * f for f in factors], thetas, tuned_k_i=k_i,
+        step_deg=min(10.0, 0.9 * min(thetas)), workers=min(2, os.cpu_count() or 1)))
 
 
 def _proof(model, params, domain, requirements, tuned):

@@ -1,14 +1,16 @@
 """``kitune tune``: the k_I safe over the joint range and the load range, with margins."""
 
+import math
+
 from ...symbolic import OptionError
-from ...symbolic.errors import check_count
+from ...symbolic.errors import check_count, check_range
 from ...symbolic.model import build_actuator_model
-from ...symbolic.results import GainScale, format_gain
+from ...symbolic.results import GainScale, format_gain, gain_dict
 from ..options import add_requirements, add_sampling, controller_from, requirements_from
 from ..tables import REQUIREMENT_NAMES, format_table
 
 __all__ = ["LOOP", "NAME", "HELP", "loop_tuning_text", "proof_text", "tune_text",
-           "robust_text", "sampled_text", "box_text"]
+           "robust_text", "sampled_text", "box_text", "hunting_text"]
 
 LOOP = "configured"  # the first output line says which loop (reports.cli)
 NAME = "tune"
@@ -38,6 +40,14 @@ def add_arguments(sub):
     sub.add_argument("--delay-margin-min", type=float, metavar="S",
                      help="with --sample-time: the sampled loop's delay margin must be at "
                      "least S [s] everywhere")
+    hunting = sub.add_mutually_exclusive_group()
+    hunting.add_argument("--no-hunting", action="store_true",
+                         help="with dry friction: lower the gain until the joint hunts at none "
+                         "of five target angles across the range (the exact return map of "
+                         "kitune hunt)")
+    hunting.add_argument("--max-hunting-deg", type=float, metavar="A",
+                         help="with dry friction: as --no-hunting, allowing hunting up to A "
+                         "deg in amplitude")
     proof = sub.add_mutually_exclusive_group()
     proof.add_argument("--no-certify", dest="certify", action="store_false", default=None,
                        help="skip the proof: the gain is the sampled optimum, verified on "
@@ -60,12 +70,95 @@ def run(args, params):
             raise OptionError("--uncertain-samples is used with --uncertain only; leave it out")
         check_count("--uncertain-samples", args.uncertain_samples, lo=0, hi=10_000)
     box = parse_uncertain(args.uncertain, params) if args.uncertain else None
-    res = tune_loop(build_actuator_model(), params, _domain_of(args),
+    hunting = args.no_hunting or args.max_hunting_deg is not None
+    if hunting:
+        _check_hunting(args, params, controller)
+    model = build_actuator_model()
+    res = tune_loop(model, params, _domain_of(args),
                     requirements_from(args, params), objective=args.objective,
                     controller=controller, uncertain=box,
                     n_latin=16 if args.uncertain_samples is None else args.uncertain_samples,
                     delay_margin_min=args.delay_margin_min or 0.0, certify=args.certify)
-    return res.to_dict(), loop_tuning_text(res, params.name)
+    data, text = res.to_dict(), loop_tuning_text(res, params.name)
+    if hunting:
+        free = _hunting_free(args, model, params, res)
+        data = {**data, **gain_dict(free.k_i, res.gain_scale), "hunting": free.to_dict()}
+        check = None
+        if free.limited:
+            from ...tuning.design import verify_gain
+            data["k_i_before_hunting"] = res.k_i
+            check = verify_gain(model, params, _domain_of(args)(params),
+                                requirements_from(args, params), free.k_i)
+            data["hunting"]["verification"] = check.to_dict()
+        text = hunting_text(free, res, check) + "\n" + text
+    return data, text
+
+
+def _check_hunting(args, params, controller):
+    if not params.dry_friction:
+        raise OptionError("--no-hunting and --max-hunting-deg need dry friction in the joint: "
+                          "set dynamics.coulomb (with dynamics.stiction and "
+                          "dynamics.stribeck_speed) or a muscle's dry_friction")
+    if controller.sampled:
+        raise OptionError("--no-hunting and --max-hunting-deg analyse the continuous controller "
+                          "(the sampled loop with dry friction is not built yet): leave out "
+                          "--sample-time and controller.sample_time")
+    if args.uncertain:
+        raise OptionError("--no-hunting and --max-hunting-deg check the joint as configured, "
+                          "not a parameter box: leave out --uncertain")
+    if args.max_hunting_deg is not None:
+        check_range("--max-hunting-deg", args.max_hunting_deg, 0.0, 90.0, "deg", lo_open=True)
+
+
+def _hunting_free(args, model, params, res):
+    """The largest gain up to the tuned one that does not hunt at five angles of the range."""
+    import os
+    from ...tuning.hunting import hunting_free_gain
+    domain = _domain_of(args)(params)
+    lo, hi = math.degrees(domain.theta_lo), math.degrees(domain.theta_hi)
+    thetas = [round(lo + f * (hi - lo), 1) for f in (0.1, 0.3, 0.5, 0.7, 0.9)]
+    return hunting_free_gain(model, params, res.k_i, thetas,
+                             max_amplitude_deg=args.max_hunting_deg or 0.0,
+                             k_floor=res.continuous.k_range[0],
+                             step_deg=min(10.0, 0.9 * min(thetas)),
+                             workers=min(2, os.cpu_count() or 1))
+
+
+def hunting_text(free, res, check=None):
+    """The lines of ``tune --no-hunting``: the gain, and what hunting did to it.
+
+    Parameters
+    ----------
+    free : HuntingFreeGain
+        From ``tuning.hunting.hunting_free_gain``.
+    res : LoopTuning
+        The tuning it started from.
+    check : Verification, optional
+        The requirements re-checked at the lowered gain.
+
+    Returns
+    -------
+    str
+    """
+    scale = res.gain_scale
+    allowed = (f"hunts no wider than {free.max_amplitude_deg:g} deg" if free.max_amplitude_deg
+               else "does not hunt")
+    angles = ", ".join(f"{t:g}" for t in free.at_gain.theta_d_deg)
+    if not free.limited:
+        return (f"{format_gain(free.k_i, scale, 6)}: the joint {allowed} at {angles} deg "
+                f"(the exact stick-slip return map), so hunting does not lower the gain")
+    worst = max(free.at_top.points, key=lambda p: p.amplitude_deg or 0.0)
+    return (f"{format_gain(free.k_i, scale, 6)}   (lowered from {format_gain(free.k_top, scale, 6)}"
+            f" so that the joint {allowed} at {angles} deg; at "
+            f"{format_gain(free.k_top, scale, 4)} it hunts at {worst.theta_d_deg:g} deg with "
+            f"{worst.amplitude_deg:.3g} deg, period {worst.period_s:.3g} s)\n"
+            f"note: the gain is the largest of {len(free.gains_tried)} tried (steps of x0.7 "
+            f"down, then 4 bisections in log k); hunting need not be monotone in k_I. The proof "
+            f"below is at {format_gain(free.k_top, scale, 4)}; at the lowered gain the gain "
+            f"margin is {free.k_top / free.k_i:.4g} times larger (GM = k_lim/k_I), and every "
+            f"requirement is re-checked on {check.grid_points} points: min GM "
+            f"{check.min_gain_margin:.4g}, min PM {check.min_phase_margin_deg:.4g} deg, all met "
+            f"{'yes' if check.all_met else 'NO'} (verified on samples, not proven)")
 
 
 def loop_tuning_text(res, name):

@@ -58,3 +58,14 @@ def test_hunt_bad_input(capsys, tmp_path, monkeypatch, argv, words):
     code, out, err = run(capsys, "hunt", *argv)
     assert code == 2 and out == "" and words in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize("argv, words", [
+    (("--no-hunting",), "need dry friction"),
+    (tuple(SET) + ("--no-hunting", "--sample-time", "0.01"), "continuous controller"),
+    (tuple(SET) + ("--max-hunting-deg", "0"), "--max-hunting-deg"),
+    (tuple(SET) + ("--no-hunting", "--uncertain", "dynamics.viscous=0.4:0.6"), "--uncertain"),
+])
+def test_tune_no_hunting_bad_input(capsys, argv, words):
+    code, out, err = run(capsys, "tune", *argv)
+    assert code == 2 and out == "" and words in err and len(err.strip().splitlines()) == 1

@@ -75,8 +75,8 @@ def _retyped_stick_slip(params, k_i, target, x0, t_end, t_eval):
 
 @pytest.mark.parametrize("k_i", [0.15, 0.6])
 def test_stick_slip_matches_an_event_driven_integration_typed_again(model, k_i):
-    """θ(t) within 1e-6 rad and the same stuck intervals to 1e-6 s (measured: 1.3e-9 rad and
-    5.9e-9 s); k_I 0.6 hunts (29 break-aways in 20 s), 0.15 breaks away 8 times."""
+    """θ(t) within 1e-6 rad and the same stuck intervals to 1e-6 s (measured: 1.8e-8 rad and
+    8.5e-8 s); k_I 0.6 hunts (29 break-aways in 20 s), 0.15 breaks away 8 times."""
     params = apply_overrides(preset(), LIGHT + FRICTION)
     target, th0 = math.radians(60), math.radians(45)
     run = simulate_closed_loop(model, params, k_i, Reference("step", target=target),
@@ -167,3 +167,17 @@ def test_a_gain_predicted_not_to_hunt_settles_inside_its_band(model):
                                duration=2 * point.horizon_s, output_rate=50,
                                theta0=target - math.radians(point.step_deg))
     assert 0 < run.metrics.error_band_deg <= point.error_band_deg + 1e-9
+
+
+def test_the_hunting_free_gain_does_not_hunt_and_the_next_gain_up_does(model):
+    """From k_I = 0.05 at 60 deg (a 0.89 deg cycle) down to a gain that creeps onto its
+    target: that gain does not hunt (hunting_point again), the smallest hunting gain tried above
+    it does."""
+    from kitune.tuning.hunting import hunting_free_gain, hunting_point
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    free = hunting_free_gain(model, params, 0.05, [60.0])
+    assert free.limited and free.k_i < 0.05 and free.at_top.points[0].hunts
+    assert not hunting_point(model, params, free.k_i, math.radians(60)).hunts
+    above = min(k for k in free.gains_tried if k > free.k_i)
+    assert above / free.k_i < 1.03  # four bisections of a x0.7 step
+    assert hunting_point(model, params, above, math.radians(60)).hunts

@@ -2,7 +2,9 @@
 cycles, the describing-function estimate, maps over target angle and gain."""
 
 from ._hunting import LimitCycle, DescribingFunctionEstimate, HuntingPoint, HuntingMap, \
-    hunting_point, hunting_map, describing_function_estimate, SCAN_POINTS
+    HuntingFreeGain, hunting_point, hunting_map, hunting_free_gain, describing_function_estimate, \
+    SCAN_POINTS
 
 __all__ = ["LimitCycle", "DescribingFunctionEstimate", "HuntingPoint", "HuntingMap",
-           "hunting_point", "hunting_map", "describing_function_estimate", "SCAN_POINTS"]
+           "HuntingFreeGain", "hunting_point", "hunting_map", "hunting_free_gain",
+           "describing_function_estimate", "SCAN_POINTS"]

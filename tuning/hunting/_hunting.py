@@ -22,7 +22,8 @@ from ..simulate import Reference, SimulationSettings, default_duration, integrat
     simulate_closed_loop, stick_slip_callables
 
 __all__ = ["LimitCycle", "DescribingFunctionEstimate", "HuntingPoint", "HuntingMap",
-           "hunting_point", "hunting_map", "describing_function_estimate", "SCAN_POINTS"]
+           "HuntingFreeGain", "hunting_point", "hunting_map", "hunting_free_gain",
+           "describing_function_estimate", "SCAN_POINTS"]
 
 #: Stick errors scanned for fixed points of P² below θ_d, geometric from 1e-3 deg to the
 #: scan's largest error.
@@ -461,3 +462,137 @@ def _point_job(args, job):
     params, settings, step_deg = args
     return hunting_point(build_actuator_model(), params, job[0], math.radians(job[1]),
                          settings=settings, step_deg=step_deg)
+
+
+@dataclass(frozen=True)
+class HuntingFreeGain(Result):
+    """The largest gain up to a given one at which the joint does not hunt (or hunts no wider
+    than allowed) at any of some target angles.
+
+    Attributes
+    ----------
+    k_i : float
+        That gain [1/(rad s), or bar/(rad s)].
+    k_top : float
+        The gain it started from (``tune``'s) [1/(rad s), or bar/(rad s)].
+    max_amplitude_deg : float
+        The largest hunting amplitude allowed; 0: none [deg].
+    limited : bool
+        Whether hunting lowered the gain.
+    at_top : HuntingMap
+        Hunting at ``k_top``: where, and how wide.
+    at_gain : HuntingMap
+        Hunting at ``k_i``.
+    gains_tried : tuple of float
+        Every gain evaluated, in order [1/(rad s), or bar/(rad s)].
+    """
+
+    k_i: float
+    k_top: float
+    max_amplitude_deg: float
+    limited: bool
+    at_top: HuntingMap
+    at_gain: HuntingMap
+    gains_tried: tuple
+
+    def to_dict(self):
+        """The gain, whether hunting limited it, and hunting at the top and at the gain.
+
+        Returns
+        -------
+        dict
+        """
+        return {"k_i": self.k_i, "k_top": self.k_top, "max_amplitude_deg": self.max_amplitude_deg,
+                "limited": self.limited, "gains_tried": list(self.gains_tried),
+                "at_top": self.at_top.to_dict(), "at_gain": self.at_gain.to_dict()}
+
+
+def _acceptable(hmap, max_amplitude_deg):
+    return all(p.linear_stable and (not p.hunts or p.amplitude_deg <= max_amplitude_deg)
+               for p in hmap.points)
+
+
+def hunting_free_gain(model, params, k_top, thetas_deg, *, max_amplitude_deg=0.0,
+                      k_floor=0.0, settings=None, step_deg=10.0, factor=0.7, refine=4,
+                      workers=1):
+    """The largest gain at most ``k_top`` at which no target angle hunts (wider than
+    ``max_amplitude_deg``): ``k_top`` if it does not, else the first of k_top·factor^j that
+    does not, then ``refine`` bisections in log k between it and the gain above.
+
+    Hunting need not be monotone in k_I: the answer is the largest acceptable gain of that
+    search, each gain checked at every angle by the exact return map.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    params : ActuatorParams
+        The actuator, with dry friction.
+    k_top : float
+        The gain to start from [1/(rad s), or bar/(rad s)].
+    thetas_deg : sequence of float
+        The target angles [deg].
+    max_amplitude_deg : float
+        The largest hunting amplitude allowed; 0: no hunting [deg].
+    k_floor : float
+        The lowest gain the other requirements allow (decay, damping): below it the search
+        stops [1/(rad s), or bar/(rad s)].
+    settings : SimulationSettings, optional
+        Saturation and anti-windup.
+    step_deg : float
+        ``hunting_point``'s step [deg].
+    factor : float
+        The ratio of one gain of the scan to the one before, in (0, 1) [-].
+    refine : int
+        Bisections after the scan.
+    workers : int
+        Processes.
+
+    Returns
+    -------
+    HuntingFreeGain
+
+    Raises
+    ------
+    InfeasibleError
+        When no gain of the scan down to ``k_floor`` (or 1e-6 k_top) avoids hunting.
+    """
+    from ...symbolic import InfeasibleError
+    max_amplitude_deg = float(check_range("max_amplitude_deg", max_amplitude_deg, 0.0, None,
+                                          "deg"))
+    tried = []
+
+    def at(k):
+        tried.append(float(k))
+        return hunting_map(model, params, [k], thetas_deg, settings=settings,
+                           tuned_k_i=k_top, step_deg=step_deg, workers=workers)
+    top = at(k_top)
+    if _acceptable(top, max_amplitude_deg):
+        return HuntingFreeGain(float(k_top), float(k_top), max_amplitude_deg, False, top, top,
+                               tuple(tried))
+    bad, good, good_map = k_top, None, None
+    lowest = max(k_floor, 1e-6 * k_top)
+    k = k_top * factor
+    while k >= lowest:
+        hmap = at(k)
+        if _acceptable(hmap, max_amplitude_deg):
+            good, good_map = k, hmap
+            break
+        bad, k = k, k * factor
+    if good is None:
+        worst = max(top.points, key=lambda p: p.amplitude_deg or 0.0)
+        raise InfeasibleError(
+            f"every gain from {format_value(k_top)} down to {format_value(lowest)} "
+            f"{params.pressure.gain_scale.unit} (steps of x{factor:g}) hunts"
+            + (f" wider than {max_amplitude_deg:g} deg" if max_amplitude_deg else "")
+            + f" somewhere; at the top it hunts at {worst.theta_d_deg:g} deg with "
+            f"{worst.amplitude_deg:.3g} deg", arguments=("no_hunting",))
+    for _ in range(refine):
+        mid = math.sqrt(good * bad)
+        hmap = at(mid)
+        if _acceptable(hmap, max_amplitude_deg):
+            good, good_map = mid, hmap
+        else:
+            bad = mid
+    return HuntingFreeGain(float(good), float(k_top), max_amplitude_deg, True, top, good_map,
+                           tuple(tried))

@@ -181,3 +181,47 @@ def test_the_hunting_free_gain_does_not_hunt_and_the_next_gain_up_does(model):
     above = min(k for k in free.gains_tried if k > free.k_i)
     assert above / free.k_i < 1.03  # four bisections of a x0.7 step
     assert hunting_point(model, params, above, math.radians(60)).hunts
+
+
+@pytest.mark.parametrize("controller", [
+    {"sample_time": 0.01},
+    {"sample_time": 0.01, "delay": 0.015, "valve_tau": 0.02},
+    {"sample_time": 0.02, "integrator": "tustin", "delay": 0.005},
+])
+def test_the_sampled_stick_slip_loop_without_friction_is_the_sampled_simulator(model, controller):
+    """Without friction the sampled stick-slip loop (its controller in Python, its plant by
+    LSODA) and the sampled simulator (CasADi's mapaccum of RK4 periods) are two codes of one
+    loop: θ within 1e-6 rad (1.1e-7 measured), every sample's state within 1e-5."""
+    from kitune.tuning.simulate._simulate import _SampledPlant, _SampledStickSlip
+    params = apply_overrides(preset(), LIGHT)
+    th0, ref = math.radians(45), Reference("step", target=math.radians(60))
+    x0 = np.array([th0, 0.0, float(model.evaluate("u_eq_gravity", th0, params))])
+    flags = [0.3, *ref.vector(), 1.0, 1.0]
+    settings = SimulationSettings(**controller)
+    args = (model, x0, params.vector(), flags, [(0.0, 5.0, False)], settings, 5.0)
+    old, new = _SampledPlant(*args), _SampledStickSlip(*args)
+    t = np.linspace(0.0, 5.0, 501)
+    assert np.max(np.abs(old.states(t)[0] - new.states(t)[0])) < 1e-6
+    assert np.max(np.abs(old.X - new.X)) < 1e-5
+
+
+def test_a_sampled_controller_frees_a_stuck_joint_at_its_samples(model):
+    """With a held command the torque on a stuck joint changes only at the samples, so every
+    break-away is at a sample instant; through the valve's lag it changes between them, and the
+    joint breaks away where |τ_a| reaches τ_S (1e-9)."""
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    ref = Reference("step", target=math.radians(60))
+    held = simulate_closed_loop(model, params, 0.6, ref, duration=10, output_rate=100,
+                                theta0=math.radians(45),
+                                settings=SimulationSettings(sample_time=0.01))
+    times = np.array([b[0] for b in held.stick_slip.breakaways])
+    assert times.size >= 5
+    assert np.max(np.abs(times / 0.01 - np.round(times / 0.01))) < 1e-9
+    lagged = simulate_closed_loop(model, params, 0.6, ref, duration=10, output_rate=100,
+                                  theta0=math.radians(45),
+                                  settings=SimulationSettings(sample_time=0.01, valve_tau=0.02))
+    between = [b for b in lagged.stick_slip.breakaways
+               if abs(b[0] / 0.01 - round(b[0] / 0.01)) > 1e-6]
+    assert len(between) >= 3
+    for _t, direction, tau_a, tau_s in between:
+        assert tau_a == pytest.approx(direction * tau_s, rel=1e-9)

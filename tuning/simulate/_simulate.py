@@ -398,21 +398,46 @@ def stick_slip_function(model):
     -------
     casadi.Function
     """
-    def build():
-        x, t, P, xdot, u, _, _, _, tau_a = closed_loop_dynamics(model)
-        s = model.symbols
-        mode = ca.SX.sym("mode")
-        tau_c, tau_s = ca.substitute([model.expressions["coulomb_torque"],
-                                      model.expressions["stiction_torque"]],
-                                     [s["theta"], s["u"], s["p"]], [x[0], u, P[:_N_P]])
-        inertia = ca.substitute(model.expressions["inertia_total"], s["p"], P[:_N_P])
-        speed = P[PARAM_NAMES.index("stribeck_speed")]
-        level = tau_c + (tau_s - tau_c) * ca.exp(-(x[1] / speed)**2)
-        slipping = ca.fabs(ca.fabs(mode) - 1) < 0.5
-        accel = ca.if_else(slipping, (tau_a - mode * level) / inertia, 0)
+    return model.memo("sim_stick_slip", lambda: _stick_slip_build(model, plant=False))
+
+
+def plant_stick_slip_function(model):
+    """(y, t, P, mode, v, τ) -> (ẏ, τ_a, τ_S): the plant of ``stick_slip_function`` under a
+    held input v, y = (θ, ω, w) with w the control acting on the muscles: ẇ = (v - w)/τ
+    through the valve's lag (τ > 0), else w is v (ẇ = 0; w starts at v).
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    return model.memo("sim_plant_stick_slip", lambda: _stick_slip_build(model, plant=True))
+
+
+def _stick_slip_build(model, plant):
+    """The stick-slip Function: the loop's, or (``plant``) the plant's under a held input."""
+    x, t, P, xdot, u, _, _, _, tau_a = closed_loop_dynamics(model)
+    s = model.symbols
+    mode = ca.SX.sym("mode")
+    tau_c, tau_s = ca.substitute([model.expressions["coulomb_torque"],
+                                  model.expressions["stiction_torque"]],
+                                 [s["theta"], s["u"], s["p"]], [x[0], u, P[:_N_P]])
+    inertia = ca.substitute(model.expressions["inertia_total"], s["p"], P[:_N_P])
+    speed = P[PARAM_NAMES.index("stribeck_speed")]
+    level = tau_c + (tau_s - tau_c) * ca.exp(-(x[1] / speed)**2)
+    slipping = ca.fabs(ca.fabs(mode) - 1) < 0.5
+    accel = ca.if_else(slipping, (tau_a - mode * level) / inertia, 0)
+    if not plant:
         xdot = ca.vertcat(ca.if_else(slipping, x[1], 0), accel, xdot[2])
         return ca.Function("stick_slip", [x, t, P, mode], [xdot, tau_a, tau_s])
-    return model.memo("sim_stick_slip", build)
+    v, tau = ca.SX.sym("v"), ca.SX.sym("tau")
+    ydot = ca.vertcat(ca.if_else(slipping, x[1], 0), accel,
+                      ca.if_else(tau > 0, (v - x[2]) / tau, 0))
+    return ca.Function("plant_stick_slip", [x, t, P, mode, v, tau], [ydot, tau_a, tau_s])
 
 
 def _outputs_fn(model):
@@ -670,12 +695,12 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     x0 = np.array([theta0, 0.0, u0])
     segments = _segments(duration, hold)
     stick_slip = None
-    if params.dry_friction:
-        if settings.sample_time > 0:
-            raise OptionError("dry friction (dynamics.coulomb, a muscle's dry_friction) is "
-                              "simulated with a continuous controller only: leave "
-                              "controller.sample_time unset, or the friction out",
-                              arguments=("sample_time",))
+    if params.dry_friction and settings.sample_time > 0:
+        plant = _SampledStickSlip(model, x0, p, flags, segments, settings, duration)
+        stick_slip = plant.trajectory
+        X_all = plant.states(t_all)
+        refine = plant.refine
+    elif params.dry_friction:
         stick_slip = _stick_slip(model, x0, np.r_[p, flags, 0.0], segments, settings)
         X_all = stick_slip.states(t_all)
 
@@ -870,7 +895,7 @@ def _stick_slip(model, x0, P, segments, settings):
                                 atol=settings.atol)
 
 
-def stick_slip_callables(model, P):
+def stick_slip_callables(model, P, *, plant=False):
     """The stick-slip loop's right-hand side (t, y, mode) -> ẏ and torques (t, y) -> (τ_a,
     τ_S) at one simulation parameter vector, compiled and called through ctypes where gcc
     is there (4.7 µs a call against 60 µs for CasADi's call), else through CasADi.
@@ -881,26 +906,37 @@ def stick_slip_callables(model, P):
         The CasADi model.
     P : array_like
         The simulation parameters: the parameter vector, then ``SETTINGS_COLUMNS`` [SI].
+    plant : bool
+        The plant under a held input (``plant_stick_slip_function``) instead of the loop;
+        then a third callable ``hold(v, tau)`` sets the input and the valve's lag.
 
     Returns
     -------
     rhs, torques : callable
+        (and ``hold`` with ``plant``)
     """
-    F = stick_slip_function(model)
-    fast = model.memo("sim_stick_slip_native", lambda: native(F) or False)
+    F = (plant_stick_slip_function if plant else stick_slip_function)(model)
+    fast = model.memo(("sim_stick_slip_native", plant), lambda: native(F) or False)
     P = np.asarray(P, dtype=float)
+    keep = [None, None] if plant else []
     if fast:
         fast = fast.copy()  # its own buffers, holding this run's parameters
-        fast(np.zeros(3), 0.0, P, 0.0)
+        fast(np.zeros(3), 0.0, P, 0.0, *([0.0, 0.0] if plant else []))
 
         def call(y, t, mode):
-            return fast(y, t, None, mode)
+            return fast(y, t, None, mode, *keep)
+
+        def hold(v, tau):
+            fast(None, None, None, None, v, tau)
     else:
-        Pd = ca.DM(P)
+        Pd, held = ca.DM(P), [0.0, 0.0] if plant else []
 
         def call(y, t, mode):
-            xdot, tau_a, tau_s = F(y, t, Pd, mode)
+            xdot, tau_a, tau_s = F(y, t, Pd, mode, *held)
             return xdot.full().ravel(), float(tau_a), float(tau_s)
+
+        def hold(v, tau):
+            held[:] = [v, tau]
 
     def rhs(t, y, mode):
         return np.asarray(call(y, t, mode)[0])
@@ -908,7 +944,7 @@ def stick_slip_callables(model, P):
     def torques(t, y):
         _, tau_a, tau_s = call(y, t, 0)
         return tau_a, tau_s
-    return rhs, torques
+    return (rhs, torques, hold) if plant else (rhs, torques)
 
 
 def _continuous(model, x0, p, flags, segments, t_out, settings):
@@ -1015,6 +1051,62 @@ class _SampledPlant:
         """θ on a fine grid of [t_a, t_b] (``x_a`` is not needed: the samples are kept)."""
         grid = np.linspace(t_a, t_b, _REFINE_POINTS)
         return grid, self.states(grid)[0]
+
+
+class _SampledStickSlip(_SampledPlant):
+    """The sampled loop with dry friction: the controller's periods in Python (its command,
+    delay in whole and fractional periods, Euler or Tustin integration, anti-windup, as
+    ``_sampled_functions``), the plant through its stick and slip phases under each held
+    input, through the valve's lag when it has one."""
+
+    def __init__(self, model, x0, p, flags, segments, settings, duration):
+        ts = settings.sample_time
+        self.ts = ts
+        self.n = n = int(math.floor(duration / ts + 1e-9))
+        d, frac = split_delay(settings.delay, ts)
+        tau, lags = settings.valve_tau, d + int(frac > 0)
+        t_k = np.arange(n + 1) * ts
+        held = np.zeros(n + 1)
+        for t0, t1, h in segments:
+            if h:
+                held[(t_k >= t0 - 1e-12) & (t_k < t1 - 1e-12)] = 1.0
+        ctrl = _controller(model)
+        P = np.r_[p, flags, 0.0]
+        rhs, torques, hold = stick_slip_callables(model, P, plant=True)
+        k_i = flags[SETTINGS_COLUMNS.index("k_i")]
+        y, z, buf = np.array(x0, dtype=float), float(x0[2]), [float(x0[2])] * lags
+        self.X = np.empty((4 + lags, n + 1))
+        self.trajectory = traj = StickSlipTrajectory()
+        for k in range(n + 1):
+            self.X[:, k] = np.r_[y, z, buf]
+            end = min((k + 1) * ts, duration)
+            if k == n and end <= t_k[k]:
+                break
+            Pk = np.r_[p, flags, held[k]]
+            command, stop, e_k = (float(v) for v in ctrl(np.r_[y[:2], z], t_k[k], Pk))
+            now = command if d == 0 else buf[d - 1]
+            before = buf[d] if frac else now
+            switch = min(t_k[k] + frac * ts, end)
+            for a, b, v in ((t_k[k], switch, before), (switch, end, now)):
+                if b <= a:
+                    continue
+                hold(v, tau)
+                if tau == 0:
+                    y[2] = v  # without a valve the muscles get the held command itself
+                integrate_stick_slip(rhs, torques, y, [(a, b, bool(held[k]))],
+                                     rtol=settings.rtol, atol=settings.atol, trajectory=traj)
+                y = traj.state.copy()
+            if settings.integrator == "euler":
+                increment = ts * e_k
+            else:
+                e_next = float(ctrl(np.r_[y[:2], z], t_k[k] + ts, Pk)[2])
+                increment = ts * (e_k + e_next) / 2
+            z += 0.0 if stop else k_i * increment
+            buf = ([command] + buf[:lags - 1]) if lags else []
+
+    def states(self, t):
+        """(θ, ω, u) at times t, u the control acting on the muscles."""
+        return self.trajectory.states(t)
 
 
 def step_metrics(run, *, dense=None):

@@ -39,10 +39,13 @@ class StickSlipTrajectory(Result):
     breakaways : list of (t, direction, tau_a, tau_s)
         Where a stuck joint started to slip: the time [s], the direction (±1), the applied
         torque and the stiction level there [N m].
+    state : ndarray or None
+        The state (θ, ω, z) where the integration stopped.
     """
 
     pieces: list = field(default_factory=list)
     breakaways: list = field(default_factory=list)
+    state: np.ndarray | None = None
 
     def states(self, t):
         """The state (θ, ω, z) at some times inside the run.
@@ -59,7 +62,9 @@ class StickSlipTrajectory(Result):
         t = np.asarray(t, dtype=float)
         out = np.empty((3, t.size))
         ends = np.array([p[1] for p in self.pieces])
-        which = np.minimum(np.searchsorted(ends, t), len(self.pieces) - 1)
+        # the piece that starts at or before t and ends after it: at a switch the one after
+        # (a sampled controller's new input acts from its instant on)
+        which = np.minimum(np.searchsorted(ends, t, side="right"), len(self.pieces) - 1)
         for i in np.unique(which):
             at = which == i
             t0, _, mode, sol = self.pieces[i]
@@ -123,15 +128,20 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
     from scipy.integrate import solve_ivp  # here: `kitune model` does not load scipy
     traj = trajectory or StickSlipTrajectory()
     y = np.array(y0, dtype=float)
-    mode = None
+    mode = None if not traj.pieces else traj.pieces[-1][2]
+    if mode is not None and y[1] != 0.0:  # a run continued while slipping
+        mode = FORWARD if y[1] > 0 else BACKWARD
     count = 0
     for t0, t1, held in segments:
         t = t0
+        before = traj.pieces[-1][2] if traj.pieces else None
         if held:
             y[1] = 0.0  # the hand stops the link
             mode = HELD
         elif mode in (None, HELD, STUCK) and y[1] == 0.0:
             mode = _at_rest(torques, t, y)
+            if before == STUCK and mode != STUCK:  # freed by a new input (a sample)
+                traj.breakaways.append((t, mode, *torques(t, y)))
         elif mode is None:
             mode = FORWARD if y[1] > 0 else BACKWARD
         blocked = 0
@@ -172,7 +182,9 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
                     sticks -= 1
                     if sticks == 0:
                         traj.pieces.append((t, t, STUCK, _Constant(y)))
+                        traj.state = y
                         return traj
+    traj.state = y
     return traj
 
 

@@ -69,3 +69,30 @@ def test_hunt_bad_input(capsys, tmp_path, monkeypatch, argv, words):
 def test_tune_no_hunting_bad_input(capsys, argv, words):
     code, out, err = run(capsys, "tune", *argv)
     assert code == 2 and out == "" and words in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("sets, words", [
+    (["dynamics.coulomb=0.2", "dynamics.stiction=0.1"], "dynamics.stiction=0.1 N m is below"),
+    (["dynamics.coulomb=-0.1"], "dynamics.coulomb=-0.1 N m is outside"),
+    (["biceps.dry_friction=-1"], "biceps.dry_friction=-1 N is outside"),
+    (["dynamics.coulomb=0.1", "dynamics.stiction=0.2", "dynamics.stribeck_speed=0"],
+     "dynamics.stribeck_speed=0 rad/s must be positive"),
+    (["dynamics.coulomb=0.1", "dynamics.stiction=0.2"], "dynamics.stribeck_speed is missing"),
+    (["dynamics.stiction=0.2"], "needs dynamics.coulomb > 0"),
+])
+def test_bad_friction_levels(capsys, tmp_path, monkeypatch, sets, words):
+    """Stiction below Coulomb, negative levels, a Stribeck speed <= 0: exit 2, named, and no
+    output file."""
+    monkeypatch.chdir(tmp_path)
+    code, out, err = run(capsys, "simulate", *[a for kv in sets for a in ("--set", kv)],
+                         "--k-i", "0.1", "--out", "run.csv")
+    assert code == 2 and out == "" and words in err and len(err.strip().splitlines()) == 1
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_fit_refuses_a_joint_with_dry_friction(capsys, tmp_path):
+    log = tmp_path / "log.csv"
+    log.write_text("t,theta_deg,theta_ref_deg\n0,45,60\n0.1,46,60\n0.2,48,60\n0.3,50,60\n")
+    code, out, err = run(capsys, "fit", *SET, str(log), "--free", "dynamics.inertia",
+                         "--k-i", "0.3")
+    assert code == 2 and out == "" and "no dry friction yet" in err

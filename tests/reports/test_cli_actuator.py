@@ -350,12 +350,12 @@ def test_the_paper_command(capsys, tmp_path):
     code, out, err = run(capsys, "paper", "--preset", "bonnaud2015-rig", "--json")
     assert code == 0, err
     data = json.loads(out)
-    assert data["of"] == 10 and data["agreeing"] == 3
+    assert data["of"] == 12 and data["agreeing"] == 3
     reach = next(c for c in data["claims"] if c["key"] == "reach")
     assert reach["agrees"] and abs(reach["values"]["reach_deg"] - 120.0) < 1e-6
     code, text, err = run(capsys, "paper", "--preset", "bonnaud2015-rig", "--out",
                           str(tmp_path / "paper.png"))
-    assert code == 0 and "3 of 10 agree" in text and (tmp_path / "paper.png").stat().st_size
+    assert code == 0 and "3 of 12 agree" in text and (tmp_path / "paper.png").stat().st_size
     code, out, err = run(capsys, "paper")
     assert code == 2 and out == "" and "needs a pressure scale, pressure.p_max_bar" in err
     code, out, err = run(capsys, "paper", "--preset", "bonnaud2015-rig", "--out",

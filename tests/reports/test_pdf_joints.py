@@ -40,7 +40,7 @@ def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model, monkey
     table = " ".join(pages[-5:-3])
     comparison = paper_comparison(model, preset("bonnaud2015-rig"))
     disagreeing = sum(not c.agrees for c in comparison.claims)
-    assert table.split().count("NO") == disagreeing == 7
+    assert table.split().count("NO") == disagreeing == 9
     assert "k_I ×586" in table and "dynamics.viscous ×938" in table
 
 

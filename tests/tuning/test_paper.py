@@ -135,7 +135,7 @@ def test_the_comparison_needs_a_pressure_scale(model):
 
 def test_the_comparison_as_json(rig_comparison):
     data = json.loads(json.dumps(rig_comparison.to_dict()))
-    assert data["of"] == len(data["claims"]) == 10
+    assert data["of"] == len(data["claims"]) == 12
     assert data["agreeing"] == sum(c["agrees"] for c in data["claims"]) == 3
     assert {c["key"] for c in data["claims"]} >= {"torque", "reach", "steps_time", "sine"}
     assert data["gain_scale"] == {"unit": "1/(rad s)", "bar": 4.0}

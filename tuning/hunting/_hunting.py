@@ -318,8 +318,8 @@ def _cycles(pmap, theta_d, scan_deg):
                 raise ValueError("the map leaves its domain")
             return v
         try:
-            root = brentq(defined, a, b, xtol=1e-13, rtol=1e-12)
-        except ValueError:  # the map left its domain inside the bracket
+            root = brentq(defined, a, b, xtol=1e-13, rtol=1e-12, maxiter=200)
+        except (ValueError, RuntimeError):  # the map leaves its domain, or jumps, inside
             continue
         if abs(defined(root)) > 1e-9:  # a jump of the map (a stick on θ_d), not a root
             continue
@@ -398,7 +398,7 @@ def describing_function_estimate(model, params, k_i, theta_d):
     if not (n_of(hi) - need) < 0 < (n_of(lo) - need):
         return DescribingFunctionEstimate(False, None, None, "no velocity amplitude balances "
                                           "the loop")
-    a = brentq(lambda x: n_of(x) - need, lo, hi, xtol=1e-14, rtol=1e-12)
+    a = brentq(lambda x: n_of(x) - need, lo, hi, xtol=1e-14, rtol=1e-12, maxiter=500)
     return DescribingFunctionEstimate(True, math.degrees(a / w), 2 * math.pi / w,
                                       f"harmonic balance at w = {w:.4g} rad/s (k_I above the "
                                       f"Routh bound {format_value(k_lim)})")

@@ -150,8 +150,14 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
             if count > _MAX_EVENTS:
                 raise RuntimeError(f"more than {_MAX_EVENTS} stick-slip events by t = {t:.6g} s")
             events = _events(torques, mode, blocked)
-            sol = solve_ivp(lambda s, v, m=mode: rhs(s, v, m), (t, t1), y, method=_METHOD,
-                            rtol=rtol, atol=atol, events=events or None, dense_output=True)
+            args = (lambda s, v, m=mode: rhs(s, v, m), (t, t1), y)
+            options = {"method": _METHOD, "rtol": rtol, "atol": atol,
+                       "events": events or None, "dense_output": True}
+            try:
+                sol = solve_ivp(*args, **options)
+            except RuntimeError:  # an event's root not found on one very long step's
+                # interpolant: again in shorter steps
+                sol = solve_ivp(*args, **options, max_step=(t1 - t) * 1e-4)
             if sol.status < 0:
                 raise RuntimeError(f"the stick-slip integration failed at t = {sol.t[-1]:.6g} s: "
                                    f"{sol.message}")

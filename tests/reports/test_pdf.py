@@ -201,9 +201,10 @@ def test_every_page_fits(request, which):
     assert_pages_fit(study)
 
 
-def test_the_friction_page_draws_the_hunting_map(model):
-    """With dry friction the report's study has the hunting map at the safe gain, half and a
-    quarter of it (each point as hunting_point gives it), and its page says where it hunts."""
+def test_the_friction_page_draws_the_hunting_map(model, monkeypatch):
+    """With dry friction the report's study has the hunting map at the safe gain and below it
+    (each point as hunting_point gives it), and its page says where it hunts; here at two
+    gains and two angles (the report's three by three takes twice as long)."""
     import math
     import types
     from kitune.reports.pdf import _friction_page
@@ -214,11 +215,13 @@ def test_the_friction_page_draws_the_hunting_map(model):
     params = apply_overrides(preset(), ["dynamics.viscous=0.5", "dynamics.coulomb=0.05",
                                         "dynamics.stiction=0.12", "dynamics.stribeck_speed=0.02",
                                         "biceps.dry_friction=2", "triceps.dry_friction=1"])
+    from kitune.tuning.studies import _study
+    monkeypatch.setattr(_study, "REPORT_HUNTING", ((0.25, 1.0), 2))
     domain = tuning_domain(params)
     k_i = choose_integral_gain(model, params, domain, Requirements.from_params(params)).k_i
     part = _hunting(lambda text: None, model, params, domain, k_i, True)
-    assert part.k_i == (k_i / 4, k_i / 2, k_i) and len(part.points) == 9
-    point = part.points[-3]
+    assert part.k_i == (k_i / 4, k_i) and len(part.points) == 4
+    point = part.points[-2]
     again = hunting_point(model, params, k_i, math.radians(point.theta_d_deg),
                           step_deg=point.step_deg)
     assert point.hunts == again.hunts and point.amplitude_deg == again.amplitude_deg

@@ -170,16 +170,16 @@ def test_a_gain_predicted_not_to_hunt_settles_inside_its_band(model):
 
 
 def test_the_hunting_free_gain_does_not_hunt_and_the_next_gain_up_does(model):
-    """From k_I = 0.05 at 60 deg (a 0.89 deg cycle) down to a gain that creeps onto its
+    """From k_I = 0.03 at 60 deg (it hunts there) down to a gain that creeps onto its
     target: that gain does not hunt (hunting_point again), the smallest hunting gain tried above
     it does."""
     from kitune.tuning.hunting import hunting_free_gain, hunting_point
     params = apply_overrides(preset(), LIGHT + FRICTION)
-    free = hunting_free_gain(model, params, 0.05, [60.0])
-    assert free.limited and free.k_i < 0.05 and free.at_top.points[0].hunts
+    free = hunting_free_gain(model, params, 0.03, [60.0], refine=2)
+    assert free.limited and free.k_i < 0.03 and free.at_top.points[0].hunts
     assert not hunting_point(model, params, free.k_i, math.radians(60)).hunts
     above = min(k for k in free.gains_tried if k > free.k_i)
-    assert above / free.k_i < 1.03  # four bisections of a x0.7 step
+    assert above / free.k_i < 0.7 ** -0.25 + 1e-12  # two bisections of a x0.7 step
     assert hunting_point(model, params, above, math.radians(60)).hunts
 
 

@@ -189,7 +189,8 @@ COMMANDS = {
     "report": (
         "The whole study as an A4 PDF: summary and parameters, torque family, dimensioning, "
         "stiffness and k_lim, stability maps, root loci, margins, simulated responses, the "
-        "certificate page and the loop on a digital controller.",
+        "certificate page, the loop on a digital controller and, with dry friction in the "
+        "parameters, stick-slip and hunting (the simulated pages then stick and slip).",
         None,
         "The path of the PDF written (never over a file it did not write)."),
 }

@@ -67,7 +67,7 @@ class StickSlipTrajectory(Result):
         which = np.minimum(np.searchsorted(ends, t, side="right"), len(self.pieces) - 1)
         for i in np.unique(which):
             at = which == i
-            t0, _, mode, sol = self.pieces[i]
+            _, _, mode, sol = self.pieces[i]
             x = sol(t[at])
             if mode in (STUCK, HELD):
                 x[1] = 0.0  # exactly: the interpolant of a zero rate is zero to rounding
@@ -113,8 +113,7 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
     segments : list of (t0, t1, held)
         Consecutive stretches; ``held``: the link is held still in it.
     rtol, atol : float
-        The integrator's tolerances (DOP853, dense output of order 7: the events are located
-        on it to rounding) [-].
+        The integrator's tolerances (LSODA; the events are located on its dense output) [-].
     trajectory : StickSlipTrajectory, optional
         Append to this one (a run continued).
     sticks : int, optional

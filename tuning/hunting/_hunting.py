@@ -19,7 +19,7 @@ from scipy.optimize import brentq
 from ...symbolic.errors import PhysicalRangeError, check_range, format_value
 from ...symbolic.results import GainScale, Result, gain_dict
 from ..simulate import Reference, SimulationSettings, default_duration, integrate_stick_slip, \
-    simulate_closed_loop, stick_slip_callables
+    simulate_closed_loop, simulation_flags, stick_slip_callables
 
 __all__ = ["LimitCycle", "DescribingFunctionEstimate", "HuntingPoint", "HuntingMap",
            "HuntingFreeGain", "hunting_point", "hunting_map", "hunting_free_gain",
@@ -214,16 +214,21 @@ class _ReturnMap:
 
     def __init__(self, model, params, k_i, theta_d, settings):
         self.theta_d = theta_d
-        P = np.r_[params.vector(), k_i, *Reference("step", target=theta_d).vector(),
-                  float(settings.saturation), float(settings.antiwindup), 0.0]
+        P = np.r_[params.vector(),
+                  simulation_flags(k_i, Reference("step", target=theta_d), settings), 0.0]
         self.rhs, self.torques = stick_slip_callables(model, P)
         self.horizon = 1e7  # a stuck phase is cheap to integrate, however long
+        lo, hi = params.pressure.control_range
+        self.controls = (lo + 0.25 * (hi - lo), lo + 0.75 * (hi - lo))  # inside: unsaturated
+        self.known = {}  # θ -> P(θ): the scan, the root search and the multiplier share them
 
     def start(self, theta):
-        """The state stuck at θ with τ_a = 0 (τ_a is affine in an unsaturated control)."""
-        t0 = self.torques(0.0, np.array([theta, 0.0, 0.0]))[0]
-        t1 = self.torques(0.0, np.array([theta, 0.0, 1.0]))[0]
-        return np.array([theta, 0.0, -t0 / (t1 - t0)])
+        """The state stuck at θ with τ_a = 0 (τ_a is affine in the control inside its
+        range)."""
+        a, b = self.controls
+        t_a = self.torques(0.0, np.array([theta, 0.0, a]))[0]
+        t_b = self.torques(0.0, np.array([theta, 0.0, b]))[0]
+        return np.array([theta, 0.0, a - t_a * (b - a) / (t_b - t_a)])
 
     def run(self, theta, sticks):
         """The trajectory from a stick at θ through ``sticks`` slips that end stuck; None if
@@ -233,8 +238,10 @@ class _ReturnMap:
         return traj if traj.pieces[-1][1] < self.horizon else None
 
     def __call__(self, theta):
-        traj = self.run(theta, 1)
-        return None if traj is None else float(traj.pieces[-1][3].y[0])
+        if theta not in self.known:
+            traj = self.run(theta, 1)
+            self.known[theta] = None if traj is None else float(traj.pieces[-1][3].y[0])
+        return self.known[theta]
 
     def twice(self, theta):
         first = self(theta)

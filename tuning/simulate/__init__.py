@@ -6,7 +6,7 @@ from ._simulate import closed_loop_dynamics, plant_flow, loop_flow, SETTINGS_COL
     SCENARIOS, ScenarioResult, run_scenario, default_duration, default_start, \
     PAPER_TARGETS_DEG, PAPER_PAYLOADS, PAPER_PAYLOAD_TARGET_DEG, PAPER_SINES_DEG, \
     linear_step_info, stick_slip_function, stick_slip_callables, FRICTION_METRICS, \
-    friction_description
+    friction_description, simulation_flags
 from ._stickslip import StickSlipTrajectory, integrate_stick_slip, FORWARD, BACKWARD, STUCK
 
 __all__ = ["closed_loop_dynamics", "plant_flow", "loop_flow", "SETTINGS_COLUMNS",
@@ -16,4 +16,4 @@ __all__ = ["closed_loop_dynamics", "plant_flow", "loop_flow", "SETTINGS_COLUMNS"
            "default_start", "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG",
            "PAPER_SINES_DEG", "linear_step_info", "stick_slip_function", "stick_slip_callables",
            "FRICTION_METRICS", "friction_description", "StickSlipTrajectory",
-           "integrate_stick_slip", "FORWARD", "BACKWARD", "STUCK"]
+           "integrate_stick_slip", "FORWARD", "BACKWARD", "STUCK", "simulation_flags"]

@@ -17,7 +17,8 @@ from ...symbolic.statics import check_theta, reachable_range, tunable_range
 from ..sampled import SampledLoop, loop_settings, split_delay
 from ._stickslip import StickSlipTrajectory, integrate_stick_slip
 
-__all__ = ["closed_loop_dynamics", "plant_flow", "stick_slip_function", "stick_slip_callables",
+__all__ = ["closed_loop_dynamics", "simulation_flags", "plant_flow", "stick_slip_function",
+           "stick_slip_callables",
            "FRICTION_METRICS", "friction_description", "SETTINGS_COLUMNS", "SimulationSettings",
            "Reference", "StepMetrics", "TrackingMetrics",
            "SimulationRun", "simulate_closed_loop", "simulate_from_state", "step_metrics",
@@ -333,6 +334,26 @@ class SimulationRun(Result):
         if self.stick_slip is not None:
             out.update(self.stick_slip.to_dict())
         return jsonable(out)
+
+
+def simulation_flags(k_i, reference, settings):
+    """The simulation parameters after the parameter vector, but the hold flag: the gain,
+    the reference, saturation and anti-windup (``SETTINGS_COLUMNS``).
+
+    Parameters
+    ----------
+    k_i : float
+        Integral gain [1/(rad s), or bar/(rad s) in co-contraction].
+    reference : Reference
+        θ_ref(t).
+    settings : SimulationSettings
+        Saturation and anti-windup.
+
+    Returns
+    -------
+    list of float
+    """
+    return [k_i, *reference.vector(), float(settings.saturation), float(settings.antiwindup)]
 
 
 def closed_loop_dynamics(model):
@@ -685,7 +706,7 @@ def simulate_closed_loop(model, params, k_i, reference, *, duration, output_rate
     k_i, duration, output_rate, payload_mass, u0 = _check_run(
         model, params, k_i, reference, duration, output_rate, theta0, payload_mass, settings)
     p = params.vector(payload_mass=payload_mass)
-    flags = [k_i, *reference.vector(), float(settings.saturation), float(settings.antiwindup)]
+    flags = simulation_flags(k_i, reference, settings)
     # the last output at the run's end at most (n/rate can pass it by a rounding step)
     t_out = np.minimum(np.arange(int(math.floor(duration * output_rate + 1e-9)) + 1)
                        / output_rate, duration)
@@ -830,8 +851,7 @@ def simulate_from_state(model, params, k_i, theta_ref, x0, t, *, payload_mass=0.
     if settings.sample_time > 0:
         raise OptionError("simulate_from_state runs the continuous loop: sample_time must be 0")
     p = params.vector(payload_mass=payload_mass)
-    flags = [k_i, *Reference("step", target=theta_ref).vector(), float(settings.saturation),
-             float(settings.antiwindup)]
+    flags = simulation_flags(k_i, Reference("step", target=theta_ref), settings)
     return _integrate(model, np.asarray(x0, dtype=float), np.asarray(t, dtype=float),
                       np.r_[p, flags, 0.0], settings)
 

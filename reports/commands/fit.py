@@ -23,7 +23,9 @@ def add_arguments(sub):
                      "applied) or theta_ref_deg (the reference; then give --k-i)")
     sub.add_argument("--free", required=True, metavar="KEY[,KEY...]",
                      help="parameters to fit, by their TOML names, e.g. "
-                     "dynamics.viscous,dynamics.inertia")
+                     "dynamics.viscous,dynamics.inertia; on a joint with dry friction also "
+                     "its levels (dynamics.coulomb, dynamics.stiction, ...), fitted on the "
+                     "stick-slip simulator from logs that start at rest")
     sub.add_argument("--init", action="append", default=[], metavar="KEY=VALUE",
                      help="start a free parameter here instead of its current value "
                      "(repeatable)")
@@ -134,15 +136,23 @@ def _inadequate(log):
 
 def _robust(result, controller):
     """The gain robust over the 95 % intervals (each clipped to its valid range) for the loop
-    as configured: the sampled loop's too for a sampled controller."""
+    as configured: the sampled loop's too for a sampled controller. Friction levels are not
+    part of the linear loop: with only those fitted, the fitted joint's own tuning."""
+    from ...symbolic.params import PARAMETERS
     from ...tuning.design import Requirements, UncertainBox, tune_loop, tuning_domain
-    from .tune import box_text, proof_text, robust_text, sampled_text
+    from .tune import box_text, loop_tuning_text, proof_text, robust_text, sampled_text
     params = result.params
+    box = {k: v for k, v in result.intervals().items() if PARAMETERS[k].uncertain}
     res = tune_loop(build_actuator_model(), params, tuning_domain,
                     Requirements.from_params(params), controller=controller,
-                    uncertain=UncertainBox(result.intervals()))
+                    uncertain=UncertainBox(box) if box else None)
+    dry = [k for k in result.estimates if k not in box]
+    note = (f"\n{', '.join(dry)}: dry friction, not part of the linear loop's margins; check "
+            f"the gain for hunting with kitune hunt" if dry else "")
+    if not box:
+        return res.to_dict(), loop_tuning_text(res, params.name) + note
     text = robust_text(res.continuous)
     if res.sampled is not None:
         text = (f"{sampled_text(res.sampled, controller, res.continuous.k_i, res.gain_scale)}"
                 f"\n{box_text(res.sampled_box, res.continuous.box)}the continuous loop: {text}")
-    return res.to_dict(), text + "\n" + proof_text(res, params.name)
+    return res.to_dict(), text + "\n" + proof_text(res, params.name) + note

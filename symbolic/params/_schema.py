@@ -258,19 +258,19 @@ SCHEMA = (
               "(co-contraction), below pressure.p_max_bar", 0.0, 1e3, lo_open=True, slot="p0",
               factor=1e5, used_by="co-contraction", **_FIT),
     Parameter("dynamics.coulomb", "N m", "the joint's own Coulomb (dry) friction torque tau_C0; "
-              "unset: none", 0.0, 1e4, slot="coulomb"),
+              "unset: none", 0.0, 1e4, slot="coulomb", fit=True),
     Parameter("dynamics.stiction", "N m", "the joint's static (break-away) friction torque, at "
               "least dynamics.coulomb; the muscles' dry friction is scaled by the same ratio "
-              "(unset: dynamics.coulomb, no stiction peak)", 0.0, 1e4, slot="stiction"),
+              "(unset: dynamics.coulomb, no stiction peak)", 0.0, 1e4, slot="stiction", fit=True),
     Parameter("dynamics.stribeck_speed", "rad/s", "Stribeck speed: the friction falls from the "
               "stiction to the Coulomb level as exp(-(omega/omega_s)^2)", 0.0, 1e3,
-              lo_open=True, slot="stribeck_speed"),
+              lo_open=True, slot="stribeck_speed", fit=True),
     Parameter("biceps.dry_friction", "N", "dry friction force of one biceps muscle at "
               "pressure.p_max_bar, proportional to its pressure; unset: none", 0.0, 1e5,
-              slot="dry_friction_b"),
+              slot="dry_friction_b", fit=True),
     Parameter("triceps.dry_friction", "N", "dry friction force of one triceps muscle at "
               "pressure.p_max_bar, proportional to its pressure; unset: none", 0.0, 1e5,
-              slot="dry_friction_t"),
+              slot="dry_friction_t", fit=True),
     Parameter("payload.mass_max", "kg", "largest tip load of the load studies; 0: none", 0.0,
               1e3),
     Parameter("tuning.theta_min_deg", "deg", "lower end of the joint range to tune for", 0.0,

@@ -88,11 +88,3 @@ def test_bad_friction_levels(capsys, tmp_path, monkeypatch, sets, words):
                          "--k-i", "0.1", "--out", "run.csv")
     assert code == 2 and out == "" and words in err and len(err.strip().splitlines()) == 1
     assert list(tmp_path.iterdir()) == []
-
-
-def test_fit_refuses_a_joint_with_dry_friction(capsys, tmp_path):
-    log = tmp_path / "log.csv"
-    log.write_text("t,theta_deg,theta_ref_deg\n0,45,60\n0.1,46,60\n0.2,48,60\n0.3,50,60\n")
-    code, out, err = run(capsys, "fit", *SET, str(log), "--free", "dynamics.inertia",
-                         "--k-i", "0.3")
-    assert code == 2 and out == "" and "no dry friction yet" in err

@@ -29,8 +29,8 @@ from ...symbolic.results import Result, jsonable
 from ...symbolic.statics import reachable_range
 from ...symbolic.kernels import compiled
 from ..sampled import split_delay
-from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, friction_description, \
-    loop_flow, plant_flow
+from ._friction import check_friction_logs, fit_stick_slip
+from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, loop_flow, plant_flow
 
 #: Entries of the model's parameter vector (the simulator's settings follow them).
 _N_P = len(PARAM_NAMES)
@@ -579,11 +579,6 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
     controller = controller or Controller()
     if k_i is not None:
         k_i = check_range("k_i", k_i, 0.0, None, "1/(rad s)", lo_open=True)
-    if params.dry_friction:
-        raise OptionError(f"the fit's model has no dry friction yet, and this actuator has "
-                          f"({friction_description(params)}): fit a config without "
-                          f"dynamics.coulomb and the muscles' dry_friction",
-                          arguments=("dynamics.coulomb",))
     start = _check_free(params, free, init)
     n_total = _check_logs(logs, len(free), k_i, controller, params)
     keys = list(start)
@@ -592,6 +587,68 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
     bounds = np.sort(np.array([parameter_bounds(params, k) for k in keys]) / s0[:, None],
                      axis=1)
     first = _params_with(params, start)
+    if first.dry_friction:
+        check_friction_logs(logs, controller)
+        shots = [_Shots(lg, first, model, k_i, controller) for lg in logs]
+        q, J, res, thetas, states, message = fit_stick_slip(
+            model, params, shots, keys, s0, bounds, k_i, controller, max_iter)
+        fits, failure = [(th, x[0], 0.0) for th, x in zip(thetas, states)], None
+    else:
+        q, J, r, shots, failure, message = _gauss_newton(model, params, logs, keys, s0, bounds,
+                                                         first, k_i, controller, max_iter,
+                                                         n_total)
+        res = np.concatenate([np.rad2deg(sh.log.theta - sh.X[0]) for sh in shots])
+        fits = [(sh.X[0].copy(), sh.X[0, 0], sh.X[1, 0]) for sh in shots]
+    values = dict(zip(keys, q * s0))
+    for j, key in enumerate(keys):  # at a bound: the data push it out (converged or not)
+        span = bounds[j, 1] - bounds[j, 0]
+        if q[j] <= bounds[j, 0] + 1e-9 * span or q[j] >= bounds[j, 1] - 1e-9 * span:
+            lo, hi = sorted(bounds[j] * s0[j])
+            raise FitError(f"{key} ended at a bound of its valid range [{format_value(lo)}, "
+                           f"{format_value(hi)}] {PARAMETERS[key].unit} "
+                           f"({format_value(values[key])}): the data push it out of the valid "
+                           f"set; the model may not describe this joint")
+    if failure is not None:
+        _raise_if_vague(J, r, n_total, m, keys)
+        raise FitError(failure, arguments=("init", "free"))
+    fitted_params = _params_with(params, values)
+    n_par = J.shape[1]
+    dof = n_total - n_par
+    if dof <= 0:
+        raise DataError(f"{n_total} samples leave no degree of freedom for {n_par} unknowns "
+                        f"({m} parameters and each log's initial state)")
+    s2 = float(res @ res) / dof
+    vague = _undetermined(J, s2, m, keys)
+    if vague:
+        raise FitError(f"the logs do not determine {vague}: fix it (leave it out of free), "
+                       f"or log a response that excites it", arguments=("free",))
+    cov_q = _covariance(J, s2, m, keys)
+    se = np.sqrt(np.diag(cov_q)) * np.abs(s0)
+    corr = cov_q / np.sqrt(np.outer(np.diag(cov_q), np.diag(cov_q)))
+    tq = float(student_t.ppf(0.975, dof))
+    estimates = {k: Estimate(k, values[k], float(se[j]),
+                             (values[k] - tq * float(se[j]), values[k] + tq * float(se[j])),
+                             PARAMETERS[k].unit, start[k]) for j, k in enumerate(keys)}
+    rms, fitted, per_log, a = [], [], [], 0
+    for sh, (theta, theta0, omega0) in zip(shots, fits):
+        b = a + sh.n
+        rms.append(float(np.sqrt(np.mean(res[a:b] ** 2))))
+        fitted.append((sh.log.t, sh.log.theta, theta))
+        per_log.append({**sh.log.summary(), "rms_deg": rms[-1],
+                        "theta0_deg": math.degrees(theta0),
+                        "omega0_deg_s": math.degrees(omega0),
+                        "residuals": residual_check(res[a:b], np.rad2deg(sh.log.theta))})
+        a = b
+    return FitResult(estimates, corr, rms, n_total, True, message, per_log, fitted_params,
+                     fitted, params.identity(), k_i, controller)
+
+
+def _gauss_newton(model, params, logs, keys, s0, bounds, first, k_i, controller, max_iter,
+                  n_total):
+    """The multiple-shooting Gauss-Newton (Bock) iteration of ``fit_parameters``: (q, J, r,
+    shots, failure, message), ``failure`` the error's text when it did not converge (None
+    when it did), J and r the last condensed system [deg]."""
+    m = len(keys)
     n_sub = _substeps(model, first, logs, controller.valve_tau or 0.0)
     pfix, (sel, keep) = params.vector(), _selection(keys)
     shots = [_Shots(lg, first, model, k_i, controller) for lg in logs]
@@ -599,7 +656,6 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
     q = np.ones(m)
     # columns of the condensed system: q, then each log's initial state
     offsets = m + np.cumsum([0] + [sh.nx for sh in shots])
-    converged, message = False, ""
     for it in range(max_iter):
         rows, rhs = [], []
         for sh, off in zip(shots, offsets):
@@ -625,54 +681,11 @@ def fit_parameters(model, params, logs, free, *, init=None, k_i=None, controller
         step_q, q = q_new - q, q_new
         gap = max(sh.gap_max() for sh in shots)
         if np.max(np.abs(step_q)) < 1e-10 and gap < 1e-9 and step == 1.0:
-            converged, message = True, f"converged in {it + 1} Gauss-Newton iterations"
-            break
-    values = dict(zip(keys, q * s0))
-    for j, key in enumerate(keys):  # at a bound: the data push it out (converged or not)
-        span = bounds[j, 1] - bounds[j, 0]
-        if q[j] <= bounds[j, 0] + 1e-9 * span or q[j] >= bounds[j, 1] - 1e-9 * span:
-            lo, hi = sorted(bounds[j] * s0[j])
-            raise FitError(f"{key} ended at a bound of its valid range [{format_value(lo)}, "
-                           f"{format_value(hi)}] {PARAMETERS[key].unit} "
-                           f"({format_value(values[key])}): the data push it out of the valid "
-                           f"set; the model may not describe this joint")
-    if not converged:
-        _raise_if_vague(J, r, n_total, m, keys)
-        raise FitError(f"the fit of {', '.join(keys)} did not converge in {max_iter} "
-                       f"Gauss-Newton iterations (last step {float(np.max(np.abs(step_q))):.2g}, "
-                       f"largest gap between intervals {gap:.2g} rad); try other init values, "
-                       f"or fewer free parameters", arguments=("init", "free"))
-    fitted_params = _params_with(params, values)
-    res = np.concatenate([np.rad2deg(sh.log.theta - sh.X[0]) for sh in shots])
-    n_par = m + sum(sh.nx for sh in shots)
-    dof = n_total - n_par
-    if dof <= 0:
-        raise DataError(f"{n_total} samples leave no degree of freedom for {n_par} unknowns "
-                        f"({m} parameters and each log's initial state)")
-    s2 = float(res @ res) / dof
-    vague = _undetermined(J, s2, m, keys)
-    if vague:
-        raise FitError(f"the logs do not determine {vague}: fix it (leave it out of free), "
-                       f"or log a response that excites it", arguments=("free",))
-    cov_q = _covariance(J, s2, m, keys)
-    se = np.sqrt(np.diag(cov_q)) * np.abs(s0)
-    corr = cov_q / np.sqrt(np.outer(np.diag(cov_q), np.diag(cov_q)))
-    tq = float(student_t.ppf(0.975, dof))
-    estimates = {k: Estimate(k, values[k], float(se[j]),
-                             (values[k] - tq * float(se[j]), values[k] + tq * float(se[j])),
-                             PARAMETERS[k].unit, start[k]) for j, k in enumerate(keys)}
-    rms, fitted, per_log, a = [], [], [], 0
-    for sh in shots:
-        b = a + sh.n
-        rms.append(float(np.sqrt(np.mean(res[a:b] ** 2))))
-        fitted.append((sh.log.t, sh.log.theta, sh.X[0].copy()))
-        per_log.append({**sh.log.summary(), "rms_deg": rms[-1],
-                        "theta0_deg": math.degrees(sh.X[0, 0]),
-                        "omega0_deg_s": math.degrees(sh.X[1, 0]),
-                        "residuals": residual_check(res[a:b], np.rad2deg(sh.log.theta))})
-        a = b
-    return FitResult(estimates, corr, rms, n_total, converged, message, per_log, fitted_params,
-                     fitted, params.identity(), k_i, controller)
+            return q, J, r, shots, None, f"converged in {it + 1} Gauss-Newton iterations"
+    return q, J, r, shots, (
+        f"the fit of {', '.join(keys)} did not converge in {max_iter} Gauss-Newton iterations "
+        f"(last step {float(np.max(np.abs(step_q))):.2g}, largest gap between intervals "
+        f"{gap:.2g} rad); try other init values, or fewer free parameters"), ""
 
 
 #: Residuals are judged only above this RMS [deg]: below it they are the integration's digits.

@@ -98,7 +98,7 @@ class StickSlipTrajectory(Result):
 
 
 def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=None,
-                         sticks=None):
+                         sticks=None, method=_METHOD):
     """Integrate the loop through its stick and slip phases.
 
     Parameters
@@ -119,6 +119,9 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
     sticks : int, optional
         Stop when a slip has ended stuck this many times (the stick-to-stick map); default
         at the last segment's end.
+    method : str
+        The ``solve_ivp`` method: LSODA by default (a joint creeping for minutes just past
+        break-away is stiff); DOP853 is faster on segments as short as a sample period.
 
     Returns
     -------
@@ -138,7 +141,7 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
             y[1] = 0.0  # the hand stops the link
             mode = HELD
         elif mode in (None, HELD, STUCK) and y[1] == 0.0:
-            mode = _at_rest(torques, t, y)
+            mode = at_rest(torques, t, y)
             if before == STUCK and mode != STUCK:  # freed by a new input (a sample)
                 traj.breakaways.append((t, mode, *torques(t, y)))
         elif mode is None:
@@ -150,7 +153,7 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
                 raise RuntimeError(f"more than {_MAX_EVENTS} stick-slip events by t = {t:.6g} s")
             events = _events(torques, mode, blocked)
             args = (lambda s, v, m=mode: rhs(s, v, m), (t, t1), y)
-            options = {"method": _METHOD, "rtol": rtol, "atol": atol,
+            options = {"method": method, "rtol": rtol, "atol": atol,
                        "events": events or None, "dense_output": True}
             try:
                 sol = solve_ivp(*args, **options)
@@ -182,18 +185,18 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
                 tau_a, tau_s = torques(t, y)
                 traj.breakaways.append((t, mode, float(tau_a), float(tau_s)))
             else:                  # ω reached 0: it sticks, or slips back
-                mode = _at_rest(torques, t, y)
+                mode = at_rest(torques, t, y)
                 if mode == STUCK and sticks is not None:
                     sticks -= 1
                     if sticks == 0:
-                        traj.pieces.append((t, t, STUCK, _Constant(y)))
+                        traj.pieces.append((t, t, STUCK, Constant(y)))
                         traj.state = y
                         return traj
     traj.state = y
     return traj
 
 
-def _at_rest(torques, t, y):
+def at_rest(torques, t, y):
     """The mode of a joint at rest: stuck while |τ_a| <= τ_S, else slipping along τ_a."""
     tau_a, tau_s = torques(t, y)
     if abs(tau_a) <= tau_s * (1 + _BAND):
@@ -224,7 +227,7 @@ def _events(torques, mode, blocked=0):
     return [stops]
 
 
-class _Constant:
+class Constant:
     """The interpolant of a piece of no length: the state itself."""
 
     def __init__(self, y):

@@ -152,6 +152,27 @@ COMMANDS = {
         "function of a velocity-dependent friction is real and positive, so below k_lim it "
         "never balances the stable linear loop: it predicts no hunting, and the note says "
         "where the exact map disagrees."),
+    "explore": (
+        "The interactive tuner: a local web page (Panel on Bokeh; `pip install "
+        "'kitune[explore]'`) where k_I (a log slider and a number box, in both units where the "
+        "actuator has a pressure scale), the target θ_d, the tip payload, the digital "
+        "controller (sample time, delay, valve lag, integrator) and any parameter of the schema "
+        "(type to search, then a slider within its valid range) drive views that update "
+        "together: the θ × k_I stability map with the gain and the tuned gain drawn (click it "
+        "to set θ_d and k_I), GM, PM and damping across θ with the requirements, the numbers at "
+        "θ_d, the Bode, Nyquist and root-locus views there (the sampled loop's too), and the "
+        "simulated step with its rise, settling and overshoot. Every control is a `kitune` "
+        "option: a bad value shows the message the command line gives, beside the control, "
+        "and the last good state stays; \"tune\" runs `kitune tune`, \"save config\" writes "
+        "a TOML that `--config` reads (never over a file), \"export report\" runs "
+        "`kitune report`, \"copy command\" copies the `kitune margins` and `kitune "
+        "simulate` lines of the view. In a notebook, `kitune.explore(params)` returns the "
+        "same page as a Panel layout.",
+        None,
+        "The address it serves on (127.0.0.1 and a free port unless `--host`/`--port` say "
+        "otherwise), then the page in the browser until Ctrl-C. The linear views follow a "
+        "change in about 90 ms on a 2-core machine, the step in about 130 ms "
+        "(`benchmarks/bench_explore.py` measures it in headless Chromium)."),
     "sweep": (
         "Many joints drawn from distributions (uniform, normal, lognormal of the value, a "
         "design grid, or a fit's estimates and covariance): per sample the reach, the robust "
@@ -323,7 +344,9 @@ def page(name):
     if example is None:
         example_text = {"fit": "kitune fit step.csv --preset bonnaud2015-rig --free "
                                "dynamics.viscous,biceps.viscous --save fitted.toml",
-                        "report": "kitune report -o report.pdf"}[name]
+                        "report": "kitune report -o report.pdf",
+                        "explore": "kitune explore --preset bonnaud2015-rig --sample-time "
+                                   "0.01"}[name]
     else:
         example_text = " ".join(["kitune", name, *example])
     lines += ["```sh", example_text, "```", "", "## Output", "", meaning, ""]

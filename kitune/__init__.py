@@ -48,6 +48,7 @@ _LAZY = {
     "SimulationSettings": "tuning.simulate", "Reference": "tuning.simulate",
     "Study": "tuning.studies", "compute_study": "tuning.studies",
     "paper_comparison": "tuning.studies", "PaperComparison": "tuning.studies",
+    "explore": "reports.explore",
 }
 
 __all__ = [

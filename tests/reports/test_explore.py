@@ -1,0 +1,313 @@
+"""``kitune explore``: the state against the commands it stands for, and the page in a real
+headless Chromium (Debian's package, driven by Playwright): it loads without console errors,
+the gain and the map change the margins to those ``kitune margins`` prints, "tune" moves the
+gain to ``kitune tune``'s, "save config" writes a file ``kitune show`` reads back, and a bad
+value shows the command line's message beside its control."""
+
+import json
+import math
+import re
+import shlex
+import shutil
+
+import numpy as np
+import pytest
+
+from kitune.reports.cli import main
+
+pn = pytest.importorskip("panel", reason="kitune[explore] (Panel) is not installed")
+
+from kitune.reports.explore import Explorer, Settings  # noqa: E402
+
+PRESET = "bonnaud2015-rig"
+HEADLINE = ("gain_margin", "phase_margin_deg", "delay_margin_s", "crossover_rad_s",
+            "damping_min", "decay_rate")
+CHROMIUM = shutil.which("chromium")
+
+
+def _cli(capsys, *argv):
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def _margins_point(capsys, k_i, theta_deg, *extra):
+    code, out, _ = _cli(capsys, "margins", "--preset", PRESET, "--k-i", repr(k_i),
+                        "--theta-deg", repr(theta_deg), "--method", "closed-form", "--json",
+                        *extra)
+    assert code == 0
+    return json.loads(out)["points"][0]
+
+
+@pytest.fixture(scope="module")
+def explorer():
+    return Explorer(Settings(preset=PRESET))
+
+
+def test_the_state_is_the_command_line(explorer, capsys):
+    """The views' numbers at θ_d are kitune margins' for the same command line (1e-9), the
+    start is kitune tune's gain, and the commands it offers run and print those numbers."""
+    code, out, _ = _cli(capsys, "tune", "--preset", PRESET, "--json")
+    assert explorer.settings.k_i == json.loads(out)["k_i"]
+    explorer.update(k_i=0.3, theta_d_deg=45.0)
+    at = explorer.margins()["at"]
+    ref = _margins_point(capsys, 0.3, 45.0)
+    for key in HEADLINE:
+        assert at[key] == pytest.approx(ref[key], rel=1e-9)
+    margins, simulate = explorer.command_lines()
+    argv = shlex.split(margins)[1:] + ["--method", "closed-form", "--json"]
+    code, out, _ = _cli(capsys, *argv)
+    assert code == 0 and json.loads(out)["points"][0]["gain_margin"] == pytest.approx(
+        at["gain_margin"], rel=1e-12)
+    code, out, _ = _cli(capsys, *shlex.split(simulate)[1:], "--json")
+    run = json.loads(out)["runs"][0]
+    step = explorer.step().runs[0].metrics
+    assert run["metrics"]["rise_time_s"] == pytest.approx(step.rise_time_s, rel=1e-9)
+
+
+@pytest.mark.parametrize("change, argv", [
+    ({"k_i": -1.0}, ["--k-i", "-1"]),
+    ({"theta_d_deg": 170.0}, ["--k-i", "0.1", "--theta-deg", "170"]),
+    ({"set": ("dynamics.inertia", "-1")}, ["--k-i", "0.1", "--set", "dynamics.inertia=-1"]),
+    ({"sample_time": -0.01}, ["--k-i", "0.1", "--sample-time", "-0.01"]),
+    ({"delay": 0.01}, ["--k-i", "0.1", "--delay", "0.01"]),
+])
+def test_bad_values_get_the_command_line_message(explorer, capsys, change, argv):
+    """A bad change returns kitune margins' own message for it and keeps the last good state."""
+    before = (explorer.settings, explorer.margins()["at"]["gain_margin"])
+    message = explorer.update(**change)
+    code, _, err = _cli(capsys, "margins", "--preset", PRESET, *argv)
+    assert code == 2 and message is not None
+    assert err.strip() == f"kitune margins: error: {message}"
+    assert (explorer.settings, explorer.margins()["at"]["gain_margin"]) == before
+
+
+def test_the_sampled_loop_and_the_loop_views(explorer, capsys):
+    """With Ts = 10 ms: the sampled margins are kitune margins --sample-time's; the root
+    locus is in the z-plane through the sampled closed loop's poles; the Bode view's sampled
+    curve stops at the Nyquist frequency."""
+    assert explorer.update(k_i=0.2, theta_d_deg=60.0, sample_time=0.01) is None
+    m = explorer.margins()
+    ref = _margins_point(capsys, 0.2, 60.0, "--sample-time", "0.01")
+    for key in ("gain_margin", "phase_margin_deg", "delay_margin_s"):
+        assert m["at"]["sampled"][key] == pytest.approx(ref["sampled"][key], rel=1e-9)
+    v = explorer.loop_views(m)
+    assert v["plane"] == "z" and v["sampled_L"][0].max() < math.pi / 0.01
+    # the continuous loop's L(jω) is k b0 / (s (s² + a2 s + a1)): python-control's
+    import control
+    w = v["omega"][::50]
+    op = m["loop"]
+    assert np.allclose(v["L"][::50], control.evalfr(op.loop, 1j * w), rtol=1e-12)
+    explorer.update(sample_time=None)
+
+
+def test_save_config_reads_back_and_never_overwrites(explorer, tmp_path, capsys):
+    explorer.update(set=("dynamics.viscous", "0.9"), sample_time=0.02)
+    path = tmp_path / "joint.toml"
+    explorer.save_config(str(path))
+    code, out, _ = _cli(capsys, "show", "--config", str(path), "--json")
+    shown = json.loads(out)
+    assert code == 0 and shown["dynamics"]["viscous"] == 0.9
+    assert shown["controller"]["sample_time"] == 0.02
+    before = path.read_text()
+    from kitune.symbolic import OptionError
+    with pytest.raises(OptionError, match="save config"):
+        explorer.save_config(str(path))
+    assert path.read_text() == before
+    explorer.update(sample_time=None)
+
+
+def test_the_notebook_layout():
+    """kitune.explore(params) returns the Panel layout, its numbers those of the state."""
+    import kitune
+    layout = kitune.explore(kitune.preset(PRESET), k_i=0.2, theta_d_deg=50.0)
+    assert isinstance(layout, pn.layout.Row)
+    html = "".join(str(p.object) for p in layout.select(pn.pane.HTML))
+    ex = Explorer(Settings(preset=PRESET, k_i=0.2, theta_d_deg=50.0))
+    assert repr(float(ex.margins()["at"]["gain_margin"])) in html
+    assert "rise" in html  # the step ran (at once, outside a server)
+
+
+# -- the page in a browser -------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def server():
+    from kitune.reports.explore import serve
+    srv = serve(Settings(preset=PRESET), show=False, threaded=True)
+    yield srv
+    srv.stop()
+
+
+@pytest.fixture(scope="module")
+def browser():
+    if CHROMIUM is None:
+        pytest.skip("Debian's chromium is not installed (.ci/run installs it)")
+    sync = pytest.importorskip("playwright.sync_api")
+    with sync.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True)
+        yield b
+        b.close()
+
+
+@pytest.fixture
+def page(server, browser, tmp_path):
+    from playwright.sync_api import expect
+    page = browser.new_page(viewport={"width": 1500, "height": 1300},
+                            permissions=["clipboard-read", "clipboard-write"])
+    page.problems = []
+    page.on("console", lambda m: m.type == "error" and page.problems.append(m.text))
+    page.on("pageerror", lambda e: page.problems.append(str(e)))
+    page.goto(server.url, wait_until="networkidle")
+    expect(cell(page, "gain_margin")).to_be_visible(timeout=30000)
+    yield page
+    page.screenshot(path=str(tmp_path / "explore.png"), full_page=True)
+    page.close()
+
+
+def cell(page, key):
+    return page.locator(f"td[data-key='{key}']")
+
+
+def numbers(page, prefix=""):
+    return {k: float(cell(page, prefix + k).get_attribute("title"))
+            for k in HEADLINE[:3]}
+
+
+def command_gain(page):
+    """The page's k_I and θ_d at full precision, from its command line."""
+    argv = shlex.split(page.locator(".kitune-command textarea").input_value().splitlines()[0])
+    return float(argv[argv.index("--k-i") + 1]), float(argv[argv.index("--theta-deg") + 1])
+
+
+def type_into(page, css, value):
+    box = page.locator(f"{css} input").first
+    box.fill(str(value))
+    box.press("Enter")
+
+
+def wait_changed(page, key, old):
+    from playwright.sync_api import expect
+    expect(cell(page, key)).not_to_have_attribute("title", old, timeout=15000)
+
+
+def test_the_page_loads_without_console_errors(page):
+    from playwright.sync_api import expect
+    expect(page.locator(".kitune-step")).to_contain_text("rise", timeout=30000)
+    assert page.problems == []
+
+
+def test_the_gain_sets_the_margins_of_kitune_margins(page, capsys):
+    """Typing k_I, then moving the slider one notch (a step of 0.01 in log10 k_I, snapped to
+    the slider's grid): each time the numbers shown at θ_d are those kitune margins prints for the
+    page's own command line (1e-9)."""
+    old = cell(page, "gain_margin").get_attribute("title")
+    type_into(page, ".kitune-k", 0.3)
+    wait_changed(page, "gain_margin", old)
+    k, theta = command_gain(page)
+    assert k == 0.3
+    ref = _margins_point(capsys, k, theta)
+    for key, value in numbers(page).items():
+        assert value == pytest.approx(ref[key], rel=1e-9)
+    old = cell(page, "gain_margin").get_attribute("title")
+    page.locator(".kitune-k-slider .noUi-handle").first.press("ArrowRight")
+    wait_changed(page, "gain_margin", old)
+    k2, _ = command_gain(page)
+    assert 0.3 < k2 < 0.3 * 10 ** 0.02  # one notch of 0.01 in log10, snapped to the grid
+    ref = _margins_point(capsys, k2, theta)
+    for key, value in numbers(page).items():
+        assert value == pytest.approx(ref[key], rel=1e-9)
+    assert page.problems == []
+
+
+def test_clicking_the_map_sets_theta_and_the_gain(page, capsys):
+    """Two clicks on the map: the lower-left one gives a smaller angle and gain than the
+    upper-right one, and the numbers are kitune margins' at each."""
+    canvas = page.locator(".kitune-map canvas").first
+    box = canvas.bounding_box()
+    got = []
+    for fx, fy in ((0.35, 0.75), (0.7, 0.35)):
+        old = cell(page, "gain_margin").get_attribute("title")
+        page.mouse.click(box["x"] + box["width"] * fx, box["y"] + box["height"] * fy)
+        wait_changed(page, "gain_margin", old)
+        k, theta = command_gain(page)
+        ref = _margins_point(capsys, k, theta)
+        assert numbers(page)["gain_margin"] == pytest.approx(ref["gain_margin"], rel=1e-9)
+        assert float(page.locator(".kitune-theta input").input_value()) == theta
+        got.append((theta, k))
+    assert got[0][0] < got[1][0] and got[0][1] < got[1][1]
+
+
+def test_tune_moves_the_gain_to_kitune_tune(page, capsys):
+    from playwright.sync_api import expect
+    type_into(page, ".kitune-k", 0.4)
+    expect(page.locator(".kitune-command textarea")).to_have_value(
+        re.compile("--k-i 0.4 "), timeout=15000)
+    page.locator(".kitune-tune button").click()
+    expect(page.locator(".kitune-binding")).to_contain_text("binding", timeout=60000)
+    code, out, _ = _cli(capsys, "tune", "--preset", PRESET, "--json")
+    k, _ = command_gain(page)
+    assert k == json.loads(out)["k_i"]
+    expect(page.locator(".kitune-binding")).to_contain_text(
+        f"binding: {json.loads(out)['binding'].replace('_', ' ')}")
+
+
+def test_save_config_writes_a_file_kitune_show_reads(page, tmp_path, capsys):
+    from playwright.sync_api import expect
+    path = tmp_path / "from-page.toml"
+    type_into(page, ".kitune-ts", 0.01)
+    expect(cell(page, "sampled.gain_margin")).to_be_visible(timeout=15000)
+    page.locator(".kitune-save-path input").fill(str(path))
+    page.locator(".kitune-save button").click()
+    expect(page.locator(".kitune-file-note")).to_contain_text("wrote", timeout=15000)
+    code, out, _ = _cli(capsys, "show", "--config", str(path), "--json")
+    assert code == 0 and json.loads(out)["controller"]["sample_time"] == 0.01
+    before = path.read_text()
+    page.locator(".kitune-save button").click()
+    expect(page.locator(".kitune-file-error")).to_contain_text("save config", timeout=15000)
+    assert path.read_text() == before
+
+
+def test_a_bad_value_shows_the_command_line_message(page, capsys):
+    from playwright.sync_api import expect
+    before = numbers(page)
+    type_into(page, ".kitune-k", -1)
+    code, _, err = _cli(capsys, "margins", "--preset", PRESET, "--k-i", "-1")
+    message = err.strip().removeprefix("kitune margins: error: ")
+    expect(page.locator(".kitune-k-error")).to_have_text(message, timeout=15000)
+    assert numbers(page) == before  # the last good state stays on screen
+    key = page.locator(".kitune-key input")  # the search: type, then take the completion
+    key.click()
+    key.press_sequentially("dynamics.inertia", delay=20)
+    expect(page.locator(".kitune-key .bk-menu")).to_contain_text("dynamics.inertia")
+    key.press("Enter")
+    expect(page.locator(".kitune-key-value input")).to_be_enabled(timeout=15000)
+    type_into(page, ".kitune-key-value", -2)
+    code, _, err = _cli(capsys, "margins", "--preset", PRESET, "--k-i", "0.1", "--set",
+                        "dynamics.inertia=-2.0")
+    message = err.strip().removeprefix("kitune margins: error: ")
+    expect(page.locator(".kitune-key-error")).to_have_text(message, timeout=15000)
+    assert numbers(page) == before
+
+
+def test_payload_copy_command_and_export_report(page, tmp_path, capsys):
+    """A payload changes the numbers to kitune margins --payload's; "copy command" puts the
+    view's commands on the clipboard; "export report" writes the PDF of kitune report, with
+    the progress bar on while it runs."""
+    from playwright.sync_api import expect
+    old = cell(page, "gain_margin").get_attribute("title")
+    type_into(page, ".kitune-payload", 0.2)
+    wait_changed(page, "gain_margin", old)
+    k, theta = command_gain(page)
+    ref = _margins_point(capsys, k, theta, "--payload", "0.2")
+    assert numbers(page)["gain_margin"] == pytest.approx(ref["gain_margin"], rel=1e-9)
+    page.get_by_role("button", name="copy command").click()
+    copied = page.evaluate("navigator.clipboard.readText()")
+    assert copied == page.locator(".kitune-command textarea").input_value()
+    assert "--payload 0.2" in copied
+    pdf = tmp_path / "page-report.pdf"
+    page.locator(".kitune-report-path input").fill(str(pdf))
+    page.locator(".kitune-report button").click()
+    expect(page.locator(".kitune-progress").first).to_be_visible(timeout=5000)
+    expect(page.locator(".kitune-file-note")).to_contain_text("wrote", timeout=120000)
+    assert pdf.read_bytes()[:5] == b"%PDF-"
+    assert page.problems == []

@@ -79,7 +79,7 @@ def test_installed_distribution_adds_only_the_kitune_name(tmp_path):
 
 #: Packages whose modules count as one node of the import graph: a sub-package's private
 #: modules are its implementation, the package is what others import.
-_UNITS = ("symbolic/params", "reports/commands",
+_UNITS = ("symbolic/params", "reports/commands", "reports/explore",
           *(f"tuning/{p.name}" for p in sorted((ROOT / "tuning").iterdir())
             if (p / "__init__.py").is_file()))
 

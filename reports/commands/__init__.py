@@ -9,11 +9,11 @@ Each module has ``NAME`` and ``HELP`` (the command and its one-line help) and tw
   human-readable text, both made from the same result object.
 """
 
-from . import certify, design, dimension, explore, fit, hunt, loop, margins, maps, model, \
-    paper, presets, reachable, report, rootlocus, show, simulate, sweep, tune
+from . import certify, design, dimension, fit, hunt, loop, margins, maps, model, paper, \
+    presets, reachable, report, rootlocus, show, simulate, sweep, tune
 
 __all__ = ["COMMANDS"]
 
 #: The commands in the order ``kitune --help`` lists them.
 COMMANDS = (presets, show, model, reachable, dimension, design, margins, maps, rootlocus, loop,
-            tune, certify, simulate, hunt, sweep, fit, paper, report, explore)
+            tune, certify, simulate, hunt, sweep, fit, paper, report)

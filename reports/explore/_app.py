@@ -615,7 +615,25 @@ def _free_port(host):
 
 
 def serve_app(settings, *, port=0, host="127.0.0.1", show=True, threaded=False):
-    """Serve a page per session; see ``kitune.reports.explore.serve``."""
+    """Serve a page (and an Explorer) per browser session.
+
+    Parameters
+    ----------
+    settings : Settings
+        The start.
+    port : int
+        0: a free port.
+    host : str
+        The address to bind.
+    show : bool
+        Open the browser.
+    threaded : bool
+        Serve from a thread and return it (its ``url`` set); else block until Ctrl-C.
+
+    Returns
+    -------
+    server
+    """
     require_panel()
     import panel as pn
     Explorer(settings)  # bad settings fail here, before the server starts

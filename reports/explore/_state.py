@@ -16,6 +16,7 @@ import numpy as np
 
 from ...symbolic import ActuatorError, OptionError, resolve_params
 from ...symbolic.errors import format_value
+from ...symbolic.results import Result
 
 __all__ = ["Settings", "Explorer", "MAP_GAINS", "THETA_POINTS"]
 
@@ -31,7 +32,7 @@ _FREQUENCIES = 400
 
 
 @dataclass(frozen=True)
-class Settings:
+class Settings(Result):
     """What the page's controls hold, as ``kitune`` takes it on the command line.
 
     Attributes
@@ -83,8 +84,17 @@ class Settings:
         return argv
 
     def argv(self, command):
-        """The command line of ``command`` (``margins``, ``simulate``, ``tune``, ``report``,
-        ``show``) for these settings."""
+        """The command line of a command for these settings.
+
+        Parameters
+        ----------
+        command : str
+            ``margins``, ``simulate``, ``tune``, ``report`` or ``show``.
+
+        Returns
+        -------
+        list of str
+        """
         argv = [command] + self.common()
         if command in ("margins", "simulate") and self.k_i is not None:
             argv += ["--k-i", _number(self.k_i)]
@@ -101,7 +111,19 @@ class Settings:
         return argv
 
     def with_override(self, key, value):
-        """These settings with ``--set key=value`` (replacing an earlier one of that key)."""
+        """These settings with ``--set key=value`` (replacing an earlier one of that key).
+
+        Parameters
+        ----------
+        key : str
+            A TOML key.
+        value : str or float
+            Its value [its TOML unit].
+
+        Returns
+        -------
+        Settings
+        """
         rest = tuple((k, v) for k, v in self.overrides if k != key)
         return replace(self, overrides=rest + ((key, str(value)),))
 
@@ -119,10 +141,12 @@ def parse(argv):
     import contextlib
     import io
 
-    from ..cli import _build_parser
+    from ..commands import COMMANDS
+    from ..export import version
+    from ..parsing import build_parser
     global _PARSER
     if _PARSER is None:
-        _PARSER = _build_parser()
+        _PARSER = build_parser(COMMANDS, version())
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err):
@@ -134,8 +158,8 @@ def parse(argv):
 def message(err, args):
     """An error as the command line says it (``kitune margins: error: ...`` without the
     prefix): the options named as typed."""
-    from ..cli import _as_typed
-    return _as_typed(err, args) if args is not None else str(err)
+    from ..parsing import as_typed
+    return as_typed(err, args) if args is not None else str(err)
 
 
 @dataclass
@@ -271,7 +295,18 @@ class Explorer:
             raise type(err)(message(err, args)) from None
 
     def tune_gain(self, settings=None):
-        """``kitune tune``'s gain for the loop as configured [the actuator's gain unit]."""
+        """``kitune tune``'s gain for the loop as configured.
+
+        Parameters
+        ----------
+        settings : Settings, optional
+            Other settings than the current ones.
+
+        Returns
+        -------
+        float
+            [1/(rad s), or bar/(rad s) in co-contraction]
+        """
         prev = getattr(self, "settings", None)
         self.settings = settings or self.settings
         try:
@@ -342,6 +377,11 @@ class Explorer:
     def export_report(self, path):
         """``kitune report --out path`` for the current parameters.
 
+        Parameters
+        ----------
+        path : str
+            A ``.pdf`` file.
+
         Returns
         -------
         dict, str
@@ -364,7 +404,17 @@ class Explorer:
         return self.resolved.params.pressure.gain_scale.unit
 
     def gain_labels(self, k_i=None):
-        """The gain in words, in both units where the actuator has a pressure scale."""
+        """The gain in words, in both units where the actuator has a pressure scale.
+
+        Parameters
+        ----------
+        k_i : float, optional
+            A gain other than the current one [1/(rad s)].
+
+        Returns
+        -------
+        str
+        """
         from ...symbolic.results import format_gain
         k = self.resolved.k_i if k_i is None else k_i
         return format_gain(k, self.resolved.params.pressure.gain_scale, 6)
@@ -416,6 +466,11 @@ class Explorer:
     def loop_views(self, at=None):
         """Bode, Nyquist and root locus at θ_d: the continuous loop, and the sampled one with a
         sampled controller.
+
+        Parameters
+        ----------
+        at : dict, optional
+            ``margins()``, when computed already.
 
         Returns
         -------

@@ -185,6 +185,22 @@ def type_into(page, css, value):
     box.press("Enter")
 
 
+def settled(page, capsys, *extra):
+    """Wait until the numbers on the page are kitune margins' for the page's own command line
+    (1e-9; the table and the command box are redrawn by separate messages); (k_I, θ_d)."""
+    refs = {}
+    for _ in range(100):
+        k, theta = command_gain(page)
+        if (k, theta) not in refs:
+            refs[k, theta] = _margins_point(capsys, k, theta, *extra)
+        ref, shown = refs[k, theta], numbers(page)
+        if all(shown[key] == pytest.approx(ref[key], rel=1e-9) for key in shown):
+            return k, theta
+        page.wait_for_timeout(150)
+    raise AssertionError(f"the page shows {shown}, kitune margins {ref} at k_I {k}, "
+                         f"theta_d {theta}")
+
+
 def wait_changed(page, key, old):
     from playwright.sync_api import expect
     expect(cell(page, key)).not_to_have_attribute("title", old, timeout=15000)
@@ -203,19 +219,13 @@ def test_the_gain_sets_the_margins_of_kitune_margins(page, capsys):
     old = cell(page, "gain_margin").get_attribute("title")
     type_into(page, ".kitune-k", 0.3)
     wait_changed(page, "gain_margin", old)
-    k, theta = command_gain(page)
+    k, theta = settled(page, capsys)
     assert k == 0.3
-    ref = _margins_point(capsys, k, theta)
-    for key, value in numbers(page).items():
-        assert value == pytest.approx(ref[key], rel=1e-9)
     old = cell(page, "gain_margin").get_attribute("title")
     page.locator(".kitune-k-slider .noUi-handle").first.press("ArrowRight")
     wait_changed(page, "gain_margin", old)
-    k2, _ = command_gain(page)
+    k2, _ = settled(page, capsys)
     assert 0.3 < k2 < 0.3 * 10 ** 0.02  # one notch of 0.01 in log10, snapped to the grid
-    ref = _margins_point(capsys, k2, theta)
-    for key, value in numbers(page).items():
-        assert value == pytest.approx(ref[key], rel=1e-9)
     assert page.problems == []
 
 
@@ -229,9 +239,7 @@ def test_clicking_the_map_sets_theta_and_the_gain(page, capsys):
         old = cell(page, "gain_margin").get_attribute("title")
         page.mouse.click(box["x"] + box["width"] * fx, box["y"] + box["height"] * fy)
         wait_changed(page, "gain_margin", old)
-        k, theta = command_gain(page)
-        ref = _margins_point(capsys, k, theta)
-        assert numbers(page)["gain_margin"] == pytest.approx(ref["gain_margin"], rel=1e-9)
+        k, theta = settled(page, capsys)
         assert float(page.locator(".kitune-theta input").input_value()) == theta
         got.append((theta, k))
     assert got[0][0] < got[1][0] and got[0][1] < got[1][1]
@@ -297,9 +305,7 @@ def test_payload_copy_command_and_export_report(page, tmp_path, capsys):
     old = cell(page, "gain_margin").get_attribute("title")
     type_into(page, ".kitune-payload", 0.2)
     wait_changed(page, "gain_margin", old)
-    k, theta = command_gain(page)
-    ref = _margins_point(capsys, k, theta, "--payload", "0.2")
-    assert numbers(page)["gain_margin"] == pytest.approx(ref["gain_margin"], rel=1e-9)
+    settled(page, capsys, "--payload", "0.2")
     page.get_by_role("button", name="copy command").click()
     copied = page.evaluate("navigator.clipboard.readText()")
     assert copied == page.locator(".kitune-command textarea").input_value()

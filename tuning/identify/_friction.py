@@ -19,9 +19,8 @@ import numpy as np
 from ...symbolic import FitError, OptionError
 from ...symbolic.errors import format_value
 from ...symbolic.params import PARAM_NAMES, TOML_PARAMS
-from ..simulate import STUCK, Reference, SimulationSettings, StickSlipTrajectory, \
-    integrate_stick_slip, simulation_flags, stick_slip_callables
-from ..simulate._stickslip import Constant, at_rest
+from ..simulate import STUCK, Constant, Reference, SimulationSettings, StickSlipTrajectory, \
+    at_rest, integrate_stick_slip, simulation_flags, stick_slip_callables
 
 __all__ = ["check_friction_logs", "fit_stick_slip"]
 #: The simulations' tolerances: far below the forward differences' steps.
@@ -128,7 +127,20 @@ def _vector(base, params, keys, values):
 
 def check_friction_logs(logs, controller):
     """The logs this fit can simulate: a reference log only under the continuous controller
-    (its reference held from each sample to the next)."""
+    (its reference held from each sample to the next).
+
+    Parameters
+    ----------
+    logs : sequence of Log
+        The logs.
+    controller : Controller
+        The controller they came from.
+
+    Raises
+    ------
+    OptionError
+        A reference log of a sampled controller.
+    """
     for lg in logs:
         if lg.kind == "reference" and controller.sampled:
             raise OptionError(f"{lg.name} logs theta_ref_deg: with dry friction kitune fit "
@@ -155,7 +167,7 @@ def fit_stick_slip(model, params, shots, keys, start, bounds, k_i, controller, m
     bounds : ndarray, shape (m, 2)
         Their valid ranges, scaled by ``start``.
     k_i : float or None
-        The continuous controller's gain, for reference logs.
+        The continuous controller's gain, for reference logs [1/(rad s)].
     controller : Controller
         The controller the logs came from.
     max_iter : int

@@ -7,7 +7,8 @@ from ._simulate import closed_loop_dynamics, plant_flow, loop_flow, SETTINGS_COL
     PAPER_TARGETS_DEG, PAPER_PAYLOADS, PAPER_PAYLOAD_TARGET_DEG, PAPER_SINES_DEG, \
     linear_step_info, stick_slip_function, stick_slip_callables, FRICTION_METRICS, \
     friction_description, simulation_flags
-from ._stickslip import StickSlipTrajectory, integrate_stick_slip, FORWARD, BACKWARD, STUCK
+from ._stickslip import StickSlipTrajectory, integrate_stick_slip, FORWARD, BACKWARD, STUCK, \
+    Constant, at_rest
 
 __all__ = ["closed_loop_dynamics", "plant_flow", "loop_flow", "SETTINGS_COLUMNS",
            "SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics", "SimulationRun",
@@ -16,4 +17,5 @@ __all__ = ["closed_loop_dynamics", "plant_flow", "loop_flow", "SETTINGS_COLUMNS"
            "default_start", "PAPER_TARGETS_DEG", "PAPER_PAYLOADS", "PAPER_PAYLOAD_TARGET_DEG",
            "PAPER_SINES_DEG", "linear_step_info", "stick_slip_function", "stick_slip_callables",
            "FRICTION_METRICS", "friction_description", "StickSlipTrajectory",
-           "integrate_stick_slip", "FORWARD", "BACKWARD", "STUCK", "simulation_flags"]
+           "integrate_stick_slip", "FORWARD", "BACKWARD", "STUCK", "simulation_flags",
+           "Constant", "at_rest"]

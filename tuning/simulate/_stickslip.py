@@ -197,7 +197,22 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
 
 
 def at_rest(torques, t, y):
-    """The mode of a joint at rest: stuck while |τ_a| <= τ_S, else slipping along τ_a."""
+    """The mode of a joint at rest: stuck while |τ_a| <= τ_S, else slipping along τ_a.
+
+    Parameters
+    ----------
+    torques : callable
+        (t, y) -> (τ_a, τ_S) [N m].
+    t : float
+        Time [s].
+    y : ndarray
+        The state, at rest [rad, rad/s, the control's unit].
+
+    Returns
+    -------
+    int
+        ``STUCK``, ``FORWARD`` or ``BACKWARD``.
+    """
     tau_a, tau_s = torques(t, y)
     if abs(tau_a) <= tau_s * (1 + _BAND):
         return STUCK
@@ -228,7 +243,14 @@ def _events(torques, mode, blocked=0):
 
 
 class Constant:
-    """The interpolant of a piece of no length: the state itself."""
+    """The interpolant of a piece that does not move (of no length, or stuck under a held
+    input): the state itself at any time.
+
+    Parameters
+    ----------
+    y : array_like
+        The state [rad, rad/s, the control's unit].
+    """
 
     def __init__(self, y):
         self.y = np.array(y, dtype=float)

@@ -1,4 +1,5 @@
-"""``kitune explore``: the interactive tuner in the browser (``kitune[explore]``)."""
+"""``kitune explore``: the interactive tuner in the browser (``kitune[explore]``). A command
+like those of ``reports.commands``, kept here because the explorer runs those commands."""
 
 from ...symbolic import OptionError
 from ...symbolic.errors import check_count
@@ -30,7 +31,7 @@ def add_arguments(sub):
 
 def settings_from(args):
     """The explorer's start from the command line (the same options it writes back)."""
-    from ..explore import Settings
+    from ._state import Settings
     if args.k_i_bar is not None:
         raise OptionError("--k-i-bar: start the explorer with --k-i (its page shows both "
                           "units)")
@@ -48,7 +49,7 @@ def settings_from(args):
 
 def run(args, params):
     """Serve the explorer until Ctrl-C."""
-    from ..explore._app import require_panel, serve_app
+    from ._app import require_panel, serve_app
     require_panel()
     check_count("--port", args.port, lo=0, hi=65535)
     settings = settings_from(args)

@@ -4,6 +4,7 @@ The state and its views (``Explorer``) need only kitune; the page (``explore``, 
 needs Panel.
 """
 
+from ._app import serve_app as serve
 from ._state import Explorer, Settings
 
 __all__ = ["Explorer", "Settings", "explore", "serve"]
@@ -25,30 +26,6 @@ def explore(params=None, **settings):
     """
     from ._app import build_app
     return build_app(_explorer(params, settings))
-
-
-def serve(settings, *, port=0, host="127.0.0.1", show=True, threaded=False):
-    """Serve the explorer: a new page (and state) per browser session.
-
-    Parameters
-    ----------
-    settings : Settings
-        The start.
-    port : int
-        0: a free port.
-    host : str
-        The address to bind (loopback by default).
-    show : bool
-        Open the browser.
-    threaded : bool
-        Serve from a thread and return the server (tests); else block.
-
-    Returns
-    -------
-    server
-    """
-    from ._app import serve_app
-    return serve_app(settings, port=port, host=host, show=show, threaded=threaded)
 
 
 def _explorer(params, settings):

@@ -197,7 +197,7 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
 
 
 def at_rest(torques, t, y):
-    """The mode of a joint at rest: stuck while |τ_a| <= τ_S, else slipping along τ_a.
+    """The mode of a joint at rest: stuck while abs(τ_a) <= τ_S, else slipping along τ_a.
 
     Parameters
     ----------

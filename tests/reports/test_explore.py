@@ -317,3 +317,13 @@ def test_payload_copy_command_and_export_report(page, tmp_path, capsys):
     expect(page.locator(".kitune-file-note")).to_contain_text("wrote", timeout=120000)
     assert pdf.read_bytes()[:5] == b"%PDF-"
     assert page.problems == []
+
+
+def test_without_panel_the_command_says_how_to_install_it(capsys, monkeypatch):
+    """No Panel: kitune explore exits 2 with the extra to install, before serving anything."""
+    import sys
+    monkeypatch.setitem(sys.modules, "panel", None)  # import panel raises ImportError
+    code, out, err = _cli(capsys, "explore", "--preset", PRESET, "--no-browser")
+    assert code == 2 and out == ""
+    assert err.strip() == ("kitune explore: error: kitune explore needs Panel: pip install "
+                           "'kitune[explore]'")

@@ -5,7 +5,9 @@ driven by Playwright) and changes k_I, θ_d and the sample time many times. For 
 measures, inside the page, from the key press that commits the value to the redraw:
 
 1. the linear views: the numbers at θ_d replaced and two animation frames later (the
-   figures are drawn on the frame after their data arrive) -- target 200 ms;
+   figures are drawn on the frame after their data arrive) -- target 200 ms; the page's
+   first change is printed apart (it costs a one-time 0.4-0.6 s of the page's first round
+   trip, 80 ms of it on the server);
 2. the simulated step: its metrics line replaced -- target 1 s;
 
 against a baseline measured in the same run: the same views computed in Python without the
@@ -136,13 +138,14 @@ def main():
     base_lin, base_sim = python_baseline(Settings(preset=args.preset), args.changes)
     print(f"kitune explore on {args.preset}, in headless Chromium, 2 cores")
     print("  each k_I change [ms]:", " ".join(f"{v:.0f}" for v in linear))
-    print(f"  k_I typed -> linear views redrawn : {stats(linear)}   (target <= 200 ms)")
+    print(f"  the page's first change           : {linear[0]:7.1f} ms   (target <= 200 ms)")
+    print(f"  k_I typed -> linear views, later  : {stats(linear[1:])}   (target <= 200 ms)")
     print(f"  theta_d typed -> linear views     : {stats(theta)}")
     print(f"  k_I typed -> step response shown  : {stats(step)}   (target <= 1000 ms)")
     print(f"  baseline, the same views in Python: linear {stats(base_lin)}; step "
           f"{stats(base_sim)}")
     print(f"  ratio page / Python (medians)     : linear "
-          f"{statistics.median(linear) / statistics.median(base_lin):.1f}x, step "
+          f"{statistics.median(linear[1:]) / statistics.median(base_lin):.1f}x, step "
           f"{statistics.median(step) / statistics.median(base_sim):.1f}x")
 
 

@@ -102,9 +102,10 @@ class _Page:
         self.ts_input = pn.widgets.FloatInput(label="sample time Ts [s] (empty: continuous)",
                                               value=s.sample_time, width=200,
                                               css_classes=["kitune-ts"])
-        self.delay_input = pn.widgets.FloatInput(label="delay [s]", value=s.delay, width=95)
+        self.delay_input = pn.widgets.FloatInput(label="delay [s]", value=s.delay, width=95,
+                                                 css_classes=["kitune-delay"])
         self.valve_input = pn.widgets.FloatInput(label="valve lag [s]", value=s.valve_tau,
-                                                 width=95)
+                                                 width=95, css_classes=["kitune-valve"])
         self.integrator = pn.widgets.Select(label="integrator", options=["euler", "tustin"],
                                             value=s.integrator or "euler", width=95)
         self.loop_error = pn.pane.HTML("", css_classes=["kitune-error"])

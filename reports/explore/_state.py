@@ -134,6 +134,8 @@ def _number(value):
 
 
 _PARSER = None
+#: ``kitune tune``'s answers by joint and controller: every page of a server starts from one.
+_TUNED: dict = {}
 
 
 def parse(argv):
@@ -310,7 +312,11 @@ class Explorer:
         prev = getattr(self, "settings", None)
         self.settings = settings or self.settings
         try:
-            data, _ = self.run("tune")
+            r = self._resolve(replace(self.settings, k_i=None))
+            key = (r.params.digest, repr(r.controller))  # what kitune tune's answer depends on
+            if key not in _TUNED:
+                _TUNED[key] = self.run("tune")[0]
+            data = _TUNED[key]
         finally:
             if prev is not None:
                 self.settings = prev

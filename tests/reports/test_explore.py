@@ -260,15 +260,30 @@ def test_tune_moves_the_gain_to_kitune_tune(page, capsys):
 
 
 def test_save_config_writes_a_file_kitune_show_reads(page, tmp_path, capsys):
+    """The digital controller (sample time, delay, valve lag) in the page: its sampled margins
+    are kitune margins' (1e-9); "save config" writes it as [controller] in a TOML that kitune
+    show reads back, and a second save refuses to overwrite it."""
     from playwright.sync_api import expect
     path = tmp_path / "from-page.toml"
     type_into(page, ".kitune-ts", 0.01)
     expect(cell(page, "sampled.gain_margin")).to_be_visible(timeout=15000)
+    type_into(page, ".kitune-delay", 0.015)
+    type_into(page, ".kitune-valve", 0.02)
+    loop = ("--sample-time", "0.01", "--integrator", "euler", "--delay", "0.015",
+            "--valve-tau", "0.02")
+    expect(page.locator(".kitune-command textarea")).to_have_value(
+        re.compile("--valve-tau 0.02"), timeout=15000)
+    k, theta = settled(page, capsys, *loop)
+    sampled = _margins_point(capsys, k, theta, *loop)["sampled"]
+    for key in HEADLINE[:3]:
+        shown = float(cell(page, f"sampled.{key}").get_attribute("title"))
+        assert shown == pytest.approx(sampled[key], rel=1e-9)
     page.locator(".kitune-save-path input").fill(str(path))
     page.locator(".kitune-save button").click()
     expect(page.locator(".kitune-file-note")).to_contain_text("wrote", timeout=15000)
     code, out, _ = _cli(capsys, "show", "--config", str(path), "--json")
-    assert code == 0 and json.loads(out)["controller"]["sample_time"] == 0.01
+    assert code == 0 and json.loads(out)["controller"] == {
+        "sample_time": 0.01, "delay": 0.015, "valve_tau": 0.02, "integrator": "euler"}
     before = path.read_text()
     page.locator(".kitune-save button").click()
     expect(page.locator(".kitune-file-error")).to_contain_text("save config", timeout=15000)
@@ -276,6 +291,9 @@ def test_save_config_writes_a_file_kitune_show_reads(page, tmp_path, capsys):
 
 
 def test_a_bad_value_shows_the_command_line_message(page, capsys):
+    """A bad k_I, then a bad value of a parameter picked from the searchable list: each
+    shows kitune margins' message beside its control and leaves the numbers as they were; a
+    good value then sets them to kitune margins --set's."""
     from playwright.sync_api import expect
     before = numbers(page)
     type_into(page, ".kitune-k", -1)
@@ -295,6 +313,10 @@ def test_a_bad_value_shows_the_command_line_message(page, capsys):
     message = err.strip().removeprefix("kitune margins: error: ")
     expect(page.locator(".kitune-key-error")).to_have_text(message, timeout=15000)
     assert numbers(page) == before
+    # a good value: the message goes, and the numbers are kitune margins --set's
+    type_into(page, ".kitune-key-value", 0.06)
+    expect(page.locator(".kitune-key-error")).to_have_text("", timeout=15000)
+    settled(page, capsys, "--set", "dynamics.inertia=0.06")
 
 
 def test_payload_copy_command_and_export_report(page, tmp_path, capsys):

@@ -4,8 +4,9 @@ Starts the explorer on a free local port, opens it in headless Chromium (Debian'
 driven by Playwright) and changes k_I, θ_d and the sample time many times. For each change it
 measures, inside the page, from the key press that commits the value to the redraw:
 
-1. the linear views: the numbers at θ_d replaced and two animation frames later (the
-   figures are drawn on the frame after their data arrive) -- target 200 ms; the page's
+1. the linear views: the numbers at θ_d replaced and two animation frames later -- target
+   200 ms (the figures' canvases may finish later: the page shows main-thread tasks of
+   180-300 ms after a change, not yet attributed; this times the numbers); the page's
    first change is printed apart (it costs a one-time 0.4-0.6 s of the page's first round
    trip, 80 ms of it on the server);
 2. the simulated step: its metrics line replaced -- target 1 s;

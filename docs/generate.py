@@ -170,9 +170,10 @@ COMMANDS = {
         "same page as a Panel layout.",
         None,
         "The address it serves on (127.0.0.1 and a free port unless `--host`/`--port` say "
-        "otherwise), then the page in the browser until Ctrl-C. The linear views follow a "
+        "otherwise), then the page in the browser until Ctrl-C. The numbers at θ_d follow a "
         "change in about 90 ms on a 2-core machine, the step in about 130 ms "
-        "(`benchmarks/bench_explore.py` measures it in headless Chromium)."),
+        "(`benchmarks/bench_explore.py` measures it in headless Chromium; the figures' "
+        "redraw is not yet timed on its own)."),
     "sweep": (
         "Many joints drawn from distributions (uniform, normal, lognormal of the value, a "
         "design grid, or a fit's estimates and covariance): per sample the reach, the robust "

@@ -312,8 +312,9 @@ class _Page:
         self.locus_fig.title.text = f"root locus at theta_d, {v['plane']}-plane (x: at k_I)"
         self.k_span.location = r.k_i
         self.theta_span.location = math.degrees(r.theta_d)
+        self.tuned_span.visible = ex.tuned is not None  # a changed joint: not tuned yet
         if ex.tuned is not None:
-            self.tuned_span.location, self.tuned_span.visible = ex.tuned[0], True
+            self.tuned_span.location = ex.tuned[0]
         self.at_table.object = self._at_html(m["at"])
         self.k_label.object = html.escape(ex.gain_labels())
         self.command.value = "\n".join(ex.command_lines())

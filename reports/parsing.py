@@ -56,7 +56,6 @@ def build_parser(commands, version):
     parser.command_names = tuple(c.NAME for c in commands)
     subs = parser.add_subparsers(dest="command", metavar="COMMAND", required=True,
                                  parser_class=_Parser)
-    _Parser.command_names = parser.command_names
     for command in commands:
         # argparse %-formats a help string (not a description): a plain "95 %" must be escaped
         sub = subs.add_parser(command.NAME, help=command.HELP.replace("%", "%%"),

@@ -1,10 +1,16 @@
 """The explorer's page: Panel widgets and Bokeh figures over an ``Explorer``.
 
 The linear views (margins across θ, the numbers at θ_d, Bode, Nyquist, root locus, the
-map's lines) are redrawn in the callback of the control that changed; the step response
-follows in a task of its own, so the page never waits for it, and a result that is no longer
-the current state's is dropped. Long jobs (tune, the report) run in a worker thread with a
-progress bar.
+map's lines) are redrawn in the callback of the control that changed, their changes held and
+sent as one message; the step response follows in a task of its own, so the page never waits
+for it, and a result that is no longer the current state's is dropped. Long jobs (tune, the
+report) run in a worker thread with a progress bar.
+
+What keeps a change near 130 ms in the browser (``benchmarks/bench_explore.py``): the map is one
+bitmap and the lines that follow the controls are overlays (a moved line repaints no data);
+axes that would change width with every value keep fixed ranges (a new width lays the whole
+page out again); the inputs skip Panel's 50 ms debounce; and the page's HTML panes send their
+stylesheets once at load rather than at the first change.
 """
 
 import asyncio
@@ -23,7 +29,11 @@ from ._state import Explorer
 
 __all__ = ["build_app", "serve_app", "require_panel"]
 
+_STEP_AFTER_S = 0.05  # the simulation starts this long after the linear views are sent
 _COLORS = {"unstable": "#f2b8b5", "stable": "#fce8a6", "meets": "#b7e1cd"}
+#: The map's colours as RGBA bytes, indexed 0 unstable, 1 stable, 2 meets GM and PM.
+_RGBA = np.array([[int(_COLORS[w][i:i + 2], 16) for i in (1, 3, 5)] + [255]
+                  for w in ("unstable", "stable", "meets")], dtype=np.uint8)
 _CSS = """
 .kitune-error { color: #b3261e; font-size: 0.85em; min-height: 1.2em; }
 .kitune-note { color: #444; font-size: 0.85em; }
@@ -78,6 +88,34 @@ class _Page:
         self.refresh_map()
         self.refresh_linear()
         self.schedule_step()
+        pn.state.onload(self._held(self._on_load))
+
+    def _on_load(self):
+        self._no_delay()
+        self._settle_styles()
+
+    def _no_delay(self):
+        """TCP_NODELAY on the page's websocket: a Bokeh message goes out as several frames,
+        and under Nagle's algorithm a frame can wait for the browser's delayed ACK (about
+        12 ms less per change measured). Left as it is where the server's layout differs."""
+        ctx = getattr(self.pn.state.curdoc, "session_context", None)
+        session = getattr(ctx, "_session", None)
+        for conn in getattr(session, "_subscribed_connections", ()):
+            set_nodelay = getattr(getattr(conn, "_socket", None), "set_nodelay", None)
+            if set_nodelay is not None:
+                set_nodelay(True)
+
+    def _settle_styles(self):
+        """Panel's HTML panes send their stylesheets again on their first update after the
+        page is rendered (new copies of the same sheets), and the browser then lays the whole
+        page out again: 250-400 ms on the user's first change. Sent here, as the page loads."""
+        doc = self.pn.state.curdoc
+        if doc is None:
+            return
+        with doc.models.freeze():  # one recount of the document's models, not one per pane
+            for pane in vars(self).values():
+                if isinstance(pane, self.pn.pane.HTML):
+                    pane.param.trigger("object")
 
     # -- controls -----------------------------------------------------------------------
     def _controls(self):
@@ -143,22 +181,29 @@ class _Page:
                                      code="navigator.clipboard.writeText(area.value)")
         self.status = pn.pane.HTML("", css_classes=["kitune-note", "kitune-status"])
 
-        self.k_slider.param.watch(self._on_slider, "value")
-        self.k_input.param.watch(self._on_gain, "value")
-        self.theta_input.param.watch(self._on_theta, "value")
-        self.payload_input.param.watch(self._on_payload, "value")
+        # Panel waits 50 ms for more events before it handles a browser's first change; a
+        # typed value or a slider's step is one event, and a drag's later events merge while
+        # the views are redrawn, so these answer at once.
+        for w in (self.k_slider, self.k_input, self.theta_input, self.payload_input,
+                  self.ts_input, self.delay_input, self.valve_input, self.integrator,
+                  self.key_value, self.key_slider):
+            w._debounce = 0
+        self.k_slider.param.watch(self._held(self._on_slider), "value")
+        self.k_input.param.watch(self._held(self._on_gain), "value")
+        self.theta_input.param.watch(self._held(self._on_theta), "value")
+        self.payload_input.param.watch(self._held(self._on_payload), "value")
         for w in (self.ts_input, self.delay_input, self.valve_input, self.integrator):
-            w.param.watch(self._on_loop, "value")
-        self.key_input.param.watch(self._on_key, "value")
-        self.key_value.param.watch(self._on_key_value, "value")
-        self.key_slider.param.watch(self._on_key_slider, "value")
+            w.param.watch(self._held(self._on_loop), "value")
+        self.key_input.param.watch(self._held(self._on_key), "value")
+        self.key_value.param.watch(self._held(self._on_key_value), "value")
+        self.key_slider.param.watch(self._held(self._on_key_slider), "value")
         self.tune_button.on_click(self._on_tune)
         self.save_button.on_click(self._on_save)
         self.report_button.on_click(self._on_report)
 
     # -- figures ------------------------------------------------------------------------
     def _figures(self):
-        from bokeh.events import Tap
+        from bokeh.events import DoubleTap, Tap
         from bokeh.models import ColumnDataSource, Range1d, Span
         from bokeh.plotting import figure
         unit = self.ex.gain_unit
@@ -166,20 +211,29 @@ class _Page:
                               y_axis_type="log", width=520, height=340,
                               x_axis_label="theta [deg]", y_axis_label=f"k_I [{unit}]",
                               tools="tap,pan,wheel_zoom,reset", css_classes=["kitune-map"])
-        self.map_cells = ColumnDataSource({k: [] for k in ("l", "r", "b", "t", "c", "what")})
-        self.map_fig.quad(left="l", right="r", bottom="b", top="t", fill_color="c",
-                          line_color=None, source=self.map_cells)
+        # One bitmap, not a quad per cell: the grid is uniform in theta and in log k_I, so
+        # on the log axis each pixel is exactly a cell, and the figure repaints in ~1 ms
+        # (9801 quads took 40-60 ms at every move of the gain line).
+        self.map_cells = ColumnDataSource({k: [] for k in ("image", "x", "y", "dw", "dh")})
+        self.map_fig.image_rgba(image="image", x="x", y="y", dw="dw", dh="dh",
+                                source=self.map_cells)
         self.map_lim = ColumnDataSource({"x": [], "y": []})
         self.map_fig.line("x", "y", source=self.map_lim, color="black", line_width=2)
+        # The lines that follow the controls on the overlay layer: moving one repaints
+        # neither the figure's data nor its axes.
         self.k_span = Span(location=1.0, dimension="width", line_color="#1a57b5",
-                           line_width=2)
+                           line_width=2, level="overlay")
         self.tuned_span = Span(location=1.0, dimension="width", line_color="#146c2e",
-                               line_dash="dashed", line_width=2, visible=False)
+                               line_dash="dashed", line_width=2, visible=False,
+                               level="overlay")
         self.theta_span = Span(location=0.0, dimension="height", line_color="#1a57b5",
-                               line_dash="dotted", line_width=2)
+                               line_dash="dotted", line_width=2, level="overlay")
         for sp in (self.k_span, self.tuned_span, self.theta_span):
             self.map_fig.add_layout(sp)
-        self.map_fig.on_event(Tap, self._on_tap)
+        # Bokeh reports a second tap within 300 ms as a double tap, wherever it lands: both
+        # set the point.
+        for kind in (Tap, DoubleTap):
+            self.map_fig.on_event(kind, self._held(self._on_tap))
 
         def small(title, y_label, **kw):
             f = figure(title=title, width=340, height=170, x_axis_label="theta [deg]",
@@ -188,16 +242,19 @@ class _Page:
             f.line("x", "y", source=src, line_width=2)
             f.line("x", "req", source=src, line_color="#b3261e", line_dash="dashed")
             at = Span(location=0.0, dimension="height", line_color="#1a57b5",
-                      line_dash="dotted")
+                      line_dash="dotted", level="overlay")
             f.add_layout(at)
             return f, src, at
+        # The gain margin's log axis spans whole decades, set with the data: a range that
+        # followed every k_I changed its tick labels' width, and each change of that width
+        # lays the whole page out again (about 60 ms).
         self.gm = small("gain margin across theta (dashed: required)", "GM [-]",
-                        y_axis_type="log")
+                        y_axis_type="log", y_range=Range1d(0.1, 10.0))
         self.pm = small("phase margin", "PM [deg]")
         self.zeta = small("least damping", "zeta [-]")
 
         self.bode_mag = figure(title="Bode at theta_d (dashed: sampled)", x_axis_type="log",
-                               width=340,
+                               width=340, x_range=Range1d(1e-2, 1e2),
                                height=170, y_axis_label="|L| [dB]", tools="pan,wheel_zoom,reset")
         self.bode_phase = figure(x_axis_type="log", width=340, height=150,
                                  x_axis_label="omega [rad/s]", y_axis_label="phase [deg]",
@@ -256,16 +313,15 @@ class _Page:
         th, k = m.x.values, m.y.values
         dth = np.diff(th).mean() / 2
         r = np.sqrt(k[1] / k[0])
-        T, K = np.meshgrid(th, k, indexing="ij")
         req = self.ex.margins_requirements()
         stable = m.fields.get("stable_sampled", m.fields["stable"]) > 0.5
         meets = stable & (m.fields["gain_margin"] >= req["gain_margin"]) & (
             m.fields["phase_margin_deg"] >= req["phase_margin_deg"])
-        what = np.where(meets, "meets", np.where(stable, "stable", "unstable"))
-        self.map_cells.data = {"l": (T - dth).ravel(), "r": (T + dth).ravel(),
-                               "b": (K / r).ravel(), "t": (K * r).ravel(),
-                               "c": [_COLORS[w] for w in what.ravel()],
-                               "what": what.ravel()}
+        what = np.where(meets, 2, np.where(stable, 1, 0))
+        rgba = _RGBA[what.T]  # rows: k_I upwards; columns: theta
+        self.map_cells.data = {"image": [rgba.view(np.uint32)[..., 0]],
+                               "x": [th[0] - dth], "y": [k[0] / r],
+                               "dw": [th[-1] - th[0] + 2 * dth], "dh": [k[-1] * r - k[0] / r]}
         lim = m.lines.get("k_cross_sampled", m.lines["k_lim_gravity"])
         ok = np.isfinite(lim) & (lim > 0)
         self.map_lim.data = {"x": th[ok], "y": np.clip(lim[ok], k[0] / r, k[-1] * r)}
@@ -287,7 +343,10 @@ class _Page:
                         "req": np.full(y.size, max(float(level), 1e-3) if f is self.gm[0]
                                        else float(level))}
             at.location = math.degrees(r.theta_d)
+        self.gm[0].y_range.start, self.gm[0].y_range.end = _decades(
+            m["gain_margin"], m["requirements"]["gain_margin"])
         L = v["L"]
+        self.bode_mag.x_range.start, self.bode_mag.x_range.end = v["omega"][0], v["omega"][-1]
         self.bode.data = {"w": v["omega"], "mag": 20 * np.log10(np.abs(L)),
                           "ph": np.rad2deg(np.unwrap(np.angle(L)))}
         inside = np.abs(L) < 20
@@ -356,13 +415,25 @@ class _Page:
         self.pn.state.execute(functools.partial(self._step_task, version))
 
     async def _step_task(self, version):
-        await asyncio.sleep(0)  # let the linear views go out first
+        # The linear views first: Panel writes their patch from a task of its own (retrying
+        # every 10 ms while the socket is busy), and the simulation, a Python thread, would
+        # slow that write by competing for the interpreter.
+        await asyncio.sleep(_STEP_AFTER_S)
         result = await asyncio.to_thread(self._simulate)
         self._locked(functools.partial(self._show_step, version, result))
 
     def _locked(self, fn):
         """Run ``fn`` holding the document's lock (it changes Bokeh models)."""
-        self.doc.add_next_tick_callback(fn)
+        self.doc.add_next_tick_callback(self._held(fn))
+
+    def _held(self, fn):
+        """``fn`` with the document's events held: its changes reach the page as one message,
+        so each figure repaints once, not once per changed property."""
+        @functools.wraps(fn)
+        def run(*args):
+            with self.pn.io.hold(self.pn.state.curdoc or self.doc):
+                return fn(*args)
+        return run
 
     def _simulate(self):
         t0 = time.perf_counter()
@@ -587,6 +658,14 @@ class _Page:
                    pn.pane.Bokeh(self.nyq_fig), pn.pane.Bokeh(self.locus_fig)),
             pn.Row(pn.pane.Bokeh(self.step_fig), self.step_note))
         return pn.Row(controls, views, stylesheets=[_CSS])
+
+
+def _decades(values, level):
+    """The whole decades around the finite positive ``values`` and ``level``."""
+    v = np.asarray(values, dtype=float)
+    v = np.r_[v[np.isfinite(v) & (v > 0)], max(float(level), 1e-3)]
+    lo, hi = math.floor(math.log10(v.min())), math.ceil(math.log10(v.max()))
+    return 10.0 ** lo, 10.0 ** max(hi, lo + 1)
 
 
 def _fmt(value):

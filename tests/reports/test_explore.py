@@ -128,6 +128,40 @@ def test_the_notebook_layout():
     assert "rise" in html  # the step ran (at once, outside a server)
 
 
+def test_the_map_bitmap_is_the_stability_map(capsys):
+    """The map is one bitmap: pixel (i, j) sits at the grid's j-th angle and i-th gain (the
+    gains log-spaced, on a log axis), and its colour says what kitune margins says there:
+    meets GM and PM of kitune show's [tuning], stable below them, or unstable."""
+    import kitune
+    from kitune.reports.explore._app import _COLORS
+    layout = kitune.explore(kitune.preset(PRESET), k_i=0.2, theta_d_deg=50.0)
+    fig = next(p.object for p in layout.select(pn.pane.Bokeh)
+               if p.object.title.text.startswith("stability"))
+    (src,) = [r.data_source for r in fig.renderers if "image" in r.data_source.data]
+    img = np.asarray(src.data["image"][0])
+    n_k, n_th = img.shape
+    x, y, dw, dh = (float(src.data[c][0]) for c in ("x", "y", "dw", "dh"))
+    theta = x + (np.arange(n_th) + 0.5) * dw / n_th
+    lk = np.log10(y) + (np.arange(n_k) + 0.5) * (np.log10(y + dh) - np.log10(y)) / n_k
+    assert n_th > 50 and n_k > 50
+    assert np.allclose(np.diff(theta), theta[1] - theta[0], rtol=1e-9)
+    code, out, _ = _cli(capsys, "show", "--preset", PRESET, "--json")
+    req = json.loads(out)["tuning"]
+    rgba = {w: np.frombuffer(bytes(int(c[i:i + 2], 16) for i in (1, 3, 5)) + b"\xff",
+                             dtype=np.uint32)[0] for w, c in _COLORS.items()}
+    cells = []
+    for w in _COLORS:  # of each colour: its first, middle and last pixel in raster order
+        at = np.flatnonzero(img.ravel() == rgba[w])
+        assert at.size, f"no {w} cell"
+        cells += [(w, *divmod(int(at[q]), n_th)) for q in (0, at.size // 2, -1)]
+    for what, i, j in cells:
+        p = _margins_point(capsys, float(10 ** lk[i]), float(theta[j]))
+        expected = ("unstable" if not p["stable"] else "meets" if (
+            p["gain_margin"] >= req["gain_margin"]
+            and p["phase_margin_deg"] >= req["phase_margin_deg"]) else "stable")
+        assert what == expected, (i, j)
+
+
 # -- the page in a browser -------------------------------------------------------------
 
 @pytest.fixture(scope="module")
@@ -243,6 +277,16 @@ def test_clicking_the_map_sets_theta_and_the_gain(page, capsys):
         assert float(page.locator(".kitune-theta input").input_value()) == theta
         got.append((theta, k))
     assert got[0][0] < got[1][0] and got[0][1] < got[1][1]
+    # two clicks within Bokeh's 300 ms double-tap window: the second, far from the first,
+    # still sets the point (it arrives as a DoubleTap)
+    page.mouse.click(box["x"] + box["width"] * 0.2, box["y"] + box["height"] * 0.8)
+    page.mouse.click(box["x"] + box["width"] * 0.8, box["y"] + box["height"] * 0.2)
+    for _ in range(100):
+        if command_gain(page)[1] > got[1][0]:
+            break
+        page.wait_for_timeout(100)
+    k, theta = settled(page, capsys)
+    assert theta > got[1][0] and k > got[1][1]
 
 
 def test_tune_moves_the_gain_to_kitune_tune(page, capsys):

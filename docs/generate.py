@@ -170,10 +170,11 @@ COMMANDS = {
         "same page as a Panel layout.",
         None,
         "The address it serves on (127.0.0.1 and a free port unless `--host`/`--port` say "
-        "otherwise), then the page in the browser until Ctrl-C. The numbers at θ_d follow a "
-        "change in about 90 ms on a 2-core machine, the step in about 130 ms "
-        "(`benchmarks/bench_explore.py` measures it in headless Chromium; the figures' "
-        "redraw is not yet timed on its own)."),
+        "otherwise), then the page in the browser until Ctrl-C. On a 2-core machine every "
+        "linear view (the figures repainted and the numbers at θ_d replaced) follows a typed "
+        "value or a slider step in about 120 ms, the step response in about 165 ms "
+        "(`benchmarks/bench_explore.py` times it in headless Chromium, from the key press "
+        "to the frame that shows it)."),
     "sweep": (
         "Many joints drawn from distributions (uniform, normal, lognormal of the value, a "
         "design grid, or a fit's estimates and covariance): per sample the reach, the robust "

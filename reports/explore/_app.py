@@ -160,6 +160,7 @@ class _Page:
         self.tune_button = pn.widgets.Button(label="tune", color="primary", width=90,
                                              css_classes=["kitune-tune"])
         self.tune_note = pn.pane.HTML("", css_classes=["kitune-note", "kitune-binding"])
+        self.tune_error = pn.pane.HTML("", css_classes=["kitune-error", "kitune-tune-error"])
         self.save_path = pn.widgets.TextInput(label="config file (.toml)",
                                               placeholder="joint.toml", width=200,
                                               css_classes=["kitune-save-path"])
@@ -586,15 +587,17 @@ class _Page:
             self._sync_slider(k)
             self.theta_error.object = ""
 
-    async def _busy(self, what, job, done):
-        """Run ``job`` in a thread with the progress bar on; ``done(result)`` or the message."""
+    async def _busy(self, what, job, done, error_pane=None):
+        """Run ``job`` in a thread with the progress bar on; ``done(result)``, or the message
+        in ``error_pane`` (the files' line unless given)."""
+        error_pane = error_pane or self.file_error
         self.progress.visible = self.progress.active = True
         self.file_note.object = html.escape(f"{what} ...")
-        self.file_error.object = ""
+        error_pane.object = ""
         try:
             result = await asyncio.to_thread(job)
         except ActuatorError as err:
-            self.file_error.object = html.escape(str(err))
+            error_pane.object = html.escape(str(err))
             self.file_note.object = ""
         else:
             self._locked(functools.partial(done, result))
@@ -611,7 +614,7 @@ class _Page:
             self.file_note.object = ""
             self.refresh_linear()
             self.schedule_step()
-        await self._busy("tuning (kitune tune)", self.ex.tune, done)
+        await self._busy("tuning (kitune tune)", self.ex.tune, done, self.tune_error)
 
     async def _on_save(self, _event):
         path = (self.save_path.value or "").strip()
@@ -646,7 +649,8 @@ class _Page:
             pn.Row(self.delay_input, self.valve_input, self.integrator), self.loop_error,
             pn.pane.HTML("<b>any parameter</b>"), self.key_input, self.key_value,
             self.key_slider, self.key_note, self.key_error,
-            pn.Row(self.tune_button, self.tune_note), self.save_path, self.save_button,
+            pn.Row(self.tune_button, self.tune_note), self.tune_error, self.save_path,
+            self.save_button,
             self.report_path, self.report_button, self.progress, self.file_note,
             self.file_error, self.command, self.copy_button, self.status, width=320)
         views = pn.Column(

@@ -223,9 +223,6 @@ class Explorer:
             theta = (float(angles_from(args, params, tunable=True)[0])
                      if settings.theta_d_deg is not None else math.nan)
             loads = load_columns(args)
-            if loads["payload_mass"] is not None:
-                from ...symbolic.errors import check_range
-                check_range("--payload", loads["payload_mass"], 0.0, 1e3, "kg")
         except ActuatorError as err:
             raise type(err)(message(err, args)) from None
         return Resolved(args, params, k_i, theta, controller, loads)
@@ -259,13 +256,15 @@ class Explorer:
         return None
 
     def _check_loop(self, r):
-        """What ``kitune margins`` refuses beyond the options: a sample time too long."""
+        """What ``kitune margins`` refuses beyond the options, with its messages: a payload
+        out of range (the loop at θ_d checks the loads), a sample time too long."""
         from ...tuning.analysis import operating_loop
         from ...tuning.sampled import check_sample_time
-        if r.controller.sampled:
-            op = operating_loop(self.model, r.params, r.theta_d, r.k_i, **r.loads)
+        if r.controller.sampled or any(v is not None for v in r.loads.values()):
             try:
-                check_sample_time(r.controller, [op])
+                op = operating_loop(self.model, r.params, r.theta_d, r.k_i, **r.loads)
+                if r.controller.sampled:
+                    check_sample_time(r.controller, [op])
             except ActuatorError as err:
                 raise type(err)(message(err, r.args)) from None
 

@@ -71,6 +71,8 @@ def test_the_state_is_the_command_line(explorer, capsys):
     ({"set": ("dynamics.inertia", "-1")}, ["--k-i", "0.1", "--set", "dynamics.inertia=-1"]),
     ({"sample_time": -0.01}, ["--k-i", "0.1", "--sample-time", "-0.01"]),
     ({"delay": 0.01}, ["--k-i", "0.1", "--delay", "0.01"]),
+    ({"payload": -1.0}, ["--k-i", "0.1", "--theta-deg", "50", "--payload", "-1"]),
+    ({"payload": 2000.0}, ["--k-i", "0.1", "--theta-deg", "50", "--payload", "2000"]),
 ])
 def test_bad_values_get_the_command_line_message(explorer, capsys, change, argv):
     """A bad change returns kitune margins' own message for it and keeps the last good state."""
@@ -361,6 +363,30 @@ def test_a_bad_value_shows_the_command_line_message(page, capsys):
     type_into(page, ".kitune-key-value", 0.06)
     expect(page.locator(".kitune-key-error")).to_have_text("", timeout=15000)
     settled(page, capsys, "--set", "dynamics.inertia=0.06")
+
+
+def test_an_infeasible_tune_shows_kitune_tunes_message(page, capsys):
+    """A damping no gain reaches, set from the parameter list: "tune" shows kitune tune's
+    own message for that joint under its button, the progress bar goes, and the gain stays
+    where it was."""
+    from playwright.sync_api import expect
+    k_before = command_gain(page)[0]
+    key = page.locator(".kitune-key input")
+    key.click()
+    key.press_sequentially("tuning.damping_min", delay=20)
+    expect(page.locator(".kitune-key .bk-menu")).to_contain_text("tuning.damping_min")
+    key.press("Enter")
+    expect(page.locator(".kitune-key-value input")).to_be_enabled(timeout=15000)
+    type_into(page, ".kitune-key-value", 0.9)
+    expect(page.locator(".kitune-command textarea")).to_have_value(
+        re.compile("tuning.damping_min=0.9"), timeout=15000)
+    code, _, err = _cli(capsys, "tune", "--preset", PRESET, "--set", "tuning.damping_min=0.9")
+    assert code == 2
+    message = err.strip().removeprefix("kitune tune: error: ")
+    page.locator(".kitune-tune button").click()
+    expect(page.locator(".kitune-tune-error")).to_have_text(message, timeout=60000)
+    expect(page.locator("progress.kitune-progress")).to_be_hidden()
+    assert command_gain(page)[0] == k_before
 
 
 def test_payload_copy_command_and_export_report(page, tmp_path, capsys):

@@ -3,8 +3,9 @@
 The default preset with f_v = 0.5 N m s/rad (a lightly damped joint whose inertia shows in the
 response); three logs of 20 s at 100 Hz under a held, piecewise-constant activation, made by
 scipy's DOP853 on the equations retyped in numpy, with 0.1 deg of noise. kitune fits
-(dynamics.viscous, dynamics.inertia) by multiple shooting with its compiled kernel (target
-<= 2 s, the first run of a new kernel structure also compiles it: both are printed); the
+(dynamics.viscous, dynamics.inertia) by multiple shooting with its compiled kernel (targets
+of issue 22: <= 1 s warm, <= 2 s for the first run of a new kernel structure, which also
+compiles it; both are printed); the
 baseline is ``scipy.optimize.least_squares`` over ``solve_ivp`` simulations of the same
 equations (RK45, rtol 1e-8, the log's intervals one by one, so the held input is exact), from
 the same start, to the same estimates (target: kitune at least 5x faster).
@@ -80,8 +81,9 @@ def main():
                        xtol=1e-8, ftol=1e-10)
     scipy_time = time.perf_counter() - t0
     print("fit of f_v and I, 3 logs of 2000 samples (noise 0.1 deg)")
-    print(f"  kitune fit: {ours:.3f} s (target <= 2 s); first run, compiling its kernel: "
-          f"{first:.2f} s; estimates {est[0]:.6g} N m s/rad, {est[1]:.6g} kg m^2 "
+    print(f"  kitune fit: {ours:.3f} s (target <= 1 s warm: ratio {ours:.2f}); first run, "
+          f"compiling its kernel: {first:.2f} s (target <= 2 s cold: ratio {first / 2:.2f}); "
+          f"estimates {est[0]:.6g} N m s/rad, {est[1]:.6g} kg m^2 "
           f"(± {res.estimates[free[0]].stderr:.2g}, ± {res.estimates[free[1]].stderr:.2g})")
     print(f"  scipy least_squares over solve_ivp: {scipy_time:.2f} s, {ls.nfev} simulations; "
           f"estimates {ls.x[0]:.6g}, {ls.x[1]:.6g} (the initial angular speed fixed at 0, "

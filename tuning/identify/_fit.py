@@ -786,6 +786,7 @@ class _Shots:
                     cols[SETTINGS_COLUMNS.index(name)] = coef
         self.cols = cols
         self._mapped = None
+        self._condense = None
         self.t0 = log.t[:-1]
         self.h = np.diff(log.t)
 
@@ -809,21 +810,26 @@ class _Shots:
         """The condensed linearisation: S_k = ∂ΔX_k/∂(ΔX_0, Δq) and the offsets s_k."""
         n, nx, m = self.n, self.nx, q.size
         if self._mapped is None or self._mapped[0] is not kernel:  # one map per fit
-            self._mapped = (kernel, kernel.map(n - 1))
+            self._mapped = (kernel, kernel.map(n - 1, "thread", 2))
         xn, A, B = (v.full() for v in self._mapped[1](self._inputs(), self.t0[None, :],
                                                          self.h[None, :], q, pfix, s0, sel,
                                                          keep, self.cols, self.drive))
         A = A.reshape(3, n - 1, 3)[:nx, :, :nx]     # (row, k, col): call k's columns
         B = B.reshape(3, n - 1, m)[:nx]
         c = xn[:nx] - self.X[:, 1:]
-        S = np.zeros((n, nx, nx + m))
-        s = np.zeros((n, nx))
-        S[0, :, :nx] = np.eye(nx)
-        for k in range(n - 1):
-            Ak = A[:, k, :]
-            S[k + 1] = Ak @ S[k]
-            S[k + 1, :, nx:] += B[:, k, :]
-            s[k + 1] = Ak @ s[k] + c[:, k]
+        # [S_k | s_k] in one matrix: [S_k+1 | s_k+1] = A_k [S_k | s_k] + [0 B_k | c_k], the
+        # recurrence run by CasADi over the whole log (a Python loop took 0.3 s a fit)
+        w = nx + m + 1
+        D = np.zeros((nx, n - 1, w))
+        D[:, :, nx:nx + m] = B
+        D[:, :, -1] = c
+        M0 = np.zeros((nx, w))
+        M0[:, :nx] = np.eye(nx)
+        if self._condense is None or self._condense[0] != (nx, w):
+            self._condense = ((nx, w), _condensation(nx, w).mapaccum(n - 1))
+        M = self._condense[1](M0, A.reshape(nx, -1), D.reshape(nx, -1)).full()
+        M = np.concatenate([M0[None], M.reshape(nx, n - 1, w).transpose(1, 0, 2)])
+        S, s = M[:, :, :-1], M[:, :, -1]
         self._S, self._s, self._gap = S, s, c
         return np.moveaxis(S, 1, 0), s.T
 
@@ -833,6 +839,12 @@ class _Shots:
 
     def gap_max(self):
         return float(np.max(np.abs(self._gap)))
+
+
+def _condensation(nx, w):
+    """One step of the condensing recurrence: (M, A, D) -> A M + D, M and D nx × w."""
+    M, A, D = ca.SX.sym("M", nx, w), ca.SX.sym("A", nx, nx), ca.SX.sym("D", nx, w)
+    return ca.Function("condense", [M, A, D], [ca.mtimes(A, M) + D])
 
 
 #: A relative standard error above this means the data do not determine a parameter.

@@ -18,7 +18,9 @@ import casadi as ca
 
 __all__ = ["cache_dir", "compiled", "compiler_available", "native"]
 
-_FLAGS = ("-O3", "-fPIC", "-shared")
+#: -O1: the fit's kernel compiles in 1.4 s instead of 2.5 s at -O3, and runs as fast (the
+#: time is in CasADi's calls, not in the arithmetic); no flag lets gcc reorder floating point.
+_FLAGS = ("-O1", "-fPIC", "-shared")
 
 
 def cache_dir():

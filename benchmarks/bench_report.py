@@ -1,32 +1,97 @@
-"""Benchmark: wall time of the default ``kitune report`` (target <= 5 s on 2 cores).
+"""Benchmark: wall time of ``kitune report``, beyond its imports, and where it goes.
 
-Prints the end-to-end time of the command (best of three) next to ``python -c "import
-control"``, its ratio to the 5 s target, and the report's own progress lines, which show where
-the time goes. Run: ``python benchmarks/bench_report.py``.
+Two configurations, the targets of issue 22: the default preset (<= 5 s beyond imports) and
+the rig under a sampled controller, ``--preset bonnaud2015-rig --sample-time 0.01 --delay 0.01
+--valve-tau 0.02`` (<= 8 s beyond imports). For each: the command's wall time (best of
+``--runs``) against a baseline measured in the same run, ``python -c`` importing what the
+command imports (kitune's CLI, python-control, scipy.signal, matplotlib's PDF backend); the
+time of each step from the report's own progress lines (the first step holds the lazy import of
+python-control, which the baseline also counts); and, in this process, the time each page
+takes to draw and write (``matplotlib``'s ``savefig`` into a PDF).
+Run: ``python benchmarks/bench_report.py [--runs 3]``.
 """
 
+import argparse
+import re
 import subprocess
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+CONFIGS = {
+    "default preset": ([], 5.0),
+    "rig, Ts 10 ms, delay 10 ms, valve lag 20 ms": (
+        ["--preset", "bonnaud2015-rig", "--sample-time", "0.01", "--delay", "0.01",
+         "--valve-tau", "0.02"], 8.0),
+}
+IMPORTS = ("import kitune.reports.cli, control, scipy.signal, "
+           "matplotlib.backends.backend_pdf")
+
+
+def wall(argv, runs):
+    """The best wall time of ``python -m kitune *argv`` and its last stderr."""
+    best, err = float("inf"), ""
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        res = subprocess.run([sys.executable, "-m", "kitune", *argv], capture_output=True,
+                             text=True, check=True)
+        best, err = min(best, time.perf_counter() - t0), res.stderr
+    return best, err
+
+
+def steps(stderr, total):
+    """(seconds, step) from the progress lines ``[  t s] text``: each until the next."""
+    marks = [(float(m.group(1)), m.group(2)) for m in
+             re.finditer(r"^\[\s*([\d.]+) s\] (.*)$", stderr, flags=re.M)]
+    ends = [t for t, _ in marks[1:]] + [total]
+    return [(end - t, text) for (t, text), end in zip(marks, ends)]
+
+
+def pages(argv):
+    """(seconds, title) of each page's savefig, the study computed here once."""
+    from matplotlib.backends.backend_pdf import PdfPages
+
+    from kitune.reports.cli import COMMANDS
+    from kitune.reports.options import controller_from
+    from kitune.reports.parsing import build_parser
+    from kitune.reports.pdf import build_report
+    from kitune.symbolic import build_actuator_model
+    from kitune.symbolic.params import resolve_params
+    from kitune.tuning.studies import compute_study
+    args = build_parser(COMMANDS, "bench").parse_args(["report", *argv])
+    params = resolve_params(args.preset_name, args.config, args.overrides)
+    study = compute_study(build_actuator_model(), params,
+                          controller=controller_from(args, params))
+    out = []
+    with tempfile.TemporaryDirectory() as tmp, PdfPages(Path(tmp) / "p.pdf") as pdf:
+        for page in build_report(study, version="bench"):
+            t0 = time.perf_counter()
+            pdf.savefig(page.figure)
+            out.append((time.perf_counter() - t0, page.title))
+    return out
+
 
 def main():
-    with tempfile.TemporaryDirectory() as tmp:
-        out = Path(tmp) / "report.pdf"
-        t_report = float("inf")
-        for _ in range(3):
-            t0 = time.perf_counter()
-            res = subprocess.run([sys.executable, "-m", "kitune", "report", "-o", str(out)],
-                                 capture_output=True, text=True, check=True)
-            t_report = min(t_report, time.perf_counter() - t0)
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=3)
+    args = ap.parse_args()
     t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", "import control"], check=True)
+    subprocess.run([sys.executable, "-c", IMPORTS], check=True)
     t_import = time.perf_counter() - t0
-    print(res.stderr.strip())
-    print(f"kitune report: {t_report:.2f} s (target <= 5 s, ratio {t_report / 5.0:.2f}); "
-          f"import control: {t_import:.2f} s")
+    print(f"baseline: python -c '{IMPORTS}': {t_import:.2f} s")
+    with tempfile.TemporaryDirectory() as tmp:
+        for name, (argv, target) in CONFIGS.items():
+            total, err = wall(["report", *argv, "-o", str(Path(tmp) / "r.pdf")], args.runs)
+            beyond = total - t_import
+            print(f"\nkitune report, {name}: {total:.2f} s, {beyond:.2f} s beyond the imports "
+                  f"(target <= {target:g} s: ratio {beyond / target:.2f}, "
+                  f"{'met' if beyond <= target else 'NOT met'})")
+            for dt, text in steps(err, total - t_import):
+                print(f"  {dt:6.2f} s  {text}")
+            print("  per page (draw and write, in this process):")
+            for dt, title in pages(argv):
+                print(f"    {dt:5.2f} s  {title}")
 
 
 if __name__ == "__main__":

@@ -14,6 +14,7 @@ residual variance (docs/model.md, "Identification").
 """
 
 import csv
+import functools
 import math
 from dataclasses import dataclass, field
 
@@ -786,7 +787,6 @@ class _Shots:
                     cols[SETTINGS_COLUMNS.index(name)] = coef
         self.cols = cols
         self._mapped = None
-        self._condense = None
         self.t0 = log.t[:-1]
         self.h = np.diff(log.t)
 
@@ -825,9 +825,7 @@ class _Shots:
         D[:, :, -1] = c
         M0 = np.zeros((nx, w))
         M0[:, :nx] = np.eye(nx)
-        if self._condense is None or self._condense[0] != (nx, w):
-            self._condense = ((nx, w), _condensation(nx, w).mapaccum(n - 1))
-        M = self._condense[1](M0, A.reshape(nx, -1), D.reshape(nx, -1)).full()
+        M = _condensation(nx, w, n - 1)(M0, A.reshape(nx, -1), D.reshape(nx, -1)).full()
         M = np.concatenate([M0[None], M.reshape(nx, n - 1, w).transpose(1, 0, 2)])
         S, s = M[:, :, :-1], M[:, :, -1]
         self._S, self._s, self._gap = S, s, c
@@ -841,10 +839,12 @@ class _Shots:
         return float(np.max(np.abs(self._gap)))
 
 
-def _condensation(nx, w):
-    """One step of the condensing recurrence: (M, A, D) -> A M + D, M and D nx × w."""
+@functools.lru_cache(maxsize=64)
+def _condensation(nx, w, steps):
+    """The condensing recurrence over ``steps`` intervals, built once per shape (10 ms): one
+    step (M, A, D) -> A M + D, M and D nx × w, accumulated."""
     M, A, D = ca.SX.sym("M", nx, w), ca.SX.sym("A", nx, nx), ca.SX.sym("D", nx, w)
-    return ca.Function("condense", [M, A, D], [ca.mtimes(A, M) + D])
+    return ca.Function("condense", [M, A, D], [ca.mtimes(A, M) + D]).mapaccum(steps)
 
 
 #: A relative standard error above this means the data do not determine a parameter.

@@ -312,12 +312,11 @@ def _certify_level(model, p, k_i, x_eq, A, P, u_range, theta_max, tolerance, max
         if sum(max(lo * lo, hi * hi) for lo, hi in box) < inner * inner:
             continue
         n_boxes += 1
-        value, hessian = bound.upper(box, hessian)
+        value, hessian, mid, at_mid = bound.upper(box, hessian)
         if value < 0:
             continue
-        mid = [(lo + hi) / 2 for lo, hi in box]
         r2 = sum(m * m for m in mid)
-        if r2 > eq_radius ** 2 and bound.point(mid) >= 0:
+        if r2 > eq_radius ** 2 and at_mid >= 0:
             sampled = min(sampled, r2)
         j = int(np.argmax([hi - lo for lo, hi in box]))
         lo, hi = box[j]
@@ -367,58 +366,55 @@ class _VdotBound:
                                                        ca.cse([rest, grad])))
         self.rest_hessian = IntervalFunction(
             ca.Function("region_rest_hessian", [y], [ca.cse(ca.densify(ca.hessian(rest, y)[0]))]))
-        self.point_fn = ca.Function("region_vdot", [y], [vdot])
         self.y, self.G = y, G
-        # the bound's constants as balls, once (each box's bound reuses them)
+        # the bound's constants as balls, once (each box's bound reuses them), and V̇'s
+        # quadratic part in doubles for its value at a box's midpoint
         self._zero = arb(0)
+        self._g, self._N = g, N
         self._g2 = [2 * arb(gi) for gi in g]
         self._modes = [([arb(U[i, k]) for i in range(3)], arb(lam[k])) for k in range(3)]
         self._e = arb(self.e_norm)
 
-    def point(self, y):
-        """V̇ at a point (a float; for the sampled upper bound of the level)."""
-        return float(self.point_fn(y))
-
     def upper(self, box, hessian=None):
-        """A proven upper bound of V̇ over the box, and the enclosure of R's Hessian it used.
+        """A proven upper bound of V̇ over the box, the enclosure of R's Hessian it used, the
+        box's midpoint and V̇ there (a float, for the sampled upper bound of the level).
 
         ``hessian``, an enclosure over a box holding this one (the parent's), is tried first:
         when it already proves V̇ < 0 the box's own is not computed (half the work)."""
-        X = [interval(lo, hi) for lo, hi in box]
-        if hessian is not None:
-            value = self._bound(box, X, hessian)
-            if value < 0:
-                return value, hessian
-        hessian = self.rest_hessian([X])[0]
-        return self._bound(box, X, hessian), hessian
-
-    def _bound(self, box, X, hessian):
-        total = self._rest_taylor(box, X, hessian)
-        for g2, Xi in zip(self._g2, X):
-            total += g2 * Xi
+        arb, zero = self.arb, self._zero
+        mid = [(lo + hi) / 2 for lo, hi in box]
+        m = [arb(v) for v in mid]
+        X = [arb(lo).union(arb(hi)) for lo, hi in box]
+        (rest,), grad = self.rest_point([m])
+        # R(m) + ∇R(m)·d + ½ dᵀ H_R(X) d over d ∈ X - m (R's second-order Taylor form, whose
+        # overestimate is O(width³) where R itself is O(|y|³)), with V̇'s quadratic part
+        d = [Xi - mi for Xi, mi in zip(X, m)]
+        total = rest + grad[0] * d[0] + grad[1] * d[1] + grad[2] * d[2]
+        g2 = self._g2
+        total += g2[0] * X[0] + g2[1] * X[1] + g2[2] * X[2]
         for u, lam in self._modes:
-            t = sum((ui * Xi for ui, Xi in zip(u, X)), self._zero)
+            t = u[0] * X[0] + u[1] * X[1] + u[2] * X[2]
             lo, hi = t.lower(), t.upper()
             if not (lo <= 0 <= hi):
-                m = min(abs(lo), abs(hi))
-                total -= lam * m * m
-        total += self._e * sum(max(lo * lo, hi * hi) for lo, hi in box)
-        return upper(total)
+                s = min(abs(lo), abs(hi))
+                total -= lam * s * s
+        # ||E|| max |y|² over the box, its squares in ball arithmetic (a sum rounded to
+        # nearest could fall below it)
+        total += self._e * sum((arb(max(-lo, hi)) ** 2 for lo, hi in box), zero)
+        squares = [zero.union(di.abs_upper() ** 2) / 2 for di in d]
+        products = (d[0] * d[1], d[0] * d[2], d[1] * d[2])
+        y = np.array(mid)
+        at_mid = float(rest.mid()) + 2 * float(self._g @ y) + float(y @ self._N @ y)
 
-    def _rest_taylor(self, box, X, H):
-        """R(m) + ∇R(m)·d + ½ dᵀ H_R(X) d over d ∈ X - m: R's second-order Taylor form,
-        whose overestimate is O(width³) where R itself is O(|y|³)."""
-        arb = self.arb
-        mid = [arb((lo + hi) / 2) for lo, hi in box]
-        value, grad = self.rest_point([mid])
-        d = [Xi - m for Xi, m in zip(X, mid)]
-        total = value[0]
-        for i in range(3):
-            total += grad[i] * d[i]
-            total += H[i + 3 * i] * (self._zero.union(d[i].abs_upper() ** 2)) / 2
-            for j in range(i + 1, 3):
-                total += H[i + 3 * j] * d[i] * d[j]
-        return total
+        def bound(H):
+            return upper(total + H[0] * squares[0] + H[4] * squares[1] + H[8] * squares[2]
+                         + H[3] * products[0] + H[6] * products[1] + H[7] * products[2])
+        if hessian is not None:
+            value = bound(hessian)
+            if value < 0:
+                return value, hessian, mid, at_mid
+        hessian = self.rest_hessian([X])[0]
+        return bound(hessian), hessian, mid, at_mid
 
     def inner_ball(self, radius):
         """(ρ_in, ρ_eq): V̇ < 0 proven for ρ_eq < |y| < ρ_in by

@@ -136,13 +136,15 @@ def test_fit_free(row, joint, logs):
 @pytest.mark.parametrize("joint", JOINTS)
 @pytest.mark.parametrize("row", ROWS, **_IDS)
 def test_tune_uncertain(row, joint):
+    """The sampled robust tuning over each row's box; the proof over the same box is
+    ``certify --uncertain``'s, tested row by row below (``tune`` proves by calling it)."""
     params = preset(joint)
     if row.choices:
         span = f"{row.choices[0]}:{row.choices[-1]}"
     else:
         span = _interval(row, params)
     code, _, err = _run(["tune", "--preset", joint, "--uncertain", f"{row.key}={span}",
-                         "--uncertain-samples", "0"])
+                         "--uncertain-samples", "0", "--no-certify"])
     _clear(code, err, row, "tune")
     if not row.uncertain:
         assert code == 2, err

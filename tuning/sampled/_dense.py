@@ -93,9 +93,20 @@ def _response(num, den, omega, ts, grid=False):
 
 
 def _at_rows(num, den, rows, ts):
-    """ω -> L(e^{jωTs}) of the rows ``rows``, each at its own frequency."""
+    """ω -> L(e^{jωTs}) of the rows ``rows``, each at its own frequency: the numerators and
+    denominators in one Horner pass (the shorter padded with leading zeros, which gives the
+    same values), half the passes of a search's many calls."""
     n_, d_ = num[rows], den[rows]
-    return lambda omega: _response(n_, d_, omega, ts)
+    width = max(n_.shape[1], d_.shape[1])
+    both = np.zeros((2 * n_.shape[0], width))
+    both[:n_.shape[0], width - n_.shape[1]:] = n_
+    both[n_.shape[0]:, width - d_.shape[1]:] = d_
+
+    def respond(omega):
+        delta = np.expm1(1j * omega * ts) / ts
+        values = _horner(both, np.concatenate([delta, delta]), False)
+        return values[:n_.shape[0]] / values[n_.shape[0]:]
+    return respond
 
 
 def _refine(respond, lo, hi, f):

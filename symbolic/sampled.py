@@ -75,11 +75,17 @@ def _augmented(A, E, h, squarings):
 
 
 def _polymul(p, q):
-    out = [ca.SX(0)] * (len(p) + len(q) - 1)
-    for i, a in enumerate(p):
-        for j, b in enumerate(q):
-            out[i + j] = out[i + j] + a * b
-    return out
+    """The product's coefficients as one sparse matrix product, Q p with Q[i + j, i] = q[j]:
+    each coefficient sums p[i] q[j] in increasing i, as the double loop did, in one CasADi
+    call instead of one per term (building a sampled kernel with a long delay spent most of
+    its time in those calls)."""
+    n, m = len(p), len(q)
+    if n + m == 2:
+        return [p[0] * q[0]]
+    rows = [i + j for i in range(n) for j in range(m)]
+    Q = ca.SX(ca.Sparsity(n + m - 1, n, list(range(0, n * m + 1, m)), rows),
+              ca.repmat(ca.vertcat(*q), n, 1))
+    return ca.vertsplit(ca.mtimes(Q, ca.vertcat(*p)), 1)
 
 
 def _polyadd(p, q):
@@ -112,10 +118,12 @@ def _faddeev(M):
 def _to_z(p, ts):
     """A polynomial in δ = (z - 1)/Ts as one in z, times Ts^deg (descending)."""
     deg = len(p) - 1
+    powers = [[ca.SX(1)]]              # (z - 1)^j, each from the last (as _polypow builds it)
+    for _ in range(deg):
+        powers.append(_polymul(powers[-1], [ca.SX(1), ca.SX(-1)]))
     out = [ca.SX(0)]
     for k, c in enumerate(p):          # c multiplies δ^(deg - k) = (z - 1)^(deg - k)/Ts^..
-        out = _polyadd(out, [c * ts ** k * t for t in _polypow([ca.SX(1), ca.SX(-1)],
-                                                               deg - k)])
+        out = _polyadd(out, [c * ts ** k * t for t in powers[deg - k]])
     return out
 
 

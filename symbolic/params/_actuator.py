@@ -1,5 +1,6 @@
 """The complete parameter set of one actuator, and its numeric vector."""
 
+import functools
 import hashlib
 import json
 from dataclasses import dataclass, field, fields
@@ -31,6 +32,9 @@ SECTIONS = {
 OPTIONAL_SECTIONS = ("payload", "tuning", "pressure", "controller")
 
 
+#: Where the tip payload sits in the vector (the one entry not fixed by the parameters).
+_PAYLOAD_SLOT = [row.slot for row in SCHEMA if row.slot].index(
+    next(row.slot for row in SCHEMA if row.key == "payload.mass"))
 #: The McKibben entries of a linear muscle's vector slots [SI]: r0, α0 (rad) and k.
 _LINEAR_STAND_INS = {"r0": 0.0, "alpha0_deg": 0.5, "k_end": 1.0}
 
@@ -164,8 +168,15 @@ class ActuatorParams:
         -------
         p : ndarray, shape (len(PARAM_NAMES),)
         """
-        return np.array([self._entry(row, payload_mass) for row in SCHEMA if row.slot],
-                        dtype=float)
+        p = self._vector.copy()
+        p[_PAYLOAD_SLOT] = payload_mass
+        return p
+
+    @functools.cached_property
+    def _vector(self):
+        """The vector without a payload, built once (the parameters are frozen, and every
+        evaluation of the model asks for it: 0.3 ms a time)."""
+        return np.array([self._entry(row, 0.0) for row in SCHEMA if row.slot], dtype=float)
 
     def _entry(self, row, payload_mass):
         """One vector entry [SI]: the TOML value times its factor; the McKibben law's derived

@@ -135,10 +135,11 @@ def test_a_log_of_an_independent_integrator(model):
 
 def test_an_inertia_the_log_cannot_see_is_reported(model):
     """With the paper's f_v = 100 the inertia only sets a 0.5 ms pole: a log at 40 Hz does not
-    see it, and the fit says so instead of printing a number."""
+    see it, and the fit says so instead of printing a number (10 s of it: its standard error
+    would be 4 times the inertia; 50 s still give twice)."""
     params = preset("bonnaud2015-fig6")
     run = simulate_closed_loop(model, params, 2e-3, Reference("step", math.radians(60)),
-                               duration=50.0, output_rate=40.0, theta0=math.radians(40),
+                               duration=10.0, output_rate=40.0, theta0=math.radians(40),
                                settings=SimulationSettings(sample_time=0.025))
     theta = run.theta + np.deg2rad(np.random.default_rng(0).normal(0, 0.1, run.t.size))
     with pytest.raises(FitError, match=r"hardly depend on dynamics\.inertia"):

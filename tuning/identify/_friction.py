@@ -32,6 +32,10 @@ _COULOMB, _STICTION = PARAM_NAMES.index("coulomb"), PARAM_NAMES.index("stiction"
 #: the last one's estimate. The residuals are rugged in the friction levels (the count of
 #: sticks and slips changes along them) and smoother over a shorter horizon.
 _HORIZONS = (0.125, 0.25, 0.5, 1.0)
+#: (xtol, ftol, gtol) of the last stage, which gives the estimates, and of the shorter ones
+#: before it, which only give the next stage its start: a start within 1e-6 of their optimum
+#: lies in the same basin, and refining it to 1e-12 took most of a noisy fit's steps.
+_TOLERANCES, _START_TOLERANCES = (1e-12, 1e-14, 1e-12), (1e-8, 1e-10, 1e-10)
 
 
 class _Run:
@@ -211,10 +215,11 @@ def fit_stick_slip(model, params, shots, keys, start, bounds, k_i, controller, m
 
         def residuals(x, horizon=horizon, measured=measured):
             return np.rad2deg(np.concatenate(simulate(x, horizon)) - measured)
+        xtol, ftol, gtol = _TOLERANCES if horizon == _HORIZONS[-1] else _START_TOLERANCES
         try:
             sol = least_squares(residuals, x, bounds=(lo, hi), method="trf",
-                                diff_step=_DIFF_STEP, x_scale="jac", xtol=1e-12, ftol=1e-14,
-                                gtol=1e-12, max_nfev=max_iter)
+                                diff_step=_DIFF_STEP, x_scale="jac", xtol=xtol, ftol=ftol,
+                                gtol=gtol, max_nfev=max_iter)
         except RuntimeError as err:  # the simulator failed at a trial point
             raise FitError(f"the stick-slip simulation failed during the fit ({err}); give "
                            f"other starts (init)", arguments=("init",)) from err

@@ -33,7 +33,7 @@ _COULOMB, _STICTION = PARAM_NAMES.index("coulomb"), PARAM_NAMES.index("stiction"
 #: sticks and slips changes along them) and smoother over a shorter horizon.
 _HORIZONS = (0.125, 0.25, 0.5, 1.0)
 #: (xtol, ftol, gtol) of the last stage, which gives the estimates, and of the shorter ones
-#: before it, which only give the next stage its start: a start within 1e-6 of their optimum
+#: before it, which only give the next stage its start: a start within 1e-8 of their optimum
 #: lies in the same basin, and refining it to 1e-12 took most of a noisy fit's steps.
 _TOLERANCES, _START_TOLERANCES = (1e-12, 1e-14, 1e-12), (1e-8, 1e-10, 1e-10)
 

@@ -312,11 +312,11 @@ def _certify_level(model, p, k_i, x_eq, A, P, u_range, theta_max, tolerance, max
         if sum(max(lo * lo, hi * hi) for lo, hi in box) < inner * inner:
             continue
         n_boxes += 1
-        value, hessian, mid, at_mid = bound.upper(box, hessian)
+        value, hessian, mid, rest_mid = bound.upper(box, hessian)
         if value < 0:
             continue
         r2 = sum(m * m for m in mid)
-        if r2 > eq_radius ** 2 and at_mid >= 0:
+        if r2 > eq_radius ** 2 and bound.at_midpoint(mid, rest_mid) >= 0:
             sampled = min(sampled, r2)
         j = int(np.argmax([hi - lo for lo, hi in box]))
         lo, hi = box[j]
@@ -377,7 +377,7 @@ class _VdotBound:
 
     def upper(self, box, hessian=None):
         """A proven upper bound of V̇ over the box, the enclosure of R's Hessian it used, the
-        box's midpoint and V̇ there (a float, for the sampled upper bound of the level).
+        box's midpoint and R there (a float: ``at_midpoint`` makes V̇ of it).
 
         ``hessian``, an enclosure over a box holding this one (the parent's), is tried first:
         when it already proves V̇ < 0 the box's own is not computed (half the work)."""
@@ -403,8 +403,6 @@ class _VdotBound:
         total += self._e * sum((arb(max(-lo, hi)) ** 2 for lo, hi in box), zero)
         squares = [zero.union(di.abs_upper() ** 2) / 2 for di in d]
         products = (d[0] * d[1], d[0] * d[2], d[1] * d[2])
-        y = np.array(mid)
-        at_mid = float(rest.mid()) + 2 * float(self._g @ y) + float(y @ self._N @ y)
 
         def bound(H):
             return upper(total + H[0] * squares[0] + H[4] * squares[1] + H[8] * squares[2]
@@ -412,9 +410,15 @@ class _VdotBound:
         if hessian is not None:
             value = bound(hessian)
             if value < 0:
-                return value, hessian, mid, at_mid
+                return value, hessian, mid, float(rest.mid())
         hessian = self.rest_hessian([X])[0]
-        return bound(hessian), hessian, mid, at_mid
+        return bound(hessian), hessian, mid, float(rest.mid())
+
+    def at_midpoint(self, mid, rest_mid):
+        """V̇ at a box's midpoint from R there (a float, for the sampled upper bound of the
+        level; asked only of the boxes the bound leaves undecided)."""
+        y = np.array(mid)
+        return rest_mid + 2 * float(self._g @ y) + float(y @ self._N @ y)
 
     def inner_ball(self, radius):
         """(ρ_in, ρ_eq): V̇ < 0 proven for ρ_eq < |y| < ρ_in by

@@ -4,15 +4,16 @@ Two configurations, the targets of issue 22: the default preset (<= 5 s beyond i
 the rig under a sampled controller, ``--preset bonnaud2015-rig --sample-time 0.01 --delay 0.01
 --valve-tau 0.02`` (<= 8 s beyond imports). For each: the command's wall time (best of
 ``--runs``) against a baseline measured in the same run, ``python -c`` importing what the
-command imports (kitune's CLI, python-control, scipy.signal, matplotlib's PDF backend); the
-time of each step from the report's own progress lines (the first step holds the lazy import of
-python-control, which the baseline also counts); and, in this process, the time each page
-takes to draw and write (``matplotlib``'s ``savefig`` into a PDF).
+command imports (kitune's CLI, python-control, scipy.signal, matplotlib's PDF backend), and the
+same command on one process (``compute_study(workers=1)``, which the command uses where it
+cannot fork a second one); then, in this process, where the time goes: each step of the study
+computed on one process, timed from its progress lines (the first step holds the lazy import
+of python-control, which the baseline also counts), and the time each page takes to draw and
+write (``matplotlib``'s ``savefig`` into a PDF).
 Run: ``python benchmarks/bench_report.py [--runs 3]``.
 """
 
 import argparse
-import re
 import subprocess
 import sys
 import tempfile
@@ -29,27 +30,27 @@ IMPORTS = ("import kitune.reports.cli, control, scipy.signal, "
            "matplotlib.backends.backend_pdf")
 
 
+#: ``python -m kitune`` with the study on one process.
+ONE_PROCESS = ("import sys, kitune.tuning.studies._parts as p; p.default_workers = lambda: 1; "
+               "from kitune.reports.cli import main; sys.exit(main(sys.argv[1:]))")
+
+
 def wall(argv, runs):
-    """The best wall time of ``python -m kitune *argv`` and its last stderr."""
-    best, err = float("inf"), ""
+    """The best wall times of ``python -m kitune *argv`` and of the same on one process,
+    the runs interleaved."""
+    best = [float("inf"), float("inf")]
     for _ in range(runs):
-        t0 = time.perf_counter()
-        res = subprocess.run([sys.executable, "-m", "kitune", *argv], capture_output=True,
-                             text=True, check=True)
-        best, err = min(best, time.perf_counter() - t0), res.stderr
-    return best, err
+        for k, head in enumerate((["-m", "kitune"], ["-c", ONE_PROCESS])):
+            t0 = time.perf_counter()
+            subprocess.run([sys.executable, *head, *argv], capture_output=True, text=True,
+                           check=True)
+            best[k] = min(best[k], time.perf_counter() - t0)
+    return best
 
 
-def steps(stderr, total):
-    """(seconds, step) from the progress lines ``[  t s] text``: each until the next."""
-    marks = [(float(m.group(1)), m.group(2)) for m in
-             re.finditer(r"^\[\s*([\d.]+) s\] (.*)$", stderr, flags=re.M)]
-    ends = [t for t, _ in marks[1:]] + [total]
-    return [(end - t, text) for (t, text), end in zip(marks, ends)]
-
-
-def pages(argv):
-    """(seconds, title) of each page's savefig, the study computed here once."""
+def profile(argv):
+    """(seconds, step) of each step of the study on one process, and (seconds, title) of each
+    page's savefig."""
     from matplotlib.backends.backend_pdf import PdfPages
 
     from kitune.reports.cli import COMMANDS
@@ -61,15 +62,19 @@ def pages(argv):
     from kitune.tuning.studies import compute_study
     args = build_parser(COMMANDS, "bench").parse_args(["report", *argv])
     params = resolve_params(args.preset_name, args.config, args.overrides)
-    study = compute_study(build_actuator_model(), params,
-                          controller=controller_from(args, params))
+    marks, t0 = [], time.perf_counter()
+    study = compute_study(build_actuator_model(), params, workers=1,
+                          controller=controller_from(args, params),
+                          progress=lambda text: marks.append((time.perf_counter() - t0, text)))
+    total = time.perf_counter() - t0
+    ends = [t for t, _ in marks[1:]] + [total]
     out = []
     with tempfile.TemporaryDirectory() as tmp, PdfPages(Path(tmp) / "p.pdf") as pdf:
         for page in build_report(study, version="bench"):
             t0 = time.perf_counter()
             pdf.savefig(page.figure)
             out.append((time.perf_counter() - t0, page.title))
-    return out
+    return [(end - t, text) for (t, text), end in zip(marks, ends)], out
 
 
 def main():
@@ -82,17 +87,19 @@ def main():
     print(f"baseline: python -c '{IMPORTS}': {t_import:.2f} s")
     with tempfile.TemporaryDirectory() as tmp:
         for name, (argv, target) in CONFIGS.items():
-            total, err = wall(["report", *argv, "-o", str(Path(tmp) / "r.pdf")], args.runs)
+            total, one = wall(["report", *argv, "-o", str(Path(tmp) / "r.pdf")], args.runs)
             beyond = total - t_import
             print(f"\nkitune report, {name}: {total:.2f} s, {beyond:.2f} s beyond the imports "
                   f"(target <= {target:g} s: ratio {beyond / target:.2f}, "
-                  f"{'met' if beyond <= target else 'NOT met'})")
-            for dt, text in steps(err, total - t_import):
-                print(f"  {dt:6.2f} s  {text}")
+                  f"{'met' if beyond <= target else 'NOT met'}); on one process {one:.2f} s, "
+                  f"{one - t_import:.2f} s beyond the imports")
+            study_steps, page_times = profile(argv)
+            print("  the study's steps on one process (in this process):")
+            for dt, text in study_steps:
+                print(f"    {dt:6.2f} s  {text}")
             print("  per page (draw and write, in this process):")
-            for dt, title in pages(argv):
+            for dt, title in page_times:
                 print(f"    {dt:5.2f} s  {title}")
-
 
 if __name__ == "__main__":
     main()

@@ -213,7 +213,10 @@ COMMANDS = {
         "The whole study as an A4 PDF: summary and parameters, torque family, dimensioning, "
         "stiffness and k_lim, stability maps, root loci, margins, simulated responses, the "
         "certificate page, the loop on a digital controller and, with dry friction in the "
-        "parameters, stick-slip and hunting (the simulated pages then stick and slip).",
+        "parameters, stick-slip and hunting (the simulated pages then stick and slip). On "
+        "Linux with two cores or more, the parts that follow the tuned gain (maps, "
+        "simulations, regions of attraction, the sampled loop) and the paper's claims are "
+        "shared with a second process forked for them; the PDF is the same byte for byte.",
         None,
         "The path of the PDF written (never over a file it did not write)."),
 }

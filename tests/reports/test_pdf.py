@@ -15,7 +15,8 @@ from tests.reports.report_checks import assert_pages_fit, read_pdf, report_and_s
 @pytest.fixture(scope="module")
 def epoch_reports(tmp_path_factory):
     """The default report built twice with SOURCE_DATE_EPOCH set: (a, b, stdout, stderr of a,
-    the study of a).
+    the study of a); a computed in this process alone, b shared with a forked second process
+    (as the command is where it runs no other thread; a test worker runs one).
 
     Every test of the default report reads these two builds, so the suite builds it twice."""
     folder = tmp_path_factory.mktemp("report")
@@ -23,8 +24,10 @@ def epoch_reports(tmp_path_factory):
     out, err = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SOURCE_DATE_EPOCH", "1700000000")
+        mp.setattr("kitune.tuning.studies._parts.default_workers", lambda: 1)
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             study = report_and_study(["-o", str(a)], mp)  # with its progress lines
+        mp.setattr("kitune.tuning.studies._parts.default_workers", lambda: 2)
         assert main(["report", "-o", str(b), "--quiet"]) == 0
     return a, b, out.getvalue(), err.getvalue(), study
 
@@ -83,7 +86,7 @@ def test_report_gain_equals_tune(default_report, capsys):
     assert f"k_I = {k_i:.4g} 1/(rad s)" in pages[0].replace("\n", " ")
 
 
-def test_source_date_epoch_makes_identical_files(epoch_reports):
+def test_source_date_epoch_makes_identical_files_on_one_process_or_two(epoch_reports):
     a, b, *_ = epoch_reports
     assert a.read_bytes() == b.read_bytes()
     assert "2023-11-14" in read_pdf(a)[1][0]  # the date printed comes from the epoch too

@@ -24,9 +24,11 @@ def test_report_for_other_presets(tmp_path, monkeypatch, argv):
 def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model, monkeypatch):
     """With a pressure scale the report ends with the claims table (over two pages) and the
     experiments replayed at the paper's gains; the table says what paper_comparison says; every
-    page fits."""
+    page fits. The report is computed on two processes (the paper's claims beside the tuning),
+    the comparison here on one."""
     from kitune.symbolic import preset
     from kitune.tuning.studies import paper_comparison
+    monkeypatch.setattr("kitune.tuning.studies._parts.default_workers", lambda: 2)
     path = tmp_path / "rig.pdf"
     study = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"],
                              monkeypatch)

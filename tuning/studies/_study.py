@@ -175,6 +175,8 @@ REPORT_CERTIFICATE_BOXES = 2000
 #: the metrics come from each run's own dense grid).
 REPORT_OUTPUT_POINTS = 2000
 REPORT_REGION_BOXES = 4000
+#: Target angles of the report's regions of attraction, across the tuned range.
+REPORT_REGION_ANGLES = 4
 
 
 @dataclass(frozen=True)
@@ -254,50 +256,73 @@ def sampling_study(model, params, domain, requirements, tuned, controller=None):
     -------
     SamplingStudy
     """
-    from ..sampled import loop_settings, sampled_gain
-    controller = params.controller if controller is None else controller
-    k_c, worst = tuned.k_i, tuned.margins_at_worst
-    slow = (tuned.verified.slowest_settling_time_s / 4 if tuned.verified is not None
-            else 1.0 / worst.decay_rate)
-    if not 0 < slow < math.inf:
-        raise InfeasibleError("the tuned loop does not decay everywhere: no time scale for "
-                              "the sample times")
-    n_theta, n_load = SAMPLING_GRID
-
-    def gain(**kw):
-        return sampled_gain(model, params, domain, requirements, k_c, n_theta=n_theta,
-                            n_load=n_load, **kw)
-    sample_times = np.geomspace(1e-6 * slow, 0.3 * slow, 16)
-    runs = [gain(sample_time=ts) for ts in sample_times]
-    ratio_ts = np.array([r.k_i / k_c for r in runs])
-    off = np.flatnonzero(np.abs(ratio_ts - 1) > 0.01)
-    matters = None
-    if off.size:   # where |ratio - 1| reaches 1 %, interpolated in log Ts
-        j = off[0]
-        matters = float(sample_times[0])
-        if j > 0:
-            d0, d1 = abs(ratio_ts[j - 1] - 1), abs(ratio_ts[j] - 1)
-            frac = (0.01 - d0) / (d1 - d0)
-            matters = float(np.exp(np.log(sample_times[j - 1]) + frac * np.log(
-                sample_times[j] / sample_times[j - 1])))
-    # the delay line is part of the state: at most 40 samples of it
-    longest = (0.8 * worst.delay_margin_s if math.isfinite(worst.delay_margin_s)
-               else 0.3 * slow)
-    ts_d = controller.sample_time if controller.sampled else max(float(sample_times[0]),
-                                                                  longest / 40)
-    delays = np.linspace(0.0, min(longest, 40 * ts_d), 9)
-    ratio_td = np.array([gain(sample_time=ts_d, delay=td).k_i / k_c for td in delays])
-    configured = None
-    if controller.sampled:
-        configured = sampled_gain(model, params, domain, requirements, k_c, verify=True,
-                                  **loop_settings(controller))
-    return SamplingStudy(k_c, sample_times, ratio_ts, [r.binding for r in runs],
-                         matters, ts_d, delays,
-                         ratio_td, float(worst.delay_margin_s), configured,
-                         (n_theta, n_load))
+    plan = _SamplingPlan(model, params, domain, requirements, tuned, controller)
+    return plan.study(plan.against_ts(), plan.against_delay(), plan.configured())
 
 
-def certificate_study(model, params, domain, requirements, k_i, n_angles=4, proof=None):
+class _SamplingPlan:
+    """``sampling_study`` in three pieces that can be computed apart (in either process of a
+    study): the safe gain against Ts, against the delay, and that of the configured loop."""
+
+    def __init__(self, model, params, domain, requirements, tuned, controller=None):
+        self.args = model, params, domain, requirements
+        self.controller = params.controller if controller is None else controller
+        self.k_c, self.worst = tuned.k_i, tuned.margins_at_worst
+        slow = (tuned.verified.slowest_settling_time_s / 4 if tuned.verified is not None
+                else 1.0 / self.worst.decay_rate)
+        if not 0 < slow < math.inf:
+            raise InfeasibleError("the tuned loop does not decay everywhere: no time scale "
+                                  "for the sample times")
+        self.sample_times = np.geomspace(1e-6 * slow, 0.3 * slow, 16)
+        # the delay line is part of the state: at most 40 samples of it
+        delay_margin = self.worst.delay_margin_s
+        longest = 0.8 * delay_margin if math.isfinite(delay_margin) else 0.3 * slow
+        self.ts_d = (self.controller.sample_time if self.controller.sampled else
+                     max(float(self.sample_times[0]), longest / 40))
+        self.delays = np.linspace(0.0, min(longest, 40 * self.ts_d), 9)
+
+    def _gain(self, **kw):
+        from ..sampled import sampled_gain
+        n_theta, n_load = SAMPLING_GRID
+        return sampled_gain(*self.args, self.k_c, n_theta=n_theta, n_load=n_load, **kw)
+
+    def against_ts(self):
+        """(k_I / k_c, binding requirement) at each of ``sample_times``."""
+        runs = [self._gain(sample_time=ts) for ts in self.sample_times]
+        return np.array([r.k_i / self.k_c for r in runs]), [r.binding for r in runs]
+
+    def against_delay(self):
+        """k_I / k_c at each of ``delays``, sampled at ``ts_d``."""
+        return np.array([self._gain(sample_time=self.ts_d, delay=td).k_i / self.k_c
+                         for td in self.delays])
+
+    def configured(self):
+        """The configured sampled loop's gain, verified; None for a continuous controller."""
+        if not self.controller.sampled:
+            return None
+        from ..sampled import loop_settings, sampled_gain
+        return sampled_gain(*self.args, self.k_c, verify=True,
+                            **loop_settings(self.controller))
+
+    def study(self, against_ts, ratio_td, configured):
+        """The ``SamplingStudy`` of the three pieces."""
+        ratio_ts, bindings = against_ts
+        off = np.flatnonzero(np.abs(ratio_ts - 1) > 0.01)
+        matters = None
+        if off.size:   # where |ratio - 1| reaches 1 %, interpolated in log Ts
+            j, ts = off[0], self.sample_times
+            matters = float(ts[0])
+            if j > 0:
+                d0, d1 = abs(ratio_ts[j - 1] - 1), abs(ratio_ts[j] - 1)
+                frac = (0.01 - d0) / (d1 - d0)
+                matters = float(np.exp(np.log(ts[j - 1]) + frac * np.log(ts[j] / ts[j - 1])))
+        return SamplingStudy(self.k_c, self.sample_times, ratio_ts, bindings, matters,
+                             self.ts_d, self.delays, ratio_td,
+                             float(self.worst.delay_margin_s), configured, SAMPLING_GRID)
+
+
+def certificate_study(model, params, domain, requirements, k_i, n_angles=REPORT_REGION_ANGLES,
+                      proof=None):
     """The certificate at ``k_i`` and the certified step from rest at a few target angles.
 
     Parameters
@@ -321,21 +346,30 @@ def certificate_study(model, params, domain, requirements, k_i, n_angles=4, proo
     -------
     CertificateStudy
     """
+    cert = proof.certificate if proof is not None else _certificate(model, params, domain,
+                                                                    requirements, k_i)
+    return CertificateStudy(cert, [_region(model, params, k_i, theta) for theta in
+                                   _region_angles(domain, n_angles)])
+
+
+def _certificate(model, params, domain, requirements, k_i):
     from ..certify import certify, requirement_levels
+    return certify(model, params, k_i, domain, requirement_levels(requirements),
+                   max_boxes=REPORT_CERTIFICATE_BOXES, time_limit=math.inf)
+
+
+def _region_angles(domain, n_angles):
+    return np.linspace(domain.theta_lo, domain.theta_hi, n_angles)
+
+
+def _region(model, params, k_i, theta):
+    """The certified region of attraction at ``theta``, or ``Skipped`` with the reason."""
     from ..certify import region_of_attraction
-    cert = proof.certificate if proof is not None else certify(
-        model, params, k_i, domain, requirement_levels(requirements),
-        max_boxes=REPORT_CERTIFICATE_BOXES, time_limit=math.inf)
-    regions = []
-    for theta in np.linspace(domain.theta_lo, domain.theta_hi, n_angles):
-        try:
-            regions.append(region_of_attraction(model, params, k_i, theta,
-                                                q_weights=(1.0, 1.0, 1.0),
-                                                max_boxes=REPORT_REGION_BOXES,
-                                                time_limit=math.inf))
-        except ActuatorError as err:
-            regions.append(Skipped(f"{np.rad2deg(theta):.4g} deg: {err}"))
-    return CertificateStudy(cert, regions)
+    try:
+        return region_of_attraction(model, params, k_i, theta, q_weights=(1.0, 1.0, 1.0),
+                                    max_boxes=REPORT_REGION_BOXES, time_limit=math.inf)
+    except ActuatorError as err:
+        return Skipped(f"{np.rad2deg(theta):.4g} deg: {err}")
 
 
 def _attempt(say, what, compute):
@@ -348,7 +382,7 @@ def _attempt(say, what, compute):
 
 
 def compute_study(model, params, *, requirements=None, simulate=True, progress=None,
-                  controller=None):
+                  controller=None, workers=None):
     """Compute everything a report on ``params`` shows.
 
     Parameters
@@ -367,72 +401,156 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     controller : Controller, optional
         The controller as it runs (default ``params.controller``): when sampled, the maps
         draw the sampled loop's limits and the simulations run it at its safe gain.
+    workers : int, optional
+        Processes: with 2, the parts that follow the tuned gain (maps, margins, simulations,
+        regions of attraction, the sampled loop) and the paper's claims are shared with a
+        forked second process; with 1 everything is computed here. Default 2 on Linux with
+        two cores or more when this process runs no other thread, else 1. The study is the
+        same either way.
 
     Returns
     -------
     Study
     """
+    from ._parts import PartBatch, default_workers
     say = progress or (lambda text: None)
+    workers = default_workers() if workers is None else workers
     controller = params.controller if controller is None else controller
     req = Requirements.from_params(params) if requirements is None else requirements
     domain = tuning_domain(params)
     rr = reachable_range(params)
+    # the paper's claims need no tuned gain: they start first, beside the tuning
+    paper = PartBatch([("paper", _paper_part(model, params, simulate))], say,
+                      workers if simulate and params.pressure.gain_scale.bar is not None else 1)
     say("tuning the integral gain and verifying it with python-control")
     tuned = _attempt(say, "tuning", lambda: choose_integral_gain(model, params, domain, req))
     if isinstance(tuned, Skipped):
-        proof, k_i = Skipped("no k_I meets the requirements (see the summary page)"), None
+        proof, k_i = Skipped(_NO_GAIN), None
     else:
         say("proving the gain over the continuous domain")
         proof = _attempt(say, "the proof", lambda: _proof(model, params, domain, req, tuned))
         k_i = tuned.k_i if isinstance(proof, Skipped) else proof.k_i
-    routh = Skipped("no safe gain to compare with") if k_i is None else _attempt(
-        say, "Routh-only gain", lambda: choose_integral_gain(
-            model, params, domain, Requirements(1.0, 0.0), verify=False))
     say("static model, dimensioning and stiffness")
     chart_deg = rr.theta_max_deg if rr.limited_by == "biceps" else 145.0
     sweep = stiffness_sweep(params, np.deg2rad(np.linspace(
         max(1.0, 0.01 * rr.theta_max_deg), rr.theta_max_deg, 300)))
+    plan = Skipped(_NO_GAIN) if k_i is None else _attempt(say, "sampling", lambda: (
+        _SamplingPlan(model, params, domain, req, tuned, controller)))
+    got = PartBatch(_parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate,
+                           controller), say, workers).results()
     if k_i is None:
-        sampling = Skipped("no k_I meets the requirements (see the summary page)")
+        certificate = Skipped(_NO_GAIN)
     else:
-        say("the safe gain against the sample time and the delay")
-        sampling = _attempt(say, "sampling", lambda: sampling_study(
-            model, params, domain, req, tuned, controller))
-    say("stability maps")
-    maps = _maps(say, model, params, rr, req, sweep, k_i, controller)
-    say("root loci and margins")
-    loci = root_locus_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi, 7),
-                            k_i=k_i)
-    if k_i is None:
-        margins = Skipped("no k_I meets the requirements (see the summary page)")
-    else:
-        margins = margin_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi, 121),
-                               k_i, inertia=domain.y_hi)
-    if isinstance(sampling, SamplingStudy) and sampling.configured is not None:
-        sims = _simulations(say, model, params, rr, sampling.configured.k_i, simulate,
-                            controller)
-    else:
-        sims = _simulations(say, model, params, rr, k_i, simulate)
-    if not simulate:
-        paper = Skipped("left out (simulate=False)")
-    elif params.pressure.gain_scale.bar is None:
-        paper = Skipped("left out: no pressure scale (pressure.p_max_bar) for the paper's gains "
-                        "in bar/(rad s)")
-    else:
-        say("the paper's claims against the model, at the paper's gains")
-        paper = _attempt(say, "the paper against the model",
-                         lambda: paper_comparison(model, params))
-    if k_i is None:
-        certificate = Skipped("no k_I meets the requirements (see the summary page)")
-    else:
-        say("certifying the gain over the continuous domain, and regions of attraction")
-        certificate = _attempt(say, "the certificate", lambda: certificate_study(
-            model, params, domain, req, k_i,
-            proof=None if isinstance(proof, Skipped) else proof))
+        cert = got["certificate"] if isinstance(proof, Skipped) else proof.certificate
+        certificate = cert if isinstance(cert, Skipped) else CertificateStudy(
+            cert, [got[f"region {j}"] for j in range(REPORT_REGION_ANGLES)])
+    paper = paper.results()["paper"]
+    sampling = _sampling(say, plan, got)
     friction = _hunting(say, model, params, domain, k_i, simulate)
-    return Study(params, req, domain, rr, tuned, routh, torque_family(params), chart_deg,
-                 dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep, *maps, loci,
-                 margins, *sims, paper, certificate, sampling, proof, friction)
+    return Study(params, req, domain, rr, tuned, got["routh"], torque_family(params), chart_deg,
+                 dimensioning_chart(params.biceps.contraction_max, chart_deg), sweep,
+                 got["theta_k"], got["theta_inertia"], got["theta_payload"], got["loci"],
+                 got["margins"], got["steps"], got["payloads"], got["hold"], paper,
+                 certificate, sampling, proof, friction)
+
+
+_NO_GAIN = "no k_I meets the requirements (see the summary page)"
+
+
+#: The parts of the sampling study, in the order of ``_SamplingPlan.study``'s arguments
+#: reversed (the configured loop's, the longest, first).
+SAMPLING_PIECES = ("sampling configured", "sampling delays", "sampling")
+
+
+def _sampling(say, plan, got):
+    """The sampling study from its pieces' parts, or ``Skipped`` with the first reason."""
+    if not isinstance(plan, _SamplingPlan):
+        return plan
+    pieces = [got[name] for name in reversed(SAMPLING_PIECES)]
+    for piece in pieces:
+        if isinstance(piece, Skipped):
+            say(f"sampling: not computed ({piece.reason})")
+            return piece
+    return plan.study(*pieces)
+
+
+def _paper_part(model, params, simulate):
+    """The paper's claims against the model (a part: a function of the progress callback)."""
+    if not simulate:
+        return lambda say: Skipped("left out (simulate=False)")
+    if params.pressure.gain_scale.bar is None:
+        return lambda say: Skipped("left out: no pressure scale (pressure.p_max_bar) for the "
+                                   "paper's gains in bar/(rad s)")
+
+    def compare(say):
+        say("the paper's claims against the model, at the paper's gains")
+        return _attempt(say, "the paper against the model",
+                        lambda: paper_comparison(model, params))
+    return compare
+
+
+def _parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate, controller):
+    """(name, compute) of the parts that follow the tuned gain, roughly the longest first
+    (the second process starts at the front); each compute is a function of the progress
+    callback and returns its part or ``Skipped``."""
+    def ready(part):
+        return lambda say: part
+    if k_i is None:
+        none = Skipped(_NO_GAIN)
+        sims = ("steps", "payloads", "hold")
+        return ([(name, ready(none if simulate else Skipped("left out (simulate=False)")))
+                 for name in sims]
+                + [("margins", ready(none))]
+                + [("routh", ready(Skipped("no safe gain to compare with")))]
+                + _map_parts(model, params, rr, req, sweep, k_i, controller)
+                + [("loci", _loci_part(model, params, domain, k_i))])
+
+    def region(j, theta):
+        def compute(say):
+            if j == 0:
+                say("certifying the gain over the continuous domain, and regions of attraction")
+            return _region(model, params, k_i, theta)
+        return compute
+
+    parts = _simulation_parts(model, params, rr, k_i, simulate, controller)
+    parts += [(f"region {j}", region(j, theta))
+              for j, theta in enumerate(_region_angles(domain, REPORT_REGION_ANGLES))]
+    if isinstance(proof, Skipped):
+        parts += [("certificate", lambda say: _attempt(say, "the certificate", lambda: (
+            _certificate(model, params, domain, req, k_i))))]
+    if isinstance(plan, _SamplingPlan):
+        parts += _sampling_parts(plan)
+    parts += _map_parts(model, params, rr, req, sweep, k_i, controller)
+    parts += [("routh", lambda say: _attempt(say, "Routh-only gain", lambda: (
+        choose_integral_gain(model, params, domain, Requirements(1.0, 0.0), verify=False)))),
+              ("margins", lambda say: margin_sweep(model, params, np.linspace(
+                  domain.theta_lo, domain.theta_hi, 121), k_i, inertia=domain.y_hi)),
+              ("loci", _loci_part(model, params, domain, k_i))]
+    return parts
+
+
+def _sampling_parts(plan):
+    """The sampling study's three pieces (``_SamplingPlan``) as parts, each ``Skipped`` with
+    the reason when the loop does not allow it (said once, by ``_sampling``)."""
+    def piece(name, compute):
+        def part(say):
+            if name == SAMPLING_PIECES[0]:
+                say("the safe gain against the sample time and the delay")
+            try:
+                return compute()
+            except ActuatorError as err:
+                return Skipped(str(err))
+        return name, part
+    return [piece(name, compute) for name, compute in zip(
+        SAMPLING_PIECES, (plan.configured, plan.against_delay, plan.against_ts))]
+
+
+def _loci_part(model, params, domain, k_i):
+    def loci(say):
+        say("root loci and margins")
+        return root_locus_sweep(model, params, np.linspace(domain.theta_lo, domain.theta_hi,
+                                                           7), k_i=k_i)
+    return loci
 
 
 def _hunting(say, model, params, domain, k_i, simulate):
@@ -463,50 +581,59 @@ def _proof(model, params, domain, requirements, tuned):
                        time_limit=math.inf)
 
 
-def _maps(say, model, params, rr, req, sweep, k_i, controller):
+def _map_parts(model, params, rr, req, sweep, k_i, controller):
     th = np.deg2rad(np.linspace(min(5.0, rr.theta_max_deg / 2), rr.theta_max_deg, 121))
     k_top = float(np.nanmax(np.where(sweep.k_lim_gravity > 0, sweep.k_lim_gravity, np.nan)))
     k_bottom = k_top * 3e-7 if k_i is None else min(k_top * 3e-7, k_i / 10)
-    kmap = _attempt(say, "theta-k map", lambda: theta_k_map(
-        model, params, th, np.geomspace(k_bottom, 3 * k_top, 160), k_mark=k_i,
-        controller=controller))
+
+    def theta_k(say):
+        say("stability maps")
+        return _attempt(say, "theta-k map", lambda: theta_k_map(
+            model, params, th, np.geomspace(k_bottom, 3 * k_top, 160), k_mark=k_i,
+            controller=controller))
     i_link = params.dynamics.inertia
     i_max = max(params.inertia_max()[0], 1.0001 * i_link)
-    imap = _attempt(say, "theta-inertia map", lambda: theta_inertia_map(
-        model, params, th, np.linspace(i_link, i_max, 80), gain_margin=req.gain_margin,
-        phase_margin_deg=req.phase_margin_deg, controller=controller))
+    parts = [("theta_k", theta_k),
+             ("theta_inertia", lambda say: _attempt(say, "theta-inertia map", lambda: (
+                 theta_inertia_map(model, params, th, np.linspace(i_link, i_max, 80),
+                                   gain_margin=req.gain_margin,
+                                   phase_margin_deg=req.phase_margin_deg,
+                                   controller=controller))))]
     if params.payload.mass_max > 0:
-        pmap = _attempt(say, "theta-payload map", lambda: theta_payload_map(
-            model, params, th, np.linspace(0, params.payload.mass_max, 60),
-            gain_margin=req.gain_margin, phase_margin_deg=req.phase_margin_deg,
-            controller=controller))
+        parts += [("theta_payload", lambda say: _attempt(say, "theta-payload map", lambda: (
+            theta_payload_map(model, params, th, np.linspace(0, params.payload.mass_max, 60),
+                              gain_margin=req.gain_margin,
+                              phase_margin_deg=req.phase_margin_deg, controller=controller))))]
     else:
-        pmap = Skipped("payload.mass_max is 0: no payload study")
-    return kmap, imap, pmap
+        parts += [("theta_payload", lambda say: Skipped("payload.mass_max is 0: no payload "
+                                                        "study"))]
+    return parts
 
 
-def _simulations(say, model, params, rr, k_i, simulate, controller=None):
+def _simulation_parts(model, params, rr, k_i, simulate, controller):
+    """The paper's experiments simulated at ``k_i``: steps, payloads and tracking, as parts."""
+    names = ("steps", "payloads", "hold")
     if not simulate:
-        return (Skipped("left out (simulate=False)"),) * 3
-    if k_i is None:
-        return (Skipped("no k_I meets the requirements (see the summary page)"),) * 3
-    settings = {}
+        return [(name, lambda say: Skipped("left out (simulate=False)")) for name in names]
+    settings = {"output_points": REPORT_OUTPUT_POINTS}
     if controller is not None and controller.sampled:
         from ..simulate import SimulationSettings
-        settings = {"settings": SimulationSettings.for_controller(controller)}
-        say(f"simulating the paper's experiments, sampled at {controller.describe()}")
+        settings["settings"] = SimulationSettings.for_controller(controller)
+        start = f"simulating the paper's experiments, sampled at {controller.describe()}"
     else:
-        say("simulating the paper's experiments")
-    settings["output_points"] = REPORT_OUTPUT_POINTS
-    steps = _attempt(say, "simulated steps", lambda: run_scenario(model, params, "steps", k_i,
-                                                                   **settings))
-    if params.payload.mass_max > 0:
-        payloads = _attempt(say, "simulated payloads", lambda: run_scenario(
-            model, params, "payload", k_i, payloads=np.linspace(0, params.payload.mass_max, 5),
-            **settings))
-    else:
-        payloads = Skipped("payload.mass_max is 0: no payload runs")
-    hold = _attempt(say, "simulated tracking", lambda: run_scenario(model, params, "hold", k_i,
-                                                                     **settings))
-    return steps, payloads, hold
+        start = "simulating the paper's experiments"
 
+    def steps(say):
+        say(start)
+        return _attempt(say, "simulated steps", lambda: run_scenario(model, params, "steps",
+                                                                      k_i, **settings))
+    parts = [("steps", steps),
+             ("hold", lambda say: _attempt(say, "simulated tracking", lambda: run_scenario(
+                 model, params, "hold", k_i, **settings)))]
+    if params.payload.mass_max > 0:
+        parts += [("payloads", lambda say: _attempt(say, "simulated payloads", lambda: (
+            run_scenario(model, params, "payload", k_i,
+                         payloads=np.linspace(0, params.payload.mass_max, 5), **settings))))]
+    else:
+        parts += [("payloads", lambda say: Skipped("payload.mass_max is 0: no payload runs"))]
+    return parts

@@ -16,11 +16,13 @@ import tempfile
 
 import casadi as ca
 
-__all__ = ["cache_dir", "compiled", "compiler_available", "native"]
+__all__ = ["cache_dir", "cached", "compiled", "compiler_available", "native"]
 
 #: -O1: the fit's kernel compiles in 1.4 s instead of 2.5 s at -O3, and runs as fast (the
-#: time is in CasADi's calls, not in the arithmetic); no flag lets gcc reorder floating point.
-_FLAGS = ("-O1", "-fPIC", "-shared")
+#: time is in CasADi's calls, not in the arithmetic); no flag lets gcc reorder floating point,
+#: and -ffp-contract=off keeps it from fusing a multiply and an add where the machine has FMA
+#: (GNU C's default there): a kernel computes what CasADi's interpreter computes, bit for bit.
+_FLAGS = ("-O1", "-ffp-contract=off", "-fPIC", "-shared")
 
 
 def cache_dir():
@@ -82,6 +84,23 @@ def compiled(function):
     """
     path = _build(function)
     return None if path is None else ca.external(function.name(), str(path))
+
+
+def cached(function):
+    """``function``'s compiled external Function if it is in the disk cache, else None (it is
+    never compiled here: see ``compiled``).
+
+    Parameters
+    ----------
+    function : casadi.Function
+        Any Function CasADi can generate C code for.
+
+    Returns
+    -------
+    casadi.Function or None
+    """
+    path, _ = _path(function)
+    return ca.external(function.name(), str(path)) if path.exists() else None
 
 
 def _build(function):

@@ -322,6 +322,36 @@ def test_rk4_periods_and_cvodes_periods_agree(model, monkeypatch):
     np.testing.assert_allclose(rk.u, cv.u, atol=1e-7)
 
 
+def test_a_sampled_run_compiled_is_the_interpreted_run_bit_for_bit(monkeypatch, tmp_path):
+    """Past ``_COMPILE_AFTER_SUBSTEPS`` a sampled loop's periods and its output between samples
+    run as compiled kernels: the same run to the last bit as CasADi's interpreter gives; a new
+    model (as in a new process) loads them from the disk cache at its first run."""
+    import kitune.tuning.simulate._simulate as sim  # the switch is private
+    from kitune.symbolic import build_actuator_model, kernels
+    if not kernels.compiler_available():
+        pytest.skip("no gcc on the PATH: no sampled run is compiled")
+    monkeypatch.setenv("KITUNE_CACHE_DIR", str(tmp_path))
+    params, k_i = preset("bonnaud2015-rig"), 0.12
+    settings = SimulationSettings(**_RIG_LOOP)
+
+    def run(after):
+        monkeypatch.setattr(sim, "_COMPILE_AFTER_SUBSTEPS", after)
+        fresh = build_actuator_model.__wrapped__()  # its own memo: nothing compiled yet
+        _, res = _small_step(fresh, params, k_i, settings, step_deg=20.0)
+        return res, {k[1] for k, v in fresh._cache.items() if k[0] == "sim_kernel"
+                     and v["kernel"]}
+    interpreted, none = run(math.inf)
+    assert none == set() and list(tmp_path.iterdir()) == []
+    compiled, native = run(1)
+    assert native == {"sim_sampled", "sim_dense"}
+    assert {f.name.split("-")[0] for f in tmp_path.iterdir()} == {"ctrl_step", "dense_step"}
+    loaded, from_disk = run(math.inf)
+    assert from_disk == {"sim_sampled", "sim_dense"}
+    for res in (compiled, loaded):
+        for name in ("t", "theta", "omega", "u"):
+            np.testing.assert_array_equal(getattr(res, name), getattr(interpreted, name))
+
+
 def test_the_gain_sampling_makes_unsafe_diverges_in_simulation(model):
     """fig6 with its largest inertia at 20 deg, Ts = 100 s: the continuous tuned gain's
     sampled loop has spectral radius 1.10 (tune reports it, test_sampled) and its simulated

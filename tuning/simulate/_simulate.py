@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from ...symbolic import PARAM_NAMES, Controller, OptionError, PhysicalRangeError
-from ...symbolic.kernels import native
+from ...symbolic.kernels import cached, compiled, native
 from ...symbolic.errors import check_choice, check_interval, check_range, format_value
 from ...symbolic.params import INTEGRATORS, check_gain
 from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
@@ -480,6 +480,27 @@ def _integrate(model, x0, grid, P, settings):
 #: Most RK4 substeps per controller period (or per stretch between two outputs); beyond,
 #: cvodes integrates it.
 _MAX_RK_SUBSTEPS = 64
+
+
+#: RK4 substeps of one sampled-loop function run interpreted, in one process, after which it is
+#: compiled (about what gcc takes to compile it: some 0.7 s); one in the disk cache is used
+#: from its first run.
+_COMPILE_AFTER_SUBSTEPS = 100_000
+
+
+def _kernel(model, key, function, substeps):
+    """``function`` or its compiled kernel (the same numbers, bit for bit), and whether it is
+    the kernel: from the disk cache when it is there, else compiled once this process has run
+    ``_COMPILE_AFTER_SUBSTEPS`` substeps of it interpreted, counting the ``substeps`` about to
+    run (0: the function holds CVODES, which has no C code of its own, and stays as it is)."""
+    if substeps == 0:
+        return function, False
+    state = model.memo(("sim_kernel", *key), lambda: {"kernel": cached(function), "work": 0})
+    if state["kernel"] is None:
+        state["work"] += substeps
+        if state["work"] >= _COMPILE_AFTER_SUBSTEPS:
+            state["kernel"] = compiled(function) or False  # False: no compiler, interpreted
+    return (state["kernel"], True) if state["kernel"] else (function, False)
 
 
 def _substeps(length, rate):
@@ -1003,8 +1024,10 @@ class _SampledPlant:
         # the start, and the valve's 1/τ
         a2, a1 = (float(c) for c in model.evaluate("coeffs", x0[0], p, check=False)[:2, 0])
         self.rate = a2 + math.sqrt(max(a1, 0.0)) + (1.0 / self.tau if self.tau > 0 else 0.0)
-        self.key, self.step = _sampled_functions(model, settings, d, self.frac > 0,
-                                                 _substeps(ts, self.rate))
+        n_sub = _substeps(ts, self.rate)
+        self.key, step = _sampled_functions(model, settings, d, self.frac > 0, n_sub)
+        self.step, native_step = _kernel(model, ("sim_sampled", *self.key), step, n * n_sub)
+        self.acc_key = ("sim_acc", *self.key, native_step)
         self.settings, self.structure = settings, (d, self.frac > 0)
         self.model, self.p, self.flags = model, p, flags
         # at rest: the valve, the integrator and the commands in flight all at u_eq
@@ -1024,8 +1047,7 @@ class _SampledPlant:
             for c in range(a, b, _ACC_CHUNK):  # fixed-size chunks: a long mapaccum is slow
                 m = int(min(_ACC_CHUNK, b - c))
                 size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
-                acc = model.memo(("sim_acc", *self.key, size),
-                                 lambda n=size: self.step.mapaccum(n))
+                acc = model.memo((*self.acc_key, size), lambda n=size: self.step.mapaccum(n))
                 times = c * ts + np.arange(size)[None, :] * ts  # steps past b: unused
                 Xs = acc(x, times, ts, self.frac, self.tau, P).full()
                 X[:, c + 1:c + m + 1] = Xs[:, :m]
@@ -1047,16 +1069,16 @@ class _SampledPlant:
         h = np.maximum(ts_sorted - k * self.ts, 0.0)
         restart = np.r_[True, k[1:] != k[:-1]]
         h_prev = np.where(restart, 0.0, np.r_[0.0, h[:-1]])
-        key, dense = _dense_function(self.model, self.settings, *self.structure,
-                                     _substeps(float(np.max(h - h_prev, initial=0.0)),
-                                               self.rate))
+        n_sub = _substeps(float(np.max(h - h_prev, initial=0.0)), self.rate)
+        key, dense = _dense_function(self.model, self.settings, *self.structure, n_sub)
+        dense, native_dense = _kernel(self.model, ("sim_dense", *key), dense, t.size * n_sub)
         flags = np.r_[self.p, self.flags]
         out = np.empty((3, t.size))
         y = self.X[:3, k[0]].copy() if t.size else np.zeros(3)
         for c in range(0, t.size, _ACC_CHUNK):
             m = int(min(_ACC_CHUNK, t.size - c))
             size = _ACC_CHUNK if m == _ACC_CHUNK else 1 << (m - 1).bit_length()
-            acc = self.model.memo(("sim_dense_acc", *key, size), lambda n=size:
+            acc = self.model.memo(("sim_dense_acc", *key, native_dense, size), lambda n=size:
                                   dense.mapaccum(n))
             idx = np.r_[np.arange(c, c + m), np.full(size - m, c + m - 1)]  # padded: unused
             P = np.vstack([np.tile(flags[:, None], (1, size)), self.held[k[idx]][None, :]])

@@ -1,7 +1,6 @@
 """Reports of other joints: the other presets, a mounted joint with a payload, random joints
 and one with every optional section; each read back, and every page's layout checked."""
 
-import pytest
 from hypothesis import HealthCheck, example, given, settings
 
 from kitune.reports.cli import main
@@ -9,13 +8,12 @@ from tests.reports.report_checks import assert_pages_fit, read_pdf, report_and_s
 from tests.strategies import actuators
 
 
-@pytest.mark.parametrize("argv", [
-    ["--preset", "bonnaud2015-fig4", "--no-simulation"],
-    ["--preset", "bonnaud2015-rig", "--no-simulation"],
-])
-def test_report_for_other_presets(tmp_path, monkeypatch, argv):
+def test_report_of_fig4_without_simulations(tmp_path, monkeypatch):
+    """The other paper preset, --no-simulation: no simulated page, every page fits (the rig's
+    report, with its simulations, is the next test's)."""
     path = tmp_path / "r.pdf"
-    study = report_and_study(["-o", str(path), "--quiet", *argv], monkeypatch)
+    study = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-fig4",
+                              "--no-simulation"], monkeypatch)
     _, pages = read_pdf(path)
     assert len(pages) >= 9 and "Simulated" not in " ".join(pages)
     assert_pages_fit(study)

@@ -8,7 +8,9 @@ against the target, and their ratio. Targets: ``tune`` with its proof <= 2 s bey
 every preset, and with ``--sample-time`` <= 2 s; ``certify`` (defaults) <= 3 s on every preset;
 ``simulate`` (default step) <= 1 s; ``report`` <= 5 s on the default preset and <= 8 s on the
 rig with ``--sample-time 0.01 --delay 0.01 --valve-tau 0.02``, with the report's progress
-lines, which say where its time goes (each line's time is when that step starts). The fit's
+lines, which say where its time goes (each line's time is when that step starts; on two
+processes, a part the second one computes is announced when the first hears of it, and
+``bench_report.py`` times the steps on one process). The fit's
 target is ``bench_fit.py``'s. Run: ``python benchmarks/bench_commands.py [--repeat N]``.
 """
 

@@ -5,11 +5,11 @@ the rig under a sampled controller, ``--preset bonnaud2015-rig --sample-time 0.0
 --valve-tau 0.02`` (<= 8 s beyond imports). For each: the command's wall time (best of
 ``--runs``) against a baseline measured in the same run, ``python -c`` importing what the
 command imports (kitune's CLI, python-control, scipy.signal, matplotlib's PDF backend), and the
-same command on one process (``compute_study(workers=1)``, which the command uses where it
-cannot fork a second one); then, in this process, where the time goes: each step of the study
-computed on one process, timed from its progress lines (the first step holds the lazy import
-of python-control, which the baseline also counts), and the time each page takes to draw and
-write (``matplotlib``'s ``savefig`` into a PDF).
+same command on one process (``kitune.tuning.studies.default_workers`` set to 1: what the
+command does where it cannot fork a second process); then, in this process, where the time
+goes: each step of the study computed on one process, timed from its progress lines (the
+first step holds the lazy import of python-control, which the baseline also counts), and the
+time each page takes to draw and write (``matplotlib``'s ``savefig`` into a PDF).
 Run: ``python benchmarks/bench_report.py [--runs 3]``.
 """
 
@@ -31,7 +31,7 @@ IMPORTS = ("import kitune.reports.cli, control, scipy.signal, "
 
 
 #: ``python -m kitune`` with the study on one process.
-ONE_PROCESS = ("import sys, kitune.tuning.studies._parts as p; p.default_workers = lambda: 1; "
+ONE_PROCESS = ("import sys, kitune.tuning.studies as s; s.default_workers = lambda: 1; "
                "from kitune.reports.cli import main; sys.exit(main(sys.argv[1:]))")
 
 

@@ -216,7 +216,8 @@ COMMANDS = {
         "parameters, stick-slip and hunting (the simulated pages then stick and slip). On "
         "Linux with two cores or more, the parts that follow the tuned gain (maps, "
         "simulations, regions of attraction, the sampled loop) and the paper's claims are "
-        "shared with a second process forked for them; the PDF is the same byte for byte.",
+        "shared with a second process forked for them, and the pages are drawn half by each "
+        "(two PDF files, joined); the PDF is the same byte for byte on one process or two.",
         None,
         "The path of the PDF written (never over a file it did not write)."),
 }

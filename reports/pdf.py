@@ -5,6 +5,7 @@ import json
 import math
 import os
 import pathlib
+import tempfile
 import textwrap
 from dataclasses import dataclass
 
@@ -507,8 +508,12 @@ def _summary_lines(study):
     return lines
 
 
-def write_report(path, pages, *, title, subject, version):
+def write_report(path, pages, *, title, subject, version, workers=None):
     """Write the pages as one PDF, numbered, with metadata; atomically.
+
+    The pages are drawn into two files, the odd pages and the even ones, each by a process of
+    its own where ``workers`` allows two, and joined (``pdfjoin.join_pdfs``): the file is the
+    same byte for byte on one process or two.
 
     Parameters
     ----------
@@ -522,17 +527,38 @@ def write_report(path, pages, *, title, subject, version):
         PDF subject.
     version : str
         kitune version, for the creator field.
+    workers : int, optional
+        1 or 2 processes; default ``kitune.tuning.studies.default_workers()`` (2 on Linux with
+        two cores when this process runs no other thread).
     """
     from matplotlib.backends.backend_pdf import PdfPages
+
+    from ..tuning.studies import PartBatch, default_workers
+    from .pdfjoin import join_pdfs
     n = len(pages)
     for k, page in enumerate(pages, 1):
         page.figure.text(0.5, 0.025, f"page {k} of {n}", ha="center", fontsize=8, color="0.3")
         page.figure.text(0.92, 0.025, "kitune", ha="right", fontsize=8, color="0.5")
     meta = {"Title": title, "Subject": subject, "Creator": f"kitune {version}",
             "Author": "kitune"}  # CreationDate: now, or SOURCE_DATE_EPOCH when set
+    halves = [h for h in (pages[0::2], pages[1::2]) if h]
 
     def write(tmp):
-        with PdfPages(tmp, metadata=meta) as pdf:
-            for page in pages:
-                pdf.savefig(page.figure)
+        folder = tempfile.TemporaryDirectory(prefix=".kitune-pages-",
+                                             dir=os.path.dirname(tmp) or ".")
+        with folder:
+            files = [os.path.join(folder.name, f"{j}.pdf") for j in range(len(halves))]
+
+            def draw(j):
+                def part(say):
+                    with PdfPages(files[j], metadata=meta) as pdf:
+                        for page in halves[j]:
+                            pdf.savefig(page.figure)
+                return f"pages {j}", part
+            # the second process takes pages 2, 4, ... (the list's front), this one 1, 3, ...
+            PartBatch([draw(j) for j in reversed(range(len(halves)))], lambda text: None,
+                      default_workers() if workers is None else workers).results()
+            joined = join_pdfs([pathlib.Path(f).read_bytes() for f in files],
+                               [(k % len(halves), k // len(halves)) for k in range(n)])
+        pathlib.Path(tmp).write_bytes(joined)
     write_atomic(path, write)

@@ -24,10 +24,10 @@ def epoch_reports(tmp_path_factory):
     out, err = io.StringIO(), io.StringIO()
     with pytest.MonkeyPatch.context() as mp:
         mp.setenv("SOURCE_DATE_EPOCH", "1700000000")
-        mp.setattr("kitune.tuning.studies._parts.default_workers", lambda: 1)
+        mp.setattr("kitune.tuning.studies.default_workers", lambda: 1)
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
             study = report_and_study(["-o", str(a)], mp)  # with its progress lines
-        mp.setattr("kitune.tuning.studies._parts.default_workers", lambda: 2)
+        mp.setattr("kitune.tuning.studies.default_workers", lambda: 2)
         assert main(["report", "-o", str(b), "--quiet"]) == 0
     return a, b, out.getvalue(), err.getvalue(), study
 

@@ -26,7 +26,7 @@ def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model, monkey
     the comparison here on one."""
     from kitune.symbolic import preset
     from kitune.tuning.studies import paper_comparison
-    monkeypatch.setattr("kitune.tuning.studies._parts.default_workers", lambda: 2)
+    monkeypatch.setattr("kitune.tuning.studies.default_workers", lambda: 2)
     path = tmp_path / "rig.pdf"
     study = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"],
                              monkeypatch)

@@ -412,7 +412,7 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     -------
     Study
     """
-    from ._parts import PartBatch, default_workers
+    from . import PartBatch, default_workers  # the package's: where a caller may set it
     say = progress or (lambda text: None)
     workers = default_workers() if workers is None else workers
     controller = params.controller if controller is None else controller

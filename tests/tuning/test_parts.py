@@ -77,3 +77,13 @@ def test_a_part_the_second_process_dies_on_is_computed_here():
     got = PartBatch([("dies", dies_there), ("later", _part("later", 0.3))], print,
                     workers=2).results()
     assert got["dies"] == "here" and got["later"][1] == parent
+
+
+def test_close_stops_the_second_process_and_removes_its_files():
+    batch = PartBatch([("long", _part("long", 60.0)), ("other", _part("other", 60.0))], print,
+                      workers=2)
+    time.sleep(0.2)
+    child, folder = batch._child, batch._folder.name  # the batch's own process and files
+    assert child.is_alive() and os.path.isdir(folder)
+    batch.close()
+    assert not child.is_alive() and not os.path.exists(folder)

@@ -110,6 +110,15 @@ class PartBatch:
                 with open(path, "rb") as f:
                     self._results[index] = (kind, pickle.load(f))
 
+    def close(self):
+        """Stop the second process if it still runs and remove its files (``results`` does
+        this; call it where the results are no longer wanted)."""
+        if self._child is not None and self._child.is_alive():
+            self._child.terminate()
+            self._child.join()
+        if self._folder is not None:
+            self._folder.cleanup()
+
     def results(self):
         """Every part's result, by name, in the order given.
 
@@ -137,11 +146,7 @@ class PartBatch:
                     if index not in self._results:
                         self._results[index] = ("result", compute(self._say))
         finally:
-            if self._child is not None and self._child.is_alive():
-                self._child.terminate()
-                self._child.join()
-            if self._folder is not None:
-                self._folder.cleanup()
+            self.close()
         out = {}
         for index, (name, _) in enumerate(self._parts):
             kind, value = self._results[index]

@@ -422,6 +422,15 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     # the paper's claims need no tuned gain: they start first, beside the tuning
     paper = PartBatch([("paper", _paper_part(model, params, simulate))], say,
                       workers if simulate and params.pressure.gain_scale.bar is not None else 1)
+    try:
+        return _study(say, model, params, req, domain, rr, simulate, controller, workers, paper)
+    finally:
+        paper.close()  # after an error: the second process stopped
+
+
+def _study(say, model, params, req, domain, rr, simulate, controller, workers, paper):
+    """``compute_study`` from the tuning on, the paper's claims computed in ``paper``."""
+    from . import PartBatch
     say("tuning the integral gain and verifying it with python-control")
     tuned = _attempt(say, "tuning", lambda: choose_integral_gain(model, params, domain, req))
     if isinstance(tuned, Skipped):
@@ -459,14 +468,14 @@ _NO_GAIN = "no k_I meets the requirements (see the summary page)"
 
 #: The parts of the sampling study, in the order of ``_SamplingPlan.study``'s arguments
 #: reversed (the configured loop's, the longest, first).
-SAMPLING_PIECES = ("sampling configured", "sampling delays", "sampling")
+_SAMPLING_PIECES = ("sampling configured", "sampling delays", "sampling")
 
 
 def _sampling(say, plan, got):
     """The sampling study from its pieces' parts, or ``Skipped`` with the first reason."""
     if not isinstance(plan, _SamplingPlan):
         return plan
-    pieces = [got[name] for name in reversed(SAMPLING_PIECES)]
+    pieces = [got[name] for name in reversed(_SAMPLING_PIECES)]
     for piece in pieces:
         if isinstance(piece, Skipped):
             say(f"sampling: not computed ({piece.reason})")
@@ -534,7 +543,7 @@ def _sampling_parts(plan):
     the reason when the loop does not allow it (said once, by ``_sampling``)."""
     def piece(name, compute):
         def part(say):
-            if name == SAMPLING_PIECES[0]:
+            if name == _SAMPLING_PIECES[0]:
                 say("the safe gain against the sample time and the delay")
             try:
                 return compute()
@@ -542,7 +551,7 @@ def _sampling_parts(plan):
                 return Skipped(str(err))
         return name, part
     return [piece(name, compute) for name, compute in zip(
-        SAMPLING_PIECES, (plan.configured, plan.against_delay, plan.against_ts))]
+        _SAMPLING_PIECES, (plan.configured, plan.against_delay, plan.against_ts))]
 
 
 def _loci_part(model, params, domain, k_i):

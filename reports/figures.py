@@ -194,6 +194,9 @@ def plot_gain_map(smap, field="k_max", *, ax=None):
     return ax
 
 
+#: Samples drawn of a long simulated run, at most (a curve across an A4 panel).
+PLOT_POINTS = 2000
+
 _FIELD_LABELS = {
     "k_max": "largest k_I meeting the requirements",
     "k_max_no_gravity": "largest k_I meeting the requirements, no gravity",
@@ -525,8 +528,13 @@ def plot_paper_runs(comparison, *, axes=None):
         t_max = max(r.t[-1] for r in result.runs)
         scale, unit = (60.0, "min") if t_max > 600 else (1.0, "s")
         for j, run in enumerate(result.runs):
-            ax.plot(run.t / scale, run.theta_deg, color=f"C{j % 10}", lw=1.1, label=run.label)
-            ax.plot(run.t / scale, run.theta_ref_deg, color=f"C{j % 10}", lw=0.7, ls="--")
+            # every k-th sample and the last: at most PLOT_POINTS per curve, finer than the
+            # panel's width (the runs have 20001 samples; the metrics use all of them)
+            k = max(1, -(-run.t.size // PLOT_POINTS))
+            at = np.r_[np.arange(0, run.t.size - 1, k), run.t.size - 1]
+            t = run.t[at] / scale
+            ax.plot(t, run.theta_deg[at], color=f"C{j % 10}", lw=1.1, label=run.label)
+            ax.plot(t, run.theta_ref_deg[at], color=f"C{j % 10}", lw=0.7, ls="--")
             if run.hold is not None:
                 ax.axvspan(run.hold[0] / scale, (run.hold[0] + run.hold[1]) / scale,
                            color="0.85", zorder=0)

@@ -16,7 +16,7 @@ import tempfile
 
 import casadi as ca
 
-__all__ = ["cache_dir", "cached", "compiled", "compiler_available", "native"]
+__all__ = ["cache_dir", "compiled", "compiler_available", "native"]
 
 #: -O1: the fit's kernel compiles in 1.4 s instead of 2.5 s at -O3, and runs as fast (the
 #: time is in CasADi's calls, not in the arithmetic); no flag lets gcc reorder floating point,
@@ -68,39 +68,28 @@ def _path(function):
     return cache_dir() / f"{function.name()}-{digest}.so", source
 
 
-def compiled(function):
+def compiled(function, *, build=True):
     """``function`` as a compiled external Function, from the disk cache or built into it.
 
     Parameters
     ----------
     function : casadi.Function
         Any Function CasADi can generate C code for.
+    build : bool
+        Compile it when it is not in the cache (False: only load it from there).
 
     Returns
     -------
     casadi.Function or None
-        The compiled Function; None when it is not cached and gcc is not available or fails
-        (the caller then keeps the interpreted one).
+        The compiled Function; None when it is not cached and not built (``build`` False, or
+        gcc is not available or fails): the caller then keeps the interpreted one.
     """
-    path = _build(function)
+    if build:
+        path = _build(function)
+    else:
+        path, _ = _path(function)
+        path = path if path.exists() else None
     return None if path is None else ca.external(function.name(), str(path))
-
-
-def cached(function):
-    """``function``'s compiled external Function if it is in the disk cache, else None (it is
-    never compiled here: see ``compiled``).
-
-    Parameters
-    ----------
-    function : casadi.Function
-        Any Function CasADi can generate C code for.
-
-    Returns
-    -------
-    casadi.Function or None
-    """
-    path, _ = _path(function)
-    return ca.external(function.name(), str(path)) if path.exists() else None
 
 
 def _build(function):

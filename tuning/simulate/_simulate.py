@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 
 from ...symbolic import PARAM_NAMES, Controller, OptionError, PhysicalRangeError
-from ...symbolic.kernels import cached, compiled, native
+from ...symbolic.kernels import compiled, native
 from ...symbolic.errors import check_choice, check_interval, check_range, format_value
 from ...symbolic.params import INTEGRATORS, check_gain
 from ...symbolic.results import GainScale, Result, gain_dict, jsonable, with_gain_unit
@@ -495,7 +495,8 @@ def _kernel(model, key, function, substeps):
     run (0: the function holds CVODES, which has no C code of its own, and stays as it is)."""
     if substeps == 0:
         return function, False
-    state = model.memo(("sim_kernel", *key), lambda: {"kernel": cached(function), "work": 0})
+    state = model.memo(("sim_kernel", *key), lambda: {"kernel": compiled(function, build=False),
+                                                       "work": 0})
     if state["kernel"] is None:
         state["work"] += substeps
         if state["work"] >= _COMPILE_AFTER_SUBSTEPS:

@@ -521,7 +521,7 @@ def _parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate, co
             return _region(model, params, k_i, theta)
         return compute
 
-    parts = _simulation_parts(model, params, rr, k_i, simulate, controller)
+    parts = _simulation_parts(model, params, k_i, simulate, controller)
     parts += [(f"region {j}", region(j, theta))
               for j, theta in enumerate(_region_angles(domain, REPORT_REGION_ANGLES))]
     if isinstance(proof, Skipped):
@@ -569,7 +569,7 @@ def _hunting(say, model, params, domain, k_i, simulate):
     if not simulate:
         return Skipped("left out (simulate=False)")
     if k_i is None:
-        return Skipped("no k_I meets the requirements (see the summary page)")
+        return Skipped(_NO_GAIN)
     if params.controller.sampled:
         return Skipped("hunting is analysed for the continuous controller only")
     from ..hunting import hunting_map
@@ -619,7 +619,7 @@ def _map_parts(model, params, rr, req, sweep, k_i, controller):
     return parts
 
 
-def _simulation_parts(model, params, rr, k_i, simulate, controller):
+def _simulation_parts(model, params, k_i, simulate, controller):
     """The paper's experiments simulated at ``k_i``: steps, payloads and tracking, as parts."""
     names = ("steps", "payloads", "hold")
     if not simulate:

@@ -4,8 +4,8 @@ The default preset with f_v = 0.5 N m s/rad (a lightly damped joint whose inerti
 response); three logs of 20 s at 100 Hz under a held, piecewise-constant activation, made by
 scipy's DOP853 on the equations retyped in numpy, with 0.1 deg of noise. kitune fits
 (dynamics.viscous, dynamics.inertia) by multiple shooting with its compiled kernel (targets
-of issue 22: <= 1 s warm, <= 2 s for the first run of a new kernel structure, which also
-compiles it; both are printed); the
+of issue 22: <= 1 s warm, the median of three runs, <= 2 s for the first run of a new kernel
+structure, which also compiles it: run it with an empty ``KITUNE_CACHE_DIR`` to see that); the
 baseline is ``scipy.optimize.least_squares`` over ``solve_ivp`` simulations of the same
 equations (RK45, rtol 1e-8, the log's intervals one by one, so the held input is exact), from
 the same start, to the same estimates (target: kitune at least 5x faster).
@@ -66,9 +66,12 @@ def main():
     t0 = time.perf_counter()
     fit_parameters(model, params, logs, free, init=start)
     first = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    res = fit_parameters(model, params, logs, free, init=start)
-    ours = time.perf_counter() - t0
+    warm = []
+    for _ in range(3):  # the median of three: these machines are noisy
+        t0 = time.perf_counter()
+        res = fit_parameters(model, params, logs, free, init=start)
+        warm.append(time.perf_counter() - t0)
+    ours = sorted(warm)[1]
     est = [res.estimates[k].value for k in free]
 
     def residuals(z):
@@ -81,7 +84,8 @@ def main():
                        xtol=1e-8, ftol=1e-10)
     scipy_time = time.perf_counter() - t0
     print("fit of f_v and I, 3 logs of 2000 samples (noise 0.1 deg)")
-    print(f"  kitune fit: {ours:.3f} s (target <= 1 s warm: ratio {ours:.2f}); first run, "
+    print(f"  kitune fit: {ours:.3f} s, the median of 3 (target <= 1 s warm: ratio {ours:.2f}); "
+          f"first run, "
           f"compiling its kernel: {first:.2f} s (target <= 2 s cold: ratio {first / 2:.2f}); "
           f"estimates {est[0]:.6g} N m s/rad, {est[1]:.6g} kg m^2 "
           f"(± {res.estimates[free[0]].stderr:.2g}, ± {res.estimates[free[1]].stderr:.2g})")

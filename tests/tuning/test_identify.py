@@ -4,6 +4,7 @@ coverage of the intervals over seeds, undetermined parameters, and every bad inp
 import json
 import math
 
+import casadi as ca
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -150,6 +151,69 @@ def test_an_inertia_the_log_cannot_see_is_reported(model):
 def _write(path, header, rows):
     path.write_text(header + "\n" + "\n".join(",".join(str(v) for v in r) for r in rows) + "\n")
     return path
+
+
+def _simulator_interval(model, n_sub, mode, x, t0, h, P, drive):
+    """One fit interval as the simulator steps it (``plant_flow``, ``loop_flow``), numerically:
+    the independent route to the fit kernel's states and, by differences, its Jacobian."""
+    from kitune.tuning.simulate import SETTINGS_COLUMNS, closed_loop_dynamics, loop_flow, \
+        plant_flow
+    before, now, frac, tau = drive
+    if mode.startswith("command"):
+        flow = plant_flow(model, "-valve" in mode, n_sub, accumulate=True)
+        if mode.endswith("-split"):
+            x = flow(x, before, frac * h, tau, P)
+            return flow(x, now, (1 - frac) * h, tau, P).full().ravel()
+        return flow(x, now, h, tau, P).full().ravel()
+    if mode == "reference-sampled":
+        xs, ts, Ps, *_, windup, err, _ = closed_loop_dynamics(model)
+        k_i = Ps[Ps.shape[0] - len(SETTINGS_COLUMNS) + SETTINGS_COLUMNS.index("k_i")]
+        update = ca.Function("update", [xs, ts, Ps], [ca.if_else(windup, 0, k_i * err)])
+        y = plant_flow(model, False, n_sub, accumulate=True)(x, x[2], h, 0.0, P).full().ravel()
+        return np.r_[y[:2], x[2] + h * float(update(x, t0, P))]
+    return loop_flow(model, n_sub)(x, t0, h, P).full().ravel()
+
+
+@pytest.mark.parametrize("mode", ["reference", "reference-sampled", "command", "command-valve",
+                                  "command-split", "command-valve-split"])
+def test_the_fit_intervals_are_the_simulators_steps_with_their_derivatives(model, mode):
+    """The fit's interval (states and Jacobian integrated together): its states are the
+    simulator's step bit for bit, its Jacobian in (x[:nx], q) the step's central differences
+    (relative 1e-6); compiled, it is the interpreted one bit for bit."""
+    from kitune.tuning.identify._fit import _interval, _kernel, _selection, _state_count
+    from kitune.tuning.simulate import SETTINGS_COLUMNS
+    params = apply_overrides(preset("bonnaud2015-rig"), {"dynamics.viscous": 0.5})
+    keys = ["dynamics.inertia", "biceps.viscous"]
+    sel, keep = _selection(keys)
+    pfix, start = params.vector(), np.array([0.05, 80.0])
+    rng = np.random.default_rng(3)
+    cols = np.zeros(len(SETTINGS_COLUMNS))
+    cols[[SETTINGS_COLUMNS.index(k) for k in ("k_i", "ref_a", "ref_period", "saturation")]] = \
+        (K_I, 1.2, 1.0, 1.0)
+    fn, nx = _interval(model, 4, mode, 2), _state_count(mode)
+
+    def route(x, q):
+        P = np.r_[pfix * keep + sel @ (q * start), cols]
+        return _simulator_interval(model, 4, mode, x, 0.3, 0.01, P, drive)
+    for _ in range(3):
+        x = np.r_[rng.uniform(0.6, 1.4), rng.normal(0, 1), rng.uniform(0.15, 0.3)]
+        q = rng.uniform(0.8, 1.2, 2)
+        drive = np.r_[rng.uniform(0.15, 0.3, 2), 0.3 if "split" in mode else 0.0, 0.02]
+        args = (x, 0.3, 0.01, q, pfix, start, sel, keep, cols, drive)
+        xn, J = (v.full() for v in fn(*args))
+        np.testing.assert_array_equal(xn.ravel(), route(x, q))
+        z = np.r_[x[:nx], q]
+        fd = np.empty((3, nx + 2))
+        for j in range(nx + 2):
+            dz = np.zeros(nx + 2)
+            dz[j] = 1e-6 * max(1.0, abs(z[j]))
+            hi, lo = z + dz, z - dz
+            fd[:, j] = (route(np.r_[hi[:nx], x[nx:]], hi[nx:])
+                        - route(np.r_[lo[:nx], x[nx:]], lo[nx:])) / (2 * dz[j])
+        np.testing.assert_allclose(J, fd, rtol=1e-6, atol=1e-6 * np.abs(fd).max())
+    compiled = _kernel(model, 2, 4, mode)
+    for got, want in zip(compiled(*args), fn(*args)):
+        np.testing.assert_array_equal(got.full(), want.full())
 
 
 @pytest.mark.parametrize("header, rows, match", [

@@ -7,9 +7,10 @@ integral controller followed (``theta_ref_deg``; the controller is then part of 
 model, continuous or sampled, as ``kitune simulate`` runs it). The free parameters are named by
 their TOML keys and scaled by their starting values; the fit is a multiple-shooting least
 squares over the samples (the states at every sample are decision variables, the gaps between
-one RK4-integrated interval and the next state are equality constraints), solved by IPOPT with
-exact derivatives from AD. The covariance is the Gauss-Newton one, s² (JᵀJ)⁻¹, with J the
-sensitivity of the simulated angles to the parameters and each log's initial state, and s² the
+one RK4-integrated interval and the next state are equality constraints), solved by a
+Gauss-Newton (Bock) iteration with the intervals' exact derivatives, integrated beside them.
+The covariance is the Gauss-Newton one, s² (JᵀJ)⁻¹, with J the sensitivity of the simulated
+angles to the parameters and each log's initial state, and s² the
 residual variance (docs/model.md, "Identification").
 """
 
@@ -31,7 +32,7 @@ from ...symbolic.statics import reachable_range
 from ...symbolic.kernels import compiled
 from ..sampled import split_delay
 from ._friction import check_friction_logs, fit_stick_slip
-from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, loop_flow, plant_flow
+from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, loop_ode, plant_ode
 
 #: Entries of the model's parameter vector (the simulator's settings follow them).
 _N_P = len(PARAM_NAMES)
@@ -368,8 +369,89 @@ _MODES = ("reference", "reference-sampled", "command", "command-valve", "command
           "command-valve-split")
 
 
-def _interval_function(model, n_sub, mode):
-    """One interval [t_k, t_k + h]: (x, t_k, h, P, drive) -> x, by RK4 in ``n_sub`` substeps.
+#: RK4 as CasADi's ``simpleRK`` forms it: each stage at y + Σ k_j A_ij, then y + Σ b_j k_j in
+#: this order, so the fits' states are the simulator's (``plant_flow``, ``loop_flow``) bit for
+#: bit.
+_RK4_A = ((), (0.5,), (0.0, 0.5), (0.0, 0.0, 1.0))
+_RK4_B = (1 / 6, 1 / 3, 1 / 3, 1 / 6)
+
+
+def _rk4_sensitivity(rhs, nz, m):
+    """One RK4 substep of ẏ = rhs(y, a, q) and its forward sensitivities: (y, Y, a, q, dt) ->
+    (y', Y'), Y = ∂y/∂z for ``nz`` directions z whose last ``m`` are q's (a is data).
+
+    The variational equation is integrated by the same stages, each stage's derivative being
+    J_y Y_j + [0 J_q] with the right-hand side's Jacobian at the stage (a reverse sweep per
+    row, and one row, ω̇, is the model): half the work of forward AD through the step in nz
+    directions, and the same derivatives to rounding."""
+    y, a, q = rhs.sx_in()
+    f = rhs(y, a, q)
+    jac = ca.jacobian(f, ca.vertcat(y, q))
+    ny = y.shape[0]
+    # a call, not inlined: the C source of one stage, not four (compiles in half the time)
+    stage = ca.Function("stage", [y, a, q], [f, jac[:, :ny], jac[:, ny:]],
+                        {"never_inline": True})
+    ys, Y, As, qs, dt = (ca.SX.sym("y", ny), ca.SX.sym("Y", ny, nz), ca.SX.sym("a", a.shape[0]),
+                         ca.SX.sym("q", m), ca.SX.sym("dt"))
+    ks, Ks = [], []
+    for coeffs in _RK4_A:
+        yl, Yl = 0, 0
+        for c, k, K in zip(coeffs, ks, Ks):
+            yl, Yl = yl + k * c, Yl + K * c
+        fj, jy, jq = stage(ys + yl, As, qs)
+        ks.append(dt * fj)
+        Ks.append(dt * (ca.mtimes(jy, Y + Yl) + ca.horzcat(ca.SX(ny, nz - m), jq)))
+    y_end, Y_end = ys, Y
+    for b, k, K in zip(_RK4_B, ks, Ks):
+        y_end, Y_end = y_end + b * k, Y_end + b * K
+    return ca.Function("substep", [ys, Y, As, qs, dt], [y_end, Y_end])
+
+
+def _p_of(m):
+    """The parameter vector of ``_kernel`` as an SX Function: (q, p, start, sel, keep) ->
+    p·keep + sel·(q·start)."""
+    q, start = ca.SX.sym("q", m), ca.SX.sym("start", m)
+    pfix, keep = ca.SX.sym("p", _N_P), ca.SX.sym("keep", _N_P)
+    sel = ca.SX.sym("sel", _N_P, m)
+    return ca.Function("p_of", [q, pfix, start, sel, keep],
+                       [pfix * keep + ca.mtimes(sel, q * start)])
+
+
+def _flows(model, n_sub, m, nz):
+    """The RK4 flows with sensitivities over an interval (``n_sub`` substeps, as one loop):
+    ``plant(valve)``: (y, Y, (v, h, τ, data), q) -> (y', Y') of ``plant_ode``; ``loop``: (y, Y,
+    data, q, h) -> (y', Y') of ``loop_ode``; data = (p, keep, sel, start, cols), and the
+    parameter vector p·keep + sel·(q·start) with the settings columns."""
+    q, start = ca.SX.sym("q", m), ca.SX.sym("start", m)
+    pfix, keep = ca.SX.sym("p", _N_P), ca.SX.sym("keep", _N_P)
+    sel, cols = ca.SX.sym("sel", _N_P, m), ca.SX.sym("cols", len(SETTINGS_COLUMNS))
+    data = ca.vertcat(pfix, keep, ca.vec(sel), start, cols)
+    P = ca.vertcat(_p_of(m)(q, pfix, start, sel, keep), cols)
+
+    def plant(valve):
+        ode = plant_ode(model, valve)
+        y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
+        a = ca.vertcat(v, h, tau, data)
+        rhs = ca.Function("plant", [y, a, q], [ode(y, ca.vertcat(v, h, tau, P))])
+        steps = _rk4_sensitivity(rhs, nz, m).mapaccum("plant", n_sub, 2, {})
+
+        def flow(y0, Y0, v0, h0, tau0, data0, q0):
+            ys, Ys = steps(y0, Y0, ca.vertcat(v0, h0, tau0, data0), q0, 1.0 / n_sub)
+            return ys[:, -1], Ys[:, -nz:]
+        return flow
+
+    def loop(y0, Y0, data0, q0, h0):
+        y = ca.SX.sym("y", 4)
+        rhs = ca.Function("loop", [y, data, q], [loop_ode(model)(y, P)])
+        steps = _rk4_sensitivity(rhs, nz, m).mapaccum("loop", n_sub, 2, {})
+        ys, Ys = steps(y0, Y0, data0, q0, h0 / n_sub)
+        return ys[:, -1], Ys[:, -nz:]
+    return plant, loop
+
+
+def _interval(model, n_sub, mode, m):
+    """One interval [t_k, t_k + h] and its derivatives: (x, t_k, h, q, p, start, sel, keep,
+    cols, drive) -> (x_next, ∂x_next/∂(x[:nx], q)), by RK4 in ``n_sub`` substeps.
 
     ``reference``: the loop with the continuous controller (the simulator's ``loop_flow``);
     ``reference-sampled``: the simulator's plant (``plant_flow``) under the held u, then the
@@ -377,58 +459,65 @@ def _interval_function(model, n_sub, mode):
     ``command`` and ``command-valve``: the simulator's plant (``plant_flow``) under the logged
     commands as the rig applies them, drive = (c[k-d-1], c[k-d], f, τ): the command before the
     delay's switch for f h (``-split`` modes: a delay of a fraction of Ts), then the one after
-    it, through the valve's lag τ (``-valve``: x[2] its output) or not."""
+    it, through the valve's lag τ (``-valve``: x[2] its output) or not. nx is 2 for the
+    command modes without a valve (the held command is data), 3 otherwise."""
     if mode not in _MODES:
         raise ValueError(f"unknown interval mode {mode!r}; one of {', '.join(_MODES)}")
+    nx = _state_count(mode)
+    nz = nx + m
+    plant, loop = _flows(model, n_sub, m, nz)
+    x, t0, h = ca.MX.sym("x", 3), ca.MX.sym("t0"), ca.MX.sym("h")
+    q, start = ca.MX.sym("q", m), ca.MX.sym("start", m)
+    pfix, keep, sel = ca.MX.sym("p", _N_P), ca.MX.sym("keep", _N_P), ca.MX.sym("sel", _N_P, m)
+    cols, drive = ca.MX.sym("cols", len(SETTINGS_COLUMNS)), ca.MX.sym("drive", 4)
+    data = ca.vertcat(pfix, keep, ca.vec(sel), start, cols)
+    seed = ca.horzcat(ca.DM.eye(nx), ca.DM(nx, m))     # ∂(x[:nx], q)/∂z at t_k
+    if mode.startswith("command"):
+        valve = "-valve" in mode
+        flow = plant(valve)
+        before, now, frac, tau = ca.vertsplit(drive)
 
-    def build():
-        xs, ts, h = ca.MX.sym("x", 3), ca.MX.sym("t"), ca.MX.sym("h")
-        x, t, P, xdot, _, _, windup, err, _ = closed_loop_dynamics(model)
-        Ps, drive = ca.MX.sym("P", P.shape[0]), ca.MX.sym("drive", 4)
-        if mode.startswith("command"):
-            flow = plant_flow(model, "-valve" in mode, n_sub, accumulate=True)
-            before, now, frac, tau = ca.vertsplit(drive)
-            if mode.endswith("-split"):
-                xn = flow(flow(xs, before, frac * h, tau, Ps), now, (1 - frac) * h, tau, Ps)
-            else:
-                xn = flow(xs, now, h, tau, Ps)
-            return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
-        if mode == "reference-sampled":  # the simulator's plant under the held u, then
-            # the controller's update at t_k
-            q = dict(zip(SETTINGS_COLUMNS, ca.vertsplit(P[_N_P:])))
-            flow = plant_flow(model, False, n_sub, accumulate=True)
-            update = ca.Function("update", [x, t, P], [ca.if_else(windup, 0, q["k_i"] * err)])
-            plant = flow(xs, xs[2], h, 0.0, Ps)
-            xn = ca.vertcat(plant[0], plant[1], xs[2] + h * update(xs, ts, Ps))
-            return ca.Function("interval", [xs, ts, h, Ps, drive], [xn])
-        return ca.Function("interval", [xs, ts, h, Ps, drive],
-                           [loop_flow(model, n_sub)(xs, ts, h, Ps)])
-    return model.memo(("fit_interval", n_sub, mode), build)
+        def start_of(y, Y, command):  # without a valve, w is the command itself (data)
+            if valve:
+                return y, Y
+            return ca.vertcat(y[0], y[1], command), ca.vertcat(Y[:2, :], ca.DM(1, nz))
+        y, Y = start_of(x, seed, now)
+        if mode.endswith("-split"):
+            y, Y = start_of(*flow(*start_of(x, seed, before), before, frac * h, tau, data, q),
+                            now)
+            y, Y = flow(y, Y, now, (1 - frac) * h, tau, data, q)
+        else:
+            y, Y = flow(y, Y, now, h, tau, data, q)
+    elif mode == "reference-sampled":  # the plant under the held u, then the controller's
+        # update at t_k
+        xs, ts, P, *_, windup, err, _ = closed_loop_dynamics(model)
+        k_i = P[_N_P + SETTINGS_COLUMNS.index("k_i")]
+        update = ca.Function("update", [xs, ts, P], [ca.if_else(windup, 0, k_i * err)])
+        y, Y = plant(False)(x, seed, x[2], h, 0.0, data, q)
+        du = h * update(x, t0, ca.vertcat(_p_of(m)(q, pfix, start, sel, keep), cols))
+        y = ca.vertcat(y[:2], x[2] + du)
+        Y = ca.vertcat(Y[:2, :], seed[2, :] + ca.horzcat(ca.jacobian(du, x), ca.jacobian(du, q)))
+    else:
+        y, Y = loop(ca.vertcat(x, t0), ca.vertcat(seed, ca.DM(1, nz)), data, q, h)
+    return ca.Function("fit_interval", [x, t0, h, q, pfix, start, sel, keep, cols, drive],
+                       [y[:3], Y[:3, :]])
+
+
+def _state_count(mode):
+    """The states of an interval mode: (θ, ω) for the command modes without a valve (its output
+    is the command), (θ, ω, u or the valve's output) otherwise."""
+    return 2 if mode.startswith("command") and "-valve" not in mode else 3
 
 
 def _kernel(model, m, n_sub, mode):
-    """One interval and its derivatives, compiled: (x, t_k, h, q, p, start, sel, keep, cols,
-    drive) ->
-    (x_next, ∂x_next/∂x, ∂x_next/∂q), the parameter vector being p·keep + sel·(q·start): the
+    """``_interval`` compiled: (x, t_k, h, q, p, start, sel, keep, cols, drive) ->
+    (x_next, ∂x_next/∂(x[:nx], q)), the parameter vector being p·keep + sel·(q·start): the
     ``m`` free entries replaced by q·start (q ~ 1, start in TOML units, sel's columns the
     one-hot slots times each TOML factor; see ``_selection``). Which parameters are free is
     data, like p's fixed entries, the starts and each interval's reference or control, so the
     C source depends only on how many are free: the disk cache serves every fit of as many."""
     def build():
-        q, start = ca.SX.sym("q", m), ca.SX.sym("start", m)
-        pfix, keep = ca.SX.sym("p", _N_P), ca.SX.sym("keep", _N_P)
-        sel = ca.SX.sym("sel", _N_P, m)
-        p_of = ca.Function("p_of", [q, pfix, start, sel, keep],
-                           [pfix * keep + ca.mtimes(sel, q * start)])
-        x, t0, h = ca.MX.sym("x", 3), ca.MX.sym("t0"), ca.MX.sym("h")
-        qm, sm = ca.MX.sym("q", m), ca.MX.sym("start", m)
-        pm, km, selm = ca.MX.sym("p", _N_P), ca.MX.sym("keep", _N_P), ca.MX.sym("sel", _N_P, m)
-        cols = ca.MX.sym("cols", len(SETTINGS_COLUMNS))
-        drive = ca.MX.sym("drive", 4)
-        xn = _interval_function(model, n_sub, mode)(
-            x, t0, h, ca.vertcat(p_of(qm, pm, sm, selm, km), cols), drive)
-        fn = ca.Function("fit_interval", [x, t0, h, qm, pm, sm, selm, km, cols, drive],
-                         [xn, ca.jacobian(xn, x), ca.jacobian(xn, qm)])
+        fn = _interval(model, n_sub, mode, m)
         return compiled(fn) or fn
     return model.memo(("fit_kernel", m, n_sub, mode), build)
 
@@ -654,13 +743,13 @@ def _gauss_newton(model, params, logs, keys, s0, bounds, first, k_i, controller,
     pfix, (sel, keep) = params.vector(), _selection(keys)
     shots = [_Shots(lg, first, model, k_i, controller) for lg in logs]
     kernels = {mode: _kernel(model, m, n_sub, mode) for mode in {sh.mode for sh in shots}}
-    q = np.ones(m)
+    q, last = np.ones(m), None
     # columns of the condensed system: q, then each log's initial state
     offsets = m + np.cumsum([0] + [sh.nx for sh in shots])
     for it in range(max_iter):
         rows, rhs = [], []
-        for sh, off in zip(shots, offsets):
-            S, s = sh.linearise(kernels[sh.mode], q, pfix, s0, sel, keep)
+        for sh, off, (S, s) in zip(shots, offsets,
+                                   _linearise(shots, kernels, q, pfix, s0, sel, keep)):
             block = np.zeros((sh.n, offsets[-1]))
             block[:, :m] = np.rad2deg(S[0][:, sh.nx:])
             block[:, off:off + sh.nx] = np.rad2deg(S[0][:, :sh.nx])
@@ -681,12 +770,63 @@ def _gauss_newton(model, params, logs, keys, s0, bounds, first, k_i, controller,
             sh.update(step * z[off:off + sh.nx], q_new - q, step)
         step_q, q = q_new - q, q_new
         gap = max(sh.gap_max() for sh in shots)
-        if np.max(np.abs(step_q)) < 1e-10 and gap < 1e-9 and step == 1.0:
+        size = float(np.max(np.abs(step_q)))
+        if step == 1.0 and _converged(size, gap, last):
             return q, J, r, shots, None, f"converged in {it + 1} Gauss-Newton iterations"
+        last = (size, gap) if step == 1.0 else None
     return q, J, r, shots, (
         f"the fit of {', '.join(keys)} did not converge in {max_iter} Gauss-Newton iterations "
         f"(last step {float(np.max(np.abs(step_q))):.2g}, largest gap between intervals "
         f"{gap:.2g} rad); try other init values, or fewer free parameters"), ""
+
+
+#: The iteration has converged when q is within this of its limit (relative to the start) and
+#: the gaps between intervals are below this [rad].
+_Q_TOL, _GAP_TOL = 1e-10, 1e-9
+#: ... measured, or predicted from a contraction by at least this factor per full step [-].
+_CONTRACTION = 0.1
+
+
+def _converged(size, gap, last):
+    """Whether a full Gauss-Newton step that moved q by ``size`` from a point with gaps of up
+    to ``gap`` [rad] leaves q within ``_Q_TOL`` of its limit and the gaps below ``_GAP_TOL``.
+
+    Either measured (the step and the gaps it closed below them), or predicted from the
+    contraction since the last full step ``last`` = (size, gap), when both shrank by
+    ``_CONTRACTION`` at least: q then moves by ρ/(1 - ρ)·size at most (ρ the step's ratio) and
+    the gaps after the step are below ρ_gap·gap. Near the solution each step contracts by far
+    more (1e-3 to 1e-4 on the benchmark's fit), so this saves the last iteration, whose only
+    outcome was to confirm it."""
+    if size < _Q_TOL and gap < _GAP_TOL:
+        return True
+    if last is None:
+        return False
+    rho, rho_gap = size / max(last[0], 1e-300), gap / max(last[1], 1e-300)
+    return (rho < _CONTRACTION and rho_gap < _CONTRACTION and rho / (1 - rho) * size < _Q_TOL
+            and rho_gap * gap < _GAP_TOL)
+
+
+def _linearise(shots, kernels, q, pfix, s0, sel, keep):
+    """Every log's condensed linearisation (``_Shots.condense``), in the order of ``shots``:
+    the intervals of all logs of a mode in one compiled call, on two threads."""
+    out = {}
+    for mode in dict.fromkeys(sh.mode for sh in shots):
+        group = [sh for sh in shots if sh.mode == mode]
+        x, t0, h, cols, drive = (np.hstack(c) for c in zip(*(sh.intervals() for sh in group)))
+        xn, J = (v.full() for v in _mapped(kernels[mode], x.shape[1])(
+            x, t0, h, q, pfix, s0, sel, keep, cols, drive))
+        w, a = J.shape[1] // x.shape[1], 0
+        for sh in group:
+            b = a + sh.n - 1
+            out[id(sh)] = sh.condense(xn[:, a:b], J[:, a * w:b * w], q.size)
+            a = b
+    return [out[id(sh)] for sh in shots]
+
+
+@functools.lru_cache(maxsize=16)
+def _mapped(kernel, n):
+    """``kernel`` mapped over n intervals on two threads (building the map takes 25 ms)."""
+    return kernel.map(n, "thread", 2)
 
 
 #: Residuals are judged only above this RMS [deg]: below it they are the integration's digits.
@@ -758,7 +898,7 @@ class _Shots:
             self.mode = "command" + ("-valve" if valve else "") + ("-split" if split else "")
         else:
             self.mode = "reference-sampled" if controller.sampled else "reference"
-        self.nx = 2 if self.mode.startswith("command") and not valve else 3
+        self.nx = _state_count(self.mode)
         omega = np.gradient(log.theta, log.t)
         self.drive = np.zeros((4, self.n - 1))
         if log.kind == "u":
@@ -786,7 +926,6 @@ class _Shots:
                                       _hermite(log.t, ref)):
                     cols[SETTINGS_COLUMNS.index(name)] = coef
         self.cols = cols
-        self._mapped = None
         self.t0 = log.t[:-1]
         self.h = np.diff(log.t)
 
@@ -801,21 +940,18 @@ class _Shots:
         k = np.arange(u.size)
         return u[np.clip(k - d - 1, 0, None)], u[np.clip(k - d, 0, None)]
 
-    def _inputs(self):
-        if self.nx == 3:
-            return self.X[:, :-1]
-        return np.vstack([self.X[:, :-1], self.drive[1]])
+    def intervals(self):
+        """The kernel's per-interval inputs: (x, t_k, h, cols, drive), one column each."""
+        x = self.X[:, :-1] if self.nx == 3 else np.vstack([self.X[:, :-1], self.drive[1]])
+        return x, self.t0[None, :], self.h[None, :], self.cols, self.drive
 
-    def linearise(self, kernel, q, pfix, s0, sel, keep):
-        """The condensed linearisation: S_k = ∂ΔX_k/∂(ΔX_0, Δq) and the offsets s_k."""
-        n, nx, m = self.n, self.nx, q.size
-        if self._mapped is None or self._mapped[0] is not kernel:  # one map per fit
-            self._mapped = (kernel, kernel.map(n - 1, "thread", 2))
-        xn, A, B = (v.full() for v in self._mapped[1](self._inputs(), self.t0[None, :],
-                                                         self.h[None, :], q, pfix, s0, sel,
-                                                         keep, self.cols, self.drive))
-        A = A.reshape(3, n - 1, 3)[:nx, :, :nx]     # (row, k, col): call k's columns
-        B = B.reshape(3, n - 1, m)[:nx]
+    def condense(self, xn, J, m):
+        """The condensed linearisation from the kernel's outputs at this log's intervals (x_next
+        and its Jacobian, call k's columns side by side): S_k = ∂ΔX_k/∂(ΔX_0, Δq) and the
+        offsets s_k."""
+        n, nx = self.n, self.nx
+        J = J.reshape(3, n - 1, nx + m)[:nx]      # (row, k, col): call k's columns
+        A, B = J[:, :, :nx], J[:, :, nx:]
         c = xn[:nx] - self.X[:, 1:]
         # [S_k | s_k] in one matrix: [S_k+1 | s_k+1] = A_k [S_k | s_k] + [0 B_k | c_k], the
         # recurrence run by CasADi over the whole log (a Python loop took 0.3 s a fit)

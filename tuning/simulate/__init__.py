@@ -1,6 +1,7 @@
 """The nonlinear closed loop: the plant's one right-hand side, runs, metrics and scenarios."""
 
-from ._simulate import closed_loop_dynamics, plant_flow, loop_flow, SETTINGS_COLUMNS, \
+from ._simulate import closed_loop_dynamics, plant_flow, loop_flow, plant_ode, loop_ode, \
+    SETTINGS_COLUMNS, \
     SimulationSettings, Reference, StepMetrics, TrackingMetrics, SimulationRun, \
     simulate_closed_loop, simulate_from_state, step_metrics, tracking_metrics, MAX_SAMPLES, \
     SCENARIOS, ScenarioResult, run_scenario, default_duration, default_start, \
@@ -10,7 +11,8 @@ from ._simulate import closed_loop_dynamics, plant_flow, loop_flow, SETTINGS_COL
 from ._stickslip import StickSlipTrajectory, integrate_stick_slip, FORWARD, BACKWARD, STUCK, \
     Constant, at_rest
 
-__all__ = ["closed_loop_dynamics", "plant_flow", "loop_flow", "SETTINGS_COLUMNS",
+__all__ = ["closed_loop_dynamics", "plant_flow", "loop_flow", "plant_ode", "loop_ode",
+           "SETTINGS_COLUMNS",
            "SimulationSettings", "Reference", "StepMetrics", "TrackingMetrics", "SimulationRun",
            "simulate_closed_loop", "simulate_from_state", "step_metrics", "tracking_metrics",
            "MAX_SAMPLES", "SCENARIOS", "ScenarioResult", "run_scenario", "default_duration",

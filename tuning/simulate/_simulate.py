@@ -17,7 +17,8 @@ from ...symbolic.statics import check_theta, reachable_range, tunable_range
 from ..sampled import SampledLoop, loop_settings, split_delay
 from ._stickslip import StickSlipTrajectory, integrate_stick_slip
 
-__all__ = ["closed_loop_dynamics", "simulation_flags", "plant_flow", "stick_slip_function",
+__all__ = ["closed_loop_dynamics", "simulation_flags", "plant_flow", "plant_ode", "loop_ode",
+           "stick_slip_function",
            "stick_slip_callables",
            "FRICTION_METRICS", "friction_description", "SETTINGS_COLUMNS", "SimulationSettings",
            "Reference", "StepMetrics", "TrackingMetrics",
@@ -540,15 +541,13 @@ def plant_flow(model, valve, n_sub, settings=None, *, accumulate=False):
            *((settings.rtol, settings.atol) if n_sub == 0 else ()))
 
     def build():
-        x, t, P, xdot, *_ = closed_loop_dynamics(model)
+        plant = plant_ode(model, valve)
         y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
+        P = ca.SX.sym("P", plant.size1_in(1) - 3)
         start = y if valve else ca.vertcat(y[0], y[1], v)
         q = ca.vertcat(v, h, tau, P)
-        yy = ca.SX.sym("yy", 3)
-        ode = h * ca.vertcat(ca.substitute(xdot[:2], x, yy),
-                             (v - yy[2]) / tau if valve else ca.SX(0))
         if n_sub and accumulate:
-            step = ca.simpleRK(ca.Function("plant", [yy, q], [ode]), 1, 4).expand()
+            step = ca.simpleRK(plant, 1, 4).expand()
             ym, vm, hm, taum, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
                                     (("y", y), ("v", v), ("h", h), ("tau", tau), ("P", P)))
             startm = ym if valve else ca.vertcat(ym[0], ym[1], vm)
@@ -556,17 +555,47 @@ def plant_flow(model, valve, n_sub, settings=None, *, accumulate=False):
             end = step.mapaccum(n_sub)(startm, qm, 1.0 / n_sub)[:, -1]
             return ca.Function("flow", [ym, vm, hm, taum, Pm], [end])
         if n_sub:
-            rk = ca.simpleRK(ca.Function("plant", [yy, q], [ode]), n_sub, 4).expand()
+            rk = ca.simpleRK(plant, n_sub, 4).expand()
             end = rk(x0=start, p=q, h=1.0)["xf"]
             return ca.Function("flow", [y, v, h, tau, P], [end])
+        yy, qq = plant.sx_in()
         opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
-        F = ca.integrator("piece", "cvodes", {"x": yy, "p": q, "ode": ode}, 0.0, 1.0, opts)
+        F = ca.integrator("piece", "cvodes", {"x": yy, "p": qq, "ode": plant(yy, qq)}, 0.0, 1.0,
+                          opts)
         ym, vm, hm, taum, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
                                 (("y", y), ("v", v), ("h", h), ("tau", tau), ("P", P)))
         startm = ym if valve else ca.vertcat(ym[0], ym[1], vm)
         return ca.Function("flow", [ym, vm, hm, taum, Pm],
                            [F(x0=startm, p=ca.vertcat(vm, hm, taum, Pm))["xf"]])
     return model.memo(key, build)
+
+
+def plant_ode(model, valve):
+    """The plant's right-hand side in the time scaled to [0, 1], as ``plant_flow`` integrates
+    it: (y, (v, h, τ, P)) -> h·ẏ, y = (θ, ω, w), w the valve's output (rate (v - w)/τ) or,
+    without a valve, a constant (rate 0) that ``plant_flow`` starts at v.
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+    valve : bool
+        Whether the valve's first-order lag τ is a state.
+
+    Returns
+    -------
+    casadi.Function
+        An SX Function of (y, q), q = (v [-], h [s], τ [s], P) with P the simulator's parameter
+        vector (``closed_loop_dynamics``).
+    """
+    def build():
+        x, t, P, xdot, *_ = closed_loop_dynamics(model)
+        v, h, tau = ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
+        yy = ca.SX.sym("yy", 3)
+        ode = h * ca.vertcat(ca.substitute(xdot[:2], x, yy),
+                             (v - yy[2]) / tau if valve else ca.SX(0))
+        return ca.Function("plant", [yy, ca.vertcat(v, h, tau, P)], [ode])
+    return model.memo(("plant_ode", valve), build)
 
 
 def loop_flow(model, n_sub):
@@ -590,16 +619,35 @@ def loop_flow(model, n_sub):
     casadi.Function
     """
     def build():
-        x, t, P, xdot, *_ = closed_loop_dynamics(model)
-        y = ca.SX.sym("y", 4)  # (θ, ω, z, t): the time a state of rate 1, as the reference
-        # depends on it
-        ode = ca.vertcat(ca.substitute(xdot, ca.vertcat(x, t), y), 1)
-        step = ca.simpleRK(ca.Function("loop", [y, P], [ode]), 1, 4).expand()
-        xm, tm, hm, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
-                          (("x", x), ("t", t), ("h", t), ("P", P)))
+        ode = loop_ode(model)
+        step = ca.simpleRK(ode, 1, 4).expand()
+        xm, tm, hm = ca.MX.sym("x", 3), ca.MX.sym("t"), ca.MX.sym("h")
+        Pm = ca.MX.sym("P", ode.size1_in(1))
         end = step.mapaccum(n_sub)(ca.vertcat(xm, tm), Pm, hm / n_sub)[:, -1]
         return ca.Function("loop_flow", [xm, tm, hm, Pm], [end[:3]])
     return model.memo(("loop_flow", n_sub), build)
+
+
+def loop_ode(model):
+    """The loop with the continuous controller inside, as ``loop_flow`` integrates it:
+    (y, P) -> ẏ, y = (θ, ω, z, t) with the time a state of rate 1 (the reference depends on it).
+
+    Parameters
+    ----------
+    model : ActuatorModel
+        The CasADi model.
+
+    Returns
+    -------
+    casadi.Function
+        An SX Function of (y, P), P the simulator's parameter vector (``closed_loop_dynamics``).
+    """
+    def build():
+        x, t, P, xdot, *_ = closed_loop_dynamics(model)
+        y = ca.SX.sym("y", 4)
+        return ca.Function("loop", [y, P], [ca.vertcat(ca.substitute(xdot, ca.vertcat(x, t), y),
+                                                       1)])
+    return model.memo("loop_ode", build)
 
 
 def _controller(model):

@@ -390,6 +390,13 @@ def _friction_page(study, part):
                         if p.error_band_deg is not None) + ".")
     disagree = sum(p.linear_stable and p.hunts != p.describing_function.predicts_cycle
                    for p in part.points)
+    undecided = [p for p in part.points if p.undecided]
+    if undecided:
+        from ..tuning.hunting import RUN_EVALUATIONS
+        said += (f" At {len(undecided)} of the {len(part.points)} points some scanned stick "
+                 f"errors are undecided: their runs of the map exceeded {RUN_EVALUATIONS} "
+                 f"evaluations (slips creeping onto the target for hours), and 'no hunting' "
+                 f"there is about the others.")
     fig, gs = _page(SECTIONS[16], (
         f"{part.friction[0].upper() + part.friction[1:]}: Karnopp's model with a Stribeck "
         f"curve, integrated exactly (events where ω reaches 0 and where the applied torque "

@@ -111,6 +111,7 @@ def run(args, params):
 
 
 def _text(params, res, notes, out):
+    from ...tuning.hunting import RUN_EVALUATIONS
     scale = res.gain_scale
     rows = []
     for p in res.points:
@@ -139,6 +140,15 @@ def _text(params, res, notes, out):
         lines.append(f"note: the describing function disagrees with the exact map at "
                      f"{len(disagree)} of {len(res.points)} points: "
                      + disagree[0].describing_function.reason)
+    undecided = [p for p in res.points if p.undecided]
+    if undecided:
+        lines.append(
+            f"note: at {len(undecided)} of {len(res.points)} points some stick errors of the "
+            f"scan are undecided (" + ", ".join(f"{p.undecided} at {p.theta_d_deg:g} deg, k_I "
+                                                f"{p.k_i:.4g}" for p in undecided[:3])
+            + (", ..." if len(undecided) > 3 else "") + f"): their runs of the map exceeded "
+            f"{RUN_EVALUATIONS} evaluations (a slip creeping onto the target for hours), so "
+            f"'no' there means no cycle through the other stick errors")
     p0 = res.points[0]
     lines.append(f"note: cycles are fixed points of the exact stick-to-stick map, scanned over "
                  f"stick errors from 0.001 to {p0.scan_deg:g} deg below each target; the "

@@ -31,6 +31,26 @@ def test_hunt_reports_the_maps_cycle(capsys, model):
     assert point["describing_function"]["predicts_cycle"] is False
 
 
+def test_runs_beyond_their_budget_are_counted_undecided_and_said(capsys, monkeypatch):
+    """With a budget of 300 evaluations per run of the map, the 0.6 gain's cycle (found with
+    the full budget) is not found, the point counts its undecided stick errors, and the text
+    says what 'no' then means; without a budget problem there is no such note."""
+    import kitune.tuning.hunting as hunting
+    import kitune.tuning.hunting._hunting as budget
+    argv = ("hunt", *SET, "--k-i", "0.6", "--theta-d-deg", "60")
+    code, out, _ = run(capsys, *argv, "--json")
+    full = json.loads(out)["points"][0]
+    assert code == 0 and full["hunts"] is True and full["undecided"] == 0
+    for module in (budget, hunting):  # the map's budget, and the one the text states
+        monkeypatch.setattr(module, "RUN_EVALUATIONS", 300)
+    code, out, _ = run(capsys, *argv, "--json")
+    tight = json.loads(out)["points"][0]
+    assert code == 0 and tight["undecided"] > 0 and tight["hunts"] is False
+    code, out, _ = run(capsys, *argv)
+    assert code == 0 and "some stick errors of the scan are undecided" in out
+    assert "exceeded 300 evaluations" in out
+
+
 def test_hunt_map_figure_and_json(capsys, tmp_path):
     png, js = tmp_path / "hunt.png", tmp_path / "hunt.json"
     argv = ["hunt", *SET, "--k-i-range", "0.005", "0.6", "--n-gains", "2", "--theta-d-deg",

@@ -169,6 +169,38 @@ def test_a_gain_predicted_not_to_hunt_settles_inside_its_band(model):
     assert 0 < run.metrics.error_band_deg <= point.error_band_deg + 1e-9
 
 
+def test_a_heavily_damped_joint_creeps_onto_its_target_and_does_not_hunt(model):
+    """The paper's fig6 joint with Coulomb friction at its tuned gain, 50 deg: every slip
+    creeps onto the target for an hour (the slow pole near 0.002 1/s), where LSODA stalls in
+    its non-stiff mode (1.3 million evaluations for one slip) and BDF takes the run over. The
+    map's next stick from 40 deg is the target within 1e-9 deg either way; no cycle; a run
+    of the simulator half again as long as the horizon ends inside the reported band."""
+    from kitune.tuning.hunting import hunting_point
+    from kitune.tuning.simulate import integrate_stick_slip, simulation_flags
+    params = apply_overrides(preset("bonnaud2015-fig6"), ["dynamics.coulomb=0.05"])
+    k_i, target = 0.000326, math.radians(50)
+    P = np.r_[params.vector(), simulation_flags(k_i, Reference("step", target=target),
+                                                SimulationSettings()), 0.0]
+    rhs, torques = stick_slip_callables(model, P)
+    start = np.array([math.radians(40), 0.0, 0.0])
+    lo, hi = (torques(0.0, np.r_[start[:2], u])[0] for u in (0.2, 0.6))
+    start[2] = 0.2 - lo * 0.4 / (hi - lo)   # at rest with no applied torque
+    sticks = []
+    for method in ("LSODA", "BDF"):
+        traj = integrate_stick_slip(rhs, torques, start, [(0.0, 1e7, False)], sticks=1,
+                                    rtol=1e-10, atol=1e-12, method=method)
+        assert traj.method == "BDF" and traj.pieces[-1][1] > 3000
+        sticks.append(math.degrees(traj.state[0]))
+    assert sticks == pytest.approx([50.0, 50.0], abs=1e-9)
+    point = hunting_point(model, params, k_i, target)
+    assert point.linear_stable and not point.hunts and point.cycles == ()
+    assert point.undecided == 0
+    run = simulate_closed_loop(model, params, k_i, Reference("step", target=target),
+                               duration=1.5 * point.horizon_s, output_rate=1,
+                               theta0=target - math.radians(point.step_deg))
+    assert 0 < run.metrics.error_band_deg <= point.error_band_deg + 1e-9
+
+
 def test_the_hunting_free_gain_does_not_hunt_and_the_next_gain_up_does(model):
     """From k_I = 0.03 at 60 deg (it hunts there) down to a gain that creeps onto its
     target: that gain does not hunt (hunting_point again), the smallest hunting gain tried above

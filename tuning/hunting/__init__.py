@@ -3,8 +3,9 @@ cycles, the describing-function estimate, maps over target angle and gain."""
 
 from ._hunting import LimitCycle, DescribingFunctionEstimate, HuntingPoint, HuntingMap, \
     HuntingFreeGain, hunting_point, hunting_map, hunting_free_gain, describing_function_estimate, \
-    SCAN_POINTS
+    SCAN_POINTS, RUN_EVALUATIONS, POINT_EVALUATIONS
 
 __all__ = ["LimitCycle", "DescribingFunctionEstimate", "HuntingPoint", "HuntingMap",
            "HuntingFreeGain", "hunting_point", "hunting_map", "hunting_free_gain",
-           "describing_function_estimate", "SCAN_POINTS"]
+           "describing_function_estimate", "SCAN_POINTS", "RUN_EVALUATIONS",
+           "POINT_EVALUATIONS"]

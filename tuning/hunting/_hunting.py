@@ -23,13 +23,21 @@ from ..simulate import Reference, SimulationSettings, default_duration, integrat
 
 __all__ = ["LimitCycle", "DescribingFunctionEstimate", "HuntingPoint", "HuntingMap",
            "HuntingFreeGain", "hunting_point", "hunting_map", "hunting_free_gain",
-           "describing_function_estimate", "SCAN_POINTS"]
+           "describing_function_estimate", "SCAN_POINTS", "RUN_EVALUATIONS",
+           "POINT_EVALUATIONS"]
 
 #: Stick errors scanned for fixed points of P² below θ_d, geometric from 1e-3 deg to the
 #: scan's largest error.
 SCAN_POINTS = 14
 _SMALLEST_DEG = 1e-3
 _TOL = {"rtol": 1e-10, "atol": 1e-12}
+#: Right-hand-side evaluations of one run of the map at most, and of all runs of one point's
+#: map: a run beyond its budget (a slip that creeps for hours onto its target at speeds near
+#: the integrator's resolution) leaves its start undecided, and a point beyond its budget
+#: leaves the rest of its scan undecided; both are counted (``HuntingPoint.undecided``). A
+#: run of a lightly damped joint takes 10 000 at most, the paper's heavily damped one ~2000
+#: once BDF has taken over from LSODA.
+RUN_EVALUATIONS, POINT_EVALUATIONS = 40_000, 400_000
 
 
 @dataclass(frozen=True)
@@ -114,6 +122,10 @@ class HuntingPoint(Result):
         The classical estimate, for comparison.
     gain_scale : GainScale
         The gain's unit.
+    undecided : int
+        Stick angles of the scan (and of the root search) whose run of the map exceeded its
+        budget of evaluations (``RUN_EVALUATIONS``, ``POINT_EVALUATIONS``): no cycle is known
+        through them, and ``hunts`` is about the others.
     """
 
     theta_d_deg: float
@@ -129,6 +141,7 @@ class HuntingPoint(Result):
     scan_deg: float
     describing_function: DescribingFunctionEstimate
     gain_scale: GainScale = GainScale()
+    undecided: int = 0
 
     def to_dict(self):
         """The point, its cycles and the estimate, with the gain in both units.
@@ -208,6 +221,10 @@ class HuntingMap(Result):
                 "friction": self.friction, "points": [p.to_dict() for p in self.points]}
 
 
+class _Undecided(Exception):
+    """A run of the map exceeded its budget of evaluations."""
+
+
 class _ReturnMap:
     """P: the joint stuck at θ (at rest with τ_a = 0) -> where it next sticks after breaking
     away; exact to the integrator's tolerances."""
@@ -221,6 +238,18 @@ class _ReturnMap:
         lo, hi = params.pressure.control_range
         self.controls = (lo + 0.25 * (hi - lo), lo + 0.75 * (hi - lo))  # inside: unsaturated
         self.known = {}  # θ -> P(θ): the scan, the root search and the multiplier share them
+        self.method = "LSODA"
+        self.evaluations, self.undecided = 0, 0
+        rhs = self.rhs
+
+        def counted(t, y, mode):
+            self.evaluations += 1
+            self._run_evaluations += 1
+            if (self._run_evaluations > RUN_EVALUATIONS
+                    or self.evaluations > POINT_EVALUATIONS):
+                raise _Undecided
+            return rhs(t, y, mode)
+        self.rhs, self._run_evaluations = counted, 0
 
     def start(self, theta):
         """The state stuck at θ with τ_a = 0 (τ_a is affine in the control inside its
@@ -232,9 +261,17 @@ class _ReturnMap:
 
     def run(self, theta, sticks):
         """The trajectory from a stick at θ through ``sticks`` slips that end stuck; None if
-        it stays stuck (or slipping) to the horizon."""
-        traj = integrate_stick_slip(self.rhs, self.torques, self.start(theta),
-                                    [(0.0, self.horizon, False)], sticks=sticks, **_TOL)
+        it stays stuck (or slipping) to the horizon, or when the run exceeds its budget of
+        evaluations (counted in ``undecided``)."""
+        self._run_evaluations = 0
+        try:
+            traj = integrate_stick_slip(self.rhs, self.torques, self.start(theta),
+                                        [(0.0, self.horizon, False)], sticks=sticks,
+                                        method=self.method, **_TOL)
+        except _Undecided:
+            self.undecided += 1
+            return None
+        self.method = traj.method  # BDF, once LSODA has stalled on this loop's creeping
         return traj if traj.pieces[-1][1] < self.horizon else None
 
     def __call__(self, theta):
@@ -304,7 +341,7 @@ def hunting_point(model, params, k_i, theta_d, *, settings=None, step_deg=10.0, 
                         best.amplitude_deg if best else None, best.period_s if best else None,
                         band, step_deg, float(horizon), float(scan_deg),
                         describing_function_estimate(model, params, k_i, theta_d),
-                        params.pressure.gain_scale)
+                        params.pressure.gain_scale, pmap.undecided)
 
 
 def _cycles(pmap, theta_d, scan_deg):

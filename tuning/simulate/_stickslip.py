@@ -5,6 +5,7 @@ The numerics only: the loop's right-hand side in each mode and its torques come 
 simulator (``_simulate.stick_slip_function``), built from the model's own expressions.
 """
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,6 +24,29 @@ _BAND = 1e-10
 #: The integrator of each phase (scipy's name): a stiff one, since a joint can creep at a
 #: speed set by its damping (a slow drift against a fast relaxation of ω) for minutes.
 _METHOD = "LSODA"
+#: LSODA's evaluations of one phase at most, and the method that takes over when it needs more:
+#: creeping onto its target for an hour (the heavily damped paper joint, its slow pole near
+#: 0.002 1/s), LSODA can stay in its non-stiff mode at the fast mode's stability limit, 1.3
+#: million evaluations in 30 s where BDF takes 1165 in 0.2 s; on lightly damped joints, where
+#: a phase takes 2300 at most, BDF is 5 to 40 times slower. The rest of that run uses BDF too.
+_LSODA_EVALS, _FALLBACK = 20000, "BDF"
+
+
+class _Overrun(Exception):
+    """LSODA spent its evaluations on one phase (``_LSODA_EVALS``), or failed."""
+
+
+def _budgeted(fun):
+    """``fun`` raising ``_Overrun`` at its ``_LSODA_EVALS``-th call."""
+    count = 0
+
+    def wrapped(t, y):
+        nonlocal count
+        count += 1
+        if count > _LSODA_EVALS:
+            raise _Overrun
+        return fun(t, y)
+    return wrapped
 #: At most this many mode changes in a run: a friction model that chatters (slips of no
 #: length) stops there with a clear message rather than looping.
 _MAX_EVENTS = 200000
@@ -41,11 +65,16 @@ class StickSlipTrajectory(Result):
         torque and the stiction level there [N m].
     state : ndarray or None
         The state (θ, ω, z) where the integration stopped.
+    method : str
+        The ``solve_ivp`` method the run ended with: LSODA, or BDF where LSODA spent its
+        budget on a phase (a run continued, or the next run of the same loop, can start
+        with it).
     """
 
     pieces: list = field(default_factory=list)
     breakaways: list = field(default_factory=list)
     state: np.ndarray | None = None
+    method: str = _METHOD
 
     def states(self, t):
         """The state (θ, ω, z) at some times inside the run.
@@ -152,14 +181,14 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
             if count > _MAX_EVENTS:
                 raise RuntimeError(f"more than {_MAX_EVENTS} stick-slip events by t = {t:.6g} s")
             events = _events(torques, mode, blocked)
-            args = (lambda s, v, m=mode: rhs(s, v, m), (t, t1), y)
-            options = {"method": method, "rtol": rtol, "atol": atol,
-                       "events": events or None, "dense_output": True}
+            fun = lambda s, v, m=mode: rhs(s, v, m)  # noqa: E731
+            options = {"rtol": rtol, "atol": atol, "events": events or None,
+                       "dense_output": True}
             try:
-                sol = solve_ivp(*args, **options)
-            except RuntimeError:  # an event's root not found on one very long step's
-                # interpolant: again in shorter steps
-                sol = solve_ivp(*args, **options, max_step=(t1 - t) * 1e-4)
+                sol = _phase(solve_ivp, fun, (t, t1), y, method, options)
+            except _Overrun:  # LSODA spent its budget, or failed: BDF from here on
+                method = _FALLBACK
+                sol = _phase(solve_ivp, fun, (t, t1), y, method, options)
             if sol.status < 0:
                 raise RuntimeError(f"the stick-slip integration failed at t = {sol.t[-1]:.6g} s: "
                                    f"{sol.message}")
@@ -186,14 +215,41 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
                 traj.breakaways.append((t, mode, float(tau_a), float(tau_s)))
             else:                  # ω reached 0: it sticks, or slips back
                 mode = at_rest(torques, t, y)
-                if mode == STUCK and sticks is not None:
+                # the stick-to-stick map: a slip whose speed never rose above the integrator's
+                # resolution (atol) is no motion it can tell from rest (a joint creeping onto
+                # its target at 1e-26 rad/s, the torque at the stiction level, slipping back
+                # and forth for hours): a stick. (Not in a simulation, where a joint starting
+                # from rest under a torque near zero slips that slowly at first.)
+                unresolved = bool(np.max(np.abs(sol.y[1])) <= atol)
+                if (mode == STUCK or unresolved) and sticks is not None:
                     sticks -= 1
                     if sticks == 0:
                         traj.pieces.append((t, t, STUCK, Constant(y)))
-                        traj.state = y
+                        traj.state, traj.method = y, method
                         return traj
-    traj.state = y
+    traj.state, traj.method = y, method
     return traj
+
+
+def _phase(solve_ivp, fun, span, y, method, options):
+    """One phase by ``solve_ivp``: LSODA within its budget of evaluations (``_Overrun`` beyond
+    it, or when it fails); and, when an event's root is not found on one very long step's
+    interpolant, again in shorter steps."""
+    budgeted = method == "LSODA"
+    if budgeted:
+        fun = _budgeted(fun)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            sol = solve_ivp(fun, span, y, method=method, **options)
+        except RuntimeError:
+            sol = solve_ivp(fun, span, y, method=method, **options,
+                            max_step=(span[1] - span[0]) * 1e-4)
+    if budgeted and sol.status < 0:
+        raise _Overrun  # LSODA's warning says why it failed; BDF takes the phase over
+    for w in caught:
+        warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    return sol
 
 
 def at_rest(torques, t, y):

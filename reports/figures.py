@@ -923,7 +923,9 @@ def plot_hunting(model, params, result, *, axes=None, k_lim=True, title=True):
             inner = (v[1:] + v[:-1]) / 2
             mid = np.r_[2 * v[0] - inner[0], inner, 2 * v[-1] - inner[-1]]
         return np.exp(mid) if log else mid
-    mesh = ax.pcolormesh(edges(th, False), edges(k, True), amp, cmap="magma_r", shading="flat")
+    top = float(amp.max()) if amp.count() else 1.0   # no point hunts: a scale from 0 anyway
+    mesh = ax.pcolormesh(edges(th, False), edges(k, True), amp, cmap="magma_r", shading="flat",
+                         vmin=0.0, vmax=top)
     ax.figure.colorbar(mesh, ax=ax, label="hunting amplitude [deg]")
     for point in result.points:
         if not point.hunts:

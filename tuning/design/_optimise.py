@@ -676,7 +676,8 @@ def verify_gain(model, params, domain, requirements, k_i, *, n_points=10_000,
         (all of them on the angle axis when the domain has one inertia or payload).
     n_python_control : int
         Points also checked with python-control's ``stability_margins``: the corners, the
-        extra points, and the grid's lowest points of every margin.
+        extra points, and the grid's lowest points of every margin (0, without extra points:
+        the grid only).
     extra : sequence of (theta, y)
         More points to check, e.g. the reported worst case ([rad], [kg m^2] or [kg]).
 
@@ -703,15 +704,18 @@ def verify_gain(model, params, domain, requirements, k_i, *, n_points=10_000,
     damping = np.min(-eig.real / np.abs(eig), axis=1)
     decay = -eig.real.max(axis=1)
     pick = _cross_check_points(cf, damping, decay, n_grid, (n_theta, n_y), n_python_control)
-    kw = {"payload_mass": Y[pick]} if domain.kind == "payload" else {"inertia": Y[pick]}
-    pc = margin_sweep(model, params, T[pick], k_i, method="python-control", **kw)
+    pc_gm = pc_pm = np.empty(0)   # n_python_control 0 and no extra points: the grid only
+    if pick.size:
+        kw = {"payload_mass": Y[pick]} if domain.kind == "payload" else {"inertia": Y[pick]}
+        pc = margin_sweep(model, params, T[pick], k_i, method="python-control", **kw)
+        pc_gm, pc_pm = pc.gain_margin, pc.phase_margin_deg
     gm, pm = cf["gain_margin"].copy(), cf["phase_margin_deg"].copy()
-    both_inf = np.isinf(pc.gain_margin) & np.isinf(gm[pick])
-    gm_diff = np.where(both_inf, 0.0, np.abs(np.where(both_inf, 0.0, pc.gain_margin - gm[pick]))
-                       / np.maximum(np.abs(np.where(both_inf, 1.0, pc.gain_margin)), 1e-300))
-    pm_diff = np.abs(pc.phase_margin_deg - pm[pick])
-    gm[pick] = np.minimum(gm[pick], pc.gain_margin)
-    pm[pick] = np.minimum(pm[pick], pc.phase_margin_deg)
+    both_inf = np.isinf(pc_gm) & np.isinf(gm[pick])
+    gm_diff = np.where(both_inf, 0.0, np.abs(np.where(both_inf, 0.0, pc_gm - gm[pick]))
+                       / np.maximum(np.abs(np.where(both_inf, 1.0, pc_gm)), 1e-300))
+    pm_diff = np.abs(pc_pm - pm[pick])
+    gm[pick] = np.minimum(gm[pick], pc_gm)
+    pm[pick] = np.minimum(pm[pick], pc_pm)
     r = requirements
 
     def summary(sl, at_worst=None):

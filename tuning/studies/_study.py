@@ -2,7 +2,7 @@
 
 import math
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -12,7 +12,8 @@ from ...symbolic.results import Result
 from ...symbolic.statics import reachable_range, stiffness_sweep, torque_family
 
 from ..analysis import margin_sweep, root_locus_sweep
-from ..design import Requirements, choose_integral_gain, tuning_domain
+from ..design import OptimiserSettings, Requirements, choose_integral_gain, tuning_domain, \
+    verify_gain
 from ..maps import theta_inertia_map, theta_k_map, theta_payload_map
 from ..simulate import run_scenario
 from ._paper import paper_comparison
@@ -431,8 +432,8 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
 def _study(say, model, params, req, domain, rr, simulate, controller, workers, paper):
     """``compute_study`` from the tuning on, the paper's claims computed in ``paper``."""
     from . import PartBatch
-    say("tuning the integral gain and verifying it with python-control")
-    tuned = _attempt(say, "tuning", lambda: choose_integral_gain(model, params, domain, req))
+    say("tuning the integral gain")
+    tuned = _attempt(say, "tuning", lambda: _tuned(model, params, domain, req))
     if isinstance(tuned, Skipped):
         proof, k_i = Skipped(_NO_GAIN), None
     else:
@@ -446,7 +447,9 @@ def _study(say, model, params, req, domain, rr, simulate, controller, workers, p
     plan = Skipped(_NO_GAIN) if k_i is None else _attempt(say, "sampling", lambda: (
         _SamplingPlan(model, params, domain, req, tuned, controller)))
     got = PartBatch(_parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate,
-                           controller), say, workers).results()
+                           controller, tuned), say, workers).results()
+    if not isinstance(tuned, Skipped):
+        tuned = replace(tuned, verified=got["verification"])
     if k_i is None:
         certificate = Skipped(_NO_GAIN)
     else:
@@ -498,7 +501,27 @@ def _paper_part(model, params, simulate):
     return compare
 
 
-def _parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate, controller):
+def _tuned(model, params, domain, req):
+    """``choose_integral_gain`` with the dense grid of its verification but not yet
+    python-control's cross-check on the tightest points and the worst case, which is a part of
+    the study (the ``verification``; python-control's first call in a process takes a second):
+    the sampling plan and the proof need only the gain and the grid's slowest decay."""
+    tuned = choose_integral_gain(model, params, domain, req, verify=False)
+    grid = verify_gain(model, params, domain, req, tuned.k_i,
+                       n_points=OptimiserSettings().verify_points, n_python_control=0)
+    return replace(tuned, verified=grid)
+
+
+def _verification(model, params, domain, req, tuned):
+    """``verify_gain`` of the tuned gain as ``choose_integral_gain`` runs it."""
+    settings = OptimiserSettings()
+    return verify_gain(model, params, domain, req, tuned.k_i, n_points=settings.verify_points,
+                       n_python_control=settings.cross_check_points,
+                       extra=[(tuned.worst_theta, tuned.worst_y)])
+
+
+def _parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate, controller,
+           tuned):
     """(name, compute) of the parts that follow the tuned gain, roughly the longest first
     (the second process starts at the front); each compute is a function of the progress
     callback and returns its part or ``Skipped``."""
@@ -530,6 +553,10 @@ def _parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate, co
     if isinstance(plan, _SamplingPlan):
         parts += _sampling_parts(plan)
     parts += _map_parts(model, params, rr, req, sweep, k_i, controller)
+    def verification(say):
+        say("verifying the gain with python-control")
+        return _verification(model, params, domain, req, tuned)
+    parts += [("verification", verification)]
     parts += [("routh", lambda say: _attempt(say, "Routh-only gain", lambda: (
         choose_integral_gain(model, params, domain, Requirements(1.0, 0.0), verify=False)))),
               ("margins", lambda say: margin_sweep(model, params, np.linspace(

@@ -24,6 +24,9 @@ _BAND = 1e-10
 #: The integrator of each phase (scipy's name): a stiff one, since a joint can creep at a
 #: speed set by its damping (a slow drift against a fast relaxation of ω) for minutes.
 _METHOD = "LSODA"
+#: At most this many mode changes in a run: a friction model that chatters (slips of no
+#: length) stops there with a clear message rather than looping.
+_MAX_EVENTS = 200000
 #: LSODA's evaluations of one phase at most, and the method that takes over when it needs more:
 #: creeping onto its target for an hour (the heavily damped paper joint, its slow pole near
 #: 0.002 1/s), LSODA can stay in its non-stiff mode at the fast mode's stability limit, 1.3
@@ -47,9 +50,6 @@ def _budgeted(fun):
             raise _Overrun
         return fun(t, y)
     return wrapped
-#: At most this many mode changes in a run: a friction model that chatters (slips of no
-#: length) stops there with a clear message rather than looping.
-_MAX_EVENTS = 200000
 
 
 @dataclass
@@ -150,7 +150,9 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
         at the last segment's end.
     method : str
         The ``solve_ivp`` method: LSODA by default (a joint creeping for minutes just past
-        break-away is stiff); DOP853 is faster on segments as short as a sample period.
+        break-away is stiff), handing a phase to BDF when it spends 20 000 evaluations on it
+        or fails (the rest of the run then uses BDF: ``StickSlipTrajectory.method``); DOP853
+        is faster on segments as short as a sample period.
 
     Returns
     -------

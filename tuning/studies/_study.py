@@ -504,8 +504,9 @@ def _paper_part(model, params, simulate):
 def _tuned(model, params, domain, req):
     """``choose_integral_gain`` with the dense grid of its verification but not yet
     python-control's cross-check on the tightest points and the worst case, which is a part of
-    the study (the ``verification``; python-control's first call in a process takes a second):
-    the sampling plan and the proof need only the gain and the grid's slowest decay."""
+    the study (the ``verification``; in a fresh process it first imports python-control, about
+    a second): the sampling plan and the proof need only the gain and the grid's slowest
+    decay."""
     tuned = choose_integral_gain(model, params, domain, req, verify=False)
     grid = verify_gain(model, params, domain, req, tuned.k_i,
                        n_points=OptimiserSettings().verify_points, n_python_control=0)

@@ -1,13 +1,13 @@
 """The PDF report: A4 pages of figures with captions, a title page, page numbers."""
 
 import datetime
+import functools
 import json
 import math
 import os
 import pathlib
 import tempfile
 import textwrap
-from dataclasses import dataclass
 
 from ..symbolic import PRESETS, to_toml
 from ..symbolic.results import format_gain
@@ -27,20 +27,32 @@ SECTIONS = ("Summary", "Static torque", "Dimensioning", "Stiffness and stability
             "Dry friction: stick-slip and hunting")
 
 
-@dataclass
 class ReportPage:
-    """One A4 page: a section title and the figure that is the page.
+    """One A4 page: a section title and the figure that is the page, drawn when it is first
+    asked for (``write_report`` draws each page in the process that writes it).
+
+    Parameters
+    ----------
+    title : str
+        Section title, printed at the top of the page.
+    draw : callable
+        Makes the figure (no arguments; a ``matplotlib.figure.Figure``).
 
     Attributes
     ----------
     title : str
-        Section title, printed at the top of the page.
-    figure : matplotlib.figure.Figure
-        The page.
+        As given.
     """
 
-    title: str
-    figure: object
+    def __init__(self, title, draw):
+        self.title, self._draw, self._figure = title, draw, None
+
+    @property
+    def figure(self):
+        """The page (``matplotlib.figure.Figure``), drawn on first use."""
+        if self._figure is None:
+            self._figure = self._draw()
+        return self._figure
 
 
 def _page(title, caption, nrows=1, height=0.62, **grid):
@@ -54,12 +66,14 @@ def _page(title, caption, nrows=1, height=0.62, **grid):
     return fig, gs
 
 
-def _not_drawn(page, titles_reasons):
-    """The sections that could not be made, said at the foot of the page before them (a page
-    of its own would be an empty one)."""
+def _not_drawn(draw, titles_reasons):
+    """The page of ``draw`` with the sections that could not be made said at its foot (the
+    page before them: a page of their own would be an empty one)."""
+    fig = draw()
     text = "\n".join(textwrap.fill(f"Not in this report: {title}. This page could not be made: "
                                    f"{reason}", 110) for title, reason in titles_reasons)
-    page.figure.text(0.08, 0.05, text, fontsize=8, va="bottom", family="serif", color="0.25")
+    fig.text(0.08, 0.05, text, fontsize=8, va="bottom", family="serif", color="0.25")
+    return fig
 
 
 def _report_date():
@@ -70,7 +84,8 @@ def _report_date():
 
 
 def build_report(study, *, version, progress=None):
-    """Draw the pages of a report from a computed study.
+    """The pages of a report from a computed study, each drawn when its figure is first asked
+    for (``write_report`` draws every page in the process that writes it).
 
     Parameters
     ----------
@@ -86,51 +101,58 @@ def build_report(study, *, version, progress=None):
     list of ReportPage
     """
     say = progress or (lambda text: None)
-    pages = [_title_page(study, version)]
+    drafts = [(SECTIONS[0], functools.partial(_title_page, study, version))]
     missing = {}  # page index -> the sections after it that are not drawn
-    for title, part, draw in _sections(study):
+    for title, part, pages in _sections(study):
         if isinstance(part, Skipped):
             if part.reason.startswith("left out"):
                 continue  # asked for: --no-simulation
             say(f"page '{title}': {part.reason}")
-            missing.setdefault(len(pages) - 1, []).append((title, part.reason))
+            missing.setdefault(len(drafts) - 1, []).append((title, part.reason))
         else:
-            drawn = draw(part)
-            pages += [ReportPage(title, fig) for fig in
-                      (drawn if isinstance(drawn, list) else [drawn])]
+            drafts += [(title, draw) for draw in pages(part)]
     for index, sections in missing.items():
-        _not_drawn(pages[index], sections)
-    return pages
+        title, draw = drafts[index]
+        drafts[index] = (title, functools.partial(_not_drawn, draw, sections))
+    return [ReportPage(title, draw) for title, draw in drafts]
+
+
+def _one(draw):
+    """A section of one page: its drawing functions from its part (``draw(part)`` makes the
+    figure)."""
+    return lambda part: [functools.partial(draw, part)]
 
 
 def _sections(study):
-    """(title, part, draw) for every page after the title page."""
-    return [(SECTIONS[1], study.torque, lambda part: _torque_page(study)),
-            (SECTIONS[2], study.dimensioning, lambda part: _dimensioning_page(study)),
-            (SECTIONS[3], study.stiffness, lambda part: _stiffness_page(study)),
-            (SECTIONS[4], study.theta_k, _theta_k_page),
-            (SECTIONS[5], study.theta_inertia, lambda part: _gain_map_page(
-                SECTIONS[5], part, _inertia_caption(study))),
-            (SECTIONS[6], study.theta_payload, lambda part: _gain_map_page(
-                SECTIONS[6], part, _payload_caption(study))),
-            (SECTIONS[7], study.loci, _loci_page),
-            (SECTIONS[8], study.margins, lambda part: _margins_page(study, part)),
-            (SECTIONS[9], study.steps, lambda part: _simulation_page(SECTIONS[9], part, (
+    """(title, part, pages) for every section after the title page: ``pages(part)`` gives the
+    functions that draw its pages (no arguments, each a figure)."""
+    return [(SECTIONS[1], study.torque, _one(lambda part: _torque_page(study))),
+            (SECTIONS[2], study.dimensioning, _one(lambda part: _dimensioning_page(study))),
+            (SECTIONS[3], study.stiffness, _one(lambda part: _stiffness_page(study))),
+            (SECTIONS[4], study.theta_k, _one(_theta_k_page)),
+            (SECTIONS[5], study.theta_inertia, _one(lambda part: _gain_map_page(
+                SECTIONS[5], part, _inertia_caption(study)))),
+            (SECTIONS[6], study.theta_payload, _one(lambda part: _gain_map_page(
+                SECTIONS[6], part, _payload_caption(study)))),
+            (SECTIONS[7], study.loci, _one(_loci_page)),
+            (SECTIONS[8], study.margins, _one(lambda part: _margins_page(study, part))),
+            (SECTIONS[9], study.steps, _one(lambda part: _simulation_page(SECTIONS[9], part, (
                 "Nonlinear step responses from rest to the paper's targets, with u "
-                "clamped to its range and anti-windup, at the safe k_I (dashed: reference)."))),
-            (SECTIONS[10], study.payloads, lambda part: _simulation_page(SECTIONS[10], part, (
-                f"Steps with tip loads of 0 to {study.params.payload.mass_max:g} kg at the "
-                "same k_I: heavier loads slow the response and lower its damping."))),
-            (SECTIONS[11], study.hold, lambda part: _simulation_page(SECTIONS[11], part, (
+                "clamped to its range and anti-windup, at the safe k_I (dashed: reference).")))),
+            (SECTIONS[10], study.payloads, _one(lambda part: _simulation_page(
+                SECTIONS[10], part, (
+                    f"Steps with tip loads of 0 to {study.params.payload.mass_max:g} kg at the "
+                    "same k_I: heavier loads slow the response and lower its damping.")))),
+            (SECTIONS[11], study.hold, _one(lambda part: _simulation_page(SECTIONS[11], part, (
                 "Sine tracking between 40° and 80° (period 5 s); the grey band is a manual "
                 "stop of the link for 2 s, one period in (the reference at its lowest; the link "
                 "is held wherever it is then), after which it is released. "
-                "With a gain this small the joint may not follow a 5 s period at all."))),
+                "With a gain this small the joint may not follow a 5 s period at all.")))),
             (SECTIONS[12], study.paper, _paper_table_pages),
-            (SECTIONS[13], study.paper, _paper_runs_page),
-            (SECTIONS[14], study.certificate, _certificate_page),
-            (SECTIONS[15], study.sampling, lambda part: _sampling_page(study, part)),
-            (SECTIONS[16], study.friction, lambda part: _friction_page(study, part))]
+            (SECTIONS[13], study.paper, _one(_paper_runs_page)),
+            (SECTIONS[14], study.certificate, _one(_certificate_page)),
+            (SECTIONS[15], study.sampling, _one(lambda part: _sampling_page(study, part))),
+            (SECTIONS[16], study.friction, _one(lambda part: _friction_page(study, part)))]
 
 
 def _torque_page(study):
@@ -247,8 +269,8 @@ _PAPER_COLUMNS = (("the paper", 0.06, 44), ("kitune", 0.355, 40), ("agrees", 0.6
 
 
 def _paper_table_pages(comparison):
-    """The claims as a table over as many pages as it needs."""
-    from matplotlib.figure import Figure
+    """The claims as a table over as many pages as it needs: the rows laid out here, each
+    page's function drawing its own."""
     rows = []
     for c in comparison.claims:
         fix = ([f"(solving: {c.proxy})"] + c.to_agree_text()) if not c.agrees and c.proxy else []
@@ -257,36 +279,44 @@ def _paper_table_pages(comparison):
         rows.append([sum((textwrap.wrap(t, width) for t in (cell if isinstance(cell, list)
                                                            else [cell])), [])
                      for cell, (_, _, width) in zip(cells, _PAPER_COLUMNS)])
-    step, pages, fig, y = 0.0112, [], None, 0.0
-    intro = ("Each claim of Bonnaud et al. 2015 set against this actuator's model, the "
-             "experiments replayed by the nonlinear simulation at the paper's gains (next page). "
-             "For each disagreement: the factor on one parameter (or group) that makes the "
-             "model meet the claim's linear proxy, or, where none in [0.001, 1000] does, how "
-             "close it gets — a sensitivity, not a fit. " + " ".join(
-                 n[0].upper() + n[1:] + "." for n in comparison.notes))
+    intro = textwrap.fill(
+        "Each claim of Bonnaud et al. 2015 set against this actuator's model, the "
+        "experiments replayed by the nonlinear simulation at the paper's gains (next page). "
+        "For each disagreement: the factor on one parameter (or group) that makes the "
+        "model meet the claim's linear proxy, or, where none in [0.001, 1000] does, how "
+        "close it gets — a sensitivity, not a fit. " + " ".join(
+            n[0].upper() + n[1:] + "." for n in comparison.notes), 118)
+    step, pages, y = 0.0112, [], 0.0   # pages: (the header's y, [(y, row)])
     for row in rows:
         height = step * max(len(cell) for cell in row) + 0.012
-        if fig is None or y - height < 0.05:
-            fig = Figure(figsize=A4_IN)
-            fig.text(0.08, 0.955, SECTIONS[12] + (" (continued)" if pages else ""),
-                     fontsize=14, weight="bold", va="top")
-            y = 0.925
-            if not pages:
-                text = textwrap.fill(intro, 118)
-                fig.text(0.06, y, text, fontsize=7.5, va="top", family="serif")
-                y -= 0.0125 * (text.count("\n") + 1) + 0.01
-            for head, x, _ in _PAPER_COLUMNS:
-                fig.text(x, y, head, fontsize=8, weight="bold", va="top")
+        if not pages or y - height < 0.05:
+            y = 0.925 if pages else 0.925 - 0.0125 * (intro.count("\n") + 1) - 0.01
+            pages.append((y, []))
             y -= 0.018
-            pages.append(fig)
+        pages[-1][1].append((y, row))
+        y -= height
+    return [functools.partial(_paper_table_page, j, head, placed, intro if j == 0 else None)
+            for j, (head, placed) in enumerate(pages)]
+
+
+def _paper_table_page(j, head, placed, intro):
+    """Page ``j`` of the claims table: its column headings at ``head``, its rows (y, cells)."""
+    from matplotlib.figure import Figure
+    fig = Figure(figsize=A4_IN)
+    fig.text(0.08, 0.955, SECTIONS[12] + (" (continued)" if j else ""), fontsize=14,
+             weight="bold", va="top")
+    if intro is not None:
+        fig.text(0.06, 0.925, intro, fontsize=7.5, va="top", family="serif")
+    for heading, x, _ in _PAPER_COLUMNS:
+        fig.text(x, head, heading, fontsize=8, weight="bold", va="top")
+    for y, row in placed:
         fig.add_artist(_rule(fig, y + 0.004))
         for cell, (_, x, _) in zip(row, _PAPER_COLUMNS):
             bold = cell == ["NO"]
             fig.text(x, y, "\n".join(cell), fontsize=6.8, va="top", family="serif",
                      linespacing=1.2, weight="bold" if bold else "normal",
                      color="#b00000" if bold else "black")
-        y -= height
-    return pages
+    return fig
 
 
 def _rule(fig, y):
@@ -447,7 +477,7 @@ def _title_page(study, version):
     for x, column in zip((0.08, 0.51), columns):
         fig.text(x, top - 0.03, "\n".join(column), fontsize=size, va="top",
                  family="monospace", linespacing=1.25)
-    return ReportPage(SECTIONS[0], fig)
+    return fig
 
 
 def _summary_lines(study):
@@ -543,12 +573,10 @@ def write_report(path, pages, *, title, subject, version, workers=None):
     from ..tuning.studies import PartBatch, default_workers
     from .pdfjoin import join_pdfs
     n = len(pages)
-    for k, page in enumerate(pages, 1):
-        page.figure.text(0.5, 0.025, f"page {k} of {n}", ha="center", fontsize=8, color="0.3")
-        page.figure.text(0.92, 0.025, "kitune", ha="right", fontsize=8, color="0.5")
     meta = {"Title": title, "Subject": subject, "Creator": f"kitune {version}",
             "Author": "kitune"}  # CreationDate: now, or SOURCE_DATE_EPOCH when set
-    halves = [h for h in (pages[0::2], pages[1::2]) if h]
+    numbered = list(enumerate(pages, 1))
+    halves = [h for h in (numbered[0::2], numbered[1::2]) if h]
 
     def write(tmp):
         folder = tempfile.TemporaryDirectory(prefix=".kitune-pages-",
@@ -559,8 +587,13 @@ def write_report(path, pages, *, title, subject, version, workers=None):
             def draw(j):
                 def part(say):
                     with PdfPages(files[j], metadata=meta) as pdf:
-                        for page in halves[j]:
-                            pdf.savefig(page.figure)
+                        for k, page in halves[j]:  # drawn here, in the process that writes it
+                            fig = page.figure
+                            fig.text(0.5, 0.025, f"page {k} of {n}", ha="center", fontsize=8,
+                                     color="0.3")
+                            fig.text(0.92, 0.025, "kitune", ha="right", fontsize=8,
+                                     color="0.5")
+                            pdf.savefig(fig)
                 return f"pages {j}", part
             # the second process takes pages 2, 4, ... (the list's front), this one 1, 3, ...
             PartBatch([draw(j) for j in reversed(range(len(halves)))], lambda text: None,

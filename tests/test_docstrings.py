@@ -96,13 +96,10 @@ def _result_classes():
 
 def test_every_result_dataclass_serialises_itself():
     """Every public dataclass of the package is a Result (has to_dict), except parameter
-    sections, which serialise through ActuatorParams.to_dict and TOML, and the report's pages,
-    which hold a drawing."""
-    from kitune.reports.pdf import ReportPage
+    sections, which serialise through ActuatorParams.to_dict and TOML."""
     from kitune.symbolic import params
     sections = {getattr(params, n) for n in ("Geometry", "Muscle", "Dynamics", "Payload",
                                              "TuningDefaults", "Pressure", "Controller",
                                              "ActuatorParams")}
-    sections.add(ReportPage)
     missing = [cls.__qualname__ for cls, ok in _result_classes() if not ok and cls not in sections]
     assert not missing, missing

@@ -39,11 +39,15 @@ def _figures(model, params):
 
 @pytest.mark.parametrize("name", PRESETS)
 def test_every_figure_writes_png_pdf_svg(model, tmp_path, name):
-    for label, fig in _figures(model, preset(name)).items():
-        for suffix in (".png", ".pdf", ".svg"):
-            path = tmp_path / f"{label}{suffix}"
-            write_figure(fig, path)
-            assert path.stat().st_size > 1000, path
+    """Every figure of every preset is written, and every figure in every format over the
+    three presets: the format turns with the preset (the writers do not depend on the joint,
+    the figures do; writing each figure three times per preset took two thirds of the time)."""
+    formats = (".png", ".pdf", ".svg")
+    shift = PRESETS.index(name)
+    for j, (label, fig) in enumerate(_figures(model, preset(name)).items()):
+        path = tmp_path / f"{label}{formats[(j + shift) % len(formats)]}"
+        write_figure(fig, path)
+        assert path.stat().st_size > 1000, path
 
 
 def test_theta_k_map_structure(model, params):

@@ -10,6 +10,8 @@ commands themselves.
 
 import math
 import shlex
+import subprocess
+import sys
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -380,7 +382,10 @@ class Explorer:
         return out
 
     def export_report(self, path):
-        """``kitune report --out path`` for the current parameters.
+        """``kitune report --output path`` for the current parameters, run as a command of its
+        own: in a fresh process the report computes on both cores where the machine has them
+        (a process serving pages runs threads, and a report inside it stays on one), and the
+        server is not slowed while it runs.
 
         Parameters
         ----------
@@ -389,9 +394,21 @@ class Explorer:
 
         Returns
         -------
-        dict, str
+        str
+            The file written.
+
+        Raises
+        ------
+        ActuatorError
+            With the command line's message (nothing is written).
         """
-        return self.run("report", "--out", str(path))
+        argv = self.settings.argv("report") + ["--output", str(path), "--quiet"]
+        res = subprocess.run([sys.executable, "-m", "kitune", *argv], capture_output=True,
+                             text=True, check=False)
+        if res.returncode != 0:
+            lines = res.stderr.strip().splitlines() or [f"exit status {res.returncode}"]
+            raise ActuatorError(lines[-1].removeprefix("kitune report: error: "))
+        return res.stdout.strip()
 
     def command_lines(self):
         """The ``kitune`` commands that reproduce the view: the margins at θ_d and the step.

@@ -119,6 +119,18 @@ def test_save_config_reads_back_and_never_overwrites(explorer, tmp_path, capsys)
     explorer.update(sample_time=None)
 
 
+def test_export_report_refuses_what_kitune_report_refuses(explorer, tmp_path, capsys):
+    """"export report" runs kitune report as a command of its own: a file it refuses gives
+    its message, and nothing is written (the browser test below writes a report)."""
+    from kitune.symbolic import ActuatorError
+    bad = tmp_path / "report.txt"
+    code, _, err = _cli(capsys, "report", "--preset", PRESET, "--output", str(bad))
+    assert code == 2
+    with pytest.raises(ActuatorError) as got:
+        explorer.export_report(str(bad))
+    assert f"kitune report: error: {got.value}" == err.strip()
+    assert list(tmp_path.iterdir()) == []
+
 def test_the_notebook_layout():
     """kitune.explore(params) returns the Panel layout, its numbers those of the state."""
     import kitune

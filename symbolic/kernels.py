@@ -1,8 +1,11 @@
-"""Compiled kernels: CasADi Functions turned into C by gcc once, kept on disk, loaded again.
+"""Kernels kept on disk: CasADi Functions turned into C by gcc once, or built and serialised
+once, and loaded again.
 
-A kernel's file name is a digest of its generated C source, the compiler's version, the
-flags and CasADi's version, so a changed graph or compiler gives a new file and a repeated
-command loads the old one without compiling (and without gcc on the PATH).
+A compiled kernel's file name is a digest of its generated C source, the compiler's version,
+the flags and CasADi's version, so a changed graph or compiler gives a new file and a repeated
+command loads the old one without compiling (and without gcc on the PATH). A stored Function
+(``stored``) is named by a digest of what it is built from, given by its caller, and CasADi's
+version: loading it takes a tenth of building it, and it computes the same numbers bit for bit.
 """
 
 import ctypes
@@ -16,7 +19,7 @@ import tempfile
 
 import casadi as ca
 
-__all__ = ["cache_dir", "compiled", "compiler_available", "native"]
+__all__ = ["cache_dir", "compiled", "compiler_available", "native", "stored"]
 
 #: -O1: the fit's kernel compiles in 1.4 s instead of 2.5 s at -O3, and runs as fast (the
 #: time is in CasADi's calls, not in the arithmetic); no flag lets gcc reorder floating point,
@@ -111,6 +114,42 @@ def _build(function):
         except (OSError, subprocess.CalledProcessError):
             return None
     return path
+
+
+def stored(name, identity, build):
+    """A Function from the disk cache, or built and stored there for the next process.
+
+    Parameters
+    ----------
+    name : str
+        The file's prefix.
+    identity : str
+        Everything the Function is built from (its graph's inputs and the code that builds
+        it): its digest, with CasADi's version, names the file.
+    build : callable
+        Makes the Function (no arguments), when it is not stored or cannot be read.
+
+    Returns
+    -------
+    casadi.Function
+    """
+    digest = hashlib.sha256("\n".join([identity, ca.__version__]).encode()).hexdigest()[:20]
+    path = cache_dir() / f"{name}-{digest}.casadi"
+    if path.exists():
+        try:
+            return ca.Function.load(str(path))
+        except RuntimeError:  # unreadable: built again, and the file replaced
+            pass
+    function = build()
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryDirectory(dir=path.parent) as tmp:
+            part = os.path.join(tmp, path.name)
+            function.save(part)
+            os.replace(part, path)  # atomic: a concurrent process reads all of it or none
+    except (OSError, RuntimeError):  # a cache that cannot be written: built each time
+        pass
+    return function
 
 
 class NativeFunction:

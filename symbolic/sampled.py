@@ -23,9 +23,13 @@ graph from the angle and the parameters: derivatives come by automatic different
 ``tuning.sampled`` checks the poles against the closed loop's state matrix built numerically.
 """
 
+import hashlib
 import math
+import pathlib
 
 import casadi as ca
+
+from .kernels import stored
 
 __all__ = ["TAYLOR_ORDER", "squarings_for", "sampled_polynomials", "sampled_kernel"]
 
@@ -253,4 +257,16 @@ def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarin
         return ca.Function("sampled_loop", [s["theta"], s["k_i"], s["p"], v, ts, frac, tau],
                            ca.cse([ca.vertcat(*polys[k]) for k in outputs]),
                            ["theta", "k_i", "p", "v", "ts", "frac", "tau"], list(outputs))
-    return model.memo(key, build)
+    return model.memo(key, lambda: stored("sampled_loop", f"{_identity(model)}\n{key!r}", build))
+
+
+def _identity(model):
+    """What every sampled kernel of ``model`` is built from: its a2, a1 and b0 (their graph,
+    serialised) and this module's code, as a digest."""
+    def digest():
+        s = model.symbols
+        abc = ca.Function("abc", [s["theta"], s["k_i"], s["p"]],
+                          [model.expressions[q] for q in ("a2", "a1", "b0")])
+        code = pathlib.Path(__file__).read_bytes()
+        return hashlib.sha256(abc.serialize().encode() + code).hexdigest()
+    return model.memo("sampled identity", digest)

@@ -286,3 +286,38 @@ def test_compiled_kernels_are_cached_on_disk(tmp_path):
     files = first.split(" ", 1)[1]
     assert first.startswith("True") and ".so" in files
     assert second == f"False {files}"  # loaded, not compiled again
+
+
+def test_sampled_kernels_are_stored_and_loaded_bit_for_bit(tmp_path, monkeypatch):
+    """A sampled kernel built once is stored; another model (a process of its own, as far as
+    the cache can tell) loads it without building it and computes the same bits; a different
+    structure is a file of its own, and a file that cannot be read is built again and
+    replaced."""
+    import numpy as np
+
+    from kitune.symbolic import build_actuator_model, preset
+    from kitune.symbolic import sampled as S
+    monkeypatch.setenv("KITUNE_CACHE_DIR", str(tmp_path))
+    shape = dict(delay_steps=2, fractional=True, valve=True, integrator="tustin", squarings=3,
+                 z_form=False)
+    built = S.sampled_kernel(build_actuator_model.__wrapped__(), **shape)
+    (file,) = tmp_path.iterdir()
+    real = S.sampled_polynomials
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("built, not loaded")
+    monkeypatch.setattr(S, "sampled_polynomials", refuse)
+    loaded = S.sampled_kernel(build_actuator_model.__wrapped__(), **shape)
+    theta = np.linspace(0.3, 2.3, 500)
+    args = (theta, 0.3, preset("bonnaud2015-rig").vector(),
+            np.vstack([np.full(theta.size, 0.06), np.zeros(theta.size)]), 0.01, 0.4, 0.02)
+    for a, b in zip(built.map(theta.size)(*args), loaded.map(theta.size)(*args)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    monkeypatch.setattr(S, "sampled_polynomials", real)
+    S.sampled_kernel(build_actuator_model.__wrapped__(), **{**shape, "delay_steps": 3})
+    assert len(list(tmp_path.iterdir())) == 2
+    file.write_bytes(b"not a function")
+    rebuilt = S.sampled_kernel(build_actuator_model.__wrapped__(), **shape)
+    for a, b in zip(built.map(theta.size)(*args), rebuilt.map(theta.size)(*args)):
+        assert np.array_equal(np.asarray(a), np.asarray(b))
+    assert file.read_bytes() != b"not a function"

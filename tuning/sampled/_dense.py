@@ -16,8 +16,12 @@ __all__ = ["SampledVerification", "dense_sampled_margins", "grid_polynomials",
 DENSE_GRID = (1001, 10)
 #: Frequencies of the bracketing grid, logarithmic up to the Nyquist frequency.
 _N_OMEGA = 500
-#: Bisection steps of each crossover's bracket (2^-50 of its width, in log ω).
+#: Steps of each search: the golden-section search of a peak (0.618^50 of its bracket), and at
+#: most this many in a crossover's root search, which ends sooner (``_refine``).
 _BISECTIONS = 50
+#: A crossover's bracket in log ω is narrow enough at this many units in the last place (of
+#: log ω, or of 1 below it: ω to about 2e-15 relative).
+_ROOT_ULPS = 8
 #: Phase crossovers whose 1/abs(L) at the grid is more than this factor above a point's
 #: smallest are not refined: they cannot hold its GM (abs(L) changes by a few per cent across
 #: one step of the grid, 3 % in ω) [-].
@@ -110,16 +114,39 @@ def _at_rows(num, den, rows, ts):
 
 
 def _refine(respond, lo, hi, f):
-    """Bisection in log ω of f(L, ω) (sign change between lo and hi) for each bracket, L
-    given by ``respond`` (ω -> L, one frequency per bracket)."""
-    f_lo = f(respond(lo), lo)
+    """A root in log ω of f(L, ω) in each bracket (a sign change between lo and hi), L given by
+    ``respond`` (ω -> L, one frequency per bracket).
+
+    The Illinois variant of regula falsi: the root stays bracketed, a step that would leave
+    the bracket (or not move) is a bisection, and the end kept twice has its value halved, so
+    both ends close in superlinearly. It stops when every bracket is ``_ROOT_ULPS`` units in
+    the last place wide, or has a root at one of its ends: 5-10 steps on a bracket of the
+    grid, where bisection takes 50."""
+    a, b = np.log(lo), np.log(hi)
+    fa, fb = f(respond(lo), lo), f(respond(hi), hi)
     for _ in range(_BISECTIONS):
-        mid = np.sqrt(lo * hi)
-        f_mid = f(respond(mid), mid)
-        left = np.sign(f_mid) == np.sign(f_lo)
-        lo, hi, f_lo = np.where(left, mid, lo), np.where(left, hi, mid), \
-            np.where(left, f_mid, f_lo)
-    return np.sqrt(lo * hi)
+        ulp = np.spacing(np.maximum(1.0, np.maximum(np.abs(a), np.abs(b))))
+        with np.errstate(divide="ignore", invalid="ignore"):
+            step = -fb * (b - a) / (fb - fa)
+        # at least half the final width towards the far end: where b already sits on the
+        # root, this brackets it (a step that does not move would be a bisection)
+        step = np.where(np.abs(step) < _ROOT_ULPS / 2 * ulp,
+                        np.copysign(_ROOT_ULPS / 2 * ulp, a - b), step)
+        c = b + step
+        inside = (c > np.minimum(a, b)) & (c < np.maximum(a, b))   # False for nan
+        c = np.where(inside, c, (a + b) / 2)
+        w = np.exp(c)
+        fc = f(respond(w), w)
+        flip = np.sign(fc) != np.sign(fb)  # the root between b and c: b becomes the far end
+        a, fa = np.where(flip, b, a), np.where(flip, fb, fa / 2)
+        b, fb = c, fc
+        if np.all((np.abs(b - a) <= _ROOT_ULPS * ulp) | (fb == 0) | (fa == 0)):
+            break
+    # the root of the chord across the final bracket (or the end that is one)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        c = b - fb * (b - a) / (fb - fa)
+    inside = (c >= np.minimum(a, b)) & (c <= np.maximum(a, b))
+    return np.exp(np.where(fa == 0, a, np.where((fb == 0) | ~inside, b, c)))
 
 
 def _peak(respond, lo, hi):

@@ -197,11 +197,20 @@ def browser():
         b.close()
 
 
+@pytest.fixture(scope="module")
+def context(browser):
+    """One browser context for the module's pages: its HTTP cache keeps Bokeh's and Panel's
+    scripts after the first page (each test still opens a page, and a session, of its own)."""
+    ctx = browser.new_context(viewport={"width": 1500, "height": 1300},
+                              permissions=["clipboard-read", "clipboard-write"])
+    yield ctx
+    ctx.close()
+
+
 @pytest.fixture
-def page(server, browser, tmp_path):
+def page(server, context, tmp_path):
     from playwright.sync_api import expect
-    page = browser.new_page(viewport={"width": 1500, "height": 1300},
-                            permissions=["clipboard-read", "clipboard-write"])
+    page = context.new_page()
     page.problems = []
     page.on("console", lambda m: m.type == "error" and page.problems.append(m.text))
     page.on("pageerror", lambda e: page.problems.append(str(e)))

@@ -159,10 +159,13 @@ def _peak(respond, lo, hi):
     c, d = b - g * (b - a), a + g * (b - a)
     fc, fd = f(c), f(d)
     for _ in range(_BISECTIONS):
-        left = fc > fd              # the maximum lies in (a, d)
+        left = fc > fd              # the maximum lies in (a, d): c becomes its upper point
         a, b = np.where(left, a, c), np.where(left, d, b)
-        c, d = b - g * (b - a), a + g * (b - a)
-        fc, fd = f(c), f(d)
+        kept, f_kept = np.where(left, c, d), np.where(left, fc, fd)
+        new = np.where(left, b - g * (b - a), a + g * (b - a))   # one evaluation a step
+        f_new = f(new)
+        c, fc = np.where(left, new, kept), np.where(left, f_new, f_kept)
+        d, fd = np.where(left, kept, new), np.where(left, f_kept, f_new)
     x = np.where(fc > fd, c, d)
     return np.maximum(fc, fd), np.exp(x)
 

@@ -87,3 +87,59 @@ def test_close_stops_the_second_process_and_removes_its_files():
     assert child.is_alive() and os.path.isdir(folder)
     batch.close()
     assert not child.is_alive() and not os.path.exists(folder)
+
+
+def test_a_proof_that_ends_at_another_gain_has_the_parts_computed_again(monkeypatch):
+    """On two processes the second starts on the parts at the gain the proof tries first,
+    a step below the optimum; when the proof ends at another gain, those parts are dropped
+    and computed at the proven gain: the study is the one computed on one process."""
+    from kitune.symbolic import build_actuator_model, preset
+    from kitune.tuning.certify import proven_gain, requirement_levels
+    from kitune.tuning.studies import _study
+    real_parts = _study._parts
+    gains = []
+
+    def parts(*args):
+        gains.append(args[8])   # k_i
+        return real_parts(*args)
+
+    def proof(model, params, domain, requirements, tuned):   # a step of 0.05 %, not 0.1 %
+        return proven_gain(model, params, tuned.k_i, domain, requirement_levels(requirements),
+                           k_floor=tuned.k_range[0], step=5e-4)
+    monkeypatch.setattr(_study, "_parts", parts)
+    monkeypatch.setattr(_study, "_proof", proof)
+    model, params = build_actuator_model(), preset("bonnaud2015-fig4")
+    two = _study.compute_study(model, params, simulate=False, workers=2)
+    k_opt = two.tuned.k_i
+    assert gains == [k_opt * (1 - 1e-3), k_opt * (1 - 5e-4)] and two.k_i == gains[-1]
+    gains.clear()
+    one = _study.compute_study(model, params, simulate=False, workers=1)
+    assert gains == [k_opt * (1 - 5e-4)]
+    _same(one, two)
+
+
+def _same(a, b, where="study"):
+    """Equal field by field, arrays element by element (NaN equal to NaN), run times aside."""
+    import dataclasses
+    import math
+
+    import numpy as np
+    if dataclasses.is_dataclass(a) and not isinstance(a, type):
+        assert type(a) is type(b), where
+        for f in dataclasses.fields(a):
+            if f.name not in ("seconds", "search_time_s"):
+                _same(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, dict):
+        assert a.keys() == b.keys(), where
+        for key in a:
+            _same(a[key], b[key], f"{where}[{key!r}]")
+    elif isinstance(a, (list, tuple)):
+        assert len(a) == len(b), where
+        for j, (x, y) in enumerate(zip(a, b)):
+            _same(x, y, f"{where}[{j}]")
+    elif isinstance(a, np.ndarray):
+        assert np.array_equal(a, b, equal_nan=a.dtype.kind in "fc"), where
+    elif isinstance(a, float):
+        assert a == b or (math.isnan(a) and math.isnan(b)), where
+    else:
+        assert a == b, where

@@ -405,9 +405,11 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
     workers : int, optional
         Processes: with 2, the parts that follow the tuned gain (maps, margins, simulations,
         regions of attraction, the sampled loop) and the paper's claims are shared with a
-        forked second process; with 1 everything is computed here. Default 2 on Linux with
-        two cores or more when this process runs no other thread, else 1. The study is the
-        same either way.
+        forked second process, which starts on the parts while this one proves the gain
+        (at the gain the proof tries first; where it ends at another, they are computed
+        again); with 1 everything is computed here. Default 2 on Linux with two cores or
+        more when this process runs no other thread, else 1. The study is the same either
+        way.
 
     Returns
     -------
@@ -431,23 +433,35 @@ def compute_study(model, params, *, requirements=None, simulate=True, progress=N
 
 def _study(say, model, params, req, domain, rr, simulate, controller, workers, paper):
     """``compute_study`` from the tuning on, the paper's claims computed in ``paper``."""
+    from ..certify import PROOF_STEP
     from . import PartBatch
     say("tuning the integral gain")
     tuned = _attempt(say, "tuning", lambda: _tuned(model, params, domain, req))
-    if isinstance(tuned, Skipped):
-        proof, k_i = Skipped(_NO_GAIN), None
-    else:
-        say("proving the gain over the continuous domain")
-        proof = _attempt(say, "the proof", lambda: _proof(model, params, domain, req, tuned))
-        k_i = tuned.k_i if isinstance(proof, Skipped) else proof.k_i
     say("static model, dimensioning and stiffness")
     chart_deg = rr.theta_max_deg if rr.limited_by == "biceps" else 145.0
     sweep = stiffness_sweep(params, np.deg2rad(np.linspace(
         max(1.0, 0.01 * rr.theta_max_deg), rr.theta_max_deg, 300)))
-    plan = Skipped(_NO_GAIN) if k_i is None else _attempt(say, "sampling", lambda: (
-        _SamplingPlan(model, params, domain, req, tuned, controller)))
-    got = PartBatch(_parts(model, params, domain, req, rr, sweep, plan, proof, k_i, simulate,
-                           controller, tuned), say, workers).results()
+    plan = Skipped(_NO_GAIN) if isinstance(tuned, Skipped) else _attempt(
+        say, "sampling", lambda: _SamplingPlan(model, params, domain, req, tuned, controller))
+
+    def batch(proof, k_i):
+        return PartBatch(_parts(model, params, domain, req, rr, sweep, plan, proof, k_i,
+                                simulate, controller, tuned), say, workers)
+    if isinstance(tuned, Skipped):
+        proof, k_i, parts = Skipped(_NO_GAIN), None, None
+    else:
+        # on two processes the second one starts on the parts at the gain the proof tries
+        # first, a step below the optimum, while this one proves it; they are computed
+        # again, here, only where the proof ends at another gain
+        guess = tuned.k_i * (1 - PROOF_STEP)
+        parts = batch(None, guess) if workers > 1 else None
+        say("proving the gain over the continuous domain")
+        proof = _attempt(say, "the proof", lambda: _proof(model, params, domain, req, tuned))
+        k_i = tuned.k_i if isinstance(proof, Skipped) else proof.k_i
+        if parts is not None and (isinstance(proof, Skipped) or k_i != guess):
+            parts.close()
+            parts = None
+    got = (parts or batch(proof, k_i)).results()
     if not isinstance(tuned, Skipped):
         tuned = replace(tuned, verified=got["verification"])
     if k_i is None:

@@ -131,6 +131,7 @@ def test_export_report_refuses_what_kitune_report_refuses(explorer, tmp_path, ca
     assert f"kitune report: error: {got.value}" == err.strip()
     assert list(tmp_path.iterdir()) == []
 
+
 def test_the_notebook_layout():
     """kitune.explore(params) returns the Panel layout, its numbers those of the state."""
     import kitune

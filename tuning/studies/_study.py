@@ -456,12 +456,18 @@ def _study(say, model, params, req, domain, rr, simulate, controller, workers, p
         guess = tuned.k_i * (1 - PROOF_STEP)
         parts = batch(None, guess) if workers > 1 else None
         say("proving the gain over the continuous domain")
-        proof = _attempt(say, "the proof", lambda: _proof(model, params, domain, req, tuned))
+        try:
+            proof = _attempt(say, "the proof", lambda: _proof(model, params, domain, req,
+                                                               tuned))
+        except BaseException:  # the second process stopped (Ctrl-C, or an error)
+            if parts is not None:
+                parts.close()
+            raise
         k_i = tuned.k_i if isinstance(proof, Skipped) else proof.k_i
         if parts is not None and (isinstance(proof, Skipped) or k_i != guess):
             parts.close()
             parts = None
-    got = (parts or batch(proof, k_i)).results()
+    got = (batch(proof, k_i) if parts is None else parts).results()
     if not isinstance(tuned, Skipped):
         tuned = replace(tuned, verified=got["verification"])
     if k_i is None:

@@ -110,15 +110,16 @@ def test_the_same_seed_gives_the_same_results_on_processes_and_dask(rig, serial)
             np.testing.assert_array_equal(res.columns[key], values, err_msg=f"{kw} {key}")
 
 
-def test_a_worker_killed_during_the_run_loses_no_sample(rig, tmp_path):
-    """A LocalCluster of two workers, one killed as the first batch is written: Dask reruns its
-    work elsewhere, and every sample is present exactly once, with the serial run's values."""
+def test_a_worker_killed_during_the_run_loses_no_sample(rig, serial, tmp_path):
+    """A LocalCluster of two workers, one killed as the first of three batches is written: Dask
+    reruns its work elsewhere, and every sample is present exactly once, with the serial run's
+    values."""
     import os
     import signal
 
     from distributed import Client, LocalCluster
     params, domain, req = rig
-    plan = plan_sweep(params, VARY, samples=6 * BATCH_SIZE, seed=3, k_i=K_I)
+    plan, ref = serial
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=":0") as cluster, Client(cluster) as client:
         killed = []
@@ -134,16 +135,15 @@ def test_a_worker_killed_during_the_run_loses_no_sample(rig, tmp_path):
                         out=tmp_path / "killed.parquet", progress=kill_one)
     assert killed
     np.testing.assert_array_equal(res.columns["sample"], np.arange(plan.n))
-    ref = run_sweep(params, plan, domain, req)
     for key, values in ref.columns.items():
         np.testing.assert_array_equal(res.columns[key], values)
 
 
-def test_an_interrupted_run_resumes_without_recomputing(rig, tmp_path):
-    """A run stopped after two of its four batches leaves them on disk; --resume computes the
-    other two only, and the results are the uninterrupted run's."""
+def test_an_interrupted_run_resumes_without_recomputing(rig, serial, tmp_path):
+    """A run stopped after two of its three batches leaves them on disk; --resume computes the
+    third only, and the results are the uninterrupted run's."""
     params, domain, req = rig
-    plan = plan_sweep(params, VARY, samples=4 * BATCH_SIZE, seed=5, k_i=K_I)
+    plan, ref = serial
     out = tmp_path / "run.csv"
     seen = []
 
@@ -155,8 +155,7 @@ def test_an_interrupted_run_resumes_without_recomputing(rig, tmp_path):
         run_sweep(params, plan, domain, req, out=out, progress=stop_after_two)
     assert len(list(out.glob("batch-*.csv"))) == 2
     res = run_sweep(params, plan, domain, req, out=out, resume=True)
-    assert (res.computed, res.resumed) == (2, 2)
-    ref = run_sweep(params, plan, domain, req)
+    assert (res.computed, res.resumed) == (1, 2)
     for key, values in ref.columns.items():
         np.testing.assert_allclose(res.columns[key], values, rtol=1e-15, atol=0)
 

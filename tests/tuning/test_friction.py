@@ -113,6 +113,40 @@ def test_stuck_means_at_rest_inside_the_stiction_band(model):
         assert tau_a == pytest.approx(direction * tau_s, rel=1e-9)
 
 
+@pytest.mark.parametrize("method", ["LSODA", "BDF", "DOP853"])
+def test_a_phase_is_solve_ivps_step_for_step(model, method):
+    """The phases' own loop over scipy's solvers (``_solve``) against ``solve_ivp`` with the
+    same events and dense output: a stuck phase ended by the break-away (two events), the slip
+    after it ended by ω = 0, and a stretch with no event: the steps, states, event times,
+    status and dense output equal, bit for bit."""
+    from kitune.tuning.simulate._stickslip import FORWARD, STUCK, _events, _solve
+    params = apply_overrides(preset(), LIGHT + FRICTION)
+    k_i, target, th0 = 0.6, math.radians(60), math.radians(45)
+    P = np.r_[params.vector(), k_i, *Reference("step", target=target).vector(), 1.0, 1.0, 0.0]
+    rhs, torques = stick_slip_callables(model, P)
+    u0 = float(model.evaluate("u_eq_gravity", th0, params))
+    y, t, ended = np.array([th0, 0.0, u0]), 0.0, []
+    for mode, t_end in ((STUCK, 20.0), (FORWARD, 20.0), (FORWARD, None)):
+        events = _events(torques, mode)
+        fun = lambda s, v, m=mode: rhs(s, v, m)  # noqa: E731
+        span = (t, t + 1e-3 if t_end is None else t_end)
+        mine = _solve(fun, span, y, method, events if t_end else [], {"rtol": 1e-8,
+                                                                      "atol": 1e-10})
+        ref = solve_ivp(fun, span, y, method=method, events=(events if t_end else None),
+                        dense_output=True, rtol=1e-8, atol=1e-10)
+        assert mine.status == ref.status
+        assert np.array_equal(mine.t, ref.t) and np.array_equal(mine.y, ref.y)
+        grid = np.linspace(*mine.t[[0, -1]], 97)
+        assert np.array_equal(mine.sol(grid), ref.sol(grid))
+        if t_end:
+            assert all(np.array_equal(a, b) for a, b in zip(mine.t_events, ref.t_events))
+        ended.append((mine.status, mine.t.size))
+        t, y = float(mine.t[-1]), mine.y[:, -1].copy()
+        y[1] = 0.0 if mode == FORWARD and t_end else y[1]
+    # the break-away, the stop, the stretch's end; the slip over many steps
+    assert [status for status, _ in ended] == [1, 1, 0] and ended[1][1] > 10
+
+
 def test_zero_friction_is_no_friction(model):
     """Friction levels written as zero take the frictionless path: the same run, bit for bit."""
     params = preset("bonnaud2015-fig4")

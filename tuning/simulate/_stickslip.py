@@ -7,6 +7,7 @@ simulator (``_simulate.stick_slip_function``), built from the model's own expres
 
 import warnings
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -33,6 +34,8 @@ _MAX_EVENTS = 200000
 #: million evaluations in 30 s where BDF takes 1165 in 0.2 s; on lightly damped joints, where
 #: a phase takes 2300 at most, BDF is 5 to 40 times slower. The rest of that run uses BDF too.
 _LSODA_EVALS, _FALLBACK = 20000, "BDF"
+#: ``solve_ivp`` locates an event by brentq to 4 of these (its xtol and rtol).
+_EPS = np.finfo(float).eps
 
 
 class _Overrun(Exception):
@@ -158,7 +161,6 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
     -------
     StickSlipTrajectory
     """
-    from scipy.integrate import solve_ivp  # here: `kitune model` does not load scipy
     traj = trajectory or StickSlipTrajectory()
     y = np.array(y0, dtype=float)
     mode = None if not traj.pieces else traj.pieces[-1][2]
@@ -184,13 +186,12 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
                 raise RuntimeError(f"more than {_MAX_EVENTS} stick-slip events by t = {t:.6g} s")
             events = _events(torques, mode, blocked)
             fun = lambda s, v, m=mode: rhs(s, v, m)  # noqa: E731
-            options = {"rtol": rtol, "atol": atol, "events": events or None,
-                       "dense_output": True}
+            options = {"rtol": rtol, "atol": atol}
             try:
-                sol = _phase(solve_ivp, fun, (t, t1), y, method, options)
+                sol = _phase(fun, (t, t1), y, method, events, options)
             except _Overrun:  # LSODA spent its budget, or failed: BDF from here on
                 method = _FALLBACK
-                sol = _phase(solve_ivp, fun, (t, t1), y, method, options)
+                sol = _phase(fun, (t, t1), y, method, events, options)
             if sol.status < 0:
                 raise RuntimeError(f"the stick-slip integration failed at t = {sol.t[-1]:.6g} s: "
                                    f"{sol.message}")
@@ -233,25 +234,84 @@ def integrate_stick_slip(rhs, torques, y0, segments, *, rtol, atol, trajectory=N
     return traj
 
 
-def _phase(solve_ivp, fun, span, y, method, options):
-    """One phase by ``solve_ivp``: LSODA within its budget of evaluations (``_Overrun`` beyond
-    it, or when it fails); and, when an event's root is not found on one very long step's
-    interpolant, again in shorter steps."""
+def _phase(fun, span, y, method, events, options):
+    """One phase: LSODA within its budget of evaluations (``_Overrun`` beyond it, or when it
+    fails); and, when an event's root is not found on one very long step's interpolant, again
+    in shorter steps."""
     budgeted = method == "LSODA"
     if budgeted:
         fun = _budgeted(fun)
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
         try:
-            sol = solve_ivp(fun, span, y, method=method, **options)
+            sol = _solve(fun, span, y, method, events, options)
         except RuntimeError:
-            sol = solve_ivp(fun, span, y, method=method, **options,
-                            max_step=(span[1] - span[0]) * 1e-4)
+            sol = _solve(fun, span, y, method, events,
+                         dict(options, max_step=(span[1] - span[0]) * 1e-4))
     if budgeted and sol.status < 0:
         raise _Overrun  # LSODA's warning says why it failed; BDF takes the phase over
     for w in caught:
         warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
     return sol
+
+
+class _Phase(NamedTuple):
+    """What ``_solve`` returns: ``solve_ivp``'s fields that the phases read."""
+    t: np.ndarray
+    y: np.ndarray
+    sol: object
+    t_events: list
+    status: int
+    message: str | None
+
+
+def _solve(fun, span, y0, method, events, options):
+    """``solve_ivp(fun, span, y0, method=method, events=events, dense_output=True,
+    **options)``, step for step and root for root, for terminal events of one direction each
+    (the phases' own). Its loop, with the events' signs compared as floats: numpy's
+    comparisons of one or two events' arrays at every step were a fifth of a phase's time,
+    profiled (``tests/tuning/test_friction.py`` checks the two agree bit for bit)."""
+    from scipy import integrate  # here: `kitune model` does not load scipy
+    from scipy.optimize import brentq
+    solver_class = getattr(integrate, method)
+    t0, t_end = float(span[0]), float(span[1])
+    solver = solver_class(fun, t0, y0, t_end, **options)
+    ts, ys, interpolants = [t0], [y0], []
+    g = [event(t0, y0) for event in events]
+    directions = [event.direction for event in events]
+    t_events = [[] for _ in events]
+    status, message = None, ""
+    while status is None:
+        message = solver.step()
+        if solver.status == "finished":
+            status = 0
+        elif solver.status == "failed":
+            status = -1
+            break
+        t_old, t, y = solver.t_old, solver.t, solver.y
+        sol = solver.dense_output()
+        interpolants.append(sol)
+        if events:
+            g_new = [event(t, y) for event in events]
+            active = [i for i, (a, b, d) in enumerate(zip(g, g_new, directions))
+                      if (d > 0 and a <= 0 <= b) or (d < 0 and b <= 0 <= a)]
+            if active:  # every event is terminal: the first root ends the phase
+                roots = [(brentq(lambda s, e=events[i], f=sol: e(s, f(s)), t_old, t,
+                                 xtol=4 * _EPS, rtol=4 * _EPS), i) for i in active]
+                root, first = min(roots)
+                t_events[first].append(root)
+                status, t = 1, root
+                y = sol(t)
+            g = g_new
+        if len(ts) > 1 and ts[-1] == t:
+            interpolants.pop()
+        else:
+            ts.append(t)
+            ys.append(y)
+    return _Phase(np.array(ts), np.vstack(ys).T,
+                  integrate.OdeSolution(ts, interpolants,
+                                        alt_segment=method in ("BDF", "LSODA")),
+                  [np.asarray(te) for te in t_events], status, message)
 
 
 def at_rest(torques, t, y):

@@ -16,14 +16,16 @@ def overlap(a, b, tol=1.0):
     return a.x0 < b.x1 - tol and b.x0 < a.x1 - tol and a.y0 < b.y1 - tol and b.y0 < a.y1 - tol
 
 
-def assert_pages_fit(study):
+def assert_pages_fit(study, pages=None):
     """Every page of the report of ``study``: its page texts (title, caption, listing, notes,
     footer) inside the page, apart from one another and off every plot (matplotlib's rendered
     extents); no page without its content (at least a plot or a listing); every parameter of
-    the actuator named in the page-1 listing."""
+    the actuator named in the page-1 listing. ``pages``: the report's pages as it wrote them
+    (``report_and_study``; their figures drawn, with the page numbers), else built here."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from kitune.reports.pdf import build_report
-    pages = build_report(study, version="test")
+    if pages is None:
+        pages = build_report(study, version="test")
     for k, page in enumerate(pages, 1):
         fig = page.figure
         renderer = FigureCanvasAgg(fig).get_renderer()
@@ -48,16 +50,23 @@ def assert_pages_fit(study):
 
 
 def report_and_study(argv, mp):
-    """``kitune report ARGV`` run, and the study it computed (for the page-1 layout tests, which
-    would otherwise compute the same study again)."""
+    """``kitune report ARGV`` run: the study it computed and the pages it wrote, drawn in this
+    process (for the layout tests, which would otherwise compute and draw them again)."""
+    from kitune.reports import pdf
     from kitune.tuning import studies
-    seen = []
-    real = studies.compute_study
+    seen, written = [], []
+    real_study, real_write = studies.compute_study, pdf.write_report
 
     def capture(*args, **kwargs):
-        seen.append(real(*args, **kwargs))
+        seen.append(real_study(*args, **kwargs))
         return seen[-1]
+
+    def write_here(path, pages, **kwargs):
+        written.extend(pages)
+        return real_write(path, pages, **{**kwargs, "workers": 1})
     mp.setattr(studies, "compute_study", capture)
+    mp.setattr(pdf, "write_report", write_here)
     assert main(["report", *argv]) == 0
-    mp.setattr(studies, "compute_study", real)
-    return seen[0]
+    mp.setattr(studies, "compute_study", real_study)
+    mp.setattr(pdf, "write_report", real_write)
+    return seen[0], written

@@ -15,8 +15,9 @@ from tests.reports.report_checks import assert_pages_fit, read_pdf, report_and_s
 @pytest.fixture(scope="module")
 def epoch_reports(tmp_path_factory):
     """The default report built twice with SOURCE_DATE_EPOCH set: (a, b, stdout, stderr of a,
-    the study of a); a computed in this process alone, b shared with a forked second process
-    (as the command is where it runs no other thread; a test worker runs one).
+    the study of a, the pages of a as drawn); a computed in this process alone, b shared with a
+    forked second process (as the command is where it runs no other thread; a test worker runs
+    one).
 
     Every test of the default report reads these two builds, so the suite builds it twice."""
     folder = tmp_path_factory.mktemp("report")
@@ -26,10 +27,10 @@ def epoch_reports(tmp_path_factory):
         mp.setenv("SOURCE_DATE_EPOCH", "1700000000")
         mp.setattr("kitune.tuning.studies.default_workers", lambda: 1)
         with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-            study = report_and_study(["-o", str(a)], mp)  # with its progress lines
+            study, drawn = report_and_study(["-o", str(a)], mp)  # with its progress lines
         mp.setattr("kitune.tuning.studies.default_workers", lambda: 2)
         assert main(["report", "-o", str(b), "--quiet"]) == 0
-    return a, b, out.getvalue(), err.getvalue(), study
+    return a, b, out.getvalue(), err.getvalue(), study, drawn
 
 
 #: The rig with the longest summary and listing: a sampled controller with delay and valve lag.
@@ -40,14 +41,14 @@ RIG_SAMPLED = ('preset = "bonnaud2015-rig"\n\n[controller]\nsample_time = 0.05\n
 @pytest.fixture(scope="module")
 def rig_sampled_report(tmp_path_factory):
     """The rig's report with a sampled controller configured (no simulations): (the PDF, the
-    config file, the study)."""
+    config file, the study, its pages as drawn)."""
     folder = tmp_path_factory.mktemp("rig")
     config, path = folder / "joint.toml", folder / "sampled.pdf"
     config.write_text(RIG_SAMPLED)
     with pytest.MonkeyPatch.context() as mp:
-        study = report_and_study(["--config", str(config), "-o", str(path), "--quiet",
-                         "--no-simulation"], mp)
-    return path, config, study
+        study, drawn = report_and_study(["--config", str(config), "-o", str(path), "--quiet",
+                                         "--no-simulation"], mp)
+    return path, config, study, drawn
 
 
 @pytest.fixture(scope="module")
@@ -121,7 +122,7 @@ def test_bad_config_writes_nothing(tmp_path, monkeypatch, capsys, extra, match):
 
 
 def test_progress_lines_go_to_stderr(epoch_reports):
-    path, _, out, err, _ = epoch_reports
+    path, _, out, err, *_ = epoch_reports
     assert out.strip() == str(path) and "tuning the integral gain" in err
     assert "simulating the paper's experiments" in err and "writing 14 pages" in err
     assert "certifying the gain" in err
@@ -157,7 +158,7 @@ def test_sampling_page_follows_the_sampled_tuning(model):
 def test_report_with_a_sampled_controller(rig_sampled_report):
     """A [controller] section: the last page gives the configured loop's safe gain, the one
     kitune tune gives for the same config on the same grid."""
-    path, config, _ = rig_sampled_report
+    path, config, *_ = rig_sampled_report
     _, pages = read_pdf(path)
     last = pages[-1].replace("\n", " ")
     assert "The configured controller (Ts = 0.05 s, euler, delay 0.02 s" in last
@@ -197,11 +198,12 @@ def test_the_first_page_fits(request, which):
 
 @pytest.mark.parametrize("which", ["rig-sampled", "fig6"])
 def test_every_page_fits(request, which):
-    """The default report (with its simulations) and the rig's with a sampled controller:
-    every page's texts on the page, apart and off the plots; every parameter listed."""
-    study = (request.getfixturevalue("rig_sampled_report")[2] if which == "rig-sampled" else
-             request.getfixturevalue("epoch_reports")[4])
-    assert_pages_fit(study)
+    """The default report (with its simulations) and the rig's with a sampled controller, as
+    they were written: every page's texts on the page, apart and off the plots; every parameter
+    listed."""
+    report = (request.getfixturevalue("rig_sampled_report") if which == "rig-sampled" else
+              request.getfixturevalue("epoch_reports"))
+    assert_pages_fit(*report[-2:])
 
 
 def test_the_friction_page_draws_the_hunting_map(model, monkeypatch):

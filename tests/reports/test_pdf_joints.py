@@ -12,11 +12,11 @@ def test_report_of_fig4_without_simulations(tmp_path, monkeypatch):
     """The other paper preset, --no-simulation: no simulated page, every page fits (the rig's
     report, with its simulations, is the next test's)."""
     path = tmp_path / "r.pdf"
-    study = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-fig4",
-                              "--no-simulation"], monkeypatch)
+    study, drawn = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-fig4",
+                                     "--no-simulation"], monkeypatch)
     _, pages = read_pdf(path)
     assert len(pages) >= 9 and "Simulated" not in " ".join(pages)
-    assert_pages_fit(study)
+    assert_pages_fit(study, drawn)
 
 
 def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model, monkeypatch):
@@ -28,9 +28,9 @@ def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model, monkey
     from kitune.tuning.studies import paper_comparison
     monkeypatch.setattr("kitune.tuning.studies.default_workers", lambda: 2)
     path = tmp_path / "rig.pdf"
-    study = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"],
-                             monkeypatch)
-    assert_pages_fit(study)
+    study, drawn = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"],
+                                    monkeypatch)
+    assert_pages_fit(study, drawn)
     _, pages = read_pdf(path)
     assert pages[-5].startswith("The paper against the model\n")
     assert pages[-4].startswith("The paper against the model (continued)\n")

@@ -93,8 +93,12 @@ def test_source_date_epoch_makes_identical_files_on_one_process_or_two(epoch_rep
     assert "2023-11-14" in read_pdf(a)[1][0]  # the date printed comes from the epoch too
 
 
-def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys):
+def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys, epoch_reports):
+    """A page that fails to draw: exit 1 with the error, the older file as it was and nothing
+    else written (the study is the default report's, from the fixture: the failure is in the
+    writing)."""
     from kitune.reports import figures
+    from kitune.tuning import studies
     path = tmp_path / "report.pdf"
     older = b"%PDF-1.4 an older report\n<< /Creator (kitune 0.1.0) >>\n"  # one kitune wrote
     path.write_bytes(older)
@@ -103,7 +107,8 @@ def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys)
     def broken(*args, **kwargs):
         raise RuntimeError("injected drawing failure")
     monkeypatch.setattr(figures, "plot_root_loci", broken)
-    assert main(["report", "--quiet", "--no-simulation"]) == 1
+    monkeypatch.setattr(studies, "compute_study", lambda *args, **kwargs: epoch_reports[4])
+    assert main(["report", "--quiet"]) == 1
     assert "injected drawing failure" in capsys.readouterr().err
     assert path.read_bytes() == older
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.pdf"]

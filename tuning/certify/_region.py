@@ -264,9 +264,18 @@ def region_of_attraction(model, params, k_i, theta_d, *, inertia=None, payload_m
 
 
 def _lyapunov(A, Q):
-    """P of Aᵀ P + P A = -Q."""
-    from scipy.linalg import solve_continuous_lyapunov
-    P = solve_continuous_lyapunov(A.T, -Q)
+    """P of Aᵀ P + P A = -Q, solved as the 9 × 9 linear system it is.
+
+    Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``) perturbs the Schur form when
+    LAPACK's Sylvester step judges an eigenvalue pair too close to summing to zero, and its P can
+    then be indefinite: a joint whose slow poles sit at -5e-7 ± 1.8e-6j (stiffness 7e-5 N m/rad
+    against 70 1/s of viscous decay) got eigenvalues -1.5e16, -3.9e5 and 103 from it, a residual
+    of 117. The Kronecker form, (Aᵀ ⊗ I + I ⊗ Aᵀ) vec P = -vec Q, solved by LU with partial
+    pivoting, gives a positive definite P there with a residual of 3e-11 (P up to 1.9e16).
+    """
+    n = len(A)
+    eye = np.eye(n)
+    P = np.linalg.solve(np.kron(A.T, eye) + np.kron(eye, A.T), -Q.ravel()).reshape(n, n)
     return (P + P.T) / 2
 
 

@@ -155,28 +155,36 @@ def test_the_level_is_below_the_first_start_that_fails_to_converge(case, model):
                 break
 
 
-def test_the_lyapunov_matrix_agrees_with_bartels_stewart(case, model):
-    """P of Aᵀ P + P A = -Q at the case's equilibrium: scipy's Schur method gives the same P."""
+def test_the_lyapunov_matrix_is_bartels_stewarts_and_the_kronecker_solve_agrees(case, model):
+    """P of Aᵀ P + P A = -Q at the case's equilibrium: scipy's Schur method's P bit for bit
+    (the branch and bound's level moves with P's last digits), and the Kronecker solve kept
+    for the matrices it fails on gives the same P to 1e-9."""
     from scipy.linalg import solve_continuous_lyapunov
 
-    from kitune.tuning.certify._region import _lyapunov
+    from kitune.tuning.certify._region import _kronecker_lyapunov, _lyapunov
     params, k, region = case
     A = np.asarray(model.functions["jacobian"](region.theta_d, k, params.vector()), dtype=float)
     Q = np.diag([1.0, 2.0, 3.0])
     expected = solve_continuous_lyapunov(A.T, -Q)
-    assert _lyapunov(A, Q) == pytest.approx(expected, rel=1e-9, abs=1e-12 * np.abs(expected).max())
+    assert np.array_equal(_lyapunov(A, Q), (expected + expected.T) / 2)
+    assert _kronecker_lyapunov(A, Q) == pytest.approx(expected, rel=1e-9,
+                                                      abs=1e-12 * np.abs(expected).max())
 
 
 def test_the_lyapunov_matrix_of_a_slow_lightly_damped_pair_is_positive_definite():
     """A joint hypothesis drew (stiffness 7e-5 N m/rad, viscous decay 70 1/s, k_I 9.4e-12):
-    its slow poles -5e-7 ± 1.8e-6j made LAPACK's Sylvester step perturb the Schur form (a
-    RuntimeWarning) and scipy's P indefinite, residual 117; the Kronecker solve's P is positive
+    its slow poles -5e-7 ± 1.8e-6j make LAPACK's Sylvester step perturb the Schur form (a
+    RuntimeWarning) and scipy's P indefinite, residual 117; the P kitune uses is positive
     definite, its residual 3e-11 against |P| |A| = 1.4e18."""
+    from scipy.linalg import solve_continuous_lyapunov
+
+    from kitune.tuning.certify._region import _lyapunov
     A = np.array([[0.0, 1.0, 0.0],
                   [-6.943880403100182e-05, -69.96109982041425, 25.374457788262603],
                   [-9.399548475067853e-12, 0.0, 0.0]])
     Q = np.diag([1.0, 14401.169691136065, 1.0])
-    from kitune.tuning.certify._region import _lyapunov
+    with pytest.warns(RuntimeWarning, match="eigenvalue pair whose sum"):
+        solve_continuous_lyapunov(A.T, -Q)
     P = _lyapunov(A, Q)
     assert np.all(np.linalg.eigvalsh(P) > 0)
     np.linalg.cholesky(P)

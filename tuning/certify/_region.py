@@ -24,6 +24,7 @@ import heapq
 import itertools
 import math
 import time
+import warnings
 from dataclasses import dataclass, field
 
 import casadi as ca
@@ -264,19 +265,33 @@ def region_of_attraction(model, params, k_i, theta_d, *, inertia=None, payload_m
 
 
 def _lyapunov(A, Q):
-    """P of Aᵀ P + P A = -Q, solved as the 9 × 9 linear system it is.
+    """P of Aᵀ P + P A = -Q: Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``), or
+    the Kronecker system where LAPACK's Sylvester step says it perturbed the Schur form.
 
-    Bartels–Stewart (``scipy.linalg.solve_continuous_lyapunov``) perturbs the Schur form when
-    LAPACK's Sylvester step judges an eigenvalue pair too close to summing to zero, and its P can
-    then be indefinite: a joint whose slow poles sit at -5e-7 ± 1.8e-6j (stiffness 7e-5 N m/rad
-    against 70 1/s of viscous decay) got eigenvalues -1.5e16, -3.9e5 and 103 from it, a residual
-    of 117. The Kronecker form, (Aᵀ ⊗ I + I ⊗ Aᵀ) vec P = -vec Q, solved by LU with partial
-    pivoting, gives a positive definite P there with a residual of 3e-11 (P up to 1.9e16).
-    """
+    That happens when two poles nearly sum to zero, and P can then be wrong: a joint whose slow
+    poles sit at -5e-7 ± 1.8e-6j (stiffness 7e-5 N m/rad against 70 1/s of viscous decay) got
+    eigenvalues -1.5e16, -3.9e5 and 103 from it, a residual of 117. There the 9 × 9 system
+    (Aᵀ ⊗ I + I ⊗ Aᵀ) vec P = -vec Q, solved by LU with partial pivoting, gives a positive
+    definite P with a residual of 3e-11 (P up to 1.9e16). Elsewhere Bartels–Stewart is kept:
+    the branch and bound is budget-limited, and which boxes it splits, so the level it reaches,
+    moves with P's last digits (fig6 at 20 deg: 3.79 deg proven from scipy's P, 3.42 deg from
+    the Kronecker solve's, which differs by 1e-14)."""
+    from scipy.linalg import solve_continuous_lyapunov
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*eigenvalue pair whose sum",
+                                category=RuntimeWarning)
+        try:
+            P = solve_continuous_lyapunov(A.T, -Q)
+        except RuntimeWarning:
+            P = _kronecker_lyapunov(A, Q)
+    return (P + P.T) / 2
+
+
+def _kronecker_lyapunov(A, Q):
+    """P of Aᵀ P + P A = -Q from (Aᵀ ⊗ I + I ⊗ Aᵀ) vec P = -vec Q (LU, partial pivoting)."""
     n = len(A)
     eye = np.eye(n)
-    P = np.linalg.solve(np.kron(A.T, eye) + np.kron(eye, A.T), -Q.ravel()).reshape(n, n)
-    return (P + P.T) / 2
+    return np.linalg.solve(np.kron(A.T, eye) + np.kron(eye, A.T), -Q.ravel()).reshape(n, n)
 
 
 def _certify_level(model, p, k_i, x_eq, A, P, u_range, theta_max, tolerance, max_boxes,

@@ -1,17 +1,19 @@
 """Benchmark: every command's speed target of issue 22, end to end as a user runs it.
 
 Each command runs in a fresh interpreter (best of ``--repeat``, default 2) and is set against
-the imports it cannot avoid, measured in the same run the same way
-(``python -c "import kitune.reports.cli, casadi, control, numpy"``, with matplotlib for the
-report): printed are the command's time, the imports', the difference ("beyond imports")
-against the target, and their ratio. Targets: ``tune`` with its proof <= 2 s beyond imports on
-every preset, and with ``--sample-time`` <= 2 s; ``certify`` (defaults) <= 3 s on every preset;
-``simulate`` (default step) <= 1 s; ``report`` <= 5 s on the default preset and <= 8 s on the
-rig with ``--sample-time 0.01 --delay 0.01 --valve-tau 0.02``, with the report's progress
-lines, which say where its time goes (each line's time is when that step starts; on two
-processes, a part the second one computes is announced when the first hears of it, and
-``bench_report.py`` times the steps on one process). The fit's
-target is ``bench_fit.py``'s. Run: ``python benchmarks/bench_commands.py [--repeat N]``.
+the imports it cannot avoid (``python -c "import kitune.reports.cli, casadi, control, numpy"``,
+with matplotlib for the report), timed the same way in runs alternating with the command's
+own: the speed of these machines drifts by up to 2x within minutes, so a baseline measured
+once at the start can be off by seconds for a command run later. Printed are the command's
+time, its imports', the difference ("beyond imports") against the target, and their ratio.
+Targets: ``tune`` with its proof <= 2 s beyond imports on every preset, and with
+``--sample-time`` <= 2 s; ``certify`` (defaults) <= 3 s on every preset; ``simulate`` (default
+step) <= 1 s; ``report`` <= 5 s on the default preset and <= 8 s on the rig with
+``--sample-time 0.01 --delay 0.01 --valve-tau 0.02``, with the report's progress lines, which
+say where its time goes (each line's time is when that step starts; on two processes, a part
+the second one computes is announced when the first hears of it, and ``bench_report.py`` times
+the steps on one process). The fit's target is ``bench_fit.py``'s. Run:
+``python benchmarks/bench_commands.py [--repeat N]``.
 """
 
 import argparse
@@ -25,14 +27,18 @@ PRESETS = ("bonnaud2015-fig4", "bonnaud2015-fig6", "bonnaud2015-rig")
 IMPORTS = "import kitune.reports.cli, casadi, control, numpy"
 
 
-def wall(argv, repeat):
-    """Best wall time of a command over ``repeat`` runs, and its last stderr [s]."""
-    best, err = float("inf"), ""
+def wall(argv, baseline, repeat):
+    """Best wall times of a command and of its baseline over ``repeat`` runs of each,
+    alternating, and the command's last stderr [s]."""
+    best, base, err = float("inf"), float("inf"), ""
     for _ in range(repeat):
         t0 = time.perf_counter()
+        subprocess.run(baseline, check=True, capture_output=True)
+        t1 = time.perf_counter()
         res = subprocess.run(argv, check=True, capture_output=True, text=True)
-        best, err = min(best, time.perf_counter() - t0), res.stderr
-    return best, err
+        t2 = time.perf_counter()
+        base, best, err = min(base, t1 - t0), min(best, t2 - t1), res.stderr
+    return best, base, err
 
 
 def main():
@@ -40,9 +46,9 @@ def main():
     parser.add_argument("--repeat", type=int, default=2)
     repeat = parser.parse_args().repeat
     kitune = [sys.executable, "-m", "kitune"]
-    base, _ = wall([sys.executable, "-c", IMPORTS], repeat)
-    base_mpl, _ = wall([sys.executable, "-c", IMPORTS + ", matplotlib.pyplot"], repeat)
-    print(f"imports: {base:.2f} s ({IMPORTS}); with matplotlib.pyplot {base_mpl:.2f} s")
+    base = [sys.executable, "-c", IMPORTS]
+    base_mpl = [sys.executable, "-c", IMPORTS + ", matplotlib.pyplot"]
+    print(f"imports: {IMPORTS} (with matplotlib.pyplot for the report)")
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         cases = [(f"tune --preset {p}", ["tune", "--preset", p], 2.0, base) for p in PRESETS]
@@ -58,13 +64,11 @@ def main():
                   ("report " + " ".join(rig), ["report", *rig, "-o", str(Path(tmp) / "b.pdf")],
                    8.0, base_mpl)]
         for name, argv, target, imports in cases:
-            if argv[0] == "report":
-                for f in Path(tmp).glob("*.pdf"):
-                    f.unlink()
-            seconds, err = wall(kitune + argv, 1 if argv[0] == "report" else repeat)
+            seconds, imports, err = wall(kitune + argv, imports, repeat)
             beyond = seconds - imports
             rows.append((name, seconds, beyond, target, seconds / imports))
-            print(f"kitune {name}: {seconds:.2f} s, beyond imports {beyond:.2f} s (target "
+            print(f"kitune {name}: {seconds:.2f} s, imports {imports:.2f} s, beyond imports "
+                  f"{beyond:.2f} s (target "
                   f"<= {target:g} s: {'met' if beyond <= target else 'NOT met'}), ratio to "
                   f"imports {seconds / imports:.2f}")
             if argv[0] == "report":

@@ -3,13 +3,14 @@
 Two configurations, the targets of issue 22: the default preset (<= 5 s beyond imports) and
 the rig under a sampled controller, ``--preset bonnaud2015-rig --sample-time 0.01 --delay 0.01
 --valve-tau 0.02`` (<= 8 s beyond imports). For each: the command's wall time (best of
-``--runs``) against a baseline measured in the same run, ``python -c`` importing what the
-command imports (kitune's CLI, python-control, scipy.signal, matplotlib's PDF backend), and the
-same command on one process (``kitune.tuning.studies.default_workers`` set to 1: what the
-command does where it cannot fork a second process); then, in this process, where the time
-goes: each step of the study computed on one process, timed from its progress lines (the
-first step holds the lazy import of python-control, which the baseline also counts), and the
-time each page takes to draw and write (``matplotlib``'s ``savefig`` into a PDF).
+``--runs``) against a baseline timed in runs alternating with the command's, ``python -c``
+importing what the command imports (kitune's CLI, python-control, scipy.signal, matplotlib's
+PDF backend), and the same command on one process (``kitune.tuning.studies.default_workers``
+set to 1: what the command does where it cannot fork a second process); then, in this
+process, where the time goes: each step of the study computed on one process, timed from its
+progress lines (the first step holds the lazy import of python-control, which the baseline
+also counts), and the time each page takes to draw and write (``matplotlib``'s ``savefig``
+into a PDF).
 Run: ``python benchmarks/bench_report.py [--runs 3]``.
 """
 
@@ -36,14 +37,15 @@ ONE_PROCESS = ("import sys, kitune.tuning.studies as s; s.default_workers = lamb
 
 
 def wall(argv, runs):
-    """The best wall times of ``python -m kitune *argv`` and of the same on one process,
-    the runs interleaved."""
-    best = [float("inf"), float("inf")]
+    """The best wall times of the baseline's imports, of ``python -m kitune *argv`` and of the
+    same on one process, the runs interleaved (these machines' speed drifts by up to 2x within
+    minutes: a baseline timed once, apart from the runs, is not theirs)."""
+    best = [float("inf")] * 3
     for _ in range(runs):
-        for k, head in enumerate((["-m", "kitune"], ["-c", ONE_PROCESS])):
+        for k, head in enumerate((["-c", IMPORTS], ["-m", "kitune", *argv],
+                                  ["-c", ONE_PROCESS, *argv])):
             t0 = time.perf_counter()
-            subprocess.run([sys.executable, *head, *argv], capture_output=True, text=True,
-                           check=True)
+            subprocess.run([sys.executable, *head], capture_output=True, text=True, check=True)
             best[k] = min(best[k], time.perf_counter() - t0)
     return best
 
@@ -81,18 +83,16 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=3)
     args = ap.parse_args()
-    t0 = time.perf_counter()
-    subprocess.run([sys.executable, "-c", IMPORTS], check=True)
-    t_import = time.perf_counter() - t0
-    print(f"baseline: python -c '{IMPORTS}': {t_import:.2f} s")
+    print(f"baseline: python -c '{IMPORTS}', timed alongside each command's runs")
     with tempfile.TemporaryDirectory() as tmp:
         for name, (argv, target) in CONFIGS.items():
-            total, one = wall(["report", *argv, "-o", str(Path(tmp) / "r.pdf")], args.runs)
+            t_import, total, one = wall(["report", *argv, "-o", str(Path(tmp) / "r.pdf")],
+                                        args.runs)
             beyond = total - t_import
-            print(f"\nkitune report, {name}: {total:.2f} s, {beyond:.2f} s beyond the imports "
-                  f"(target <= {target:g} s: ratio {beyond / target:.2f}, "
-                  f"{'met' if beyond <= target else 'NOT met'}); on one process {one:.2f} s, "
-                  f"{one - t_import:.2f} s beyond the imports")
+            print(f"\nkitune report, {name}: {total:.2f} s, imports {t_import:.2f} s, "
+                  f"{beyond:.2f} s beyond the imports (target <= {target:g} s: ratio "
+                  f"{beyond / target:.2f}, {'met' if beyond <= target else 'NOT met'}); on one "
+                  f"process {one:.2f} s, {one - t_import:.2f} s beyond the imports")
             study_steps, page_times = profile(argv)
             print("  the study's steps on one process (in this process):")
             for dt, text in study_steps:

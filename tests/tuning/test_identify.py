@@ -160,7 +160,7 @@ def _simulator_interval(model, n_sub, mode, x, t0, h, P, drive):
         plant_flow
     before, now, frac, tau = drive
     if mode.startswith("command"):
-        flow = plant_flow(model, "-valve" in mode, n_sub, accumulate=True)
+        flow = plant_flow(model, "-valve" in mode, n_sub)
         if mode.endswith("-split"):
             x = flow(x, before, frac * h, tau, P)
             return flow(x, now, (1 - frac) * h, tau, P).full().ravel()
@@ -169,7 +169,7 @@ def _simulator_interval(model, n_sub, mode, x, t0, h, P, drive):
         xs, ts, Ps, *_, windup, err, _ = closed_loop_dynamics(model)
         k_i = Ps[Ps.shape[0] - len(SETTINGS_COLUMNS) + SETTINGS_COLUMNS.index("k_i")]
         update = ca.Function("update", [xs, ts, Ps], [ca.if_else(windup, 0, k_i * err)])
-        y = plant_flow(model, False, n_sub, accumulate=True)(x, x[2], h, 0.0, P).full().ravel()
+        y = plant_flow(model, False, n_sub)(x, x[2], h, 0.0, P).full().ravel()
         return np.r_[y[:2], x[2] + h * float(update(x, t0, P))]
     return loop_flow(model, n_sub)(x, t0, h, P).full().ravel()
 

@@ -512,11 +512,12 @@ def _substeps(length, rate):
     return n if n <= _MAX_RK_SUBSTEPS else 0
 
 
-def plant_flow(model, valve, n_sub, settings=None, *, accumulate=False):
+def plant_flow(model, valve, n_sub, settings=None):
     """The plant, the one right-hand side (``closed_loop_dynamics``) under a held input v over
     a length h, in the time scaled to [0, 1]: (y, v, h, τ, P) -> y, y = (θ, ω, w) with w the
     control acting on the muscles (the valve's output; without a valve, v itself). RK4 in
-    ``n_sub`` substeps, or cvodes for 0. The simulator and the fits step the plant with it.
+    ``n_sub`` substeps as one loop (a mapaccum: compiled code that does not grow with them), or
+    cvodes for 0. The simulator and the fits step the plant with it.
 
     Parameters
     ----------
@@ -528,45 +529,29 @@ def plant_flow(model, valve, n_sub, settings=None, *, accumulate=False):
         RK4 substeps over h; 0: cvodes with the tolerances of ``settings``.
     settings : SimulationSettings, optional
         For cvodes (``n_sub == 0``): ``rtol`` and ``atol``.
-    accumulate : bool
-        The RK4 substeps as one loop (a mapaccum) rather than unrolled: the same steps, in
-        code that does not grow with ``n_sub`` (for kernels compiled to C, such as the fits').
 
     Returns
     -------
     casadi.Function
     """
     settings = settings or SimulationSettings()
-    key = ("sim_flow", valve, n_sub, accumulate,
-           *((settings.rtol, settings.atol) if n_sub == 0 else ()))
+    key = ("sim_flow", valve, n_sub, *((settings.rtol, settings.atol) if n_sub == 0 else ()))
 
     def build():
         plant = plant_ode(model, valve)
-        y, v, h, tau = ca.SX.sym("y", 3), ca.SX.sym("v"), ca.SX.sym("h"), ca.SX.sym("tau")
-        P = ca.SX.sym("P", plant.size1_in(1) - 3)
+        y, v, h, tau, P = (ca.MX.sym(name, size) for name, size in (
+            ("y", 3), ("v", 1), ("h", 1), ("tau", 1), ("P", plant.size1_in(1) - 3)))
         start = y if valve else ca.vertcat(y[0], y[1], v)
         q = ca.vertcat(v, h, tau, P)
-        if n_sub and accumulate:
-            step = ca.simpleRK(plant, 1, 4).expand()
-            ym, vm, hm, taum, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
-                                    (("y", y), ("v", v), ("h", h), ("tau", tau), ("P", P)))
-            startm = ym if valve else ca.vertcat(ym[0], ym[1], vm)
-            qm = ca.vertcat(vm, hm, taum, Pm)
-            end = step.mapaccum(n_sub)(startm, qm, 1.0 / n_sub)[:, -1]
-            return ca.Function("flow", [ym, vm, hm, taum, Pm], [end])
         if n_sub:
-            rk = ca.simpleRK(plant, n_sub, 4).expand()
-            end = rk(x0=start, p=q, h=1.0)["xf"]
-            return ca.Function("flow", [y, v, h, tau, P], [end])
-        yy, qq = plant.sx_in()
-        opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
-        F = ca.integrator("piece", "cvodes", {"x": yy, "p": qq, "ode": plant(yy, qq)}, 0.0, 1.0,
-                          opts)
-        ym, vm, hm, taum, Pm = (ca.MX.sym(n, e.shape[0]) for n, e in
-                                (("y", y), ("v", v), ("h", h), ("tau", tau), ("P", P)))
-        startm = ym if valve else ca.vertcat(ym[0], ym[1], vm)
-        return ca.Function("flow", [ym, vm, hm, taum, Pm],
-                           [F(x0=startm, p=ca.vertcat(vm, hm, taum, Pm))["xf"]])
+            end = ca.simpleRK(plant, 1, 4).expand().mapaccum(n_sub)(start, q, 1.0 / n_sub)[:, -1]
+        else:
+            yy, qq = plant.sx_in()
+            opts = {"abstol": settings.atol, "reltol": settings.rtol, "max_num_steps": 200000}
+            F = ca.integrator("piece", "cvodes", {"x": yy, "p": qq, "ode": plant(yy, qq)}, 0.0,
+                              1.0, opts)
+            end = F(x0=start, p=q)["xf"]
+        return ca.Function("flow", [y, v, h, tau, P], [end])
     return model.memo(key, build)
 
 

@@ -874,9 +874,17 @@ def plot_certified_steps(regions, *, ax=None):
         ax.annotate(f"+{u:.3g}°", (t, u), ha="center", va="bottom", fontsize=7)
         ax.annotate(f"-{d:.3g}°", (t, -d), ha="center", va="top", fontsize=7)
     ax.axhline(0, color="0.3", lw=0.8)
-    skipped = [r.reason for r in regions if not hasattr(r, "theta_d")]
-    if skipped:
-        ax.set_title("not certified: " + "; ".join(skipped), fontsize=7)
+    notes = [r.reason for r in regions if not hasattr(r, "theta_d")]
+    if notes:
+        notes = ["not certified: " + "; ".join(notes)]
+    empty = [r for r in done if r.start_above_deg == 0 and r.start_below_deg == 0]
+    if empty:
+        where = ", ".join(f"{r.theta_d_deg:.3g}" for r in empty)
+        boxes = max(r.boxes for r in empty)
+        notes.append(f"no step proven at θ_d = {where} deg: dV/dt < 0 was not certified on any "
+                     f"level set within {boxes} box{'es' if boxes != 1 else ''}")
+    if notes:
+        ax.set_title("\n".join(notes), fontsize=7)
     ax.set_xlabel("target θ_d [deg]")
     ax.set_ylabel("certified step from rest θ0 - θ_d [deg]")
     ax.legend(fontsize=8, loc="best")

@@ -120,3 +120,22 @@ def test_static_figures_structure(model, params):
                                        k_i=2.0)
     assert bottom.get_yscale() == "log" and "safe k_I = 2 1/(rad s)" in [
         line.get_label() for line in bottom.get_lines()]
+
+
+def test_certified_steps_say_where_no_step_is_proven(model):
+    """A region whose budget proves no level (1 box here; the joint hypothesis drew whose slow
+    poles sit at 1e-6 1/s proves none in 4000): the figure says so and why, beside the bars of
+    a region that proves a step, rather than leaving a blank chart of '+0°/-0°'."""
+    import math
+
+    from kitune.reports.figures import plot_certified_steps
+    from kitune.tuning.certify import region_of_attraction
+    params = preset("bonnaud2015-fig6")
+    proven, empty = (region_of_attraction(model, params, 0.3, math.radians(theta),
+                                          q_weights=(1.0, 1.0, 1.0), max_boxes=boxes)
+                     for theta, boxes in ((60.0, 400), (80.0, 1)))
+    assert proven.start_above_deg > 0 and empty.start_above_deg == empty.start_below_deg == 0
+    title = plot_certified_steps([proven, empty]).get_title()
+    assert title == ("no step proven at θ_d = 80 deg: dV/dt < 0 was not certified on any "
+                     "level set within 1 box")
+    assert plot_certified_steps([proven]).get_title() == ""

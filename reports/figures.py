@@ -874,9 +874,8 @@ def plot_certified_steps(regions, *, ax=None):
         ax.annotate(f"+{u:.3g}°", (t, u), ha="center", va="bottom", fontsize=7)
         ax.annotate(f"-{d:.3g}°", (t, -d), ha="center", va="top", fontsize=7)
     ax.axhline(0, color="0.3", lw=0.8)
-    notes = [r.reason for r in regions if not hasattr(r, "theta_d")]
-    if notes:
-        notes = ["not certified: " + "; ".join(notes)]
+    skipped = [r.reason for r in regions if not hasattr(r, "theta_d")]
+    notes = ["not certified: " + "; ".join(skipped)] if skipped else []
     empty = [r for r in done if r.start_above_deg == 0 and r.start_below_deg == 0]
     if empty:
         where = ", ".join(f"{r.theta_d_deg:.3g}" for r in empty)

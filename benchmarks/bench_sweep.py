@@ -26,8 +26,9 @@ def main():
     plan = plan_sweep(params, {"geometry.b": "normal(0.07,0.002)",
                                "dynamics.viscous": "uniform(0.3,0.8)"}, samples=n, seed=0,
                       k_i=0.12, compute=("reach", "margins"))
-    run_sweep(params, plan_sweep(params, {"geometry.b": "normal(0.07,0.002)"}, samples=10,
-                                 k_i=0.12, compute=("reach", "margins")), domain, req)  # warm
+    # warm: the model built, and the batches' kernel compiled into the disk cache (the first
+    # sweep in a fresh cache compiles it after 0.5 s interpreted)
+    run_sweep(params, plan, domain, req)
 
     def timed(**kw):
         t0 = time.perf_counter()

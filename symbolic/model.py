@@ -2,6 +2,7 @@
 
 import functools
 import math
+import time
 from collections.abc import Mapping, Sequence
 from types import MappingProxyType
 from typing import Any
@@ -60,7 +61,16 @@ CODED_QUANTITIES = {
 MAX_POINTS = 10**7
 
 _CHUNK = 8192
+#: With ``jit=None``, a call of this many points compiles its kernel at once (gcc: 0.2-0.8 s
+#: once, then kept on disk); a smaller one runs interpreted until this process has spent
+#: ``_LOOKUP_AFTER`` seconds interpreting that kernel, then takes it compiled from the disk
+#: cache if an earlier call or command put it there (the lookup generates its C, ~10 ms),
+#: and compiles it once the interpreted time reaches ``_COMPILE_AFTER``, about one compile
+#: (a rent-or-buy rule: never more than twice the time of the best choice made in advance).
+#: Compiled, a point costs a quarter to a fifth of its interpreted time, and the same bits.
 _JIT_MIN_POINTS = 100_000
+_LOOKUP_AFTER = 0.02
+_COMPILE_AFTER = 0.5
 
 
 _INPUTS = ("theta", "u", "k_i", "p", "req")
@@ -137,13 +147,15 @@ class ActuatorModel:
         (theta, k_i, p).
     """
 
-    __slots__ = ("symbols", "expressions", "functions", "_cache")
+    __slots__ = ("symbols", "expressions", "functions", "_cache", "_interpreted")
 
     def __init__(self, symbols, expressions, functions):
         object.__setattr__(self, "symbols", MappingProxyType(dict(symbols)))
         object.__setattr__(self, "expressions", MappingProxyType(dict(expressions)))
         object.__setattr__(self, "functions", MappingProxyType(dict(functions)))
         object.__setattr__(self, "_cache", {})
+        # seconds spent interpreting each mapped kernel with jit=None; None once compiled
+        object.__setattr__(self, "_interpreted", {})
 
     def __setattr__(self, name, value):
         raise ModelFrozenError(f"ActuatorModel is frozen; cannot set {name!r}")
@@ -207,20 +219,48 @@ class ActuatorModel:
             labels.append("v")
         return ca.Function("q_" + "_".join(names), inputs, ca.cse(outputs), labels, list(names))
 
-    def _mapped(self, names, vary, shared_p, size, jit):
-        key = ("map", names, vary, shared_p, size, jit)
+    def _mapped(self, kernel, jit):
+        """The mapped Function of ``kernel`` (names, vary, shared_p, size): compiled (``jit``
+        True; interpreted without gcc), interpreted (False), or as ``_LOOKUP_AFTER`` and
+        ``_COMPILE_AFTER`` say (None); and whether its time is to be counted as interpreted."""
+        if jit is None:
+            spent = self._interpreted.get(kernel, 0.0)
+            if spent is not None and spent < _COMPILE_AFTER:
+                if spent < _LOOKUP_AFTER or ("looked", kernel) in self._cache:
+                    return self._interpreted_map(kernel), True
+                self._cache["looked", kernel] = True
+                found = self._compiled(kernel, build=False)
+                if found is None:
+                    return self._interpreted_map(kernel), True
+                self._cache["map", *kernel, True] = found
+            self._interpreted[kernel] = None  # compiled from now on
+            jit = True
+        key = ("map", *kernel, True)
+        if not jit:
+            return self._interpreted_map(kernel), False
+        if key not in self._cache:  # without gcc, interpreted
+            self._cache[key] = self._compiled(kernel, build=True) or self._interpreted_map(kernel)
+        return self._cache[key], False
+
+    def _interpreted_map(self, kernel):
+        key = ("map", *kernel, False)
         if key not in self._cache:
+            names, vary, shared_p, size = kernel
             reduce_in = [False, False, False, shared_p, True] + ([False] if vary else [])
-            fm = self.function(names, vary).map(size, reduce_in, [False] * len(names), {})
-            if jit:  # compile the whole mapped loop to C, not only the point function
-                ins = [ca.MX.sym(fm.name_in(i), fm.sparsity_in(i)) for i in range(fm.n_in())]
-                outs = fm(*ins)
-                outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
-                wrapped = ca.Function(f"kitune_{len(names)}q_{size}", ins, outs, fm.name_in(),
-                                      fm.name_out())
-                fm = compiled(wrapped) or fm  # from the disk cache; interpreted without gcc
-            self._cache[key] = fm
+            self._cache[key] = self.function(names, vary).map(size, reduce_in,
+                                                              [False] * len(names), {})
         return self._cache[key]
+
+    def _compiled(self, kernel, *, build):
+        """The whole mapped loop compiled to C (not only the point function), from the disk
+        cache or (``build``) by gcc into it; None when it is not there and not built."""
+        fm = self._interpreted_map(kernel)
+        ins = [ca.MX.sym(fm.name_in(i), fm.sparsity_in(i)) for i in range(fm.n_in())]
+        outs = fm(*ins)
+        outs = list(outs) if isinstance(outs, (list, tuple)) else [outs]
+        wrapped = ca.Function(f"kitune_{len(kernel[0])}q_{kernel[3]}", ins, outs, fm.name_in(),
+                              fm.name_out())
+        return compiled(wrapped, build=build)
 
     def evaluate(self, names: str | Sequence[str], theta: ArrayLike,
                  params: ActuatorParams | ArrayLike, *, u: ArrayLike | None = None,
@@ -253,10 +293,13 @@ class ActuatorModel:
             decay rate [1/s], for the gain bounds (``k_max``, ``k_min``, ``k_gain``, ...);
             the defaults (1, 0, 0, 0) ask for stability only.
         jit : bool or None
-            Run the quantities compiled to C: by the system's ``gcc`` the first time (about
-            0.2 s), from the disk cache (``kitune.symbolic.kernels``) after that, in this
-            process or any later one. ``None``: for ``n >= 100000`` points. Without gcc and
-            without a cached kernel the interpreted path runs; it gives the same numbers.
+            Run the quantities compiled to C: by the system's ``gcc`` the first time (0.2 to
+            0.8 s), from the disk cache (``kitune.symbolic.kernels``) after that, in this
+            process or any later one. ``None``: compiled for ``n >= 100000`` points; below
+            that, interpreted until this process has spent 0.02 s interpreting the same
+            quantities at this chunk size (then compiled if the disk cache has them) or 0.5
+            s (then compiled). Without gcc and without a cached kernel the interpreted path
+            runs. Both give the same numbers, bit for bit.
         check : bool
             Check the inputs first: finite angles inside the reachable range [0, θ_max]
             (when ``params`` is an ``ActuatorParams`` and ``vary`` leaves the geometry
@@ -303,15 +346,15 @@ class ActuatorModel:
                              + [P.shape[0] if P.ndim == 2 else 1]))
         cols = {k: self._column(k, a, n) for k, a in arrays.items()}
         P = self._param_rows(P, n)
-        if jit is None:
-            jit = n >= _JIT_MIN_POINTS
+        if jit is None and n >= _JIT_MIN_POINTS:
+            jit = True
         req = np.ascontiguousarray(np.asarray(requirements, dtype=float).reshape(4))
         args = [cols["theta"], cols["u"], cols["k_i"], P, req]
         if vary:
             args.append(np.ascontiguousarray(np.stack([cols[k] for k in vary], axis=1)))
         shapes = [MATRIX_QUANTITIES.get(name, (1, 1)) for name in keys]
         outs = [np.empty((n, c, r)) for r, c in shapes]
-        self._run(keys, tuple(vary), args, outs, n, bool(jit))
+        self._run(keys, tuple(vary), args, outs, n, jit)
         result = {}
         for name, (r, c), out in zip(keys, shapes, outs):
             value = _typed(name, out.reshape(n) if (r, c) == (1, 1) else out.transpose(0, 2, 1))
@@ -339,13 +382,19 @@ class ActuatorModel:
     def _run(self, names, vary, args, outs, n, jit):
         size = min(_CHUNK, 1 << max(0, (n - 1).bit_length()))
         shared_p = args[3].ndim == 1
-        fm = self._mapped(names, vary, shared_p, size, jit)
-        buf, run = fm.buffer()
+        kernel = (names, vary, shared_p, size)
         shared = [3, 4] if shared_p else [4]
         mapped = [i for i in range(len(args)) if i not in shared]
-        for i in shared:
-            buf.set_arg(i, memoryview(args[i]))
+        fm = buf = run = None
         for start in range(0, n, size):
+            # chunk by chunk: a long call changes to the compiled kernel as soon as it may
+            new, counted = self._mapped(kernel, jit)
+            if new is not fm:
+                fm = new
+                buf, run = fm.buffer()
+                for i in shared:
+                    buf.set_arg(i, memoryview(args[i]))
+            started = time.perf_counter()
             stop = min(start + size, n)
             m = stop - start
             chunk = {i: args[i][start:stop] for i in mapped}
@@ -362,6 +411,9 @@ class ActuatorModel:
             if m < size:
                 for o, r in zip(outs, res):
                     o[start:stop] = r[:m]
+            spent = self._interpreted.get(kernel, 0.0)
+            if counted and spent is not None:  # (None: another thread compiled it meanwhile)
+                self._interpreted[kernel] = spent + time.perf_counter() - started
 
 
 #: The geometry and muscle entries that set the reachable range (a McKibben muscle's ε_max

@@ -229,12 +229,81 @@ def test_vectorised_equals_pointwise_calls(model, n):
 
 
 @pytest.mark.skipif(shutil.which("gcc") is None, reason="JIT needs gcc on the PATH")
-def test_jit_path_gives_the_interpreted_numbers(model, params):
+def test_jit_path_gives_the_interpreted_numbers_bit_for_bit(model):
+    """Every point quantity, compiled and interpreted, on every preset at random angles,
+    controls, gains, inertias and requirements: the same bits (the rule that compiles a
+    kernel once it has been used long enough relies on it)."""
+    from kitune.symbolic import PRESETS as ALL_PRESETS
+    from kitune.symbolic.model import POINT_QUANTITIES
+    names = list(POINT_QUANTITIES)
+    rng = np.random.default_rng(7)
+    for name in ALL_PRESETS:
+        n = 2000
+        kw = dict(k_i=rng.uniform(0.01, 2.0, n), u=rng.uniform(0.0, 1.0, n),
+                  vary={"inertia": rng.uniform(1e-3, 0.1, n)},
+                  requirements=(2.0, 30.0, 0.1, 0.5), check=False)
+        theta = rng.uniform(0.05, 2.5, n)
+        a = model.evaluate(names, theta, preset(name), jit=True, **kw)
+        b = model.evaluate(names, theta, preset(name), jit=False, **kw)
+        for key in names:
+            assert np.array_equal(a[key], b[key], equal_nan=a[key].dtype.kind == "f"), \
+                (name, key)
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="JIT needs gcc on the PATH")
+def test_a_kernel_interpreted_long_enough_is_compiled_and_found_by_the_next_model(
+        model, params, tmp_path, monkeypatch):
+    """With jit=None, a kernel runs interpreted until this model has spent _COMPILE_AFTER
+    seconds on it, then compiled into the disk cache; a new model (as a new process) takes it
+    from there once it has spent _LOOKUP_AFTER, without compiling; the numbers never change."""
+    from kitune.symbolic import model as M
+    monkeypatch.setenv("KITUNE_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(M, "_LOOKUP_AFTER", 1e-9)
+    monkeypatch.setattr(M, "_COMPILE_AFTER", 0.05)
     theta = np.linspace(0.1, 2.4, 1000)
-    a = model.evaluate(["stiffness", "k_lim"], theta, params, jit=True)
-    b = model.evaluate(["stiffness", "k_lim"], theta, params, jit=False)
-    for key in a:
-        np.testing.assert_allclose(a[key], b[key], rtol=1e-12)
+    kernel = (("stiffness", "k_lim"), (), True, 1024)
+
+    def fresh():
+        return M.ActuatorModel(model.symbols, model.expressions, model.functions)
+
+    first = fresh()
+    expected = first.evaluate(["stiffness", "k_lim"], theta, params)
+    calls = 1
+    while not list(tmp_path.glob("*.so")):
+        assert first._interpreted[kernel] is not None  # still counting
+        got = first.evaluate(["stiffness", "k_lim"], theta, params)
+        calls += 1
+        assert all(np.array_equal(got[k], expected[k]) for k in expected)
+        assert calls < 10_000
+    assert first._interpreted[kernel] is None and calls > 2
+    assert first._cache["map", *kernel, True].name().startswith("kitune_2q_1024")
+    so = sorted(tmp_path.glob("*.so"))
+    second = fresh()
+    for _ in range(2):  # interpreted once, then found on disk
+        got = second.evaluate(["stiffness", "k_lim"], theta, params)
+        assert all(np.array_equal(got[k], expected[k]) for k in expected)
+    assert second._interpreted[kernel] is None and sorted(tmp_path.glob("*.so")) == so
+    assert all(np.array_equal(a, b) for a, b in zip(
+        first.evaluate(["stiffness", "k_lim"], theta, params).values(), expected.values()))
+
+
+@pytest.mark.skipif(shutil.which("gcc") is None, reason="JIT needs gcc on the PATH")
+def test_one_long_call_changes_to_the_compiled_kernel_between_chunks(
+        model, params, tmp_path, monkeypatch):
+    """A single call of eight chunks (below the 10^5 points that compile at once) that passes
+    _COMPILE_AFTER seconds of interpreting compiles its kernel and runs its remaining chunks
+    compiled: the result is the interpreted one bit for bit."""
+    from kitune.symbolic import model as M
+    monkeypatch.setenv("KITUNE_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(M, "_LOOKUP_AFTER", 1e-9)
+    monkeypatch.setattr(M, "_COMPILE_AFTER", 1e-6)
+    theta = np.linspace(0.1, 2.4, 8 * 8192)
+    m = M.ActuatorModel(model.symbols, model.expressions, model.functions)
+    got = m.evaluate(["stiffness", "k_lim"], theta, params)
+    assert m._interpreted[("stiffness", "k_lim"), (), True, 8192] is None
+    assert len(list(tmp_path.glob("*.so"))) == 1
+    expected = model.evaluate(["stiffness", "k_lim"], theta, params, jit=False)
+    assert all(np.array_equal(got[k], expected[k]) for k in expected)
 
 
 def test_model_is_frozen(model):

@@ -1,11 +1,12 @@
 """Kernels kept on disk: CasADi Functions turned into C by gcc once, or built and serialised
 once, and loaded again.
 
-A compiled kernel's file name is a digest of its generated C source, the compiler's version,
-the flags and CasADi's version, so a changed graph or compiler gives a new file and a repeated
-command loads the old one without compiling (and without gcc on the PATH). A stored Function
-(``stored``) is named by a digest of what it is built from, given by its caller, and CasADi's
-version: loading it takes a tenth of building it, and it computes the same numbers bit for bit.
+A compiled kernel's file name is a digest of its generated C source, the flags and CasADi's
+version, then one of the compiler's version, so a changed graph or compiler gives a new file
+and a repeated command loads the old one without compiling (and, without gcc on the PATH,
+the one any gcc built from the same source). A stored Function (``stored``) is named by a
+digest of what it is built from, given by its caller, and CasADi's version: loading it takes
+a tenth of building it, and it computes the same numbers bit for bit.
 """
 
 import ctypes
@@ -61,14 +62,14 @@ def compiler_available():
     return _compiler_version() is not None
 
 
-def _path(function):
+def _stem(function):
+    """The C source of ``function`` and the start of its file's name: a digest of the source,
+    the flags and CasADi's version."""
     cg = ca.CodeGenerator(f"{function.name()}.c")
     cg.add(function)
     source = cg.dump()
-    key = "\n".join([source, _compiler_version() or "no compiler", " ".join(_FLAGS),
-                     ca.__version__])
-    digest = hashlib.sha256(key.encode()).hexdigest()[:20]
-    return cache_dir() / f"{function.name()}-{digest}.so", source
+    digest = hashlib.sha256("\n".join([source, " ".join(_FLAGS), ca.__version__]).encode())
+    return source, f"{function.name()}-{digest.hexdigest()[:20]}"
 
 
 def compiled(function, *, build=True):
@@ -87,20 +88,22 @@ def compiled(function, *, build=True):
         The compiled Function; None when it is not cached and not built (``build`` False, or
         gcc is not available or fails): the caller then keeps the interpreted one.
     """
-    if build:
-        path = _build(function)
-    else:
-        path, _ = _path(function)
-        path = path if path.exists() else None
+    path = _build(function, build=build)
     return None if path is None else ca.external(function.name(), str(path))
 
 
-def _build(function):
-    """The path of ``function``'s shared library, compiled into the cache if it is not there;
-    None without a compiler (or when it fails)."""
-    path, source = _path(function)
+def _build(function, *, build=True):
+    """The path of ``function``'s shared library in the cache: the one this gcc built, or
+    compiled by it now (``build``); without gcc, the one any compiler built. None when there
+    is none (or the compiler fails)."""
+    source, stem = _stem(function)
+    version = _compiler_version()
+    if version is None:  # the same source and flags, built where gcc was: the same bits
+        found = sorted(cache_dir().glob(f"{stem}-*.so"), key=lambda f: f.stat().st_mtime)
+        return found[-1] if found else None
+    path = cache_dir() / f"{stem}-{hashlib.sha256(version.encode()).hexdigest()[:8]}.so"
     if not path.exists():
-        if not compiler_available():
+        if not build:
             return None
         try:
             path.parent.mkdir(parents=True, exist_ok=True)

@@ -332,8 +332,8 @@ def test_reachable_range_matches_expressions(model):
 
 
 def test_compiled_kernels_are_cached_on_disk(tmp_path):
-    """A second process loads the compiled kernel from the cache: it needs no gcc, and gives
-    the interpreted numbers."""
+    """A second process loads the compiled kernel from the cache and runs it: it needs no gcc,
+    and gives the interpreted numbers."""
     import os
     import subprocess
     import sys
@@ -344,7 +344,8 @@ def test_compiled_kernels_are_cached_on_disk(tmp_path):
             "a = m.evaluate(['k_lim'], th, p, jit=True)['k_lim']\n"
             "b = m.evaluate(['k_lim'], th, p, jit=False)['k_lim']\n"
             "assert np.array_equal(a, b)\n"
-            "print(kernels.compiler_available(),\n"
+            "ran = [f.class_name() for k, f in m._cache.items() if k[0] == 'map' and k[-1]]\n"
+            "print(kernels.compiler_available(), ran,\n"
             "      sorted(f.name for f in kernels.cache_dir().iterdir()))\n")
     env = {**os.environ, "KITUNE_CACHE_DIR": str(tmp_path)}
     first = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
@@ -352,9 +353,9 @@ def test_compiled_kernels_are_cached_on_disk(tmp_path):
     no_gcc = {**env, "PATH": os.path.dirname(sys.executable)}  # python only
     second = subprocess.run([sys.executable, "-c", code], env=no_gcc, capture_output=True,
                             text=True, timeout=120, check=True).stdout.strip()
-    files = first.split(" ", 1)[1]
-    assert first.startswith("True") and ".so" in files
-    assert second == f"False {files}"  # loaded, not compiled again
+    files = first.split("] ", 1)[1]
+    assert first.startswith("True ['External'] ") and ".so" in files
+    assert second == f"False ['External'] {files}"  # loaded, not compiled again
 
 
 def test_sampled_kernels_are_stored_and_loaded_bit_for_bit(tmp_path, monkeypatch):

@@ -223,19 +223,19 @@ class ActuatorModel:
         """The mapped Function of ``kernel`` (names, vary, shared_p, size): compiled (``jit``
         True; interpreted without gcc), interpreted (False), or as ``_LOOKUP_AFTER`` and
         ``_COMPILE_AFTER`` say (None); and whether its time is to be counted as interpreted."""
+        key = ("map", *kernel, True)
         if jit is None:
             spent = self._interpreted.get(kernel, 0.0)
-            if spent is not None and spent < _COMPILE_AFTER:
+            if spent is not None and spent < _COMPILE_AFTER and key not in self._cache:
                 if spent < _LOOKUP_AFTER or ("looked", kernel) in self._cache:
                     return self._interpreted_map(kernel), True
                 self._cache["looked", kernel] = True
                 found = self._compiled(kernel, build=False)
                 if found is None:
                     return self._interpreted_map(kernel), True
-                self._cache["map", *kernel, True] = found
+                self._cache[key] = found
             self._interpreted[kernel] = None  # compiled from now on
             jit = True
-        key = ("map", *kernel, True)
         if not jit:
             return self._interpreted_map(kernel), False
         if key not in self._cache:  # without gcc, interpreted

@@ -99,8 +99,11 @@ def _build(function, *, build=True):
     source, stem = _stem(function)
     version = _compiler_version()
     if version is None:  # the same source and flags, built where gcc was: the same bits
-        found = sorted(cache_dir().glob(f"{stem}-*.so"), key=lambda f: f.stat().st_mtime)
-        return found[-1] if found else None
+        try:
+            return max(cache_dir().glob(f"{stem}-*.so"), key=lambda f: f.stat().st_mtime,
+                       default=None)
+        except OSError:  # a file removed meanwhile: none found
+            return None
     path = cache_dir() / f"{stem}-{hashlib.sha256(version.encode()).hexdigest()[:8]}.so"
     if not path.exists():
         if not build:

@@ -264,16 +264,15 @@ def wait_changed(page, key, old):
     expect(cell(page, key)).not_to_have_attribute("title", old, timeout=15000)
 
 
-def test_the_page_loads_without_console_errors(page):
+def test_the_page_loads_and_the_gain_sets_the_margins_of_kitune_margins(page, capsys):
+    """The page loads without console errors and shows the step's metrics; then typing k_I,
+    and moving the slider one notch (a step of 0.01 in log10 k_I, snapped to the slider's
+    grid): each time the numbers shown at θ_d are those kitune margins prints for the page's
+    own command line (1e-9). (One page: each page is a session the server builds and the
+    browser lays out, several seconds on these machines.)"""
     from playwright.sync_api import expect
     expect(page.locator(".kitune-step")).to_contain_text("rise", timeout=30000)
     assert page.problems == []
-
-
-def test_the_gain_sets_the_margins_of_kitune_margins(page, capsys):
-    """Typing k_I, then moving the slider one notch (a step of 0.01 in log10 k_I, snapped to
-    the slider's grid): each time the numbers shown at θ_d are those kitune margins prints for the
-    page's own command line (1e-9)."""
     old = cell(page, "gain_margin").get_attribute("title")
     type_into(page, ".kitune-k", 0.3)
     wait_changed(page, "gain_margin", old)

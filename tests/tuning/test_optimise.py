@@ -48,19 +48,32 @@ def test_paper_reading_g1_is_min_k_lim(model, params):
     assert res.worst_theta_deg == pytest.approx(20.0)  # Fig. 6: smallest at low angles
 
 
-def _pc_k_max(a2, a1, b0, G, P):
-    """Largest k with python-control GM >= G and PM >= P, by bisection in log k from
-    (1e-8 k_lim, k_lim) to a relative 1e-8 (independent route)."""
-    def ok(k):
+def _pc_k_max_all(points, G, P):
+    """Largest k with python-control GM >= G and PM >= P at each point (a2, a1, b0) of
+    ``points``, by bisection in log k from (1e-8 k_lim, k_lim) to a relative 1e-8 (independent
+    route). Every bisection is first taken to a relative 1e-2, and only those that can still
+    hold the smallest value (their lower end below every upper end) are taken on: their
+    results are those of the full bisections (the same steps, continued), and no other point
+    can end below them."""
+    def ok(k, a2, a1, b0):
         gm, pm, *_ = ct.stability_margins(ct.tf([k * b0], [1, a2, a1, 0]))
         return gm >= G and pm >= P
-    k_lim = a2 * a1 / b0
-    lo, hi = math.log(1e-8 * k_lim), math.log(k_lim)
-    assert ok(math.exp(lo))
-    while hi - lo > 1e-8:
-        mid = 0.5 * (lo + hi)
-        lo, hi = (mid, hi) if ok(math.exp(mid)) else (lo, mid)
-    return math.exp(lo)
+
+    def bisect(bracket, point, width):
+        lo, hi = bracket
+        while hi - lo > width:
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(math.exp(mid), *point) else (lo, mid)
+        return lo, hi
+    brackets = []
+    for a2, a1, b0 in points:
+        k_lim = a2 * a1 / b0
+        lo = math.log(1e-8 * k_lim)
+        assert ok(math.exp(lo), a2, a1, b0)
+        brackets.append(bisect((lo, math.log(k_lim)), (a2, a1, b0), 1e-2))
+    top = min(hi for _, hi in brackets)
+    return [math.exp(bisect(b, p, 1e-8)[0]) if b[0] <= top else math.inf
+            for b, p in zip(brackets, points)]
 
 
 @pytest.mark.parametrize("overrides", [[], ["dynamics.viscous=0.5"]], ids=["paper", "light"])
@@ -71,12 +84,13 @@ def test_phase_margin_case_against_brute_force(model, overrides):
     res = choose_integral_gain(model, params, domain, req, verify=False)
     th = np.linspace(domain.theta_lo, domain.theta_hi, 25)
     I = np.linspace(domain.y_lo, domain.y_hi, 7)
-    brute = np.inf
+    points = []
     for t in th:
         for i in I:
             v = model.evaluate(["coeffs", "b0"], t, params, vary={"inertia": i})
             a2, a1, _ = v["coeffs"][:, 0]
-            brute = min(brute, _pc_k_max(a2, a1, v["b0"], 2.0, 30.0))
+            points.append((a2, a1, v["b0"]))
+    brute = min(_pc_k_max_all(points, 2.0, 30.0))
     assert res.k_i == pytest.approx(brute, rel=1e-3)
     assert res.k_i <= brute * (1 + 1e-6)  # the search never reports a gain above the grid's
 
@@ -168,13 +182,15 @@ def _no_gain_works_at(model, params, domain, req, points):
 
 
 def _meets(v, k, req):
+    """The requirements at one point: the poles' first, python-control's margins only where
+    those hold."""
     a2, a1, _ = v["coeffs"][:, 0]
-    loop = ct.tf([k * v["b0"]], [1, a2, a1, 0])
-    gm, pm, *_ = ct.stability_margins(loop)
     p = np.roots([1, a2, a1, k * v["b0"]])
-    return (gm >= req.gain_margin and pm >= req.phase_margin_deg and p.real.max() < 0
-            and np.min(-p.real / np.abs(p)) >= req.damping_min
-            and -p.real.max() >= req.decay_rate_min)
+    if not (p.real.max() < 0 and np.min(-p.real / np.abs(p)) >= req.damping_min
+            and -p.real.max() >= req.decay_rate_min):
+        return False
+    gm, pm, *_ = ct.stability_margins(ct.tf([k * v["b0"]], [1, a2, a1, 0]))
+    return gm >= req.gain_margin and pm >= req.phase_margin_deg
 
 
 @settings(max_examples=25, suppress_health_check=[HealthCheck.too_slow])

@@ -49,12 +49,12 @@ def test_paper_reading_g1_is_min_k_lim(model, params):
 
 
 def _pc_k_max_all(points, G, P):
-    """Largest k with python-control GM >= G and PM >= P at each point (a2, a1, b0) of
-    ``points``, by bisection in log k from (1e-8 k_lim, k_lim) to a relative 1e-8 (independent
-    route). Every bisection is first taken to a relative 1e-2, and only those that can still
-    hold the smallest value (their lower end below every upper end) are taken on: their
-    results are those of the full bisections (the same steps, continued), and no other point
-    can end below them."""
+    """Per point (a2, a1, b0) of ``points``: the largest k with python-control GM >= G and
+    PM >= P, by bisection in log k from (1e-8 k_lim, k_lim) to a relative 1e-8 (independent
+    route), where that can be the smallest over the points; inf elsewhere. Every bisection is
+    first taken to a relative 1e-2, and only those that can still hold the smallest value
+    (their lower end below every upper end) are taken on: their results are those of the full
+    bisections (the same steps, continued), and no other point can end below them."""
     def ok(k, a2, a1, b0):
         gm, pm, *_ = ct.stability_margins(ct.tf([k * b0], [1, a2, a1, 0]))
         return gm >= G and pm >= P

@@ -236,6 +236,48 @@ def crossover_bounds(w, L, at_rows, phase_margin_deg=0.0, delay_margin_s=0.0):
     return np.exp(log_k)
 
 
+def _scan(num, den, w, ts, rows_per_pass=256):
+    """The brackets on the grid ``w`` of every row's crossovers, a few hundred rows a pass
+    (their arrays stay in the cache): where abs(L) passes 1, the local maxima of abs(L)
+    below 1 (where a crossover pair may be born), and where L crosses the negative real axis
+    (its imaginary part changes sign where the chord between neighbours meets the axis left
+    of 0; with the increments below π that an unwrapped phase assumes too, the chord's
+    directions sweep the short arc: no angle over the grid is needed).
+
+    Returns
+    -------
+    gain, peaks, phase : tuple of ndarray
+        (rows, columns) of each: the brackets' low ends (a peak's is one column before it).
+    phase_mag : ndarray
+        The larger log abs(L) of each phase crossover's two ends.
+    phase_low : ndarray, complex
+        L at each phase crossover's low end.
+    """
+    found = []
+
+    def where(mask, start):
+        """(rows, columns) of a chunk's True entries, in row-major order."""
+        rows, cols = np.divmod(np.flatnonzero(mask), mask.shape[1])
+        return rows + start, cols
+    for start in range(0, num.shape[0], rows_per_pass):
+        L = _response(num[start:start + rows_per_pass], den[start:start + rows_per_pass], w,
+                      ts, grid=True)
+        size = np.abs(L)
+        up, down = size > 1, size < 1
+        gain = where((up[:, :-1] & down[:, 1:]) | (down[:, :-1] & up[:, 1:]), start)
+        peaks = where((size[:, 1:-1] > size[:, :-2]) & (size[:, 1:-1] >= size[:, 2:])
+                      & down[:, 1:-1], start)
+        upper = L.imag >= 0
+        r, c = where(upper[:, :-1] != upper[:, 1:], 0)
+        a, b = L[r, c], L[r, c + 1]
+        left = (a.real * b.imag - a.imag * b.real) * (b.imag - a.imag) < 0
+        r, c, a = r[left], c[left], a[left]
+        found.append((*gain, *peaks, r + start, c,
+                      np.log(np.maximum(size[r, c], size[r, c + 1])), a))
+    parts = [np.concatenate(column) for column in zip(*found)]
+    return tuple(parts[0:2]), tuple(parts[2:4]), tuple(parts[4:6]), parts[6], parts[7]
+
+
 def dense_sampled_margins(polynomials, sample_time, omega_min):
     """GM, PM, the delay margin and the spectral radius of sampled loops given in δ.
 
@@ -259,15 +301,10 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
     n, ts = num.shape[0], sample_time
     nyquist = math.pi / ts
     w = np.geomspace(min(omega_min, 1e-3 * nyquist), nyquist * (1 - 1e-9), _N_OMEGA)
-    L = _response(num, den, w, ts, grid=True)
-    mag = np.log(np.abs(L))
-    phase = unwrapped_phase(L)
     # gain crossovers: log abs(L) changes sign between grid points, or twice about a peak
     # of abs(L) that only its refinement shows above 1 (a crossover pair being born)
-    rows, cols = np.nonzero(np.sign(mag[:, :-1]) * np.sign(mag[:, 1:]) < 0)
+    (rows, cols), (prow, pcol), crossings, x_mag, x_low = _scan(num, den, w, ts)
     lo, hi = w[cols], w[cols + 1]
-    prow, pcol = np.nonzero((mag[:, 1:-1] > mag[:, :-2]) & (mag[:, 1:-1] >= mag[:, 2:])
-                            & (mag[:, 1:-1] < 0))
     if prow.size:
         top, peak = _peak(_at_rows(num, den, prow, ts), w[pcol], w[pcol + 2])
         born = top > 0
@@ -280,19 +317,19 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
     np.minimum.at(pm_min, rows, pm)
     delay = np.full(n, math.inf)
     np.minimum.at(delay, rows, np.radians(np.where(pm > 0, pm, pm + 360.0)) / wc)
-    # phase crossovers: the unwrapped phase passes an odd multiple of π
-    level = np.floor((phase + np.pi) / (2 * np.pi))
-    rows, cols = np.nonzero(level[:, :-1] != level[:, 1:])
-    # only the crossings that can hold a point's smallest GM are refined: 1/abs(L) at the
-    # bracket's ends within a factor _GM_SPAN of that point's smallest (a long delay wraps
-    # the phase many times where abs(L) is already small)
-    coarse = -np.maximum(mag[rows, cols], mag[rows, cols + 1])
+    # phase crossovers: only those that can hold a point's smallest GM are refined, 1/abs(L)
+    # at the bracket's ends within a factor _GM_SPAN of that point's smallest (a long delay
+    # wraps the phase many times where abs(L) is already small)
+    rows, cols = crossings
+    coarse = -x_mag
     best = np.full(n, math.inf)
     np.minimum.at(best, rows, coarse)
     keep = coarse <= best[rows] + math.log(_GM_SPAN)
-    rows, cols = rows[keep], cols[keep]
-    target = 2 * np.pi * np.maximum(level[rows, cols], level[rows, cols + 1]) - np.pi
-    ref = phase[rows, cols]
+    rows, cols, x_low = rows[keep], cols[keep], x_low[keep]
+    # the phase at the bracket's low end, and the odd multiple of π it passes on the same
+    # branch: +π from the upper half-plane (rising), -π from the lower
+    ref = np.angle(x_low)
+    target = np.where(x_low.imag >= 0, np.pi, -np.pi)
 
     def above(L_, _):
         p = np.angle(L_)

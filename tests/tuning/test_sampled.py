@@ -313,6 +313,30 @@ def test_the_sampled_gain_holds_on_an_independent_grid_and_is_the_largest(model,
     assert not above.all_met
 
 
+def test_the_dense_scan_does_not_depend_on_its_passes(model):
+    """The grid is scanned a few hundred rows at a time, in passes of equal size: the brackets
+    are the same, bit for bit, whatever the rows a pass (2, 7 and all 30 at once: 7 makes
+    passes of six), and no rows give empty margins. (A pass of one row would be a
+    matrix-vector product, rounded differently: equal passes make one only for one row.)"""
+    from kitune.tuning.design import tuning_domain
+    from kitune.tuning.sampled._dense import _scan, dense_sampled_margins, grid_polynomials
+    from kitune.tuning.sampled._loop import _grid
+    params = preset("bonnaud2015-rig")
+    settings = {"sample_time": 0.02, "delay": 0.05, "valve_tau": 0.03, "integrator": "euler"}
+    theta, loads, key = _grid(tuning_domain(params), 15, 2)
+    polys, omega_min, _ = grid_polynomials(model, params, theta, 0.11, settings,
+                                           **{key: loads})
+    num, den = polys[0], polys[1]
+    w = np.geomspace(omega_min, math.pi / 0.02 * (1 - 1e-9), 300)
+    scans = [_scan(num, den, w, 0.02, rows_per_pass=n) for n in (2, 7, num.shape[0])]
+    flat = [np.concatenate([np.ravel(a) for part in scan for a in
+                            (part if isinstance(part, tuple) else (part,))]) for scan in scans]
+    assert flat[0].size > 3 * num.shape[0]   # every row has crossings of both kinds
+    assert all(np.array_equal(f, flat[0]) for f in flat[1:])
+    empty = dense_sampled_margins(tuple(p[:0] for p in polys), 0.02, omega_min)
+    assert all(v.shape == (0,) for v in empty.values())
+
+
 def test_the_dense_margins_match_sampled_margins_point_by_point(model):
     """The vectorised dense margins against sampled_margins at 60 points of the rig with
     delay and valve lag, every point (not only the tightest)."""

@@ -259,13 +259,16 @@ def _scan(num, den, w, ts, rows_per_pass=256):
         """(rows, columns) of a chunk's True entries, in row-major order."""
         rows, cols = np.divmod(np.flatnonzero(mask), mask.shape[1])
         return rows + start, cols
-    for start in range(0, num.shape[0], rows_per_pass):
-        L = _response(num[start:start + rows_per_pass], den[start:start + rows_per_pass], w,
-                      ts, grid=True)
-        size = np.abs(L)
-        up, down = size > 1, size < 1
+    # passes of equal size (a pass of one row is a matrix-vector product in _horner, whose
+    # rounding can differ from the matrix product's), one with no rows
+    n = num.shape[0]
+    size = max(-(-n // max(-(-n // rows_per_pass), 1)), 1)
+    for start in range(0, max(n, 1), size):
+        L = _response(num[start:start + size], den[start:start + size], w, ts, grid=True)
+        modulus = np.abs(L)
+        up, down = modulus > 1, modulus < 1
         gain = where((up[:, :-1] & down[:, 1:]) | (down[:, :-1] & up[:, 1:]), start)
-        peaks = where((size[:, 1:-1] > size[:, :-2]) & (size[:, 1:-1] >= size[:, 2:])
+        peaks = where((modulus[:, 1:-1] > modulus[:, :-2]) & (modulus[:, 1:-1] >= modulus[:, 2:])
                       & down[:, 1:-1], start)
         upper = L.imag >= 0
         r, c = where(upper[:, :-1] != upper[:, 1:], 0)
@@ -273,7 +276,7 @@ def _scan(num, den, w, ts, rows_per_pass=256):
         left = (a.real * b.imag - a.imag * b.real) * (b.imag - a.imag) < 0
         r, c, a = r[left], c[left], a[left]
         found.append((*gain, *peaks, r + start, c,
-                      np.log(np.maximum(size[r, c], size[r, c + 1])), a))
+                      np.log(np.maximum(modulus[r, c], modulus[r, c + 1])), a))
     parts = [np.concatenate(column) for column in zip(*found)]
     return tuple(parts[0:2]), tuple(parts[2:4]), tuple(parts[4:6]), parts[6], parts[7]
 

@@ -236,15 +236,17 @@ def tunable_range(params, *, payload_mass=0.0, n_grid=2000):
     k = int(np.argmax(stops - starts))
     i, j = int(starts[k]), int(stops[k]) - 1
 
-    def edge(inside, outside):
-        a, b = np.array([inside]), np.array([outside])
-        for _ in range(40):
-            mid = 0.5 * (a + b)
-            good = _tunable(model, params, mid, payload_mass)[0]
-            a, b = np.where(good, mid, a), np.where(good, b, mid)
-        return float(a[0])
-    lo = edge(grid[i], grid[i - 1] if i > 0 else 0.0)
-    hi = grid[j] if j == n_grid - 1 else edge(grid[j], grid[j + 1])
+    # the ends bisected together, one evaluation a step (the upper one only below the limit)
+    inside, outside = [grid[i]], [grid[i - 1] if i > 0 else 0.0]
+    if j < n_grid - 1:
+        inside.append(grid[j])
+        outside.append(grid[j + 1])
+    a, b = np.array(inside), np.array(outside)
+    for _ in range(40):
+        mid = 0.5 * (a + b)
+        good = _tunable(model, params, mid, payload_mass)[0]
+        a, b = np.where(good, mid, a), np.where(good, b, mid)
+    lo, hi = float(a[0]), (float(a[1]) if j < n_grid - 1 else grid[j])
     below = reason[i - 1] if i > 0 else "no gain is stable"
     above = "reachable limit" if j == n_grid - 1 else str(reason[j + 1])
     return TunableRange(lo, float(hi), str(below), above, float(payload_mass))

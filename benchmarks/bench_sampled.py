@@ -4,8 +4,11 @@ On the rig preset (Ts = 10 ms, 15 ms of delay, a 20 ms valve lag) at 25 angles:
 ``kitune.tuning.sampled.sampled_margins`` (every crossover, exact, δ-form) against
 python-control's ``c2d`` + ``stability_margins(method="poly")`` on the same discrete loop
 (integer delay only: 20 ms), and ``sampled_gain`` (the safe gain on a 25 × 3 grid, bounds in
-closed form) against the continuous ``choose_integral_gain`` (verified) on the same domain.
-Printed: seconds and ratios, and the largest GM difference between the two margin routes.
+closed form) against the continuous ``choose_integral_gain`` (verified) on the same domain;
+then the sampled gain verified on the dense grid (``verify=True``: >= 10^4 points, the tightest
+recomputed by ``sampled_margins``) against the same continuous tuning with its verification
+(10^4 points, python-control on the tightest). Printed: seconds and ratios, and the largest
+GM difference between the two margin routes.
 Run: ``python benchmarks/bench_sampled.py``.
 """
 
@@ -59,6 +62,21 @@ def main():
           f"{got.k_i:.6g} in {samp_s:.3f} s, ratio {samp_s / cont_s:.2f}; all met: "
           f"{got.all_met}, binding {got.binding} at {got.worst_theta_deg:.4g} deg")
     assert math.isfinite(got.k_i) and got.all_met
+    # issue 22: the sampled gain verified as densely as the continuous one, in its budget
+    t0 = time.perf_counter()
+    dense = sampled_gain(model, params, domain, req, cont.k_i, sample_time=ts, delay=0.015,
+                         valve_tau=0.02, verify=True)
+    dense_s = time.perf_counter() - t0
+    v = dense.verified
+    print(f"sampled gain verified densely: {dense.k_i:.6g} in {dense_s:.3f} s "
+          f"({v.grid_points} points, the {v.cross_checked} tightest recomputed by "
+          f"sampled_margins: GM within {v.max_gain_margin_difference:.2g} relative, PM within "
+          f"{v.max_phase_margin_difference_deg:.2g} deg), against the continuous gain "
+          f"verified ({cont.verified.grid_points} points, python-control on "
+          f"{cont.verified.python_control_points}) in "
+          f"{cont_s:.3f} s: ratio {dense_s / cont_s:.2f} (the budget issue 22 sets is "
+          f"tune --sample-time's, bench_commands.py)")
+    assert dense.all_met and v.grid_points >= 10_000
 
 
 if __name__ == "__main__":

@@ -249,7 +249,7 @@ def _scan(num, den, w, ts, rows_per_pass=256):
     gain, peaks, phase : tuple of ndarray
         (rows, columns) of each: the brackets' low ends (a peak's is one column before it).
     phase_mag : ndarray
-        The larger log abs(L) of each phase crossover's two ends.
+        The larger log abs(L) of each phase crossover's two ends (its coarse 1/GM, in log).
     phase_low : ndarray, complex
         L at each phase crossover's low end.
     """
@@ -260,7 +260,8 @@ def _scan(num, den, w, ts, rows_per_pass=256):
         rows, cols = np.divmod(np.flatnonzero(mask), mask.shape[1])
         return rows + start, cols
     # passes of equal size (a pass of one row is a matrix-vector product in _horner, whose
-    # rounding can differ from the matrix product's), one with no rows
+    # rounding can differ from the matrix product's); one pass when there are no rows, so
+    # the results are empty arrays
     n = num.shape[0]
     size = max(-(-n // max(-(-n // rows_per_pass), 1)), 1)
     for start in range(0, max(n, 1), size):

@@ -33,7 +33,7 @@ IMPORTS = ("import kitune.reports.cli, control, scipy.signal, "
 
 #: ``python -m kitune`` with the study on one process.
 ONE_PROCESS = ("import sys, kitune.tuning.studies as s; s.default_workers = lambda: 1; "
-               "from kitune.reports.cli import main; sys.exit(main(sys.argv[1:]))")
+               "from kitune.reports.cli import entry; sys.exit(entry())")
 
 
 def wall(argv, runs):

@@ -2,7 +2,7 @@
 
 import sys
 
-from .reports.cli import main
+from .reports.cli import entry
 
 if __name__ == "__main__":   # not when a worker process (Dask's, spawned) imports it again
-    sys.exit(main())
+    sys.exit(entry())

@@ -1,5 +1,6 @@
 """The ``kitune`` command line: parse, dispatch to a command, print or write; nothing else."""
 
+import gc
 import json
 import sys
 import warnings
@@ -14,7 +15,7 @@ from .parsing import as_typed, build_parser
 #: Every command, in help order: the library's, then the explorer (a server).
 COMMANDS = (*_LIBRARY_COMMANDS, _explore)
 
-__all__ = ["main", "COMMAND_NAMES"]
+__all__ = ["main", "entry", "COMMAND_NAMES"]
 
 #: Every command's name, in help order.
 COMMAND_NAMES = tuple(c.NAME for c in COMMANDS)
@@ -67,3 +68,24 @@ def main(argv=None):
         sys.stderr.write(f"{prog}: warning: {w.message}\n")
     sys.stdout.write(output + "\n")
     return 0
+
+
+def entry():
+    """The ``kitune`` program (its console script, and ``python -m kitune``): ``main()``, then
+    every object frozen (``gc.freeze``) for the interpreter's exit.
+
+    The exit then skips the collections that would walk every object the command made and
+    imported (a report's ~200 000) while the modules are torn down: 0.4 s of a report's exit
+    before, 0.07 s after, measured. Finalizers registered with ``atexit`` or
+    ``weakref.finalize`` still run, and the standard streams are flushed as before; objects in
+    reference cycles are left to the operating system with the process. (``main`` itself
+    freezes nothing: the tests and notebooks that call it keep collecting.)
+
+    Returns
+    -------
+    int
+        The exit code.
+    """
+    code = main()
+    gc.freeze()
+    return code

@@ -26,6 +26,27 @@ def test_two_processes_share_the_parts_each_once_in_order():
     assert os.getpid() in pids and len(pids) == 2  # both took parts
 
 
+def test_what_the_processes_share_is_frozen_while_the_second_one_runs():
+    """While a batch's second process runs, the objects both processes share are frozen
+    (``gc.freeze``: no full collection walks them, which would copy every page they sit on);
+    unfrozen when the last batch with a second process closes, a nested one's close leaving
+    the outer's frozen. One process freezes nothing."""
+    import gc
+    assert gc.get_freeze_count() == 0
+
+    def frozen(say):
+        return gc.get_freeze_count() > 0, os.getpid()
+    outer = PartBatch([("a", _part("a", 0.2)), ("b", _part("b", 0.2))], print, workers=2)
+    assert gc.get_freeze_count() > 0
+    inner = PartBatch([("x", frozen), ("y", frozen)], print, workers=2).results()
+    assert all(f for f, _ in inner.values()) and len({p for _, p in inner.values()}) == 2
+    assert gc.get_freeze_count() > 0  # the outer batch's second process still runs
+    outer.results()
+    assert gc.get_freeze_count() == 0
+    outer.close()  # again: nothing to unfreeze twice
+    assert PartBatch([("x", frozen)], print, workers=1).results()["x"][0] is False
+
+
 def test_one_process_computes_in_order_here():
     order = []
 

@@ -4,10 +4,12 @@ The second process is forked (it inherits the model, its compiled functions and 
 that compute the parts, so nothing is pickled on the way in) and takes parts from the front of
 the list while this process takes them from the back; each part is computed once, its result
 pickled back through a file (the pipe carries only short messages, so the second process never
-waits for this one to read). Where forking is not safe, or with one core, every part is
-computed here, in order.
+waits for this one to read). While the second process runs, the objects both share are frozen
+(``gc.freeze``), so neither process's collections copy the pages they sit on. Where forking is
+not safe, or with one core, every part is computed here, in order.
 """
 
+import gc
 import os
 import pickle
 import signal
@@ -57,7 +59,12 @@ class PartBatch:
             self._ends, self._lock = ctx.RawArray("i", [0, len(self._parts) - 1]), ctx.Lock()
             self._conn, child_end = ctx.Pipe(duplex=False)
             self._child = ctx.Process(target=self._serve, args=(child_end,), daemon=True)
-            self._child.start()
+            _freeze()
+            try:
+                self._child.start()
+            except BaseException:
+                self.close()  # unfrozen again, the files removed
+                raise
             child_end.close()
 
     def _claim(self, front):
@@ -118,6 +125,8 @@ class PartBatch:
             self._child.join()
         if self._folder is not None:
             self._folder.cleanup()
+            self._folder = None
+            _unfreeze()
 
     def results(self):
         """Every part's result, by name, in the order given.
@@ -154,3 +163,24 @@ class PartBatch:
                 raise value
             out[name] = value
         return out
+
+
+#: Batches with a second process running: the objects that existed when the first was forked
+#: stay frozen (``gc.freeze``) until the last is closed.
+_FORKED = [0]
+
+
+def _freeze():
+    """Before a fork: move every object the collector tracks to its permanent generation, so
+    neither process's collections walk them (a full collection writes to every object's
+    header, and after a fork each page it touches is copied: 0.1 s per collection, measured
+    in a report's page processes)."""
+    if _FORKED[0] == 0:
+        gc.freeze()
+    _FORKED[0] += 1
+
+
+def _unfreeze():
+    _FORKED[0] -= 1
+    if _FORKED[0] == 0:
+        gc.unfreeze()

@@ -545,12 +545,34 @@ def _summary_lines(study):
     return lines
 
 
+#: Seconds a section's page takes to draw and write on one process (the least of three runs
+#: on each preset, and on the default one with dry friction; a page of another section counts
+#: as ``_DRAW_DEFAULT``): what ``write_report`` balances between its two processes.
+_DRAW_SECONDS = dict(zip(SECTIONS, (0.21, 0.10, 0.16, 0.21, 0.26, 0.40, 0.40, 0.15, 0.16, 0.16,
+                                    0.16, 0.16, 0.24, 0.35, 0.19, 0.30, 0.25)))
+_DRAW_DEFAULT = 0.2
+
+
+def _halves(pages):
+    """The pages' indices in two halves of about equal drawing time: the longest page first,
+    each to the half with less time so far (the first on a tie); each half in page order. It
+    depends on the titles only, so the split, and the file, are the same on one process or
+    two."""
+    time, halves = [0.0, 0.0], [[], []]
+    for k in sorted(range(len(pages)),
+                    key=lambda k: -_DRAW_SECONDS.get(pages[k].title, _DRAW_DEFAULT)):
+        j = 0 if time[0] <= time[1] else 1
+        time[j] += _DRAW_SECONDS.get(pages[k].title, _DRAW_DEFAULT)
+        halves[j].append(k)
+    return [sorted(half) for half in halves if half]
+
+
 def write_report(path, pages, *, title, subject, version, workers=None):
     """Write the pages as one PDF, numbered, with metadata; atomically.
 
-    The pages are drawn into two files, the odd pages and the even ones, each by a process of
-    its own where ``workers`` allows two, and joined (``pdfjoin.join_pdfs``): the file is the
-    same byte for byte on one process or two.
+    The pages are drawn into two files, halves of about equal drawing time (``_halves``), each
+    by a process of its own where ``workers`` allows two, and joined (``pdfjoin.join_pdfs``):
+    the file is the same byte for byte on one process or two.
 
     Parameters
     ----------
@@ -575,8 +597,8 @@ def write_report(path, pages, *, title, subject, version, workers=None):
     n = len(pages)
     meta = {"Title": title, "Subject": subject, "Creator": f"kitune {version}",
             "Author": "kitune"}  # CreationDate: now, or SOURCE_DATE_EPOCH when set
-    numbered = list(enumerate(pages, 1))
-    halves = [h for h in (numbered[0::2], numbered[1::2]) if h]
+    halves = [[(k + 1, pages[k]) for k in half] for half in _halves(pages)]
+    where = {k: (j, i) for j, half in enumerate(halves) for i, (k, _) in enumerate(half)}
 
     def write(tmp):
         folder = tempfile.TemporaryDirectory(prefix=".kitune-pages-",
@@ -595,10 +617,10 @@ def write_report(path, pages, *, title, subject, version, workers=None):
                                      color="0.5")
                             pdf.savefig(fig)
                 return f"pages {j}", part
-            # the second process takes pages 2, 4, ... (the list's front), this one 1, 3, ...
+            # the second process takes the second half (the list's front), this one the first
             PartBatch([draw(j) for j in reversed(range(len(halves)))], lambda text: None,
                       default_workers() if workers is None else workers).results()
             joined = join_pdfs([pathlib.Path(f).read_bytes() for f in files],
-                               [(k % len(halves), k // len(halves)) for k in range(n)])
+                               [where[k] for k in range(1, n + 1)])
         pathlib.Path(tmp).write_bytes(joined)
     write_atomic(path, write)

@@ -93,6 +93,25 @@ def test_source_date_epoch_makes_identical_files_on_one_process_or_two(epoch_rep
     assert "2023-11-14" in read_pdf(a)[1][0]  # the date printed comes from the epoch too
 
 
+def test_the_pages_are_split_in_two_halves_of_about_equal_drawing_time():
+    """Every page in one half, each half in page order, and the halves' drawing times (the
+    measured ones the split uses) apart by no more than the longest page's: the rig's pages
+    by count would be 2.03 s against 1.36 s."""
+    from kitune.reports.pdf import _DRAW_SECONDS, _halves
+
+    class Page:
+        def __init__(self, title):
+            self.title = title
+    rig = [Page(t) for t in SECTIONS[:13] + SECTIONS[12:16]]  # the claims over two pages
+    halves = _halves(rig)
+    assert sorted(halves[0] + halves[1]) == list(range(len(rig)))
+    assert all(h == sorted(h) for h in halves)
+    times = [sum(_DRAW_SECONDS[rig[k].title] for k in h) for h in halves]
+    assert abs(times[0] - times[1]) <= max(_DRAW_SECONDS.values())
+    assert abs(times[0] - times[1]) < 0.1
+    assert _halves(rig[:1]) == [[0]]
+
+
 def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys, epoch_reports):
     """A page that fails to draw: exit 1 with the error, the older file as it was and nothing
     else written (the study is the default report's, from the fixture: the failure is in the

@@ -208,8 +208,8 @@ def context(browser):
     ctx.close()
 
 
-@pytest.fixture
-def page(server, context, tmp_path):
+def _open(server, context):
+    """A new page (a session of its own), its console errors collected, once its table shows."""
     from playwright.sync_api import expect
     page = context.new_page()
     page.problems = []
@@ -217,9 +217,29 @@ def page(server, context, tmp_path):
     page.on("pageerror", lambda e: page.problems.append(str(e)))
     page.goto(server.url, wait_until="networkidle")
     expect(cell(page, "gain_margin")).to_be_visible(timeout=30000)
-    yield page
-    page.screenshot(path=str(tmp_path / "explore.png"), full_page=True)
+    return page
+
+
+def _close(page, folder):
+    page.screenshot(path=str(folder / "explore.png"), full_page=True)
     page.close()
+
+
+@pytest.fixture
+def page(server, context, tmp_path):
+    page = _open(server, context)
+    yield page
+    _close(page, tmp_path)
+
+
+@pytest.fixture(scope="module")
+def plain_page(server, context, tmp_path_factory):
+    """One page for the tests that change only k_I and θ_d (the loop as the preset has it):
+    each page is a session the server builds and the browser lays out, 5-9 s here. The first
+    of them checks the page as it loads; each of them holds in any order."""
+    page = _open(server, context)
+    yield page
+    _close(page, tmp_path_factory.mktemp("explore"))
 
 
 def cell(page, key):
@@ -264,31 +284,33 @@ def wait_changed(page, key, old):
     expect(cell(page, key)).not_to_have_attribute("title", old, timeout=15000)
 
 
-def test_the_page_loads_and_the_gain_sets_the_margins_of_kitune_margins(page, capsys):
+def test_the_page_loads_and_the_gain_sets_the_margins_of_kitune_margins(plain_page, capsys):
     """The page loads without console errors and shows the step's metrics; then typing k_I,
     and moving the slider one notch (a step of 0.01 in log10 k_I, snapped to the slider's
     grid): each time the numbers shown at θ_d are those kitune margins prints for the page's
-    own command line (1e-9). (One page: each page is a session the server builds and the
-    browser lays out, several seconds on these machines.)"""
+    own command line (1e-9)."""
     from playwright.sync_api import expect
+    page = plain_page
     expect(page.locator(".kitune-step")).to_contain_text("rise", timeout=30000)
     assert page.problems == []
+    typed = 0.3 if command_gain(page)[0] != 0.3 else 0.25  # a change, in any order of tests
     old = cell(page, "gain_margin").get_attribute("title")
-    type_into(page, ".kitune-k", 0.3)
+    type_into(page, ".kitune-k", typed)
     wait_changed(page, "gain_margin", old)
     k, theta = settled(page, capsys)
-    assert k == 0.3
+    assert k == typed
     old = cell(page, "gain_margin").get_attribute("title")
     page.locator(".kitune-k-slider .noUi-handle").first.press("ArrowRight")
     wait_changed(page, "gain_margin", old)
     k2, _ = settled(page, capsys)
-    assert 0.3 < k2 < 0.3 * 10 ** 0.02  # one notch of 0.01 in log10, snapped to the grid
+    assert typed < k2 < typed * 10 ** 0.02  # one notch of 0.01 in log10, snapped to the grid
     assert page.problems == []
 
 
-def test_clicking_the_map_sets_theta_and_the_gain(page, capsys):
+def test_clicking_the_map_sets_theta_and_the_gain(plain_page, capsys):
     """Two clicks on the map: the lower-left one gives a smaller angle and gain than the
     upper-right one, and the numbers are kitune margins' at each."""
+    page = plain_page
     canvas = page.locator(".kitune-map canvas").first
     box = canvas.bounding_box()
     got = []
@@ -310,10 +332,12 @@ def test_clicking_the_map_sets_theta_and_the_gain(page, capsys):
         page.wait_for_timeout(100)
     k, theta = settled(page, capsys)
     assert theta > got[1][0] and k > got[1][1]
+    assert page.problems == []
 
 
-def test_tune_moves_the_gain_to_kitune_tune(page, capsys):
+def test_tune_moves_the_gain_to_kitune_tune(plain_page, capsys):
     from playwright.sync_api import expect
+    page = plain_page
     type_into(page, ".kitune-k", 0.4)
     expect(page.locator(".kitune-command textarea")).to_have_value(
         re.compile("--k-i 0.4 "), timeout=15000)
@@ -324,6 +348,7 @@ def test_tune_moves_the_gain_to_kitune_tune(page, capsys):
     assert k == json.loads(out)["k_i"]
     expect(page.locator(".kitune-binding")).to_contain_text(
         f"binding: {json.loads(out)['binding'].replace('_', ' ')}")
+    assert page.problems == []
 
 
 def test_save_config_writes_a_file_kitune_show_reads(page, tmp_path, capsys):

@@ -399,27 +399,33 @@ def load_config_like(override):
     return apply_overrides(preset(), [override])
 
 
-@pytest.mark.parametrize("argv", [["margins", "--k-i", "1e-3", "--theta-deg", "30", "--out"],
-                                  ["report", "--no-simulation", "--quiet", "-o"]])
-def test_a_full_disk_is_a_clear_message_and_touches_nothing(capsys, tmp_path, monkeypatch, argv):
-    """ENOSPC while writing: exit 2 naming the file, the old file unchanged, no temporary."""
+def test_a_full_disk_is_a_clear_message_and_touches_nothing(capsys, tmp_path, monkeypatch):
+    """ENOSPC while writing: exit 2 naming the file, the old file unchanged, no temporary (the
+    report's case is tests/reports/test_pdf.py's, on the study it shares)."""
+    target = tmp_path / "m.csv"
+    assert_full_disk(capsys, monkeypatch, ["margins", "--k-i", "1e-3", "--theta-deg", "30",
+                                           "--out", str(target)],
+                     target, b"# kitune: margins\nan older result")
+
+
+def assert_full_disk(capsys, monkeypatch, argv, target, older):
+    """``kitune ARGV`` writing ``target`` on a full disk (``os.replace`` fails with ENOSPC):
+    exit 2 naming it, the older result kitune wrote there unchanged, nothing else in its
+    folder."""
     import errno
 
     from kitune.reports import export
-    target = tmp_path / ("m.csv" if argv[0] == "margins" else "r.pdf")
-    older = (b"# kitune: margins\nan older result" if argv[0] == "margins" else
-             b"%PDF-1.4\n% an older result\n<< /Creator (kitune 0.1.0) >>\n")
     target.write_bytes(older)  # a result kitune wrote: it may be replaced
 
     def full(*args, **kwargs):
         raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
     monkeypatch.setattr(export.os, "replace", full)
-    code, out, err = run(capsys, *argv, str(target))
+    code, out, err = run(capsys, *argv)
     assert code == 2 and out == ""
     assert f"cannot write {target}: No space left on device" in err
     assert "existing file is unchanged" in err and len(err.strip().splitlines()) == 1
     assert target.read_bytes() == older
-    assert sorted(p.name for p in tmp_path.iterdir()) == [target.name]
+    assert sorted(p.name for p in target.parent.iterdir()) == [target.name]
 
 
 def _foreign(path):

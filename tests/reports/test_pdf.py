@@ -133,6 +133,19 @@ def test_failure_leaves_existing_report_untouched(tmp_path, monkeypatch, capsys,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["report.pdf"]
 
 
+def test_a_full_disk_leaves_the_older_report_as_it_was(tmp_path, monkeypatch, capsys,
+                                                      epoch_reports):
+    """ENOSPC when the drawn report replaces the file: exit 2 naming it, the older report
+    unchanged, neither the pages' temporary folder nor the temporary file left (the study is
+    the fixture's: the failure is in the writing)."""
+    from kitune.tuning import studies
+    from tests.reports.test_cli import assert_full_disk
+    monkeypatch.setattr(studies, "compute_study", lambda *args, **kwargs: epoch_reports[4])
+    target = tmp_path / "r.pdf"
+    assert_full_disk(capsys, monkeypatch, ["report", "--quiet", "-o", str(target)], target,
+                     b"%PDF-1.4\n% an older result\n<< /Creator (kitune 0.1.0) >>\n")
+
+
 @pytest.mark.parametrize("extra, match", [
     (["--set", "geometry.b=-0.07"], "geometry.b=-0.07 m must be positive"),
     (["--set", "dynamics.visc=1"], "did you mean 'viscous'"),

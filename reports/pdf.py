@@ -549,7 +549,7 @@ def _summary_lines(study):
 #: on each preset, and on the default one with dry friction; a page of another section counts
 #: as ``_DRAW_DEFAULT``): what ``write_report`` balances between its two processes.
 _DRAW_SECONDS = dict(zip(SECTIONS, (0.21, 0.10, 0.16, 0.21, 0.26, 0.40, 0.40, 0.15, 0.16, 0.16,
-                                    0.16, 0.16, 0.24, 0.35, 0.19, 0.30, 0.25)))
+                                    0.16, 0.16, 0.24, 0.35, 0.19, 0.30, 0.25), strict=True))
 _DRAW_DEFAULT = 0.2
 
 

@@ -68,7 +68,7 @@ def test_installed_distribution_adds_only_the_kitune_name(tmp_path):
     assert names == ["kitune"], names
     entry = [e for e in importlib.metadata.entry_points(group="console_scripts")
              if e.name == "kitune"]
-    assert [e.value for e in entry] == ["kitune.reports.cli:main"]
+    assert [e.value for e in entry] == ["kitune.reports.cli:entry"]
     code = ("import importlib.util, kitune.symbolic, kitune.tuning, kitune.reports; "
             "print([n for n in ('symbolic', 'tuning', 'reports') "
             "if importlib.util.find_spec(n) is not None])")

@@ -144,9 +144,9 @@ def test_console_script_entry_and_model_import_weight():
 
 
 def test_module_entry_point_runs():
-    """``python -m kitune`` and the console script run ``entry``: main's output and exit code
-    (2 and one line for bad input), the objects frozen for the interpreter's exit only."""
-    from importlib.metadata import entry_points
+    """``python -m kitune`` runs ``entry`` (as the console script does: test_layering.py):
+    main's output and exit code (2 and one line for bad input), the objects frozen for the
+    interpreter's exit only."""
     res = subprocess.run([sys.executable, "-m", "kitune", "range", "--json"], capture_output=True,
                          text=True)
     assert res.returncode == 0 and json.loads(res.stdout)["limited_by"] == "biceps"
@@ -154,8 +154,6 @@ def test_module_entry_point_runs():
                          capture_output=True, text=True)
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr == "kitune tune: error: --sample-time=-0.01 s must be positive\n"
-    (script,) = entry_points(group="console_scripts", name="kitune")
-    assert script.value == "kitune.reports.cli:entry"
     code = ("import gc, sys; from kitune.reports.cli import entry, main; sys.argv[1:] = ['range'];"
             "before = gc.get_freeze_count(); rc = entry();"
             "print(rc, before, gc.get_freeze_count() > 1000, file=sys.stderr)")

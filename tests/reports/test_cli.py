@@ -154,7 +154,7 @@ def test_module_entry_point_runs():
                          capture_output=True, text=True)
     assert res.returncode == 2 and res.stdout == ""
     assert res.stderr == "kitune tune: error: --sample-time=-0.01 s must be positive\n"
-    code = ("import gc, sys; from kitune.reports.cli import entry, main; sys.argv[1:] = ['range'];"
+    code = ("import gc, sys; from kitune.reports.cli import entry; sys.argv[1:] = ['range'];"
             "before = gc.get_freeze_count(); rc = entry();"
             "print(rc, before, gc.get_freeze_count() > 1000, file=sys.stderr)")
     res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

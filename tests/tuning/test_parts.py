@@ -30,11 +30,12 @@ def test_what_the_processes_share_is_frozen_while_the_second_one_runs():
     """While a batch's second process runs, the objects both processes share are frozen
     (``gc.freeze``: no full collection walks them, which would copy every page they sit on);
     unfrozen when the last batch with a second process closes, a nested one's close leaving
-    the outer's frozen. One process freezes nothing."""
+    the outer's frozen. One process freezes nothing, and what the caller froze stays frozen."""
     import gc
     assert gc.get_freeze_count() == 0
 
     def frozen(say):
+        time.sleep(0.2)  # long enough that each process takes one
         return gc.get_freeze_count() > 0, os.getpid()
     outer = PartBatch([("a", _part("a", 0.2)), ("b", _part("b", 0.2))], print, workers=2)
     assert gc.get_freeze_count() > 0
@@ -45,6 +46,14 @@ def test_what_the_processes_share_is_frozen_while_the_second_one_runs():
     assert gc.get_freeze_count() == 0
     outer.close()  # again: nothing to unfreeze twice
     assert PartBatch([("x", frozen)], print, workers=1).results()["x"][0] is False
+    mine = [object()]  # the caller's own freeze: left as it is (a frozen object is in no
+    gc.freeze()         # generation gc.get_objects lists)
+    try:
+        PartBatch([("x", frozen), ("y", frozen)], print, workers=2).results()
+        assert not any(o is mine for o in gc.get_objects())
+    finally:
+        gc.unfreeze()
+    assert any(o is mine for o in gc.get_objects())
 
 
 def test_one_process_computes_in_order_here():

@@ -165,9 +165,10 @@ class PartBatch:
         return out
 
 
-#: Batches with a second process running: the objects that existed when the first was forked
-#: stay frozen (``gc.freeze``) until the last is closed.
-_FORKED = [0]
+#: [batches with a second process running, whether the first of them froze the objects]: the
+#: objects that existed when the first was forked stay frozen (``gc.freeze``) until the last
+#: is closed; objects the caller froze before are left to the caller.
+_FORKED = [0, False]
 
 
 def _freeze():
@@ -176,11 +177,13 @@ def _freeze():
     header, and after a fork each page it touches is copied: 0.1 s per collection, measured
     in a report's page processes)."""
     if _FORKED[0] == 0:
-        gc.freeze()
+        _FORKED[1] = gc.get_freeze_count() == 0
+        if _FORKED[1]:
+            gc.freeze()
     _FORKED[0] += 1
 
 
 def _unfreeze():
     _FORKED[0] -= 1
-    if _FORKED[0] == 0:
+    if _FORKED[0] == 0 and _FORKED[1]:
         gc.unfreeze()

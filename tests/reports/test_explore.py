@@ -242,6 +242,15 @@ def plain_page(server, context, tmp_path_factory):
     _close(page, tmp_path_factory.mktemp("explore"))
 
 
+@pytest.fixture(scope="module")
+def joint_page(server, context, tmp_path_factory):
+    """One page for the tests that set parameters of the joint from the searchable list; each
+    compares with the commands for the page's own command line, so they hold in any order."""
+    page = _open(server, context)
+    yield page
+    _close(page, tmp_path_factory.mktemp("explore"))
+
+
 def cell(page, key):
     return page.locator(f"td[data-key='{key}']")
 
@@ -249,6 +258,13 @@ def cell(page, key):
 def numbers(page, prefix=""):
     return {k: float(cell(page, prefix + k).get_attribute("title"))
             for k in HEADLINE[:3]}
+
+
+def page_options(page):
+    """The options of the page's command line that describe the joint and its loop (its
+    margins line without the command, k_I, θ_d and the payload)."""
+    argv = shlex.split(page.locator(".kitune-command textarea").input_value().splitlines()[0])
+    return argv[2:argv.index("--k-i")]
 
 
 def command_gain(page):
@@ -277,6 +293,20 @@ def settled(page, capsys, *extra):
         page.wait_for_timeout(150)
     raise AssertionError(f"the page shows {shown}, kitune margins {ref} at k_I {k}, "
                          f"theta_d {theta}")
+
+
+def choose_parameter(page, key):
+    """Pick a parameter from the searchable list: type it, take the completion, and wait until
+    the page has set the value box and slider for it (the slider's label names it)."""
+    from playwright.sync_api import expect
+    search = page.locator(".kitune-key input")
+    search.fill("")  # what an earlier test on this page searched
+    search.click()
+    search.press_sequentially(key, delay=20)
+    expect(page.locator(".kitune-key .bk-menu")).to_contain_text(key)
+    search.press("Enter")
+    expect(page.get_by_text(re.compile(re.escape(key) + r" \["))).to_be_visible(timeout=15000)
+    expect(page.locator(".kitune-key-value input")).to_be_enabled(timeout=15000)
 
 
 def wait_changed(page, key, old):
@@ -382,23 +412,19 @@ def test_save_config_writes_a_file_kitune_show_reads(page, tmp_path, capsys):
     assert path.read_text() == before
 
 
-def test_a_bad_value_shows_the_command_line_message(page, capsys):
+def test_a_bad_value_shows_the_command_line_message(joint_page, capsys):
     """A bad k_I, then a bad value of a parameter picked from the searchable list: each
     shows kitune margins' message beside its control and leaves the numbers as they were; a
     good value then sets them to kitune margins --set's."""
     from playwright.sync_api import expect
+    page = joint_page
     before = numbers(page)
     type_into(page, ".kitune-k", -1)
     code, _, err = _cli(capsys, "margins", "--preset", PRESET, "--k-i", "-1")
     message = err.strip().removeprefix("kitune margins: error: ")
     expect(page.locator(".kitune-k-error")).to_have_text(message, timeout=15000)
     assert numbers(page) == before  # the last good state stays on screen
-    key = page.locator(".kitune-key input")  # the search: type, then take the completion
-    key.click()
-    key.press_sequentially("dynamics.inertia", delay=20)
-    expect(page.locator(".kitune-key .bk-menu")).to_contain_text("dynamics.inertia")
-    key.press("Enter")
-    expect(page.locator(".kitune-key-value input")).to_be_enabled(timeout=15000)
+    choose_parameter(page, "dynamics.inertia")
     type_into(page, ".kitune-key-value", -2)
     code, _, err = _cli(capsys, "margins", "--preset", PRESET, "--k-i", "0.1", "--set",
                         "dynamics.inertia=-2.0")
@@ -411,22 +437,20 @@ def test_a_bad_value_shows_the_command_line_message(page, capsys):
     settled(page, capsys, "--set", "dynamics.inertia=0.06")
 
 
-def test_an_infeasible_tune_shows_kitune_tunes_message(page, capsys):
+def test_an_infeasible_tune_shows_kitune_tunes_message(joint_page, capsys):
     """A damping no gain reaches, set from the parameter list: "tune" shows kitune tune's
-    own message for that joint under its button, the progress bar goes, and the gain stays
-    where it was."""
+    own message for the page's joint under its button, the progress bar goes, and the gain
+    stays where it was."""
     from playwright.sync_api import expect
+    page = joint_page
     k_before = command_gain(page)[0]
-    key = page.locator(".kitune-key input")
-    key.click()
-    key.press_sequentially("tuning.damping_min", delay=20)
-    expect(page.locator(".kitune-key .bk-menu")).to_contain_text("tuning.damping_min")
-    key.press("Enter")
-    expect(page.locator(".kitune-key-value input")).to_be_enabled(timeout=15000)
+    choose_parameter(page, "tuning.damping_min")
     type_into(page, ".kitune-key-value", 0.9)
     expect(page.locator(".kitune-command textarea")).to_have_value(
         re.compile("tuning.damping_min=0.9"), timeout=15000)
-    code, _, err = _cli(capsys, "tune", "--preset", PRESET, "--set", "tuning.damping_min=0.9")
+    options = page_options(page)
+    assert options[:2] == ["--preset", PRESET] and "tuning.damping_min=0.9" in options
+    code, _, err = _cli(capsys, "tune", *options)
     assert code == 2
     message = err.strip().removeprefix("kitune tune: error: ")
     page.locator(".kitune-tune button").click()

@@ -260,16 +260,21 @@ def numbers(page, prefix=""):
             for k in HEADLINE[:3]}
 
 
+def margins_line(page):
+    """The page's first command line, ``kitune margins ...``, split into its words."""
+    return shlex.split(page.locator(".kitune-command textarea").input_value().splitlines()[0])
+
+
 def page_options(page):
     """The options of the page's command line that describe the joint and its loop (its
     margins line without the command, k_I, θ_d and the payload)."""
-    argv = shlex.split(page.locator(".kitune-command textarea").input_value().splitlines()[0])
+    argv = margins_line(page)
     return argv[2:argv.index("--k-i")]
 
 
 def command_gain(page):
     """The page's k_I and θ_d at full precision, from its command line."""
-    argv = shlex.split(page.locator(".kitune-command textarea").input_value().splitlines()[0])
+    argv = margins_line(page)
     return float(argv[argv.index("--k-i") + 1]), float(argv[argv.index("--theta-deg") + 1])
 
 

@@ -1,5 +1,6 @@
 """Writing result files safely: checked up front, written to a temporary file, renamed."""
 
+import functools
 import json
 import os
 import pathlib
@@ -21,9 +22,10 @@ DATA_SUFFIXES = (".csv", ".json")
 WRITER = "kitune"
 
 
+@functools.cache
 def version():
     """The installed kitune version, or ``"unknown"`` in a tree never installed (what the
-    outputs and ``--version`` name).
+    outputs and ``--version`` name); read once per process.
 
     Returns
     -------

@@ -135,7 +135,6 @@ def _number(value):
     return repr(float(value))
 
 
-_PARSER = None
 #: ``kitune tune``'s answers by joint and controller: every page of a server starts from one.
 _TUNED: dict = {}
 
@@ -148,13 +147,10 @@ def parse(argv):
     from ..commands import COMMANDS
     from ..export import version
     from ..parsing import build_parser
-    global _PARSER
-    if _PARSER is None:
-        _PARSER = build_parser(COMMANDS, version())
     err = io.StringIO()
     try:
         with contextlib.redirect_stderr(err):
-            return _PARSER.parse_args(argv)
+            return build_parser(COMMANDS, version()).parse_args(argv)
     except SystemExit:
         raise OptionError(err.getvalue().splitlines()[0].split("error: ", 1)[-1]) from None
 

@@ -33,21 +33,25 @@ def epoch_reports(tmp_path_factory):
     return a, b, out.getvalue(), err.getvalue(), study, drawn
 
 
-#: The rig with the longest summary and listing: a sampled controller with delay and valve lag.
-RIG_SAMPLED = ('preset = "bonnaud2015-rig"\n\n[controller]\nsample_time = 0.05\ndelay = 0.02\n'
+#: The rig with the longest summary and listing: a sampled controller with delay and valve lag
+#: (as ``benchmarks/bench_report.py`` times it; a delay of a fraction of a period is in
+#: test_pdf_joints' joint with every optional section).
+RIG_SAMPLED = ('preset = "bonnaud2015-rig"\n\n[controller]\nsample_time = 0.01\ndelay = 0.01\n'
                'valve_tau = 0.02\n')
 
 
 @pytest.fixture(scope="module")
 def rig_sampled_report(tmp_path_factory):
-    """The rig's report with a sampled controller configured (no simulations): (the PDF, the
-    config file, the study, its pages as drawn)."""
+    """The rig's report with a sampled controller configured, computed on two processes (the
+    paper's claims in a third, beside the tuning): (the PDF, the config file, the study, its
+    pages as drawn)."""
     folder = tmp_path_factory.mktemp("rig")
     config, path = folder / "joint.toml", folder / "sampled.pdf"
     config.write_text(RIG_SAMPLED)
     with pytest.MonkeyPatch.context() as mp:
-        study, drawn = report_and_study(["--config", str(config), "-o", str(path), "--quiet",
-                                         "--no-simulation"], mp)
+        mp.setattr("kitune.tuning.studies.default_workers", lambda: 2)
+        study, drawn = report_and_study(["--config", str(config), "-o", str(path), "--quiet"],
+                                        mp)
     return path, config, study, drawn
 
 
@@ -192,13 +196,33 @@ def test_sampling_page_follows_the_sampled_tuning(model):
     assert got.configured.k_i / tuned.k_i == pytest.approx(0.9692, abs=1e-4)
 
 
+def test_the_rig_report_sets_the_paper_against_the_model(rig_sampled_report, model):
+    """With a pressure scale the report ends with the claims table (over two pages), the
+    experiments replayed at the paper's gains, the certificate and the digital loop; the table
+    says what paper_comparison says, computed here on one process (the report's in a process
+    of its own)."""
+    from kitune.symbolic import preset
+    from kitune.tuning.studies import paper_comparison
+    _, pages = read_pdf(rig_sampled_report[0])
+    assert pages[-5].startswith("The paper against the model\n")
+    assert pages[-4].startswith("The paper against the model (continued)\n")
+    assert "The paper's experiments at its gains" in pages[-3]
+    assert "Certificate" in pages[-2] and "proven" in pages[-2]
+    assert "The loop on a digital controller" in pages[-1]
+    table = " ".join(pages[-5:-3])
+    comparison = paper_comparison(model, preset("bonnaud2015-rig"))
+    disagreeing = sum(not c.agrees for c in comparison.claims)
+    assert table.split().count("NO") == disagreeing == 9
+    assert "k_I ×586" in table and "dynamics.viscous ×938" in table
+
+
 def test_report_with_a_sampled_controller(rig_sampled_report):
     """A [controller] section: the last page gives the configured loop's safe gain, the one
     kitune tune gives for the same config on the same grid."""
     path, config, *_ = rig_sampled_report
     _, pages = read_pdf(path)
     last = pages[-1].replace("\n", " ")
-    assert "The configured controller (Ts = 0.05 s, euler, delay 0.02 s" in last
+    assert "The configured controller (Ts = 0.01 s, euler, delay 0.01 s" in last
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(["tune", "--json", "--config", str(config)]) == 0
@@ -235,8 +259,8 @@ def test_the_first_page_fits(request, which):
 
 @pytest.mark.parametrize("which", ["rig-sampled", "fig6"])
 def test_every_page_fits(request, which):
-    """The default report (with its simulations) and the rig's with a sampled controller, as
-    they were written: every page's texts on the page, apart and off the plots; every parameter
+    """The default report and the rig's with a sampled controller (each with its simulations),
+    as they were written: every page's texts on the page, apart and off the plots; every parameter
     listed."""
     report = (request.getfixturevalue("rig_sampled_report") if which == "rig-sampled" else
               request.getfixturevalue("epoch_reports"))

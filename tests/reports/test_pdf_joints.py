@@ -10,38 +10,13 @@ from tests.strategies import actuators
 
 def test_report_of_fig4_without_simulations(tmp_path, monkeypatch):
     """The other paper preset, --no-simulation: no simulated page, every page fits (the rig's
-    report, with its simulations, is the next test's)."""
+    report, with its simulations, is test_pdf's)."""
     path = tmp_path / "r.pdf"
     study, drawn = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-fig4",
                                      "--no-simulation"], monkeypatch)
     _, pages = read_pdf(path)
     assert len(pages) >= 9 and "Simulated" not in " ".join(pages)
     assert_pages_fit(study, drawn)
-
-
-def test_the_rig_report_sets_the_paper_against_the_model(tmp_path, model, monkeypatch):
-    """With a pressure scale the report ends with the claims table (over two pages) and the
-    experiments replayed at the paper's gains; the table says what paper_comparison says; every
-    page fits. The report is computed on two processes (the paper's claims beside the tuning),
-    the comparison here on one."""
-    from kitune.symbolic import preset
-    from kitune.tuning.studies import paper_comparison
-    monkeypatch.setattr("kitune.tuning.studies.default_workers", lambda: 2)
-    path = tmp_path / "rig.pdf"
-    study, drawn = report_and_study(["-o", str(path), "--quiet", "--preset", "bonnaud2015-rig"],
-                                    monkeypatch)
-    assert_pages_fit(study, drawn)
-    _, pages = read_pdf(path)
-    assert pages[-5].startswith("The paper against the model\n")
-    assert pages[-4].startswith("The paper against the model (continued)\n")
-    assert "The paper's experiments at its gains" in pages[-3]
-    assert "Certificate" in pages[-2] and "proven" in pages[-2]
-    assert "The loop on a digital controller" in pages[-1]
-    table = " ".join(pages[-5:-3])
-    comparison = paper_comparison(model, preset("bonnaud2015-rig"))
-    disagreeing = sum(not c.agrees for c in comparison.claims)
-    assert table.split().count("NO") == disagreeing == 9
-    assert "k_I ×586" in table and "dynamics.viscous ×938" in table
 
 
 def test_report_mounted_at_90_deg_with_payload(tmp_path):

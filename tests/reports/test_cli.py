@@ -75,6 +75,25 @@ def test_negative_numbers_after_an_option(capsys, value):
     assert code == 2 and "--k-i=-0.001 1/(rad s) must be positive" in err, err
 
 
+def test_the_parser_is_built_once_and_a_run_leaves_it_as_it_was(capsys):
+    """One parser per process; what a run's options set (``--set`` appends, a preset) does not
+    carry over into the next run, which answers as a fresh process does."""
+    from kitune.reports.cli import COMMANDS
+    from kitune.reports.export import version
+    from kitune.reports.parsing import build_parser
+    assert build_parser(COMMANDS, version()) is build_parser(COMMANDS, version())
+    code, plain, err = run(capsys, "show", "--json")
+    assert code == 0, err
+    code, changed, err = run(capsys, "show", "--preset", "bonnaud2015-rig", "--set",
+                             "dynamics.viscous=0.5", "--json")
+    assert code == 0 and json.loads(changed)["dynamics"]["viscous"] == 0.5
+    code, again, err = run(capsys, "show", "--json")
+    assert code == 0 and again == plain
+    res = subprocess.run([sys.executable, "-m", "kitune", "show", "--json"],
+                         capture_output=True, text=True, check=True)
+    assert json.loads(res.stdout) == json.loads(plain)
+
+
 def test_dimension_json(capsys):
     code, out, _ = run(capsys, "dimension", "--eps-max", "0.25", "--theta-max-deg", "145",
                        "--l0a", "0.8,1.0", "--json")

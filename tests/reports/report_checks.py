@@ -1,5 +1,8 @@
 """Checks the report tests share: reading a PDF back, running `kitune report` and keeping the
-study it computed, and the layout of every page."""
+study it computed, the layout of every page, and a write on a full disk."""
+
+import errno
+import os
 
 from pypdf import PdfReader
 
@@ -70,3 +73,22 @@ def report_and_study(argv, mp):
     mp.setattr(studies, "compute_study", real_study)
     mp.setattr(pdf, "write_report", real_write)
     return seen[0], written
+
+
+def assert_full_disk(capsys, monkeypatch, argv, target, older):
+    """``kitune ARGV`` writing ``target`` on a full disk (``os.replace`` fails with ENOSPC):
+    exit 2 naming it, the older result kitune wrote there unchanged, nothing else in its
+    folder."""
+    from kitune.reports import export
+    target.write_bytes(older)  # a result kitune wrote: it may be replaced
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+    monkeypatch.setattr(export.os, "replace", full)
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    assert code == 2 and out == ""
+    assert f"cannot write {target}: No space left on device" in err
+    assert "existing file is unchanged" in err and len(err.strip().splitlines()) == 1
+    assert target.read_bytes() == older
+    assert sorted(p.name for p in target.parent.iterdir()) == [target.name]

@@ -1,7 +1,6 @@
 """The command line: output contract, JSON, bad input (exit 2, one message, nothing on stdout)."""
 
 import json
-import os
 import subprocess
 import sys
 
@@ -10,6 +9,7 @@ import pytest
 
 from kitune.reports.cli import main
 from kitune.symbolic import load_config, preset
+from tests.reports.report_checks import assert_full_disk
 
 
 def run(capsys, *argv):
@@ -423,26 +423,6 @@ def test_a_full_disk_is_a_clear_message_and_touches_nothing(capsys, tmp_path, mo
     assert_full_disk(capsys, monkeypatch, ["margins", "--k-i", "1e-3", "--theta-deg", "30",
                                            "--out", str(target)],
                      target, b"# kitune: margins\nan older result")
-
-
-def assert_full_disk(capsys, monkeypatch, argv, target, older):
-    """``kitune ARGV`` writing ``target`` on a full disk (``os.replace`` fails with ENOSPC):
-    exit 2 naming it, the older result kitune wrote there unchanged, nothing else in its
-    folder."""
-    import errno
-
-    from kitune.reports import export
-    target.write_bytes(older)  # a result kitune wrote: it may be replaced
-
-    def full(*args, **kwargs):
-        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
-    monkeypatch.setattr(export.os, "replace", full)
-    code, out, err = run(capsys, *argv)
-    assert code == 2 and out == ""
-    assert f"cannot write {target}: No space left on device" in err
-    assert "existing file is unchanged" in err and len(err.strip().splitlines()) == 1
-    assert target.read_bytes() == older
-    assert sorted(p.name for p in target.parent.iterdir()) == [target.name]
 
 
 def _foreign(path):

@@ -9,7 +9,8 @@ import pytest
 
 from kitune.reports.cli import main
 from kitune.reports.pdf import SECTIONS
-from tests.reports.report_checks import assert_pages_fit, read_pdf, report_and_study
+from tests.reports.report_checks import (assert_full_disk, assert_pages_fit, read_pdf,
+                                         report_and_study)
 
 
 @pytest.fixture(scope="module")
@@ -143,7 +144,6 @@ def test_a_full_disk_leaves_the_older_report_as_it_was(tmp_path, monkeypatch, ca
     unchanged, neither the pages' temporary folder nor the temporary file left (the study is
     the fixture's: the failure is in the writing)."""
     from kitune.tuning import studies
-    from tests.reports.test_cli import assert_full_disk
     monkeypatch.setattr(studies, "compute_study", lambda *args, **kwargs: epoch_reports[4])
     target = tmp_path / "r.pdf"
     assert_full_disk(capsys, monkeypatch, ["report", "--quiet", "-o", str(target)], target,

@@ -119,6 +119,34 @@ def test_close_stops_the_second_process_and_removes_its_files():
     assert not child.is_alive() and not os.path.exists(folder)
 
 
+@pytest.mark.parametrize("fails", ["Pipe", "start"])
+def test_a_second_process_that_cannot_start_leaves_nothing_frozen_or_behind(monkeypatch, fails):
+    """The pipe or the fork failing (too many open files, no memory): the error raised, no
+    object left frozen and the batch's folder removed."""
+    import gc
+    import multiprocessing
+    import tempfile
+    ctx = multiprocessing.get_context("fork")
+    made = []
+
+    def fail(*args, **kwargs):
+        raise OSError(24, "Too many open files")
+    if fails == "Pipe":
+        monkeypatch.setattr(type(ctx), "Pipe", lambda self, **kwargs: fail())
+    else:
+        monkeypatch.setattr(ctx.Process, "start", fail)
+    real = tempfile.TemporaryDirectory
+
+    def folder(**kwargs):
+        made.append(real(**kwargs))
+        return made[-1]
+    monkeypatch.setattr(tempfile, "TemporaryDirectory", folder)
+    with pytest.raises(OSError, match="Too many open files"):
+        PartBatch([("a", _part("a")), ("b", _part("b"))], print, workers=2)
+    assert gc.get_freeze_count() == 0
+    assert len(made) == 1 and not os.path.exists(made[0].name)
+
+
 def test_a_proof_that_ends_at_another_gain_has_the_parts_computed_again(monkeypatch):
     """On two processes the second starts on the parts at the gain the proof tries first,
     a step below the optimum; when the proof ends at another gain, those parts are dropped

@@ -54,13 +54,13 @@ class PartBatch:
         if workers > 1 and len(self._parts) > 0:
             import multiprocessing
             self._folder = tempfile.TemporaryDirectory(prefix="kitune-parts-")
-            ctx = multiprocessing.get_context("fork")
-            # the next index from the front and from the back, claimed under the lock
-            self._ends, self._lock = ctx.RawArray("i", [0, len(self._parts) - 1]), ctx.Lock()
-            self._conn, child_end = ctx.Pipe(duplex=False)
-            self._child = ctx.Process(target=self._serve, args=(child_end,), daemon=True)
-            _freeze()
+            _freeze()  # undone by close(), with the folder
             try:
+                ctx = multiprocessing.get_context("fork")
+                # the next index from the front and from the back, claimed under the lock
+                self._ends, self._lock = ctx.RawArray("i", [0, len(self._parts) - 1]), ctx.Lock()
+                self._conn, child_end = ctx.Pipe(duplex=False)
+                self._child = ctx.Process(target=self._serve, args=(child_end,), daemon=True)
                 self._child.start()
             except BaseException:
                 self.close()  # unfrozen again, the files removed

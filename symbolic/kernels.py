@@ -19,6 +19,7 @@ import subprocess
 import tempfile
 
 import casadi as ca
+import numpy as np
 
 __all__ = ["cache_dir", "compiled", "compiler_available", "native", "stored"]
 
@@ -159,10 +160,10 @@ def stored(name, identity, build):
 
 
 class NativeFunction:
-    """A compiled Function called straight through ctypes: a few microseconds a call where
+    """A compiled Function called straight through ctypes: a microsecond a call where
     CasADi's Python call takes tens, for the small functions an ODE solver calls one point at
-    a time. Inputs and outputs are dense; a scalar output comes back as a float, others as
-    lists. An input given as None keeps its value from the last call.
+    a time. Its inputs and outputs are dense numpy arrays over the library's own buffers: set
+    ``inputs``, ``run()``, read ``outputs`` (an input keeps its value until it is set again).
 
     Parameters
     ----------
@@ -170,6 +171,12 @@ class NativeFunction:
         The Function (dense inputs and outputs).
     path : pathlib.Path
         Its compiled library (``kernels._build``).
+
+    Attributes
+    ----------
+    inputs, outputs : list of ndarray
+        One flat array per input and output, in the Function's order (views of the buffers
+        the library reads and writes: an output is overwritten by the next run).
     """
 
     def __init__(self, function, path):
@@ -180,14 +187,15 @@ class NativeFunction:
         sizes = [ctypes.c_longlong() for _ in range(4)]
         getattr(self._lib, f"{name}_work")(*(ctypes.byref(v) for v in sizes))
         n_arg, n_res, n_iw, n_w = (v.value for v in sizes)
-        self._in = [function.nnz_in(i) for i in range(function.n_in())]
-        self._out = [function.nnz_out(i) for i in range(function.n_out())]
-        self._inputs = [(ctypes.c_double * n)() for n in self._in]
-        self._outputs = [(ctypes.c_double * n)() for n in self._out]
-        self._arg = (ctypes.POINTER(ctypes.c_double) * max(n_arg, len(self._in)))(
-            *(ctypes.cast(a, ctypes.POINTER(ctypes.c_double)) for a in self._inputs))
-        self._res = (ctypes.POINTER(ctypes.c_double) * max(n_res, len(self._out)))(
-            *(ctypes.cast(r, ctypes.POINTER(ctypes.c_double)) for r in self._outputs))
+        buffers_in = [(ctypes.c_double * function.nnz_in(i))() for i in range(function.n_in())]
+        buffers_out = [(ctypes.c_double * function.nnz_out(i))()
+                       for i in range(function.n_out())]
+        self.inputs = [np.frombuffer(b, dtype=float) for b in buffers_in]
+        self.outputs = [np.frombuffer(b, dtype=float) for b in buffers_out]
+        self._arg = (ctypes.POINTER(ctypes.c_double) * max(n_arg, len(buffers_in)))(
+            *(ctypes.cast(a, ctypes.POINTER(ctypes.c_double)) for a in buffers_in))
+        self._res = (ctypes.POINTER(ctypes.c_double) * max(n_res, len(buffers_out)))(
+            *(ctypes.cast(r, ctypes.POINTER(ctypes.c_double)) for r in buffers_out))
         self._iw = (ctypes.c_longlong * max(n_iw, 1))()
         self._w = (ctypes.c_double * max(n_w, 1))()
 
@@ -200,17 +208,10 @@ class NativeFunction:
         """
         return NativeFunction(self._function, self._path)
 
-    def __call__(self, *args):
-        for buf, n, value in zip(self._inputs, self._in, args):
-            if value is None:  # as at the last call
-                continue
-            if n == 1:
-                buf[0] = float(value)
-            else:
-                buf[:] = value
+    def run(self):
+        """Evaluate the Function at ``inputs`` into ``outputs``."""
         if self._call(self._arg, self._res, self._iw, self._w, 0):
             raise RuntimeError("a compiled kernel failed")
-        return [buf[0] if n == 1 else list(buf) for buf, n in zip(self._outputs, self._out)]
 
 
 def native(function):

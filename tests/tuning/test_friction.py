@@ -147,6 +147,41 @@ def test_a_phase_is_solve_ivps_step_for_step(model, method):
     assert [status for status, _ in ended] == [1, 1, 0] and ended[1][1] > 10
 
 
+@pytest.mark.parametrize("plant", [False, True])
+def test_the_compiled_stick_slip_calls_are_casadis_bit_for_bit(model, plant):
+    """The right-hand side and torques called through ctypes (``kernels.NativeFunction``)
+    against CasADi's own call, the one used without gcc: equal bit for bit in every mode, at
+    random states, and for the plant under held inputs set in turn (a held input stays until
+    it is set again)."""
+    from kitune.symbolic import build_actuator_model
+    from kitune.symbolic.kernels import compiler_available
+    if not compiler_available():
+        pytest.skip("no gcc on the PATH: there is no compiled call to compare")
+    interpreted = build_actuator_model.__wrapped__()   # a model of its own, never compiled
+    interpreted.memo(("sim_stick_slip_native", plant), lambda: False)
+    params = apply_overrides(preset("bonnaud2015-rig"), FRICTION)
+    P = np.r_[params.vector(), 0.3, *Reference("step", target=1.0).vector(), 1.0, 1.0, 0.0]
+    fast = stick_slip_callables(model, P, plant=plant)
+    slow = stick_slip_callables(interpreted, P, plant=plant)
+    rng = np.random.default_rng(7)
+    for v, tau in ((0.3, 0.02), (0.7, 0.0), (None, None)):
+        if plant and v is not None:
+            fast[2](v, tau)
+            slow[2](v, tau)
+        for _ in range(20):
+            t, y = rng.uniform(0, 5), rng.uniform([0.4, -2, 0.0], [2.4, 2, 1.0])
+            for mode in (1, -1, 0, 2):
+                a, b = fast[0](t, y, mode), slow[0](t, y, mode)
+                assert a.dtype == b.dtype == float and np.array_equal(a, b), (t, y, mode)
+            assert fast[1](t, y) == slow[1](t, y)
+            assert all(type(x) is float for x in fast[1](t, y))
+    # a result is the caller's: the next call does not change it
+    first = fast[0](1.0, np.array([1.0, 0.5, 0.5]), 1)
+    kept = first.copy()
+    fast[0](2.0, np.array([1.5, -0.5, 0.2]), -1)
+    assert np.array_equal(first, kept)
+
+
 def test_zero_friction_is_no_friction(model):
     """Friction levels written as zero take the frictionless path: the same run, bit for bit."""
     params = preset("bonnaud2015-fig4")

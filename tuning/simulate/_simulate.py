@@ -973,7 +973,7 @@ def _stick_slip(model, x0, P, segments, settings):
 def stick_slip_callables(model, P, *, plant=False):
     """The stick-slip loop's right-hand side (t, y, mode) -> ẏ and torques (t, y) -> (τ_a,
     τ_S) at one simulation parameter vector, compiled and called through ctypes where gcc
-    is there (4.7 µs a call against 60 µs for CasADi's call), else through CasADi.
+    is there (1.7 µs a call against 60 µs for CasADi's call), else through CasADi.
 
     Parameters
     ----------
@@ -993,32 +993,38 @@ def stick_slip_callables(model, P, *, plant=False):
     F = (plant_stick_slip_function if plant else stick_slip_function)(model)
     fast = model.memo(("sim_stick_slip_native", plant), lambda: native(F) or False)
     P = np.asarray(P, dtype=float)
-    keep = [None, None] if plant else []
     if fast:
         fast = fast.copy()  # its own buffers, holding this run's parameters
-        fast(np.zeros(3), 0.0, P, 0.0, *([0.0, 0.0] if plant else []))
+        (y_in, t_in, P_in, mode_in, *held), (xdot, tau_a, tau_s) = fast.inputs, fast.outputs
+        P_in[:] = P
+        run = fast.run
 
-        def call(y, t, mode):
-            return fast(y, t, None, mode, *keep)
+        def rhs(t, y, mode):
+            y_in[:] = y
+            t_in[0], mode_in[0] = t, mode
+            run()
+            return xdot.copy()
+
+        def torques(t, y):
+            y_in[:] = y
+            t_in[0], mode_in[0] = t, 0.0
+            run()
+            return float(tau_a[0]), float(tau_s[0])
 
         def hold(v, tau):
-            fast(None, None, None, None, v, tau)
+            held[0][0], held[1][0] = v, tau
     else:
-        Pd, held = ca.DM(P), [0.0, 0.0] if plant else []
+        Pd, inputs = ca.DM(P), [0.0, 0.0] if plant else []
 
-        def call(y, t, mode):
-            xdot, tau_a, tau_s = F(y, t, Pd, mode, *held)
-            return xdot.full().ravel(), float(tau_a), float(tau_s)
+        def rhs(t, y, mode):
+            return F(y, t, Pd, mode, *inputs)[0].full().ravel()
+
+        def torques(t, y):
+            _, tau_a, tau_s = F(y, t, Pd, 0, *inputs)
+            return float(tau_a), float(tau_s)
 
         def hold(v, tau):
-            held[:] = [v, tau]
-
-    def rhs(t, y, mode):
-        return np.asarray(call(y, t, mode)[0])
-
-    def torques(t, y):
-        _, tau_a, tau_s = call(y, t, 0)
-        return tau_a, tau_s
+            inputs[:] = [v, tau]
     return (rhs, torques, hold) if plant else (rhs, torques)
 
 

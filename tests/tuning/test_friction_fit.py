@@ -76,6 +76,30 @@ def test_commands_of_a_hunting_sampled_loop_give_the_friction_levels(model):
             assert res.adequate and max(res.rms_deg) == pytest.approx(noise, rel=0.15)
 
 
+def test_the_last_stage_stops_at_a_fraction_of_the_standard_errors():
+    """The last stage's xtol from the stage before's Gauss-Newton standard errors, against
+    s² diag((JᵀJ)⁻¹) computed directly: 1e-4 of the smallest over |x|, never below the floor
+    nor above the shorter stages' 1e-8, and the floor where J leaves an unknown undetermined
+    or there are no more residuals than unknowns."""
+    from scipy.optimize import OptimizeResult
+    from kitune.tuning.identify._friction import _START_TOLERANCES, _last_xtol
+    rng = np.random.default_rng(5)
+    jac = rng.normal(size=(400, 4)) * [30.0, 2.0, 500.0, 80.0]
+    x = np.array([1.02, 0.97, 0.61, 1.05])
+    for residual_rms in (0.02, 2.0, 1e-9):
+        cost = 0.5 * 400 * residual_rms**2
+        sigma = np.sqrt(2 * cost / (400 - 4) * np.diag(np.linalg.inv(jac.T @ jac)))
+        expected = 1e-4 * sigma.min() / np.linalg.norm(x)
+        got = _last_xtol(OptimizeResult(jac=jac, cost=cost, x=x), 1e-12)
+        assert got == pytest.approx(min(max(expected, 1e-12), _START_TOLERANCES[0]), rel=1e-9)
+    assert _last_xtol(OptimizeResult(jac=jac, cost=0.5 * 400 * 2.0**2, x=x), 1e-12) == 1e-8
+    assert _last_xtol(OptimizeResult(jac=jac, cost=0.5 * 400 * 1e-18, x=x), 1e-12) == 1e-12
+    flat = jac.copy()
+    flat[:, 3] = flat[:, 2] * 2.0   # two unknowns the residuals cannot tell apart
+    assert _last_xtol(OptimizeResult(jac=flat, cost=1.0, x=x), 1e-12) == 1e-12
+    assert _last_xtol(OptimizeResult(jac=jac[:4], cost=1.0, x=x), 1e-12) == 1e-12
+
+
 def test_the_fit_command_with_friction(model, tmp_path, capsys):
     """kitune fit on a joint with friction: the estimates from CSV files, the method named,
     --tune on the fitted joint (friction is not in the linear margins: said), and a reference

@@ -36,6 +36,12 @@ _HORIZONS = (0.125, 0.25, 0.5, 1.0)
 #: before it, which only give the next stage its start: a start within 1e-8 of their optimum
 #: lies in the same basin, and refining it to 1e-12 took most of a noisy fit's steps.
 _TOLERANCES, _START_TOLERANCES = (1e-12, 1e-14, 1e-12), (1e-8, 1e-10, 1e-10)
+#: The last stage's steps stop at this fraction of the smallest standard error of the unknowns
+#: (the Gauss-Newton one of the stage before): on noisy logs the trust region otherwise shrinks
+#: step after rejected step towards the relative 1e-12, against residuals rugged at rounding
+#: (10 of a 19-simulation last stage, 0.02 deg of noise); noise-free, the standard errors are
+#: below it and the stage runs to 1e-12.
+_STEP_OF_SIGMA = 1e-4
 
 
 class _Run:
@@ -129,6 +135,20 @@ def _vector(base, params, keys, values):
     return p
 
 
+def _last_xtol(sol, floor):
+    """The last stage's xtol: its steps stop at ``_STEP_OF_SIGMA`` of the smallest standard
+    error the stage before found (scipy's test: step < xtol (xtol + |x|)), not below ``floor``
+    nor above the shorter stages' own tolerance."""
+    n, m = sol.jac.shape
+    _, singular, vt = np.linalg.svd(sol.jac, full_matrices=False)
+    if n <= m or singular[-1] <= singular[0] * 1e-12:
+        return floor  # an unknown the logs leave undetermined: no error to stop at
+    # the Gauss-Newton standard errors, s² diag((JᵀJ)⁻¹) = s² Σ_j V_ij² / σ_j²
+    sigma = np.sqrt(2 * sol.cost / (n - m) * ((vt.T / singular) ** 2).sum(axis=1))
+    step = _STEP_OF_SIGMA * float(sigma.min()) / max(float(np.linalg.norm(sol.x)), 1.0)
+    return min(max(step, floor), _START_TOLERANCES[0])
+
+
 def check_friction_logs(logs, controller):
     """The logs this fit can simulate: a reference log only under the continuous controller
     (its reference held from each sample to the next).
@@ -209,13 +229,15 @@ def fit_stick_slip(model, params, shots, keys, start, bounds, k_i, controller, m
 
     lo = np.r_[bounds[:, 0], np.full(sizes[-1] - m, -np.inf)]
     hi = np.r_[bounds[:, 1], np.full(sizes[-1] - m, np.inf)]
-    x, steps, jacobians = np.concatenate(x0), 0, 0
+    x, steps, jacobians, sol = np.concatenate(x0), 0, 0, None
     for horizon in _HORIZONS:  # the logs' first parts, then longer ones from there
         measured = np.concatenate([run.log.theta[:_samples(run.n, horizon)] for run in runs])
 
         def residuals(x, horizon=horizon, measured=measured):
             return np.rad2deg(np.concatenate(simulate(x, horizon)) - measured)
         xtol, ftol, gtol = _TOLERANCES if horizon == _HORIZONS[-1] else _START_TOLERANCES
+        if horizon == _HORIZONS[-1] and sol is not None:  # the stage before's errors
+            xtol = _last_xtol(sol, xtol)
         try:
             sol = least_squares(residuals, x, bounds=(lo, hi), method="trf",
                                 diff_step=_DIFF_STEP, x_scale="jac", xtol=xtol, ftol=ftol,

@@ -85,7 +85,11 @@ def test_lower_bounds_are_sound_on_random_actuators(model, params, lo, hi, facto
     for r in cert.requirements:
         tol = 1e-9 * abs(sampled[r.name]) + 1e-12
         assert r.lower_bound <= sampled[r.name] + tol, r.name
-        assert r.lower_bound <= r.sampled_min
+        # the certificate's own sampled minimum is a floating-point evaluation at one point,
+        # good to its evaluation error (64 units in the last place): the proven bound may sit
+        # above it by that much (13 ulps seen), never by more
+        assert r.lower_bound <= r.sampled_min + evaluation_error(r.sampled_min, r.sampled_min,
+                                                                 r.level), r.name
         assert r.counterexample is None
 
 

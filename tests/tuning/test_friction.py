@@ -118,7 +118,8 @@ def test_a_phase_is_solve_ivps_step_for_step(model, method):
     """The phases' own loop over scipy's solvers (``_solve``) against ``solve_ivp`` with the
     same events and dense output: a stuck phase ended by the break-away (two events), the slip
     after it ended by ω = 0, and a stretch with no event: the steps, states, event times,
-    status and dense output equal, bit for bit."""
+    status and dense output equal, bit for bit (BDF's Newton systems solved through LAPACK's
+    getrf/getrs directly, as scipy's lu_factor/lu_solve solve them)."""
     from kitune.tuning.simulate._stickslip import FORWARD, STUCK, _events, _solve
     params = apply_overrides(preset(), LIGHT + FRICTION)
     k_i, target, th0 = 0.6, math.radians(60), math.radians(45)

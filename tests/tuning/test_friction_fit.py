@@ -86,12 +86,13 @@ def test_the_last_stage_stops_at_a_fraction_of_the_standard_errors():
     rng = np.random.default_rng(5)
     jac = rng.normal(size=(400, 4)) * [30.0, 2.0, 500.0, 80.0]
     x = np.array([1.02, 0.97, 0.61, 1.05])
-    for residual_rms in (0.02, 2.0, 1e-9):
-        cost = 0.5 * 400 * residual_rms**2
-        sigma = np.sqrt(2 * cost / (400 - 4) * np.diag(np.linalg.inv(jac.T @ jac)))
-        expected = 1e-4 * sigma.min() / np.linalg.norm(x)
-        got = _last_xtol(OptimizeResult(jac=jac, cost=cost, x=x), 1e-12)
-        assert got == pytest.approx(min(max(expected, 1e-12), _START_TOLERANCES[0]), rel=1e-9)
+    cost = 0.5 * 400 * 0.02**2   # residuals of 0.02 deg rms
+    sigma = np.sqrt(2 * cost / (400 - 4) * np.diag(np.linalg.inv(jac.T @ jac)))
+    expected = 1e-4 * sigma.min() / np.linalg.norm(x)
+    assert 1e-12 < expected < _START_TOLERANCES[0]
+    assert _last_xtol(OptimizeResult(jac=jac, cost=cost, x=x), 1e-12) == pytest.approx(
+        expected, rel=1e-9)
+    # residuals of 2 deg: capped at 1e-8; of 1e-9 deg (noise-free): the floor
     assert _last_xtol(OptimizeResult(jac=jac, cost=0.5 * 400 * 2.0**2, x=x), 1e-12) == 1e-8
     assert _last_xtol(OptimizeResult(jac=jac, cost=0.5 * 400 * 1e-18, x=x), 1e-12) == 1e-12
     flat = jac.copy()

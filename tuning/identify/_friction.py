@@ -39,8 +39,8 @@ _TOLERANCES, _START_TOLERANCES = (1e-12, 1e-14, 1e-12), (1e-8, 1e-10, 1e-10)
 #: The last stage's steps stop at this fraction of the smallest standard error of the unknowns
 #: (the Gauss-Newton one of the stage before): on noisy logs the trust region otherwise shrinks
 #: step after rejected step towards the relative 1e-12, against residuals rugged at rounding
-#: (10 of a 19-simulation last stage, 0.02 deg of noise); noise-free, the standard errors are
-#: below it and the stage runs to 1e-12.
+#: (10 of a 19-simulation last stage, 0.02 deg of noise); noise-free, this fraction of the
+#: standard errors is below 1e-12 and the stage runs to 1e-12.
 _STEP_OF_SIGMA = 1e-4
 
 
@@ -142,7 +142,7 @@ def _last_xtol(sol, floor):
     n, m = sol.jac.shape
     _, singular, vt = np.linalg.svd(sol.jac, full_matrices=False)
     if n <= m or singular[-1] <= singular[0] * 1e-12:
-        return floor  # an unknown the logs leave undetermined: no error to stop at
+        return floor  # no residual left to estimate the noise, or an unknown undetermined
     # the Gauss-Newton standard errors, s² diag((JᵀJ)⁻¹) = s² Σ_j V_ij² / σ_j²
     sigma = np.sqrt(2 * sol.cost / (n - m) * ((vt.T / singular) ** 2).sum(axis=1))
     step = _STEP_OF_SIGMA * float(sigma.min()) / max(float(np.linalg.norm(sol.x)), 1.0)

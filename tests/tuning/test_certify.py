@@ -212,14 +212,15 @@ def _dense_margins(model, params, k_i, domain, n_theta=1000, n_y=100):
     a2, a1, a0 = (np.concatenate(v) for v in (a2, a1, a0))
     where = np.array([(t, y) for y in np.linspace(domain.y_lo, domain.y_hi, n_y) for t in th])
 
-    def logmag(w):
+    def logmag(w, cut=slice(None)):
         jw = 1j * w
-        return np.log(np.abs(a0 / (jw * (a1 - w * w + a2 * jw))))
-    grid = np.geomspace(1e-8, 1e4, 400)[:, None] * np.ones(a2.size)
-    mag = logmag(grid)
-    first = np.argmax(mag < 0, axis=0)                 # the first crossover from below
-    lo = grid[np.maximum(first - 1, 0), np.arange(a2.size)]
-    hi = grid[first, np.arange(a2.size)]
+        return np.log(np.abs(a0[cut] / (jw * (a1[cut] - w * w + a2[cut] * jw))))
+    grid = np.geomspace(1e-8, 1e4, 400)
+    # the first crossover from below, on the grid: 4096 points at a time (each a 400 x 4096
+    # block; the whole grid at once is 640 MB of complex, three times slower to fill)
+    first = np.concatenate([np.argmax(logmag(grid[:, None], slice(s, s + 4096)) < 0, axis=0)
+                            for s in range(0, a2.size, 4096)])
+    lo, hi = grid[np.maximum(first - 1, 0)], grid[first]
     for _ in range(60):
         mid = np.sqrt(lo * hi)
         up = logmag(mid) > 0

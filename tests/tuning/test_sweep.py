@@ -242,7 +242,10 @@ def test_the_command_writes_parquet_and_json(capsys, tmp_path):
     (["--vary", "geometry.b=uniform(0.06,0.08)", "--compute", "reach,speed"], "compute"),
     (["--vary", "geometry.b=uniform(0.06,0.08)", "--resume"], "--resume"),
 ])
-def test_bad_input_is_one_message_and_exit_2(capsys, tmp_path, argv, match):
+def test_bad_input_is_one_message_and_exit_2(capsys, tmp_path, monkeypatch, argv, match):
+    from kitune.tuning.sweep import _sweep
+    # nothing listens on port 9: the same message after half a second of retries as after 5
+    monkeypatch.setattr(_sweep, "SCHEDULER_TIMEOUT_S", 0.5)
     out = tmp_path / "bad.parquet"
     extra = [] if "--resume" in argv else ["--out", str(out)]
     code, _, err = run(capsys, "sweep", "--preset", "bonnaud2015-rig", "--samples", "100",

@@ -597,6 +597,10 @@ class SweepResult(Result):
                          "out": self.out, **self.summary})
 
 
+#: How long ``--dask ADDRESS`` waits for a scheduler to answer before it says none does [s].
+SCHEDULER_TIMEOUT_S = 5.0
+
+
 def _dask_client(dask):
     """(client, cluster or None, description) for ``local[:N]`` or a scheduler address."""
     _need("dask", "--dask")
@@ -614,7 +618,7 @@ def _dask_client(dask):
                                            host="127.0.0.1", dashboard_address=":0")
         return distributed.Client(cluster), cluster, f"dask (a LocalCluster of {n} workers)"
     try:
-        client = distributed.Client(dask, timeout="5s")
+        client = distributed.Client(dask, timeout=SCHEDULER_TIMEOUT_S)
     except (OSError, TimeoutError, ValueError) as err:
         raise OptionError(f"dask {dask}: no scheduler answers there ({err})",
                           arguments=("dask",)) from None

@@ -149,6 +149,37 @@ def _last_xtol(sol, floor):
     return min(max(step, floor), _START_TOLERANCES[0])
 
 
+def _structure(m, sizes, rows):
+    """Where the residuals' Jacobian can be non-zero: every log's rows in the m parameters'
+    columns, and in its own starting unknowns' columns only."""
+    structure = np.zeros((sum(rows), sizes[-1]), dtype=bool)
+    structure[:, :m] = True
+    for a, b, r0, r1 in zip(sizes[:-1], sizes[1:], np.cumsum([0, *rows[:-1]]), np.cumsum(rows)):
+        structure[r0:r1, a:b] = True
+    return structure
+
+
+def _difference_jacobian(residuals, last, structure, bounds):
+    """The residuals' forward-difference Jacobian, scipy's own (``least_squares``' 2-point
+    one at ``_DIFF_STEP``: the same steps, the same bounds' adjustment, the same numbers), with
+    the logs' starting unknowns perturbed together: a log's angles do not depend on another's
+    start, so one simulation of the logs gives every log's column for its k-th start (the
+    parameters' columns and the logs' starts: m + max(nx) simulations of the logs, not
+    m + Σ nx). ``last`` holds the residuals at the point the iteration evaluated last, where
+    it asks for the Jacobian."""
+    from scipy.optimize._numdiff import approx_derivative, group_columns
+    sparsity = (structure, group_columns(structure))
+
+    def jacobian(x):
+        f0 = last["r"] if "x" in last and np.array_equal(last["x"], x) else None
+        sparse = approx_derivative(residuals, x, method="2-point", rel_step=_DIFF_STEP, f0=f0,
+                                   bounds=bounds, sparsity=sparsity)
+        # in the dense one's memory order too: the trust region's and the covariance's
+        # products sum in another order on a C-ordered copy
+        return np.asfortranarray(sparse.toarray())
+    return jacobian
+
+
 def check_friction_logs(logs, controller):
     """The logs this fit can simulate: a reference log only under the continuous controller
     (its reference held from each sample to the next).
@@ -195,7 +226,8 @@ def fit_stick_slip(model, params, shots, keys, start, bounds, k_i, controller, m
     controller : Controller
         The controller the logs came from.
     max_iter : int
-        Steps at most (each difference Jacobian simulates the logs once per unknown more).
+        Steps at most (each difference Jacobian simulates the logs once per parameter and once
+        per starting unknown a log has at most).
 
     Returns
     -------
@@ -231,16 +263,21 @@ def fit_stick_slip(model, params, shots, keys, start, bounds, k_i, controller, m
     hi = np.r_[bounds[:, 1], np.full(sizes[-1] - m, np.inf)]
     x, steps, jacobians, sol = np.concatenate(x0), 0, 0, None
     for horizon in _HORIZONS:  # the logs' first parts, then longer ones from there
-        measured = np.concatenate([run.log.theta[:_samples(run.n, horizon)] for run in runs])
+        rows = [_samples(run.n, horizon) for run in runs]
+        measured = np.concatenate([run.log.theta[:n] for run, n in zip(runs, rows)])
+        last = {}
 
-        def residuals(x, horizon=horizon, measured=measured):
-            return np.rad2deg(np.concatenate(simulate(x, horizon)) - measured)
+        def residuals(x, horizon=horizon, measured=measured, last=last):
+            r = np.rad2deg(np.concatenate(simulate(x, horizon)) - measured)
+            last["x"], last["r"] = x.copy(), r
+            return r
+        jacobian = _difference_jacobian(residuals, last, _structure(m, sizes, rows), (lo, hi))
         xtol, ftol, gtol = _TOLERANCES if horizon == _HORIZONS[-1] else _START_TOLERANCES
         if horizon == _HORIZONS[-1] and sol is not None:  # the stage before's errors
             xtol = _last_xtol(sol, xtol)
         try:
-            sol = least_squares(residuals, x, bounds=(lo, hi), method="trf",
-                                diff_step=_DIFF_STEP, x_scale="jac", xtol=xtol, ftol=ftol,
+            sol = least_squares(residuals, x, jac=jacobian, bounds=(lo, hi), method="trf",
+                                x_scale="jac", xtol=xtol, ftol=ftol,
                                 gtol=gtol, max_nfev=max_iter)
         except RuntimeError as err:  # the simulator failed at a trial point
             raise FitError(f"the stick-slip simulation failed during the fit ({err}); give "

@@ -104,28 +104,24 @@ def test_the_last_stage_stops_at_a_fraction_of_the_standard_errors():
 def test_the_difference_jacobian_is_scipys_dense_one():
     """The fit's Jacobian, the logs' starts perturbed together, against least_squares' own
     2-point one (scipy's dense forward differences at the same relative step): the same
-    numbers bit for bit, in the same memory order, one log-set evaluation fewer per start
-    shared, and at a bound the step turned inwards as scipy turns it."""
+    numbers bit for bit, in the same memory order, from three evaluations instead of four
+    (the two logs' starts share one), the residuals at the point taken from the last
+    evaluation, and at a bound the step turned inwards as scipy turns it."""
     from scipy.optimize._numdiff import approx_derivative
-    from kitune.tuning.identify._friction import _DIFF_STEP, _difference_jacobian, _structure
-    rng = np.random.default_rng(7)
-    a, rows, calls = rng.normal(size=(2, 5, 2)), [5, 5], []
+    from kitune.tuning.identify._friction import _DIFF_STEP, _differenced, _structure
+    a, calls = np.random.default_rng(7).normal(size=(2, 5, 2)), []
 
-    def residuals(x):   # two "logs": both read the two parameters, each its own start
+    def residuals(x):   # two "logs" of 5 rows: both read the two parameters, each its start
         calls.append(x.copy())
-        r = np.concatenate([np.sin(a[i] @ x[:2]) * x[2 + i] ** 3 + np.exp(x[:2].sum())
-                            for i in range(2)])
-        last["x"], last["r"] = x.copy(), r
-        return r
-    last = {}
+        return np.concatenate([np.sin(a[i] @ x[:2]) * x[2 + i] ** 3 + np.exp(x[:2].sum())
+                               for i in range(2)])
     bounds = (np.array([0.5, 0.2, -np.inf, -np.inf]), np.array([1.5, 1.0, np.inf, np.inf]))
-    sizes = np.cumsum([2, 1, 1])
-    jacobian = _difference_jacobian(residuals, last, _structure(2, sizes, rows), bounds)
+    fun, jac = _differenced(residuals, _structure(2, np.cumsum([2, 1, 1]), [5, 5]), bounds)
     for x in (np.array([1.02, 0.6, 0.61, -1.05]), np.array([1.2, 1.0, -0.3, 2.0])):
-        f0 = residuals(x)
+        f0 = fun(x)
         calls.clear()
-        got = jacobian(x)
-        assert len(calls) == 3   # two parameters, one evaluation for both starts
+        got = jac(x)
+        assert len(calls) == 3
         dense = approx_derivative(residuals, x, method="2-point", rel_step=_DIFF_STEP, f0=f0,
                                   bounds=bounds)
         assert np.array_equal(got, dense) and got.flags.f_contiguous == dense.flags.f_contiguous

@@ -159,25 +159,35 @@ def _structure(m, sizes, rows):
     return structure
 
 
-def _difference_jacobian(residuals, last, structure, bounds):
-    """The residuals' forward-difference Jacobian, scipy's own (``least_squares``' 2-point
-    one at ``_DIFF_STEP``: the same steps, the same bounds' adjustment, the same numbers), with
-    the logs' starting unknowns perturbed together: a log's angles do not depend on another's
-    start, so one simulation of the logs gives every log's column for its k-th start (the
-    parameters' columns and the logs' starts: m + max(nx) simulations of the logs, not
-    m + Σ nx). ``last`` holds the residuals at the point the iteration evaluated last, where
-    it asks for the Jacobian."""
-    from scipy.optimize._numdiff import approx_derivative, group_columns
-    sparsity = (structure, group_columns(structure))
+def _differenced(residuals, structure, bounds):
+    """``residuals`` and their forward-difference Jacobian, scipy's own (``least_squares``'
+    2-point one at ``_DIFF_STEP``, through the ``approx_derivative`` it calls: the same steps,
+    the same bounds' adjustment, the same numbers), with the logs' starting unknowns perturbed
+    together: a log's angles do not depend on another log's start, so one simulation of the
+    logs gives every log's column for its k-th start (m + max(nx) simulations of the logs per
+    Jacobian, not m + Σ nx). The Jacobian takes the residuals at its point from the last
+    evaluation there, as ``least_squares`` does.
 
-    def jacobian(x):
+    Returns
+    -------
+    fun, jac : callable
+        The residuals, and their Jacobian (dense, in the memory order of scipy's dense one).
+    """
+    from scipy.optimize._numdiff import approx_derivative, group_columns
+    sparsity, last = (structure, group_columns(structure)), {}
+
+    def fun(x):
+        last["x"], last["r"] = x.copy(), residuals(x)
+        return last["r"]
+
+    def jac(x):
         f0 = last["r"] if "x" in last and np.array_equal(last["x"], x) else None
         sparse = approx_derivative(residuals, x, method="2-point", rel_step=_DIFF_STEP, f0=f0,
                                    bounds=bounds, sparsity=sparsity)
-        # in the dense one's memory order too: the trust region's and the covariance's
-        # products sum in another order on a C-ordered copy
+        # Fortran-ordered as the dense one: the trust region's and the covariance's products
+        # sum in another order on a C-ordered copy
         return np.asfortranarray(sparse.toarray())
-    return jacobian
+    return fun, jac
 
 
 def check_friction_logs(logs, controller):
@@ -265,20 +275,17 @@ def fit_stick_slip(model, params, shots, keys, start, bounds, k_i, controller, m
     for horizon in _HORIZONS:  # the logs' first parts, then longer ones from there
         rows = [_samples(run.n, horizon) for run in runs]
         measured = np.concatenate([run.log.theta[:n] for run, n in zip(runs, rows)])
-        last = {}
 
-        def residuals(x, horizon=horizon, measured=measured, last=last):
-            r = np.rad2deg(np.concatenate(simulate(x, horizon)) - measured)
-            last["x"], last["r"] = x.copy(), r
-            return r
-        jacobian = _difference_jacobian(residuals, last, _structure(m, sizes, rows), (lo, hi))
+        def residuals(x, horizon=horizon, measured=measured):
+            return np.rad2deg(np.concatenate(simulate(x, horizon)) - measured)
+        fun, jac = _differenced(residuals, _structure(m, sizes, rows), (lo, hi))
         xtol, ftol, gtol = _TOLERANCES if horizon == _HORIZONS[-1] else _START_TOLERANCES
         if horizon == _HORIZONS[-1] and sol is not None:  # the stage before's errors
             xtol = _last_xtol(sol, xtol)
         try:
-            sol = least_squares(residuals, x, jac=jacobian, bounds=(lo, hi), method="trf",
-                                x_scale="jac", xtol=xtol, ftol=ftol,
-                                gtol=gtol, max_nfev=max_iter)
+            sol = least_squares(fun, x, jac=jac, bounds=(lo, hi), method="trf",
+                                x_scale="jac", xtol=xtol, ftol=ftol, gtol=gtol,
+                                max_nfev=max_iter)
         except RuntimeError as err:  # the simulator failed at a trial point
             raise FitError(f"the stick-slip simulation failed during the fit ({err}); give "
                            f"other starts (init)", arguments=("init",)) from err

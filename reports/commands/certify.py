@@ -146,10 +146,10 @@ def _recommended(model, params, domain_of, requirements, box, budget):
     if budget["tight"]:
         cert = certify(model, params, proof.k_i, domain_of(params),
                        requirement_levels(requirements), uncertain=box, **budget)
-    return cert, [f"{format_gain(proof.k_i, params.pressure.gain_scale, 6)} from kitune tune: "
-                  f"{proof.below_percent:.3g} % below its sampled optimum "
-                  f"{format_gain(proof.k_i_optimum, params.pressure.gain_scale, 6)}, the gain "
-                  f"it recommends; give --k-i to certify another"]
+    return cert, [f"{format_gain(proof.k_i, params.pressure.gain_scale, 6)} from kitune tune "
+                  f"(the gain it recommends, {proof.below_percent:.3g} % below its sampled "
+                  f"optimum {format_gain(proof.k_i_optimum, params.pressure.gain_scale, 6)}); "
+                  f"give --k-i to certify another"]
 
 
 def _continuous_only(params):
@@ -192,19 +192,19 @@ def certificate_text(cert, name):
             f"{k} = {format_value(v)}" for k, v in c.items()
             if k not in ("python_control", "stable", "value", "evaluation_error"))
         if r.status == "edge":
-            point = (f"at {where} the margin is {format_value(c['value'])} {r.unit} "
+            point = (f"at {where} the margin is {_valued(c['value'], r.unit)} "
                      f"(python-control: {format_value(c['python_control'])}), below "
                      f"{format_value(r.level)} by no more than its evaluation's error bound "
                      f"{c['evaluation_error']:.2g}" if c is not None else
-                     f"the smallest sampled margin {format_value(r.sampled_min)} {r.unit} is "
+                     f"the smallest sampled margin {_valued(r.sampled_min, r.unit)} is "
                      f"within {EDGE:g} of {format_value(r.level)}")
             lines.append(f"on the edge ({REQUIREMENT_NAMES[r.name]}): {point}, and the proven "
                          f"bound is {format_value(r.lower_bound)}: the gain sits on the "
                          f"requirement's edge, where neither a proof nor a counterexample can "
                          f"close; kitune tune gives a proven gain a step below")
         elif c is not None:
-            lines.append(f"counterexample ({REQUIREMENT_NAMES[r.name]}): at {where}: "
-                         f"{format_value(c['value'])} {r.unit} (python-control: "
+            lines.append(f"counterexample ({REQUIREMENT_NAMES[r.name]}): at {where} the "
+                         f"margin is {_valued(c['value'], r.unit)} (python-control: "
                          f"{format_value(c['python_control'])}), below {format_value(r.level)} "
                          f"by more than its evaluation's error bound "
                          f"{c['evaluation_error']:.2g}")
@@ -215,6 +215,11 @@ def certificate_text(cert, name):
                          f"sampled {format_value(r.sampled_min)}); raise --max-boxes or "
                          f"--time-limit")
     return "\n".join(lines)
+
+
+def _valued(value, unit):
+    """A margin with its unit, none for a ratio (``-``)."""
+    return format_value(value) if unit == "-" else f"{format_value(value)} {unit}"
 
 
 def _refuse(args, flags, where):

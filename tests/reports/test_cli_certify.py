@@ -33,11 +33,18 @@ def test_certify_json_has_the_contract_keys(capsys, tmp_path):
 
 
 def test_certify_text_names_a_counterexample(capsys):
-    code, out, _ = run(capsys, "certify", "--k-i", "2e-4", "--theta-range-deg", "40", "100",
-                       "--gain-margin", "1e6")
+    """The text's counterexample line is the JSON's point and value (a ratio: no unit)."""
+    argv = ("certify", "--k-i", "2e-4", "--theta-range-deg", "40", "100", "--gain-margin", "1e6")
+    code, out, _ = run(capsys, *argv)
     assert code == 0
-    assert "certified: NO" in out and "counterexample (gain margin)" in out
-    assert "python-control" in out
+    assert "certified: NO" in out
+    code, js, _ = run(capsys, *argv, "--json")
+    c = json.loads(js)["requirements"][0]["counterexample"]
+    line = next(x for x in out.splitlines() if x.startswith("counterexample (gain margin)"))
+    assert line.startswith(f"counterexample (gain margin): at theta_deg = {c['theta_deg']:g}, "
+                           f"inertia = {c['inertia']:g} the margin is {c['value']:.6g} "
+                           f"(python-control: {c['python_control']:.6g}), below 1e+06 by more "
+                           f"than its evaluation's error bound"), line
 
 
 def test_certify_defaults_to_the_recommended_gain_and_proves_it(capsys):

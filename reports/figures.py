@@ -370,7 +370,8 @@ def plot_sampled_root_loci(sweep, *, axes=None, gain_scale=None):
 
 def plot_sampling_gain(study, *, axes=None):
     """The sampled loop's safe gain over the continuous one, against Ts and against the
-    delay.
+    delay (with the continuous loop's delay margin, unless the delays stop short of it at
+    their cap in samples).
 
     Parameters
     ----------
@@ -409,7 +410,7 @@ def plot_sampling_gain(study, *, axes=None):
     ax = axes[1]
     ax.plot(study.delays, study.ratio_td, "o-", color="k", ms=4, mfc="white")
     ax.axhline(1.0, color="0.5", lw=0.8)
-    if np.isfinite(study.delay_margin_s):
+    if np.isfinite(study.delay_margin_s) and not study.delays_capped:
         ax.axvline(study.delay_margin_s, color="#c00000", lw=1.0, ls="--",
                    label=f"continuous delay margin at the worst case: "
                    f"{study.delay_margin_s:.3g} s")

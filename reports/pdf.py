@@ -379,6 +379,11 @@ def _sampling_page(study, part):
     configured = part.configured
     where = ("" if part.matters_at is None else
              f" The safe gain moves by more than 1 % from Ts ≈ {part.matters_at:.3g} s on.")
+    capped = ("" if not part.delays_capped else
+              f" The delays stop at {part.delays[-1] / part.delay_sample_time:.0f} samples "
+              f"({part.delays[-1]:.3g} s), the longest delay line the sampled loop's state "
+              f"holds here, short of the continuous loop's delay margin at the worst case, "
+              f"{part.delay_margin_s:.3g} s.")
     conf = ""
     if configured is not None:
         c = configured
@@ -400,7 +405,7 @@ def _sampling_page(study, part):
         f"applied).{where} Bottom: the same against a transport delay in the control path "
         f"(exact, no Padé), at Ts = {part.delay_sample_time:.3g} s; a delay adds phase lag "
         f"where the loop crosses over, and can also move the phase crossover off a lightly "
-        f"damped resonance.{conf}"), nrows=2, height=0.58)
+        f"damped resonance.{capped}{conf}"), nrows=2, height=0.58)
     F.plot_sampling_gain(part, axes=[fig.add_subplot(gs[0]), fig.add_subplot(gs[1])])
     return fig
 

@@ -170,11 +170,13 @@ def test_progress_lines_go_to_stderr(epoch_reports):
     assert os.path.getsize(path) > 10000
 
 
-def test_sampling_page_follows_the_sampled_tuning(model):
+def test_sampling_page_follows_the_sampled_tuning(model, epoch_reports):
     """The page's curve is sampled_gain's on the same grid: at Ts = 1e-6 of the slowest time
     constant the gain is the continuous one to 1e-3, and the ratios fall for long Ts on the
     default preset (its slow poles near 0.002 1/s: sampling costs gain); a configured controller
-    gets its own gain on the full grid."""
+    gets its own gain on the full grid. The delays reach 0.8 x the continuous delay margin
+    (the default report's), or stop at 40 samples of the configured Ts = 1 s, short of it,
+    and the page says so."""
     from kitune.symbolic import Controller, preset
     from kitune.tuning.design import choose_integral_gain, tuning_domain
     from kitune.tuning.sampled import sampled_gain
@@ -194,6 +196,12 @@ def test_sampling_page_follows_the_sampled_tuning(model):
     full = sampled_gain(model, params, domain, req, tuned.k_i, sample_time=1.0)
     assert got.configured.k_i == pytest.approx(full.k_i, rel=1e-12)
     assert got.configured.k_i / tuned.k_i == pytest.approx(0.9692, abs=1e-4)
+    assert got.delays_capped and got.delays[-1] == 40.0 < 0.8 * got.delay_margin_s
+    free = epoch_reports[4].sampling
+    assert not free.delays_capped
+    assert free.delays[-1] == pytest.approx(0.8 * free.delay_margin_s, rel=1e-12)
+    _, pages = read_pdf(epoch_reports[0])
+    assert "The delays stop" not in " ".join(pages)
 
 
 def test_the_rig_report_sets_the_paper_against_the_model(rig_sampled_report, model):
@@ -223,6 +231,8 @@ def test_report_with_a_sampled_controller(rig_sampled_report):
     _, pages = read_pdf(path)
     last = pages[-1].replace("\n", " ")
     assert "The configured controller (Ts = 0.01 s, euler, delay 0.01 s" in last
+    # 40 samples of 10 ms, short of the worst case's 2.6 s
+    assert "The delays stop at 40 samples (0.4 s)" in last and "2.6 s." in last
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(["tune", "--json", "--config", str(config)]) == 0

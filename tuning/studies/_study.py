@@ -202,11 +202,13 @@ class SamplingStudy(Result):
         40th of the longest delay, whichever is longer [s].
     delays : ndarray
         T_D, from 0 to 0.8 × the continuous delay margin at the worst case (0.3 × the slowest
-        time constant where that is infinite; at most 40 Ts) [s].
+        time constant where that is infinite; at most ``MAX_DELAY_SAMPLES`` Ts) [s].
     ratio_td : ndarray
         The safe gain over ``k_continuous`` at each delay [-].
     delay_margin_s : float
         The continuous loop's delay margin at the worst case [s].
+    delays_capped : bool
+        The delays stop at ``MAX_DELAY_SAMPLES`` Ts, short of 0.8 × ``delay_margin_s``.
     configured : SampledTuning or None
         With ``[controller] sample_time`` (or the report's options): the safe gain of that
         loop, on the full 25 × 3 grid.
@@ -223,6 +225,7 @@ class SamplingStudy(Result):
     delays: np.ndarray
     ratio_td: np.ndarray
     delay_margin_s: float
+    delays_capped: bool
     configured: object
     grid: tuple
 
@@ -233,6 +236,10 @@ REPORT_HUNTING = ((0.25, 0.5, 1.0), 3)
 
 #: θ × load points of each tuning on the report's sampling page.
 SAMPLING_GRID = (7, 2)
+
+#: The longest delay of the sampling page's delay curve, in samples: the delay line is part
+#: of the sampled loop's state.
+MAX_DELAY_SAMPLES = 40
 
 
 def sampling_study(model, params, domain, requirements, tuned, controller=None):
@@ -275,12 +282,12 @@ class _SamplingPlan:
             raise InfeasibleError("the tuned loop does not decay everywhere: no time scale "
                                   "for the sample times")
         self.sample_times = np.geomspace(1e-6 * slow, 0.3 * slow, 16)
-        # the delay line is part of the state: at most 40 samples of it
         delay_margin = self.worst.delay_margin_s
         longest = 0.8 * delay_margin if math.isfinite(delay_margin) else 0.3 * slow
         self.ts_d = (self.controller.sample_time if self.controller.sampled else
-                     max(float(self.sample_times[0]), longest / 40))
-        self.delays = np.linspace(0.0, min(longest, 40 * self.ts_d), 9)
+                     max(float(self.sample_times[0]), longest / MAX_DELAY_SAMPLES))
+        self.capped = MAX_DELAY_SAMPLES * self.ts_d < longest
+        self.delays = np.linspace(0.0, min(longest, MAX_DELAY_SAMPLES * self.ts_d), 9)
 
     def _gain(self, **kw):
         from ..sampled import sampled_gain
@@ -319,7 +326,8 @@ class _SamplingPlan:
                 matters = float(np.exp(np.log(ts[j - 1]) + frac * np.log(ts[j] / ts[j - 1])))
         return SamplingStudy(self.k_c, self.sample_times, ratio_ts, bindings, matters,
                              self.ts_d, self.delays, ratio_td,
-                             float(self.worst.delay_margin_s), configured, SAMPLING_GRID)
+                             float(self.worst.delay_margin_s), self.capped, configured,
+                             SAMPLING_GRID)
 
 
 def certificate_study(model, params, domain, requirements, k_i, n_angles=REPORT_REGION_ANGLES,

@@ -381,8 +381,8 @@ def _sampling_page(study, part):
              f" The safe gain moves by more than 1 % from Ts ≈ {part.matters_at:.3g} s on.")
     capped = ("" if not part.delays_capped else
               f" The delays stop at {part.delays[-1] / part.delay_sample_time:.0f} samples "
-              f"({part.delays[-1]:.3g} s), the longest delay line the sampled loop's state "
-              f"holds here, short of the continuous loop's delay margin at the worst case, "
+              f"({part.delays[-1]:.3g} s; each sample of delay is a state of the sampled "
+              f"loop), short of the continuous loop's delay margin at the worst case, "
               f"{part.delay_margin_s:.3g} s.")
     conf = ""
     if configured is not None:

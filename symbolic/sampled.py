@@ -33,8 +33,9 @@ from .kernels import stored
 
 __all__ = ["TAYLOR_ORDER", "squarings_for", "sampled_polynomials", "sampled_kernel"]
 
-#: What ``sampled_kernel`` returns, in this order.
-_OUTPUTS = ("num_delta", "den_delta", "char_delta", "num", "den")
+#: What ``sampled_kernel`` returns, in this order: expanded, and not.
+_OUTPUTS = ("num_delta", "den_delta", "char_delta", "num", "den", "den_loop_delta")
+_LOOP_OUTPUTS = ("num_delta", "den_loop_delta")
 
 #: Degree of the Taylor polynomial of the scaled exponential (its remainder is below 2e-14
 #: for a scaled norm <= 1/2).
@@ -132,7 +133,7 @@ def _to_z(p, ts):
 
 
 def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fractional, valve,
-                        integrator, squarings, z_form=True):
+                        integrator, squarings, expanded=True):
     """The sampled loop's L = num/den and its closed loop's characteristic polynomial, in
     δ = (z - 1)/Ts and in z.
 
@@ -161,16 +162,21 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
         ``"euler"`` or ``"tustin"``.
     squarings : int
         Of the scaled exponential (``squarings_for`` of ‖A‖ Ts).
-    z_form : bool
-        Also L in z (its expansion costs O(d²) operations for a delay of d samples).
+    expanded : bool
+        The delay line expanded into the polynomials, and L in z (O(d²) operations for a
+        delay of d samples); without, L's numerator and its denominator without the delay
+        line, whose z^-D is a factor of its own where L is evaluated.
 
     Returns
     -------
     dict of list of casadi.SX
-        ``num_delta``, ``den_delta``, ``char_delta`` (descending powers of δ; ``char_delta``
-        is the denominator plus the numerator, not normalised, of degree n + d + 1, + 1 when
-        ``fractional``; n = 2, or 3 with the valve), and with ``z_form`` L's ``num``, ``den``
-        in z (``den`` monic).
+        Descending powers of δ: ``den_loop_delta``, L's denominator without the delay line's
+        (1 + Ts δ)^D (D = d, + 1 when ``fractional``), of degree n + 1 (n = 2, or 3 with the
+        valve), and ``num_delta``, L's numerator, padded with leading zeros to the width of
+        the denominator, so that L = num_delta/(den_loop_delta z^D). Expanded, the numerator
+        is padded to ``den_delta``'s width, ``den_delta`` = ``den_loop_delta`` (1 + Ts δ)^D
+        and ``char_delta`` is the denominator plus the numerator, not normalised, of degree
+        n + 1 + D; and L's ``num``, ``den`` in z (``den`` monic).
     """
     if valve:
         A = ca.SX.zeros(3, 3)
@@ -191,32 +197,33 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     else:
         g0, g1 = ca.mtimes(S, e) / ts, None
     det, adj = _faddeev(A_delta)
-    shift = [ca.SX(ts), ca.SX(1)]                           # z = 1 + Ts δ
     if fractional:
         # C adj(δ) ((g0 + g1) + Ts g0 δ) / (det(δ) z^(d+1))
         hi = [ca.mtimes(ca.mtimes(C, Bk), g0) for Bk in adj]
         lo = [ca.mtimes(ca.mtimes(C, Bk), g0 + g1) for Bk in adj]
         num_p = _polyadd([ts * c for c in hi] + [ca.SX(0)], lo)
-        den_p = _polymul(det, _polypow(shift, delay_steps + 1))
     else:
         num_p = [ca.mtimes(ca.mtimes(C, Bk), g0) for Bk in adj]
-        den_p = _polymul(det, _polypow(shift, delay_steps))
     if integrator == "euler":                               # Ts k/(z - 1) = k/δ
         num_c, den_c = [k_i], [ca.SX(1), ca.SX(0)]
     else:                                                   # k (2 + Ts δ)/(2 δ)
         num_c, den_c = [k_i * ts / 2, k_i], [ca.SX(1), ca.SX(0)]
-    num, den = _polymul(num_c, num_p), _polymul(den_c, den_p)
+    num, den_loop = _polymul(num_c, num_p), _polymul(den_c, det)
+    if not expanded:
+        return {"num_delta": [ca.SX(0)] * (len(den_loop) - len(num)) + num,
+                "den_loop_delta": den_loop}
+    shift = [ca.SX(ts), ca.SX(1)]                           # z = 1 + Ts δ
+    den = _polymul(den_c, _polymul(det, _polypow(shift, delay_steps + int(fractional))))
     char = _polyadd(den, num)
     num = [ca.SX(0)] * (len(den) - len(num)) + num
-    polys = {"num_delta": num, "den_delta": den, "char_delta": char}
-    if z_form:
-        num_z, den_z = _to_z(num, ts), _to_z(den, ts)
-        polys.update(num=[c / den_z[0] for c in num_z], den=[c / den_z[0] for c in den_z])
-    return polys
+    num_z, den_z = _to_z(num, ts), _to_z(den, ts)
+    return {"num_delta": num, "den_delta": den, "char_delta": char,
+            "num": [c / den_z[0] for c in num_z], "den": [c / den_z[0] for c in den_z],
+            "den_loop_delta": den_loop}
 
 
 def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarings,
-                   z_form=True):
+                   expanded=True):
     """The model's sampled loop as one Function of the angle and the parameters.
 
     Parameters
@@ -231,18 +238,20 @@ def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarin
         ``"euler"`` or ``"tustin"``.
     squarings : int
         Of the scaled exponential.
-    z_form : bool
-        Also L in z (``num``, ``den``); without, the δ polynomials only, built in O(d).
+    expanded : bool
+        The delay line expanded into the polynomials, and L in z; without, L's numerator and
+        its denominator without the delay line only, built in O(1) operations in d.
 
     Returns
     -------
     casadi.Function
         (theta, k_i, p, v, ts, frac, tau) -> the polynomials of ``sampled_polynomials``
-        (``_OUTPUTS``, or its first three), column vectors of descending coefficients; ``v``
-        the inertia and the payload mass (PARAM_NAMES ``inertia``, ``payload_mass``).
+        (``_OUTPUTS``, or ``_LOOP_OUTPUTS`` when not ``expanded``), column vectors of
+        descending coefficients; ``v`` the inertia and the payload mass (PARAM_NAMES
+        ``inertia``, ``payload_mass``).
     """
-    key = ("sampled", delay_steps, fractional, valve, integrator, squarings, z_form)
-    outputs = _OUTPUTS if z_form else _OUTPUTS[:3]
+    key = ("sampled", delay_steps, fractional, valve, integrator, squarings, expanded)
+    outputs = _OUTPUTS if expanded else _LOOP_OUTPUTS
 
     def build():
         s = model.symbols
@@ -253,7 +262,7 @@ def sampled_kernel(model, *, delay_steps, fractional, valve, integrator, squarin
         polys = sampled_polynomials(
             a2, a1, b0, s["k_i"], ts, frac, tau, delay_steps=delay_steps,
             fractional=fractional, valve=valve, integrator=integrator, squarings=squarings,
-            z_form=z_form)
+            expanded=expanded)
         return ca.Function("sampled_loop", [s["theta"], s["k_i"], s["p"], v, ts, frac, tau],
                            ca.cse([ca.vertcat(*polys[k]) for k in outputs]),
                            ["theta", "k_i", "p", "v", "ts", "frac", "tau"], list(outputs))

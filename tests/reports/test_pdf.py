@@ -232,7 +232,7 @@ def test_report_with_a_sampled_controller(rig_sampled_report):
     last = pages[-1].replace("\n", " ")
     assert "The configured controller (Ts = 0.01 s, euler, delay 0.01 s" in last
     # 40 samples of 10 ms, short of the worst case's 2.6 s
-    assert "The delays stop at 40 samples (0.4 s)" in last and "2.6 s." in last
+    assert "The delays stop at 40 samples (0.4 s;" in last and "2.6 s." in last
     out = io.StringIO()
     with contextlib.redirect_stdout(out):
         assert main(["tune", "--json", "--config", str(config)]) == 0

@@ -369,7 +369,7 @@ def test_sampled_kernels_are_stored_and_loaded_bit_for_bit(tmp_path, monkeypatch
     from kitune.symbolic import sampled as S
     monkeypatch.setenv("KITUNE_CACHE_DIR", str(tmp_path))
     shape = dict(delay_steps=2, fractional=True, valve=True, integrator="tustin", squarings=3,
-                 z_form=False)
+                 expanded=False)
     built = S.sampled_kernel(build_actuator_model.__wrapped__(), **shape)
     (file,) = tmp_path.iterdir()
     real = S.sampled_polynomials

@@ -183,7 +183,7 @@ def test_a_long_delay_keeps_the_phase_margin_everywhere(model):
 
 _CONTROLLERS = [Controller(0.01), Controller(1.0, 0.35, None, "tustin"),
                 Controller(0.02, 0.03, 0.05), Controller(1e-4, 2e-4, 0.01, "tustin"),
-                Controller(10.0, 5.0)]
+                Controller(10.0, 5.0), Controller(0.01, 0.6)]
 
 
 @pytest.mark.parametrize("name, k_i", [("bonnaud2015-fig6", 3.2e-4),
@@ -326,15 +326,65 @@ def test_the_dense_scan_does_not_depend_on_its_passes(model):
     theta, loads, key = _grid(tuning_domain(params), 15, 2)
     polys, omega_min, _ = grid_polynomials(model, params, theta, 0.11, settings,
                                            **{key: loads})
-    num, den = polys[0], polys[1]
+    num, den, stages = polys
     w = np.geomspace(omega_min, math.pi / 0.02 * (1 - 1e-9), 300)
-    scans = [_scan(num, den, w, 0.02, rows_per_pass=n) for n in (2, 7, num.shape[0])]
+    scans = [_scan(num, den, w, 0.02, rows_per_pass=n, stages=stages)
+             for n in (2, 7, num.shape[0])]
     flat = [np.concatenate([np.ravel(a) for part in scan for a in
                             (part if isinstance(part, tuple) else (part,))]) for scan in scans]
     assert flat[0].size > 3 * num.shape[0]   # every row has crossings of both kinds
     assert all(np.array_equal(f, flat[0]) for f in flat[1:])
-    empty = dense_sampled_margins(tuple(p[:0] for p in polys), 0.02, omega_min)
+    empty = dense_sampled_margins((num[:0], den[:0], stages), 0.02, omega_min)
     assert all(v.shape == (0,) for v in empty.values())
+
+
+@pytest.mark.parametrize("delay", [0.35, 0.6, 1.0])
+def test_a_long_delay_line_has_the_state_matrix_spectral_radius(model, delay):
+    """35 to 100 samples of delay (the rig at Ts = 10 ms): at every point of a 6 x 2 grid the
+    dense margins' spectral radius is that of the closed loop's state matrix (scipy's expm, in
+    z) to 1e-12, stable there, and GM, PM and the delay margin are sampled_margins'. (The
+    companion of the expanded characteristic polynomial put it at 1.06 to 4.2: the D-fold
+    roots of (1 + Ts delta)^D at z = 0, scattered by the expansion's rounding.)"""
+    from kitune.tuning.design import Requirements, tuning_domain
+    from kitune.tuning.sampled import verify_sampled_gain
+    params = preset("bonnaud2015-rig")
+    domain, req = tuning_domain(params), Requirements.from_params(params)
+    settings = {"sample_time": 0.01, "delay": delay}
+    _, m = verify_sampled_gain(model, params, domain, req, 0.12, grid=(6, 2),
+                               n_cross_check=2, **settings)
+    for i in range(m["theta"].size):
+        op = operating_loop(model, params, m["theta"][i], 0.12, inertia=m["load"][i])
+        exact = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, 0.12, **settings))
+        assert exact.spectral_radius < 1
+        assert m["spectral_radius"][i] == pytest.approx(exact.spectral_radius, rel=1e-12)
+        assert m["gain_margin"][i] == pytest.approx(exact.gain_margin, rel=1e-9)
+        assert m["phase_margin_deg"][i] == pytest.approx(min(exact.phase_margins_deg), abs=1e-7)
+        assert m["delay_margin_s"][i] == pytest.approx(exact.delay_margin_s, rel=1e-7)
+
+
+def test_a_gain_the_dense_grid_fails_is_refused_with_that_grids_minima(model, monkeypatch):
+    """Where the dense verification still fails after lowering the gain, tune_loop refuses
+    it, naming the dense grid's minima (not the tuning grid's, which were met) and its
+    instability (a verification made to fail: none of the presets' loops gets there)."""
+    import dataclasses
+
+    from kitune.symbolic import InfeasibleError
+    from kitune.tuning import sampled
+    from kitune.tuning.design import tune_loop, tuning_domain
+    params = preset("bonnaud2015-rig")
+    real = sampled.sampled_gain
+
+    def failing(*args, **kwargs):
+        got = real(*args, **kwargs)
+        v = dataclasses.replace(got.verified, min_gain_margin=1.5, max_spectral_radius=1.2,
+                                all_met=False)
+        return dataclasses.replace(got, all_met=False, verified=v)
+    monkeypatch.setattr(sampled, "sampled_gain", failing)
+    with pytest.raises(InfeasibleError) as err:
+        tune_loop(model, params, tuning_domain, controller=Controller(0.01), certify=False,
+                  verify=False)
+    assert "on the 10010-point grid" in str(err.value)
+    assert "min GM 1.5, min PM " in str(err.value) and "unstable at some point" in str(err.value)
 
 
 def test_the_dense_margins_match_sampled_margins_point_by_point(model):

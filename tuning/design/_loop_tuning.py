@@ -255,15 +255,20 @@ def _sampled(model, params, domain, requirements, k_i, controller, delay_margin_
     got = sampled_gain(model, params, domain, requirements, k_i, verify=verify,
                        delay_margin_min=delay_margin_min, **loop_settings(controller))
     if not got.all_met:  # never a gain that fails where it was checked
+        # the minima of the grid that failed: the dense one where it was checked
+        checked = got.verified if got.verified is not None else got
+        stable = (checked.max_spectral_radius < 1 if got.verified is not None
+                  else got.stable)
         raise InfeasibleError(
             f"no gain found for the sampled loop ({controller.describe()}) meets GM >= "
             f"{format_value(requirements.gain_margin)} and PM >= "
             f"{format_value(requirements.phase_margin_deg)} deg"
             + (f" and a delay margin >= {format_value(delay_margin_min)} s"
                if delay_margin_min else "")
-            + f" on the {got.verified.grid_points if got.verified else got.grid_points}-point "
-            f"grid: at its best, {format_value(got.k_i)} "
-            f"{params.pressure.gain_scale.unit}, min GM {got.min_gain_margin:.4g}, min PM "
-            f"{got.min_phase_margin_deg:.4g} deg; shorten the sample time, the delay or the "
-            f"valve lag, or relax the requirements")
+            + f" on the {checked.grid_points}-point grid: at its best, "
+            f"{format_value(got.k_i)} {params.pressure.gain_scale.unit}, min GM "
+            f"{checked.min_gain_margin:.4g}, min PM {checked.min_phase_margin_deg:.4g} deg"
+            + ("" if stable else ", unstable at some point")
+            + "; shorten the sample time, the delay or the valve lag, or relax the "
+            "requirements")
     return got

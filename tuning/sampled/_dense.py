@@ -89,17 +89,19 @@ def _horner(coeffs, x, grid):
     return out
 
 
-def _response(num, den, omega, ts, grid=False):
-    """L(e^{jωTs}) = num(δ)/den(δ), δ = expm1(jωTs)/Ts: each row at its own ω, or with
-    ``grid`` every row on the same frequencies."""
+def _response(num, den, omega, ts, grid=False, stages=0):
+    """L(e^{jωTs}) = num(δ)/(den(δ) z^D), δ = expm1(jωTs)/Ts, D = ``stages`` (the delay
+    line's, z^-D = e^{-jωTs D}): each row at its own ω, or with ``grid`` every row on the
+    same frequencies."""
     delta = np.expm1(1j * omega * ts) / ts
-    return _horner(num, delta, grid) / _horner(den, delta, grid)
+    L = _horner(num, delta, grid) / _horner(den, delta, grid)
+    return L * np.exp(-1j * ts * stages * omega) if stages else L
 
 
-def _at_rows(num, den, rows, ts):
+def _at_rows(num, den, rows, ts, stages=0):
     """ω -> L(e^{jωTs}) of the rows ``rows``, each at its own frequency: the numerators and
     denominators in one Horner pass (the shorter padded with leading zeros, which gives the
-    same values), half the passes of a search's many calls."""
+    same values), half the passes of a search's many calls; z^-D as ``_response``."""
     n_, d_ = num[rows], den[rows]
     width = max(n_.shape[1], d_.shape[1])
     both = np.zeros((2 * n_.shape[0], width))
@@ -109,7 +111,8 @@ def _at_rows(num, den, rows, ts):
     def respond(omega):
         delta = np.expm1(1j * omega * ts) / ts
         values = _horner(both, np.concatenate([delta, delta]), False)
-        return values[:n_.shape[0]] / values[n_.shape[0]:]
+        L = values[:n_.shape[0]] / values[n_.shape[0]:]
+        return L * np.exp(-1j * ts * stages * omega) if stages else L
     return respond
 
 
@@ -236,7 +239,7 @@ def crossover_bounds(w, L, at_rows, phase_margin_deg=0.0, delay_margin_s=0.0):
     return np.exp(log_k)
 
 
-def _scan(num, den, w, ts, rows_per_pass=256):
+def _scan(num, den, w, ts, rows_per_pass=256, stages=0):
     """The brackets on the grid ``w`` of every row's crossovers, a few hundred rows a pass
     (their arrays stay in the cache): where abs(L) passes 1, the local maxima of abs(L)
     below 1 (where a crossover pair may be born), and where L crosses the negative real axis
@@ -265,7 +268,8 @@ def _scan(num, den, w, ts, rows_per_pass=256):
     n = num.shape[0]
     size = max(-(-n // max(-(-n // rows_per_pass), 1)), 1)
     for start in range(0, max(n, 1), size):
-        L = _response(num[start:start + size], den[start:start + size], w, ts, grid=True)
+        L = _response(num[start:start + size], den[start:start + size], w, ts, grid=True,
+                      stages=stages)
         modulus = np.abs(L)
         up, down = modulus > 1, modulus < 1
         gain = where((up[:, :-1] & down[:, 1:]) | (down[:, :-1] & up[:, 1:]), start)
@@ -282,14 +286,77 @@ def _scan(num, den, w, ts, rows_per_pass=256):
     return tuple(parts[0:2]), tuple(parts[2:4]), tuple(parts[4:6]), parts[6], parts[7]
 
 
+#: Entries of the closed-loop state matrices in one batch of ``closed_loop_poles`` (32 MB).
+_BATCH_ENTRIES = 1 << 22
+
+
+def closed_loop_poles(num, den, stages, ts):
+    """The poles in z of the loops L = num(δ)/(den(δ) z^D) closed by unit negative feedback,
+    per row: 1 + Ts × the eigenvalues of the closed loop's state matrix in δ.
+
+    Without a delay line (D = 0) that matrix is the companion of den + num, the characteristic
+    polynomial. With one, it is den's companion form (numerator num) in series with the D
+    samples of delay as D first-order lags, δ s = (input - s)/Ts (z^-1 each), fed back: every
+    entry is one of L's low-degree coefficients or ±1/Ts. The expanded characteristic
+    polynomial's companion is not used there: its coefficients carry (1 + Ts δ)^D, D-fold
+    roots at z = 0 that the rounding of the expansion scatters (rig, 20°, Ts = 10 ms: a
+    spectral radius of 1.06 at 35 samples of delay and 2.49 at 60, where the closed loop's
+    state matrix has 0.9926 and 0.9922).
+
+    Parameters
+    ----------
+    num, den : ndarray, shape (n, q + 1)
+        Descending powers of δ, den of degree q, num of degree q at most.
+    stages : int
+        D, the delay line's samples.
+    ts : float
+        Ts [s].
+
+    Returns
+    -------
+    ndarray, complex, shape (n, q + D)
+    """
+    n, q = den.shape[0], den.shape[1] - 1
+    m = q + stages
+    batch = max(1, _BATCH_ENTRIES // (m * m))
+    eig = np.empty((n, m), dtype=complex)
+    for start in range(0, n, batch):
+        rows = slice(start, start + batch)
+        eig[rows] = np.linalg.eigvals(_closed_loop_matrices(num[rows], den[rows], stages, ts))
+    return 1.0 + ts * eig
+
+
+def _closed_loop_matrices(num, den, stages, ts):
+    """``closed_loop_poles``' state matrices in δ, one per row."""
+    n, q = den.shape[0], den.shape[1] - 1
+    m = q + stages
+    M = np.zeros((n, m, m))
+    if stages == 0:
+        char = den + num
+        M[:, 0, :] = -char[:, 1:] / char[:, :1]
+    else:
+        a = den[:, 1:] / den[:, :1]
+        b = num / den[:, :1]
+        c0 = b[:, 0]                      # the feedthrough of num/den (num of degree q)
+        M[:, 0, :q] = -a
+        M[:, 0, m - 1] = -1.0             # the fed-back output, the last lag's state
+        M[:, q, :q] = (b[:, 1:] - c0[:, None] * a) / ts
+        M[:, q, m - 1] -= c0 / ts
+        M[:, np.arange(q, m), np.arange(q, m)] -= 1.0 / ts
+        M[:, np.arange(q + 1, m), np.arange(q, m - 1)] = 1.0 / ts
+    M[:, np.arange(1, q), np.arange(q - 1)] = 1.0
+    return M
+
+
 def dense_sampled_margins(polynomials, sample_time, omega_min):
     """GM, PM, the delay margin and the spectral radius of sampled loops given in δ.
 
     Parameters
     ----------
-    polynomials : tuple of ndarray
-        ``num_delta``, ``den_delta``, ``char_delta`` per point (rows, descending), as the
-        CasADi closed form gives them (``symbolic.sampled``).
+    polynomials : tuple
+        As ``grid_polynomials`` gives them: L's numerator and its denominator without the
+        delay line per point (rows, descending powers of δ, of equal width), and D, the delay
+        line's samples: L = num(δ)/(den(δ) z^D).
     sample_time : float
         Ts [s].
     omega_min : float
@@ -301,22 +368,25 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
         ``gain_margin`` [-], ``phase_margin_deg`` (the smallest over each point's gain
         crossovers; inf without one) [deg], ``delay_margin_s`` [s], ``spectral_radius`` [-].
     """
-    num, den, char = (np.asarray(p, dtype=float) for p in polynomials)
+    num, den = (np.asarray(p, dtype=float) for p in polynomials[:2])
+    stages = polynomials[2]
     n, ts = num.shape[0], sample_time
     nyquist = math.pi / ts
     w = np.geomspace(min(omega_min, 1e-3 * nyquist), nyquist * (1 - 1e-9), _N_OMEGA)
     # gain crossovers: log abs(L) changes sign between grid points, or twice about a peak
     # of abs(L) that only its refinement shows above 1 (a crossover pair being born)
-    (rows, cols), (prow, pcol), crossings, x_mag, x_low = _scan(num, den, w, ts)
+    (rows, cols), (prow, pcol), crossings, x_mag, x_low = _scan(num, den, w, ts,
+                                                                stages=stages)
     lo, hi = w[cols], w[cols + 1]
     if prow.size:
-        top, peak = _peak(_at_rows(num, den, prow, ts), w[pcol], w[pcol + 2])
+        top, peak = _peak(_at_rows(num, den, prow, ts, stages), w[pcol], w[pcol + 2])
         born = top > 0
         rows = np.concatenate([rows, prow[born], prow[born]])
         lo = np.concatenate([lo, w[pcol][born], peak[born]])
         hi = np.concatenate([hi, peak[born], w[pcol + 2][born]])
-    wc = _refine(_at_rows(num, den, rows, ts), lo, hi, lambda L_, _: np.log(np.abs(L_)))
-    pm = np.degrees(np.angle(-_response(num[rows], den[rows], wc, ts)))
+    wc = _refine(_at_rows(num, den, rows, ts, stages), lo, hi,
+                 lambda L_, _: np.log(np.abs(L_)))
+    pm = np.degrees(np.angle(-_response(num[rows], den[rows], wc, ts, stages=stages)))
     pm_min = np.full(n, math.inf)
     np.minimum.at(pm_min, rows, pm)
     delay = np.full(n, math.inf)
@@ -338,16 +408,11 @@ def dense_sampled_margins(polynomials, sample_time, omega_min):
     def above(L_, _):
         p = np.angle(L_)
         return p + 2 * np.pi * np.round((ref - p) / (2 * np.pi)) - target
-    wp = _refine(_at_rows(num, den, rows, ts), w[cols], w[cols + 1], above)
+    wp = _refine(_at_rows(num, den, rows, ts, stages), w[cols], w[cols + 1], above)
     gm = np.full(n, math.inf)
-    np.minimum.at(gm, rows, 1.0 / np.abs(_response(num[rows], den[rows], wp, ts)))
-    # stability: the closed loop's poles z = 1 + Ts λ, λ the roots of char(δ)
-    c = char[:, 1:] / char[:, :1]
-    m = c.shape[1]
-    companion = np.zeros((n, m, m))
-    companion[:, 0, :] = -c
-    companion[:, np.arange(1, m), np.arange(m - 1)] = 1.0
-    rho = np.max(np.abs(1.0 + ts * np.linalg.eigvals(companion)), axis=1)
+    np.minimum.at(gm, rows, 1.0 / np.abs(_response(num[rows], den[rows], wp, ts,
+                                                    stages=stages)))
+    rho = np.max(np.abs(closed_loop_poles(num, den, stages, ts)), axis=1, initial=0.0)
     delay = np.where(rho < 1, delay, 0.0)
     return {"gain_margin": gm, "phase_margin_deg": pm_min, "delay_margin_s": delay,
             "spectral_radius": rho}
@@ -377,9 +442,11 @@ def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, paylo
 
     Returns
     -------
-    polynomials : tuple of ndarray
-        ``num_delta``, ``den_delta``, ``char_delta`` per point (rows, descending); num is
-        proportional to k_i, den does not depend on it.
+    polynomials : tuple
+        L's numerator and its denominator without the delay line per point (rows, descending
+        powers of δ, ``symbolic.sampled``'s ``num_delta`` and ``den_loop_delta``), and D, the
+        delay line's samples: L = num(δ)/(den(δ) z^D); num is proportional to k_i, den does
+        not depend on it.
     omega_min : float
         Four decades below the slowest of the loops' own scales, as ``sampled_margins``'
         sweep [rad/s].
@@ -400,7 +467,7 @@ def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, paylo
                                   np.abs(a1) + (2.0 / tau if tau > 0 else 0.0)))
     fn = sampled_kernel(model, delay_steps=d, fractional=f > 0, valve=tau > 0,
                         integrator=settings["integrator"], squarings=squarings_for(norm),
-                        z_form=False)
+                        expanded=False)
     inertia = cols.get("inertia", np.full(theta.size, params.dynamics.inertia))
     payload = cols.get("payload_mass", np.zeros(theta.size))
     p = params.vector()
@@ -411,8 +478,8 @@ def grid_polynomials(model, params, theta, k_i, settings, *, inertia=None, paylo
             p[PARAM_NAMES.index(row.slot)] = np.asarray(values, dtype=float) * row.factor
     out = fn.map(theta.size)(theta, k_i, p, np.vstack([inertia, payload]), ts, f, tau)
     scales = np.concatenate([np.sqrt(np.abs(a1)), np.abs(a2), np.cbrt(np.abs(k_i * b0))])
-    return (tuple(np.asarray(o).T for o in out[:3]), 1e-4 * float(np.min(scales[scales > 0])),
-            (a2, a1, b0))
+    return ((*(np.asarray(o).T for o in out), d + int(f > 0)),
+            1e-4 * float(np.min(scales[scales > 0])), (a2, a1, b0))
 
 
 def grid_sampled_margins(model, params, theta, k_i, settings, *, inertia=None,
@@ -464,11 +531,12 @@ def grid_crossover_bounds(polynomials, k_i, sample_time, omega_min, phase_margin
         The bounds [the gain's unit].
     """
     num, den = (np.asarray(p, dtype=float) for p in polynomials[:2])
+    stages = polynomials[2]
     num = num / k_i
     nyquist = math.pi / sample_time
     w = np.geomspace(min(omega_min, 1e-3 * nyquist), nyquist * (1 - 1e-9), n_omega)
-    return crossover_bounds(w, _response(num, den, w, sample_time, grid=True),
-                            lambda rows: _at_rows(num, den, rows, sample_time),
+    return crossover_bounds(w, _response(num, den, w, sample_time, grid=True, stages=stages),
+                            lambda rows: _at_rows(num, den, rows, sample_time, stages),
                             phase_margin_deg, delay_margin_s)
 
 

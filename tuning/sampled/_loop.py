@@ -26,7 +26,7 @@ from ...symbolic.errors import check_choice, check_range
 from ...symbolic.params import INTEGRATORS
 from ...symbolic.results import Result
 from ..analysis import delay_margin, reported_phase_margin
-from ._dense import crossover_bounds, unwrapped_phase
+from ._dense import closed_loop_poles, crossover_bounds, unwrapped_phase
 
 __all__ = ["SampledLoop", "SampledMargins", "sampled_margins", "SampledTuning", "sampled_gain",
            "sampled_check", "INTEGRATORS", "MAX_DELAY_STEPS", "split_delay", "loop_settings",
@@ -764,7 +764,8 @@ class SampledPolynomials(Result):
     char_delta : ndarray, shape (n, m)
         The closed loop's characteristic polynomial in δ, den_delta + num_delta [-].
     poles : ndarray, complex, shape (n, m - 1)
-        The sampled closed loop's poles in z, 1 + Ts × the roots of ``char_delta`` [-].
+        The sampled closed loop's poles in z, the roots of ``char_delta`` (``closed_loop_poles``:
+        a state matrix of the loop in δ, not the expanded polynomial's companion) [-].
     sample_time : float
         Ts [s].
     """
@@ -843,9 +844,10 @@ def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
     p = params.vector()
     rows = [fn(t, k_i, p, [cols["inertia"][j], cols["payload_mass"][j]], ts, f, tau)
             for j, t in enumerate(theta)]
-    num_d, den_d, char_d, num, den = (np.array([np.asarray(r[i]).ravel() for r in rows])
-                                      for i in range(5))
-    poles = np.array([1.0 + ts * np.roots(c) for c in char_d])
+    num_d, den_d, char_d, num, den, den_loop = (
+        np.array([np.asarray(r[i]).ravel() for r in rows]) for i in range(6))
+    # num_d is padded to den_d's width: to den_loop's, its leading zeros dropped
+    poles = closed_loop_poles(num_d[:, -den_loop.shape[1]:], den_loop, d + int(f > 0), ts)
     return SampledPolynomials(np.degrees(theta), num, den, num_d, den_d, char_d, poles, ts)
 
 

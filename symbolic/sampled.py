@@ -163,9 +163,9 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     squarings : int
         Of the scaled exponential (``squarings_for`` of ‖A‖ Ts).
     expanded : bool
-        The delay line expanded into the polynomials, and L in z (O(d²) operations for a
-        delay of d samples); without, L's numerator and its denominator without the delay
-        line, whose z^-D is a factor of its own where L is evaluated.
+        Also the polynomials with the delay line expanded (O(d²) operations for a delay of d
+        samples), and L in z; without, L's numerator and its denominator without the delay
+        line only, whose z^-D is a factor of its own where L is evaluated.
 
     Returns
     -------
@@ -176,7 +176,8 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
         the denominator, so that L = num_delta/(den_loop_delta z^D). Expanded, the numerator
         is padded to ``den_delta``'s width, ``den_delta`` = ``den_loop_delta`` (1 + Ts δ)^D
         and ``char_delta`` is the denominator plus the numerator, not normalised, of degree
-        n + 1 + D; and L's ``num``, ``den`` in z (``den`` monic).
+        n + 1 + D; and L's ``num``, ``den`` in z (``den`` monic, its last D coefficients 0:
+        z^D), from the loop's polynomials.
     """
     if valve:
         A = ca.SX.zeros(3, 3)
@@ -212,13 +213,19 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     if not expanded:
         return {"num_delta": [ca.SX(0)] * (len(den_loop) - len(num)) + num,
                 "den_loop_delta": den_loop}
+    stages = delay_steps + int(fractional)
     shift = [ca.SX(ts), ca.SX(1)]                           # z = 1 + Ts δ
-    den = _polymul(den_c, _polymul(det, _polypow(shift, delay_steps + int(fractional))))
+    den = _polymul(den_c, _polymul(det, _polypow(shift, stages)))
     char = _polyadd(den, num)
+    # L in z from the loop's polynomials, z^D a shift of den's coefficients: the expanded
+    # (1 + Ts δ)^D would come back to z with binomial cancellations (60 samples: the
+    # coefficients that are 0 came out as large as 5e6)
+    num_z = _to_z([ca.SX(0)] * (len(den_loop) - len(num)) + num, ts)
+    den_z = _to_z(den_loop, ts)
     num = [ca.SX(0)] * (len(den) - len(num)) + num
-    num_z, den_z = _to_z(num, ts), _to_z(den, ts)
     return {"num_delta": num, "den_delta": den, "char_delta": char,
-            "num": [c / den_z[0] for c in num_z], "den": [c / den_z[0] for c in den_z],
+            "num": [ca.SX(0)] * stages + [c / den_z[0] for c in num_z],
+            "den": [c / den_z[0] for c in den_z] + [ca.SX(0)] * stages,
             "den_loop_delta": den_loop}
 
 

@@ -187,21 +187,24 @@ def test_loop_draws_the_sampled_loop(capsys, tmp_path, view):
             0.0, abs=1e-4)
 
 
-def test_loop_exports_the_discrete_loop(capsys, tmp_path):
+@pytest.mark.parametrize("delay", [0.03, 0.8])
+def test_loop_exports_the_discrete_loop(capsys, tmp_path, delay):
     """--export with --sample-time: num/den in z (dt = Ts) whose response on the unit circle is
     the sampled loop's, and a state space with the same poles in feedback as the closed
-    loop's state matrix."""
+    loop's state matrix; with 40 samples of delay too (den then ends in its 40 zeros: z^40)."""
     import control as ct
     out = tmp_path / "loop.json"
     code, _, err = run(capsys, "loop", "--preset", "bonnaud2015-rig", "--theta-deg", "60",
-                       "--k-i", "0.12", "--sample-time", "0.02", "--delay", "0.03",
+                       "--k-i", "0.12", "--sample-time", "0.02", "--delay", str(delay),
                        "--export", str(out))
     assert code == 0, err
     got = json.loads(out.read_text())
-    assert got["dt"] == 0.02 and got["sampling"]["delay_s"] == 0.03
+    assert got["dt"] == 0.02 and got["sampling"]["delay_s"] == delay
+    if delay == 0.8:
+        assert got["den"][-40:] == [0.0] * 40 and got["den"][-41] != 0
     op = operating_loop(build_actuator_model(), preset("bonnaud2015-rig"), math.radians(60),
                         0.12)
-    loop = SampledLoop(op.a2, op.a1, op.b0, 0.12, 0.02, 0.03)
+    loop = SampledLoop(op.a2, op.a1, op.b0, 0.12, 0.02, delay)
     w = np.array([0.05, 0.5, 5.0, 50.0])
     z = np.exp(1j * w * 0.02)
     np.testing.assert_allclose(np.polyval(got["num"], z) / np.polyval(got["den"], z),

@@ -196,7 +196,7 @@ def test_closed_form_poles_agree_with_the_state_matrix(model, name, k_i, control
     params = preset(name)
     theta = np.radians([30.0, 60.0, 100.0])
     got = sampled_polynomials(model, params, theta, k_i, controller)
-    w = np.array([1e-3, 0.1, 1.0, 10.0])
+    w = np.array([1e-3, 0.1, 1.0, 10.0, 100.0])
     w = w[w < 0.9 * math.pi / controller.sample_time]
     for j, th in enumerate(theta):
         loop = SampledLoop.at(operating_loop(model, params, th, k_i), controller)

@@ -757,10 +757,11 @@ class SampledPolynomials(Result):
     theta_deg : ndarray, shape (n,)
         Angles [deg].
     num, den : ndarray, shape (n, m)
-        L(z) = num/den, descending powers of z (num padded with leading zeros, den monic)
-        [-].
+        L(z) = num/den, descending powers of z (num padded with leading zeros, den monic,
+        its last ``delay_stages`` coefficients 0) [-].
     num_delta, den_delta : ndarray, shape (n, m)
-        The same in δ = (z - 1)/Ts, well conditioned as Ts → 0 (not normalised) [-].
+        The same in δ = (z - 1)/Ts, well conditioned as Ts → 0 (not normalised; the delay
+        line's z^D expanded as (1 + Ts δ)^D) [-].
     char_delta : ndarray, shape (n, m)
         The closed loop's characteristic polynomial in δ, den_delta + num_delta [-].
     poles : ndarray, complex, shape (n, m - 1)
@@ -768,6 +769,10 @@ class SampledPolynomials(Result):
         a state matrix of the loop in δ, not the expanded polynomial's companion) [-].
     sample_time : float
         Ts [s].
+    den_loop_delta : ndarray, shape (n, m - delay_stages)
+        den_delta without the delay line: den_delta = den_loop_delta (1 + Ts δ)^D [-].
+    delay_stages : int
+        D, the delay line's samples (d, + 1 with a fraction of a sample).
     """
 
     theta_deg: np.ndarray
@@ -778,9 +783,13 @@ class SampledPolynomials(Result):
     char_delta: np.ndarray
     poles: np.ndarray
     sample_time: float
+    den_loop_delta: np.ndarray
+    delay_stages: int
 
     def frequency_response(self, omega):
-        """L(e^{jωTs}) at each angle, evaluated in δ.
+        """L(e^{jωTs}) at each angle, evaluated in δ: num_delta/den_loop_delta times
+        z^-D = e^{-jωTs D} (the expanded delay line would lose Horner's accuracy towards the
+        Nyquist frequency).
 
         Parameters
         ----------
@@ -791,10 +800,12 @@ class SampledPolynomials(Result):
         -------
         ndarray, complex, shape (n, len(omega))
         """
-        delta = np.expm1(1j * np.asarray(omega, dtype=float) * self.sample_time) \
-            / self.sample_time
-        return np.array([np.polyval(n, delta) / np.polyval(d, delta)
-                         for n, d in zip(self.num_delta, self.den_delta)])
+        omega = np.asarray(omega, dtype=float)
+        delta = np.expm1(1j * omega * self.sample_time) / self.sample_time
+        width = self.den_loop_delta.shape[1]
+        shift = np.exp(-1j * self.sample_time * self.delay_stages * omega)
+        return np.array([np.polyval(n[-width:], delta) / np.polyval(d, delta) * shift
+                         for n, d in zip(self.num_delta, self.den_loop_delta)])
 
 
 def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
@@ -847,8 +858,10 @@ def sampled_polynomials(model, params, theta, k_i, controller, *, inertia=None,
     num_d, den_d, char_d, num, den, den_loop = (
         np.array([np.asarray(r[i]).ravel() for r in rows]) for i in range(6))
     # num_d is padded to den_d's width: to den_loop's, its leading zeros dropped
-    poles = closed_loop_poles(num_d[:, -den_loop.shape[1]:], den_loop, d + int(f > 0), ts)
-    return SampledPolynomials(np.degrees(theta), num, den, num_d, den_d, char_d, poles, ts)
+    stages = d + int(f > 0)
+    poles = closed_loop_poles(num_d[:, -den_loop.shape[1]:], den_loop, stages, ts)
+    return SampledPolynomials(np.degrees(theta), num, den, num_d, den_d, char_d, poles, ts,
+                              den_loop, stages)
 
 
 @dataclass(frozen=True)

@@ -313,6 +313,26 @@ def test_the_sampled_gain_holds_on_an_independent_grid_and_is_the_largest(model,
     assert not above.all_met
 
 
+def test_where_the_dense_grid_lowers_the_gain_it_names_what_binds(model):
+    """The rig at Ts = 0.3 s: on the 25 x 3 tuning grid the phase margin binds (a crossover
+    pair with PM < 30 deg is born at a resonance just above its gain), the dense grid then
+    lowers the gain to its own GM bound: the binding requirement and the point reported are
+    the dense grid's, where sampled_margins gives GM = 2."""
+    from kitune.tuning.design import Requirements, choose_integral_gain, tuning_domain
+    from kitune.tuning.sampled import sampled_gain
+    params = preset("bonnaud2015-rig")
+    domain, req = tuning_domain(params), Requirements.from_params(params)
+    k_c = choose_integral_gain(model, params, domain, req, verify=False).k_i
+    coarse = sampled_gain(model, params, domain, req, k_c, sample_time=0.3)
+    got = sampled_gain(model, params, domain, req, k_c, sample_time=0.3, verify=True)
+    assert coarse.binding == "phase_margin" and got.k_i < coarse.k_i
+    assert got.binding == "gain_margin" and got.verified.all_met
+    op = operating_loop(model, params, math.radians(got.worst_theta_deg), got.k_i,
+                        inertia=got.worst_load)
+    at = sampled_margins(SampledLoop(op.a2, op.a1, op.b0, got.k_i, 0.3))
+    assert at.gain_margin == pytest.approx(2.0, rel=1e-9)
+
+
 def test_the_dense_scan_does_not_depend_on_its_passes(model):
     """The grid is scanned a few hundred rows at a time, in passes of equal size: the brackets
     are the same, bit for bit, whatever the rows a pass (2, 7 and all 30 at once: 7 makes

@@ -695,13 +695,15 @@ def sampled_gain(model, params, domain, requirements, k_start, *, sample_time, d
         "phase_margin" if delay_margin_min == 0 or min(sampled_margins(loop_at(j, k_i))
                                                        .phase_margins_deg, default=math.inf)
         <= requirements.phase_margin_deg + 1e-6 else "delay_margin")
-    verified = None
+    verified, worst = None, (math.degrees(theta[j]), float(loads[j]))
     if verify:
-        k_i, verified = _densely_verified(model, params, domain, requirements, k_i,
-                                          delay_margin_min, settings)
+        k_i, verified, lowered = _densely_verified(model, params, domain, requirements, k_i,
+                                                   delay_margin_min, settings)
+        if lowered is not None:  # a dense point binds, not the tuning grid's
+            binding, worst = lowered[0], lowered[1:]
     final, _ = grid_sampled_margins(model, params, theta, k_i, settings, **{key: loads})
-    return SampledTuning(float(k_i), float(k_start), binding, math.degrees(theta[j]),
-                         float(loads[j]), float(final["gain_margin"].min()),
+    return SampledTuning(float(k_i), float(k_start), binding, *worst,
+                         float(final["gain_margin"].min()),
                          float(final["phase_margin_deg"].min()),
                          float(at_start["gain_margin"].min()),
                          float(at_start["spectral_radius"].max()),
@@ -721,31 +723,37 @@ def _densely_verified(model, params, domain, requirements, k_i, delay_margin_min
                       rounds=3):
     """The gain checked on the dense grid, lowered where its points bind: GM scales as 1/k_I
     (k GM/G), the crossovers' requirements by ``crossover_gain_bound`` at the worst failing
-    points; checked again, at most ``rounds`` times."""
+    points; checked again, at most ``rounds`` times. Also what bound it last, and where
+    (requirement, θ [deg], load), or None where the gain was not lowered."""
     from ._dense import verify_sampled_gain
-    G = requirements.gain_margin
+    G, P = requirements.gain_margin, requirements.phase_margin_deg
 
     def check(k):
         return verify_sampled_gain(model, params, domain, requirements, k,
                                    delay_margin_min=delay_margin_min, **settings)
+    lowered = None
     for _ in range(rounds):
         verified, m = check(k_i)
         if verified.all_met:
-            return float(k_i), verified
-        bounds = [k_i * verified.min_gain_margin / G]
-        failing = np.flatnonzero((m["phase_margin_deg"] < requirements.phase_margin_deg - 1e-6)
-                                 | (m["delay_margin_s"] < delay_margin_min * (1 - 1e-6)))
+            return float(k_i), verified, lowered
+        bounds = [(k_i * verified.min_gain_margin / G, "gain_margin",
+                   int(np.argmin(m["gain_margin"])))]
+        low_pm = m["phase_margin_deg"] < P - 1e-6
+        failing = np.flatnonzero(low_pm | (m["delay_margin_s"] < delay_margin_min * (1 - 1e-6)))
         if failing.size:
             key = "inertia" if domain.kind == "inertia" else "payload_mass"
             from ..analysis import operating_loop
             for i in failing[np.argsort(m["phase_margin_deg"][failing])][:10]:
                 op = operating_loop(model, params, m["theta"][i], k_i, **{key: m["load"][i]})
-                bounds.append(crossover_gain_bound(SampledLoop(op.a2, op.a1, op.b0, k_i,
-                                                               **settings),
-                                                   requirements.phase_margin_deg,
-                                                   delay_margin_min))
-        k_i = min(k_i, *bounds) * (1 - 1e-12)
-    return float(k_i), check(k_i)[0]
+                bounds.append((crossover_gain_bound(SampledLoop(op.a2, op.a1, op.b0, k_i,
+                                                                **settings), P,
+                                                    delay_margin_min),
+                               "phase_margin" if low_pm[i] else "delay_margin", int(i)))
+        bound, name, i = min(bounds)
+        if bound < k_i:
+            lowered = (name, math.degrees(m["theta"][i]), float(m["load"][i]))
+        k_i = min(k_i, bound) * (1 - 1e-12)
+    return float(k_i), check(k_i)[0], lowered
 
 
 @dataclass(frozen=True)

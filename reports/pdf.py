@@ -382,8 +382,9 @@ def _sampling_page(study, part):
     capped = ("" if not part.delays_capped else
               f" The delays stop at {part.delays[-1] / part.delay_sample_time:.0f} samples "
               f"({part.delays[-1]:.3g} s; each sample of delay is a state of the sampled "
-              f"loop), short of the continuous loop's delay margin at the worst case, "
-              f"{part.delay_margin_s:.3g} s.")
+              f"loop)" + (f", short of the continuous loop's delay margin at the worst case, "
+                          f"{part.delay_margin_s:.3g} s." if math.isfinite(part.delay_margin_s)
+                          else "."))
     conf = ""
     if configured is not None:
         c = configured

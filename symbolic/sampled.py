@@ -210,9 +210,9 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     else:                                                   # k (2 + Ts δ)/(2 δ)
         num_c, den_c = [k_i * ts / 2, k_i], [ca.SX(1), ca.SX(0)]
     num, den_loop = _polymul(num_c, num_p), _polymul(den_c, det)
+    num_loop = [ca.SX(0)] * (len(den_loop) - len(num)) + num
     if not expanded:
-        return {"num_delta": [ca.SX(0)] * (len(den_loop) - len(num)) + num,
-                "den_loop_delta": den_loop}
+        return {"num_delta": num_loop, "den_loop_delta": den_loop}
     stages = delay_steps + int(fractional)
     shift = [ca.SX(ts), ca.SX(1)]                           # z = 1 + Ts δ
     den = _polymul(den_c, _polymul(det, _polypow(shift, stages)))
@@ -220,8 +220,7 @@ def sampled_polynomials(a2, a1, b0, k_i, ts, frac, tau, *, delay_steps, fraction
     # L in z from the loop's polynomials, z^D a shift of den's coefficients: the expanded
     # (1 + Ts δ)^D would come back to z with binomial cancellations (60 samples: the
     # coefficients that are 0 came out as large as 5e6)
-    num_z = _to_z([ca.SX(0)] * (len(den_loop) - len(num)) + num, ts)
-    den_z = _to_z(den_loop, ts)
+    num_z, den_z = _to_z(num_loop, ts), _to_z(den_loop, ts)
     num = [ca.SX(0)] * (len(den) - len(num)) + num
     return {"num_delta": num, "den_delta": den, "char_delta": char,
             "num": [ca.SX(0)] * stages + [c / den_z[0] for c in num_z],

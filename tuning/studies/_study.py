@@ -208,7 +208,8 @@ class SamplingStudy(Result):
     delay_margin_s : float
         The continuous loop's delay margin at the worst case [s].
     delays_capped : bool
-        The delays stop at ``MAX_DELAY_SAMPLES`` Ts, short of 0.8 × ``delay_margin_s``.
+        The delays stop at ``MAX_DELAY_SAMPLES`` Ts, short of the longest they would reach
+        otherwise (as ``delays`` says).
     configured : SampledTuning or None
         With ``[controller] sample_time`` (or the report's options): the safe gain of that
         loop, on the full 25 × 3 grid.

@@ -104,7 +104,7 @@ def _interval(lo, hi, lo_open, hi_open):
     return f"{left}{lo_txt}, {hi_txt}{right}"
 
 
-def did_you_mean(word, options):
+def did_you_mean(word, options, listed=True):
     """'; did you mean 'x'?' for the closest of ``options``, else the list of them.
 
     Parameters
@@ -113,6 +113,8 @@ def did_you_mean(word, options):
         What the user wrote.
     options : iterable of str
         The allowed words.
+    listed : bool
+        Without a close one, list them; False: say nothing.
 
     Returns
     -------
@@ -120,7 +122,9 @@ def did_you_mean(word, options):
     """
     options = list(options)
     close = difflib.get_close_matches(str(word), options, n=1, cutoff=0.5)
-    return f"; did you mean '{close[0]}'?" if close else f"; allowed: {', '.join(options)}"
+    if close:
+        return f"; did you mean '{close[0]}'?"
+    return f"; allowed: {', '.join(options)}" if listed else ""
 
 
 def check_choice(name, value, choices):

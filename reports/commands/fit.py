@@ -20,7 +20,8 @@ def add_arguments(sub):
     """The logs, ``--free``, ``--init``, the controller's gain and period, ``--save``, ``--out``."""
     sub.add_argument("logs", nargs="+", metavar="LOG.csv",
                      help="logged responses: columns t [s], theta_deg, and u (the control "
-                     "applied) or theta_ref_deg (the reference; then give --k-i)")
+                     "applied) or theta_ref_deg (the reference; then give --k-i), or a CSV "
+                     "of kitune simulate --out (one log per run)")
     sub.add_argument("--free", required=True, metavar="KEY[,KEY...]",
                      help="parameters to fit, by their TOML names, e.g. "
                      "dynamics.viscous,dynamics.inertia; on a joint with dry friction also "
@@ -57,12 +58,12 @@ def _init(items):
 
 def run(args, params):
     """Read the logs, fit, and print the estimates with their intervals and correlations."""
-    from ...tuning.identify import fit_parameters, read_log
+    from ...tuning.identify import fit_parameters, read_logs
     free = [k.strip() for k in args.free.split(",") if k.strip()]
     init = _init(args.init)
     save = save_path(args)
     out = None if args.out is None else check_output_path(args.out, FIGURE_SUFFIXES + (".json",))
-    logs = [read_log(path) for path in args.logs]
+    logs = [log for path in args.logs for log in read_logs(path)]
     controller = controller_from(args, params)
     if (args.sample_time is not None and all(lg.kind == "u" for lg in logs)
             and not (controller.delay or controller.valve_tau)):

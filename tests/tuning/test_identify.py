@@ -222,12 +222,42 @@ def test_the_fit_intervals_are_the_simulators_steps_with_their_derivatives(model
     ("t,theta_deg,u", [(0, 10, 0.1), (0.01, "", 0.1)], r"line 3, column theta_deg is empty"),
     ("t,theta_deg,u", [(0, 10, 0.1), (0.01, "nan", 0.1)], r"line 3, column theta_deg is nan"),
     ("t,theta_deg,u", [(0, 10, 0.1), (0.01, "1o", 0.1)], r"line 3, column theta_deg: '1o' is not"),
-    ("t,theta,u", [(0, 10, 0.1)], r"column 'theta_deg' is missing .*did you mean 'theta'"),
+    ("t,theta,u", [(0, 10, 0.1)], r"column 'theta_deg' is missing: kitune fit reads t \[s\], "
+                                  r"theta_deg .*\(header: t, theta, u\); did you mean 'theta'"),
+    ("t,angle,u", [(0, 10, 0.1)], r"\(header: t, angle, u\)$"),
     ("t,theta_deg", [(0, 10)], r"give the applied control 'u' or the reference"),
 ])
 def test_bad_logs(tmp_path, header, rows, match):
     with pytest.raises(DataError, match=match):
         read_log(_write(tmp_path / "log.csv", header, rows))
+
+
+def test_what_kitune_simulate_writes_kitune_fit_reads(model, tmp_path, capsys):
+    """kitune simulate --out's CSV is a log: a sampled loop's (its controller's command as
+    the held control) gives back the inertia it was simulated with, to the CSV's 10 digits
+    (2e-5); a continuous loop's five steps, as five logs of the reference (its u is not held
+    between samples) with the controller, to 1e-6; read_log refuses a file of several runs."""
+    base = ["--preset", "bonnaud2015-rig", "--set", "dynamics.inertia=0.06", "--k-i", "0.12",
+            "--duration", "6"]
+    sampled = ["--sample-time", "0.01", "--delay", "0.01"]
+    one, five = tmp_path / "one.csv", tmp_path / "five.csv"
+    assert main(["simulate", *base, *sampled, "--output-rate", "100", "--out", str(one)]) == 0
+    assert main(["simulate", *base, "--scenario", "steps", "--output-rate", "50", "--out",
+                 str(five)]) == 0
+    capsys.readouterr()
+    fit = ["fit", "--preset", "bonnaud2015-rig", "--free", "dynamics.inertia", "--json"]
+    assert main([*fit, str(one), *sampled]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["estimates"]["dynamics.inertia"]["value"] == pytest.approx(0.06, rel=2e-5)
+    assert data["logs"][0]["kind"] == "u"
+    assert "the controller's command read as u" in data["logs"][0]["notes"][0]
+    assert main([*fit, str(five), "--k-i", "0.12"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["estimates"]["dynamics.inertia"]["value"] == pytest.approx(0.06, rel=1e-6)
+    assert [lg["name"] for lg in data["logs"]] == [f"{five} (run {k})" for k in range(5)]
+    assert all(lg["kind"] == "reference" for lg in data["logs"])
+    with pytest.raises(DataError, match=r"5 runs \(the run column\)"):
+        read_log(five)
 
 
 def test_bad_fits(model, tmp_path):

@@ -37,7 +37,7 @@ from ..simulate import SETTINGS_COLUMNS, closed_loop_dynamics, loop_ode, plant_o
 #: Entries of the model's parameter vector (the simulator's settings follow them).
 _N_P = len(PARAM_NAMES)
 
-__all__ = ["Log", "read_log", "parameter_bounds", "Estimate", "FitResult",
+__all__ = ["Log", "read_log", "read_logs", "parameter_bounds", "Estimate", "FitResult",
            "fit_parameters", "residual_check", "RESIDUAL_FLOOR_DEG", "WHITENESS_LEVEL",
            "NOISE_RATIO", "MIN_SAMPLES_PER_PARAMETER", "MAX_SUBSTEPS"]
 
@@ -116,7 +116,8 @@ def read_log(path):
 
     Columns: ``t`` [s], ``theta_deg`` [deg], and ``u`` [the control's unit] or
     ``theta_ref_deg`` [deg]; other columns are ignored with a note. Cells must be numbers;
-    times strictly increasing.
+    times strictly increasing. A CSV that ``kitune simulate --out`` wrote reads too
+    (``read_logs``), when it holds one run.
 
     Parameters
     ----------
@@ -131,7 +132,45 @@ def read_log(path):
     ------
     DataError
         A missing column, an empty or non-numeric cell, NaN, times out of order; the message
-        names the file, the line and the column.
+        names the file, the line and the column. A kitune CSV of several runs.
+    """
+    logs = read_logs(path)
+    if len(logs) > 1:
+        raise DataError(f"{path}: {len(logs)} runs (the run column); read_logs gives one log "
+                        f"per run")
+    return logs[0]
+
+
+#: ``kitune simulate --out``'s columns, as the fit reads them: the sample's run, and the
+#: controller's command as the held control u with a sampled controller (the muscles' u lags
+#: it through the delay and the valve); with a continuous one, the reference (its u is not
+#: held between the samples).
+_KITUNE_COLUMNS = {"run [index]": "run", "t [s]": "t", "theta [deg]": "theta_deg",
+                   "theta_ref [deg]": "theta_ref_deg", "command [-]": "command",
+                   "command [bar]": "command", "u [-]": "u", "u [bar]": "u"}
+
+
+def read_logs(path):
+    """The logged responses of a CSV file: one, or one per run of a CSV that ``kitune
+    simulate --out`` wrote (its ``run`` column; ``theta [deg]`` and ``theta_ref [deg]`` read
+    as ``theta_deg`` and ``theta_ref_deg``; a sampled controller's ``command`` as the logged
+    control ``u``, and a continuous controller's ``u``, which is not held between the
+    samples, ignored: the reference is fitted).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The CSV file.
+
+    Returns
+    -------
+    list of Log
+        Named by the file, and the run's index where there are several.
+
+    Raises
+    ------
+    DataError
+        As ``read_log``.
     """
     name = str(path)
     try:
@@ -144,26 +183,44 @@ def read_log(path):
     if not rows:
         raise DataError(f"{name}: the file is empty; expected a header line t,theta_deg,u or "
                         f"t,theta_deg,theta_ref_deg")
-    header = [h.strip() for h in rows[0]]
+    written = [h.strip() for h in rows[0]]
+    notes = []
+    if "t [s]" in written and "theta [deg]" in written:     # kitune simulate --out
+        header = [_KITUNE_COLUMNS.get(h, h) for h in written]
+        if "command" in header:
+            header = ["u" if h == "command" else "u (muscles)" if h == "u" else h
+                      for h in header]
+            notes.append("the controller's command read as u (the muscles' u lags it)")
+        else:   # a continuous controller's u moves between the samples: not a held control
+            header = ["u (continuous)" if h == "u" else h for h in header]
+            notes.append("u ignored: a continuous controller's control is not held between "
+                         "the samples; the reference is fitted, with the controller")
+    else:
+        header = written
     for need in ("t", "theta_deg"):
         if need not in header:
-            raise DataError(f"{name}: column {need!r} is missing (header: "
-                            f"{', '.join(header)}){did_you_mean(need, header)}")
+            # (a close name in the header is the likely one; the header is not a list of
+            # what the fit takes)
+            raise DataError(f"{name}: column {need!r} is missing: kitune fit reads t [s], "
+                            f"theta_deg [deg] and u or theta_ref_deg [deg], or a CSV of kitune "
+                            f"simulate --out (header: {', '.join(written)})"
+                            f"{did_you_mean(need, header, listed=False)}")
     if "u" not in header and "theta_ref_deg" not in header:
         raise DataError(f"{name}: give the applied control 'u' or the reference "
-                        f"'theta_ref_deg' as a column (header: {', '.join(header)})")
-    notes = []
-    extra = [h for h in header if h not in _COLUMNS]
+                        f"'theta_ref_deg' as a column (header: {', '.join(written)})")
+    extra = [w for w, h in zip(written, header) if h not in _COLUMNS and h != "run"]
     if extra:
         notes.append(f"columns ignored: {', '.join(extra)}")
     use = ["t", "theta_deg", "u" if "u" in header else "theta_ref_deg"]
     if "u" in header and "theta_ref_deg" in header:
         notes.append("theta_ref_deg ignored: the applied control u is fitted directly")
-    index = [header.index(c) for c in use]
-    data = np.empty((len(rows) - 1, 3))
+    cols = use + (["run"] if "run" in header else [])
+    index = [header.index(c) for c in cols]
+    shown = [written[j] for j in index]
+    data = np.empty((len(rows) - 1, len(cols)))
     for r, row in enumerate(rows[1:]):
         line = r + 2
-        for c, (col, j) in enumerate(zip(use, index)):
+        for c, (col, j) in enumerate(zip(shown, index)):
             cell = row[j].strip() if j < len(row) else ""
             if not cell:
                 raise DataError(f"{name}: line {line}, column {col} is empty")
@@ -175,10 +232,18 @@ def read_log(path):
             if not math.isfinite(value):
                 raise DataError(f"{name}: line {line}, column {col} is {cell} (not finite)")
             data[r, c] = value
-    t, theta = data[:, 0], np.deg2rad(data[:, 1])
-    if use[2] == "u":
-        return Log(name, t, theta, u=data[:, 2], notes=tuple(notes))
-    return Log(name, t, theta, theta_ref=np.deg2rad(data[:, 2]), notes=tuple(notes))
+    runs = ([(0, data)] if "run" not in header else
+            [(int(k), data[data[:, 3] == k]) for k in np.unique(data[:, 3])])
+    logs = []
+    for k, part in runs:   # the file's notes on its first log
+        label = name if len(runs) == 1 else f"{name} (run {k})"
+        t, theta = part[:, 0], np.deg2rad(part[:, 1])
+        said = () if logs else tuple(notes)
+        if use[2] == "u":
+            logs.append(Log(label, t, theta, u=part[:, 2], notes=said))
+        else:
+            logs.append(Log(label, t, theta, theta_ref=np.deg2rad(part[:, 2]), notes=said))
+    return logs
 
 
 @dataclass(frozen=True)

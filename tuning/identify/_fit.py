@@ -185,7 +185,8 @@ def read_logs(path):
                         f"t,theta_deg,theta_ref_deg")
     written = [h.strip() for h in rows[0]]
     notes = []
-    if "t [s]" in written and "theta [deg]" in written:     # kitune simulate --out
+    kitune = "t [s]" in written and "theta [deg]" in written    # kitune simulate --out
+    if kitune:
         header = [_KITUNE_COLUMNS.get(h, h) for h in written]
         if "command" in header:
             header = ["u" if h == "command" else "u (muscles)" if h == "u" else h
@@ -208,13 +209,15 @@ def read_logs(path):
     if "u" not in header and "theta_ref_deg" not in header:
         raise DataError(f"{name}: give the applied control 'u' or the reference "
                         f"'theta_ref_deg' as a column (header: {', '.join(written)})")
-    extra = [w for w, h in zip(written, header) if h not in _COLUMNS and h != "run"]
+    runs_in = kitune and "run" in header     # a run column is kitune's own only
+    extra = [w for w, h in zip(written, header)
+             if h not in _COLUMNS and not (runs_in and h == "run")]
     if extra:
         notes.append(f"columns ignored: {', '.join(extra)}")
     use = ["t", "theta_deg", "u" if "u" in header else "theta_ref_deg"]
     if "u" in header and "theta_ref_deg" in header:
         notes.append("theta_ref_deg ignored: the applied control u is fitted directly")
-    cols = use + (["run"] if "run" in header else [])
+    cols = use + (["run"] if runs_in else [])
     index = [header.index(c) for c in cols]
     shown = [written[j] for j in index]
     data = np.empty((len(rows) - 1, len(cols)))
@@ -232,7 +235,7 @@ def read_logs(path):
             if not math.isfinite(value):
                 raise DataError(f"{name}: line {line}, column {col} is {cell} (not finite)")
             data[r, c] = value
-    runs = ([(0, data)] if "run" not in header else
+    runs = ([(0, data)] if not runs_in else
             [(int(k), data[data[:, 3] == k]) for k in np.unique(data[:, 3])])
     logs = []
     for k, part in runs:   # the file's notes on its first log

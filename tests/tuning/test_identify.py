@@ -258,6 +258,10 @@ def test_what_kitune_simulate_writes_kitune_fit_reads(model, tmp_path, capsys):
     assert all(lg["kind"] == "reference" for lg in data["logs"])
     with pytest.raises(DataError, match=r"5 runs \(the run column\)"):
         read_log(five)
+    empty = tmp_path / "empty.csv"   # kitune's header, no samples
+    empty.write_text("run [index],t [s],theta [deg],theta_ref [deg],u [-]\n")
+    with pytest.raises(DataError, match=r"empty.csv: a log needs at least 2 samples, got 0"):
+        read_log(empty)
 
 
 def test_bad_fits(model, tmp_path):

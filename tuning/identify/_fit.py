@@ -235,7 +235,7 @@ def read_logs(path):
             if not math.isfinite(value):
                 raise DataError(f"{name}: line {line}, column {col} is {cell} (not finite)")
             data[r, c] = value
-    runs = ([(0, data)] if not runs_in else
+    runs = ([(0, data)] if not (runs_in and len(data)) else
             [(int(k), data[data[:, 3] == k]) for k in np.unique(data[:, 3])])
     logs = []
     for k, part in runs:   # the file's notes on its first log
